@@ -1,0 +1,5 @@
+"""``python -m robustvt``: the command line."""
+
+from .cli import run
+
+run()

@@ -1,0 +1,165 @@
+"""The ``robustvt`` command line.
+
+Every error a user can cause ends in one line on stderr naming the field and
+the problem, and exit code 2; no traceback.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from . import __version__
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+    help="Design and robustness analysis of visual tracking controllers (Tsai and Song).",
+)
+
+DEFAULT_OUT = Path("robustvt-results")
+
+
+class UserError(Exception):
+    """A problem with what the user asked for: reported in one line, exit code 2."""
+
+
+def _parse_params(items: list[str]) -> tuple[dict, dict]:
+    """Split NAME=VALUE overrides between Nominal and Quantizer fields."""
+    from .parameters import Nominal, Quantizer
+
+    nominal, quantizer = {}, {}
+    names = {f.name: nominal for f in dataclasses.fields(Nominal)}
+    names |= {f.name: quantizer for f in dataclasses.fields(Quantizer) if f.name != "law"}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or name not in names:
+            known = ", ".join(sorted(names))
+            raise UserError(f"--param: expected NAME=VALUE with NAME one of {known}; got {item!r}")
+        if name == "mode":
+            value = text
+        else:
+            try:
+                parts = [float(p) for p in text.split(",")]
+            except ValueError:
+                raise UserError(f"{name}: not a number: {text!r}") from None
+            value = tuple(parts) if len(parts) > 1 else parts[0]
+        names[name][name] = value
+    return nominal, quantizer
+
+
+@app.command()
+def reproduce(
+    experiment: Annotated[str, typer.Argument(help="exp1, exp2 or all.")] = "all",
+    out: Annotated[Path, typer.Option(help="Folder for figures and summary.json.")] = (
+        DEFAULT_OUT / "reproduce"
+    ),
+    param: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="Override a Table I value or quantizer setting, NAME=VALUE "
+            "(fx, fy, W, dy, D, T, image, wheel_step, tilt_step, mode, wheel_max, "
+            "tilt_range). Repeatable."
+        ),
+    ] = None,
+):
+    """Reproduce the paper's experiments (Figs. 6-9) against the truth plant."""
+    from .experiments import EXPERIMENTS, exp1, exp2, run_summary
+    from .io import provenance, write_json
+    from .parameters import Quantizer
+    from .plots import plot_errors_and_commands, plot_tracking, save
+
+    chosen = ["exp1", "exp2"] if experiment == "all" else [experiment]
+    if any(name not in EXPERIMENTS for name in chosen):
+        raise UserError(f"experiment: unknown {experiment!r} (expected exp1, exp2 or all)")
+    nominal_changes, quantizer_changes = _parse_params(param or [])
+    settings = {}
+    for name in chosen:
+        base = EXPERIMENTS[name]
+        settings[name] = dataclasses.replace(
+            base,
+            nominal=base.nominal.replace(**nominal_changes),
+            quantizer=Quantizer(**{**dataclasses.asdict(base.quantizer), **quantizer_changes}),
+        )
+    summary, figures = {}, []
+    if "exp1" in settings:
+        runs = exp1(settings["exp1"])
+        summary["exp1"] = {k: run_summary(r) for k, r in runs.items()}
+        for key, fig_no in (("without_law", 6), ("with_law", 7)):
+            title = f"Exp 1 {key.replace('_', ' ')} (17), small gains (paper Fig. {fig_no})"
+            fig = plot_errors_and_commands(runs[key], title, theory=runs["theory"])
+            figures.append(save(fig, out / f"exp1_{key}.png"))
+    if "exp2" in settings:
+        runs = exp2(settings["exp2"])
+        summary["exp2"] = {}
+        for key, fig_no in (("small_gains", 8), ("large_gains", 9)):
+            entry = run_summary(runs[key])
+            entry["unquantized"] = run_summary(runs[f"{key}_unquantized"])
+            summary["exp2"][key] = entry
+            title = f"Exp 2 {key.replace('_', ' ')}, law (17) (paper Fig. {fig_no})"
+            fig = plot_tracking(runs[key], title, unquantized=runs[f"{key}_unquantized"])
+            figures.append(save(fig, out / f"exp2_{key}.png"))
+    summary["provenance"] = provenance(
+        settings={
+            k: {
+                "duration": s.duration,
+                "target_start": s.target_start,
+                "width": s.width,
+                "velocity_rel": s.velocity_rel,
+                "nominal": s.nominal.asdict(),
+                "quantizer": dataclasses.asdict(s.quantizer),
+            }
+            for k, s in settings.items()
+        }
+    )
+    path = write_json(out / "summary.json", summary)
+    for name, runs_ in summary.items():
+        if name == "provenance":
+            continue
+        for key, entry in runs_.items():
+            final = ", ".join(f"{x:.2f}" if x is not None else "nan" for x in entry["final_error"])
+            band = ", ".join(f"{x:.2f}" if x is not None else "nan" for x in entry["band"])
+            typer.echo(
+                f"{name} {key:12s} final error ({final}) px, band ({band}) px, "
+                f"converged {entry['converged']}, lost {entry['lost']}"
+            )
+    typer.echo(f"figures: {', '.join(str(f) for f in figures)}")
+    typer.echo(f"summary: {path}")
+
+
+@app.command()
+def version():
+    """Print the version of robustvt."""
+    typer.echo(__version__)
+
+
+def main(argv=None) -> int:
+    """Entry point: run the app, turn user errors into one line and exit code 2."""
+    try:
+        code = app(args=argv, prog_name="robustvt", standalone_mode=False)
+    except (UserError, ValueError) as exc:
+        print(f"robustvt: error: {exc}", file=sys.stderr)
+        return 2
+    except typer.Exit as exc:
+        return exc.exit_code
+    except typer.Abort:
+        print("robustvt: aborted", file=sys.stderr)
+        return 130
+    except typer.TyperException as exc:  # usage errors: unknown option, bad value
+        if type(exc).__name__ == "NoArgsIsHelpError":
+            app(args=["--help"], prog_name="robustvt", standalone_mode=False)
+            return 0
+        print(f"robustvt: error: {exc.format_message()}", file=sys.stderr)
+        return 2
+    return code if isinstance(code, int) else 0
+
+
+def run():
+    """Console-script entry point."""
+    sys.exit(main())

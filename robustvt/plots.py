@@ -1,0 +1,109 @@
+"""Figures: the paper's Figs. 6-9, written as PNG files.
+
+Every axis is labelled with its unit; every plot with more than one line has
+a legend. Figures are written atomically.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+
+from .io import atomic_path
+
+__all__ = ["plot_errors_and_commands", "plot_tracking", "save"]
+
+ERROR_LABELS = ("$x_e$", "$y_e$", "$d_e$")
+COLOURS = ("tab:blue", "tab:orange", "tab:green")
+
+
+def save(fig, path) -> Path:
+    """Save a figure as PNG, atomically, and close it."""
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return Path(path)
+
+
+def _errors(ax, result, style="-", suffix=""):
+    for j in range(3):
+        ax.plot(
+            result.t, result.error[0, :, j], style, color=COLOURS[j], label=ERROR_LABELS[j] + suffix
+        )
+    ax.axhline(0.0, color="0.6", lw=0.5)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("image error (px)")
+    ax.legend(ncol=2, fontsize="small")
+
+
+def plot_errors_and_commands(result, title, theory=None):
+    """Image errors and applied commands of one run, like the paper's Figs. 6-7.
+
+    ``theory`` (the unquantized run) is drawn dotted, as the paper does.
+    """
+    fig, (ax_e, ax_v, ax_w) = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
+    _errors(ax_e, result, suffix=" (quantized)" if theory is not None else "")
+    if theory is not None:
+        for j in range(3):
+            ax_e.plot(
+                theory.t,
+                theory.error[0, :, j],
+                ":",
+                color=COLOURS[j],
+                label=ERROR_LABELS[j] + " (theory)",
+            )
+        ax_e.legend(ncol=2, fontsize="small")
+    ax_e.set_xlabel("")
+    ax_e.set_title(title)
+    ax_v.step(
+        result.t, result.applied[0, :, 0], where="post", color=COLOURS[0], label="v (applied)"
+    )
+    ax_v.plot(result.t, result.command[0, :, 0], ":", color=COLOURS[0], label="v (ideal)")
+    ax_v.set_ylabel("linear velocity (cm/s)")
+    ax_v.legend(fontsize="small")
+    for j, name in ((1, "w"), (2, "$w_t$")):
+        ax_w.step(
+            result.t,
+            result.applied[0, :, j],
+            where="post",
+            color=COLOURS[j],
+            label=f"{name} (applied)",
+        )
+        ax_w.plot(result.t, result.command[0, :, j], ":", color=COLOURS[j], label=f"{name} (ideal)")
+    ax_w.set_ylabel("angular velocity (rad/s)")
+    ax_w.set_xlabel("time (s)")
+    ax_w.legend(ncol=2, fontsize="small")
+    fig.tight_layout()
+    return fig
+
+
+def plot_tracking(result, title, unquantized=None):
+    """World trajectories of tracker and target, and image errors (Figs. 8-9)."""
+    fig, (ax_xy, ax_e) = plt.subplots(1, 2, figsize=(12, 4.8))
+    pose, target = result.pose[0], result.target[0]
+    ax_xy.plot(pose[:, 0], pose[:, 1], label="tracking robot")
+    ax_xy.plot(target[:, 0], target[:, 2], "--", label="target robot")
+    ax_xy.plot(pose[0, 0], pose[0, 1], "o", color="tab:blue", label="start")
+    ax_xy.plot(target[0, 0], target[0, 2], "o", color="tab:orange")
+    ax_xy.set_xlabel("world x (cm)")
+    ax_xy.set_ylabel("world z (cm)")
+    ax_xy.set_aspect("equal", adjustable="datalim")
+    ax_xy.legend(fontsize="small")
+    ax_xy.set_title(title)
+    _errors(ax_e, result, suffix=" (law 17)" if unquantized is not None else "")
+    if unquantized is not None:
+        for j in range(3):
+            ax_e.plot(
+                unquantized.t,
+                unquantized.error[0, :, j],
+                ":",
+                color=COLOURS[j],
+                label=ERROR_LABELS[j] + " (unquantized)",
+            )
+        ax_e.legend(ncol=2, fontsize="small")
+    fig.tight_layout()
+    return fig

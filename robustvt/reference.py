@@ -1,0 +1,111 @@
+"""The same discrete closed loop as a python-control system: an independent reference.
+
+One trial, written step by step with the public array functions and plain
+vector geometry (camera axes as a rotation, ``numpy.linalg.solve`` for the
+controller, ``numpy`` quantizers), as a ``control.NonlinearIOSystem`` in
+discrete time. It checks the compiled simulator and is the baseline of
+``benchmarks/closed_loop.py``; it is far too slow for real work.
+"""
+
+from __future__ import annotations
+
+import control as ct
+import numpy as np
+
+from .model import interaction
+from .parameters import TABLE_I, XBAR, Nominal, Quantizer, gains
+from .plant import camera_axes
+
+__all__ = ["closed_loop_system", "run_reference"]
+
+
+def _image(P, x, z, theta, phi, fx, fy, W, dy):
+    R = camera_axes(theta, phi)
+    optical_centre = np.array([x, 0.0, z]) + dy * R[1]
+    Xc, Yc, Zc = R @ (P - optical_centre)
+    return np.array([fx * Xc / Zc, fy * Yc / Zc, fx * W / Zc]), Zc
+
+
+def _quantize(x, step, mode):
+    rounder = {"truncate": np.trunc, "round": np.round, "floor": np.floor}[mode]
+    return step * rounder(x / step)
+
+
+def closed_loop_system(
+    alpha="paper_small",
+    *,
+    target_start=(15.0, 10.0, 130.0),
+    nominal: Nominal = TABLE_I,
+    quantizer: Quantizer | None = None,
+    sigma_min: float = 0.05,
+    Xbar=XBAR,
+) -> ct.NonlinearIOSystem:
+    """Controller, quantizer and truth plant of one trial with a static target.
+
+    States (x, z, theta, phi); no inputs; outputs the image error Xbar - X (px).
+    The true parameters are the nominal ones (ideal width).
+    """
+    alpha = gains(alpha)
+    P = np.asarray(target_start, dtype=float)
+    Xbar = np.asarray(Xbar, dtype=float)
+    fx, fy, W, dy, D, T = (nominal.fx, nominal.fy, nominal.W, nominal.dy, nominal.D, nominal.T)
+
+    def command(state):
+        x, z, theta, phi = state
+        X, _ = _image(P, x, z, theta, phi, fx, fy, W, dy)
+        Xe = Xbar - X
+        _, B, _ = interaction(X, phi, theta, np.zeros(3), fx=fx, fy=fy, W=W, dy=dy)
+        # sigma: horizontal distance ahead of the pivot over Z_c
+        Y = X[1] + X[2] * fy * dy / (fx * W)
+        if abs(np.cos(phi) - Y * np.sin(phi) / fy) < sigma_min:
+            return np.zeros(3)
+        u = np.linalg.solve(B, alpha * Xe)  # static target: A = 0, C = 0
+        if quantizer is None:
+            return u
+        v, w, wt = u
+        ideal = np.array([v - D * w / 2, v + D * w / 2, wt])
+        steps = np.array([quantizer.wheel_step, quantizer.wheel_step, quantizer.tilt_step])
+        q = _quantize(ideal, steps, quantizer.mode)
+        if quantizer.law:
+            g = B.T @ Xe
+            gamma = np.array([g[0] / 2 - g[1] / D, g[0] / 2 + g[1] / D, g[2]])
+            q = q + steps * np.sign(gamma) * (gamma * (q - ideal) < 0)
+        return np.array([(q[0] + q[1]) / 2, (q[1] - q[0]) / D, q[2]])
+
+    def update(t, state, u, params):
+        x, z, theta, phi = state
+        v, w, wt = command(state)
+        if w == 0.0:
+            return np.array(
+                [x + v * T * np.sin(theta), z + v * T * np.cos(theta), theta, phi + wt * T]
+            )
+        return np.array(
+            [
+                x + v / w * (np.cos(theta) - np.cos(theta + w * T)),
+                z + v / w * (np.sin(theta + w * T) - np.sin(theta)),
+                theta + w * T,
+                phi + wt * T,
+            ]
+        )
+
+    def output(t, state, u, params):
+        return Xbar - _image(P, *state, fx, fy, W, dy)[0]
+
+    return ct.NonlinearIOSystem(
+        update, output, states=4, inputs=0, outputs=3, dt=T, name="robustvt_reference"
+    )
+
+
+def run_reference(n_steps: int, pose0=(0.0, 0.0, 0.0, 0.0), **kwargs):
+    """Run :func:`closed_loop_system` for ``n_steps`` periods.
+
+    Returns
+    -------
+    t : ndarray, shape (n_steps + 1,)
+    error : ndarray, shape (n_steps + 1, 3), px
+    states : ndarray, shape (n_steps + 1, 4)
+    """
+    system = closed_loop_system(**kwargs)
+    t = np.arange(n_steps + 1) * system.dt
+    response = ct.input_output_response(system, t, X0=np.asarray(pose0, float))
+    return response.time, response.outputs.T, response.states.T

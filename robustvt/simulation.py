@@ -1,0 +1,515 @@
+"""Batched closed-loop simulation against the 3-D truth plant.
+
+N trials share one time grid t_k = k T (k = 0..n_steps); each has its own
+true parameters, gains, initial pose, target start and motion. At every
+step the plant's image is measured (with the width model, width-measurement
+error, optional noise and pixel rounding), controller (2) computes u from
+the controller's model, the command is quantized (with or without law
+(17)) and held over the period while robot and target move exactly.
+
+The loop is compiled with numba and runs trials in parallel; a trial's
+result does not depend on which other trials share the call.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+
+import numba
+import numpy as np
+
+from .control import SIGMA_MIN, control_entries
+from .parameters import TABLE_I, XBAR, Nominal, Quantizer, gains
+from .plant import WIDTHS, Static, advance_entries, circle_entries, project_entries
+from .quantization import MODES, robust_quantize_entries
+
+__all__ = ["Outcomes", "SimulationResult", "TrueParameters", "simulate"]
+
+
+@dataclass(frozen=True)
+class TrueParameters:
+    """What the world really is, per trial, where the controller assumes nominal.
+
+    Every field is a scalar or an array whose leading axis is the trial;
+    ``None`` means "as nominal" (or no error).
+
+    Parameters
+    ----------
+    fx, fy : focal lengths, px.
+    W : target width, cm.
+    dy : pivot to optical centre, cm.
+    D : wheel base, cm.
+    tilt_bias : estimated minus true tilt, rad.
+    heading_bias : estimated minus true heading, rad.
+    velocity_rel : shape (..., 3); estimated target velocity is
+        V (1 + velocity_rel) + velocity_abs, per component.
+    velocity_abs : shape (..., 3), cm/s.
+    width_rel, width_abs : measured width is d_x (1 + width_rel) + width_abs (px).
+    """
+
+    fx: object = None
+    fy: object = None
+    W: object = None
+    dy: object = None
+    D: object = None
+    tilt_bias: object = 0.0
+    heading_bias: object = 0.0
+    velocity_rel: object = 0.0
+    velocity_abs: object = 0.0
+    width_rel: object = 0.0
+    width_abs: object = 0.0
+
+    SCALARS = ("fx", "fy", "W", "dy", "D", "tilt_bias", "heading_bias", "width_rel", "width_abs")
+    VECTORS = ("velocity_rel", "velocity_abs")
+
+    def table(self, n, nominal: Nominal) -> np.ndarray:
+        """The parameters as an array (n, 15), in the compiled loop's order."""
+        cols = []
+        for name in self.SCALARS:
+            value = getattr(self, name)
+            cols.append(_column(name, getattr(nominal, name) if value is None else value, n))
+        for name in self.VECTORS:
+            value = np.asarray(getattr(self, name), dtype=float)
+            value = value if value.shape[-1:] == (3,) else value[..., None] * np.ones(3)
+            cols.extend(_column(name, value[..., j], n) for j in range(3))
+        for name in ("fx", "fy", "W", "D"):
+            if np.any(cols[self.SCALARS.index(name)] <= 0):
+                raise ValueError(f"{name}: true value must be > 0")
+        return np.stack(cols, axis=-1)
+
+    def n_trials(self) -> int:
+        """Number of trials the fields' shapes imply (1 for scalars)."""
+        sizes = [np.shape(getattr(self, name))[:1] for name in self.SCALARS]
+        sizes += [np.shape(getattr(self, name))[:-1] for name in self.VECTORS]
+        return max((s[0] for s in sizes if s), default=1)
+
+
+def _column(name, value, n):
+    value = np.asarray(value, dtype=float)
+    if not np.all(np.isfinite(value)):
+        raise ValueError(f"{name}: must be finite")
+    try:
+        return np.broadcast_to(value, (n,))
+    except ValueError:
+        raise ValueError(
+            f"{name}: expected a scalar or {n} values, got shape {value.shape}"
+        ) from None
+
+
+@dataclass
+class Outcomes:
+    """Per-trial outcomes of a simulation, each with the trial as leading axis.
+
+    Attributes
+    ----------
+    final_error : (N, 3) image error Xbar - X at the end, px (NaN if lost).
+    band : (N, 3) max |error| per channel over the last ``band_fraction``, px.
+    converged : (N,) every channel within ``tol`` from ``t_converge`` on.
+    t_converge : (N,) s; NaN where not converged.
+    lost : (N,) target left the image or went behind the camera.
+    t_lost : (N,) s; NaN where not lost.
+    singular_stops : (N,) steps on which the guard stopped the robot.
+    peak_command : (N, 3) max |applied (v, w, w_t)|.
+    """
+
+    final_error: np.ndarray
+    band: np.ndarray
+    converged: np.ndarray
+    t_converge: np.ndarray
+    lost: np.ndarray
+    t_lost: np.ndarray
+    singular_stops: np.ndarray
+    peak_command: np.ndarray
+
+    def as_columns(self) -> dict:
+        """Flat columns (``final_error_x`` ...) for tables."""
+        out = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if value.ndim == 2:
+                names = ("v", "w", "wt") if f.name == "peak_command" else ("x", "y", "d")
+                out.update({f"{f.name}_{s}": value[:, j] for j, s in enumerate(names)})
+            else:
+                out[f.name] = value
+        return out
+
+
+@dataclass
+class SimulationResult:
+    """Time series (optionally decimated) and outcomes of a batched simulation.
+
+    Attributes
+    ----------
+    t : (K,) recorded times, s.
+    error : (N, K, 3) image error Xbar - X (true image, before noise), px.
+    measured : (N, K, 3) the controller's measurement X, px.
+    pose : (N, K, 4) robot (x, z, theta) and tilt phi.
+    target : (N, K, 3) target centre, world, cm.
+    command : (N, K, 3) ideal (v, w, w_t) of controller (2).
+    applied : (N, K, 3) applied (v, w, w_t) after quantization; NaN at the end.
+    outcomes : Outcomes
+    """
+
+    t: np.ndarray
+    error: np.ndarray
+    measured: np.ndarray
+    pose: np.ndarray
+    target: np.ndarray
+    command: np.ndarray
+    applied: np.ndarray
+    outcomes: Outcomes = field(repr=False)
+
+
+@numba.njit(parallel=True, cache=True, error_model="numpy")
+def _closed_loop(
+    n_steps,
+    T,
+    pose0,
+    target0,
+    circle,
+    table,
+    truth,
+    nominal,
+    alpha,
+    xbar,
+    real_cfg,
+    int_cfg,
+    noise,
+    k_band,
+    decimate,
+    rec_error,
+    rec_measured,
+    rec_pose,
+    rec_target,
+    rec_command,
+    rec_applied,
+    final_error,
+    band,
+    last_out,
+    lost_step,
+    singular,
+    peak,
+):
+    # real_cfg: image w, h, wheel step, tilt step, wheel max, tilt lo, tilt hi,
+    #           sigma_min, tol x, tol y, tol d
+    # int_cfg: quantize, mode, law, width model, rounding
+    fxn, fyn, Wn, dyn, Dn = nominal[0], nominal[1], nominal[2], nominal[3], nominal[4]
+    half_w, half_h = 0.5 * real_cfg[0], 0.5 * real_cfg[1]
+    n_rec = rec_error.shape[1]
+    has_noise = noise.shape[1] > 0
+    for i in numba.prange(pose0.shape[0]):
+        x, z, th, phi = pose0[i, 0], pose0[i, 1], pose0[i, 2], pose0[i, 3]
+        fx, fy, W, dy, D = truth[i, 0], truth[i, 1], truth[i, 2], truth[i, 3], truth[i, 4]
+        tilt_bias, heading_bias = truth[i, 5], truth[i, 6]
+        width_rel, width_abs = truth[i, 7], truth[i, 8]
+        a1, a2, a3 = alpha[i, 0], alpha[i, 1], alpha[i, 2]
+        moving = circle[i, 0] != 0.0
+        last_out[i] = -1
+        lost_step[i] = -1
+        singular[i] = 0
+        for j in range(3):
+            band[i, j] = 0.0
+            peak[i, j] = 0.0
+        for k in range(n_steps + 1):
+            t = k * T
+            dxc, dzc, vxc, vzc = 0.0, 0.0, 0.0, 0.0
+            if moving:
+                dxc, dzc, vxc, vzc = circle_entries(t, circle[i, 0], circle[i, 1], circle[i, 2])
+            px = target0[i, 0] + dxc + table[k, 0]
+            py = target0[i, 1] + table[k, 1]
+            pz = target0[i, 2] + dzc + table[k, 2]
+            vx, vy, vz = vxc + table[k, 3], table[k, 4], vzc + table[k, 5]
+            xi, yi, dx, Zc = project_entries(px, py, pz, x, z, th, phi, fx, fy, W, dy, int_cfg[3])
+            if not (Zc > 0.0 and abs(xi) <= half_w and abs(yi) <= half_h):
+                lost_step[i] = k
+                break
+            e1, e2, e3 = xbar[0] - xi, xbar[1] - yi, xbar[2] - dx
+            if abs(e1) > real_cfg[8] or abs(e2) > real_cfg[9] or abs(e3) > real_cfg[10]:
+                last_out[i] = k
+            if k >= k_band:
+                band[i, 0] = max(band[i, 0], abs(e1))
+                band[i, 1] = max(band[i, 1], abs(e2))
+                band[i, 2] = max(band[i, 2], abs(e3))
+            # what the controller measures and estimates
+            mx, my, md = xi, yi, dx * (1.0 + width_rel) + width_abs
+            if has_noise:
+                mx += noise[i, k, 0]
+                my += noise[i, k, 1]
+                md += noise[i, k, 2]
+            if int_cfg[4]:
+                mx, my, md = np.round(mx), np.round(my), np.round(md)
+            record = k % decimate == 0 and k // decimate < n_rec
+            r = k // decimate
+            if record:
+                rec_error[i, r, 0], rec_error[i, r, 1], rec_error[i, r, 2] = e1, e2, e3
+                rec_measured[i, r, 0], rec_measured[i, r, 1], rec_measured[i, r, 2] = mx, my, md
+                rec_pose[i, r, 0], rec_pose[i, r, 1] = x, z
+                rec_pose[i, r, 2], rec_pose[i, r, 3] = th, phi
+                rec_target[i, r, 0], rec_target[i, r, 1], rec_target[i, r, 2] = px, py, pz
+            if k == n_steps:
+                final_error[i, 0], final_error[i, 1], final_error[i, 2] = e1, e2, e3
+                break
+            v, w, wt, sig, g1, g2, g3 = control_entries(
+                mx,
+                my,
+                md,
+                phi + tilt_bias,
+                th + heading_bias,
+                vx * (1.0 + truth[i, 9]) + truth[i, 12],
+                vy * (1.0 + truth[i, 10]) + truth[i, 13],
+                vz * (1.0 + truth[i, 11]) + truth[i, 14],
+                a1,
+                a2,
+                a3,
+                xbar[0],
+                xbar[1],
+                xbar[2],
+                fxn,
+                fyn,
+                Wn,
+                dyn,
+            )
+            if not abs(sig) >= real_cfg[7]:
+                v, w, wt = 0.0, 0.0, 0.0
+                singular[i] += 1
+            if int_cfg[0]:
+                ql, qr, qt = robust_quantize_entries(
+                    v, w, wt, g1, g2, g3, Dn, real_cfg[2], real_cfg[3], int_cfg[1], int_cfg[2]
+                )
+                ql = min(max(ql, -real_cfg[4]), real_cfg[4])
+                qr = min(max(qr, -real_cfg[4]), real_cfg[4])
+                va, wa, wta = 0.5 * (ql + qr), (qr - ql) / D, qt
+            else:
+                va, wa, wta = v, w, wt
+            if record:
+                rec_command[i, r, 0], rec_command[i, r, 1], rec_command[i, r, 2] = v, w, wt
+                rec_applied[i, r, 0], rec_applied[i, r, 1], rec_applied[i, r, 2] = va, wa, wta
+            peak[i, 0] = max(peak[i, 0], abs(va))
+            peak[i, 1] = max(peak[i, 1], abs(wa))
+            peak[i, 2] = max(peak[i, 2], abs(wta))
+            x, z, th = advance_entries(x, z, th, va, wa, T)
+            phi = min(max(phi + wta * T, real_cfg[5]), real_cfg[6])
+        if lost_step[i] >= 0:
+            for j in range(3):
+                final_error[i, j] = np.nan
+            # records after the loss: the robot stands, nothing is seen
+            for r in range((lost_step[i] + decimate - 1) // decimate, n_rec):
+                for j in range(3):
+                    rec_error[i, r, j] = np.nan
+                    rec_measured[i, r, j] = np.nan
+                    if r * decimate < n_steps:
+                        rec_command[i, r, j] = 0.0
+                        rec_applied[i, r, j] = 0.0
+                rec_pose[i, r, 0], rec_pose[i, r, 1] = x, z
+                rec_pose[i, r, 2], rec_pose[i, r, 3] = th, phi
+                # the target keeps moving, unseen
+                tr = r * decimate * T
+                dxc, dzc, _, _ = circle_entries(tr, circle[i, 0], circle[i, 1], circle[i, 2])
+                kr = r * decimate
+                rec_target[i, r, 0] = target0[i, 0] + dxc + table[kr, 0]
+                rec_target[i, r, 1] = target0[i, 1] + table[kr, 1]
+                rec_target[i, r, 2] = target0[i, 2] + dzc + table[kr, 2]
+
+
+def simulate(
+    truth: TrueParameters | None = None,
+    *,
+    alpha="paper_small",
+    n_steps: int = 1000,
+    target_start=(15.0, 10.0, 130.0),
+    motion=None,
+    pose0=None,
+    nominal: Nominal = TABLE_I,
+    quantizer: Quantizer | None = None,
+    width: str = "ideal",
+    rounding: bool = False,
+    noise=0.0,
+    seeds=None,
+    sigma_min: float = SIGMA_MIN,
+    tol=1.0,
+    band_fraction: float = 0.25,
+    decimate: int = 1,
+    record: bool = True,
+    Xbar=XBAR,
+    n_trials: int | None = None,
+) -> SimulationResult:
+    """Simulate N closed-loop trials against the truth plant.
+
+    Parameters
+    ----------
+    truth : TrueParameters, optional
+        True parameters per trial; default: the nominal model is exact.
+    alpha : str or array_like, shape (3,) or (N, 3)
+        Gains, 1/s, or a named set. Default 'paper_small'.
+    n_steps : int
+        Number of sampling periods; the run lasts n_steps * nominal.T s.
+    target_start : array_like, shape (3,) or (N, 3)
+        Target centre at t = 0, world, cm. Default (15, 10, 130) (Exp 1).
+    motion : Static, Circle or VelocityFunction, optional
+        The target's motion; default static.
+    pose0 : array_like, shape (4,) or (N, 4), optional
+        Initial (x, z, theta, phi); default zeros (Table I).
+    nominal : Nominal
+        The controller's model and T, image size. Default Table I.
+    quantizer : Quantizer or None
+        Quantization (and law (17)) of the commands; None applies the ideal
+        commands (the unquantized theory).
+    width : {'ideal', 'cylinder'}
+        Target width model of the plant's image.
+    rounding : bool
+        Round measured pixels to integers.
+    noise : float or array_like, shape (3,)
+        Standard deviation of Gaussian measurement noise per channel, px.
+    seeds : sequence of numpy.random.SeedSequence, optional
+        One per trial; required when noise > 0.
+    sigma_min : float
+        Singularity guard threshold on |sigma|. Default 0.05.
+    tol : float or array_like, shape (3,)
+        Convergence tolerance per channel, px. Default 1.
+    band_fraction : float
+        Last fraction of the run over which the steady-state band is taken.
+    decimate : int
+        Record every ``decimate``-th step.
+    record : bool
+        Record time series; False keeps the outcomes only.
+    Xbar : array_like, shape (3,)
+        Desired state, px.
+    n_trials : int, optional
+        Number of trials; default from the shapes of the other arguments.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    truth = TrueParameters() if truth is None else truth
+    motion = Static() if motion is None else motion
+    if not isinstance(n_steps, int | np.integer) or n_steps < 1:
+        raise ValueError(f"n_steps: must be a positive integer, got {n_steps}")
+    if not isinstance(decimate, int | np.integer) or decimate < 1:
+        raise ValueError(f"decimate: must be a positive integer, got {decimate}")
+    if not 0 < band_fraction <= 1:
+        raise ValueError(f"band_fraction: must be in (0, 1], got {band_fraction}")
+    if width not in WIDTHS:
+        raise ValueError(f"width: expected 'ideal' or 'cylinder', got {width!r}")
+    alpha = np.atleast_2d(gains(alpha))
+    target_start = np.atleast_2d(np.asarray(target_start, dtype=float))
+    pose0 = np.zeros((1, 4)) if pose0 is None else np.atleast_2d(np.asarray(pose0, float))
+    circle = np.stack(np.broadcast_arrays(*map(np.asarray, motion.circle())), axis=-1)
+    circle = np.atleast_2d(circle.astype(float))
+    n = n_trials or max(truth.n_trials(), len(alpha), len(target_start), len(pose0), len(circle))
+    params = truth.table(n, nominal)
+
+    def per_trial(name, value, width_):
+        try:
+            return np.ascontiguousarray(np.broadcast_to(value, (n, width_)), dtype=float)
+        except ValueError:
+            raise ValueError(f"{name}: expected shape ({width_},) or ({n}, {width_})") from None
+
+    alpha = per_trial("alpha", alpha, 3)
+    target_start = per_trial("target_start", target_start, 3)
+    pose0 = per_trial("pose0", pose0, 4)
+    circle = per_trial("motion", circle, 3)
+    for name, value in (("target_start", target_start), ("pose0", pose0), ("motion", circle)):
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f"{name}: must be finite")
+    t_grid = np.arange(n_steps + 1) * nominal.T
+    table = motion.table(t_grid)
+    table = np.zeros((n_steps + 1, 6)) if table is None else np.ascontiguousarray(table, float)
+
+    q = quantizer
+    tilt_lo, tilt_hi = (-np.inf, np.inf) if q is None or q.tilt_range is None else q.tilt_range
+    tol = np.broadcast_to(np.asarray(tol, dtype=float), (3,))
+    if not np.all(tol > 0):
+        raise ValueError(f"tol: must be > 0, got {tol.tolist()}")
+    real_cfg = np.array(
+        [
+            *nominal.image,
+            q.wheel_step if q else 1.0,
+            q.tilt_step if q else 1.0,
+            q.wheel_max if q and q.wheel_max is not None else np.inf,
+            tilt_lo,
+            tilt_hi,
+            sigma_min,
+            *tol,
+        ]
+    )
+    int_cfg = np.array(
+        [q is not None, MODES[q.mode] if q else 0, bool(q and q.law), WIDTHS[width], rounding],
+        dtype=np.int64,
+    )
+
+    noise = np.broadcast_to(np.asarray(noise, dtype=float), (3,))
+    if np.any(noise < 0) or not np.all(np.isfinite(noise)):
+        raise ValueError(f"noise: must be finite and >= 0, got {noise.tolist()}")
+    if np.any(noise > 0):
+        if seeds is None or len(seeds) != n:
+            raise ValueError(f"seeds: {n} SeedSequences needed for measurement noise")
+        draws = (
+            np.stack([np.random.default_rng(s).standard_normal((n_steps + 1, 3)) for s in seeds])
+            * noise
+        )
+    else:
+        draws = np.zeros((n, 0, 3))
+
+    n_rec = (n_steps // decimate + 1) if record else 0
+    rec = {
+        name: np.full((n, n_rec, d), np.nan)
+        for name, d in (
+            ("error", 3),
+            ("measured", 3),
+            ("pose", 4),
+            ("target", 3),
+            ("command", 3),
+            ("applied", 3),
+        )
+    }
+    final_error = np.empty((n, 3))
+    band = np.empty((n, 3))
+    last_out = np.empty(n, dtype=np.int64)
+    lost_step = np.empty(n, dtype=np.int64)
+    singular = np.empty(n, dtype=np.int64)
+    peak = np.empty((n, 3))
+    k_band = int(np.ceil((1.0 - band_fraction) * n_steps))
+    _closed_loop(
+        n_steps,
+        nominal.T,
+        pose0,
+        target_start,
+        circle,
+        table,
+        params,
+        np.array([nominal.fx, nominal.fy, nominal.W, nominal.dy, nominal.D]),
+        alpha,
+        np.asarray(Xbar, dtype=float),
+        real_cfg,
+        int_cfg,
+        draws,
+        k_band,
+        decimate,
+        rec["error"],
+        rec["measured"],
+        rec["pose"],
+        rec["target"],
+        rec["command"],
+        rec["applied"],
+        final_error,
+        band,
+        last_out,
+        lost_step,
+        singular,
+        peak,
+    )
+    lost = lost_step >= 0
+    converged = ~lost & (last_out < n_steps)
+    band[lost] = np.nan
+    outcomes = Outcomes(
+        final_error=final_error,
+        band=band,
+        converged=converged,
+        t_converge=np.where(converged, (last_out + 1) * nominal.T, np.nan),
+        lost=lost,
+        t_lost=np.where(lost, lost_step * nominal.T, np.nan),
+        singular_stops=singular,
+        peak_command=peak,
+    )
+    return SimulationResult(t=t_grid[::decimate][:n_rec], outcomes=outcomes, **rec)

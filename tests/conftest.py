@@ -1,0 +1,23 @@
+import numpy as np
+import pytest
+
+from robustvt.plant import camera_axes
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20261214)
+
+
+def random_configurations(rng, n, *, dy=5.0):
+    """Random robot poses, tilts and target points in front of the camera."""
+    theta = rng.uniform(-np.pi, np.pi, n)
+    phi = rng.uniform(-0.6, 0.6, n)
+    pose = np.column_stack([rng.uniform(-80, 80, n), rng.uniform(-80, 80, n), theta])
+    axes = camera_axes(theta, phi)
+    Zc = rng.uniform(60, 300, n)
+    Xc = rng.uniform(-0.5, 0.5, n) * Zc
+    Yc = rng.uniform(-0.35, 0.35, n) * Zc
+    centre = np.column_stack([pose[:, 0], np.zeros(n), pose[:, 1]]) + dy * axes[:, 1]
+    P = centre + Xc[:, None] * axes[:, 0] + Yc[:, None] * axes[:, 1] + Zc[:, None] * axes[:, 2]
+    return pose, phi, P
