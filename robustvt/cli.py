@@ -133,6 +133,81 @@ def reproduce(
     typer.echo(f"summary: {path}")
 
 
+def _gains(text: str | None):
+    """--gains: a named set or three comma-separated numbers."""
+    if text is None:
+        return None
+    if text in ("paper_small", "paper_large"):
+        return text
+    try:
+        values = [float(x) for x in text.split(",")]
+    except ValueError:
+        raise UserError(f"--gains: expected A1,A2,A3 or a named set, got {text!r}") from None
+    if len(values) != 3:
+        raise UserError(f"--gains: expected three values, got {len(values)}")
+    return values
+
+
+def _progress(label: str):
+    from tqdm import tqdm
+
+    return tqdm(total=0, desc=label, unit="", file=sys.stderr, disable=None, leave=False)
+
+
+@app.command()
+def cm(
+    study: Annotated[Path, typer.Argument(help="Study file (TOML).")],
+    gains: Annotated[str | None, typer.Option(help="A1,A2,A3 or a named set.")] = None,
+    samples: Annotated[int | None, typer.Option(help="I.i.d. samples (default: study).")] = None,
+    seed: Annotated[int | None, typer.Option(help="Seed (default: study).")] = None,
+    eps: Annotated[float | None, typer.Option(help="Certificate eps.")] = None,
+    beta: Annotated[float | None, typer.Option(help="Certificate beta.")] = None,
+    json_: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    out: Annotated[Path | None, typer.Option(help="Write cm.json and cm.png here.")] = None,
+):
+    """Robustness constants C_M, C_M^sym and C_N of a study, with certificate and worst case."""
+    import json
+
+    from .io import provenance, write_json
+    from .robustness import analyse
+    from .studies import load_study
+
+    spec = load_study(study)
+    with _progress("cm") as bar:
+        report, values = analyse(
+            spec,
+            alpha=_gains(gains),
+            samples=samples,
+            seed=seed,
+            eps=eps,
+            beta=beta,
+            progress=bar,
+        )
+    report["provenance"] = provenance(study_text=spec.text)
+    if out is not None:
+        from .plots import plot_ratio_distribution, save
+
+        save(plot_ratio_distribution(values, report), out / "cm.png")
+        write_json(out / "cm.json", report)
+    if json_:
+        typer.echo(json.dumps(report))
+        return
+    v = report["verdict"]
+    typer.echo(f"study {report['study']}, gains {report['gains']}, {report['samples']} samples")
+    typer.echo(
+        f"  C_M      {report['C_M']:.6g}  (sampled {report['C_M_sampled']:.6g}, "
+        f"refinement +{100 * (report['refinement_gain'] or 0):.1f}%)"
+    )
+    typer.echo(f"  C_M^sym  {report['C_M_sym']:.6g}  (sampled {report['C_M_sym_sampled']:.6g})")
+    typer.echo(f"  C_N      {report['C_N']:.6g}  (sampled {report['C_N_sampled']:.6g})")
+    evt = report["evt_estimate"].get("estimate")
+    typer.echo(f"  extreme-value estimate {'none' if evt is None else f'{evt:.6g}'} (not a bound)")
+    typer.echo(f"  certificate: {report['certificate']['statement']}")
+    typer.echo(f"  verdict: {v['statement']}")
+    if out is not None:
+        typer.echo(f"written: {out / 'cm.json'}, {out / 'cm.png'}")
+
+
 @app.command()
 def version():
     """Print the version of robustvt."""

@@ -25,6 +25,7 @@ __all__ = [
     "advance",
     "camera_axes",
     "project",
+    "unproject",
 ]
 
 WIDTHS = {"ideal": 0, "cylinder": 1}
@@ -178,6 +179,23 @@ def project(P, pose, phi, *, fx, fy, W, dy, width="ideal"):
             WIDTHS[width],
         )
     return np.stack(np.broadcast_arrays(xi, yi, dx), axis=-1), Zc
+
+
+def unproject(X, pose, phi, *, fx, fy, W, dy):
+    """The target centre that images at X (ideal width): the inverse of :func:`project`.
+
+    Parameters as for :func:`project`; returns the world point, shape (..., 3), cm.
+    """
+    X = np.asarray(X, dtype=float)
+    pose = np.asarray(pose, dtype=float)
+    axes = camera_axes(pose[..., 2], phi)
+    Zc = fx * W / X[..., 2]
+    ray = (X[..., 0] / fx)[..., None] * axes[..., 0, :] + (X[..., 1] / fy)[..., None] * axes[
+        ..., 1, :
+    ]
+    ground = np.stack([pose[..., 0], np.zeros_like(pose[..., 0]), pose[..., 1]], axis=-1)
+    centre = ground + np.asarray(dy)[..., None] * axes[..., 1, :]
+    return centre + Zc[..., None] * (ray + axes[..., 2, :])
 
 
 def advance(pose, u, T):

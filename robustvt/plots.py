@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt
 
 from .io import atomic_path
 
-__all__ = ["plot_errors_and_commands", "plot_tracking", "save"]
+__all__ = ["plot_errors_and_commands", "plot_ratio_distribution", "plot_tracking", "save"]
 
 ERROR_LABELS = ("$x_e$", "$y_e$", "$d_e$")
 COLOURS = ("tab:blue", "tab:orange", "tab:green")
@@ -105,5 +105,27 @@ def plot_tracking(result, title, unquantized=None):
                 label=ERROR_LABELS[j] + " (unquantized)",
             )
         ax_e.legend(ncol=2, fontsize="small")
+    fig.tight_layout()
+    return fig
+
+
+def plot_ratio_distribution(values, report):
+    """Histogram of Xe' M Xe / |Xe|^2 over the samples, with the constants marked."""
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    ax.hist(values, bins=200, color="0.6", log=True, label=f"{len(values)} samples")
+    marks = [
+        (report["C_M_sampled"], "tab:blue", "--", "sampled maximum"),
+        (report["C_M"], "tab:red", "-", "C_M (refined)"),
+        (report["verdict"]["alpha_min"], "tab:green", "-.", r"$\alpha_{min}$"),
+    ]
+    evt = report["evt_estimate"].get("estimate")
+    if evt is not None:
+        marks.append((evt, "tab:purple", ":", "extreme-value estimate"))
+    for x, colour, style, label in marks:
+        ax.axvline(x, color=colour, ls=style, label=f"{label} = {x:.4g}")
+    ax.set_xlabel(r"$X_e^T M X_e / |X_e|^2$ (1/s)")
+    ax.set_ylabel("samples per bin")
+    ax.set_title(f"{report['study']}: gains {', '.join(f'{g:.4g}' for g in report['gains'])}")
+    ax.legend(fontsize="small")
     fig.tight_layout()
     return fig

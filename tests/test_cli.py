@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -51,3 +52,70 @@ def test_bad_input_is_one_line_with_exit_code_2(tmp_path, args, field):
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and field in lines[0] and "Traceback" not in run.stderr
     assert (tmp_path / "summary.json").read_text() == "{}"  # nothing lost
+
+
+STUDY = str(Path(__file__).parent.parent / "studies" / "paper_static.toml")
+
+
+def test_cm_json_and_out(tmp_path):
+    run = robustvt("cm", STUDY, "--samples", "3000", "--json", "--out", str(tmp_path))
+    assert run.returncode == 0, run.stderr
+    report = json.loads(run.stdout)
+    for key in (
+        "C_M",
+        "C_M_sampled",
+        "C_M_sym",
+        "C_N",
+        "samples",
+        "evt_estimate",
+        "margin",
+        "verdict",
+        "ultimate_bound",
+    ):
+        assert key in report
+    assert set(report["certificate"]) >= {"eps", "beta"}
+    assert set(report["worst_case"]) >= {"parameters", "state"}
+    assert report["samples"] == 3000 and report["C_M"] >= report["C_M_sampled"]
+    assert json.loads((tmp_path / "cm.json").read_text())["C_M"] == report["C_M"]
+    assert (tmp_path / "cm.png").read_bytes()[:4] == b"\x89PNG"
+    assert "paper_static" in report["provenance"]["study_text"]
+
+
+def test_cm_gains_override_scales_C_M_for_a_static_target():
+    def C_M(*extra):
+        run = robustvt("cm", STUDY, "--samples", "2000", "--json", *extra)
+        assert run.returncode == 0, run.stderr
+        return json.loads(run.stdout)
+
+    base, doubled = C_M(), C_M("--gains", "0.15625,0.75,0.125")
+    assert doubled["gains"] == [0.15625, 0.75, 0.125]
+    assert doubled["C_M_sampled"] == pytest.approx(2 * base["C_M_sampled"], rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    "text, field",
+    [
+        ("[nominal]\nzoom = 1.0\n", "nominal.zoom"),
+        ("[nominal]\nW = -12.0\n", "nominal.W"),
+        ("[region]\nradius = 10.0\nphi = [0.3, -0.3]\n", "region.phi"),
+        ("[nominal]\nfy = nan\n", "nominal.fy"),
+        ("[uncertainty]\nfx = { rel = 1.5 }\n", "fx.rel"),
+        ("[gains]\nalpha = [0.1, 0.0, 0.1]\n", "gains.alpha"),
+    ],
+)
+def test_cm_bad_study_is_one_line_with_exit_code_2(tmp_path, text, field):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    run = robustvt("cm", str(path), "--samples", "100")
+    assert run.returncode == 2
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0] and "Traceback" not in run.stderr
+
+
+@pytest.mark.parametrize(
+    "args, field",
+    [(["--gains", "1,2"], "--gains"), (["--samples", "3"], "samples"), (["--eps", "2"], "eps")],
+)
+def test_cm_bad_options(args, field):
+    run = robustvt("cm", STUDY, *args)
+    assert run.returncode == 2 and field in run.stderr and "Traceback" not in run.stderr

@@ -1,0 +1,690 @@
+"""The deficit Delta, the robustness constants C_M and C_N, and their certificates.
+
+For a sample s (true parameters, true state, what the controller measured),
+
+    Delta = Xe' diag(alpha) Xe - Xe' (A X + B u + C)       (true A, B, C)
+
+so that V' = -Xe' diag(alpha) Xe + Delta (MODEL.md section 5). It splits
+exactly into Xe' M Xe + c' Xe with, for E = I - B B^^-1 and the measurement
+error dX = X^ - X,
+
+    M = (A - A^) + E K,
+    c = -[(A - A^) Xbar + (C - C^) + E (A^ Xbar + C^) - (I - E) K dX].
+
+(MODEL.md states the split for model errors alone, dX = 0; the last term
+extends it to the width-measurement error.) Both are affine in alpha:
+M = M0 + E diag(alpha), c = c0 + (I - E) diag(alpha) dX.
+
+C_M is the supremum of Xe' M Xe / |Xe|^2, which is Delta / |Xe|^2 wherever
+c = 0; C_M^sym of lambda_max(sym M); C_N of |c|. Sampled maxima are lower
+bounds of the suprema; the local search from the worst samples raises them.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from scipy.optimize import differential_evolution, minimize
+from scipy.stats import genextreme
+
+from .control import control
+from .model import interaction, interaction_entries
+from .parameters import Nominal
+from .uncertainty import Samples, Space, child_seed
+
+__all__ = [
+    "DeficitTerms",
+    "analyse",
+    "deficit",
+    "deficit_terms",
+    "estimate",
+    "evt_estimate",
+    "order_statistic_eps",
+    "samples_needed",
+    "scenario_eps",
+    "verdict",
+    "worst_case",
+]
+
+KINDS = ("ratio", "sym", "c_norm")
+
+
+def true_model(samples: Samples, nominal: Nominal):
+    """True A, B, C at the samples' true states, with the direct perturbations.
+
+    The robot takes wheel speeds made with the nominal wheel base, so its
+    turn rate is w D^ / D: the true B acts on (v, w D^ / D, w_t).
+    """
+    A, B, C = interaction(
+        samples.X,
+        samples.phi,
+        samples.theta,
+        samples.V,
+        fx=samples.fx,
+        fy=samples.fy,
+        W=samples.W,
+        dy=samples.dy,
+    )
+    A = A.copy()
+    A[:, 0, 0] += samples.dA[:, 0]
+    A[:, 2, 2] += samples.dA[:, 0]
+    A[:, 1, 1] += samples.dA[:, 1]
+    B = B * (1 + samples.dB_rel) + samples.dB_abs
+    B[:, :, 1] *= (nominal.D / samples.D)[:, None]
+    return A, B, C + samples.dC
+
+
+def model_hat(samples: Samples, nominal: Nominal):
+    """The controller's A^, B^, C^: nominal parameters, measured state, estimates."""
+    V_hat = samples.V * (1 + samples.velocity_rel) + samples.velocity_abs
+    return interaction(
+        samples.measured,
+        samples.phi + samples.tilt_bias,
+        samples.theta + samples.heading_bias,
+        V_hat,
+        fx=nominal.fx,
+        fy=nominal.fy,
+        W=nominal.W,
+        dy=nominal.dy,
+    )
+
+
+def deficit(samples: Samples, alpha, nominal: Nominal, xbar) -> np.ndarray:
+    """Delta computed directly from the true rates under the controller's command.
+
+    Returns shape (n,).
+    """
+    alpha = np.asarray(alpha, dtype=float)
+    V_hat = samples.V * (1 + samples.velocity_rel) + samples.velocity_abs
+    u, _ = control(
+        samples.measured,
+        samples.phi + samples.tilt_bias,
+        samples.theta + samples.heading_bias,
+        V_hat,
+        alpha,
+        fx=nominal.fx,
+        fy=nominal.fy,
+        W=nominal.W,
+        dy=nominal.dy,
+        Xbar=xbar,
+        sigma_min=0.0,
+    )
+    A, B, C = true_model(samples, nominal)
+    rate = np.einsum("nij,nj->ni", A, samples.X) + np.einsum("nij,nj->ni", B, u) + C
+    Xe = xbar - samples.X
+    return np.einsum("ni,ni->n", Xe, alpha * Xe) - np.einsum("ni,ni->n", Xe, rate)
+
+
+@dataclass
+class DeficitTerms:
+    """Delta = Xe' M Xe + c' Xe per sample, with M and c affine in the gains.
+
+    Attributes
+    ----------
+    Xe : (n, 3) true error Xbar - X, px.
+    M0, E : (n, 3, 3); M(alpha) = M0 + E diag(alpha).
+    c0 : (n, 3); c(alpha) = c0 + (I - E) diag(alpha) dX.
+    dX : (n, 3) measurement error X^ - X, px.
+    """
+
+    Xe: np.ndarray
+    M0: np.ndarray
+    E: np.ndarray
+    c0: np.ndarray
+    dX: np.ndarray
+
+    def M(self, alpha) -> np.ndarray:
+        return self.M0 + self.E * np.asarray(alpha, dtype=float)[..., None, :]
+
+    def c(self, alpha) -> np.ndarray:
+        alpha = np.asarray(alpha, dtype=float)
+        return self.c0 + self.dX * alpha - np.einsum("nij,nj->ni", self.E, alpha * self.dX)
+
+    def quadratic_coefficients(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q0, g) with Xe' M(alpha) Xe = q0 + g . alpha; shapes (n,), (n, 3)."""
+        q0 = np.einsum("ni,nij,nj->n", self.Xe, self.M0, self.Xe)
+        g = np.einsum("ni,nij->nj", self.Xe, self.E) * self.Xe
+        return q0, g
+
+    def quadratic(self, alpha) -> np.ndarray:
+        q0, g = self.quadratic_coefficients()
+        return q0 + g @ np.asarray(alpha, dtype=float)
+
+    def deficit(self, alpha) -> np.ndarray:
+        return self.quadratic(alpha) + np.einsum("ni,ni->n", self.c(alpha), self.Xe)
+
+    def ratio(self, alpha) -> np.ndarray:
+        """Xe' M Xe / |Xe|^2, whose supremum is C_M."""
+        return self.quadratic(alpha) / np.einsum("ni,ni->n", self.Xe, self.Xe)
+
+    def sym(self, alpha) -> np.ndarray:
+        """lambda_max(sym M), whose supremum is C_M^sym."""
+        return _sym_lambda_max(self.M(alpha))
+
+    def c_norm(self, alpha) -> np.ndarray:
+        """|c|, whose supremum is C_N."""
+        return np.linalg.norm(self.c(alpha), axis=-1)
+
+
+def deficit_terms(samples: Samples, nominal: Nominal, xbar) -> DeficitTerms:
+    """The split of Delta into M and c for a batch of samples (compiled, parallel)."""
+    n = len(samples)
+    out = {k: np.empty((n, 3, 3)) for k in ("M0", "E")} | {
+        k: np.empty((n, 3)) for k in ("Xe", "c0", "dX")
+    }
+    _terms_kernel(
+        samples.X,
+        samples.phi,
+        samples.theta,
+        samples.V,
+        np.column_stack(
+            [
+                samples.fx,
+                samples.fy,
+                samples.W,
+                samples.dy,
+                samples.D,
+                samples.tilt_bias,
+                samples.heading_bias,
+                samples.width_rel,
+                samples.width_abs,
+            ]
+        ),
+        samples.velocity_rel,
+        samples.velocity_abs,
+        samples.dA,
+        samples.dB_rel,
+        samples.dB_abs,
+        samples.dC,
+        np.array([nominal.fx, nominal.fy, nominal.W, nominal.dy, nominal.D]),
+        np.asarray(xbar, dtype=float),
+        out["Xe"],
+        out["M0"],
+        out["E"],
+        out["c0"],
+        out["dX"],
+    )
+    return DeficitTerms(**out)
+
+
+@numba.njit(parallel=True, cache=True, error_model="numpy")
+def _terms_kernel(X, phi, theta, V, p, vrel, vabs, dA, dBr, dBa, dC, nom, xbar, Xe, M0, E, c0, dX):
+    # No allocation in the loop: M0[k] and E[k] serve as scratch for B, B^^-1.
+    for k in numba.prange(X.shape[0]):
+        x, y, d = X[k, 0], X[k, 1], X[k, 2]
+        e = interaction_entries(
+            x, y, d, phi[k], theta[k], V[k, 0], V[k, 1], V[k, 2], p[k, 0], p[k, 1], p[k, 2], p[k, 3]
+        )
+        dm = d * (1.0 + p[k, 7]) + p[k, 8]
+        h = interaction_entries(
+            x,
+            y,
+            dm,
+            phi[k] + p[k, 5],
+            theta[k] + p[k, 6],
+            V[k, 0] * (1.0 + vrel[k, 0]) + vabs[k, 0],
+            V[k, 1] * (1.0 + vrel[k, 1]) + vabs[k, 1],
+            V[k, 2] * (1.0 + vrel[k, 2]) + vabs[k, 2],
+            nom[0],
+            nom[1],
+            nom[2],
+            nom[3],
+        )
+        a = (e[0] + dA[k, 0], e[1] + dA[k, 1], e[0] + dA[k, 0])
+        C = (e[11] + dC[k, 0], e[12] + dC[k, 1], dC[k, 2])
+        ah = (h[0], h[1], h[0])
+        Ch = (h[11], h[12], 0.0)
+        dx = (0.0, 0.0, dm - d)
+        for i in range(3):
+            for j in range(3):
+                M0[k, i, j] = e[2 + 3 * i + j] * (1.0 + dBr[k, i, j]) + dBa[k, i, j]
+            M0[k, i, 1] *= nom[4] / p[k, 4]  # wheel speeds made with the nominal D
+        # B^^-1 by the adjugate
+        h11, h12, h13, h21, h22, h23, h31, h32, h33 = h[2:11]
+        det = (
+            h11 * (h22 * h33 - h23 * h32)
+            - h12 * (h21 * h33 - h23 * h31)
+            + h13 * (h21 * h32 - h22 * h31)
+        )
+        E[k, 0, 0], E[k, 0, 1], E[k, 0, 2] = (
+            h22 * h33 - h23 * h32,
+            h13 * h32 - h12 * h33,
+            h12 * h23 - h13 * h22,
+        )
+        E[k, 1, 0], E[k, 1, 1], E[k, 1, 2] = (
+            h23 * h31 - h21 * h33,
+            h11 * h33 - h13 * h31,
+            h13 * h21 - h11 * h23,
+        )
+        E[k, 2, 0], E[k, 2, 1], E[k, 2, 2] = (
+            h21 * h32 - h22 * h31,
+            h12 * h31 - h11 * h32,
+            h11 * h22 - h12 * h21,
+        )
+        # E = I - B B^^-1, row by row into M0[k] (row i of B is not needed afterwards)
+        for i in range(3):
+            r0 = (
+                M0[k, i, 0] * E[k, 0, 0] + M0[k, i, 1] * E[k, 1, 0] + M0[k, i, 2] * E[k, 2, 0]
+            ) / det
+            r1 = (
+                M0[k, i, 0] * E[k, 0, 1] + M0[k, i, 1] * E[k, 1, 1] + M0[k, i, 2] * E[k, 2, 1]
+            ) / det
+            r2 = (
+                M0[k, i, 0] * E[k, 0, 2] + M0[k, i, 1] * E[k, 1, 2] + M0[k, i, 2] * E[k, 2, 2]
+            ) / det
+            M0[k, i, 0], M0[k, i, 1], M0[k, i, 2] = -r0, -r1, -r2
+            M0[k, i, i] += 1.0
+        for i in range(3):
+            Xe[k, i] = xbar[i] - X[k, i]
+            dX[k, i] = dx[i]
+            Ed = 0.0
+            Ea = 0.0
+            for j in range(3):
+                E[k, i, j] = M0[k, i, j]
+                M0[k, i, j] *= ah[j]
+                Ed += E[k, i, j] * (ah[j] * xbar[j] + Ch[j])
+                Ea += E[k, i, j] * ah[j] * dx[j]
+            M0[k, i, i] += a[i] - ah[i]
+            c0[k, i] = -((a[i] - ah[i]) * xbar[i] + C[i] - Ch[i] + Ed) + ah[i] * dx[i] - Ea
+
+
+@numba.njit(parallel=True, cache=True, error_model="numpy")
+def _sym_lambda_max(M):
+    """Largest eigenvalue of sym(M) per 3 x 3 matrix, in closed form (Smith 1961)."""
+    out = np.empty(M.shape[0])
+    for k in numba.prange(M.shape[0]):
+        a00, a11, a22 = M[k, 0, 0], M[k, 1, 1], M[k, 2, 2]
+        a01 = 0.5 * (M[k, 0, 1] + M[k, 1, 0])
+        a02 = 0.5 * (M[k, 0, 2] + M[k, 2, 0])
+        a12 = 0.5 * (M[k, 1, 2] + M[k, 2, 1])
+        p1 = a01 * a01 + a02 * a02 + a12 * a12
+        q = (a00 + a11 + a22) / 3.0
+        p2 = (a00 - q) ** 2 + (a11 - q) ** 2 + (a22 - q) ** 2 + 2.0 * p1
+        if p2 == 0.0:
+            out[k] = q
+            continue
+        p = np.sqrt(p2 / 6.0)
+        b00, b11, b22 = (a00 - q) / p, (a11 - q) / p, (a22 - q) / p
+        b01, b02, b12 = a01 / p, a02 / p, a12 / p
+        r = 0.5 * (
+            b00 * (b11 * b22 - b12 * b12)
+            - b01 * (b01 * b22 - b12 * b02)
+            + b02 * (b01 * b12 - b11 * b02)
+        )
+        r = min(max(r, -1.0), 1.0)
+        out[k] = q + 2.0 * p * np.cos(np.arccos(r) / 3.0)
+    return out
+
+
+# --- certificates ------------------------------------------------------------
+
+
+def order_statistic_eps(n: int, beta: float) -> float:
+    """The eps that the maximum of n i.i.d. samples guarantees at confidence 1 - beta.
+
+    With probability at least 1 - beta, a fresh sample exceeds the empirical
+    maximum with probability at most eps = 1 - beta^(1/n) (MODEL.md section 9).
+    """
+    return -math.expm1(math.log(beta) / n)
+
+
+def samples_needed(eps: float, beta: float) -> int:
+    """Least N with (1 - eps)^N <= beta: N >= ln(1/beta) / ln(1/(1 - eps))."""
+    return math.ceil(math.log(beta) / math.log1p(-eps) - 1e-12)
+
+
+def scenario_eps(n: int, d: int, beta: float) -> float:
+    """Least eps with sum_{i<d} binom(n, i) eps^i (1-eps)^(n-i) <= beta (Campi-Garatti)."""
+    from scipy.optimize import brentq
+    from scipy.stats import binom
+
+    if n < d:
+        return 1.0
+    return brentq(lambda e: binom.cdf(d - 1, n, e) - beta, 1e-15, 1 - 1e-15, xtol=1e-14)
+
+
+def evt_estimate(values, blocks: int = 200) -> dict:
+    """Extreme-value estimate of the supremum from block maxima (a GEV fit).
+
+    A negative GEV shape (scipy's c > 0, reverse Weibull) has a finite upper
+    endpoint, loc + scale / c: an *estimate* of the supremum, never a bound.
+    """
+    values = np.asarray(values, dtype=float)
+    size = len(values) // blocks
+    if size < 1:
+        return {"estimate": None, "note": "too few samples for the block maxima"}
+    maxima = values[: size * blocks].reshape(blocks, size).max(axis=1)
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")
+        c, loc, scale = genextreme.fit(maxima)
+    endpoint = loc + scale / c if c > 0 else None
+    return {
+        "estimate": None if endpoint is None else float(endpoint),
+        "shape_c": float(c),
+        "blocks": blocks,
+        "block_size": size,
+        "label": "extreme-value estimate of the supremum (GEV of block maxima), not a bound",
+    }
+
+
+# --- the constants ----------------------------------------------------------
+
+
+def _values(space: Space, U, alpha, kind):
+    samples = space.decode(U)
+    ok = space.valid(samples)
+    terms = deficit_terms(samples, space.nominal, space.xbar)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        values = getattr(terms, kind)(alpha)
+    ok &= np.isfinite(values) & (np.einsum("ni,ni->n", terms.Xe, terms.Xe) > 1e-12)
+    return np.where(ok, values, -np.inf)
+
+
+def _local_max(space: Space, u0, alpha, kind, h=1e-6, maxiter=200):
+    """Maximise one kind of value over the cube from u0 (L-BFGS-B, batched FD gradient).
+
+    The objective is scaled by its start value, so that the search does not
+    depend on the scale of the gains; the best valid point seen is returned.
+    """
+    d = space.dim
+    eye = np.eye(d)
+    f_start = _values(space, np.atleast_2d(u0), alpha, kind)[0]
+    scale = abs(f_start) if np.isfinite(f_start) and f_start != 0 else 1.0
+    best = [f_start, np.asarray(u0, dtype=float)]
+
+    def fun(u):
+        U = np.vstack([u, np.clip(u + h * eye, 0, 1), np.clip(u - h * eye, 0, 1)])
+        v = _values(space, U, alpha, kind) / scale
+        f0, fp, fm = v[0], v[1 : d + 1], v[d + 1 :]
+        if not np.isfinite(f0):
+            return 1e6, np.zeros(d)
+        if f0 * scale > best[0]:
+            best[:] = [f0 * scale, u.copy()]
+        step_p = np.clip(u + h, 0, 1) - u
+        step_m = u - np.clip(u - h, 0, 1)
+        both = np.isfinite(fp) & np.isfinite(fm) & (step_p + step_m > 0)
+        grad = np.zeros(d)
+        grad[both] = (fp[both] - fm[both]) / (step_p + step_m)[both]
+        one = np.isfinite(fp) & ~both & (step_p > 0)
+        grad[one] = (fp[one] - f0) / step_p[one]
+        other = np.isfinite(fm) & ~both & ~one & (step_m > 0)
+        grad[other] = (f0 - fm[other]) / step_m[other]
+        return -f0, -grad
+
+    minimize(
+        fun,
+        u0,
+        jac=True,
+        method="L-BFGS-B",
+        bounds=[(0, 1)] * d,
+        options={"maxiter": maxiter, "ftol": 1e-13, "gtol": 1e-10},
+    )
+    return best[1], best[0]
+
+
+def _global_max(space: Space, starts, alpha, kind, seed, maxiter=150):
+    """Differential evolution over the cube, its population seeded with the worst samples."""
+    d = space.dim
+    rng = np.random.default_rng(seed)
+    size = max(15 * d, len(starts))
+    population = np.vstack([starts, rng.random((size - len(starts), d))])
+    f_scale = np.abs(_values(space, starts[:1], alpha, kind)[0]) or 1.0
+
+    def energies(U):
+        v = _values(space, U.T, alpha, kind)
+        return np.where(np.isfinite(v), -v / f_scale, 1e6)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # DE warns when it stops at maxiter
+        res = differential_evolution(
+            energies,
+            [(0, 1)] * d,
+            init=population,
+            maxiter=maxiter,
+            tol=1e-9,
+            polish=False,
+            vectorized=True,
+            updating="deferred",
+            rng=rng,
+        )
+    return res.x
+
+
+@dataclass
+class Estimate:
+    """Sampled and refined suprema of the three kinds, and where they are."""
+
+    sampled: dict  # kind -> sampled maximum
+    refined: dict  # kind -> best value found (>= sampled)
+    worst_u: dict  # kind -> cube point of the best value
+    values: dict  # kind -> the sampled values, for plots and the EVT fit
+
+
+def estimate(
+    space: Space, samples: Samples, alpha, *, starts: int = 8, seed=0, progress=None
+) -> Estimate:
+    """Sampled maxima of ratio, lambda_max(sym M) and |c|, then worst-case search.
+
+    For each kind: differential evolution over the cube, its population seeded
+    with the worst samples, then local maximisation (L-BFGS-B) from its result
+    and from the ``starts`` worst samples. Every point a search ends at is a
+    candidate for every kind (lambda_max of sym M is never under the ratio at
+    the same point).
+
+    Parameters
+    ----------
+    space : Space
+    samples : Samples
+        Valid i.i.d. samples of ``space``.
+    alpha : array_like, shape (3,)
+        Gains, 1/s.
+    starts : int
+        Local searches per kind, from the worst samples.
+    seed : int or SeedSequence
+        Seed of the differential evolution.
+    progress : callable, optional
+        Called once after each local search.
+    """
+    alpha = np.asarray(alpha, dtype=float)
+    terms = deficit_terms(samples, space.nominal, space.xbar)
+    values = {kind: getattr(terms, kind)(alpha) for kind in KINDS}
+    seeds = [child_seed(seed, i) for i in range(len(KINDS))]
+    candidates = []
+    for kind, kind_seed in zip(KINDS, seeds, strict=True):
+        order = np.argsort(values[kind])[::-1]
+        candidates.append(samples.u[order[0]])
+        if kind == "c_norm" and values[kind][order[0]] == 0.0:
+            continue  # c vanishes identically (no velocity or width error)
+        top = samples.u[order[: max(starts, 1)]]
+        found = _global_max(space, top, alpha, kind, kind_seed)
+        for u0 in [found, *top]:
+            candidates.append(_local_max(space, u0, alpha, kind)[0])
+            if progress is not None:
+                progress()
+    candidates = np.array(candidates)
+    sampled, refined, worst_u = {}, {}, {}
+    for kind in KINDS:
+        found = _values(space, candidates, alpha, kind)
+        best = int(np.argmax(found))
+        sampled[kind] = float(values[kind].max())
+        refined[kind] = max(float(found[best]), sampled[kind])
+        worst_u[kind] = candidates[best]
+    return Estimate(sampled, refined, worst_u, values)
+
+
+def local_searches(study_starts: int, kinds=KINDS) -> int:
+    """How many local searches :func:`estimate` runs (for progress bars)."""
+    return (study_starts + 1) * len(kinds)
+
+
+# --- the analysis of a study -------------------------------------------------
+
+
+def worst_case(space: Space, u, alpha) -> dict:
+    """A sample as a user would feed it back into a simulation (like robstab's wcu).
+
+    Returns ``parameters`` (the true values, as for TrueParameters, plus any
+    direct perturbations), ``state`` (true X, tilt, heading, target velocity,
+    Xe, Delta) and ``simulation`` (``pose0`` and ``target_start`` placing the
+    3-D world so that the plant's image is that state).
+    """
+    from .plant import unproject
+
+    s = space.decode(np.atleast_2d(u))
+    terms = deficit_terms(s, space.nominal, space.xbar)
+    first = s.take(slice(0, 1))
+    params = {
+        name: np.asarray(getattr(first, name))[0].tolist()
+        for name in (
+            "fx",
+            "fy",
+            "W",
+            "dy",
+            "D",
+            "tilt_bias",
+            "heading_bias",
+            "velocity_rel",
+            "velocity_abs",
+            "width_rel",
+            "width_abs",
+        )
+    }
+    if first.has_direct:
+        for name in ("dA", "dB_rel", "dB_abs", "dC"):
+            params[name] = np.asarray(getattr(first, name))[0].tolist()
+    pose0 = [0.0, 0.0, float(s.theta[0]), float(s.phi[0])]
+    target = unproject(s.X[0], pose0[:3], s.phi[0], fx=s.fx[0], fy=s.fy[0], W=s.W[0], dy=s.dy[0])
+    return {
+        "parameters": params,
+        "state": {
+            "X": s.X[0].tolist(),
+            "phi": float(s.phi[0]),
+            "theta": float(s.theta[0]),
+            "V": s.V[0].tolist(),
+            "Xe": terms.Xe[0].tolist(),
+            "delta": float(terms.deficit(alpha)[0]),
+            "ratio": float(terms.ratio(alpha)[0]),
+        },
+        "simulation": {"pose0": pose0, "target_start": target.tolist()},
+    }
+
+
+def verdict(alpha, C_M: float, C_N: float) -> dict:
+    """Theorem 1 for gains alpha: margin alpha_min / C_M and the ultimate bound."""
+    alpha_min = float(np.min(alpha))
+    holds = alpha_min > C_M
+    margin = alpha_min / C_M if C_M > 0 else None
+    bound = C_N / (alpha_min - C_M) if holds and C_N > 0 else (0.0 if holds else None)
+    if not holds:
+        text = (
+            f"not certified: alpha_min = {alpha_min:.4g} <= C_M = {C_M:.4g}; the bound "
+            "V' < 0 fails at the worst case found"
+        )
+    elif C_N > 0:
+        text = (
+            f"ultimately bounded: alpha_min = {alpha_min:.4g} > C_M = {C_M:.4g}, and with "
+            f"C_N = {C_N:.4g} > 0 |Xe| is driven to at most C_N / (alpha_min - C_M) = "
+            f"{bound:.4g} px (no asymptotic convergence claimed)"
+        )
+    else:
+        text = (
+            f"Theorem 1 holds: alpha_min = {alpha_min:.4g} > C_M = {C_M:.4g} "
+            f"(margin {margin:.3g}) and C_N = 0: V' < 0 on the region"
+            if margin is not None
+            else "Theorem 1 holds: C_M <= 0 and C_N = 0"
+        )
+    return {
+        "holds": bool(holds),
+        "alpha_min": alpha_min,
+        "margin": margin,
+        "ultimate_bound": bound,
+        "statement": text,
+    }
+
+
+def analyse(study, *, alpha=None, samples=None, seed=None, eps=None, beta=None, progress=None):
+    """C_M, C_M^sym and C_N of a study for its gains, with certificate and worst case.
+
+    Parameters
+    ----------
+    study : Study
+    alpha : array_like, shape (3,), optional
+        Gains overriding the study's, 1/s.
+    samples, seed : int, optional
+        Override ``analysis.samples`` and the study's seed.
+    eps, beta : float, optional
+        Override ``analysis.eps`` and ``analysis.beta``.
+    progress : tqdm-like, optional
+        Anything with ``update(n)`` and a writable ``total``.
+
+    Returns
+    -------
+    dict
+        JSON-ready; see the keys below and ``robustvt cm --help``.
+    values : ndarray
+        The sampled ratios Xe' M Xe / |Xe|^2.
+    """
+    from . import parameters
+
+    a = study.analysis
+    alpha = study.gains.values() if alpha is None else parameters.gains(alpha)
+    n = a.samples if samples is None else int(samples)
+    seed = study.seed if seed is None else int(seed)
+    eps = a.eps if eps is None else float(eps)
+    beta = a.beta if beta is None else float(beta)
+    if n < 10:
+        raise ValueError(f"samples: need at least 10, got {n}")
+    for name, value in (("eps", eps), ("beta", beta)):
+        if not 0 < value < 1:
+            raise ValueError(f"{name}: must be in (0, 1), got {value}")
+    space = Space(study)
+    if progress is not None:
+        progress.total = n + local_searches(a.starts)
+    tick = None if progress is None else progress.update
+    drawn = space.draw(n, child_seed(seed, 0), progress=tick)
+    est = estimate(
+        space,
+        drawn,
+        alpha,
+        starts=a.starts,
+        seed=child_seed(seed, 1),
+        progress=None if tick is None else lambda: tick(1),
+    )
+    C_M, C_N = est.refined["ratio"], est.refined["c_norm"]
+    report = {
+        "study": study.name,
+        "gains": [float(x) for x in alpha],
+        "samples": n,
+        "seed": seed,
+        "dimension": space.dim,
+        "coordinates": space.names,
+        "C_M": C_M,
+        "C_M_sampled": est.sampled["ratio"],
+        "C_M_sym": est.refined["sym"],
+        "C_M_sym_sampled": est.sampled["sym"],
+        "C_N": C_N,
+        "C_N_sampled": est.sampled["c_norm"],
+        "refinement_gain": C_M / est.sampled["ratio"] - 1 if est.sampled["ratio"] > 0 else None,
+        "certificate": {
+            "eps": order_statistic_eps(n, beta),
+            "beta": beta,
+            "requested_eps": eps,
+            "samples_needed": samples_needed(eps, beta),
+            "statement": (
+                f"with confidence {1 - beta:g}, a fresh sample's ratio exceeds C_M_sampled with "
+                f"probability at most {order_statistic_eps(n, beta):.3g} (order statistic of "
+                f"{n} i.i.d. samples); C_M (refined) is the best value found, a lower bound "
+                "of the true supremum"
+            ),
+        },
+        "worst_case": worst_case(space, est.worst_u["ratio"], alpha),
+        "worst_case_C_N": worst_case(space, est.worst_u["c_norm"], alpha) if C_N > 0 else None,
+        "evt_estimate": evt_estimate(est.values["ratio"], a.blocks),
+    }
+    v = verdict(alpha, C_M, C_N)
+    report |= {"margin": v["margin"], "verdict": v, "ultimate_bound": v["ultimate_bound"]}
+    return report, est.values["ratio"]

@@ -1,0 +1,379 @@
+"""Study files: TOML, validated on load (unknown keys and bad values rejected).
+
+A study says what the controller believes (``nominal``, ``gains``), how wrong
+it may be (``uncertainty``), over which states the robustness bound must hold
+(``region``), what the target does (``target``), and how to quantize and
+simulate (``quantizer``, ``simulation``); ``analysis`` sets the sampling of
+the robustness constants. The same file drives ``robustvt cm`` and the later
+gain design and sweeps. Every key, its unit and default is documented on its
+model below and in the README.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
+from . import parameters
+
+__all__ = ["Study", "load_study"]
+
+PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegativeFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+def _range(value, name="range", strict=True):
+    lo, hi = value
+    if (strict and not lo < hi) or lo > hi:
+        raise ValueError(f"empty or inverted {name} [{lo}, {hi}]")
+    return value
+
+
+Range = tuple[FiniteFloat, FiniteFloat]
+
+
+class Bound(_Model):
+    """Half-widths of an uncertain quantity around its nominal value.
+
+    The true value is ``nominal * (1 + e_rel) + e_abs`` with |e_rel| <= rel and
+    |e_abs| <= abs; each error is drawn from ``distribution``: 'uniform'
+    (default) or 'truncnorm' (a normal of standard deviation ``sigma`` times
+    the half-width, truncated to it).
+    """
+
+    rel: NonNegativeFloat | None = None
+    abs: NonNegativeFloat | None = None
+    distribution: Literal["uniform", "truncnorm"] = "uniform"
+    sigma: PositiveFloat = 0.5
+
+    @model_validator(mode="after")
+    def _some_bound(self):
+        if self.rel is None and self.abs is None:
+            raise ValueError("give rel and/or abs")
+        return self
+
+
+class Uncertainty(_Model):
+    """How far the truth may be from the controller's model.
+
+    Physical quantities: ``fx``, ``fy`` (px), ``W`` (cm), ``dy`` (cm), ``D``
+    (cm); ``tilt_bias`` and ``heading_bias`` (estimated minus true, rad; abs
+    only); ``velocity`` (error of the controller's target velocity, per
+    component: rel, and abs in cm/s); ``width`` (error of the measured width
+    d_x: rel, and abs in px). Direct perturbations of the true model, as the
+    paper's eq. (6) writes them, alone or on top: ``dA`` (abs, 1/s, on the
+    diagonal entries A1 and A2), ``dB`` (entrywise, rel and/or abs), ``dC``
+    (abs, px/s, per entry). ``scale`` multiplies every half-width (default 1).
+    """
+
+    fx: Bound | None = None
+    fy: Bound | None = None
+    W: Bound | None = None
+    dy: Bound | None = None
+    D: Bound | None = None
+    tilt_bias: Bound | None = None
+    heading_bias: Bound | None = None
+    velocity: Bound | None = None
+    width: Bound | None = None
+    dA: Bound | None = None
+    dB: Bound | None = None
+    dC: Bound | None = None
+    scale: NonNegativeFloat = 1.0
+
+    @model_validator(mode="after")
+    def _check(self):
+        for name in ("fx", "fy", "W", "D"):
+            bound = getattr(self, name)
+            if bound is not None and bound.rel is not None and bound.rel * self.scale >= 1:
+                raise ValueError(f"{name}.rel: must be < 1 for a positive quantity")
+        for name in ("tilt_bias", "heading_bias", "dA", "dC"):
+            bound = getattr(self, name)
+            if bound is not None and bound.rel is not None:
+                raise ValueError(f"{name}.rel: not allowed (its nominal value is 0); use abs")
+        return self
+
+    def quantities(self) -> dict[str, Bound]:
+        names = type(self).model_fields
+        return {k: getattr(self, k) for k in names if k != "scale" and getattr(self, k)}
+
+
+class Region(_Model):
+    """States over which the robustness bound must hold.
+
+    Either a box (``x_i``, ``y_i``, ``d_x`` ranges, px) or a ball
+    ``radius`` (px) around the desired state, |Xe| <= radius: a sublevel set
+    of V, which V' < 0 keeps invariant (the honest region for Theorem 1).
+    With a ball, any of ``x_i``, ``y_i``, ``d_x`` clips it further; a ball
+    reaching d_x -> 0 (a target infinitely far away) contains states where
+    B is nearly singular and C_M grows without bound, so clip d_x. Both
+    kinds are clipped to the image. ``phi`` (tilt, rad; default [-0.3, 0.3])
+    and ``theta`` (heading, rad; default [-pi, pi]) ranges apply to both.
+    States where the singularity guard would stop the robot are excluded.
+    """
+
+    x_i: Range | None = None
+    y_i: Range | None = None
+    d_x: Range | None = None
+    radius: PositiveFloat | None = None
+    phi: Range = (-0.3, 0.3)
+    theta: Range = (-math.pi, math.pi)
+
+    @field_validator("x_i", "y_i", "d_x", "phi", "theta")
+    @classmethod
+    def _ordered(cls, value):
+        return None if value is None else _range(value)
+
+    @model_validator(mode="after")
+    def _one_kind(self):
+        if self.radius is None and any(v is None for v in (self.x_i, self.y_i, self.d_x)):
+            raise ValueError("give radius, or all of x_i, y_i and d_x")
+        if self.d_x is not None and self.d_x[0] <= 0:
+            raise ValueError(f"d_x: must be > 0, got {list(self.d_x)}")
+        return self
+
+
+class Target(_Model):
+    """What the target does.
+
+    ``motion``: 'static' (default) or 'circle'. For a circle: ``speed`` (cm/s)
+    and ``turn_rate`` (rad/s), each a number or a [lo, hi] range (Exp 2: 10.5
+    and 0.1), ``heading`` (initial, rad; default pi, toward the tracker) for
+    simulations, and ``direction`` (range of the target's direction of motion
+    relative to the robot's heading, rad; default [-pi, pi]) for the analysis.
+    ``start``: target centre at t = 0, world, cm (default Exp 1's (15, 10, 130)).
+    """
+
+    motion: Literal["static", "circle"] = "static"
+    speed: NonNegativeFloat | Range = 0.0
+    turn_rate: FiniteFloat | Range = 0.0
+    heading: FiniteFloat = math.pi
+    direction: Range = (-math.pi, math.pi)
+    start: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = (15.0, 10.0, 130.0)
+
+    @field_validator("speed", "turn_rate")
+    @classmethod
+    def _ordered(cls, value):
+        return value if isinstance(value, float | int) else _range(value, strict=False)
+
+    @field_validator("direction")
+    @classmethod
+    def _direction(cls, value):
+        return _range(value)
+
+    @model_validator(mode="after")
+    def _speed(self):
+        lo, _ = self.speed_range
+        if lo < 0:
+            raise ValueError("speed: must be >= 0")
+        if self.motion == "static" and self.speed_range != (0.0, 0.0):
+            raise ValueError("speed: a static target has speed 0 (set motion = 'circle')")
+        return self
+
+    @property
+    def speed_range(self) -> tuple[float, float]:
+        s = self.speed
+        return (float(s), float(s)) if isinstance(s, float | int) else tuple(map(float, s))
+
+    @property
+    def turn_rate_range(self) -> tuple[float, float]:
+        s = self.turn_rate
+        return (float(s), float(s)) if isinstance(s, float | int) else tuple(map(float, s))
+
+
+class NominalModel(_Model):
+    """The controller's model: Table I's values by default (dy = 5 cm assumed)."""
+
+    fx: PositiveFloat = 294.0
+    fy: PositiveFloat = 312.0
+    W: PositiveFloat = 12.0
+    dy: FiniteFloat = 5.0
+    D: PositiveFloat = 30.0
+    T: PositiveFloat = 0.051
+    image: tuple[PositiveFloat, PositiveFloat] = (320.0, 240.0)
+    xbar: tuple[FiniteFloat, FiniteFloat, PositiveFloat] = (0.0, 0.0, 35.0)
+
+    def to_nominal(self) -> parameters.Nominal:
+        return parameters.Nominal(**self.model_dump(exclude={"xbar"}))
+
+
+class Gains(_Model):
+    """``alpha``: three gains (1/s, > 0) or a named set: 'paper_small', 'paper_large'."""
+
+    alpha: str | tuple[PositiveFloat, PositiveFloat, PositiveFloat] = "paper_small"
+
+    @field_validator("alpha")
+    @classmethod
+    def _known(cls, value):
+        parameters.gains(value)  # raises on an unknown name
+        return value
+
+    def values(self) -> np.ndarray:
+        return parameters.gains(self.alpha)
+
+
+class QuantizerModel(_Model):
+    """Quantization of the commands; see :class:`robustvt.parameters.Quantizer`.
+
+    ``wheel_step`` (cm/s, 1), ``tilt_step`` (rad/s, 0.028), ``mode``
+    ('truncate', 'round', 'floor'), ``law`` (apply law (17), true),
+    ``wheel_max`` (cm/s, none), ``tilt_range`` (rad, none).
+    """
+
+    wheel_step: PositiveFloat = 1.0
+    tilt_step: PositiveFloat = 0.028
+    mode: Literal["truncate", "round", "floor"] = "truncate"
+    law: bool = True
+    wheel_max: PositiveFloat | None = None
+    tilt_range: Range | None = None
+
+    @field_validator("tilt_range")
+    @classmethod
+    def _ordered(cls, value):
+        return None if value is None else _range(value)
+
+    def to_quantizer(self) -> parameters.Quantizer:
+        return parameters.Quantizer(**self.model_dump())
+
+
+class SimulationModel(_Model):
+    """Closed-loop simulation settings.
+
+    ``duration`` (s, 60), ``width`` ('ideal' or 'cylinder'), ``tol`` (px,
+    convergence tolerance, 1), ``band_fraction`` (last fraction of the run
+    for the steady-state band, 0.25), ``sigma_min`` (singularity guard, 0.05),
+    ``noise`` (px, standard deviation of measurement noise, 0), ``rounding``
+    (round measured pixels, false).
+    """
+
+    duration: PositiveFloat = 60.0
+    width: Literal["ideal", "cylinder"] = "ideal"
+    tol: PositiveFloat = 1.0
+    band_fraction: Annotated[float, Field(gt=0, le=1)] = 0.25
+    sigma_min: NonNegativeFloat = 0.05
+    noise: NonNegativeFloat = 0.0
+    rounding: bool = False
+
+
+class Analysis(_Model):
+    """Sampling of the robustness constants.
+
+    ``samples`` (N i.i.d. samples, 100000), ``eps`` and ``beta`` (certificate:
+    a fresh sample exceeds the sampled maximum with probability at most eps,
+    with confidence 1 - beta; 0.01 each), ``starts`` (local searches from the
+    worst samples, 8), ``blocks`` (block maxima for the extreme-value
+    estimate, 200).
+    """
+
+    samples: Annotated[int, Field(ge=10)] = 100_000
+    eps: Annotated[float, Field(gt=0, lt=1)] = 0.01
+    beta: Annotated[float, Field(gt=0, lt=1)] = 0.01
+    starts: Annotated[int, Field(ge=0)] = 8
+    blocks: Annotated[int, Field(ge=10)] = 200
+
+
+class Study(_Model):
+    """A whole study; every section optional, with the defaults above."""
+
+    name: str = "study"
+    description: str = ""
+    seed: Annotated[int, Field(ge=0)] = 0
+    nominal: NominalModel = NominalModel()
+    gains: Gains = Gains()
+    uncertainty: Uncertainty = Uncertainty()
+    region: Region = Region(radius=40.0, d_x=(20.0, 60.0))
+    target: Target = Target()
+    quantizer: QuantizerModel = QuantizerModel()
+    simulation: SimulationModel = SimulationModel()
+    analysis: Analysis = Analysis()
+
+    _text: str = PrivateAttr(default="")
+
+    @property
+    def text(self) -> str:
+        """The study file's text, for provenance."""
+        return self._text
+
+    @property
+    def xbar(self) -> np.ndarray:
+        return np.array(self.nominal.xbar)
+
+
+def _message(error: ValidationError, source: str) -> str:
+    """One line: the file, the field's dotted path and the first real problem."""
+    errors = error.errors()
+    # in a union, a type mismatch with one member says less than a bad value
+    first = next((e for e in errors if not e["type"].endswith("_type")), errors[0])
+    where = ""
+    for part in first["loc"]:
+        if isinstance(part, int):
+            where += f"[{part}]"
+        elif part.isidentifier() and part not in _TYPE_NAMES | _model_names():
+            where += f".{part}" if where else part
+    text = first["msg"].removeprefix("Value error, ")
+    if first["type"] == "extra_forbidden":
+        text = "unknown key"
+    return f"{source}: {where or 'study'}: {text}"
+
+
+_TYPE_NAMES = {"str", "float", "int", "bool", "tuple", "list", "dict", "none"}
+
+
+def _model_names():
+    """Class names pydantic puts in an error's location for union members."""
+    return {cls.__name__ for cls in _Model.__subclasses__()}
+
+
+def load_study(source, **overrides) -> Study:
+    """Load and validate a study from a TOML file path or text.
+
+    Parameters
+    ----------
+    source : str or Path
+        A path to a ``.toml`` file, or TOML text.
+    **overrides
+        Sections to replace, as dicts (``gains={'alpha': [...]}``).
+
+    Raises
+    ------
+    ValueError
+        One line naming the file, the field and the problem.
+    """
+    path = None if isinstance(source, str) and "\n" in source else Path(source)
+    if path is not None:
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise ValueError(f"{path}: cannot read ({exc.strerror})") from None
+        name = str(path)
+    else:
+        text, name = str(source), "study"
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{name}: not valid TOML ({exc})") from None
+    for key, value in overrides.items():
+        data[key] = {**data.get(key, {}), **value}
+    try:
+        study = Study.model_validate(data)
+    except ValidationError as exc:
+        raise ValueError(_message(exc, name)) from None
+    study._text = text
+    return study

@@ -1,0 +1,296 @@
+"""Sampling (perturbation, state) pairs from a study.
+
+Every uncertain quantity and every state coordinate of a study is one
+coordinate of the unit cube [0, 1]^d; :meth:`Space.decode` maps cube points to
+samples. I.i.d. sampling draws cube points (from a ``SeedSequence`` tree, in
+fixed chunks, so that the first N samples are the same whatever else is
+asked), and the worst-case search of :mod:`robustvt.robustness` moves within
+the same cube.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+from scipy.stats import truncnorm
+
+from .model import sigma_entry
+from .simulation import TrueParameters
+from .studies import Bound, Study
+
+__all__ = ["CHUNK", "Samples", "Space", "child_seed"]
+
+#: Cube points are drawn in chunks of this size, chunk c from spawn key (c,).
+CHUNK = 1 << 15
+
+
+def child_seed(seed, *key) -> np.random.SeedSequence:
+    """The child of ``seed`` (an int or SeedSequence) at spawn key ``key``.
+
+    Unlike ``SeedSequence.spawn`` it has no state: the same key always gives
+    the same child, however often it is asked for.
+    """
+    root = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    return np.random.SeedSequence(root.entropy, spawn_key=(*root.spawn_key, *key))
+
+
+@dataclass
+class Samples:
+    """A batch of samples: true parameters, direct perturbations and states.
+
+    Every field has the sample as its leading axis.
+
+    Attributes
+    ----------
+    u : (n, d) the points of the unit cube they decode from.
+    fx, fy, W, dy, D, tilt_bias, heading_bias, width_rel, width_abs : (n,)
+        As in :class:`robustvt.simulation.TrueParameters`.
+    velocity_rel, velocity_abs : (n, 3)
+    dA : (n, 2) added to the true A1 and A2, 1/s.
+    dB_rel, dB_abs : (n, 3, 3) the true B becomes B (1 + dB_rel) + dB_abs.
+    dC : (n, 3) added to the true C, px/s.
+    X : (n, 3) the true image state, px.
+    phi, theta : (n,) true tilt and heading, rad.
+    V : (n, 3) true target velocity, world, cm/s.
+    """
+
+    u: np.ndarray
+    fx: np.ndarray
+    fy: np.ndarray
+    W: np.ndarray
+    dy: np.ndarray
+    D: np.ndarray
+    tilt_bias: np.ndarray
+    heading_bias: np.ndarray
+    width_rel: np.ndarray
+    width_abs: np.ndarray
+    velocity_rel: np.ndarray
+    velocity_abs: np.ndarray
+    dA: np.ndarray
+    dB_rel: np.ndarray
+    dB_abs: np.ndarray
+    dC: np.ndarray
+    X: np.ndarray
+    phi: np.ndarray
+    theta: np.ndarray
+    V: np.ndarray
+
+    def __len__(self):
+        return len(self.u)
+
+    def take(self, index) -> Samples:
+        """The samples at ``index`` (an index array, mask or slice)."""
+        n = len(self.u[index])
+        return Samples(**{f.name: _take(getattr(self, f.name), index, n) for f in fields(self)})
+
+    def truth(self) -> TrueParameters:
+        """The physical part as :class:`TrueParameters`, to feed a simulation."""
+        names = [f.name for f in fields(TrueParameters)]
+        return TrueParameters(**{k: getattr(self, k) for k in names})
+
+    @property
+    def measured(self) -> np.ndarray:
+        """The controller's measurement of X (width-measurement error applied)."""
+        X = self.X.copy()
+        X[:, 2] = X[:, 2] * (1 + self.width_rel) + self.width_abs
+        return X
+
+    @property
+    def has_direct(self) -> bool:
+        return bool(
+            np.any(self.dA) or np.any(self.dB_rel) or np.any(self.dB_abs) or np.any(self.dC)
+        )
+
+
+def _constant(value, n, *shape):
+    """A read-only view of one value repeated n times (no memory)."""
+    return np.broadcast_to(np.float64(value), (n, *shape))
+
+
+def _is_constant(a):
+    return a.ndim > 0 and a.strides[0] == 0
+
+
+def _take(a, index, n):
+    return np.broadcast_to(a[:1], (n, *a.shape[1:])) if _is_constant(a) else a[index]
+
+
+def _concatenate(parts):
+    first = parts[0][:1]
+    if all(_is_constant(p) and np.array_equal(p[:1], first) for p in parts):
+        return np.broadcast_to(first, (sum(map(len, parts)), *first.shape[1:]))
+    return np.concatenate(parts)
+
+
+def _unit_to_error(u, bound: Bound, half):
+    """Map u in [0, 1] to an error in [-half, half] by the bound's distribution."""
+    if bound.distribution == "uniform":
+        return half * (2 * u - 1)
+    s = bound.sigma
+    return half * truncnorm.ppf(u, -1 / s, 1 / s, scale=s)
+
+
+def _cube_to_ball(z):
+    """Radial map of the cube [-1, 1]^3 onto the unit ball (continuous, onto)."""
+    inf = np.abs(z).max(axis=-1, keepdims=True)
+    two = np.sqrt(np.einsum("ni,ni->n", z, z))[:, None]
+    return z * (inf / np.maximum(two, 1e-300))
+
+
+class Space:
+    """The unit cube of a study's uncertain quantities and states.
+
+    Parameters
+    ----------
+    study : Study
+    """
+
+    def __init__(self, study: Study):
+        self.study = study
+        self.nominal = study.nominal.to_nominal()
+        self.xbar = study.xbar
+        self.names: list[str] = []
+        self._decoders = []
+        u = study.uncertainty
+        for name, bound in u.quantities().items():
+            width = (
+                9 if name == "dB" else 3 if name in ("velocity", "dC") else 2 if name == "dA" else 1
+            )
+            for kind in ("rel", "abs"):
+                half = getattr(bound, kind)
+                if half is None or half * u.scale == 0:
+                    continue
+                self._add(f"{name}.{kind}", width, (name, kind, bound, half * u.scale))
+        region = study.region
+        if region.radius is not None:
+            self._add("Xe", 3, ("ball", region.radius))
+        else:
+            for j, axis in enumerate(("x_i", "y_i", "d_x")):
+                self._add(axis, 1, ("box", j, getattr(region, axis)))
+        self._add("phi", 1, ("range", "phi", region.phi))
+        self._add("theta", 1, ("range", "theta", region.theta))
+        target = study.target
+        if target.motion != "static":
+            lo, hi = target.speed_range
+            if hi > lo:
+                self._add("speed", 1, ("range", "speed", (lo, hi)))
+            self._add("direction", 1, ("range", "direction", target.direction))
+
+    def _add(self, name, width, spec):
+        start = len(self.names)
+        self.names += [name] if width == 1 else [f"{name}[{j}]" for j in range(width)]
+        self._decoders.append((slice(start, start + width), spec))
+
+    @property
+    def dim(self) -> int:
+        return len(self.names)
+
+    def decode(self, u) -> Samples:
+        """Samples from cube points ``u`` of shape (n, d) (invalid ones included)."""
+        u = np.atleast_2d(np.asarray(u, dtype=float))
+        n = len(u)
+        nom = self.nominal
+        # quantities without uncertainty stay constant views: nothing to copy
+        out = {
+            "fx": _constant(nom.fx, n),
+            "fy": _constant(nom.fy, n),
+            "W": _constant(nom.W, n),
+            "dy": _constant(nom.dy, n),
+            "D": _constant(nom.D, n),
+            "tilt_bias": _constant(0.0, n),
+            "heading_bias": _constant(0.0, n),
+            "width_rel": _constant(0.0, n),
+            "width_abs": _constant(0.0, n),
+            "velocity_rel": _constant(0.0, n, 3),
+            "velocity_abs": _constant(0.0, n, 3),
+            "dA": _constant(0.0, n, 2),
+            "dB_rel": _constant(0.0, n, 3, 3),
+            "dB_abs": _constant(0.0, n, 3, 3),
+            "dC": _constant(0.0, n, 3),
+        }
+        X = np.empty((n, 3))
+        ranges = {"speed": np.zeros(n), "direction": np.zeros(n)}
+        for sl, spec in self._decoders:
+            cols = u[:, sl]
+            kind = spec[0]
+            if kind == "ball":
+                X[:] = self.xbar - spec[1] * _cube_to_ball(2 * cols - 1)
+            elif kind == "box":
+                lo, hi = spec[2]
+                X[:, spec[1]] = lo + (hi - lo) * cols[:, 0]
+            elif kind == "range":
+                lo, hi = spec[2]
+                ranges[spec[1]] = lo + (hi - lo) * cols[:, 0]
+            else:
+                name, rel_or_abs, bound, half = spec
+                self._apply(out, name, rel_or_abs, _unit_to_error(cols, bound, half))
+        phi, theta = ranges.pop("phi"), ranges.pop("theta")
+        target = self.study.target
+        speed = ranges["speed"] if "speed" in self.names else np.full(n, target.speed_range[0])
+        psi = theta + ranges["direction"]
+        V = np.column_stack([speed * np.sin(psi), np.zeros(n), speed * np.cos(psi)])
+        return Samples(u=u, X=X, phi=phi, theta=theta, V=V, **out)
+
+    def _apply(self, out, name, kind, e):
+        if name in ("fx", "fy", "W", "dy", "D"):
+            base = getattr(self.nominal, name)
+            out[name] = out[name] + (base * e[:, 0] if kind == "rel" else e[:, 0])
+        elif name in ("tilt_bias", "heading_bias"):
+            out[name] = e[:, 0]
+        elif name in ("velocity", "width"):
+            key = f"{name}_{kind}"
+            out[key] = e if name == "velocity" else e[:, 0]
+        elif name == "dA":
+            out["dA"] = e
+        elif name == "dB":
+            out[f"dB_{kind}"] = e.reshape(-1, 3, 3)
+        else:
+            out["dC"] = e
+
+    def valid(self, samples: Samples) -> np.ndarray:
+        """Samples inside the region and the image, with a positive width, outside the guard."""
+        half_w, half_h = 0.5 * np.asarray(self.nominal.image)
+        Xm = samples.measured
+        nom = self.nominal
+        sig = sigma_entry(
+            Xm[:, 1], Xm[:, 2], samples.phi + samples.tilt_bias, nom.fx, nom.fy, nom.W, nom.dy
+        )
+        X = samples.X
+        ok = (np.abs(X[:, 0]) <= half_w) & (np.abs(X[:, 1]) <= half_h)
+        ok &= (X[:, 2] > 0) & (Xm[:, 2] > 0)
+        if self.study.region.radius is not None:  # the ball's clipping box
+            for j, axis in enumerate(("x_i", "y_i", "d_x")):
+                lo_hi = getattr(self.study.region, axis)
+                if lo_hi is not None:
+                    ok &= (X[:, j] >= lo_hi[0]) & (X[:, j] <= lo_hi[1])
+        ok &= np.abs(sig) >= self.study.simulation.sigma_min
+        return ok & np.all(np.isfinite(samples.X), axis=-1)
+
+    def draw(self, n: int, seed, progress=None) -> Samples:
+        """The first ``n`` valid i.i.d. samples of the seed's stream.
+
+        Parameters
+        ----------
+        n : int
+        seed : int or numpy.random.SeedSequence
+        progress : callable, optional
+            Called with the number of new valid samples after each chunk.
+        """
+        kept, count, chunk = [], 0, 0
+        while count < n:
+            u = np.random.default_rng(child_seed(seed, chunk)).random((CHUNK, self.dim))
+            samples = self.decode(u)
+            index = np.flatnonzero(self.valid(samples))[: n - count]
+            kept.append(samples.take(index))
+            count += len(index)
+            chunk += 1
+            if progress is not None:
+                progress(len(index))
+            if chunk >= 64 and count < 0.001 * chunk * CHUNK:
+                raise ValueError("region: almost no valid state (outside the image or singular)")
+        if len(kept) == 1:
+            return kept[0]
+        return Samples(
+            **{f.name: _concatenate([getattr(p, f.name) for p in kept]) for f in fields(Samples)}
+        )
