@@ -209,6 +209,101 @@ def cm(
 
 
 @app.command()
+def gains(
+    study: Annotated[Path, typer.Argument(help="Study file (TOML).")],
+    objective: Annotated[
+        str | None, typer.Option(help="min-gain, max-decay, min-bound or paper.")
+    ] = None,
+    form: Annotated[str | None, typer.Option(help="lp (exact directions) or lmi.")] = None,
+    condition: Annotated[str | None, typer.Option(help="theorem1 or decay.")] = None,
+    eta: Annotated[float | None, typer.Option(help="Required decay rate (min-gain), 1/s.")] = None,
+    pareto_front: Annotated[
+        bool, typer.Option("--pareto/--no-pareto", help="Also compute the Pareto front.")
+    ] = True,
+    json_: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    out: Annotated[
+        Path | None, typer.Option(help="Write gains.json, pareto.csv, pareto.png here.")
+    ] = None,
+):
+    """Design gains by convex optimisation (cvxpy, Clarabel), certified and checked."""
+    import json
+
+    from .io import atomic_path, provenance, write_json
+    from .studies import load_study
+    from .synthesis import Infeasible, design, gain_bounds, pareto
+
+    overrides = {} if eta is None else {"design": {"eta": eta}}
+    spec = load_study(study, **overrides)
+    with _progress("gains") as bar:
+        try:
+            result = design(
+                spec,
+                objective=objective,
+                form=form,
+                condition=condition,
+                progress=lambda text: bar.set_postfix_str(text),
+            )
+        except Infeasible as exc:
+            print(f"robustvt: infeasible: {exc}", file=sys.stderr)
+            raise typer.Exit(1) from None
+    report = result.report
+    if pareto_front and report["objective"] != "paper":
+        lower, upper = gain_bounds(spec)
+        front = pareto(
+            result.data,
+            form=report["form"],
+            condition=report["condition"],
+            lower=lower,
+            upper=upper,
+            norm=spec.design.norm,
+        )
+        report["pareto"] = front
+    report["provenance"] = provenance(study_text=spec.text)
+    if out is not None:
+        write_json(out / "gains.json", report)
+        if "pareto" in report:
+            from .plots import plot_pareto, save
+
+            with atomic_path(out / "pareto.csv") as tmp:
+                lines = ["eta,alpha1,alpha2,alpha3,sum,max,C_N,ultimate_bound"]
+                for r in report["pareto"]["front"]:
+                    ub = "" if r["ultimate_bound"] is None else f"{r['ultimate_bound']:.6g}"
+                    lines.append(
+                        f"{r['eta']:.6g},{','.join(f'{a:.6g}' for a in r['gains'])},"
+                        f"{r['sum']:.6g},{r['max']:.6g},{r['C_N']:.6g},{ub}"
+                    )
+                tmp.write_text("\n".join(lines) + "\n")
+            title = f"{spec.name}: {report['form']}, {report['condition']}"
+            save(plot_pareto(report["pareto"], title), out / "pareto.png")
+    if json_:
+        typer.echo(json.dumps(report))
+        return
+    typer.echo(f"study {spec.name}: objective {report['objective']}")
+    typer.echo(f"  gains    {', '.join(f'{a:.5g}' for a in report['gains'])} (1/s)")
+    if report["objective"] == "paper":
+        typer.echo(f"  {report['statement']}")
+    else:
+        typer.echo(f"  eta      {report['eta']:.5g} 1/s ({report['form']}, {report['condition']})")
+        typer.echo(f"  bound    C_N / eta = {report['ultimate_bound']:.5g} px")
+        typer.echo(
+            f"  solver   {report['solver']} {report['status']}, "
+            f"{report['solve_time_s']:.2f} s, {report['rounds']} rounds, working set "
+            f"{report['working_set']}, {report['adversarial_added']} added by search"
+        )
+    typer.echo(f"  certificate: {report['certificate']['statement']}")
+    c = report["check"]
+    typer.echo(
+        f"  check (seed {c['seed']}): C_M = {c['C_M']:.5g}, margin alpha_min / C_M = "
+        f"{c['margin']:.4g}, alpha_min > C_M: {c['alpha_min_above_C_M']}"
+    )
+    if "pareto" in report:
+        for name, row in report["pareto"]["paper"].items():
+            typer.echo(f"  {name}: guaranteed decay rate {row['eta']:.4g} 1/s on the samples")
+    if out is not None:
+        typer.echo(f"written: {out / 'gains.json'}")
+
+
+@app.command()
 def version():
     """Print the version of robustvt."""
     typer.echo(__version__)

@@ -15,7 +15,13 @@ import matplotlib.pyplot as plt
 
 from .io import atomic_path
 
-__all__ = ["plot_errors_and_commands", "plot_ratio_distribution", "plot_tracking", "save"]
+__all__ = [
+    "plot_errors_and_commands",
+    "plot_pareto",
+    "plot_ratio_distribution",
+    "plot_tracking",
+    "save",
+]
 
 ERROR_LABELS = ("$x_e$", "$y_e$", "$d_e$")
 COLOURS = ("tab:blue", "tab:orange", "tab:green")
@@ -127,5 +133,35 @@ def plot_ratio_distribution(values, report):
     ax.set_ylabel("samples per bin")
     ax.set_title(f"{report['study']}: gains {', '.join(f'{g:.4g}' for g in report['gains'])}")
     ax.legend(fontsize="small")
+    fig.tight_layout()
+    return fig
+
+
+def plot_pareto(front, title):
+    """Gain size against guaranteed decay rate (and ultimate bound), paper gains marked."""
+    rows = front["front"]
+    bounded = any(r["ultimate_bound"] is not None for r in rows)
+    fig, axes = plt.subplots(1, 2 if bounded else 1, figsize=(11 if bounded else 6, 4.2))
+    axes = list(axes) if bounded else [axes]
+    eta = [r["eta"] for r in rows]
+    size = [r["sum"] for r in rows]
+    axes[0].plot(size, eta, "o-", label="designed (min-gain)")
+    for (name, row), marker in zip(front["paper"].items(), ("s", "^"), strict=False):
+        axes[0].plot(row["sum"], row["eta"], marker, ms=9, label=f"{name} (Table I)")
+    axes[0].axhline(0.0, color="0.6", lw=0.5)
+    axes[0].set_xlabel(r"gain size $\alpha_1 + \alpha_2 + \alpha_3$ (1/s)")
+    axes[0].set_ylabel(r"guaranteed decay rate $\eta$ (1/s)")
+    axes[0].legend(fontsize="small")
+    axes[0].set_title(title)
+    if bounded:
+        pts = [(r["sum"], r["ultimate_bound"]) for r in rows if r["ultimate_bound"] is not None]
+        axes[1].plot(*zip(*pts, strict=True), "o-", label="designed (min-gain)")
+        for (name, row), marker in zip(front["paper"].items(), ("s", "^"), strict=False):
+            if row["ultimate_bound"] is not None:
+                axes[1].plot(row["sum"], row["ultimate_bound"], marker, ms=9, label=name)
+        axes[1].set_yscale("log")
+        axes[1].set_xlabel(r"gain size $\alpha_1 + \alpha_2 + \alpha_3$ (1/s)")
+        axes[1].set_ylabel(r"ultimate bound $C_N / \eta$ (px)")
+        axes[1].legend(fontsize="small")
     fig.tight_layout()
     return fig

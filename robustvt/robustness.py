@@ -23,6 +23,7 @@ bounds of the suprema; the local search from the worst samples raises them.
 from __future__ import annotations
 
 import math
+import types
 import warnings
 from dataclasses import dataclass
 
@@ -46,6 +47,7 @@ __all__ = [
     "order_statistic_eps",
     "samples_needed",
     "scenario_eps",
+    "search",
     "verdict",
     "worst_case",
 ]
@@ -169,6 +171,15 @@ class DeficitTerms:
         """|c|, whose supremum is C_N."""
         return np.linalg.norm(self.c(alpha), axis=-1)
 
+    def excess(self, alpha) -> np.ndarray:
+        """Xe' (M - diag(alpha)) Xe / |Xe|^2: minus the decay rate in Xe's direction."""
+        Xe2 = self.Xe**2
+        return (self.quadratic(alpha) - Xe2 @ np.asarray(alpha, float)) / Xe2.sum(axis=-1)
+
+    def sym_excess(self, alpha) -> np.ndarray:
+        """lambda_max(sym M - diag(alpha)): minus the decay rate in every direction."""
+        return _sym_lambda_max(self.M(alpha) - np.diag(np.asarray(alpha, dtype=float)))
+
 
 def deficit_terms(samples: Samples, nominal: Nominal, xbar) -> DeficitTerms:
     """The split of Delta into M and c for a batch of samples (compiled, parallel)."""
@@ -211,8 +222,7 @@ def deficit_terms(samples: Samples, nominal: Nominal, xbar) -> DeficitTerms:
     return DeficitTerms(**out)
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy")
-def _terms_kernel(X, phi, theta, V, p, vrel, vabs, dA, dBr, dBa, dC, nom, xbar, Xe, M0, E, c0, dX):
+def _terms_loop(X, phi, theta, V, p, vrel, vabs, dA, dBr, dBa, dC, nom, xbar, Xe, M0, E, c0, dX):
     # No allocation in the loop: M0[k] and E[k] serve as scratch for B, B^^-1.
     for k in numba.prange(X.shape[0]):
         x, y, d = X[k, 0], X[k, 1], X[k, 2]
@@ -292,8 +302,7 @@ def _terms_kernel(X, phi, theta, V, p, vrel, vabs, dA, dBr, dBa, dC, nom, xbar, 
             c0[k, i] = -((a[i] - ah[i]) * xbar[i] + C[i] - Ch[i] + Ed) + ah[i] * dx[i] - Ea
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy")
-def _sym_lambda_max(M):
+def _sym_loop(M):
     """Largest eigenvalue of sym(M) per 3 x 3 matrix, in closed form (Smith 1961)."""
     out = np.empty(M.shape[0])
     for k in numba.prange(M.shape[0]):
@@ -318,6 +327,33 @@ def _sym_lambda_max(M):
         r = min(max(r, -1.0), 1.0)
         out[k] = q + 2.0 * p * np.cos(np.arccos(r) / 3.0)
     return out
+
+
+def _renamed(fn, suffix):
+    """A copy of fn under another name, so that numba caches its builds apart."""
+    copy = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__ + suffix)
+    copy.__qualname__ = fn.__qualname__ + suffix
+    return copy
+
+
+def _compiled(loop):
+    """A serial and a parallel build of a loop over samples; small batches run serially.
+
+    Waking the thread pool costs milliseconds, far more than the local
+    searches' batches of a few dozen samples take.
+    """
+    serial = numba.njit(cache=True, error_model="numpy")(_renamed(loop, "_serial"))
+    parallel = numba.njit(parallel=True, cache=True, error_model="numpy")(loop)
+
+    def run(*args):
+        return (parallel if len(args[0]) >= 4096 else serial)(*args)
+
+    run.__doc__ = loop.__doc__
+    return run
+
+
+_terms_kernel = _compiled(_terms_loop)
+_sym_lambda_max = _compiled(_sym_loop)
 
 
 # --- certificates ------------------------------------------------------------
@@ -375,7 +411,8 @@ def evt_estimate(values, blocks: int = 200) -> dict:
 
 
 def _values(space: Space, U, alpha, kind):
-    samples = space.decode(U)
+    """One kind of value at cube points U (clipped into the region); -inf where invalid."""
+    samples = space.decode(U, clip=True)
     ok = space.valid(samples)
     terms = deficit_terms(samples, space.nominal, space.xbar)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -454,6 +491,22 @@ def _global_max(space: Space, starts, alpha, kind, seed, maxiter=150):
     return res.x
 
 
+def search(space: Space, starts, alpha, kind: str, seed, progress=None) -> list[np.ndarray]:
+    """Worst-case search for one kind of value from the worst samples ``starts`` (k, d).
+
+    Differential evolution over the cube, its population seeded with the
+    starts, then local maximisation (L-BFGS-B) from its result and from every
+    start. Returns the points the searches end at (the best is among them).
+    """
+    found = _global_max(space, starts, alpha, kind, seed)
+    points = []
+    for u0 in [found, *starts]:
+        points.append(_local_max(space, u0, alpha, kind)[0])
+        if progress is not None:
+            progress()
+    return points
+
+
 @dataclass
 class Estimate:
     """Sampled and refined suprema of the three kinds, and where they are."""
@@ -492,27 +545,22 @@ def estimate(
     alpha = np.asarray(alpha, dtype=float)
     terms = deficit_terms(samples, space.nominal, space.xbar)
     values = {kind: getattr(terms, kind)(alpha) for kind in KINDS}
-    seeds = [child_seed(seed, i) for i in range(len(KINDS))]
     candidates = []
-    for kind, kind_seed in zip(KINDS, seeds, strict=True):
-        order = np.argsort(values[kind])[::-1]
-        candidates.append(samples.u[order[0]])
-        if kind == "c_norm" and values[kind][order[0]] == 0.0:
+    for i, kind in enumerate(KINDS):
+        if kind == "c_norm" and values[kind].max() == 0.0:
             continue  # c vanishes identically (no velocity or width error)
-        top = samples.u[order[: max(starts, 1)]]
-        found = _global_max(space, top, alpha, kind, kind_seed)
-        for u0 in [found, *top]:
-            candidates.append(_local_max(space, u0, alpha, kind)[0])
-            if progress is not None:
-                progress()
-    candidates = np.array(candidates)
+        top = samples.u[np.argsort(values[kind])[::-1][: max(starts, 1)]]
+        candidates += search(space, top, alpha, kind, child_seed(seed, i), progress=progress)
+    candidates = np.array(candidates).reshape(-1, space.dim)
     sampled, refined, worst_u = {}, {}, {}
     for kind in KINDS:
-        found = _values(space, candidates, alpha, kind)
-        best = int(np.argmax(found))
-        sampled[kind] = float(values[kind].max())
-        refined[kind] = max(float(found[best]), sampled[kind])
-        worst_u[kind] = candidates[best]
+        best = int(np.argmax(values[kind]))
+        sampled[kind] = float(values[kind][best])
+        refined[kind], worst_u[kind] = sampled[kind], samples.u[best]
+        if len(candidates):
+            found = _values(space, candidates, alpha, kind)
+            if found.max() > sampled[kind]:
+                refined[kind], worst_u[kind] = float(found.max()), candidates[int(np.argmax(found))]
     return Estimate(sampled, refined, worst_u, values)
 
 
@@ -534,7 +582,7 @@ def worst_case(space: Space, u, alpha) -> dict:
     """
     from .plant import unproject
 
-    s = space.decode(np.atleast_2d(u))
+    s = space.decode(np.atleast_2d(u), clip=True)
     terms = deficit_terms(s, space.nominal, space.xbar)
     first = s.take(slice(0, 1))
     params = {

@@ -289,6 +289,56 @@ class Analysis(_Model):
     blocks: Annotated[int, Field(ge=10)] = 200
 
 
+Triple = tuple[PositiveFloat, PositiveFloat, PositiveFloat]
+
+
+class Design(_Model):
+    """Gain design by convex optimisation (``robustvt gains``).
+
+    ``objective``: 'min-gain' (least gains, by ``norm`` 'sum' or 'max', for
+    the decay rate ``eta``, 1/s), 'max-decay' (largest eta under the bounds),
+    'min-bound' (smallest ultimate bound C_N / eta under the bounds) or
+    'paper' (least scale s of the gain ``direction`` with alpha_min >
+    C_M(s direction)). ``form``: 'lp' (exact directions) or 'lmi' (all
+    directions). ``condition``: 'theorem1' (alpha_min >= C_M + eta, the
+    paper's condition with margin eta; default) or 'decay' (the decay rate
+    eta in the forms above: less conservative, but alpha_min > C_M need not
+    hold). Bounds ``alpha_lower`` and ``alpha_upper`` (1/s), and
+    alpha_i T <= ``alpha_T_max`` (the discrete-time limit of the loop is 2;
+    default 0.5). ``samples`` i.i.d. design samples; constraint generation
+    starts from ``working_set`` samples, adds up to ``add`` violated ones per
+    round, for at most ``max_rounds`` rounds; ``beta``: confidence parameter
+    of the scenario certificate.
+    """
+
+    objective: Literal["min-gain", "max-decay", "min-bound", "paper"] = "min-gain"
+    form: Literal["lp", "lmi"] = "lp"
+    condition: Literal["theorem1", "decay"] = "theorem1"
+    norm: Literal["sum", "max"] = "sum"
+    eta: NonNegativeFloat = 0.02
+    alpha_lower: Triple = (0.01, 0.01, 0.01)
+    alpha_upper: Triple = (2.0, 2.0, 2.0)
+    alpha_T_max: Annotated[float, Field(gt=0, lt=2)] = 0.5
+    direction: str | Triple = "paper_large"
+    samples: Annotated[int, Field(ge=10)] = 100_000
+    working_set: Annotated[int, Field(ge=1)] = 256
+    add: Annotated[int, Field(ge=1)] = 256
+    max_rounds: Annotated[int, Field(ge=1)] = 100
+    beta: Annotated[float, Field(gt=0, lt=1)] = 1e-6
+
+    @field_validator("direction")
+    @classmethod
+    def _known(cls, value):
+        parameters.gains(value)
+        return value
+
+    @model_validator(mode="after")
+    def _bounds(self):
+        if any(lo >= hi for lo, hi in zip(self.alpha_lower, self.alpha_upper, strict=True)):
+            raise ValueError("alpha_lower: must be under alpha_upper, entry by entry")
+        return self
+
+
 class Study(_Model):
     """A whole study; every section optional, with the defaults above."""
 
@@ -303,6 +353,7 @@ class Study(_Model):
     quantizer: QuantizerModel = QuantizerModel()
     simulation: SimulationModel = SimulationModel()
     analysis: Analysis = Analysis()
+    design: Design = Design()
 
     _text: str = PrivateAttr(default="")
 

@@ -186,8 +186,15 @@ class Space:
     def dim(self) -> int:
         return len(self.names)
 
-    def decode(self, u) -> Samples:
-        """Samples from cube points ``u`` of shape (n, d) (invalid ones included)."""
+    def decode(self, u, clip=False) -> Samples:
+        """Samples from cube points ``u`` of shape (n, d).
+
+        With ``clip`` the states are clipped into the region's box and the
+        image, a continuous map onto the region that the worst-case search
+        uses (a clipped ball point stays in the ball, as Xbar is in the box);
+        without it points outside the region are returned too, for
+        rejection: i.i.d. samples stay uniform.
+        """
         u = np.atleast_2d(np.asarray(u, dtype=float))
         n = len(u)
         nom = self.nominal
@@ -225,6 +232,8 @@ class Space:
             else:
                 name, rel_or_abs, bound, half = spec
                 self._apply(out, name, rel_or_abs, _unit_to_error(cols, bound, half))
+        if clip:
+            X = np.clip(X, *self._box())
         phi, theta = ranges.pop("phi"), ranges.pop("theta")
         target = self.study.target
         speed = ranges["speed"] if "speed" in self.names else np.full(n, target.speed_range[0])
@@ -248,22 +257,25 @@ class Space:
         else:
             out["dC"] = e
 
+    def _box(self):
+        """Lower and upper corners of the states allowed by the region and the image."""
+        half_w, half_h = 0.5 * np.asarray(self.nominal.image)
+        lo, hi = np.array([-half_w, -half_h, 1e-9]), np.array([half_w, half_h, np.inf])
+        for j, axis in enumerate(("x_i", "y_i", "d_x")):
+            lo_hi = getattr(self.study.region, axis)
+            if lo_hi is not None:
+                lo[j], hi[j] = max(lo[j], lo_hi[0]), min(hi[j], lo_hi[1])
+        return lo, hi
+
     def valid(self, samples: Samples) -> np.ndarray:
         """Samples inside the region and the image, with a positive width, outside the guard."""
-        half_w, half_h = 0.5 * np.asarray(self.nominal.image)
         Xm = samples.measured
         nom = self.nominal
         sig = sigma_entry(
             Xm[:, 1], Xm[:, 2], samples.phi + samples.tilt_bias, nom.fx, nom.fy, nom.W, nom.dy
         )
-        X = samples.X
-        ok = (np.abs(X[:, 0]) <= half_w) & (np.abs(X[:, 1]) <= half_h)
-        ok &= (X[:, 2] > 0) & (Xm[:, 2] > 0)
-        if self.study.region.radius is not None:  # the ball's clipping box
-            for j, axis in enumerate(("x_i", "y_i", "d_x")):
-                lo_hi = getattr(self.study.region, axis)
-                if lo_hi is not None:
-                    ok &= (X[:, j] >= lo_hi[0]) & (X[:, j] <= lo_hi[1])
+        lo, hi = self._box()
+        ok = np.all((samples.X >= lo) & (samples.X <= hi), axis=-1) & (Xm[:, 2] > 0)
         ok &= np.abs(sig) >= self.study.simulation.sigma_min
         return ok & np.all(np.isfinite(samples.X), axis=-1)
 

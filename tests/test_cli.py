@@ -119,3 +119,56 @@ def test_cm_bad_study_is_one_line_with_exit_code_2(tmp_path, text, field):
 def test_cm_bad_options(args, field):
     run = robustvt("cm", STUDY, *args)
     assert run.returncode == 2 and field in run.stderr and "Traceback" not in run.stderr
+
+
+def test_gains_json_and_out(tmp_path):
+    study = tmp_path / "small.toml"
+    study.write_text(
+        Path(STUDY).read_text().replace("samples = 100000", "samples = 5000")
+        + "\n[design]\nsamples = 5000\n"
+    )
+    run = robustvt("gains", str(study), "--json", "--out", str(tmp_path / "out"))
+    assert run.returncode == 0, run.stderr
+    report = json.loads(run.stdout)
+    for key in (
+        "gains",
+        "eta",
+        "certificate",
+        "check",
+        "status",
+        "solve_time_s",
+        "rounds",
+        "working_set",
+        "pareto",
+    ):
+        assert key in report
+    assert report["status"] == "optimal" and report["check"]["alpha_min_above_C_M"]
+    assert (tmp_path / "out" / "pareto.png").read_bytes()[:4] == b"\x89PNG"
+    header = (tmp_path / "out" / "pareto.csv").read_text().splitlines()[0]
+    assert header.startswith("eta,alpha1,alpha2,alpha3")
+
+
+def test_gains_infeasible_is_exit_code_1(tmp_path):
+    study = tmp_path / "hard.toml"
+    study.write_text(
+        "[design]\nsamples = 2000\neta = 9.0\n[analysis]\nsamples = 2000\n"
+        "[uncertainty]\nfx = { rel = 0.1 }\n"
+    )
+    run = robustvt("gains", str(study))
+    assert run.returncode == 1
+    lines = run.stderr.strip().splitlines()
+    assert lines[-1].startswith("robustvt: infeasible: eta: the required decay rate 9")
+    assert "Traceback" not in run.stderr
+
+
+@pytest.mark.parametrize(
+    "args, field",
+    [
+        (["--objective", "fastest"], "objective"),
+        (["--form", "sdp"], "form"),
+        (["--eta", "-1"], "design.eta"),
+    ],
+)
+def test_gains_bad_options(args, field):
+    run = robustvt("gains", STUDY, *args)
+    assert run.returncode == 2 and field in run.stderr and "Traceback" not in run.stderr

@@ -1,0 +1,637 @@
+"""Gains from convex optimisation, certified (MODEL.md sections 9 and 10).
+
+Each sample k gives M_k(alpha) = M0_k + E_k diag(alpha) and c_k(alpha), both
+affine in alpha. Two convex forms of "V decreases at rate eta":
+
+- exact directions (LP): Xe_k' (diag(alpha) - M_k(alpha)) Xe_k >= eta |Xe_k|^2,
+  written a_k . alpha - eta >= b_k with a_k = (Xe_k^2 - g_k) / |Xe_k|^2 and
+  b_k = Xe_k' M0_k Xe_k / |Xe_k|^2;
+- all directions (LMI): diag(alpha) - sym M_k(alpha) >= eta I.
+
+Problems are declared with cvxpy (Parameters where re-solving helps: the
+decay rate of the Pareto front, the bound of the bisection) and solved by
+Clarabel. Tens of thousands of samples are handled by constraint generation:
+solve on a working set, check every sample, add the violated, repeat; then a
+worst-case search against the designed gains adds what it finds, until it
+finds nothing.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+
+from . import parameters
+from .robustness import analyse, deficit_terms, scenario_eps, search
+from .studies import Study
+from .uncertainty import Space, child_seed
+
+__all__ = [
+    "DesignData",
+    "DesignResult",
+    "Infeasible",
+    "declare",
+    "design",
+    "gain_bounds",
+    "pareto",
+]
+
+FORMS = ("lp", "lmi")
+TOL = 1e-7  # slack tolerance, 1/s: Clarabel's accuracy on these problems
+
+
+class Infeasible(Exception):
+    """A requirement cannot be met; the message says which and by how much."""
+
+
+@dataclass
+class DesignData:
+    """The design constraints' data, one row per sample; see the module docstring."""
+
+    a: np.ndarray  # (n, 3)
+    b: np.ndarray  # (n,)
+    w: np.ndarray  # (n, 3): Xe^2 / |Xe|^2, so that ratio(alpha) = b + (w - a) . alpha
+    M0: np.ndarray  # (n, 3, 3)
+    E: np.ndarray  # (n, 3, 3)
+    c0: np.ndarray  # (n, 3)
+    dX: np.ndarray  # (n, 3)
+
+    @classmethod
+    def from_terms(cls, terms) -> DesignData:
+        q0, g = terms.quadratic_coefficients()
+        Xe2 = terms.Xe**2
+        n2 = Xe2.sum(axis=-1)
+        return cls(
+            a=(Xe2 - g) / n2[:, None],
+            b=q0 / n2,
+            w=Xe2 / n2[:, None],
+            M0=terms.M0,
+            E=terms.E,
+            c0=terms.c0,
+            dX=np.asarray(terms.dX),
+        )
+
+    def __len__(self):
+        return len(self.b)
+
+    def extend(self, other: DesignData) -> DesignData:
+        return DesignData(
+            **{k: np.concatenate([getattr(self, k), getattr(other, k)]) for k in vars(self)}
+        )
+
+    def decay(self, form: str, alpha, condition: str = "decay") -> np.ndarray:
+        """The decay rate each sample guarantees for alpha under a condition.
+
+        'decay': a . alpha - b (lp) or lambda_min(diag(alpha) - sym M) (lmi);
+        'theorem1': alpha_min - ratio (lp) or alpha_min - lambda_max(sym M) (lmi),
+        whose minimum over the samples is alpha_min - C_M (or - C_M^sym).
+        """
+        from .robustness import _sym_lambda_max
+
+        alpha = np.asarray(alpha, dtype=float)
+        if condition == "theorem1":
+            if form == "lp":
+                return alpha.min() - (self.b + (self.w - self.a) @ alpha)
+            return alpha.min() - _sym_lambda_max(self.M0 + self.E * alpha[None, None, :])
+        if form == "lp":
+            return self.a @ alpha - self.b
+        M = self.M0 + self.E * alpha[None, None, :]
+        return -_sym_lambda_max(M - np.diag(alpha))
+
+    def c_norm(self, alpha) -> np.ndarray:
+        """|c_k(alpha)| per sample."""
+        alpha = np.asarray(alpha, dtype=float)
+        c = self.c0 + self.dX * alpha - np.einsum("nij,nj->ni", self.E, alpha * self.dX)
+        return np.linalg.norm(c, axis=-1)
+
+    @property
+    def c_depends_on_gains(self) -> bool:
+        return bool(np.any(self.dX))
+
+
+def _affine_c(data: DesignData, k: int, alpha):
+    E, dX = data.E[k], data.dX[k]
+    return data.c0[k] + cp.multiply(dX, alpha) - E @ cp.multiply(alpha, dX)
+
+
+def _constraints(data: DesignData, index, form, condition, alpha, eta):
+    if condition == "theorem1":
+        # alpha_min - ratio_k >= eta, with t <= every alpha_i standing for alpha_min
+        t = cp.Variable(name="alpha_min")
+        out = [t <= alpha]
+        if form == "lp":
+            return [*out, t - (data.b[index] + (data.w[index] - data.a[index]) @ alpha) >= eta]
+        for k in index:
+            EA = data.E[k] @ cp.diag(alpha)
+            S = 0.5 * (data.M0[k] + data.M0[k].T) + 0.5 * (EA + EA.T)
+            out.append((t - eta) * np.eye(3) - S >> 0)
+        return out
+    if form == "lp":
+        return [data.a[index] @ alpha - eta >= data.b[index]]
+    out = []
+    for k in index:
+        EA = data.E[k] @ cp.diag(alpha)
+        S = cp.diag(alpha) - 0.5 * (data.M0[k] + data.M0[k].T) - 0.5 * (EA + EA.T)
+        out.append(S - eta * np.eye(3) >> 0)
+    return out
+
+
+def declare(
+    data: DesignData, index, *, objective, form, lower, upper, norm="sum", condition="decay"
+):
+    """Declare the design problem on the samples ``index``.
+
+    Returns ``(problem, alpha, eta, parameters)``, where ``parameters`` holds
+    the cvxpy Parameters ('eta' for min-gain, 'bound' for the min-bound
+    bisection) that a caller may change before re-solving.
+    """
+    alpha = cp.Variable(3, name="alpha")
+    eta = cp.Variable(name="eta")
+    params = {}
+    constraints = [
+        alpha >= lower,
+        alpha <= upper,
+        *_constraints(data, index, form, condition, alpha, eta),
+    ]
+    if objective == "min-gain":
+        params["eta"] = cp.Parameter(nonneg=True, name="eta_required")
+        constraints.append(eta == params["eta"])
+        size = cp.sum(alpha) if norm == "sum" else cp.max(alpha)
+        problem = cp.Problem(cp.Minimize(size), constraints)
+    elif objective == "max-decay":
+        problem = cp.Problem(cp.Maximize(eta), constraints)
+    elif objective == "min-bound":
+        params["bound"] = cp.Parameter(nonneg=True, name="bound")
+        constraints += [cp.norm(_affine_c(data, k, alpha)) <= params["bound"] * eta for k in index]
+        problem = cp.Problem(cp.Maximize(eta), constraints)
+    else:
+        raise ValueError(f"objective: unknown {objective!r}")
+    return problem, alpha, eta, params
+
+
+@dataclass
+class Solution:
+    alpha: np.ndarray | None
+    eta: float | None
+    status: str
+    solve_time: float
+
+
+def _solve(problem, alpha, eta) -> Solution:
+    t0 = time.perf_counter()
+    try:
+        problem.solve(solver=cp.CLARABEL)
+    except cp.SolverError as exc:
+        return Solution(None, None, f"solver error: {exc}", time.perf_counter() - t0)
+    elapsed = time.perf_counter() - t0
+    if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+        return Solution(None, None, problem.status, elapsed)
+    return Solution(np.asarray(alpha.value, dtype=float), float(eta.value), problem.status, elapsed)
+
+
+@dataclass
+class Generation:
+    """What constraint generation ended with."""
+
+    solution: Solution
+    index: np.ndarray  # the final working set
+    rounds: int
+    solve_time: float
+
+
+def generate(
+    data: DesignData,
+    *,
+    objective,
+    form,
+    lower,
+    upper,
+    norm="sum",
+    condition="decay",
+    eta=None,
+    bound=None,
+    index=None,
+    start=None,
+    working_set=256,
+    add=256,
+    max_rounds=100,
+) -> Generation:
+    """Solve on a working set, check every sample, add the violated ones, repeat.
+
+    ``start`` (gains) chooses the first working set: its ``working_set``
+    samples of least decay rate. Raises :class:`Infeasible` if the problem on
+    a working set has no solution.
+    """
+    if index is None:
+        start = np.mean([lower, upper], axis=0) if start is None else start
+        index = np.argsort(data.decay(form, start, condition))[:working_set]
+    index = np.unique(index)
+    total = 0.0
+    for rounds in range(1, max_rounds + 1):
+        problem, alpha, eta_var, params = declare(
+            data,
+            index,
+            objective=objective,
+            form=form,
+            lower=lower,
+            upper=upper,
+            norm=norm,
+            condition=condition,
+        )
+        if "eta" in params:
+            params["eta"].value = eta
+        if "bound" in params:
+            params["bound"].value = bound
+        sol = _solve(problem, alpha, eta_var)
+        total += sol.solve_time
+        if sol.alpha is None:
+            return Generation(sol, index, rounds, total)
+        slack = data.decay(form, sol.alpha, condition) - sol.eta
+        violated = slack < -TOL
+        if objective == "min-bound":
+            violated |= data.c_norm(sol.alpha) > bound * sol.eta * (1 + 1e-7) + TOL
+        if not violated.any():
+            return Generation(sol, index, rounds, total)
+        worst = np.flatnonzero(violated)[np.argsort(slack[violated])][:add]
+        index = np.union1d(index, worst)
+    return Generation(sol, index, rounds, total)
+
+
+@dataclass
+class DesignResult:
+    """The designed gains, their certificate and the independent check."""
+
+    report: dict
+    data: DesignData
+    index: np.ndarray
+
+
+#: The value the worst-case search maximises for each (form, condition).
+SEARCH_KINDS = {
+    ("lp", "decay"): "excess",
+    ("lmi", "decay"): "sym_excess",
+    ("lp", "theorem1"): "ratio",
+    ("lmi", "theorem1"): "sym",
+}
+
+
+def worst_decay(space, starts, alpha, form, condition, seed):
+    """Worst-case search of the decay rate the gains guarantee.
+
+    Returns ``(points, decay)``: the valid cube points the searches end at
+    and the decay rate at each.
+    """
+    kind = SEARCH_KINDS[form, condition]
+    points = np.array(search(space, starts, alpha, kind, seed))
+    s = space.decode(points, clip=True)
+    ok = space.valid(s)
+    data = DesignData.from_terms(deficit_terms(s.take(ok), space.nominal, space.xbar))
+    return points[ok], data.decay(form, alpha, condition)
+
+
+def gain_bounds(study: Study) -> tuple[np.ndarray, np.ndarray]:
+    """The design's bounds on alpha: alpha_lower, and alpha_upper capped by alpha_T_max / T."""
+    cfg = study.design
+    limit = cfg.alpha_T_max / study.nominal.T
+    lower, upper = np.array(cfg.alpha_lower), np.minimum(np.array(cfg.alpha_upper), limit)
+    if np.any(lower >= upper):
+        raise ValueError(
+            f"alpha_lower: must be under alpha_upper and alpha_T_max / T = {limit:.4g}"
+        )
+    return lower, upper
+
+
+def design(
+    study: Study, *, objective=None, form=None, condition=None, seed=None, progress=None
+) -> DesignResult:
+    """Design gains for a study; see :class:`robustvt.studies.Design` for the settings.
+
+    Parameters
+    ----------
+    study : Study
+    objective : {'min-gain', 'max-decay', 'min-bound', 'paper'}, optional
+        Overrides ``design.objective``.
+    form : {'lp', 'lmi'}, optional
+        Overrides ``design.form``.
+    condition : {'decay', 'theorem1'}, optional
+        Overrides ``design.condition``.
+    seed : int, optional
+        Overrides the study's seed.
+    progress : callable, optional
+        Called with a short text after each stage.
+
+    Raises
+    ------
+    Infeasible
+        With the requirement that cannot be met and by how much.
+    """
+    cfg = study.design
+    objective = cfg.objective if objective is None else objective
+    form = cfg.form if form is None else form
+    condition = cfg.condition if condition is None else condition
+    if form not in FORMS:
+        raise ValueError(f"form: expected 'lp' or 'lmi', got {form!r}")
+    if condition not in ("decay", "theorem1"):
+        raise ValueError(f"condition: expected 'decay' or 'theorem1', got {condition!r}")
+    if objective not in ("min-gain", "max-decay", "min-bound", "paper"):
+        raise ValueError(f"objective: unknown {objective!r}")
+    seed = study.seed if seed is None else int(seed)
+    say = progress or (lambda text: None)
+    space = Space(study)
+    lower, upper = gain_bounds(study)
+    samples = space.draw(cfg.samples, child_seed(seed, 2))
+    data = DesignData.from_terms(deficit_terms(samples, space.nominal, space.xbar))
+    u_all = samples.u
+    say(f"{len(data)} design samples")
+    if objective == "paper":
+        return _design_paper(study, space, data, u_all, seed, say)
+
+    kwargs = dict(
+        objective=objective,
+        form=form,
+        condition=condition,
+        lower=lower,
+        upper=upper,
+        norm=cfg.norm,
+        working_set=cfg.working_set,
+        add=cfg.add,
+        max_rounds=cfg.max_rounds,
+        start=study.gains.values(),
+    )
+    if objective == "min-gain":
+        kwargs["eta"] = cfg.eta
+    elif objective == "min-bound" and data.c_depends_on_gains:
+        kwargs["bound"] = _bisect_bound(data, kwargs)
+    elif objective == "min-bound":
+        kwargs["objective"] = "max-decay"  # c does not depend on the gains: max eta
+
+    rounds, adversarial, solve_time, index = 0, 0, 0.0, None
+    starts = max(study.analysis.starts, 1)
+    for search_round in range(10):
+        gen = generate(data, index=index, **kwargs)
+        rounds, solve_time, index = rounds + gen.rounds, solve_time + gen.solve_time, gen.index
+        if gen.solution.alpha is None:
+            _raise_infeasible(objective, gen.solution, data, kwargs, cfg)
+        alpha, eta = gen.solution.alpha, gen.solution.eta
+        say(f"round {search_round}: gains {np.round(alpha, 4).tolist()}, eta {eta:.4g}")
+        top = u_all[np.argsort(data.decay(form, alpha, condition))[:starts]]
+        points, decay = worst_decay(
+            space, top, alpha, form, condition, child_seed(seed, 3, search_round)
+        )
+        new = points[decay - eta < -TOL]
+        if len(new) == 0:
+            break
+        adversarial += len(new)
+        found = space.decode(new, clip=True)
+        extra = DesignData.from_terms(deficit_terms(found, space.nominal, space.xbar))
+        index = np.concatenate([index, len(data) + np.arange(len(extra))])
+        data, u_all = data.extend(extra), np.vstack([u_all, new])
+    if objective in ("max-decay", "min-bound") and eta <= 0:
+        raise Infeasible(
+            f"eta: no gains within the bounds make V decrease on every sample "
+            f"(largest decay rate {eta:.4g} 1/s <= 0)"
+        )
+    C_N = float(data.c_norm(alpha).max())
+    if C_N > 0:  # the worst |c| is as hard to find as the worst ratio
+        top = u_all[np.argsort(data.c_norm(alpha))[::-1][:starts]]
+        points = np.array(search(space, top, alpha, "c_norm", child_seed(seed, 7)))
+        found = space.decode(points, clip=True)
+        ok = space.valid(found)
+        terms = deficit_terms(found.take(ok), space.nominal, space.xbar)
+        C_N = max(C_N, float(terms.c_norm(alpha).max(initial=0.0)))
+    bound = C_N / eta if C_N > 0 else 0.0
+    radius = study.region.radius
+    report = {
+        "objective": objective,
+        "form": form,
+        "condition": condition,
+        "gains": alpha.tolist(),
+        "eta": eta,
+        "C_N": C_N,
+        "ultimate_bound": bound,
+        "bound_inside_region": None if radius is None else bool(bound < radius),
+        "status": gen.solution.status,
+        "solver": "CLARABEL",
+        "solve_time_s": solve_time,
+        "rounds": rounds,
+        "working_set": len(index),
+        "samples": cfg.samples,
+        "adversarial_added": adversarial,
+        "certificate": _certificate(cfg.samples, 4, cfg.beta, form, condition),
+    }
+    report["check"] = check(study, alpha, form, condition, seed=seed + 1)
+    report["paper_gains"] = {
+        name: {"gains": list(g), "eta": float(data.decay(form, g, condition).min())}
+        for name, g in parameters.GAIN_SETS.items()
+    }
+    return DesignResult(report, data, index)
+
+
+def _certificate(n, d, beta, form, condition):
+    eps = scenario_eps(n, d, beta)
+    what = {"decay": "decay condition", "theorem1": "Theorem 1 condition"}[condition]
+    return {
+        "eps": eps,
+        "beta": beta,
+        "decision_variables": d,
+        "samples": n,
+        "statement": (
+            f"with confidence 1 - {beta:g}, a fresh sample violates the design's {what} "
+            f"({form}) with probability at most {eps:.3g} (scenario bound, {d} decision "
+            f"variables, {n} i.i.d. samples)"
+        ),
+    }
+
+
+def _bisect_bound(data, kwargs, iterations=40):
+    """Smallest ultimate bound b with a feasible design (c depends on the gains)."""
+    probe = generate(data, **{**kwargs, "objective": "max-decay"})
+    if probe.solution.alpha is None or probe.solution.eta <= 0:
+        return float("inf")
+    lo, hi = 0.0, 2 * data.c_norm(probe.solution.alpha).max() / probe.solution.eta
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        gen = generate(data, **{**kwargs, "objective": "min-bound", "bound": mid})
+        feasible = gen.solution.alpha is not None and gen.solution.eta > 0
+        lo, hi = (lo, mid) if feasible else (mid, hi)
+        if hi - lo < 1e-4 * hi:
+            break
+    return hi
+
+
+def _raise_infeasible(objective, solution, data, kwargs, cfg):
+    if objective == "min-gain":
+        best = generate(data, **{**kwargs, "objective": "max-decay"})
+        reach = best.solution.eta
+        raise Infeasible(
+            f"eta: the required decay rate {cfg.eta:g} 1/s cannot be met under the gain bounds; "
+            f"the largest reachable on the design samples is {reach:.4g} 1/s (short by "
+            f"{cfg.eta - reach:.4g}; a worst-case search can only lower it)"
+        )
+    raise Infeasible(f"{objective}: the problem has no solution ({solution.status})")
+
+
+def check(study: Study, alpha, form, condition, *, seed) -> dict:
+    """Independent check of designed gains with a fresh seed.
+
+    C_M re-estimated with the worst-case search (Theorem 1: alpha_min > C_M),
+    and the least decay rate of the design's own condition on fresh samples
+    and their worst-case search.
+    """
+    report, _ = analyse(study, alpha=alpha, seed=seed)
+    space = Space(study)
+    fresh = space.draw(study.analysis.samples, child_seed(seed, 5))
+    data = DesignData.from_terms(deficit_terms(fresh, space.nominal, space.xbar))
+    decay = data.decay(form, alpha, condition)
+    top = fresh.u[np.argsort(decay)[: max(study.analysis.starts, 1)]]
+    _, found = worst_decay(space, top, alpha, form, condition, child_seed(seed, 6))
+    least = float(min(decay.min(), found.min(initial=np.inf)))
+    return {
+        "seed": seed,
+        "C_M": report["C_M"],
+        "C_M_sampled": report["C_M_sampled"],
+        "C_N": report["C_N"],
+        "margin": report["margin"],
+        "alpha_min_above_C_M": report["verdict"]["holds"],
+        "eta_found": least,
+        "decay_holds": least > 0,
+    }
+
+
+def _paper_scale(data: DesignData, d):
+    """Least s with s min(d) > C_M(s d) on the samples: the paper's form, in closed form.
+
+    ratio_k(s d) = r0_k + s r1_k with r0 = b, r1 = (w - a) . d, so the
+    condition s (min d - r1_k) > r0_k is one inequality in s per sample.
+
+    Returns ``(s_min, s_max, scale_free)``; s_min is None when no scale works.
+    """
+    r0, r1 = data.b, (data.w - data.a) @ d
+    slope = d.min() - r1
+    if np.all(np.abs(r0) <= 1e-12 * max(1.0, float(np.abs(r1).max()))):
+        # static target without width error: C_M(s d) = s C_M(d)
+        return (0.0, np.inf, True) if np.all(slope > 0) else (None, None, True)
+    pos, neg = slope > 0, slope <= 0
+    if np.any(neg & (r0 >= 0)):
+        return None, None, False
+    s_min = max(0.0, float(np.max(r0[pos] / slope[pos]))) if pos.any() else 0.0
+    s_max = float(np.min(r0[neg] / slope[neg])) if neg.any() else np.inf
+    return (s_min, s_max, False) if s_min < s_max else (None, None, False)
+
+
+def _design_paper(study, space, data, u_all, seed, say):
+    """The paper's form along the direction d, then a worst-case search at the result."""
+    cfg = study.design
+    d = parameters.gains(cfg.direction)
+    adversarial = 0
+    for rounds in range(1, 11):
+        s_min, s_max, scale_free = _paper_scale(data, d)
+        if s_min is None:
+            ratio = data.b + (data.w - data.a) @ d
+            where = "every scale" if scale_free else "any scale"
+            raise Infeasible(
+                f"direction: alpha_min > C_M fails at {where} of the direction {d.tolist()} "
+                f"(C_M / alpha_min = {float(ratio.max() / d.min()):.4g} on the samples at scale "
+                "1); only another direction (other gain ratios) helps"
+            )
+        s = 1.0 if scale_free else s_min * (1 + 1e-9)
+        alpha = s * d
+        ratio = data.b + (data.w - data.a) @ alpha
+        top = u_all[np.argsort(ratio)[::-1][:4]]
+        points = np.array(search(space, top, alpha, "ratio", child_seed(seed, 4, rounds)))
+        found = space.decode(points, clip=True)
+        ok = space.valid(found)
+        terms = deficit_terms(found.take(ok), space.nominal, space.xbar)
+        bad = terms.ratio(alpha) >= alpha.min()
+        if not bad.any():
+            break
+        adversarial += int(bad.sum())
+        data = data.extend(DesignData.from_terms(_subset(terms, bad)))
+        u_all = np.vstack([u_all, points[ok][bad]])
+    say(f"scale {s:.4g}")
+    checked, _ = analyse(study, alpha=alpha, seed=seed + 1)
+    statement = (
+        "alpha_min > C_M holds at every scale of the direction (C_M scales with the gains, "
+        "static target): the scale is free, reported at 1"
+        if scale_free
+        else f"least scale {s_min:.6g}" + ("" if s_max == np.inf else f", at most {s_max:.6g}")
+    )
+    report = {
+        "objective": "paper",
+        "direction": d.tolist(),
+        "scale": s,
+        "scale_free": scale_free,
+        "scale_max": None if s_max == np.inf else s_max,
+        "statement": statement,
+        "gains": alpha.tolist(),
+        "rounds": rounds,
+        "samples": cfg.samples,
+        "adversarial_added": adversarial,
+        "certificate": _certificate(cfg.samples, 1, cfg.beta, "lp", "theorem1"),
+        "check": {
+            "seed": seed + 1,
+            "C_M": checked["C_M"],
+            "C_M_sampled": checked["C_M_sampled"],
+            "C_N": checked["C_N"],
+            "margin": checked["margin"],
+            "alpha_min_above_C_M": checked["verdict"]["holds"],
+        },
+    }
+    return DesignResult(report, data, np.arange(len(data)))
+
+
+def _subset(terms, mask):
+    from .robustness import DeficitTerms
+
+    return DeficitTerms(**{k: np.asarray(v)[mask] for k, v in vars(terms).items()})
+
+
+def pareto(data: DesignData, *, form, condition, lower, upper, points=12, norm="sum") -> dict:
+    """Gain size against the guaranteed decay rate, on the design samples.
+
+    min-gain at decay rates from 0 to the largest reachable under the bounds;
+    the problem of a working set is declared once and re-solved with its eta
+    Parameter changed. The paper's gain sets are placed by the decay rate they
+    guarantee on the same samples (negative: not certified).
+
+    Returns ``{'front': [rows], 'eta_max': float, 'paper': {name: row}}``.
+    """
+    common = dict(form=form, condition=condition, lower=lower, upper=upper, norm=norm)
+    top = generate(data, objective="max-decay", **common)
+    eta_max = top.solution.eta if top.solution.alpha is not None else 0.0
+    rows, index = [], top.index
+    for eta in np.linspace(0.0, max(eta_max, 0.0), points):
+        problem, alpha, eta_var, params = declare(data, index, objective="min-gain", **common)
+        for _ in range(20):  # re-solve with the Parameter, grow the working set if needed
+            params["eta"].value = eta
+            sol = _solve(problem, alpha, eta_var)
+            if sol.alpha is None:
+                break
+            slack = data.decay(form, sol.alpha, condition) - eta
+            if slack.min() >= -TOL:
+                break
+            index = np.union1d(index, np.argsort(slack)[:64])
+            problem, alpha, eta_var, params = declare(data, index, objective="min-gain", **common)
+        if sol.alpha is None:
+            continue
+        rows.append(_front_row(data, sol.alpha, eta))
+    paper = {
+        name: _front_row(data, np.array(g), float(data.decay(form, g, condition).min()))
+        for name, g in parameters.GAIN_SETS.items()
+    }
+    return {"front": rows, "eta_max": float(eta_max), "paper": paper}
+
+
+def _front_row(data, alpha, eta):
+    C_N = float(data.c_norm(alpha).max())
+    return {
+        "eta": float(eta),
+        "gains": [float(x) for x in alpha],
+        "sum": float(np.sum(alpha)),
+        "max": float(np.max(alpha)),
+        "C_N": C_N,
+        "ultimate_bound": C_N / eta if eta > 0 and C_N > 0 else None,
+    }

@@ -1,0 +1,163 @@
+"""Gain design: against brute force, LP against LMI, the paper's form, the check."""
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from robustvt.robustness import deficit_terms
+from robustvt.studies import load_study
+from robustvt.synthesis import DesignData, Infeasible, design, generate, pareto
+from robustvt.uncertainty import Space
+
+STUDIES = Path(__file__).parent.parent / "studies"
+FAST = {"analysis": {"samples": 20_000, "starts": 4}, "design": {"samples": 20_000}}
+
+
+def small_data(n=400, path="paper_circle.toml"):
+    study = load_study(STUDIES / path)
+    space = Space(study)
+    return DesignData.from_terms(deficit_terms(space.draw(n, 7), space.nominal, space.xbar))
+
+
+LOWER, UPPER = np.full(3, 0.05), np.full(3, 1.0)
+
+
+@pytest.mark.parametrize("condition", ["decay", "theorem1"])
+def test_lp_min_gain_matches_brute_force(condition):
+    data = small_data()
+    eta = 0.05
+    gen = generate(
+        data,
+        objective="min-gain",
+        form="lp",
+        condition=condition,
+        lower=LOWER,
+        upper=UPPER,
+        eta=eta,
+        working_set=20,
+        add=20,
+    )
+    assert gen.solution.alpha is not None
+    h = 0.95 / 48
+    axis = np.arange(0.05, 1.0 + 1e-9, h)
+    grid = np.array(list(itertools.product(axis, axis, axis)))
+    feasible = np.array([data.decay("lp", a, condition).min() >= eta for a in grid])
+    best = grid[feasible].sum(axis=1).min()
+    lp = gen.solution.alpha.sum()
+    assert lp <= best + 1e-6  # the LP is at least as good as any grid point
+    assert lp >= best - 3 * h  # and within the grid spacing of the best
+    assert data.decay("lp", gen.solution.alpha, condition).min() >= eta - 1e-6
+
+
+def test_lp_max_decay_matches_brute_force():
+    data = small_data()
+    gen = generate(
+        data, objective="max-decay", form="lp", lower=LOWER, upper=UPPER, working_set=20, add=20
+    )
+    h = 0.95 / 24
+    axis = np.arange(0.05, 1.0 + 1e-9, h)
+    grid = np.array(list(itertools.product(axis, axis, axis)))
+    rates = np.array([data.decay("lp", a).min() for a in grid])
+    assert gen.solution.eta >= rates.max() - 1e-7
+    lipschitz = np.abs(data.a).sum(axis=1).max()  # |d decay / d alpha|_1 bound
+    assert gen.solution.eta <= rates.max() + lipschitz * h
+
+
+def test_lmi_is_never_less_conservative_than_lp():
+    data = small_data(600)
+    for eta in (0.02, 0.1, 0.3):
+        sols = {
+            form: generate(
+                data,
+                objective="min-gain",
+                form=form,
+                condition="decay",
+                lower=LOWER,
+                upper=UPPER,
+                eta=eta,
+                working_set=40,
+                add=40,
+            ).solution
+            for form in ("lp", "lmi")
+        }
+        if sols["lmi"].alpha is None:
+            continue
+        assert sols["lp"].alpha is not None
+        assert sols["lmi"].alpha.sum() >= sols["lp"].alpha.sum() - 1e-6
+        # LMI gains satisfy every LP constraint: all directions include the exact one
+        assert data.decay("lp", sols["lmi"].alpha).min() >= eta - 1e-6
+
+
+def test_paper_form_static_target_holds_for_every_scale_or_none():
+    study = load_study(STUDIES / "paper_static.toml", **FAST)
+    with pytest.raises(Infeasible, match="every scale"):
+        design(
+            load_study(STUDIES / "paper_static.toml", **FAST, gains={"alpha": "paper_large"}),
+            objective="paper",
+        )
+    # a direction that works does so at any scale, so no least scale is claimed
+    works = load_study(
+        STUDIES / "paper_static.toml",
+        **{**FAST, "design": {"samples": 20_000, "direction": [1.0, 1.0, 1.0]}},
+    )
+    report = design(works, objective="paper").report
+    assert report["scale_free"] and "every scale" in report["statement"]
+    assert study.target.motion == "static"
+
+
+def test_paper_form_moving_target_has_a_least_scale():
+    study = load_study(STUDIES / "paper_circle.toml", **FAST)
+    result = design(study, objective="paper")
+    report, data = result.report, result.data
+    assert not report["scale_free"] and report["scale"] > 0
+    d = np.array(report["direction"])
+    s = report["scale"]
+    assert data.decay("lp", s * d, "theorem1").min() >= -1e-9  # holds at s
+    assert data.decay("lp", 0.99 * s * d, "theorem1").min() < 0  # fails just below
+    assert report["check"]["margin"] == pytest.approx(1.0, abs=0.02)
+
+
+@pytest.mark.parametrize("path", ["paper_static.toml", "paper_circle.toml"])
+def test_designed_gains_pass_the_independent_check(path):
+    study = load_study(STUDIES / path, **FAST)
+    report = design(study, objective="min-gain").report
+    check = report["check"]
+    assert check["seed"] != study.seed
+    assert check["alpha_min_above_C_M"] and check["margin"] > 1
+    assert check["decay_holds"] and check["eta_found"] >= report["eta"] * 0.99
+    cert = report["certificate"]
+    from scipy.stats import binom
+
+    # sum_{i<d} binom(N, i) eps^i (1 - eps)^(N - i) = beta at the reported eps
+    assert binom.cdf(cert["decision_variables"] - 1, cert["samples"], cert["eps"]) == (
+        pytest.approx(cert["beta"], rel=1e-6)
+    )
+
+
+def test_infeasible_requirement_says_by_how_much():
+    import re
+
+    study = load_study(
+        STUDIES / "paper_static.toml", **{**FAST, "design": {"samples": 20_000, "eta": 5.0}}
+    )
+    with pytest.raises(Infeasible) as info:
+        design(study, objective="min-gain")
+    found = re.search(
+        r"largest reachable on the design samples is ([\d.]+) 1/s \(short by ([\d.]+)",
+        str(info.value),
+    )
+    reach, short = map(float, found.groups())
+    # eta <= alpha_min - C_M < alpha_upper = 2, and the shortfall is what is missing
+    assert 0 < reach < 2.0 and short == pytest.approx(5.0 - reach, abs=1e-3)
+
+
+def test_pareto_front_is_monotone_and_places_the_paper_gains():
+    data = small_data(500)
+    front = pareto(data, form="lp", condition="theorem1", lower=LOWER, upper=UPPER, points=6)
+    sizes = [r["sum"] for r in front["front"]]
+    assert len(sizes) == 6 and np.all(np.diff(sizes) >= -1e-6)
+    assert set(front["paper"]) == {"paper_small", "paper_large"}
+    for row in front["front"]:
+        assert data.decay("lp", row["gains"], "theorem1").min() >= row["eta"] - 1e-6
