@@ -304,6 +304,64 @@ def gains(
 
 
 @app.command()
+def sweep(
+    study: Annotated[Path, typer.Argument(help="Study file (TOML) with a [sweep] section.")],
+    trials: Annotated[int | None, typer.Option(help="Trials per cell (default: study).")] = None,
+    chunk: Annotated[int | None, typer.Option(help="Trials per chunk (default: study).")] = None,
+    workers: Annotated[int | None, typer.Option(help="Run on a local Dask cluster.")] = None,
+    scheduler: Annotated[str | None, typer.Option(help="Address of a Dask scheduler.")] = None,
+    resume: Annotated[bool, typer.Option(help="Continue the sweep in --out.")] = False,
+    out: Annotated[Path | None, typer.Option(help="Result folder.")] = None,
+    json_: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+):
+    """Monte-Carlo validation sweep against the truth plant, in process or on Dask."""
+    import json
+
+    from .montecarlo import run_sweep
+    from .studies import load_study
+
+    if workers is not None and scheduler is not None:
+        raise UserError("--workers and --scheduler: give one of them")
+    if workers is not None and workers < 1:
+        raise UserError(f"--workers: must be >= 1, got {workers}")
+    spec = load_study(study)
+    out = out or DEFAULT_OUT / "sweep" / spec.name
+    with _progress("sweep") as bar:
+        summary = run_sweep(
+            spec,
+            out,
+            trials=trials,
+            chunk=chunk,
+            workers=workers,
+            scheduler=scheduler,
+            resume=resume,
+            progress=bar,
+        )
+    if json_:
+        typer.echo(json.dumps(summary))
+    else:
+        typer.echo(f"sweep {spec.name}: {len(summary['cells'])} cells")
+        for row in summary["cells"]:
+            p = row["prediction"]
+            values = ", ".join(f"{k}={v}" for k, v in row["values"].items())
+            typer.echo(
+                f"  {values}: success {row['successes']}/{row['trials']} "
+                f"[{row['ci_low']:.3f}, {row['ci_high']:.3f}], certified {p['certified']} "
+                f"(margin {p['margin']:.3g}); {row['agreement']}"
+            )
+        typer.echo(f"results: {out}")
+    if summary["failures"]:
+        for f in summary["failures"]:
+            print(
+                f"robustvt: chunk failed: cell {f['cell']} {f['values']}, trials from "
+                f"{f['first_trial']}, seed {f['seed_entropy']} key {f['spawn_key']}: "
+                f"{f['error']}",
+                file=sys.stderr,
+            )
+        raise typer.Exit(1)
+
+
+@app.command()
 def version():
     """Print the version of robustvt."""
     typer.echo(__version__)

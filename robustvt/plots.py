@@ -16,9 +16,12 @@ import matplotlib.pyplot as plt
 from .io import atomic_path
 
 __all__ = [
+    "plot_band_vs_bound",
+    "plot_envelopes",
     "plot_errors_and_commands",
     "plot_pareto",
     "plot_ratio_distribution",
+    "plot_success_rate",
     "plot_tracking",
     "save",
 ]
@@ -163,5 +166,118 @@ def plot_pareto(front, title):
         axes[1].set_xlabel(r"gain size $\alpha_1 + \alpha_2 + \alpha_3$ (1/s)")
         axes[1].set_ylabel(r"ultimate bound $C_N / \eta$ (px)")
         axes[1].legend(fontsize="small")
+    fig.tight_layout()
+    return fig
+
+
+def _swept_axis(summary):
+    """The first numeric axis of a sweep (the x of its plots), or None."""
+    for name, values in summary["axes"].items():
+        if all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
+            return name
+    return None
+
+
+def _series(summary, axis):
+    """Cells grouped by their values on every axis but ``axis``."""
+    groups = {}
+    for row in summary["cells"]:
+        key = tuple((k, str(v)) for k, v in row["values"].items() if k != axis)
+        groups.setdefault(key, []).append(row)
+    return groups
+
+
+def _label(key):
+    return ", ".join(f"{k} = {v}" for k, v in key) or "all trials"
+
+
+def plot_success_rate(summary):
+    """Success rate (Clopper-Pearson 95%) against the swept axis, certified range marked."""
+    axis = _swept_axis(summary)
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    certified = []
+    for key, rows in _series(summary, axis).items():
+        x = [r["values"].get(axis, r["cell"]) for r in rows]
+        y = [r["success_rate"] for r in rows]
+        err = [
+            [r["success_rate"] - r["ci_low"] for r in rows],
+            [r["ci_high"] - r["success_rate"] for r in rows],
+        ]
+        ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=_label(key))
+        certified += [xi for xi, r in zip(x, rows, strict=True) if r["prediction"]["certified"]]
+    if certified:
+        ax.axvline(max(certified), color="tab:red", ls="--", label="largest certified value")
+    ax.set_xlabel(axis or "cell")
+    ax.set_ylabel("success rate (95% Clopper-Pearson)")
+    ax.set_ylim(-0.05, 1.05)
+    ax.set_title(f"{summary['study']}: success against {axis or 'cell'}")
+    ax.legend(fontsize="small")
+    fig.tight_layout()
+    return fig
+
+
+def plot_band_vs_bound(summary):
+    """Observed steady-state band (|band|, median and max) against the predicted bound."""
+    axis = _swept_axis(summary)
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for key, rows in _series(summary, axis).items():
+        x = [r["values"].get(axis, r["cell"]) for r in rows]
+        line = ax.plot(
+            x, [r["band_median"] for r in rows], "o-", label=f"median band, {_label(key)}"
+        )
+        ax.plot(
+            x,
+            [r["band_max"] for r in rows],
+            "v:",
+            color=line[0].get_color(),
+            label=f"max band, {_label(key)}",
+        )
+        bound = [r["prediction"]["ultimate_bound"] for r in rows]
+        if any(b not in (None, 0.0) for b in bound):
+            ax.plot(
+                x,
+                [b if b else float("nan") for b in bound],
+                "s--",
+                color=line[0].get_color(),
+                label=f"predicted bound C_N / (alpha_min - C_M), {_label(key)}",
+            )
+    ax.set_yscale("symlog", linthresh=1.0)
+    ax.set_xlabel(axis or "cell")
+    ax.set_ylabel("steady-state band |(x_e, y_e, d_e)| (px)")
+    ax.set_title(f"{summary['study']}: observed band and predicted bound")
+    ax.legend(fontsize="x-small")
+    fig.tight_layout()
+    return fig
+
+
+def plot_envelopes(trials, summary, dt):
+    """Per cell: median and 90% envelope of |Xe|(t) over its trials."""
+    import numpy as np
+
+    rows = summary["cells"]
+    ncols = min(4, len(rows))
+    nrows = -(-len(rows) // ncols)
+    fig, axes = plt.subplots(
+        nrows, ncols, figsize=(3.6 * ncols, 2.8 * nrows), squeeze=False, sharex=True, sharey=True
+    )
+    for ax, row in zip(axes.flat, rows, strict=False):
+        env = np.stack(trials.loc[trials["cell"] == row["cell"], "envelope"].to_numpy())
+        t = np.arange(env.shape[1]) * dt
+        ax.fill_between(
+            t,
+            np.nanquantile(env, 0.05, axis=0),
+            np.nanquantile(env, 0.95, axis=0),
+            alpha=0.3,
+            label="5-95%",
+        )
+        ax.plot(t, np.nanmedian(env, axis=0), label="median")
+        ax.plot(t, np.nanmax(env, axis=0), ":", label="max")
+        ax.set_yscale("log")
+        ax.set_title(", ".join(f"{k}={v}" for k, v in row["values"].items()), fontsize="small")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("|Xe| (px)")
+        ax.legend(fontsize="x-small")
+    for ax in list(axes.flat)[len(rows) :]:
+        ax.set_visible(False)
     fig.tight_layout()
     return fig

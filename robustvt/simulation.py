@@ -196,6 +196,7 @@ def _closed_loop(
     fxn, fyn, Wn, dyn, Dn = nominal[0], nominal[1], nominal[2], nominal[3], nominal[4]
     half_w, half_h = 0.5 * real_cfg[0], 0.5 * real_cfg[1]
     n_rec = rec_error.shape[1]
+    full = rec_pose.shape[1] == n_rec  # every series, or the errors alone
     has_noise = noise.shape[1] > 0
     for i in numba.prange(pose0.shape[0]):
         x, z, th, phi = pose0[i, 0], pose0[i, 1], pose0[i, 2], pose0[i, 3]
@@ -242,6 +243,7 @@ def _closed_loop(
             r = k // decimate
             if record:
                 rec_error[i, r, 0], rec_error[i, r, 1], rec_error[i, r, 2] = e1, e2, e3
+            if record and full:
                 rec_measured[i, r, 0], rec_measured[i, r, 1], rec_measured[i, r, 2] = mx, my, md
                 rec_pose[i, r, 0], rec_pose[i, r, 1] = x, z
                 rec_pose[i, r, 2], rec_pose[i, r, 3] = th, phi
@@ -281,7 +283,7 @@ def _closed_loop(
                 va, wa, wta = 0.5 * (ql + qr), (qr - ql) / D, qt
             else:
                 va, wa, wta = v, w, wt
-            if record:
+            if record and full:
                 rec_command[i, r, 0], rec_command[i, r, 1], rec_command[i, r, 2] = v, w, wt
                 rec_applied[i, r, 0], rec_applied[i, r, 1], rec_applied[i, r, 2] = va, wa, wta
             peak[i, 0] = max(peak[i, 0], abs(va))
@@ -296,6 +298,9 @@ def _closed_loop(
             for r in range((lost_step[i] + decimate - 1) // decimate, n_rec):
                 for j in range(3):
                     rec_error[i, r, j] = np.nan
+                if not full:
+                    continue
+                for j in range(3):
                     rec_measured[i, r, j] = np.nan
                     if r * decimate < n_steps:
                         rec_command[i, r, j] = 0.0
@@ -329,7 +334,7 @@ def simulate(
     tol=1.0,
     band_fraction: float = 0.25,
     decimate: int = 1,
-    record: bool = True,
+    record: bool | str = True,
     Xbar=XBAR,
     n_trials: int | None = None,
 ) -> SimulationResult:
@@ -370,8 +375,8 @@ def simulate(
         Last fraction of the run over which the steady-state band is taken.
     decimate : int
         Record every ``decimate``-th step.
-    record : bool
-        Record time series; False keeps the outcomes only.
+    record : bool or 'error'
+        Record every time series, none (outcomes only), or the errors alone.
     Xbar : array_like, shape (3,)
         Desired state, px.
     n_trials : int, optional
@@ -451,9 +456,11 @@ def simulate(
     else:
         draws = np.zeros((n, 0, 3))
 
+    if record not in (True, False, "error"):
+        raise ValueError(f"record: expected True, False or 'error', got {record!r}")
     n_rec = (n_steps // decimate + 1) if record else 0
     rec = {
-        name: np.full((n, n_rec, d), np.nan)
+        name: np.full((n, n_rec if record is True or name == "error" else 0, d), np.nan)
         for name, d in (
             ("error", 3),
             ("measured", 3),

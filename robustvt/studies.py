@@ -339,6 +339,75 @@ class Design(_Model):
         return self
 
 
+#: Sweep axes and what each value may be.
+AXES = {
+    "gains": "a named gain set or three gains > 0",
+    "gain_scale": "a factor > 0 on the gains",
+    "uncertainty_scale": "a factor >= 0 on every uncertainty half-width",
+    "law": "true or false: law (17) on or off",
+    "quantized": "true or false: quantized or ideal commands",
+    "mode": "'truncate', 'round' or 'floor'",
+    "wheel_step": "a wheel-speed step > 0, cm/s",
+    "tilt_step": "a tilt-rate step > 0, rad/s",
+    "motion": "'static' or 'circle'",
+}
+
+
+class Sweep(_Model):
+    """A Monte-Carlo sweep (``robustvt sweep``): a grid of cells, ``trials`` each.
+
+    ``axes``: a table of axis name to a list of values (the cells are their
+    product, in the order written): ``gains``, ``gain_scale``,
+    ``uncertainty_scale``, ``law``, ``quantized``, ``mode``, ``wheel_step``,
+    ``tilt_step``, ``motion``. ``chunk``: trials per chunk (each written
+    whole). A trial succeeds when it converges or, not lost, its band stays
+    within the predicted ultimate bound plus ``quantization_band`` (px, 1.5).
+    ``analysis_samples``: samples of the per-cell prediction (C_M, C_N).
+    ``record_every``: steps between the points of the error envelopes.
+    """
+
+    trials: Annotated[int, Field(ge=1)] = 100
+    chunk: Annotated[int, Field(ge=1)] = 250
+    axes: dict[str, list] = {}
+    quantization_band: NonNegativeFloat = 1.5
+    analysis_samples: Annotated[int, Field(ge=10)] = 20_000
+    record_every: Annotated[int, Field(ge=1)] = 10
+
+    @field_validator("axes")
+    @classmethod
+    def _axes(cls, axes):
+        for name, values in axes.items():
+            if name not in AXES:
+                raise ValueError(f"{name}: unknown axis (known: {', '.join(AXES)})")
+            if not values:
+                raise ValueError(f"{name}: empty axis")
+            for value in values:
+                _check_axis_value(name, value)
+        return axes
+
+
+def _check_axis_value(name, value):
+    bad = ValueError(f"{name}: expected {AXES[name]}, got {value!r}")
+    if name in ("law", "quantized"):
+        if not isinstance(value, bool):
+            raise bad
+    elif name == "gains":
+        try:
+            parameters.gains(value)
+        except (ValueError, TypeError):
+            raise bad from None
+    elif name == "mode":
+        if value not in ("truncate", "round", "floor"):
+            raise bad
+    elif name == "motion":
+        if value not in ("static", "circle"):
+            raise bad
+    else:
+        ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+        if not ok or value < 0 or (value == 0 and name != "uncertainty_scale"):
+            raise bad
+
+
 class Study(_Model):
     """A whole study; every section optional, with the defaults above."""
 
@@ -354,6 +423,7 @@ class Study(_Model):
     simulation: SimulationModel = SimulationModel()
     analysis: Analysis = Analysis()
     design: Design = Design()
+    sweep: Sweep = Sweep()
 
     _text: str = PrivateAttr(default="")
 
@@ -367,7 +437,7 @@ class Study(_Model):
         return np.array(self.nominal.xbar)
 
 
-def _message(error: ValidationError, source: str) -> str:
+def validation_message(error: ValidationError, source: str) -> str:
     """One line: the file, the field's dotted path and the first real problem."""
     errors = error.errors()
     # in a union, a type mismatch with one member says less than a bad value
@@ -425,6 +495,6 @@ def load_study(source, **overrides) -> Study:
     try:
         study = Study.model_validate(data)
     except ValidationError as exc:
-        raise ValueError(_message(exc, name)) from None
+        raise ValueError(validation_message(exc, name)) from None
     study._text = text
     return study

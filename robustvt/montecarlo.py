@@ -1,0 +1,461 @@
+"""Monte-Carlo validation sweeps against the truth plant, with law (17).
+
+A sweep is a grid of cells (the product of the study's ``sweep.axes``), each
+with ``sweep.trials`` trials. Trial i of cell c draws its true parameters
+from the cell's uncertainty and its initial state from the region, from the
+seed's child (c, i) alone, so results do not depend on chunking or on the
+number of workers. Work is split into chunks of trials; each chunk is one
+task (in process or on Dask) and one Parquet file, written whole. A folder
+holds one sweep: ``manifest.json`` fixes what it is, ``--resume`` finishes
+it, and ``trials.parquet`` joins the chunks at the end.
+
+Every cell also gets the analysis's prediction (C_M, C_N, the verdict of
+Theorem 1 and the ultimate bound) to hold the observations against.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import itertools
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+from pydantic import ValidationError
+from scipy.stats import beta as beta_dist
+
+from . import parameters
+from .io import atomic_path, provenance, write_json
+from .plant import Circle, Static, unproject
+from .robustness import analyse
+from .simulation import simulate
+from .studies import Study, load_study, validation_message
+from .uncertainty import Space, child_seed
+
+__all__ = ["Cell", "cells", "clopper_pearson", "run_chunk", "run_sweep"]
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One cell of a sweep: its index and its value on every axis."""
+
+    index: int
+    values: dict
+
+
+def cells(study: Study) -> list[Cell]:
+    """The cells of the study's sweep, each checked to make a valid study."""
+    axes = study.sweep.axes
+    grid = [
+        Cell(i, dict(zip(axes, combo, strict=True)))
+        for i, combo in enumerate(itertools.product(*axes.values()))
+    ]
+    for cell in grid:
+        cell_study(study, cell.values)  # raises on a bad combination
+    return grid or [Cell(0, {})]
+
+
+def cell_study(study: Study, values: dict) -> tuple[Study, bool]:
+    """The study of one cell, and whether its commands are quantized."""
+    data = study.model_dump()
+    alpha = parameters.gains(values.get("gains", study.gains.alpha))
+    data["gains"]["alpha"] = list(alpha * values.get("gain_scale", 1.0))
+    data["uncertainty"]["scale"] = study.uncertainty.scale * values.get("uncertainty_scale", 1.0)
+    for name in ("law", "mode", "wheel_step", "tilt_step"):
+        if name in values:
+            data["quantizer"][name] = values[name]
+    if values.get("motion") == "static":
+        data["target"].update(motion="static", speed=0.0)
+    elif values.get("motion") == "circle":
+        data["target"]["motion"] = "circle"
+    try:
+        return Study.model_validate(data), bool(values.get("quantized", True))
+    except ValidationError as exc:
+        raise ValueError(validation_message(exc, f"sweep.axes: cell {values}")) from None
+
+
+def _draw_trials(study: Study, cell: int, first: int, count: int, seed, batch: int = 8):
+    """True parameters, initial states and target motions of trials first..first+count.
+
+    Trial i draws from its own generator, child (cell, i) of the seed: its
+    target speed and turn rate, then cube points, ``batch`` at a time, until
+    one is valid; the cube points of all trials are decoded together.
+    """
+    space = Space(study)
+    target = study.target
+    rngs = [np.random.default_rng(child_seed(seed, cell, first + j)) for j in range(count)]
+    speed = np.array([rng.uniform(*target.speed_range) for rng in rngs])
+    turn = np.array([rng.uniform(*target.turn_rate_range) for rng in rngs])
+    u = np.full((count, space.dim), np.nan)
+    todo = np.arange(count)
+    while todo.size:
+        points = np.stack([rngs[j].random((batch, space.dim)) for j in todo])
+        ok = space.valid(space.decode(points.reshape(-1, space.dim))).reshape(len(todo), batch)
+        found = ok.any(axis=1)
+        u[todo[found]] = points[found, np.argmax(ok[found], axis=1)]
+        todo = todo[~found]
+    return space.decode(u), speed, turn
+
+
+@functools.lru_cache(maxsize=4)
+def _parsed(study_text: str) -> Study:
+    return load_study(study_text)
+
+
+def run_chunk(study_text: str, cell: Cell, first: int, count: int, seed: int) -> pa.Table:
+    """Simulate trials first..first+count of a cell; one row per trial."""
+    study = _parsed(study_text)
+    cstudy, quantized = cell_study(study, cell.values)
+    samples, speed, turn = _draw_trials(cstudy, cell.index, first, count, seed)
+    sim = cstudy.simulation
+    pose0 = np.column_stack([np.zeros((count, 2)), samples.theta, samples.phi])
+    start = unproject(
+        samples.X,
+        pose0[:, :3],
+        samples.phi,
+        fx=samples.fx,
+        fy=samples.fy,
+        W=samples.W,
+        dy=samples.dy,
+    )
+    moving = cstudy.target.motion == "circle"
+    motion = Circle(speed, turn, samples.theta + cstudy.target.heading) if moving else Static()
+    nominal = cstudy.nominal.to_nominal()
+    noisy = sim.noise > 0
+    seeds = [child_seed(seed, cell.index, first + j, 1) for j in range(count)] if noisy else None
+    every = study.sweep.record_every
+    result = simulate(
+        samples.truth(),
+        alpha=cstudy.gains.values(),
+        n_steps=round(sim.duration / nominal.T),
+        target_start=start,
+        motion=motion,
+        pose0=pose0,
+        nominal=nominal,
+        quantizer=cstudy.quantizer.to_quantizer() if quantized else None,
+        width=sim.width,
+        rounding=sim.rounding,
+        noise=sim.noise,
+        seeds=seeds,
+        sigma_min=sim.sigma_min,
+        tol=sim.tol,
+        band_fraction=sim.band_fraction,
+        decimate=every,
+        record="error",
+        n_trials=count,
+    )
+    rows = {"cell": np.full(count, cell.index), "trial": first + np.arange(count)}
+    for name, value in cell.values.items():
+        rows[f"axis_{name}"] = [json.dumps(value) if isinstance(value, list) else value] * count
+    for name in ("fx", "fy", "W", "dy", "D", "tilt_bias", "heading_bias", "width_rel", "width_abs"):
+        rows[name] = np.broadcast_to(getattr(samples, name), (count,))
+    for name in ("velocity_rel", "velocity_abs"):
+        value = np.broadcast_to(getattr(samples, name), (count, 3))
+        rows |= {f"{name}_{k}": value[:, j] for j, k in enumerate("xyz")}
+    rows |= {
+        "x_i0": samples.X[:, 0],
+        "y_i0": samples.X[:, 1],
+        "d_x0": samples.X[:, 2],
+        "phi0": samples.phi,
+        "theta0": samples.theta,
+        "speed": speed,
+        "turn_rate": turn,
+    }
+    rows |= result.outcomes.as_columns()
+    envelope = np.linalg.norm(result.error, axis=-1)  # |Xe| at the recorded times
+    table = pa.table({k: np.asarray(v) for k, v in rows.items()})
+    return table.append_column(
+        "envelope", pa.FixedSizeListArray.from_arrays(pa.array(envelope.ravel()), envelope.shape[1])
+    )
+
+
+def clopper_pearson(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Exact (Clopper-Pearson) interval of a binomial proportion k / n."""
+    a = 1 - confidence
+    lo = 0.0 if k == 0 else float(beta_dist.ppf(a / 2, k, n - k + 1))
+    hi = 1.0 if k == n else float(beta_dist.ppf(1 - a / 2, k + 1, n - k))
+    return lo, hi
+
+
+# --- the folder of a sweep ------------------------------------------------------
+
+
+def _manifest(study: Study, trials: int, chunk: int) -> dict:
+    return {
+        "study_sha256": hashlib.sha256(study.text.encode()).hexdigest(),
+        "seed": study.seed,
+        "trials": trials,
+        "chunk": chunk,
+    }
+
+
+def _plan(grid, trials, chunk):
+    return [
+        (cell, first, min(chunk, trials - first))
+        for cell in grid
+        for first in range(0, trials, chunk)
+    ]
+
+
+def _chunk_path(out: Path, cell: Cell, first: int) -> Path:
+    return out / "chunks" / f"c{cell.index:04d}_t{first:07d}.parquet"
+
+
+def _write_parquet(table: pa.Table, path: Path, meta: dict):
+    table = table.replace_schema_metadata({b"robustvt": json.dumps(meta).encode()})
+    with atomic_path(path) as tmp:
+        pq.write_table(table, tmp, use_dictionary=False)  # dictionaries cost more than they save
+
+
+def prepare(study: Study, out: Path, *, trials=None, chunk=None, resume=False):
+    """Check the sweep and its folder before any work; returns (grid, plan, manifest).
+
+    Raises ValueError, leaving the folder untouched, when the spec is bad, the
+    folder holds another sweep, or it holds this one and ``resume`` is off.
+    """
+    trials = study.sweep.trials if trials is None else int(trials)
+    chunk = study.sweep.chunk if chunk is None else int(chunk)
+    if trials < 1:
+        raise ValueError(f"trials: must be >= 1, got {trials}")
+    if chunk < 1:
+        raise ValueError(f"chunk: must be >= 1, got {chunk}")
+    grid = cells(study)
+    manifest = _manifest(study, trials, chunk)
+    existing = out / "manifest.json"
+    if existing.exists():
+        old = json.loads(existing.read_text())
+        if not resume:
+            raise ValueError(
+                f"out: {out} holds a sweep already; --resume continues it, or choose another --out"
+            )
+        changed = [k for k in manifest if old.get(k) != manifest[k]]
+        if changed:
+            what = ", ".join("study text" if k == "study_sha256" else k for k in changed)
+            raise ValueError(f"out: {out} holds a different sweep ({what} changed); resume refused")
+    return grid, _plan(grid, trials, chunk), manifest
+
+
+def run_sweep(
+    study: Study,
+    out,
+    *,
+    trials=None,
+    chunk=None,
+    workers=None,
+    scheduler=None,
+    resume=False,
+    progress=None,
+) -> dict:
+    """Run (or resume) a sweep into ``out``; returns the summary.
+
+    Parameters
+    ----------
+    study : Study
+    out : path
+    trials, chunk : int, optional
+        Override ``sweep.trials`` and ``sweep.chunk``.
+    workers : int, optional
+        Run on a local Dask cluster of this many single-threaded workers.
+    scheduler : str, optional
+        Address of an existing Dask scheduler.
+    resume : bool
+        Continue the sweep already in ``out``.
+    progress : tqdm-like, optional
+        Updated with the number of trials done.
+    """
+    out = Path(out)
+    grid, plan, manifest = prepare(study, out, trials=trials, chunk=chunk, resume=resume)
+    meta = {
+        "study_text": study.text,
+        "seed_entropy": study.seed,
+        "versions": provenance()["versions"],
+    }
+    write_json(out / "manifest.json", manifest)
+    with atomic_path(out / "study.toml") as tmp:
+        tmp.write_text(study.text)
+    pending = [p for p in plan if not _chunk_path(out, p[0], p[1]).exists()]
+    if progress is not None:
+        progress.total = sum(p[2] for p in plan)
+        progress.update(sum(p[2] for p in plan) - sum(p[2] for p in pending))
+    failures = _execute(study, out, pending, meta, workers, scheduler, progress)
+    paths = [_chunk_path(out, c, f) for c, f, _ in plan]
+    table = pa.concat_tables([pq.read_table(p) for p in paths if p.exists()])
+    _write_parquet(table, out / "trials.parquet", meta)
+    trials_frame = table.to_pandas()
+    summary = summarize(study, grid, trials_frame)
+    summary["failures"] = failures
+    summary["provenance"] = provenance(
+        study_text=study.text,
+        seed_entropy=study.seed,
+        workers=workers,
+        scheduler=scheduler,
+        manifest=manifest,
+    )
+    write_json(out / "summary.json", summary)
+    _write_csv(summary, out / "summary.csv")
+    from .plots import plot_band_vs_bound, plot_envelopes, plot_success_rate, save
+
+    save(plot_success_rate(summary), out / "success_rate.png")
+    save(plot_band_vs_bound(summary), out / "band_vs_bound.png")
+    save(
+        plot_envelopes(trials_frame, summary, study.nominal.T * study.sweep.record_every),
+        out / "envelopes.png",
+    )
+    return summary
+
+
+def _attempt(study_text, cell, first, count, seed):
+    """run_chunk with one retry; returns (frame, None) or (None, error text)."""
+    error = None
+    for _ in range(2):
+        try:
+            return run_chunk(study_text, cell, first, count, seed), None
+        except Exception as exc:  # reported by cell and seed, the others go on
+            error = f"{type(exc).__name__}: {exc}"
+    return None, error
+
+
+def _execute(study, out, pending, meta, workers, scheduler, progress):
+    failures = []
+
+    def done(cell, first, count, frame, error):
+        if frame is not None:
+            _write_parquet(frame, _chunk_path(out, cell, first), meta)
+        else:
+            failures.append(
+                {
+                    "cell": cell.index,
+                    "values": cell.values,
+                    "first_trial": first,
+                    "trials": count,
+                    "seed_entropy": study.seed,
+                    "spawn_key": [cell.index, first],
+                    "error": error,
+                }
+            )
+        if progress is not None:
+            progress.update(count)
+
+    if workers is None and scheduler is None:
+        for cell, first, count in pending:
+            done(cell, first, count, *_attempt(study.text, cell, first, count, study.seed))
+        return failures
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(
+            n_workers=int(workers),
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            env={"NUMBA_NUM_THREADS": "1"},
+        )
+    client = Client(scheduler or cluster)
+    try:
+        futures = {
+            client.submit(_attempt, study.text, cell, first, count, study.seed, pure=False): (
+                cell,
+                first,
+                count,
+            )
+            for cell, first, count in pending
+        }
+        for future in as_completed(futures):
+            cell, first, count = futures[future]
+            try:
+                frame, error = future.result()
+            except Exception as exc:  # the worker itself died
+                frame, error = None, f"{type(exc).__name__}: {exc}"
+            done(cell, first, count, frame, error)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return failures
+
+
+# --- summary ---------------------------------------------------------------------
+
+
+def _prediction(study: Study, values: dict, cache: dict) -> dict:
+    cstudy, quantized = cell_study(study, values)
+    key = (tuple(cstudy.gains.values()), cstudy.uncertainty.scale, cstudy.target.motion)
+    if key not in cache:
+        cache[key], _ = analyse(cstudy, samples=study.sweep.analysis_samples)
+    report = cache[key]
+    applies = (not quantized) or cstudy.quantizer.law
+    bound = report["ultimate_bound"]
+    return {
+        "applies": bool(applies),
+        "certified": bool(applies and report["verdict"]["holds"]),
+        "C_M": report["C_M"],
+        "C_N": report["C_N"],
+        "margin": report["margin"],
+        "ultimate_bound": bound,
+    }
+
+
+def summarize(study: Study, grid, trials: pd.DataFrame) -> dict:
+    """Per cell: success rate with its Clopper-Pearson interval, bands, prediction."""
+    band_q = study.sweep.quantization_band
+    cache, rows = {}, []
+    for cell in grid:
+        t = trials[trials["cell"] == cell.index]
+        pred = _prediction(study, cell.values, cache)
+        band = np.sqrt(t["band_x"] ** 2 + t["band_y"] ** 2 + t["band_d"] ** 2).to_numpy()
+        allowed = (pred["ultimate_bound"] or 0.0) + band_q
+        success = (~t["lost"]) & (t["converged"] | (band <= allowed))
+        n, k = len(t), int(success.sum())
+        lo, hi = clopper_pearson(k, n) if n else (0.0, 1.0)
+        finite = band[np.isfinite(band)]
+        quant = np.quantile(finite, [0.5, 0.9, 0.99]).tolist() if finite.size else [None] * 3
+        if not pred["certified"]:
+            agreement = "no claim (not certified)"
+        elif k == n:
+            agreement = "agrees: every trial meets the prediction"
+        else:
+            agreement = f"finding: {n - k} of {n} trials miss the certified prediction"
+        rows.append(
+            {
+                "cell": cell.index,
+                "values": cell.values,
+                "trials": n,
+                "successes": k,
+                "success_rate": k / n if n else None,
+                "ci_low": lo,
+                "ci_high": hi,
+                "converged_rate": float(t["converged"].mean()) if n else None,
+                "lost": int(t["lost"].sum()),
+                "band_median": quant[0],
+                "band_q90": quant[1],
+                "band_q99": quant[2],
+                "band_max": float(finite.max()) if finite.size else None,
+                "t_converge_median": float(t["t_converge"].median())
+                if t["converged"].any()
+                else None,
+                "allowed_band": allowed,
+                "prediction": pred,
+                "agreement": agreement,
+            }
+        )
+    return {"study": study.name, "axes": study.sweep.axes, "cells": rows}
+
+
+def _write_csv(summary: dict, path: Path):
+    flat = []
+    for row in summary["cells"]:
+        r = {k: v for k, v in row.items() if k not in ("values", "prediction")}
+        r |= {
+            f"axis_{k}": json.dumps(v) if isinstance(v, list) else v
+            for k, v in row["values"].items()
+        }
+        r |= {f"predicted_{k}": v for k, v in row["prediction"].items()}
+        flat.append(r)
+    with atomic_path(path) as tmp:
+        pd.DataFrame(flat).to_csv(tmp, index=False)
