@@ -52,7 +52,8 @@ def main():
 
     def bare():
         cstudy, _ = montecarlo.cell_study(study, cell.values)
-        samples, _, _ = montecarlo._draw_trials(cstudy, 0, 0, args.trials, study.seed)
+        key = montecarlo.draw_key(cell.values)
+        samples, _, _ = montecarlo._draw_trials(cstudy, key, 0, args.trials, study.seed)
         t0 = time.perf_counter()
         from robustvt.plant import unproject
         from robustvt.simulation import simulate

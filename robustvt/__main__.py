@@ -1,5 +1,5 @@
 """``python -m robustvt``: the command line."""
 
-from .cli import run
+from .cli import entry
 
-run()
+entry()

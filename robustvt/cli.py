@@ -361,6 +361,44 @@ def sweep(
         raise typer.Exit(1)
 
 
+def default_study() -> Path:
+    """studies/theorem1.toml: in the working folder, the source tree, or the installed copy."""
+    here = Path(__file__).parent
+    for folder in (Path("studies"), here.parent / "studies", here / "_studies"):
+        if (folder / "theorem1.toml").exists():
+            return folder / "theorem1.toml"
+    raise UserError("study: no study named and studies/theorem1.toml is nowhere to be found")
+
+
+@app.command()
+def run(
+    study: Annotated[
+        Path | None, typer.Argument(help="Study file (TOML); default studies/theorem1.toml.")
+    ] = None,
+    out: Annotated[Path | None, typer.Option(help="Result folder.")] = None,
+    resume: Annotated[bool, typer.Option(help="Continue the sweep in --out.")] = False,
+):
+    """One study end to end: C_M and C_N, gain design, Monte-Carlo validation, report."""
+    from .report import run_study
+    from .studies import load_study
+
+    spec = load_study(study or default_study())
+    out = out or DEFAULT_OUT / "run" / spec.name
+    with _progress("run") as bar:
+        report = run_study(spec, out, resume=resume, progress=bar.set_description_str)
+    v = report["cm"]["verdict"]
+    typer.echo(f"study {spec.name}: {v['statement']}")
+    if report["designed_gains"] is not None:
+        g = report["gains"]
+        typer.echo(
+            f"designed gains {', '.join(f'{a:.4g}' for a in g['gains'])} 1/s "
+            f"(check: margin {g['check']['margin']:.3g})"
+        )
+    for finding in report["findings"]:
+        typer.echo(f"- {finding}")
+    typer.echo(f"report: {out / 'report.html'} (and report.md, report.json)")
+
+
 @app.command()
 def version():
     """Print the version of robustvt."""
@@ -388,6 +426,6 @@ def main(argv=None) -> int:
     return code if isinstance(code, int) else 0
 
 
-def run():
+def entry():
     """Console-script entry point."""
     sys.exit(main())

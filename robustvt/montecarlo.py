@@ -1,11 +1,14 @@
 """Monte-Carlo validation sweeps against the truth plant, with law (17).
 
 A sweep is a grid of cells (the product of the study's ``sweep.axes``), each
-with ``sweep.trials`` trials. Trial i of cell c draws its true parameters
+with ``sweep.trials`` trials. Trial i of a cell draws its true parameters
 from the cell's uncertainty and its initial state from the region, from the
-seed's child (c, i) alone, so results do not depend on chunking or on the
-number of workers. Work is split into chunks of trials; each chunk is one
-task (in process or on Dask) and one Parquet file, written whole. A folder
+seed's child (k, i) alone, k a hash of the cell's values on the axes that
+change the draws: results do not depend on chunking or on the number of
+workers, and cells that differ only in gains, law or quantizer see the same
+trials (common random numbers: their comparison is paired). Work is split
+into chunks of trials; each chunk is one task (in process or on Dask) and one
+Parquet file, written whole. A folder
 holds one sweep: ``manifest.json`` fixes what it is, ``--resume`` finishes
 it, and ``trials.parquet`` joins the chunks at the end.
 
@@ -79,16 +82,28 @@ def cell_study(study: Study, values: dict) -> tuple[Study, bool]:
         raise ValueError(validation_message(exc, f"sweep.axes: cell {values}")) from None
 
 
-def _draw_trials(study: Study, cell: int, first: int, count: int, seed, batch: int = 8):
+#: Axes that change what a trial draws; cells that differ on other axes only
+#: (gains, law, quantizer) share their trials' worlds: common random numbers.
+DRAW_AXES = ("uncertainty_scale", "motion")
+
+
+def draw_key(values: dict) -> int:
+    """The spawn key of a cell's draws: a stable hash of its values on DRAW_AXES."""
+    drawn = {k: values[k] for k in DRAW_AXES if k in values}
+    digest = hashlib.sha256(json.dumps(drawn, sort_keys=True).encode()).digest()
+    return int.from_bytes(digest[:4], "little")
+
+
+def _draw_trials(study: Study, key: int, first: int, count: int, seed, batch: int = 8):
     """True parameters, initial states and target motions of trials first..first+count.
 
-    Trial i draws from its own generator, child (cell, i) of the seed: its
+    Trial i draws from its own generator, child (key, i) of the seed: its
     target speed and turn rate, then cube points, ``batch`` at a time, until
     one is valid; the cube points of all trials are decoded together.
     """
     space = Space(study)
     target = study.target
-    rngs = [np.random.default_rng(child_seed(seed, cell, first + j)) for j in range(count)]
+    rngs = [np.random.default_rng(child_seed(seed, key, first + j)) for j in range(count)]
     speed = np.array([rng.uniform(*target.speed_range) for rng in rngs])
     turn = np.array([rng.uniform(*target.turn_rate_range) for rng in rngs])
     u = np.full((count, space.dim), np.nan)
@@ -111,7 +126,8 @@ def run_chunk(study_text: str, cell: Cell, first: int, count: int, seed: int) ->
     """Simulate trials first..first+count of a cell; one row per trial."""
     study = _parsed(study_text)
     cstudy, quantized = cell_study(study, cell.values)
-    samples, speed, turn = _draw_trials(cstudy, cell.index, first, count, seed)
+    key = draw_key(cell.values)
+    samples, speed, turn = _draw_trials(cstudy, key, first, count, seed)
     sim = cstudy.simulation
     pose0 = np.column_stack([np.zeros((count, 2)), samples.theta, samples.phi])
     start = unproject(
@@ -127,7 +143,7 @@ def run_chunk(study_text: str, cell: Cell, first: int, count: int, seed: int) ->
     motion = Circle(speed, turn, samples.theta + cstudy.target.heading) if moving else Static()
     nominal = cstudy.nominal.to_nominal()
     noisy = sim.noise > 0
-    seeds = [child_seed(seed, cell.index, first + j, 1) for j in range(count)] if noisy else None
+    seeds = [child_seed(seed, key, first + j, 1) for j in range(count)] if noisy else None
     every = study.sweep.record_every
     result = simulate(
         samples.truth(),
@@ -334,7 +350,7 @@ def _execute(study, out, pending, meta, workers, scheduler, progress):
                     "first_trial": first,
                     "trials": count,
                     "seed_entropy": study.seed,
-                    "spawn_key": [cell.index, first],
+                    "spawn_key": [draw_key(cell.values), first],
                     "error": error,
                 }
             )

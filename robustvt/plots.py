@@ -6,6 +6,7 @@ a legend. Figures are written atomically.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import matplotlib
@@ -16,6 +17,7 @@ import matplotlib.pyplot as plt
 from .io import atomic_path
 
 __all__ = [
+    "figure_problems",
     "plot_band_vs_bound",
     "plot_envelopes",
     "plot_errors_and_commands",
@@ -133,7 +135,7 @@ def plot_ratio_distribution(values, report):
     for x, colour, style, label in marks:
         ax.axvline(x, color=colour, ls=style, label=f"{label} = {x:.4g}")
     ax.set_xlabel(r"$X_e^T M X_e / |X_e|^2$ (1/s)")
-    ax.set_ylabel("samples per bin")
+    ax.set_ylabel("samples per bin (count)")
     ax.set_title(f"{report['study']}: gains {', '.join(f'{g:.4g}' for g in report['gains'])}")
     ax.legend(fontsize="small")
     fig.tight_layout()
@@ -182,20 +184,37 @@ def _series(summary, axis):
     """Cells grouped by their values on every axis but ``axis``."""
     groups = {}
     for row in summary["cells"]:
-        key = tuple((k, str(v)) for k, v in row["values"].items() if k != axis)
+        key = tuple((k, json.dumps(v)) for k, v in row["values"].items() if k != axis)
         groups.setdefault(key, []).append(row)
     return groups
 
 
+AXIS_LABELS = {
+    "uncertainty_scale": "uncertainty scale (x the study's half-widths)",
+    "gain_scale": "gain scale (x the study's gains)",
+    "wheel_step": "wheel-speed step (cm/s)",
+    "tilt_step": "tilt-rate step (rad/s)",
+    None: "cell (index)",
+}
+
+
 def _label(key):
-    return ", ".join(f"{k} = {v}" for k, v in key) or "all trials"
+    def short(v):
+        try:
+            values = json.loads(v)
+        except ValueError:
+            return v
+        if isinstance(values, list):
+            return "(" + ", ".join(f"{x:.3g}" for x in values) + ")"
+        return v
+
+    return ", ".join(f"{k} = {short(v)}" for k, v in key) or "all trials"
 
 
 def plot_success_rate(summary):
     """Success rate (Clopper-Pearson 95%) against the swept axis, certified range marked."""
     axis = _swept_axis(summary)
     fig, ax = plt.subplots(figsize=(7, 4.2))
-    certified = []
     for key, rows in _series(summary, axis).items():
         x = [r["values"].get(axis, r["cell"]) for r in rows]
         y = [r["success_rate"] for r in rows]
@@ -203,12 +222,18 @@ def plot_success_rate(summary):
             [r["success_rate"] - r["ci_low"] for r in rows],
             [r["ci_high"] - r["success_rate"] for r in rows],
         ]
-        ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=_label(key))
-        certified += [xi for xi, r in zip(x, rows, strict=True) if r["prediction"]["certified"]]
-    if certified:
-        ax.axvline(max(certified), color="tab:red", ls="--", label="largest certified value")
-    ax.set_xlabel(axis or "cell")
-    ax.set_ylabel("success rate (95% Clopper-Pearson)")
+        line = ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=_label(key))
+        certified = [xi for xi, r in zip(x, rows, strict=True) if r["prediction"]["certified"]]
+        if certified:
+            ax.axvline(
+                max(certified),
+                color=line[0].get_color(),
+                ls="--",
+                lw=1,
+                label=f"largest certified, {_label(key)}",
+            )
+    ax.set_xlabel(AXIS_LABELS.get(axis, axis))
+    ax.set_ylabel("success rate (fraction, 95% Clopper-Pearson)")
     ax.set_ylim(-0.05, 1.05)
     ax.set_title(f"{summary['study']}: success against {axis or 'cell'}")
     ax.legend(fontsize="small")
@@ -242,7 +267,7 @@ def plot_band_vs_bound(summary):
                 label=f"predicted bound C_N / (alpha_min - C_M), {_label(key)}",
             )
     ax.set_yscale("symlog", linthresh=1.0)
-    ax.set_xlabel(axis or "cell")
+    ax.set_xlabel(AXIS_LABELS.get(axis, axis))
     ax.set_ylabel("steady-state band |(x_e, y_e, d_e)| (px)")
     ax.set_title(f"{summary['study']}: observed band and predicted bound")
     ax.legend(fontsize="x-small")
@@ -281,3 +306,26 @@ def plot_envelopes(trials, summary, dt):
         ax.set_visible(False)
     fig.tight_layout()
     return fig
+
+
+def figure_problems(fig) -> list[str]:
+    """What a figure lacks: axis labels with a unit in parentheses, legends.
+
+    A shared axis may be labelled once. Returns one line per problem (empty
+    when the figure is fine).
+    """
+    import re
+
+    unit = re.compile(r"\(.+\)")
+    problems = []
+    for ax in fig.axes:
+        if not ax.get_visible():
+            continue
+        for which, shared in (("x", ax.get_shared_x_axes()), ("y", ax.get_shared_y_axes())):
+            labels = [getattr(a, f"get_{which}label")() for a in shared.get_siblings(ax)]
+            label = getattr(ax, f"get_{which}label")() or next((t for t in labels if t), "")
+            if not unit.search(label):
+                problems.append(f"{ax.get_title()!r}: {which} label without a unit: {label!r}")
+        if len(ax.get_lines()) > 1 and ax.get_legend() is None:
+            problems.append(f"{ax.get_title()!r}: several lines and no legend")
+    return problems

@@ -111,6 +111,17 @@ def test_changed_study_refuses_to_resume(tmp_path):
     assert (tmp_path / "out" / "summary.json").read_text() == before
 
 
+def test_cells_differing_in_gains_share_their_trials(tmp_path):
+    text = SMALL.replace("law = [true]", "law = [true]\ngains = ['paper_small', 'paper_large']")
+    run_sweep(load_study(small_study(tmp_path, text)), tmp_path / "out", trials=5, chunk=5)
+    t = trials_of(tmp_path / "out")
+    drawn = ["fx", "fy", "W", "dy", "D", "tilt_bias", "x_i0", "y_i0", "d_x0", "phi0", "theta0"]
+    small = t[t["axis_gains"] == "paper_small"].sort_values(["axis_uncertainty_scale", "trial"])
+    large = t[t["axis_gains"] == "paper_large"].sort_values(["axis_uncertainty_scale", "trial"])
+    np.testing.assert_array_equal(small[drawn].to_numpy(), large[drawn].to_numpy())
+    assert not np.array_equal(small["band_x"].to_numpy(), large["band_x"].to_numpy())
+
+
 def test_clopper_pearson_agrees_with_binomtest():
     for n in (1, 7, 50, 333):
         for k in sorted({0, 1, n // 3, n - 1, n}):
@@ -136,7 +147,7 @@ def test_failed_chunk_is_retried_once_then_reported(tmp_path, monkeypatch):
     assert calls[(1, 2)] == 2 and calls[(0, 0)] == 2
     assert [(f["cell"], f["first_trial"]) for f in summary["failures"]] == [(1, 2)]
     assert "simulated worker fault" in summary["failures"][0]["error"]
-    assert summary["failures"][0]["spawn_key"] == [1, 2]
+    assert summary["failures"][0]["spawn_key"][1] == 2
     trials = trials_of(tmp_path / "out")
     assert len(trials) == 6  # the other chunks finished
 

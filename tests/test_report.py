@@ -1,0 +1,63 @@
+"""`robustvt run`: the report's numbers are the individual commands' numbers."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+STUDIES = Path(__file__).parent.parent / "studies"
+
+
+def small_theorem1(tmp_path):
+    text = (STUDIES / "theorem1.toml").read_text()
+    for old, new in [
+        ("duration = 60.0", "duration = 12.0"),
+        ("[analysis]\nsamples = 100000", "[analysis]\nsamples = 5000"),
+        ("eta = 0.02\nsamples = 100000", "eta = 0.02\nsamples = 5000"),
+        ("trials = 200", "trials = 10"),
+        ("analysis_samples = 20000", "analysis_samples = 2000"),
+        ("uncertainty_scale = [0.5, 1.0, 1.5, 2.0, 3.0]", "uncertainty_scale = [0.5, 2.0]"),
+        ("law = [true, false]", "law = [true]"),
+    ]:
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp_path / "small.toml"
+    path.write_text(text)
+    return path
+
+
+def robustvt(*args):
+    run = subprocess.run([sys.executable, "-m", "robustvt", *args], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    return run.stdout
+
+
+def test_report_matches_the_individual_commands(tmp_path):
+    study = small_theorem1(tmp_path)
+    robustvt("run", str(study), "--out", str(tmp_path / "run"))
+    report = json.loads((tmp_path / "run" / "report.json").read_text())
+    cm = json.loads(robustvt("cm", str(study), "--json"))
+    for key in ("C_M", "C_M_sampled", "C_M_sym", "C_N", "margin"):
+        assert report["cm"][key] == cm[key], key
+    gains = json.loads(robustvt("gains", str(study), "--json", "--no-pareto"))
+    assert report["gains"]["gains"] == gains["gains"] and report["gains"]["eta"] == gains["eta"]
+    assert report["gains"]["check"]["C_M"] == gains["check"]["C_M"]
+    sweep = json.loads(robustvt("sweep", str(study), "--json", "--out", str(tmp_path / "sweep")))
+    own = report["own_gains"]
+    mine = [r for r in report["sweep"]["cells"] if r["values"]["gains"] == own]
+    assert len(mine) == len(sweep["cells"]) == 2
+    for a, b in zip(mine, sweep["cells"], strict=True):
+        assert {k: v for k, v in a["values"].items() if k != "gains"} == b["values"]
+        for key in ("successes", "band_max", "band_median", "lost"):
+            assert a[key] == b[key], key
+    html = (tmp_path / "run" / "report.html").read_text()
+    assert html.count("data:image/png;base64,") >= 5
+    md = (tmp_path / "run" / "report.md").read_text()
+    for heading in (
+        "## What is certified",
+        "## Designed gains",
+        "## What the sweep observed",
+        "## Where the analysis and the sweep agree and disagree",
+    ):
+        assert heading in md
+    assert report["findings"]
