@@ -4,7 +4,8 @@ The standard case: static target, ideal width, quantized commands with law
 (17), 10,000 trials x 2,000 steps of 51 ms, outcomes only (and, as a second
 figure, with time series recorded every 10th step). The baseline is the same
 closed loop run trial by trial as a python-control NonlinearIOSystem, timed in
-the same run. Figures are medians over repeats.
+the same run; a second figure is the loop written with the public numpy array
+functions (all trials per step), the alternative to numba. Figures are medians over repeats.
 
     python benchmarks/closed_loop.py [--trials N] [--steps K] [--repeat R] [--json]
 """
@@ -22,6 +23,35 @@ import numpy as np
 from robustvt.parameters import Quantizer
 from robustvt.reference import run_reference
 from robustvt.simulation import simulate
+
+
+def numpy_steps(starts, steps, quantizer):
+    """The same loop written with the public numpy array functions, all trials per step."""
+    from robustvt.control import control
+    from robustvt.model import interaction
+    from robustvt.plant import advance, project
+    from robustvt.quantization import robust_quantize
+
+    n = len(starts)
+    pose, phi = np.zeros((n, 3)), np.zeros(n)
+    alpha, xbar, still = (
+        np.array([5 / 64, 6 / 16, 4 / 64]),
+        np.array([0, 0, 35.0]),
+        np.zeros((n, 3)),
+    )
+    for _ in range(steps):
+        X, _ = project(starts, pose, phi, fx=294, fy=312, W=12, dy=5)
+        u, _ = control(X, phi, pose[:, 2], still, alpha, fx=294, fy=312, W=12, dy=5)
+        _, B, _ = interaction(X, phi, pose[:, 2], still, fx=294, fy=312, W=12, dy=5)
+        q = robust_quantize(
+            u,
+            np.einsum("nmj,nm->nj", B, xbar - X),
+            D=30,
+            wheel_step=quantizer.wheel_step,
+            tilt_step=quantizer.tilt_step,
+        )
+        vw = np.column_stack([0.5 * (q[:, 0] + q[:, 1]), (q[:, 1] - q[:, 0]) / 30])
+        pose, phi = advance(pose, vw, 0.051), phi + q[:, 2] * 0.051
 
 
 def median_time(fn, repeat):
@@ -74,6 +104,9 @@ def main():
         args.repeat,
     )
     figures["baseline_trial_steps_per_s"] = args.baseline_trials * baseline_steps / seconds
+    numpy_steps_run = 100  # a short run: the cost per step does not change
+    seconds = median_time(lambda: numpy_steps(starts, numpy_steps_run, quantizer), args.repeat)
+    figures["numpy_trial_steps_per_s"] = n * numpy_steps_run / seconds
     figures["trial_steps_per_s"] = figures["trial_steps_per_s_1_core"]
     figures["ratio_1_core"] = figures["trial_steps_per_s"] / figures["baseline_trial_steps_per_s"]
     figures["ratio_all_cores"] = (
@@ -87,8 +120,11 @@ def main():
         return
     print(f"closed loop, {n} trials x {args.steps} steps, median of {args.repeat}")
     for key, value in figures.items():
-        if key.startswith("trial_steps_per_s_") or key.startswith("baseline"):
+        if key.startswith(("trial_steps_per_s_", "baseline")):
             print(f"  {key:42s} {value:14.4g}")
+    print(
+        f"  {'numpy array code (public functions)':42s} {figures['numpy_trial_steps_per_s']:14.4g}"
+    )
     print(f"  {'ratio to python-control (1 core)':42s} {figures['ratio_1_core']:14.0f}x")
     print(f"  {'ratio to python-control (all cores)':42s} {figures['ratio_all_cores']:14.0f}x")
     print(
