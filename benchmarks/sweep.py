@@ -21,9 +21,8 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 from robustvt import montecarlo
+from robustvt.simulation import simulate
 from robustvt.studies import load_study
 
 STUDY = Path(__file__).parent.parent / "studies" / "theorem1_sweep.toml"
@@ -55,19 +54,7 @@ def main():
         key = montecarlo.draw_key(cell.values)
         samples, _, _ = montecarlo._draw_trials(cstudy, key, 0, args.trials, study.seed)
         t0 = time.perf_counter()
-        from robustvt.plant import unproject
-        from robustvt.simulation import simulate
-
-        pose0 = np.column_stack([np.zeros((args.trials, 2)), samples.theta, samples.phi])
-        start = unproject(
-            samples.X,
-            pose0[:, :3],
-            samples.phi,
-            fx=samples.fx,
-            fy=samples.fy,
-            W=samples.W,
-            dy=samples.dy,
-        )
+        pose0, start = montecarlo.place(samples)
         simulate(
             samples.truth(),
             alpha=cstudy.gains.values(),

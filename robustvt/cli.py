@@ -230,7 +230,7 @@ def gains(
 
     from .io import atomic_path, provenance, write_json
     from .studies import load_study
-    from .synthesis import Infeasible, design, gain_bounds, pareto
+    from .synthesis import Infeasible, design, pareto_of
 
     overrides = {} if eta is None else {"design": {"eta": eta}}
     spec = load_study(study, **overrides)
@@ -247,16 +247,8 @@ def gains(
             print(f"robustvt: infeasible: {exc}", file=sys.stderr)
             raise typer.Exit(1) from None
     report = result.report
-    if pareto_front and report["objective"] != "paper":
-        lower, upper = gain_bounds(spec)
-        front = pareto(
-            result.data,
-            form=report["form"],
-            condition=report["condition"],
-            lower=lower,
-            upper=upper,
-            norm=spec.design.norm,
-        )
+    front = pareto_of(spec, result) if pareto_front else None
+    if front is not None:
         report["pareto"] = front
     report["provenance"] = provenance(study_text=spec.text)
     if out is not None:

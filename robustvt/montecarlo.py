@@ -40,7 +40,7 @@ from .simulation import simulate
 from .studies import Study, load_study, validation_message
 from .uncertainty import Space, child_seed
 
-__all__ = ["Cell", "cells", "clopper_pearson", "run_chunk", "run_sweep"]
+__all__ = ["Cell", "cells", "clopper_pearson", "place", "run_chunk", "run_sweep"]
 
 
 @dataclass(frozen=True)
@@ -117,6 +117,25 @@ def _draw_trials(study: Study, key: int, first: int, count: int, seed, batch: in
     return space.decode(u), speed, turn
 
 
+def place(samples):
+    """The 3-D worlds of samples: robot at the origin with their heading and tilt, and
+    the target where the true camera sees it at their state X.
+
+    Returns ``(pose0, target_start)``, shapes (n, 4) and (n, 3).
+    """
+    pose0 = np.column_stack([np.zeros((len(samples), 2)), samples.theta, samples.phi])
+    start = unproject(
+        samples.X,
+        pose0[:, :3],
+        samples.phi,
+        fx=samples.fx,
+        fy=samples.fy,
+        W=samples.W,
+        dy=samples.dy,
+    )
+    return pose0, start
+
+
 @functools.lru_cache(maxsize=4)
 def _parsed(study_text: str) -> Study:
     return load_study(study_text)
@@ -129,16 +148,7 @@ def run_chunk(study_text: str, cell: Cell, first: int, count: int, seed: int) ->
     key = draw_key(cell.values)
     samples, speed, turn = _draw_trials(cstudy, key, first, count, seed)
     sim = cstudy.simulation
-    pose0 = np.column_stack([np.zeros((count, 2)), samples.theta, samples.phi])
-    start = unproject(
-        samples.X,
-        pose0[:, :3],
-        samples.phi,
-        fx=samples.fx,
-        fy=samples.fy,
-        W=samples.W,
-        dy=samples.dy,
-    )
+    pose0, start = place(samples)
     moving = cstudy.target.motion == "circle"
     motion = Circle(speed, turn, samples.theta + cstudy.target.heading) if moving else Static()
     nominal = cstudy.nominal.to_nominal()

@@ -1,4 +1,4 @@
-"""Figures: the paper's Figs. 6-9, written as PNG files.
+"""Figures: the paper's Figs. 6-9, the analysis, the design and the sweeps, as PNG files.
 
 Every axis is labelled with its unit; every plot with more than one line has
 a legend. Figures are written atomically.
@@ -13,6 +13,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
+import numpy as np
 
 from .io import atomic_path
 
@@ -276,9 +277,7 @@ def plot_band_vs_bound(summary):
 
 
 def plot_envelopes(trials, summary, dt):
-    """Per cell: median and 90% envelope of |Xe|(t) over its trials."""
-    import numpy as np
-
+    """Per cell: median, 5-95% band and maximum of |Xe|(t) over its trials."""
     rows = summary["cells"]
     ncols = min(4, len(rows))
     nrows = -(-len(rows) // ncols)

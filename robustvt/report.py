@@ -22,7 +22,7 @@ from .montecarlo import run_sweep
 from .plots import plot_pareto, plot_ratio_distribution, save
 from .robustness import analyse
 from .studies import Study
-from .synthesis import Infeasible, design, gain_bounds, pareto
+from .synthesis import Infeasible, design, pareto_of
 
 __all__ = ["render_markdown", "run_study"]
 
@@ -72,18 +72,11 @@ def run_study(study: Study, out, *, resume=False, progress=None) -> dict:
     try:
         result = design(study)
         gains_report = result.report
-        if gains_report["objective"] != "paper":
-            lower, upper = gain_bounds(study)
-            gains_report["pareto"] = pareto(
-                result.data,
-                form=gains_report["form"],
-                condition=gains_report["condition"],
-                lower=lower,
-                upper=upper,
-                norm=study.design.norm,
-            )
+        front = pareto_of(study, result)
+        if front is not None:
+            gains_report["pareto"] = front
             title = f"{study.name}: {gains_report['form']}, {gains_report['condition']}"
-            save(plot_pareto(gains_report["pareto"], title), out / "pareto.png")
+            save(plot_pareto(front, title), out / "pareto.png")
         designed = gains_report["gains"]
     except Infeasible as exc:
         gains_report, designed = {"infeasible": str(exc)}, None

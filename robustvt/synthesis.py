@@ -37,6 +37,7 @@ __all__ = [
     "design",
     "gain_bounds",
     "pareto",
+    "pareto_of",
 ]
 
 FORMS = ("lp", "lmi")
@@ -587,6 +588,22 @@ def _subset(terms, mask):
     from .robustness import DeficitTerms
 
     return DeficitTerms(**{k: np.asarray(v)[mask] for k, v in vars(terms).items()})
+
+
+def pareto_of(study: Study, result: DesignResult) -> dict | None:
+    """The Pareto front of a design on its own samples (None for the 'paper' objective)."""
+    report = result.report
+    if report["objective"] == "paper":
+        return None
+    lower, upper = gain_bounds(study)
+    return pareto(
+        result.data,
+        form=report["form"],
+        condition=report["condition"],
+        lower=lower,
+        upper=upper,
+        norm=study.design.norm,
+    )
 
 
 def pareto(data: DesignData, *, form, condition, lower, upper, points=12, norm="sum") -> dict:
