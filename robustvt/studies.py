@@ -201,14 +201,14 @@ class Target(_Model):
 class NominalModel(_Model):
     """The controller's model: Table I's values by default (dy = 5 cm assumed)."""
 
-    fx: PositiveFloat = 294.0
-    fy: PositiveFloat = 312.0
-    W: PositiveFloat = 12.0
-    dy: FiniteFloat = 5.0
-    D: PositiveFloat = 30.0
-    T: PositiveFloat = 0.051
-    image: tuple[PositiveFloat, PositiveFloat] = (320.0, 240.0)
-    xbar: tuple[FiniteFloat, FiniteFloat, PositiveFloat] = (0.0, 0.0, 35.0)
+    fx: PositiveFloat = parameters.TABLE_I.fx
+    fy: PositiveFloat = parameters.TABLE_I.fy
+    W: PositiveFloat = parameters.TABLE_I.W
+    dy: FiniteFloat = parameters.TABLE_I.dy
+    D: PositiveFloat = parameters.TABLE_I.D
+    T: PositiveFloat = parameters.TABLE_I.T
+    image: tuple[PositiveFloat, PositiveFloat] = parameters.TABLE_I.image
+    xbar: tuple[FiniteFloat, FiniteFloat, PositiveFloat] = tuple(map(float, parameters.XBAR))
 
     def to_nominal(self) -> parameters.Nominal:
         return parameters.Nominal(**self.model_dump(exclude={"xbar"}))
@@ -237,10 +237,10 @@ class QuantizerModel(_Model):
     ``wheel_max`` (cm/s, none), ``tilt_range`` (rad, none).
     """
 
-    wheel_step: PositiveFloat = 1.0
-    tilt_step: PositiveFloat = 0.028
-    mode: Literal["truncate", "round", "floor"] = "truncate"
-    law: bool = True
+    wheel_step: PositiveFloat = parameters.Quantizer.wheel_step
+    tilt_step: PositiveFloat = parameters.Quantizer.tilt_step
+    mode: Literal["truncate", "round", "floor"] = parameters.Quantizer.mode
+    law: bool = parameters.Quantizer.law
     wheel_max: PositiveFloat | None = None
     tilt_range: Range | None = None
 
