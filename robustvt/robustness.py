@@ -32,6 +32,7 @@ import numpy as np
 from scipy.optimize import differential_evolution, minimize
 from scipy.stats import genextreme
 
+from . import parameters
 from .control import control
 from .model import interaction, interaction_entries
 from .parameters import Nominal
@@ -676,8 +677,6 @@ def analyse(study, *, alpha=None, samples=None, seed=None, eps=None, beta=None, 
     values : ndarray
         The sampled ratios Xe' M Xe / |Xe|^2.
     """
-    from . import parameters
-
     a = study.analysis
     alpha = study.gains.values() if alpha is None else parameters.gains(alpha)
     n = a.samples if samples is None else int(samples)
