@@ -73,7 +73,7 @@ def main():
         try:
             t0 = time.perf_counter()
             if workers:
-                montecarlo._execute(study, out, plan, meta, None, client_address, None)
+                montecarlo._execute(study, out, plan, meta, None, local_cluster, None)
             else:
                 montecarlo._execute(study, out, plan, meta, None, None, None)
             return time.perf_counter() - t0
@@ -92,7 +92,7 @@ def main():
     with LocalCluster(
         n_workers=2, threads_per_worker=1, dashboard_address=None, env={"NUMBA_NUM_THREADS": "1"}
     ) as cluster:
-        client_address = cluster.scheduler_address
+        local_cluster = cluster  # its workers write their own chunks
         swept(2)  # workers compile and warm up
         figures["sweep_2_workers_trial_steps_per_s"] = trial_steps / statistics.median(
             [swept(2) for _ in range(args.repeat)]

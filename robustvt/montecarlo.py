@@ -193,7 +193,7 @@ def run_chunk(study_text: str, cell: Cell, first: int, count: int, seed: int) ->
         "turn_rate": turn,
     }
     rows |= result.outcomes.as_columns()
-    envelope = np.linalg.norm(result.error, axis=-1)  # |Xe| at the recorded times
+    envelope = np.sqrt(np.einsum("nkj,nkj->nk", result.error, result.error))  # |Xe|(t)
     table = pa.table({k: np.asarray(v) for k, v in rows.items()})
     return table.append_column(
         "envelope", pa.FixedSizeListArray.from_arrays(pa.array(envelope.ravel()), envelope.shape[1])
@@ -287,8 +287,9 @@ def run_sweep(
         Override ``sweep.trials`` and ``sweep.chunk``.
     workers : int, optional
         Run on a local Dask cluster of this many single-threaded workers.
-    scheduler : str, optional
-        Address of an existing Dask scheduler.
+    scheduler : str or dask.distributed.LocalCluster, optional
+        Address of an existing Dask scheduler (its workers send their chunks
+        back), or a running local cluster (its workers write them).
     resume : bool
         Continue the sweep already in ``out``.
     progress : tqdm-like, optional
@@ -335,24 +336,33 @@ def run_sweep(
     return summary
 
 
-def _attempt(study_text, cell, first, count, seed):
-    """run_chunk with one retry; returns (frame, None) or (None, error text)."""
+def _attempt(study_text, cell, first, count, seed, path=None, meta=None):
+    """run_chunk with one retry; returns (table, None), or (None, error text).
+
+    With ``path`` the chunk is written there (whole) by whoever ran it and no
+    table travels back: workers on the machine of the folder write their own.
+    """
     error = None
     for _ in range(2):
         try:
-            return run_chunk(study_text, cell, first, count, seed), None
+            table = run_chunk(study_text, cell, first, count, seed)
         except Exception as exc:  # reported by cell and seed, the others go on
             error = f"{type(exc).__name__}: {exc}"
+            continue
+        if path is None:
+            return table, None
+        _write_parquet(table, path, meta)
+        return None, None
     return None, error
 
 
 def _execute(study, out, pending, meta, workers, scheduler, progress):
     failures = []
 
-    def done(cell, first, count, frame, error):
-        if frame is not None:
-            _write_parquet(frame, _chunk_path(out, cell, first), meta)
-        else:
+    def done(cell, first, count, table, error):
+        if table is not None:
+            _write_parquet(table, _chunk_path(out, cell, first), meta)
+        elif error is not None:
             failures.append(
                 {
                     "cell": cell.index,
@@ -369,12 +379,19 @@ def _execute(study, out, pending, meta, workers, scheduler, progress):
 
     if workers is None and scheduler is None:
         for cell, first, count in pending:
-            done(cell, first, count, *_attempt(study.text, cell, first, count, study.seed))
+            path = _chunk_path(out, cell, first)
+            done(
+                cell,
+                first,
+                count,
+                *_attempt(study.text, cell, first, count, study.seed, path, meta),
+            )
         return failures
     from dask.distributed import Client, LocalCluster, as_completed
 
-    cluster = None
-    if scheduler is None:
+    cluster = scheduler if isinstance(scheduler, LocalCluster) else None
+    owned = scheduler is None
+    if owned:
         cluster = LocalCluster(
             n_workers=int(workers),
             threads_per_worker=1,
@@ -382,26 +399,35 @@ def _execute(study, out, pending, meta, workers, scheduler, progress):
             dashboard_address=None,
             env={"NUMBA_NUM_THREADS": "1"},
         )
-    client = Client(scheduler or cluster)
+    client = Client(cluster if cluster is not None else scheduler)
     try:
-        futures = {
-            client.submit(_attempt, study.text, cell, first, count, study.seed, pure=False): (
+        # a local cluster shares the folder: its workers write their own chunks
+        local = cluster is not None
+        futures = {}
+        for cell, first, count in pending:
+            path = _chunk_path(out, cell, first) if local else None
+            future = client.submit(
+                _attempt,
+                study.text,
                 cell,
                 first,
                 count,
+                study.seed,
+                path,
+                meta if local else None,
+                pure=False,
             )
-            for cell, first, count in pending
-        }
+            futures[future] = (cell, first, count)
         for future in as_completed(futures):
             cell, first, count = futures[future]
             try:
-                frame, error = future.result()
+                table, error = future.result()
             except Exception as exc:  # the worker itself died
-                frame, error = None, f"{type(exc).__name__}: {exc}"
-            done(cell, first, count, frame, error)
+                table, error = None, f"{type(exc).__name__}: {exc}"
+            done(cell, first, count, table, error)
     finally:
         client.close()
-        if cluster is not None:
+        if owned:
             cluster.close()
     return failures
 
