@@ -368,16 +368,19 @@ def run(
         Path | None, typer.Argument(help="Study file (TOML); default studies/theorem1.toml.")
     ] = None,
     out: Annotated[Path | None, typer.Option(help="Result folder.")] = None,
-    resume: Annotated[bool, typer.Option(help="Continue the sweep in --out.")] = False,
 ):
-    """One study end to end: C_M and C_N, gain design, Monte-Carlo validation, report."""
+    """One study end to end: C_M and C_N, gain design, Monte-Carlo validation, report.
+
+    Run again into the same folder, it finishes an interrupted sweep and
+    rewrites the report; a folder of another study is refused.
+    """
     from .report import run_study
     from .studies import load_study
 
     spec = load_study(study or default_study())
     out = out or DEFAULT_OUT / "run" / spec.name
     with _progress("run") as bar:
-        report = run_study(spec, out, resume=resume, progress=bar.set_description_str)
+        report = run_study(spec, out, progress=bar.set_description_str)
     v = report["cm"]["verdict"]
     typer.echo(f"study {spec.name}: {v['statement']}")
     if report["designed_gains"] is not None:

@@ -55,13 +55,20 @@ def _gains(alpha):
     return "(" + ", ".join(f"{a:.4g}" for a in alpha) + ") 1/s"
 
 
-def run_study(study: Study, out, *, resume=False, progress=None) -> dict:
+def run_study(study: Study, out, *, progress=None) -> dict:
     """Run the whole gain-sizing study into ``out``; returns the report as a dict.
 
     Writes ``cm.json``, ``cm.png``, ``gains.json``, ``pareto.png``, the sweep
-    in ``sweep/``, and ``report.md``, ``report.html``, ``report.json``.
+    in ``sweep/``, and ``report.md``, ``report.html``, ``report.json``. A
+    folder of the same study is brought up to date (its sweep resumed); a
+    folder of another study is refused before anything is written.
     """
     out = Path(out)
+    stored = out / "sweep" / "study.toml"
+    if stored.exists() and not stored.read_text().startswith(study.text):
+        raise ValueError(
+            f"out: {out} holds the results of another study; choose another --out"
+        )  # checked before anything is written: those results stay intact
     say = progress or (lambda text: None)
     say("robustness constants")
     cm, values = analyse(study)
@@ -90,7 +97,8 @@ def run_study(study: Study, out, *, resume=False, progress=None) -> dict:
     swept._text = study.text + (
         f"\n# robustvt run adds the gain axis: sweep.axes.gains = {json.dumps(gain_sets)}\n"
     )
-    sweep = run_sweep(swept, out / "sweep", resume=resume)
+    # the same study makes the same sweep: a second run resumes (finishes) it
+    sweep = run_sweep(swept, out / "sweep", resume=True)
 
     report = {
         "study": study.name,

@@ -61,3 +61,17 @@ def test_report_matches_the_individual_commands(tmp_path):
     ):
         assert heading in md
     assert report["findings"]
+    # a second run into the folder is the same report; another study's run is refused
+    robustvt("run", str(study), "--out", str(tmp_path / "run"))
+    again = json.loads((tmp_path / "run" / "report.json").read_text())
+    assert again["cm"] == report["cm"] and again["sweep"]["cells"] == report["sweep"]["cells"]
+    other = tmp_path / "other.toml"
+    other.write_text(study.read_text().replace("seed = 20261214", "seed = 7"))
+    before = (tmp_path / "run" / "cm.json").read_text()
+    refused = subprocess.run(
+        [sys.executable, "-m", "robustvt", "run", str(other), "--out", str(tmp_path / "run")],
+        capture_output=True,
+        text=True,
+    )
+    assert refused.returncode == 2 and "another study" in refused.stderr
+    assert (tmp_path / "run" / "cm.json").read_text() == before
