@@ -49,7 +49,12 @@ def _parse_params(items: list[str]) -> tuple[dict, dict]:
                 parts = [float(p) for p in text.split(",")]
             except ValueError:
                 raise UserError(f"{name}: not a number: {text!r}") from None
-            value = tuple(parts) if len(parts) > 1 else parts[0]
+            pairs = name in ("image", "tilt_range")
+            if len(parts) != (2 if pairs else 1):
+                raise UserError(
+                    f"{name}: expected {'LO,HI' if pairs else 'one number'}, got {text!r}"
+                )
+            value = tuple(parts) if pairs else parts[0]
         names[name][name] = value
     return nominal, quantizer
 

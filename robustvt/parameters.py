@@ -61,8 +61,8 @@ class Nominal:
         for name in ("fx", "fy", "W", "D", "T"):
             _check_positive(name, getattr(self, name))
         _check_finite("dy", self.dy)
-        if len(self.image) != 2:
-            raise ValueError("image: expected (width, height)")
+        if np.shape(self.image) != (2,):
+            raise ValueError(f"image: expected (width, height), got {self.image!r}")
         for value in self.image:
             _check_positive("image", value)
 
@@ -110,6 +110,8 @@ class Quantizer:
         if self.wheel_max is not None:
             _check_positive("wheel_max", self.wheel_max)
         if self.tilt_range is not None:
+            if np.shape(self.tilt_range) != (2,):
+                raise ValueError(f"tilt_range: expected (lo, hi), got {self.tilt_range!r}")
             lo, hi = self.tilt_range
             _check_finite("tilt_range", lo)
             _check_finite("tilt_range", hi)

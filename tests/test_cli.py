@@ -42,6 +42,9 @@ def test_reproduce_writes_the_summary_and_figures(tmp_path):
         (["reproduce", "exp1", "--param", "tilt_range=0.5,-0.5"], "tilt_range"),
         (["reproduce", "exp1", "--param", "tilt_range=0.5,0.5"], "tilt_range"),
         (["reproduce", "exp1", "--param", "zoom=2"], "--param"),
+        (["reproduce", "exp1", "--param", "image=400"], "image"),
+        (["reproduce", "exp1", "--param", "tilt_range=0.5"], "tilt_range"),
+        (["reproduce", "exp1", "--param", "fx=1,2"], "fx"),
         (["reproduce", "--no-such-option"], "--no-such-option"),
     ],
 )
