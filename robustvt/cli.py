@@ -412,6 +412,12 @@ def main(argv=None) -> int:
     except (UserError, ValueError) as exc:
         print(f"robustvt: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # a folder or file that cannot be written or read
+        print(f"robustvt: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("robustvt: interrupted; results already written are whole", file=sys.stderr)
+        return 130
     except typer.Exit as exc:
         return exc.exit_code
     except typer.Abort:
