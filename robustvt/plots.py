@@ -15,6 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from . import __version__
 from .io import atomic_path
 
 __all__ = [
@@ -36,7 +37,13 @@ COLOURS = ("tab:blue", "tab:orange", "tab:green")
 def save(fig, path) -> Path:
     """Save a figure as PNG, atomically, and close it."""
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
+        fig.savefig(
+            tmp,
+            format="png",
+            dpi=110,
+            bbox_inches="tight",
+            metadata={"Software": f"robustvt {__version__}"},
+        )
     plt.close(fig)
     return Path(path)
 
