@@ -173,7 +173,8 @@ def cm(
     """Robustness constants C_M, C_M^sym and C_N of a study, with certificate and worst case."""
     import json
 
-    from .io import provenance, write_json
+    from .io import provenance
+    from .report import write_cm
     from .robustness import analyse
     from .studies import load_study
 
@@ -190,10 +191,7 @@ def cm(
         )
     report["provenance"] = provenance(study_text=spec.text)
     if out is not None:
-        from .plots import plot_ratio_distribution, save
-
-        save(plot_ratio_distribution(values, report), out / "cm.png")
-        write_json(out / "cm.json", report)
+        write_cm(report, values, out)
     if json_:
         typer.echo(json.dumps(report))
         return
@@ -233,7 +231,8 @@ def gains(
     """Design gains by convex optimisation (cvxpy, Clarabel), certified and checked."""
     import json
 
-    from .io import atomic_path, provenance, write_json
+    from .io import provenance
+    from .report import write_design
     from .studies import load_study
     from .synthesis import Infeasible, design, pareto_of
 
@@ -257,21 +256,7 @@ def gains(
         report["pareto"] = front
     report["provenance"] = provenance(study_text=spec.text)
     if out is not None:
-        write_json(out / "gains.json", report)
-        if "pareto" in report:
-            from .plots import plot_pareto, save
-
-            with atomic_path(out / "pareto.csv") as tmp:
-                lines = ["eta,alpha1,alpha2,alpha3,sum,max,C_N,ultimate_bound"]
-                for r in report["pareto"]["front"]:
-                    ub = "" if r["ultimate_bound"] is None else f"{r['ultimate_bound']:.6g}"
-                    lines.append(
-                        f"{r['eta']:.6g},{','.join(f'{a:.6g}' for a in r['gains'])},"
-                        f"{r['sum']:.6g},{r['max']:.6g},{r['C_N']:.6g},{ub}"
-                    )
-                tmp.write_text("\n".join(lines) + "\n")
-            title = f"{spec.name}: {report['form']}, {report['condition']}"
-            save(plot_pareto(report["pareto"], title), out / "pareto.png")
+        write_design(spec, report, out)
     if json_:
         typer.echo(json.dumps(report))
         return

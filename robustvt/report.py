@@ -16,6 +16,7 @@ import re
 from pathlib import Path
 
 import markdown
+import pandas as pd
 
 from .io import atomic_path, provenance, write_json
 from .montecarlo import run_sweep
@@ -24,7 +25,7 @@ from .robustness import analyse
 from .studies import Study
 from .synthesis import Infeasible, design, pareto_of
 
-__all__ = ["render_markdown", "run_study"]
+__all__ = ["render_markdown", "run_study", "write_cm", "write_design"]
 
 
 UNITS = {
@@ -72,8 +73,7 @@ def run_study(study: Study, out, *, progress=None) -> dict:
     say = progress or (lambda text: None)
     say("robustness constants")
     cm, values = analyse(study)
-    write_json(out / "cm.json", cm)
-    save(plot_ratio_distribution(values, cm), out / "cm.png")
+    write_cm(cm, values, out)
 
     say("gain design")
     try:
@@ -82,12 +82,10 @@ def run_study(study: Study, out, *, progress=None) -> dict:
         front = pareto_of(study, result)
         if front is not None:
             gains_report["pareto"] = front
-            title = f"{study.name}: {gains_report['form']}, {gains_report['condition']}"
-            save(plot_pareto(front, title), out / "pareto.png")
         designed = gains_report["gains"]
     except Infeasible as exc:
         gains_report, designed = {"infeasible": str(exc)}, None
-    write_json(out / "gains.json", gains_report)
+    write_design(study, gains_report, out)
 
     say("Monte-Carlo sweep")
     own = list(map(float, study.gains.values()))
@@ -119,6 +117,33 @@ def run_study(study: Study, out, *, progress=None) -> dict:
         tmp.write_text(render_html(text, out))
     write_json(out / "report.json", report)
     return report
+
+
+def write_cm(cm: dict, values, out) -> None:
+    """``cm.json`` and ``cm.png`` (the distribution of the sampled ratio)."""
+    save(plot_ratio_distribution(values, cm), Path(out) / "cm.png")
+    write_json(Path(out) / "cm.json", cm)
+
+
+def write_design(study: Study, gains_report: dict, out) -> None:
+    """``gains.json``, and with a Pareto front ``pareto.csv`` and ``pareto.png``."""
+    out = Path(out)
+    write_json(out / "gains.json", gains_report)
+    front = gains_report.get("pareto")
+    if front is None:
+        return
+    rows = [
+        {
+            "eta": r["eta"],
+            **{f"alpha{i + 1}": a for i, a in enumerate(r["gains"])},
+            **{k: r[k] for k in ("sum", "max", "C_N", "ultimate_bound")},
+        }
+        for r in front["front"]
+    ]
+    with atomic_path(out / "pareto.csv") as tmp:
+        pd.DataFrame(rows).to_csv(tmp, index=False)
+    title = f"{study.name}: {gains_report['form']}, {gains_report['condition']}"
+    save(plot_pareto(front, title), out / "pareto.png")
 
 
 def findings(cm, gains_report, sweep, own, designed) -> list[str]:

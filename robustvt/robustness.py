@@ -49,6 +49,7 @@ __all__ = [
     "samples_needed",
     "scenario_eps",
     "search",
+    "terms_at",
     "verdict",
     "worst_case",
 ]
@@ -139,6 +140,17 @@ class DeficitTerms:
     E: np.ndarray
     c0: np.ndarray
     dX: np.ndarray
+
+    def __len__(self):
+        return len(self.Xe)
+
+    def take(self, index) -> DeficitTerms:
+        """The terms of the samples at ``index`` (an index array, mask or slice)."""
+        return DeficitTerms(**{k: np.asarray(v)[index] for k, v in vars(self).items()})
+
+    @classmethod
+    def concatenate(cls, parts) -> DeficitTerms:
+        return cls(**{k: np.concatenate([vars(p)[k] for p in parts]) for k in vars(parts[0])})
 
     def M(self, alpha) -> np.ndarray:
         return self.M0 + self.E * np.asarray(alpha, dtype=float)[..., None, :]
@@ -411,15 +423,22 @@ def evt_estimate(values, blocks: int = 200) -> dict:
 # --- the constants ----------------------------------------------------------
 
 
-def _values(space: Space, U, alpha, kind):
-    """One kind of value at cube points U (clipped into the region); -inf where invalid."""
-    samples = space.decode(U, clip=True)
+def terms_at(space: Space, U) -> tuple[np.ndarray, DeficitTerms]:
+    """Which cube points U (clipped into the region) are valid, and the terms at those."""
+    samples = space.decode(np.atleast_2d(U), clip=True)
     ok = space.valid(samples)
-    terms = deficit_terms(samples, space.nominal, space.xbar)
+    return ok, deficit_terms(samples.take(ok), space.nominal, space.xbar)
+
+
+def _values(space: Space, U, alpha, kind):
+    """One kind of value at cube points U; -inf where invalid or at Xe = 0."""
+    ok, terms = terms_at(space, U)
+    values = np.full(len(ok), -np.inf)
     with np.errstate(invalid="ignore", divide="ignore"):
-        values = getattr(terms, kind)(alpha)
-    ok &= np.isfinite(values) & (np.einsum("ni,ni->n", terms.Xe, terms.Xe) > 1e-12)
-    return np.where(ok, values, -np.inf)
+        found = getattr(terms, kind)(alpha)
+    good = np.isfinite(found) & (np.einsum("ni,ni->n", terms.Xe, terms.Xe) > 1e-12)
+    values[np.flatnonzero(ok)[good]] = found[good]
+    return values
 
 
 def _local_max(space: Space, u0, alpha, kind, h=1e-6, maxiter=200):

@@ -25,7 +25,7 @@ import cvxpy as cp
 import numpy as np
 
 from . import parameters
-from .robustness import analyse, deficit_terms, scenario_eps, search
+from .robustness import DeficitTerms, analyse, deficit_terms, scenario_eps, search, terms_at
 from .studies import Study
 from .uncertainty import Space, child_seed
 
@@ -50,38 +50,42 @@ class Infeasible(Exception):
 
 @dataclass
 class DesignData:
-    """The design constraints' data, one row per sample; see the module docstring."""
+    """The design constraints of a set of samples: their deficit terms and the LP rows.
 
+    ``a``, ``b`` and ``w`` are derived from ``terms``: the LP row a . alpha -
+    eta >= b, and w = Xe^2 / |Xe|^2, so that ratio(alpha) = b + (w - a) . alpha.
+    ``u`` holds the samples' cube points (for the worst-case searches).
+    """
+
+    terms: DeficitTerms
+    u: np.ndarray
     a: np.ndarray  # (n, 3)
     b: np.ndarray  # (n,)
-    w: np.ndarray  # (n, 3): Xe^2 / |Xe|^2, so that ratio(alpha) = b + (w - a) . alpha
-    M0: np.ndarray  # (n, 3, 3)
-    E: np.ndarray  # (n, 3, 3)
-    c0: np.ndarray  # (n, 3)
-    dX: np.ndarray  # (n, 3)
+    w: np.ndarray  # (n, 3)
 
     @classmethod
-    def from_terms(cls, terms) -> DesignData:
+    def from_terms(cls, terms: DeficitTerms, u=None) -> DesignData:
         q0, g = terms.quadratic_coefficients()
         Xe2 = terms.Xe**2
         n2 = Xe2.sum(axis=-1)
-        return cls(
-            a=(Xe2 - g) / n2[:, None],
-            b=q0 / n2,
-            w=Xe2 / n2[:, None],
-            M0=terms.M0,
-            E=terms.E,
-            c0=terms.c0,
-            dX=np.asarray(terms.dX),
-        )
+        u = np.empty((len(terms), 0)) if u is None else u
+        return cls(terms, u, a=(Xe2 - g) / n2[:, None], b=q0 / n2, w=Xe2 / n2[:, None])
 
     def __len__(self):
         return len(self.b)
 
     def extend(self, other: DesignData) -> DesignData:
         return DesignData(
-            **{k: np.concatenate([getattr(self, k), getattr(other, k)]) for k in vars(self)}
+            DeficitTerms.concatenate([self.terms, other.terms]),
+            *(np.concatenate([getattr(self, k), getattr(other, k)]) for k in "uabw"),
         )
+
+    def take(self, index) -> DesignData:
+        return DesignData(self.terms.take(index), *(getattr(self, k)[index] for k in "uabw"))
+
+    def ratio(self, alpha) -> np.ndarray:
+        """Xe' M(alpha) Xe / |Xe|^2 per sample (its maximum is the sampled C_M)."""
+        return self.b + (self.w - self.a) @ np.asarray(alpha, dtype=float)
 
     def decay(self, form: str, alpha, condition: str = "decay") -> np.ndarray:
         """The decay rate each sample guarantees for alpha under a condition.
@@ -90,54 +94,47 @@ class DesignData:
         'theorem1': alpha_min - ratio (lp) or alpha_min - lambda_max(sym M) (lmi),
         whose minimum over the samples is alpha_min - C_M (or - C_M^sym).
         """
-        from .robustness import _sym_lambda_max
-
         alpha = np.asarray(alpha, dtype=float)
         if condition == "theorem1":
-            if form == "lp":
-                return alpha.min() - (self.b + (self.w - self.a) @ alpha)
-            return alpha.min() - _sym_lambda_max(self.M0 + self.E * alpha[None, None, :])
-        if form == "lp":
-            return self.a @ alpha - self.b
-        M = self.M0 + self.E * alpha[None, None, :]
-        return -_sym_lambda_max(M - np.diag(alpha))
+            worst = self.ratio(alpha) if form == "lp" else self.terms.sym(alpha)
+            return alpha.min() - worst
+        return self.a @ alpha - self.b if form == "lp" else -self.terms.sym_excess(alpha)
 
     def c_norm(self, alpha) -> np.ndarray:
         """|c_k(alpha)| per sample."""
-        alpha = np.asarray(alpha, dtype=float)
-        c = self.c0 + self.dX * alpha - np.einsum("nij,nj->ni", self.E, alpha * self.dX)
-        return np.linalg.norm(c, axis=-1)
+        return self.terms.c_norm(alpha)
 
     @property
     def c_depends_on_gains(self) -> bool:
-        return bool(np.any(self.dX))
+        return bool(np.any(self.terms.dX))
 
 
-def _affine_c(data: DesignData, k: int, alpha):
-    E, dX = data.E[k], data.dX[k]
-    return data.c0[k] + cp.multiply(dX, alpha) - E @ cp.multiply(alpha, dX)
+def _affine_c(terms: DeficitTerms, k: int, alpha):
+    E, dX = terms.E[k], terms.dX[k]
+    return terms.c0[k] + cp.multiply(dX, alpha) - E @ cp.multiply(alpha, dX)
+
+
+def _sym_M(terms: DeficitTerms, k: int, alpha):
+    """sym M_k(alpha) = sym(M0_k) + sym(E_k diag(alpha)), affine in alpha."""
+    EA = terms.E[k] @ cp.diag(alpha)
+    return 0.5 * (terms.M0[k] + terms.M0[k].T) + 0.5 * (EA + EA.T)
 
 
 def _constraints(data: DesignData, index, form, condition, alpha, eta):
     if condition == "theorem1":
         # alpha_min - ratio_k >= eta, with t <= every alpha_i standing for alpha_min
         t = cp.Variable(name="alpha_min")
-        out = [t <= alpha]
         if form == "lp":
-            return [*out, t - (data.b[index] + (data.w[index] - data.a[index]) @ alpha) >= eta]
-        for k in index:
-            EA = data.E[k] @ cp.diag(alpha)
-            S = 0.5 * (data.M0[k] + data.M0[k].T) + 0.5 * (EA + EA.T)
-            out.append((t - eta) * np.eye(3) - S >> 0)
-        return out
+            return [
+                t <= alpha,
+                t - (data.b[index] + (data.w[index] - data.a[index]) @ alpha) >= eta,
+            ]
+        return [t <= alpha] + [
+            (t - eta) * np.eye(3) - _sym_M(data.terms, k, alpha) >> 0 for k in index
+        ]
     if form == "lp":
         return [data.a[index] @ alpha - eta >= data.b[index]]
-    out = []
-    for k in index:
-        EA = data.E[k] @ cp.diag(alpha)
-        S = cp.diag(alpha) - 0.5 * (data.M0[k] + data.M0[k].T) - 0.5 * (EA + EA.T)
-        out.append(S - eta * np.eye(3) >> 0)
-    return out
+    return [cp.diag(alpha) - _sym_M(data.terms, k, alpha) - eta * np.eye(3) >> 0 for k in index]
 
 
 def declare(
@@ -166,7 +163,9 @@ def declare(
         problem = cp.Problem(cp.Maximize(eta), constraints)
     elif objective == "min-bound":
         params["bound"] = cp.Parameter(nonneg=True, name="bound")
-        constraints += [cp.norm(_affine_c(data, k, alpha)) <= params["bound"] * eta for k in index]
+        constraints += [
+            cp.norm(_affine_c(data.terms, k, alpha)) <= params["bound"] * eta for k in index
+        ]
         problem = cp.Problem(cp.Maximize(eta), constraints)
     else:
         raise ValueError(f"objective: unknown {objective!r}")
@@ -223,8 +222,8 @@ def generate(
     """Solve on a working set, check every sample, add the violated ones, repeat.
 
     ``start`` (gains) chooses the first working set: its ``working_set``
-    samples of least decay rate. Raises :class:`Infeasible` if the problem on
-    a working set has no solution.
+    samples of least decay rate. If a working set has no solution, the
+    returned solution's ``alpha`` is None.
     """
     if index is None:
         start = np.mean([lower, upper], axis=0) if start is None else start
@@ -279,18 +278,14 @@ SEARCH_KINDS = {
 }
 
 
-def worst_decay(space, starts, alpha, form, condition, seed):
-    """Worst-case search of the decay rate the gains guarantee.
+def worst_decay(space, starts, alpha, form, condition, seed) -> DesignData:
+    """Worst-case search of the decay rate the gains guarantee, from cube points ``starts``.
 
-    Returns ``(points, decay)``: the valid cube points the searches end at
-    and the decay rate at each.
+    Returns the design data of the valid points the searches end at.
     """
-    kind = SEARCH_KINDS[form, condition]
-    points = np.array(search(space, starts, alpha, kind, seed))
-    s = space.decode(points, clip=True)
-    ok = space.valid(s)
-    data = DesignData.from_terms(deficit_terms(s.take(ok), space.nominal, space.xbar))
-    return points[ok], data.decay(form, alpha, condition)
+    points = np.array(search(space, starts, alpha, SEARCH_KINDS[form, condition], seed))
+    ok, terms = terms_at(space, points)
+    return DesignData.from_terms(terms, points[ok])
 
 
 def gain_bounds(study: Study) -> tuple[np.ndarray, np.ndarray]:
@@ -344,11 +339,10 @@ def design(
     space = Space(study)
     lower, upper = gain_bounds(study)
     samples = space.draw(cfg.samples, child_seed(seed, 2))
-    data = DesignData.from_terms(deficit_terms(samples, space.nominal, space.xbar))
-    u_all = samples.u
+    data = DesignData.from_terms(deficit_terms(samples, space.nominal, space.xbar), samples.u)
     say(f"{len(data)} design samples")
     if objective == "paper":
-        return _design_paper(study, space, data, u_all, seed, say)
+        return _design_paper(study, space, data, seed, say)
 
     kwargs = dict(
         objective=objective,
@@ -378,18 +372,14 @@ def design(
             _raise_infeasible(objective, gen.solution, data, kwargs, cfg)
         alpha, eta = gen.solution.alpha, gen.solution.eta
         say(f"round {search_round}: gains {np.round(alpha, 4).tolist()}, eta {eta:.4g}")
-        top = u_all[np.argsort(data.decay(form, alpha, condition))[:starts]]
-        points, decay = worst_decay(
-            space, top, alpha, form, condition, child_seed(seed, 3, search_round)
-        )
-        new = points[decay - eta < -TOL]
+        top = data.u[np.argsort(data.decay(form, alpha, condition))[:starts]]
+        found = worst_decay(space, top, alpha, form, condition, child_seed(seed, 3, search_round))
+        new = found.take(found.decay(form, alpha, condition) - eta < -TOL)
         if len(new) == 0:
             break
         adversarial += len(new)
-        found = space.decode(new, clip=True)
-        extra = DesignData.from_terms(deficit_terms(found, space.nominal, space.xbar))
-        index = np.concatenate([index, len(data) + np.arange(len(extra))])
-        data, u_all = data.extend(extra), np.vstack([u_all, new])
+        index = np.concatenate([index, len(data) + np.arange(len(new))])
+        data = data.extend(new)
     if objective in ("max-decay", "min-bound") and eta <= 0:
         raise Infeasible(
             f"eta: no gains within the bounds make V decrease on every sample "
@@ -397,11 +387,8 @@ def design(
         )
     C_N = float(data.c_norm(alpha).max())
     if C_N > 0:  # the worst |c| is as hard to find as the worst ratio
-        top = u_all[np.argsort(data.c_norm(alpha))[::-1][:starts]]
-        points = np.array(search(space, top, alpha, "c_norm", child_seed(seed, 7)))
-        found = space.decode(points, clip=True)
-        ok = space.valid(found)
-        terms = deficit_terms(found.take(ok), space.nominal, space.xbar)
+        top = data.u[np.argsort(data.c_norm(alpha))[::-1][:starts]]
+        _, terms = terms_at(space, search(space, top, alpha, "c_norm", child_seed(seed, 7)))
         C_N = max(C_N, float(terms.c_norm(alpha).max(initial=0.0)))
     bound = C_N / eta if C_N > 0 else 0.0
     radius = study.region.radius
@@ -488,8 +475,8 @@ def check(study: Study, alpha, form, condition, *, seed) -> dict:
     data = DesignData.from_terms(deficit_terms(fresh, space.nominal, space.xbar))
     decay = data.decay(form, alpha, condition)
     top = fresh.u[np.argsort(decay)[: max(study.analysis.starts, 1)]]
-    _, found = worst_decay(space, top, alpha, form, condition, child_seed(seed, 6))
-    least = float(min(decay.min(), found.min(initial=np.inf)))
+    found = worst_decay(space, top, alpha, form, condition, child_seed(seed, 6))
+    least = float(min(decay.min(), found.decay(form, alpha, condition).min(initial=np.inf)))
     return {
         "seed": seed,
         "C_M": report["C_M"],
@@ -510,7 +497,7 @@ def _paper_scale(data: DesignData, d):
 
     Returns ``(s_min, s_max, scale_free)``; s_min is None when no scale works.
     """
-    r0, r1 = data.b, (data.w - data.a) @ d
+    r0, r1 = data.b, data.ratio(d) - data.b
     slope = d.min() - r1
     if np.all(np.abs(r0) <= 1e-12 * max(1.0, float(np.abs(r1).max()))):
         # static target without width error: C_M(s d) = s C_M(d)
@@ -523,7 +510,7 @@ def _paper_scale(data: DesignData, d):
     return (s_min, s_max, False) if s_min < s_max else (None, None, False)
 
 
-def _design_paper(study, space, data, u_all, seed, say):
+def _design_paper(study, space, data, seed, say):
     """The paper's form along the direction d, then a worst-case search at the result."""
     cfg = study.design
     d = parameters.gains(cfg.direction)
@@ -531,27 +518,21 @@ def _design_paper(study, space, data, u_all, seed, say):
     for rounds in range(1, 11):
         s_min, s_max, scale_free = _paper_scale(data, d)
         if s_min is None:
-            ratio = data.b + (data.w - data.a) @ d
             where = "every scale" if scale_free else "any scale"
             raise Infeasible(
                 f"direction: alpha_min > C_M fails at {where} of the direction {d.tolist()} "
-                f"(C_M / alpha_min = {float(ratio.max() / d.min()):.4g} on the samples at scale "
-                "1); only another direction (other gain ratios) helps"
+                f"(C_M / alpha_min = {float(data.ratio(d).max() / d.min()):.4g} on the samples "
+                "at scale 1); only another direction (other gain ratios) helps"
             )
         s = 1.0 if scale_free else s_min * (1 + 1e-9)
         alpha = s * d
-        ratio = data.b + (data.w - data.a) @ alpha
-        top = u_all[np.argsort(ratio)[::-1][:4]]
-        points = np.array(search(space, top, alpha, "ratio", child_seed(seed, 4, rounds)))
-        found = space.decode(points, clip=True)
-        ok = space.valid(found)
-        terms = deficit_terms(found.take(ok), space.nominal, space.xbar)
-        bad = terms.ratio(alpha) >= alpha.min()
-        if not bad.any():
+        top = data.u[np.argsort(data.ratio(alpha))[::-1][:4]]
+        found = worst_decay(space, top, alpha, "lp", "theorem1", child_seed(seed, 4, rounds))
+        bad = found.take(found.ratio(alpha) >= alpha.min())
+        if not len(bad):
             break
-        adversarial += int(bad.sum())
-        data = data.extend(DesignData.from_terms(_subset(terms, bad)))
-        u_all = np.vstack([u_all, points[ok][bad]])
+        adversarial += len(bad)
+        data = data.extend(bad)
     say(f"scale {s:.4g}")
     checked, _ = analyse(study, alpha=alpha, seed=seed + 1)
     statement = (
@@ -582,12 +563,6 @@ def _design_paper(study, space, data, u_all, seed, say):
         },
     }
     return DesignResult(report, data, np.arange(len(data)))
-
-
-def _subset(terms, mask):
-    from .robustness import DeficitTerms
-
-    return DeficitTerms(**{k: np.asarray(v)[mask] for k, v in vars(terms).items()})
 
 
 def pareto_of(study: Study, result: DesignResult) -> dict | None:
