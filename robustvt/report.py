@@ -59,7 +59,7 @@ def _gains(alpha):
 def run_study(study: Study, out, *, progress=None) -> dict:
     """Run the whole gain-sizing study into ``out``; returns the report as a dict.
 
-    Writes ``cm.json``, ``cm.png``, ``gains.json``, ``pareto.png``, the sweep
+    Writes ``cm.json``, ``cm.png``, ``gains.json``, ``pareto.csv``, ``pareto.png``, the sweep
     in ``sweep/``, and ``report.md``, ``report.html``, ``report.json``. A
     folder of the same study is brought up to date (its sweep resumed); a
     folder of another study is refused before anything is written.
