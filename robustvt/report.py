@@ -15,15 +15,12 @@ import json
 import re
 from pathlib import Path
 
-import markdown
-import pandas as pd
-
 from .io import atomic_path, provenance, write_json
-from .montecarlo import run_sweep
 from .plots import plot_pareto, plot_ratio_distribution, save
-from .robustness import analyse
 from .studies import Study
-from .synthesis import Infeasible, design, pareto_of
+
+# cvxpy, Dask, pandas and markdown are imported where they are used: `robustvt cm`
+# and `robustvt gains` import this module for its writers and should start fast.
 
 __all__ = ["render_markdown", "run_study", "write_cm", "write_design"]
 
@@ -64,6 +61,10 @@ def run_study(study: Study, out, *, progress=None) -> dict:
     folder of the same study is brought up to date (its sweep resumed); a
     folder of another study is refused before anything is written.
     """
+    from .montecarlo import run_sweep
+    from .robustness import analyse
+    from .synthesis import Infeasible, design, pareto_of
+
     out = Path(out)
     stored = out / "sweep" / "study.toml"
     if stored.exists() and not stored.read_text().startswith(study.text):
@@ -127,6 +128,8 @@ def write_cm(cm: dict, values, out) -> None:
 
 def write_design(study: Study, gains_report: dict, out) -> None:
     """``gains.json``, and with a Pareto front ``pareto.csv`` and ``pareto.png``."""
+    import pandas as pd
+
     out = Path(out)
     write_json(out / "gains.json", gains_report)
     front = gains_report.get("pareto")
@@ -303,6 +306,8 @@ def render_markdown(report: dict, study: Study) -> str:
 
 def render_html(text: str, folder: Path) -> str:
     """The Markdown as one HTML page, the PNG figures embedded."""
+    import markdown
+
     body = markdown.markdown(text, extensions=["tables"])
 
     def embed(match):

@@ -427,7 +427,8 @@ def terms_at(space: Space, U) -> tuple[np.ndarray, DeficitTerms]:
     """Which cube points U (clipped into the region) are valid, and the terms at those."""
     samples = space.decode(np.atleast_2d(U), clip=True)
     ok = space.valid(samples)
-    return ok, deficit_terms(samples.take(ok), space.nominal, space.xbar)
+    kept = samples if ok.all() else samples.take(ok)  # the search's points are mostly valid
+    return ok, deficit_terms(kept, space.nominal, space.xbar)
 
 
 def _values(space: Space, U, alpha, kind):
