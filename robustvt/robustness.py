@@ -539,7 +539,7 @@ class Estimate:
 
 
 def estimate(
-    space: Space, samples: Samples, alpha, *, starts: int = 8, seed=0, progress=None
+    space: Space, samples: Samples, alpha, *, starts: int = 8, seed=0, progress=None, kinds=KINDS
 ) -> Estimate:
     """Sampled maxima of ratio, lambda_max(sym M) and |c|, then worst-case search.
 
@@ -562,19 +562,21 @@ def estimate(
         Seed of the differential evolution.
     progress : callable, optional
         Called once after each local search.
+    kinds : tuple of str
+        Kinds to search, default ('ratio', 'sym', 'c_norm'); 'excess' may join.
     """
     alpha = np.asarray(alpha, dtype=float)
     terms = deficit_terms(samples, space.nominal, space.xbar)
-    values = {kind: getattr(terms, kind)(alpha) for kind in KINDS}
+    values = {kind: getattr(terms, kind)(alpha) for kind in kinds}
     candidates = []
-    for i, kind in enumerate(KINDS):
+    for i, kind in enumerate(kinds):
         if kind == "c_norm" and values[kind].max() == 0.0:
             continue  # c vanishes identically (no velocity or width error)
         top = samples.u[np.argsort(values[kind])[::-1][: max(starts, 1)]]
         candidates += search(space, top, alpha, kind, child_seed(seed, i), progress=progress)
     candidates = np.array(candidates).reshape(-1, space.dim)
     sampled, refined, worst_u = {}, {}, {}
-    for kind in KINDS:
+    for kind in kinds:
         best = int(np.argmax(values[kind]))
         sampled[kind] = float(values[kind][best])
         refined[kind], worst_u[kind] = sampled[kind], samples.u[best]
@@ -642,40 +644,160 @@ def worst_case(space: Space, u, alpha) -> dict:
     }
 
 
-def verdict(alpha, C_M: float, C_N: float) -> dict:
-    """Theorem 1 for gains alpha: margin alpha_min / C_M and the ultimate bound."""
+def inner_radius(space: Space) -> float:
+    """Radius of the largest ball |Xe| <= r inside the region's states, px.
+
+    The sublevel sets of V = |Xe|^2 / 2 are these balls: the largest one
+    inside the region is the set that V' < 0 on the region keeps invariant.
+    """
+    lo, hi = space._box()
+    xbar = np.asarray(space.xbar, dtype=float)
+    room = float(np.min(np.minimum(xbar - lo, hi - xbar)))
+    radius = space.study.region.radius
+    return max(0.0, room if radius is None else min(radius, room))
+
+
+def verdict(
+    alpha,
+    C_M: float,
+    C_N: float,
+    *,
+    C_M_upper: float | None = None,
+    C_N_upper: float | None = None,
+    excess: float | None = None,
+    excess_upper: float | None = None,
+    radius: float | None = None,
+) -> dict:
+    """Theorem 1's condition and the direct decay condition: proved, refuted or undecided.
+
+    Parameters
+    ----------
+    alpha : array_like, shape (3,)
+        Gains, 1/s.
+    C_M, C_N : float
+        Best values found (lower bounds of the suprema).
+    C_M_upper, C_N_upper : float, optional
+        Sound upper bounds (from :mod:`robustvt.bounds`); without them nothing is proved.
+    excess, excess_upper : float, optional
+        Best value found and sound upper bound of the Lyapunov excess
+        sup Xe' (M - diag(alpha)) Xe / |Xe|^2.
+    radius : float, optional
+        The largest ball |Xe| <= radius inside the region (:func:`inner_radius`), px.
+
+    Returns
+    -------
+    dict
+        ``status`` (Theorem 1: alpha_min > C_M) and ``decay_status``
+        (excess < 0), each 'proved', 'refuted' or 'undecided'; ``holds``
+        (alpha_min above the C_M found: not refuted), ``margin`` (alpha_min / C_M
+        found), ``ultimate_bound`` (C_N / (alpha_min - C_M) from the values
+        found: an estimate), ``ultimate_bound_proved`` (from the sound bounds,
+        where it lies inside the region), ``invariant_radius`` and ``statement``.
+    """
     alpha_min = float(np.min(alpha))
     holds = alpha_min > C_M
     margin = alpha_min / C_M if C_M > 0 else None
     bound = C_N / (alpha_min - C_M) if holds and C_N > 0 else (0.0 if holds else None)
-    if not holds:
-        text = (
-            f"not certified: alpha_min = {alpha_min:.4g} <= C_M = {C_M:.4g}; the bound "
-            "V' < 0 fails at the worst case found"
-        )
-    elif C_N > 0:
-        text = (
-            f"ultimately bounded: alpha_min = {alpha_min:.4g} > C_M = {C_M:.4g}, and with "
-            f"C_N = {C_N:.4g} > 0 |Xe| is driven to at most C_N / (alpha_min - C_M) = "
-            f"{bound:.4g} px (no asymptotic convergence claimed)"
-        )
+    proved_m = C_M_upper is not None and C_M_upper < alpha_min
+    status = "refuted" if not holds else ("proved" if proved_m else "undecided")
+    if excess is None:
+        decay = "undecided"
+    elif excess >= 0:
+        decay = "refuted"
     else:
-        text = (
-            f"Theorem 1 holds: alpha_min = {alpha_min:.4g} > C_M = {C_M:.4g} "
-            f"(margin {margin:.3g}) and C_N = 0: V' < 0 on the region"
-            if margin is not None
-            else "Theorem 1 holds: C_M <= 0 and C_N = 0"
-        )
-    return {
+        decay = "proved" if excess_upper is not None and excess_upper < 0 else "undecided"
+    proved_bound = None
+    if proved_m and C_N_upper is not None:
+        proved_bound = C_N_upper / (alpha_min - C_M_upper) if C_N_upper > 0 else 0.0
+        if radius is not None and proved_bound >= radius:
+            proved_bound = None  # a bound outside the region proves nothing
+    v = {
         "holds": bool(holds),
+        "status": status,
+        "decay_status": decay,
         "alpha_min": alpha_min,
         "margin": margin,
         "ultimate_bound": bound,
-        "statement": text,
+        "ultimate_bound_proved": proved_bound,
+        "invariant_radius": radius,
+        "C_M": C_M,
+        "C_M_upper": C_M_upper,
+        "C_N": C_N,
+        "C_N_upper": C_N_upper,
+        "excess": excess,
+        "excess_upper": excess_upper,
     }
+    v["statement"] = statement(v)
+    return v
 
 
-def analyse(study, *, alpha=None, samples=None, seed=None, eps=None, beta=None, progress=None):
+def statement(v: dict) -> str:
+    """The verdict in words; every claim labelled as proved, found or estimated."""
+    a, cm, cn = v["alpha_min"], v["C_M"], v["C_N"]
+    up, r = v["C_M_upper"], v["invariant_radius"]
+    where = "" if r is None else f" |Xe| <= {r:.4g} px"
+    if v["status"] == "refuted":
+        text = (
+            f"not certified: Theorem 1's sufficient condition fails, alpha_min = {a:.4g} <= "
+            f"C_M >= {cm:.4g} (a point of the region reaches it); this alone does not show V' >= 0"
+        )
+    elif v["status"] == "proved":
+        text = (
+            f"Theorem 1's condition proved: alpha_min = {a:.4g} > C_M <= {up:.4g} (sound upper "
+            f"bound; found {cm:.4g})"
+        )
+        if v["C_N_upper"] == 0:
+            text += f", C_N = 0: V' < 0 on the region, the ball{where} is invariant"
+        elif v["ultimate_bound_proved"] is not None:
+            text += (
+                f", C_N <= {v['C_N_upper']:.4g}: |Xe| is driven to at most "
+                f"{v['ultimate_bound_proved']:.4g} px inside the ball{where}"
+            )
+        else:
+            text += (
+                ", but with C_N > 0 the proved ultimate bound does not lie inside the region: "
+                "no convergence claim"
+            )
+    else:
+        text = (
+            f"undecided: alpha_min = {a:.4g} > C_M found = {cm:.4g}"
+            + (f" (margin {v['margin']:.3g})" if v["margin"] is not None else "")
+            + (
+                f", but the sound upper bound {up:.4g} is not below alpha_min (by {up - a:.3g})"
+                if up is not None
+                else ", a lower bound only (no proof run)"
+            )
+        )
+        if cn > 0:
+            text += (
+                f"; C_N = {cn:.4g} > 0: the ultimate bound {v['ultimate_bound']:.4g} px "
+                "(from the values found) is an estimate, not a claim"
+            )
+    if v["decay_status"] == "proved":
+        decay = f"V' <= {v['excess_upper']:.4g} |Xe|^2 < 0 proved" + (
+            " (quadratic part; C_N > 0 adds a linear term)" if cn > 0 else ""
+        )
+    elif v["decay_status"] == "refuted":
+        decay = f"a state with V' >= 0 in the quadratic part found (excess {v['excess']:.4g})"
+    else:
+        decay = "not proved" + ("" if v["excess"] is None else f" (excess found {v['excess']:.4g})")
+    return f"{text}. Direct decay condition: {decay}"
+
+
+def analyse(
+    study,
+    *,
+    alpha=None,
+    samples=None,
+    seed=None,
+    eps=None,
+    beta=None,
+    progress=None,
+    prove=False,
+    time_limit=60.0,
+    gap=0.02,
+    proof_progress=None,
+):
     """C_M, C_M^sym and C_N of a study for its gains, with certificate and worst case.
 
     Parameters
@@ -689,6 +811,14 @@ def analyse(study, *, alpha=None, samples=None, seed=None, eps=None, beta=None, 
         Override ``analysis.eps`` and ``analysis.beta``.
     progress : tqdm-like, optional
         Anything with ``update(n)`` and a writable ``total``.
+    prove : bool
+        Also bound every supremum from above, soundly (:mod:`robustvt.bounds`),
+        and search the Lyapunov excess too; default False.
+    time_limit, gap : float
+        The proof's time limit (s, default 60, shared by the four suprema) and
+        target relative gap (default 0.02).
+    proof_progress : callable, optional
+        Called as proof_progress(kind, lower, upper, boxes, boxes_left).
 
     Returns
     -------
@@ -709,8 +839,9 @@ def analyse(study, *, alpha=None, samples=None, seed=None, eps=None, beta=None, 
         if not 0 < value < 1:
             raise ValueError(f"{name}: must be in (0, 1), got {value}")
     space = Space(study)
+    kinds = (*KINDS, "excess") if prove else KINDS
     if progress is not None:
-        progress.total = n + local_searches(a.starts)
+        progress.total = n + local_searches(a.starts, kinds)
     tick = None if progress is None else progress.update
     drawn = space.draw(n, child_seed(seed, 0), progress=tick)
     est = estimate(
@@ -720,7 +851,11 @@ def analyse(study, *, alpha=None, samples=None, seed=None, eps=None, beta=None, 
         starts=a.starts,
         seed=child_seed(seed, 1),
         progress=None if tick is None else lambda: tick(1),
+        kinds=kinds,
     )
+    excess = est.refined.get("excess")
+    if excess is None:
+        excess = float(deficit_terms(drawn, space.nominal, space.xbar).excess(alpha).max())
     C_M, C_N = est.refined["ratio"], est.refined["c_norm"]
     report = {
         "study": study.name,
@@ -752,6 +887,100 @@ def analyse(study, *, alpha=None, samples=None, seed=None, eps=None, beta=None, 
         "worst_case_C_N": worst_case(space, est.worst_u["c_norm"], alpha) if C_N > 0 else None,
         "evt_estimate": evt_estimate(est.values["ratio"], a.blocks),
     }
-    v = verdict(alpha, C_M, C_N)
+    report["excess"] = excess
+    report["worst_case"]["plant_check"] = plant_deficit(report["worst_case"], alpha, space)
+    uppers = {}
+    if prove:
+        from .bounds import prove as prove_bounds
+
+        lowers = {"ratio": C_M, "sym": est.refined["sym"], "c_norm": C_N, "excess": excess}
+        proof = prove_bounds(
+            space, alpha, lowers, time_limit=time_limit, gap=gap, progress=proof_progress
+        )
+        uppers = {kind: b.upper for kind, b in proof.items()}
+        # the branch and bound may find better points than the search: its lower bounds
+        C_M, C_N, excess = proof["ratio"].lower, proof["c_norm"].lower, proof["excess"].lower
+        report |= {
+            "C_M": C_M,
+            "C_M_upper": uppers["ratio"],
+            "C_M_sym": proof["sym"].lower,
+            "C_M_sym_upper": uppers["sym"],
+            "C_N": C_N,
+            "C_N_upper": uppers["c_norm"],
+            "excess": excess,
+            "excess_upper": uppers["excess"],
+            "gap": proof["ratio"].gap,
+            "proof": {
+                "method": proof["ratio"].method,
+                "boxes": sum(b.boxes for b in proof.values()),
+                "seconds": sum(b.seconds for b in proof.values()),
+                "time_limit": time_limit,
+                "target_gap": gap,
+                "reached": all(b.reached for b in proof.values()),
+                "label": "deterministic: each upper bound is a proof (outward-rounded "
+                "interval enclosures over the whole region)",
+                "suprema": {kind: b.to_dict() for kind, b in proof.items()},
+            },
+        }
+    v = verdict(
+        alpha,
+        C_M,
+        C_N,
+        C_M_upper=uppers.get("ratio"),
+        C_N_upper=uppers.get("c_norm"),
+        excess=excess,
+        excess_upper=uppers.get("excess"),
+        radius=inner_radius(space),
+    )
     report |= {"margin": v["margin"], "verdict": v, "ultimate_bound": v["ultimate_bound"]}
     return report, est.values["ratio"]
+
+
+def plant_deficit(case: dict, alpha, space: Space) -> dict:
+    """Delta at a worst case, re-evaluated through the 3-D truth plant.
+
+    The image rate comes from central finite differences of the projection
+    while the robot, the tilt and the target move under the controller's
+    command for +-1e-5 s: an evaluation independent of the interaction
+    model. Returns ``delta``, ``ratio`` (Delta / |Xe|^2) and ``model_delta``
+    (the model's value, for comparison).
+    """
+    from .plant import project
+
+    nominal = space.nominal
+    p, sim, state = case["parameters"], case["simulation"], case["state"]
+    pose0, P = np.array(sim["pose0"]), np.array(sim["target_start"])
+    V = np.array(state["V"])
+    true = dict(fx=p["fx"], fy=p["fy"], W=p["W"], dy=p["dy"])
+    X = np.asarray(state["X"], dtype=float)
+    V_hat = V * (1 + np.asarray(p["velocity_rel"])) + np.asarray(p["velocity_abs"])
+    X_hat = X.copy()
+    X_hat[2] = X[2] * (1 + p["width_rel"]) + p["width_abs"]
+    u, _ = control(
+        X_hat,
+        pose0[3] + p["tilt_bias"],
+        pose0[2] + p["heading_bias"],
+        V_hat,
+        np.asarray(alpha, dtype=float),
+        fx=nominal.fx,
+        fy=nominal.fy,
+        W=nominal.W,
+        dy=nominal.dy,
+    )
+    v, w, wt = u[0], u[1] * nominal.D / p["D"], u[2]  # wheel speeds made with D^
+
+    def image(h):
+        theta = pose0[2]
+        pose = pose0[:3] + h * np.array([v * np.sin(theta), v * np.cos(theta), w])
+        return project(P + h * V, pose, pose0[3] + h * wt, **true)[0]
+
+    h = 1e-5
+    rate = (image(h) - image(-h)) / (2 * h)
+    Xe = space.xbar - X
+    delta = float(Xe @ (np.asarray(alpha) * Xe) - Xe @ rate)
+    return {
+        "delta": delta,
+        "ratio": delta / float(Xe @ Xe),
+        "model_delta": state["delta"],
+        "method": "central finite differences of the 3-D projection (h = 1e-5 s)",
+    }

@@ -1,0 +1,878 @@
+"""Sound upper bounds of C_M, C_M^sym, C_N and the Lyapunov excess, by branch and bound.
+
+The analysis of :mod:`robustvt.robustness` finds *lower* bounds of each
+supremum (the best value sampled or searched). This module proves the other
+side: an upper bound that no point of the study's region exceeds, whatever
+the floating-point rounding. Over a box of the uncertain quantities and the
+states, :mod:`robustvt.intervals` encloses the value and its gradient; the
+bound of a box is the tighter of the natural enclosure and the mean-value
+form f(c) + grad f(box) . (box - c). Boxes are processed best first, in
+batches, compiled and parallel: a box whose bound cannot beat the best lower
+bound is pruned; a box wholly inside the region on which the value is
+monotone in a coordinate collapses to the face where it is largest; any
+other is split in two along the coordinate that contributes most to its
+overestimate. The upper bound at any moment is the largest bound of the
+boxes left (or the pruning threshold), so the result is anytime.
+
+States are written as X = Xbar - rho n with n on a face of the cube
+[-1, 1]^3 (|n|_inf = 1) and rho >= 0: every state of the ball |Xe| <= radius
+has such a form, and the ratio Xe' M Xe / |Xe|^2 = n' M n / |n|^2 has no 0/0
+at Xe = 0. lambda_max(sym M) is the supremum of m' M m / |m|^2 over a second
+direction m, which joins the box. Boxes that leave the region (the ball, the
+clipping box and the image, the singularity guard) are dropped when wholly
+outside and bounded whole otherwise: a superset, so still sound.
+
+Kinds (as :class:`robustvt.robustness.DeficitTerms` computes them):
+
+- ``ratio``: Xe' M Xe / |Xe|^2, supremum C_M;
+- ``sym``: lambda_max(sym M), supremum C_M^sym;
+- ``c_norm``: |c|, supremum C_N;
+- ``excess``: Xe' (M - diag(alpha)) Xe / |Xe|^2, whose supremum below 0
+  proves V' <= excess |Xe|^2 < 0 (wherever c = 0), the direct decay condition.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+from . import intervals as iv
+from .uncertainty import Samples, Space
+
+__all__ = ["KINDS", "Problem", "SupremumBound", "bound_supremum", "prove"]
+
+KINDS = ("ratio", "sym", "c_norm", "excess")
+_KIND_CODE = {"ratio": 0, "sym": 1, "c_norm": 2, "excess": 3}
+
+# Slots: every physical input of the enclosure, by name. Each is a constant
+# or one coordinate of the box (coord[slot] = its index, or -1).
+SLOTS = (
+    "fx.rel", "fx.abs", "fy.rel", "fy.abs", "W.rel", "W.abs", "dy.rel", "dy.abs",
+    "D.rel", "D.abs", "tilt_bias", "heading_bias", "width.rel", "width.abs",
+    "velocity.rel[0]", "velocity.rel[1]", "velocity.rel[2]",
+    "velocity.abs[0]", "velocity.abs[1]", "velocity.abs[2]",
+    "dA[0]", "dA[1]",
+    *(f"dB.rel[{j}]" for j in range(9)),
+    *(f"dB.abs[{j}]" for j in range(9)),
+    "dC[0]", "dC[1]", "dC[2]",
+    "phi", "theta", "speed", "direction", "rho", "n[0]", "n[1]", "m[0]", "m[1]",
+)  # fmt: skip
+_S = {name: k for k, name in enumerate(SLOTS)}
+FX, FY, WW, DY, DD = _S["fx.rel"], _S["fy.rel"], _S["W.rel"], _S["dy.rel"], _S["D.rel"]
+TILT, HEAD, WIDTH = _S["tilt_bias"], _S["heading_bias"], _S["width.rel"]
+VREL, VABS, DA, DBR, DBA, DC = (
+    _S["velocity.rel[0]"], _S["velocity.abs[0]"], _S["dA[0]"], _S["dB.rel[0]"],
+    _S["dB.abs[0]"], _S["dC[0]"],
+)  # fmt: skip
+PHI, THETA, SPEED, DIRECTION, RHO, N0, M0 = (
+    _S["phi"], _S["theta"], _S["speed"], _S["direction"], _S["rho"], _S["n[0]"], _S["m[0]"]
+)  # fmt: skip
+
+
+# --- the enclosure of one box -------------------------------------------------
+
+
+@iv.jit
+def _slot(k, zlo, zhi, coord, constv, m):
+    j = coord[k]
+    if j < 0:
+        return iv.const(constv[k], m)
+    return iv.var(zlo[j], zhi[j], j, m)
+
+
+@iv.jit
+def _param(k, nominal, zlo, zhi, coord, constv, m):
+    """nominal (1 + rel) + abs, from the slots k (rel) and k + 1 (abs)."""
+    rel = _slot(k, zlo, zhi, coord, constv, m)
+    ab = _slot(k + 1, zlo, zhi, coord, constv, m)
+    return iv.add(iv.mul(iv.const(nominal, m), iv.add(iv.const(1.0, m), rel)), ab)
+
+
+@iv.jit
+def _face(f, s1, s2, m):
+    """The direction on face f of the cube: axis f // 2 fixed at +1 (f even) or -1."""
+    axis = f // 2
+    fixed = iv.const(1.0 if f % 2 == 0 else -1.0, m)
+    if axis == 0:
+        return fixed, s1, s2
+    if axis == 1:
+        return s1, fixed, s2
+    return s1, s2, fixed
+
+
+@iv.jit
+def _entries(xi, yi, dx, phi, theta, vx, vy, vz, fx, fy, W, dy):
+    """The interval extension of model.interaction_entries, operation by operation."""
+    c = iv.cos(phi)
+    s = iv.sin(phi)
+    st = iv.sin(theta)
+    ct = iv.cos(theta)
+    kx = iv.div(dx, W)
+    ky = iv.div(iv.mul(kx, fy), fx)
+    Y = iv.add(yi, iv.mul(ky, dy))
+    along = iv.add(iv.add(iv.mul(iv.mul(vx, c), st), iv.mul(vy, s)), iv.mul(iv.mul(vz, c), ct))
+    A1 = iv.neg(iv.mul(iv.div(kx, fx), along))
+    A2 = iv.neg(iv.mul(iv.div(ky, fy), along))
+    b11 = iv.div(iv.mul(iv.mul(kx, xi), c), fx)
+    b12 = iv.sub(
+        iv.div(iv.mul(iv.add(iv.sqr(xi), iv.sqr(fx)), c), fx), iv.div(iv.mul(iv.mul(fx, Y), s), fy)
+    )
+    b13 = iv.neg(iv.div(iv.mul(xi, Y), fy))
+    t = iv.add(s, iv.div(iv.mul(yi, c), fy))
+    b21 = iv.mul(ky, t)
+    b22 = iv.div(iv.mul(iv.mul(fy, xi), t), fx)
+    b23 = iv.neg(iv.div(iv.add(iv.add(iv.sqr(yi), iv.sqr(fy)), iv.mul(iv.mul(ky, yi), dy)), fy))
+    b31 = iv.div(iv.mul(iv.mul(kx, dx), c), fx)
+    b32 = iv.div(iv.mul(iv.mul(xi, dx), c), fx)
+    b33 = iv.neg(iv.div(iv.mul(dx, Y), fy))
+    C1 = iv.mul(kx, iv.sub(iv.mul(vz, st), iv.mul(vx, ct)))
+    C2 = iv.mul(
+        ky, iv.sub(iv.sub(iv.mul(vy, c), iv.mul(iv.mul(vx, s), st)), iv.mul(iv.mul(vz, s), ct))
+    )
+    return A1, A2, (b11, b12, b13, b21, b22, b23, b31, b32, b33), C1, C2
+
+
+@iv.jit
+def _quadratic(M, n0, n1, n2, m):
+    """n' M n / |n|^2 for a 3 x 3 matrix M given as a tuple of 9 entries (row-major)."""
+    n = (n0, n1, n2)
+    q = iv.const(0.0, m)
+    for i in range(3):
+        for j in range(3):
+            q = iv.add(q, iv.mul(iv.mul(n[i], M[3 * i + j]), n[j]))
+    norm2 = iv.add(iv.add(iv.sqr(n0), iv.sqr(n1)), iv.sqr(n2))
+    return iv.div(q, norm2)
+
+
+@iv.jit
+def _status(lo, hi, outside_if_below, inside_if_at_least):
+    """2 if [lo, hi] >= inside_if_at_least, 0 if hi < outside_if_below, else 1."""
+    if hi < outside_if_below:
+        return 0
+    return 2 if lo >= inside_if_at_least else 1
+
+
+@iv.jit
+def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar, geom):
+    """The value of one kind on the box [zlo, zhi], and whether the box is in the region.
+
+    ``nom`` = (fx, fy, W, dy, D) of the controller; ``geom`` = (radius^2 or
+    -1, box lower corner (3), box upper corner (3), sigma_min).
+    Returns ``(q, status)``: q of shape (2, m); status 0 (wholly outside the
+    region), 1 (partly) or 2 (wholly inside).
+    """
+    one = iv.const(1.0, m)
+    fx = _param(FX, nom[0], zlo, zhi, coord, constv, m)
+    fy = _param(FY, nom[1], zlo, zhi, coord, constv, m)
+    W = _param(WW, nom[2], zlo, zhi, coord, constv, m)
+    dy = _param(DY, nom[3], zlo, zhi, coord, constv, m)
+    D = _param(DD, nom[4], zlo, zhi, coord, constv, m)
+    phi = _slot(PHI, zlo, zhi, coord, constv, m)
+    theta = _slot(THETA, zlo, zhi, coord, constv, m)
+    speed = _slot(SPEED, zlo, zhi, coord, constv, m)
+    psi = iv.add(theta, _slot(DIRECTION, zlo, zhi, coord, constv, m))
+    V = (iv.mul(speed, iv.sin(psi)), iv.const(0.0, m), iv.mul(speed, iv.cos(psi)))
+    rho = _slot(RHO, zlo, zhi, coord, constv, m)
+    n0, n1, n2 = _face(
+        face_n,
+        _slot(N0, zlo, zhi, coord, constv, m),
+        _slot(N0 + 1, zlo, zhi, coord, constv, m),
+        m,
+    )
+    n = (n0, n1, n2)
+    X = (
+        iv.sub(iv.const(xbar[0], m), iv.mul(rho, n0)),
+        iv.sub(iv.const(xbar[1], m), iv.mul(rho, n1)),
+        iv.sub(iv.const(xbar[2], m), iv.mul(rho, n2)),
+    )
+    # what the controller measures and estimates
+    # the measurement error dX = (0, 0, d_x e_rel + e_abs), apart from X (no dependency)
+    dX2 = iv.add(
+        iv.mul(X[2], _slot(WIDTH, zlo, zhi, coord, constv, m)),
+        _slot(WIDTH + 1, zlo, zhi, coord, constv, m),
+    )
+    dm = iv.add(X[2], dX2)
+    phi_h = iv.add(phi, _slot(TILT, zlo, zhi, coord, constv, m))
+    theta_h = iv.add(theta, _slot(HEAD, zlo, zhi, coord, constv, m))
+    Vh = (
+        iv.add(
+            iv.mul(V[0], iv.add(one, _slot(VREL, zlo, zhi, coord, constv, m))),
+            _slot(VABS, zlo, zhi, coord, constv, m),
+        ),
+        iv.add(
+            iv.mul(V[1], iv.add(one, _slot(VREL + 1, zlo, zhi, coord, constv, m))),
+            _slot(VABS + 1, zlo, zhi, coord, constv, m),
+        ),
+        iv.add(
+            iv.mul(V[2], iv.add(one, _slot(VREL + 2, zlo, zhi, coord, constv, m))),
+            _slot(VABS + 2, zlo, zhi, coord, constv, m),
+        ),
+    )
+    fxn, fyn = iv.const(nom[0], m), iv.const(nom[1], m)
+    Wn, dyn = iv.const(nom[2], m), iv.const(nom[3], m)
+
+    # is the box in the region? (values only)
+    status = 2
+    if geom[0] >= 0.0:
+        r2 = iv.mul(iv.sqr(rho), iv.add(iv.add(iv.sqr(n0), iv.sqr(n1)), iv.sqr(n2)))
+        status = min(status, _status(-r2[1, 0], -r2[0, 0], -geom[0], -geom[0]))
+    for j in range(3):
+        status = min(status, _status(X[j][0, 0], X[j][1, 0], geom[1 + j], geom[1 + j]))
+        status = min(status, _status(-X[j][1, 0], -X[j][0, 0], -geom[4 + j], -geom[4 + j]))
+    status = min(status, _status(dm[0, 0], dm[1, 0], 0.0, 5e-324))
+    Yh = iv.add(X[1], iv.div(iv.mul(iv.mul(dm, fyn), dyn), iv.mul(fxn, Wn)))
+    sig = iv.sub(iv.cos(phi_h), iv.div(iv.mul(Yh, iv.sin(phi_h)), fyn))
+    smin = geom[7]
+    if sig[0, 0] >= smin or sig[1, 0] <= -smin:
+        s_status = 2
+    elif sig[0, 0] > -smin and sig[1, 0] < smin:
+        s_status = 0
+    else:
+        s_status = 1
+    status = min(status, s_status)
+    # the value is computed even outside the region: the mean-value form needs it at the midpoint
+
+    # the true model, with the direct perturbations; the robot turns at w D^ / D
+    A1, A2, b, C1, C2 = _entries(X[0], X[1], X[2], phi, theta, V[0], V[1], V[2], fx, fy, W, dy)
+    a = (
+        iv.add(A1, _slot(DA, zlo, zhi, coord, constv, m)),
+        iv.add(A2, _slot(DA + 1, zlo, zhi, coord, constv, m)),
+        iv.add(A1, _slot(DA, zlo, zhi, coord, constv, m)),
+    )
+    C = (
+        iv.add(C1, _slot(DC, zlo, zhi, coord, constv, m)),
+        iv.add(C2, _slot(DC + 1, zlo, zhi, coord, constv, m)),
+        _slot(DC + 2, zlo, zhi, coord, constv, m),
+    )
+    turn = iv.div(iv.const(nom[4], m), D)
+    Bt = []
+    for k in range(9):
+        e = iv.add(
+            iv.mul(b[k], iv.add(one, _slot(DBR + k, zlo, zhi, coord, constv, m))),
+            _slot(DBA + k, zlo, zhi, coord, constv, m),
+        )
+        Bt.append(iv.mul(e, turn) if k % 3 == 1 else e)
+    # the controller's model
+    Ah1, Ah2, h, Ch1, Ch2 = _entries(
+        X[0], X[1], dm, phi_h, theta_h, Vh[0], Vh[1], Vh[2], fxn, fyn, Wn, dyn
+    )
+    ah = (Ah1, Ah2, Ah1)
+    Ch = (Ch1, Ch2, iv.const(0.0, m))
+    h11, h12, h13, h21, h22, h23, h31, h32, h33 = h
+    adj = (
+        iv.sub(iv.mul(h22, h33), iv.mul(h23, h32)),
+        iv.sub(iv.mul(h13, h32), iv.mul(h12, h33)),
+        iv.sub(iv.mul(h12, h23), iv.mul(h13, h22)),
+        iv.sub(iv.mul(h23, h31), iv.mul(h21, h33)),
+        iv.sub(iv.mul(h11, h33), iv.mul(h13, h31)),
+        iv.sub(iv.mul(h13, h21), iv.mul(h11, h23)),
+        iv.sub(iv.mul(h21, h32), iv.mul(h22, h31)),
+        iv.sub(iv.mul(h12, h31), iv.mul(h11, h32)),
+        iv.sub(iv.mul(h11, h22), iv.mul(h12, h21)),
+    )
+    # det B^ in closed form, -(d^2 / (W f_y)) (f_y sigma)^2: far tighter than the cofactors
+    inv_det = iv.recip(
+        iv.neg(iv.mul(iv.div(iv.sqr(dm), iv.mul(Wn, fyn)), iv.sqr(iv.mul(fyn, sig))))
+    )
+    # E = I - B B^^-1 = (B^ - B) B^^-1: no cancellation against I, so a far tighter enclosure
+    E = []
+    for i in range(3):
+        dB0 = iv.sub(h[3 * i], Bt[3 * i])
+        dB1 = iv.sub(h[3 * i + 1], Bt[3 * i + 1])
+        dB2 = iv.sub(h[3 * i + 2], Bt[3 * i + 2])
+        for j in range(3):
+            p = iv.add(
+                iv.add(iv.mul(dB0, adj[j]), iv.mul(dB1, adj[3 + j])), iv.mul(dB2, adj[6 + j])
+            )
+            E.append(iv.mul(p, inv_det))
+
+    if kind == 2:  # |c|^2, c = -[(A - A^) Xbar + C - C^ + E (A^ Xbar + C^)] + (I - E) K dX
+        q = iv.const(0.0, m)
+        for i in range(3):
+            ci = iv.neg(
+                iv.add(iv.mul(iv.sub(a[i], ah[i]), iv.const(xbar[i], m)), iv.sub(C[i], Ch[i]))
+            )
+            for j in range(3):
+                drift = iv.add(iv.mul(ah[j], iv.const(xbar[j], m)), Ch[j])
+                ci = iv.sub(ci, iv.mul(E[3 * i + j], drift))
+            k3 = iv.add(ah[2], iv.const(alpha[2], m))  # K_33, the only column dX meets
+            if i == 2:
+                ci = iv.add(ci, iv.mul(k3, dX2))
+            ci = iv.sub(ci, iv.mul(iv.mul(E[3 * i + 2], k3), dX2))
+            q = iv.add(q, iv.sqr(ci))
+        return q, status
+
+    # M = (A - A^) + E K, K = diag(A^ + alpha); the excess subtracts diag(alpha)
+    M = []
+    for i in range(3):
+        for j in range(3):
+            mij = iv.mul(E[3 * i + j], iv.add(ah[j], iv.const(alpha[j], m)))
+            if i == j:
+                mij = iv.add(mij, iv.sub(a[i], ah[i]))
+                if kind == 3:
+                    mij = iv.sub(mij, iv.const(alpha[i], m))
+            M.append(mij)
+    M = (M[0], M[1], M[2], M[3], M[4], M[5], M[6], M[7], M[8])
+    if kind == 1:
+        m0, m1, m2 = _face(
+            face_m,
+            _slot(M0, zlo, zhi, coord, constv, m),
+            _slot(M0 + 1, zlo, zhi, coord, constv, m),
+            m,
+        )
+        return _quadratic(M, m0, m1, m2, m), status
+    return _quadratic(M, n[0], n[1], n[2], m), status
+
+
+def _evaluate_loop(lo, hi, face, kind, coord, constv, alpha, nom, xbar, geom, out, grad):
+    """Bound every box: out[:, 0] upper bound, 1 lower bound at the midpoint
+    (valid only where out[:, 3] is 2), 2 status of the box, 3 status of the midpoint;
+    grad[:, 0] and grad[:, 1] enclose the gradient over the box."""
+    d = lo.shape[1]
+    for b in numba.prange(lo.shape[0]):
+        q, status = _enclose(
+            lo[b], hi[b], d + 1, face[b, 0], face[b, 1], kind, coord, constv, alpha, nom, xbar, geom
+        )
+        out[b, 2] = status
+        if status == 0:
+            out[b, 0] = -np.inf
+            out[b, 1] = -np.inf
+            out[b, 3] = 0
+            continue
+        mid = 0.5 * (lo[b] + hi[b])
+        qm, mid_status = _enclose(
+            mid, mid, 1, face[b, 0], face[b, 1], kind, coord, constv, alpha, nom, xbar, geom
+        )
+        upper = qm[1, 0]
+        for j in range(d):
+            g_lo, g_hi = q[0, 1 + j], q[1, 1 + j]
+            grad[b, 0, j] = g_lo
+            grad[b, 1, j] = g_hi
+            if hi[b, j] > lo[b, j]:
+                w_lo = iv._dn(lo[b, j] - mid[j])
+                w_hi = iv._up(hi[b, j] - mid[j])
+                upper = iv._up(upper + iv._mul_iv(g_lo, g_hi, w_lo, w_hi)[1])
+        upper = min(upper, q[1, 0])
+        lower = qm[0, 0]
+        if kind == 2:  # |c| from |c|^2
+            upper = iv._up_u(np.sqrt(max(upper, 0.0)))
+            lower = iv._dn_u(np.sqrt(lower)) if lower > 0 else 0.0
+        out[b, 0] = upper if upper == upper else np.inf
+        out[b, 1] = lower if lower == lower else -np.inf
+        out[b, 3] = mid_status
+
+
+_evaluate_parallel = numba.njit(parallel=True, cache=True, error_model="numpy")(_evaluate_loop)
+
+
+# --- the problem --------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One supremum over a study's region, as a box of named coordinates.
+
+    Parameters
+    ----------
+    space : Space
+        The study's uncertain quantities and states.
+    alpha : array_like, shape (3,)
+        Gains, 1/s.
+    kind : {'ratio', 'sym', 'c_norm', 'excess'}
+
+    Attributes
+    ----------
+    names : tuple of str
+        Coordinate names: uncertain quantities as in :class:`Space`
+        (``fx.rel``, ``velocity.rel[0]``, ...), then ``phi``, ``theta``,
+        ``speed``, ``direction``, ``rho`` (|Xe|_inf, px), ``n[0]``, ``n[1]``
+        (the direction of Xe on a cube face), and for ``sym`` ``m[0]``, ``m[1]``.
+    lower, upper : ndarray, shape (d,)
+        The box.
+    faces : ndarray of int, shape (k, 2)
+        The cube faces (of n, and of m for ``sym``) the box is split into at the start.
+    """
+
+    space: Space
+    alpha: np.ndarray
+    kind: str
+    names: tuple = field(init=False)
+    lower: np.ndarray = field(init=False)
+    upper: np.ndarray = field(init=False)
+    faces: np.ndarray = field(init=False)
+    coord: np.ndarray = field(init=False, repr=False)
+    constv: np.ndarray = field(init=False, repr=False)
+    geom: np.ndarray = field(init=False, repr=False)
+    rho_cap: np.ndarray = field(init=False, repr=False)
+    state_axes: np.ndarray = field(init=False, repr=False)
+    free_axes: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise ValueError(f"kind: expected one of {', '.join(KINDS)}, got {self.kind!r}")
+        space = self.space
+        study = space.study
+        coord = np.full(len(SLOTS), -1, dtype=np.int64)
+        constv = np.zeros(len(SLOTS))
+        names, lo, hi = [], [], []
+
+        def add(slot, a, b):
+            if b > a:
+                coord[_S[slot]] = len(names)
+                names.append(slot)
+                lo.append(float(a))
+                hi.append(float(b))
+            else:
+                constv[_S[slot]] = a
+
+        u = study.uncertainty
+        for name, bound in u.quantities().items():
+            width = {"velocity": 3, "dA": 2, "dB": 9, "dC": 3}.get(name, 1)
+            for rel_or_abs in ("rel", "abs"):
+                half = getattr(bound, rel_or_abs)
+                if half is None or half * u.scale == 0:
+                    continue
+                half *= u.scale
+                for j in range(width):
+                    slot = name if name in ("tilt_bias", "heading_bias") else f"{name}.{rel_or_abs}"
+                    slot = f"{slot}[{j}]" if width > 1 else slot
+                    if name in ("dA", "dC"):
+                        slot = f"{name}[{j}]"
+                    add(slot, -half, half)
+        region = study.region
+        box_lo, box_hi = space._box()
+        xbar = np.asarray(space.xbar, dtype=float)
+        if region.radius is not None:
+            radius2, rho_max = region.radius**2, region.radius
+        else:
+            if not np.all(np.isfinite(box_hi)):
+                raise ValueError("region: unbounded; give d_x (and x_i, y_i) ranges for a proof")
+            radius2 = -1.0
+            rho_max = float(np.max(np.maximum(xbar - box_lo, box_hi - xbar)))
+        add("phi", *region.phi)
+        add("theta", *region.theta)
+        target = study.target
+        if target.motion != "static":
+            add("speed", *target.speed_range)
+            add("direction", *target.direction)
+        add("rho", 0.0, rho_max)
+        add("n[0]", -1.0, 1.0)
+        add("n[1]", -1.0, 1.0)
+        faces_m = [0]
+        if self.kind == "sym":
+            add("m[0]", -1.0, 1.0)
+            add("m[1]", -1.0, 1.0)
+            faces_m = [0, 2, 4]  # n' M n is even in n: three faces suffice for m
+        object.__setattr__(self, "alpha", np.asarray(self.alpha, dtype=float))
+        object.__setattr__(self, "names", tuple(names))
+        object.__setattr__(self, "lower", np.array(lo))
+        object.__setattr__(self, "upper", np.array(hi))
+        faces = np.array([(f, g) for f in range(6) for g in faces_m], dtype=np.int64)
+        # on face f, X_k = xbar_k - rho n_k with n_k = +-1 fixed: the clipping box caps rho
+        rho_cap = np.empty(6)
+        for f in range(6):
+            k = f // 2
+            room = xbar[k] - box_lo[k] if f % 2 == 0 else box_hi[k] - xbar[k]
+            rho_cap[f] = min(rho_max, max(room, 0.0))
+        object.__setattr__(self, "faces", faces)
+        object.__setattr__(self, "coord", coord)
+        object.__setattr__(self, "constv", constv)
+        geom = np.array([radius2, *box_lo, *box_hi, study.simulation.sigma_min])
+        object.__setattr__(self, "geom", geom)
+        object.__setattr__(self, "rho_cap", rho_cap)
+        state = [j for j, n in enumerate(names) if n in ("rho", "n[0]", "n[1]", "phi")]
+        object.__setattr__(self, "state_axes", np.array(state, dtype=np.int64))
+        # the region does not depend on these: monotone in one, the box may collapse
+        # even where it is partly outside the region
+        constrained = ("rho", "n[0]", "n[1]", "phi", "tilt_bias", "width.rel", "width.abs")
+        free = np.array([n not in constrained for n in names])
+        object.__setattr__(self, "free_axes", free)
+
+    def initial_boxes(self):
+        """The starting boxes, one per face: (lower, upper, faces)."""
+        k = len(self.faces)
+        lo = np.tile(self.lower, (k, 1))
+        hi = np.tile(self.upper, (k, 1))
+        j = self.names.index("rho")
+        hi[:, j] = np.maximum(lo[:, j], np.minimum(hi[:, j], self.rho_cap[self.faces[:, 0]]))
+        return lo, hi, self.faces.copy()
+
+    @property
+    def dim(self) -> int:
+        return len(self.names)
+
+    def nominal_vector(self) -> np.ndarray:
+        nom = self.space.nominal
+        return np.array([nom.fx, nom.fy, nom.W, nom.dy, nom.D])
+
+    def evaluate(self, lo, hi, face):
+        """Bounds of the boxes [lo, hi] on their faces.
+
+        Returns
+        -------
+        out : ndarray, shape (n, 4)
+            Upper bound, lower bound at the midpoint, status of the box and
+            of the midpoint (0 outside the region, 1 partly, 2 inside).
+        grad : ndarray, shape (n, 2, d)
+            Enclosure of the gradient over each box.
+        """
+        lo, hi = np.ascontiguousarray(lo, float), np.ascontiguousarray(hi, float)
+        out = np.empty((len(lo), 4))
+        grad = np.zeros((len(lo), 2, self.dim))
+        _evaluate_parallel(
+            lo,
+            hi,
+            np.ascontiguousarray(face, dtype=np.int64),
+            _KIND_CODE[self.kind],
+            self.coord,
+            self.constv,
+            self.alpha,
+            self.nominal_vector(),
+            np.asarray(self.space.xbar, dtype=float),
+            self.geom,
+            out,
+            grad,
+        )
+        return out, grad
+
+    def restrict(self, faces=None, **ranges) -> Problem:
+        """A copy with some coordinates narrowed to ``(lo, hi)`` or fixed to a value (a slice),
+        and optionally fewer starting faces (an array of shape (k, 2))."""
+        lower, upper = self.lower.copy(), self.upper.copy()
+        for name, value in ranges.items():
+            j = self.names.index(name)
+            lo, hi = (value, value) if np.isscalar(value) else value
+            if not self.lower[j] <= lo <= hi <= self.upper[j]:
+                raise ValueError(f"{name}: [{lo}, {hi}] is not inside [{lower[j]}, {upper[j]}]")
+            lower[j], upper[j] = lo, hi
+        copy = object.__new__(Problem)
+        faces = self.faces if faces is None else np.atleast_2d(np.asarray(faces, dtype=np.int64))
+        copy.__dict__.update(self.__dict__, lower=lower, upper=upper, faces=faces)
+        return copy
+
+    def samples(self, z, faces) -> Samples:
+        """The points z (n, d) on their faces (n, 2) as :class:`Samples`, for the float path."""
+        z = np.atleast_2d(np.asarray(z, dtype=float))
+        faces = np.atleast_2d(faces)
+        n = len(z)
+        slot = np.tile(self.constv, (n, 1))
+        used = self.coord >= 0
+        slot[:, used] = z[:, self.coord[used]]
+        nom = self.space.nominal
+
+        def value(name):
+            return slot[:, _S[name]]
+
+        def physical(name):
+            base = getattr(nom, name)
+            return base * (1 + value(f"{name}.rel")) + value(f"{name}.abs")
+
+        axis, sign = faces[:, 0] // 2, np.where(faces[:, 0] % 2 == 0, 1.0, -1.0)
+        direction = np.empty((n, 3))
+        free = np.column_stack([value("n[0]"), value("n[1]")])
+        for k in range(3):
+            at = axis == k
+            others = [j for j in range(3) if j != k]
+            direction[at, k] = sign[at]
+            direction[np.ix_(at, others)] = free[at]
+        X = np.asarray(self.space.xbar, dtype=float) - value("rho")[:, None] * direction
+        psi = value("theta") + value("direction")
+        V = value("speed")[:, None] * np.column_stack([np.sin(psi), np.zeros(n), np.cos(psi)])
+        block = {
+            name: slot[:, _S[f"{name}[0]"] : _S[f"{name}[0]"] + width]
+            for name, width in (
+                ("velocity.rel", 3), ("velocity.abs", 3), ("dA", 2), ("dB.rel", 9),
+                ("dB.abs", 9), ("dC", 3),
+            )
+        }  # fmt: skip
+        return Samples(
+            u=z,
+            fx=physical("fx"),
+            fy=physical("fy"),
+            W=physical("W"),
+            dy=physical("dy"),
+            D=physical("D"),
+            tilt_bias=value("tilt_bias"),
+            heading_bias=value("heading_bias"),
+            width_rel=value("width.rel"),
+            width_abs=value("width.abs"),
+            velocity_rel=block["velocity.rel"],
+            velocity_abs=block["velocity.abs"],
+            dA=block["dA"],
+            dB_rel=block["dB.rel"].reshape(n, 3, 3),
+            dB_abs=block["dB.abs"].reshape(n, 3, 3),
+            dC=block["dC"],
+            X=X,
+            phi=value("phi"),
+            theta=value("theta"),
+            V=V,
+        )
+
+    def point(self, z, face) -> dict:
+        """The physical values at a point z of the box, by slot name (for reports)."""
+        values = {name: float(v) for name, v in zip(self.names, z, strict=True)}
+        axis, sign = face[0] // 2, (1.0 if face[0] % 2 == 0 else -1.0)
+        s = [values.get("n[0]", 0.0), values.get("n[1]", 0.0)]
+        n = [*s[:axis], sign, *s[axis:]]
+        values["Xe"] = (values.get("rho", 0.0) * np.array(n)).tolist()
+        values["X"] = (np.asarray(self.space.xbar) - np.array(values["Xe"])).tolist()
+        return values
+
+
+# --- branch and bound ---------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SupremumBound:
+    """A supremum bracketed: lower <= sup <= upper, the upper bound sound.
+
+    Attributes
+    ----------
+    kind : str
+    lower : float
+        Best value found (a lower bound of the supremum).
+    upper : float
+        Sound upper bound of the supremum over the whole region.
+    gap : float
+        (upper - lower) / |lower| (upper / lower - 1 for a positive lower); 0
+        where both are 0, inf where only the lower is.
+    reached : bool
+        Whether the target gap was reached (else the time or box limit stopped it).
+    boxes : int
+        Boxes bounded.
+    boxes_left : int
+        Boxes whose bound is still above the lower bound.
+    seconds : float
+    where : list of dict
+        The boxes with the largest bounds left, as named coordinate ranges.
+    history : list of (seconds, lower, upper)
+    """
+
+    kind: str
+    lower: float
+    upper: float
+    gap: float
+    reached: bool
+    boxes: int
+    boxes_left: int
+    seconds: float
+    time_limit: float
+    target_gap: float
+    where: list = field(default_factory=list)
+    history: list = field(default_factory=list)
+    method: str = (
+        "branch and bound, interval and mean-value enclosures (outward-rounded), "
+        "monotonicity collapse"
+    )
+
+    def to_dict(self) -> dict:
+        return {
+            "kind": self.kind,
+            "lower": self.lower,
+            "upper": self.upper,
+            "gap": self.gap,
+            "reached": self.reached,
+            "boxes": self.boxes,
+            "boxes_left": self.boxes_left,
+            "seconds": self.seconds,
+            "time_limit": self.time_limit,
+            "target_gap": self.target_gap,
+            "method": self.method,
+            "label": "upper: a proof (sound bound); lower: the best value found",
+            "where": self.where,
+        }
+
+
+def relative_gap(lower: float, upper: float) -> float:
+    """(upper - lower) / |lower|; 0 where they are equal, inf where lower is 0 < upper."""
+    if upper <= lower:
+        return 0.0
+    if lower == 0:
+        return float("inf")
+    return (upper - lower) / abs(lower)
+
+
+def bound_supremum(
+    problem: Problem,
+    *,
+    lower: float = -np.inf,
+    time_limit: float = 60.0,
+    gap: float = 0.01,
+    batch: int = 2048,
+    max_boxes: int = 4_000_000,
+    progress=None,
+) -> SupremumBound:
+    """Bracket the supremum of ``problem`` by branch and bound, anytime.
+
+    Parameters
+    ----------
+    problem : Problem
+    lower : float
+        A known lower bound (e.g. the worst-case search's value); boxes whose
+        bound is at most max(lower, best found) are pruned.
+    time_limit : float
+        Seconds, default 60; it stops at the time limit or the gap, whichever first.
+    gap : float
+        Target relative gap (upper - lower) / |lower|, default 0.01.
+    batch : int
+        Boxes split per step, default 2048.
+    max_boxes : int
+        Most boxes kept at once (memory); the search stops there.
+    progress : callable, optional
+        Called as progress(lower, upper, boxes, boxes_left) after each step.
+
+    Returns
+    -------
+    SupremumBound
+    """
+    if not time_limit > 0:
+        raise ValueError(f"time_limit: must be > 0, got {time_limit}")
+    if not gap >= 0:
+        raise ValueError(f"gap: must be >= 0, got {gap}")
+    start = time.perf_counter()
+    d = problem.dim
+    scale = np.where(problem.upper > problem.lower, problem.upper - problem.lower, 1.0)
+    lo, hi, face = problem.initial_boxes()
+    out, grad = problem.evaluate(lo, hi, face)
+    boxes = len(lo)
+    best = float(lower)
+    history = []
+
+    def keep(lo, hi, face, out, grad):
+        nonlocal best
+        valid_mid = out[:, 3] == 2
+        if valid_mid.any():
+            best = max(best, float(out[valid_mid, 1].max()))
+        alive = (out[:, 2] > 0) & (out[:, 0] > best)
+        return lo[alive], hi[alive], face[alive], out[alive], grad[alive]
+
+    lo, hi, face, out, grad = keep(lo, hi, face, out, grad)
+    while True:
+        # prune what the improved lower bound now beats
+        alive = out[:, 0] > best
+        lo, hi, face, out, grad = lo[alive], hi[alive], face[alive], out[alive], grad[alive]
+        upper = max(best, float(out[:, 0].max())) if len(out) else best
+        elapsed = time.perf_counter() - start
+        history.append((elapsed, best, upper))
+        if progress is not None:
+            progress(best, upper, boxes, len(out))
+        reached = relative_gap(best, upper) <= gap
+        if reached or not len(out) or elapsed >= time_limit or len(out) >= max_boxes:
+            break
+        take = np.argpartition(-out[:, 0], min(batch, len(out)) - 1)[:batch]
+        rest = np.ones(len(out), bool)
+        rest[take] = False
+        plo, phi_, pface, pout, pgrad = lo[take], hi[take], face[take], out[take], grad[take]
+        plo, phi_ = plo.copy(), phi_.copy()
+        # monotone in a coordinate the region allows whole: the face where it is largest
+        may = (pout[:, 2] == 2)[:, None] | problem.free_axes[None, :]
+        up = may & (pgrad[:, 0] > 0) & (phi_ > plo)
+        down = may & (pgrad[:, 1] < 0) & (phi_ > plo)
+        plo[up] = phi_[up]
+        phi_[down] = plo[down]
+        collapsed = (up | down).any(axis=1)
+        # split the others where the gradient times the width is largest
+        split = ~collapsed
+        width = phi_ - plo
+        smear = np.maximum(np.abs(pgrad[:, 0]), np.abs(pgrad[:, 1])) * width
+        smear = np.where(np.isfinite(smear), smear, np.inf)
+        relative = width / scale
+        # an unbounded smear: the widest of those coordinates; none at all: the widest
+        # (on a box partly outside the region, the widest state coordinate: the
+        # region's boundary runs through the states, and the unbounded values lie outside)
+        unbounded = np.isinf(smear).any(axis=1, keepdims=True)
+        flat = smear.max(axis=1, keepdims=True) <= 0
+        partly = (pout[:, 2] == 1)[:, None]
+        in_state = np.zeros(d, bool)
+        in_state[problem.state_axes] = True
+        fallback = np.where(partly & ~in_state, 0.0, relative)
+        fallback = np.where((fallback > 0).any(axis=1, keepdims=True), fallback, relative)
+        score = np.where(unbounded | flat, fallback, smear)
+        axis = np.argmax(np.where(width > 0, score, -np.inf), axis=1)
+        s_lo, s_hi, s_face = plo[split], phi_[split], pface[split]
+        s_axis = axis[split]
+        rows = np.arange(len(s_lo))
+        middle = 0.5 * (s_lo[rows, s_axis] + s_hi[rows, s_axis])
+        left_hi = s_hi.copy()
+        left_hi[rows, s_axis] = middle
+        right_lo = s_lo.copy()
+        right_lo[rows, s_axis] = middle
+        new_lo = np.vstack([plo[collapsed], s_lo, right_lo])
+        new_hi = np.vstack([phi_[collapsed], left_hi, s_hi])
+        new_face = np.vstack([pface[collapsed], s_face, s_face])
+        n_out, n_grad = problem.evaluate(new_lo, new_hi, new_face)
+        boxes += len(new_lo)
+        n_lo, n_hi, n_face, n_out, n_grad = keep(new_lo, new_hi, new_face, n_out, n_grad)
+        lo = np.vstack([lo[rest], n_lo])
+        hi = np.vstack([hi[rest], n_hi])
+        face = np.vstack([face[rest], n_face])
+        out = np.vstack([out[rest], n_out])
+        grad = np.concatenate([grad[rest], n_grad])
+    order = np.argsort(-out[:, 0])[:5] if len(out) else []
+    where = [
+        {
+            "upper": float(out[i, 0]),
+            "face": face[i].tolist(),
+            "box": {n: [float(lo[i, j]), float(hi[i, j])] for j, n in enumerate(problem.names)},
+        }
+        for i in order
+    ]
+    return SupremumBound(
+        kind=problem.kind,
+        lower=best,
+        upper=upper,
+        gap=relative_gap(best, upper),
+        reached=bool(reached),
+        boxes=int(boxes),
+        boxes_left=len(out),
+        seconds=time.perf_counter() - start,
+        time_limit=float(time_limit),
+        target_gap=float(gap),
+        where=where,
+        history=history,
+    )
+
+
+def prove(space: Space, alpha, lowers: dict, *, time_limit=60.0, gap=0.02, progress=None):
+    """Sound upper bounds of the four suprema, sharing one time limit.
+
+    Parameters
+    ----------
+    space : Space
+    alpha : array_like, shape (3,)
+        Gains, 1/s.
+    lowers : dict
+        kind -> best value found (the worst-case search's), to prune with.
+    time_limit : float
+        Seconds for all four, default 60; a kind that finishes early leaves its
+        time to the next.
+    gap : float
+        Target relative gap of each, default 0.02.
+    progress : callable, optional
+        Called as progress(kind, lower, upper, boxes, boxes_left).
+
+    Returns
+    -------
+    dict
+        kind -> :class:`SupremumBound`.
+    """
+    order = ("c_norm", "ratio", "excess", "sym")  # C_N is often 0 at once
+    warm = Problem(space, alpha, "ratio")
+    warm.evaluate(*warm.initial_boxes())  # compile (or load) the kernel outside the clock
+    start = time.perf_counter()
+    result = {}
+    for i, kind in enumerate(order):
+        left = time_limit - (time.perf_counter() - start)
+        share = max(left / (len(order) - i), 1e-3)
+        tick = None if progress is None else (lambda *a, k=kind: progress(k, *a))
+        result[kind] = bound_supremum(
+            Problem(space, alpha, kind),
+            lower=lowers.get(kind, -np.inf),
+            time_limit=share,
+            gap=gap,
+            progress=tick,
+        )
+    return {kind: result[kind] for kind in KINDS}

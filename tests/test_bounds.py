@@ -1,0 +1,313 @@
+"""Sound upper bounds: enclosures against 40-digit evaluations, brackets against dense grids."""
+
+import types
+
+import mpmath
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from robustvt import intervals as iv
+from robustvt import model
+from robustvt.bounds import KINDS, Problem, bound_supremum
+from robustvt.robustness import deficit_terms, verdict
+from robustvt.studies import load_study
+from robustvt.uncertainty import Space
+
+EVERYTHING = """
+seed = 3
+[uncertainty]
+fx = { rel = 0.1 }
+fy = { rel = 0.1 }
+W = { rel = 0.1, abs = 0.5 }
+dy = { abs = 2.0 }
+D = { rel = 0.05 }
+tilt_bias = { abs = 0.03 }
+heading_bias = { abs = 0.05 }
+velocity = { rel = 0.2, abs = 1.0 }
+width = { rel = 0.05, abs = 0.5 }
+dA = { abs = 0.01 }
+dB = { rel = 0.05, abs = 0.01 }
+dC = { abs = 0.3 }
+[region]
+radius = 40.0
+d_x = [20.0, 60.0]
+[target]
+motion = "circle"
+speed = [5.0, 15.0]
+"""
+
+# A small problem for the brackets: one uncertain quantity, a narrow region.
+SMALL = """
+seed = 11
+[uncertainty]
+fy = { rel = 0.1 }
+tilt_bias = { abs = 0.03 }
+[region]
+radius = 10.0
+d_x = [30.0, 40.0]
+phi = [-0.1, 0.1]
+"""
+
+ALPHA = np.array([0.3, 0.5, 0.2])
+
+
+@pytest.fixture(scope="module")
+def everything():
+    return Space(load_study(EVERYTHING))
+
+
+@pytest.fixture(scope="module")
+def small():
+    return Space(load_study(SMALL))
+
+
+# --- an independent evaluation: the matrix formulas of the model, in 40 digits ----------
+
+
+class _MP:
+    sin = staticmethod(mpmath.sin)
+    cos = staticmethod(mpmath.cos)
+
+
+# model.interaction_entries, with mpmath in place of numpy: the same formula, 40 digits
+_entries_mp = types.FunctionType(
+    model.interaction_entries.__code__, {**model.interaction_entries.__globals__, "np": _MP}
+)
+
+
+def exact(problem: Problem, z, face) -> mpmath.mpf:
+    """The value of problem's kind at the point z on face, by E = I - B B^^-1 in 40 digits."""
+    mpmath.mp.dps = 40
+    f = mpmath.mpf
+    value = {name: f(float(c)) for name, c in zip(_slot_names(), problem.constv, strict=True)}
+    value |= {name: f(float(x)) for name, x in zip(problem.names, z, strict=True)}
+    nom = problem.space.nominal
+
+    def physical(name):
+        return f(getattr(nom, name)) * (1 + value[f"{name}.rel"]) + value[f"{name}.abs"]
+
+    def direction(g, s1, s2):
+        d = [s1, s2]
+        d.insert(g // 2, f(1) if g % 2 == 0 else f(-1))
+        return mpmath.matrix(d)
+
+    n = direction(face[0], value["n[0]"], value["n[1]"])
+    xbar = mpmath.matrix([f(x) for x in problem.space.xbar])
+    X = xbar - value["rho"] * n
+    psi = value["theta"] + value["direction"]
+    V = [value["speed"] * mpmath.sin(psi), f(0), value["speed"] * mpmath.cos(psi)]
+    fx, fy, W, dy, D = (physical(k) for k in ("fx", "fy", "W", "dy", "D"))
+    e = _entries_mp(X[0], X[1], X[2], value["phi"], value["theta"], *V, fx, fy, W, dy)
+    dX = mpmath.matrix([0, 0, X[2] * value["width.rel"] + value["width.abs"]])
+    Vh = [V[k] * (1 + value[f"velocity.rel[{k}]"]) + value[f"velocity.abs[{k}]"] for k in range(3)]
+    hat = [f(getattr(nom, k)) for k in ("fx", "fy", "W", "dy")]
+    h = _entries_mp(
+        X[0],
+        X[1],
+        X[2] + dX[2],
+        value["phi"] + value["tilt_bias"],
+        value["theta"] + value["heading_bias"],
+        *Vh,
+        *hat,
+    )
+    A = mpmath.diag([e[0] + value["dA[0]"], e[1] + value["dA[1]"], e[0] + value["dA[0]"]])
+    Ah = mpmath.diag([h[0], h[1], h[0]])
+    B = mpmath.matrix(3, 3)
+    Bh = mpmath.matrix(3, 3)
+    for k in range(9):
+        i, j = divmod(k, 3)
+        B[i, j] = e[2 + k] * (1 + value[f"dB.rel[{k}]"]) + value[f"dB.abs[{k}]"]
+        if j == 1:
+            B[i, j] *= f(nom.D) / D
+        Bh[i, j] = h[2 + k]
+    C = mpmath.matrix([e[11] + value["dC[0]"], e[12] + value["dC[1]"], value["dC[2]"]])
+    Ch = mpmath.matrix([h[11], h[12], 0])
+    eye = mpmath.eye(3)
+    E = eye - B * mpmath.inverse(Bh)
+    alpha = [f(float(a)) for a in problem.alpha]
+    K = Ah + mpmath.diag(alpha)
+    if problem.kind == "c_norm":
+        c = -((A - Ah) * xbar + (C - Ch) + E * (Ah * xbar + Ch)) + (eye - E) * K * dX
+        return mpmath.norm(c)
+    M = (A - Ah) + E * K
+    if problem.kind == "excess":
+        M = M - mpmath.diag(alpha)
+    if problem.kind == "sym":
+        n = direction(face[1], value["m[0]"], value["m[1]"])
+    return (n.T * M * n)[0] / (n.T * n)[0]
+
+
+def _slot_names():
+    from robustvt.bounds import SLOTS
+
+    return SLOTS
+
+
+def _random_boxes(problem, rng, count, width):
+    """Boxes of the given relative half-width around random centres, and a point in each."""
+    lo0, hi0 = problem.lower, problem.upper
+    span = hi0 - lo0
+    centre = lo0 + span * rng.random((count, problem.dim))
+    half = width * span
+    lo, hi = np.maximum(centre - half, lo0), np.minimum(centre + half, hi0)
+    point = lo + (hi - lo) * rng.random((count, problem.dim))
+    faces = problem.faces[rng.integers(len(problem.faces), size=count)]
+    return lo, hi, faces, point
+
+
+def violations(problem, evaluate, lo, hi, faces, points):
+    """Boxes whose upper bound is below the exact value at a point of the box, or
+    whose midpoint lower bound is above the exact value at the midpoint."""
+    out, grad = evaluate(lo, hi, faces)
+    # the corner the gradient points to: where the value is near its largest on the box
+    with np.errstate(invalid="ignore"):  # unbounded gradients: inf - inf
+        ascent = np.where(grad[:, 0] + grad[:, 1] > 0, hi, lo)
+    bad = []
+    for b in range(len(lo)):
+        if out[b, 2] == 0:  # wholly outside the region: dropped, no claim
+            continue
+        try:
+            at_points = [exact(problem, z[b], faces[b]) for z in (points, ascent)]
+            at_mid = exact(problem, 0.5 * (lo[b] + hi[b]), faces[b])
+        except ZeroDivisionError:
+            continue  # B^ singular at the point: the value is not defined there
+        if not out[b, 0] >= max(at_points) or not out[b, 1] <= at_mid:
+            bad.append(b)
+    return bad
+
+
+# --- enclosures ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_enclosures_contain_the_exact_values(everything, kind):
+    problem = Problem(everything, ALPHA, kind)
+    rng = np.random.default_rng(1)
+    for width in (1e-6, 1e-3, 0.05, 0.5):
+        lo, hi, faces, points = _random_boxes(problem, rng, 40, width)
+        assert violations(problem, problem.evaluate, lo, hi, faces, points) == []
+
+
+@settings(max_examples=60, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])  # fmt: skip
+@given(
+    kind=st.sampled_from(KINDS),
+    seed=st.integers(0, 2**32 - 1),
+    width=st.floats(1e-9, 1.0),
+)
+def test_enclosures_contain_the_exact_values_hypothesis(everything, kind, seed, width):
+    problem = Problem(everything, ALPHA, kind)
+    lo, hi, faces, points = _random_boxes(problem, np.random.default_rng(seed), 1, width)
+    assert violations(problem, problem.evaluate, lo, hi, faces, points) == []
+
+
+def test_a_planted_underestimate_is_caught(everything):
+    """Pull each box's upper bound a quarter of the way toward its midpoint value."""
+    problem = Problem(everything, ALPHA, "ratio")
+
+    def shrunk(lo, hi, faces):
+        out, grad = problem.evaluate(lo, hi, faces)
+        finite = np.isfinite(out[:, 0]) & np.isfinite(out[:, 1])
+        out[finite, 0] -= 0.25 * (out[finite, 0] - out[finite, 1])
+        return out, grad
+
+    lo, hi, faces, points = _random_boxes(problem, np.random.default_rng(2), 40, 1e-3)
+    assert violations(problem, shrunk, lo, hi, faces, points) != []
+
+
+def test_the_float_path_agrees_with_the_exact_evaluation(everything):
+    """Problem.samples feeds the analysis' own kernel: a third formula for the same values."""
+    rng = np.random.default_rng(3)
+    for kind in ("ratio", "excess", "c_norm"):
+        problem = Problem(everything, ALPHA, kind)
+        _, _, faces, points = _random_boxes(problem, rng, 20, 0.1)
+        terms = deficit_terms(problem.samples(points, faces), everything.nominal, everything.xbar)
+        floats = getattr(terms, kind)(ALPHA)
+        exacts = [float(exact(problem, z, g)) for z, g in zip(points, faces, strict=True)]
+        np.testing.assert_allclose(floats, exacts, rtol=1e-8, atol=1e-10)
+
+
+def test_interval_primitives_are_outward():
+    """x = 0.1 + 0.2 is not representable: the enclosure of the sum must straddle it."""
+    a = iv.var(0.1, 0.1, 0, 1)
+    b = iv.const(0.2, 1)
+    s = iv.add(a, b)
+    exact_sum = mpmath.mpf(0.1) + mpmath.mpf(0.2)
+    assert s[0, 0] < exact_sum < s[1, 0]
+    p = iv.mul(a, iv.const(3.0, 1))
+    assert p[0, 0] <= mpmath.mpf(0.1) * 3 <= p[1, 0]
+    # sin of [1, 2] reaches 1 at pi/2; cos of [3, 4] reaches -1 at pi
+    assert iv.sin(iv.var(1.0, 2.0, 0, 1))[1, 0] == 1.0
+    assert iv.cos(iv.var(3.0, 4.0, 0, 1))[0, 0] == -1.0
+    # a zero gradient stays an exact zero (no subnormals), 1 / [-1, 1] is unbounded
+    assert iv.mul(iv.var(1.0, 2.0, 0, 2), iv.const(0.0, 2))[1, 1] == 0.0
+    r = iv.recip(iv.var(-1.0, 1.0, 0, 1))
+    assert r[0, 0] == -np.inf and r[1, 0] == np.inf
+
+
+# --- branch and bound ------------------------------------------------------------------
+
+
+def _grid_max(problem, face, axes, points=41):
+    """Dense grid over the free axes (the others fixed by restrict), float path."""
+    grids = np.meshgrid(*[np.linspace(problem.lower[j], problem.upper[j], points) for j in axes])
+    Z = np.tile(problem.lower, (grids[0].size, 1))
+    for j, g in zip(axes, grids, strict=True):
+        Z[:, j] = g.ravel()
+    faces = np.tile(face, (len(Z), 1))
+    samples = problem.samples(Z, faces)
+    ok = problem.space.valid(samples) & np.any(samples.X != problem.space.xbar, axis=1)
+    terms = deficit_terms(samples.take(ok), problem.space.nominal, problem.space.xbar)
+    return float(getattr(terms, problem.kind)(problem.alpha).max())
+
+
+@pytest.mark.parametrize("free", [("rho", "n[0]"), ("fy.rel", "rho", "n[1]")])
+def test_bound_brackets_a_dense_grid_on_a_slice(small, free):
+    problem = Problem(small, ALPHA, "ratio")
+    fixed = {  # three quarters up each range: a model that is really wrong
+        name: 0.25 * problem.lower[j] + 0.75 * problem.upper[j]
+        for j, name in enumerate(problem.names)
+        if name not in free
+    }
+    face = np.array([4, 0])  # Xe along +d_x: the target farther than desired
+    sliced = problem.restrict(faces=face, **fixed)
+    axes = [sliced.names.index(n) for n in free]
+    grid = _grid_max(sliced, face, axes)
+    result = bound_supremum(sliced, time_limit=60, gap=0.01)
+    assert result.reached
+    assert result.upper >= grid  # sound
+    assert result.lower >= grid * 0.98  # the search inside the bound finds the maximum too
+    assert result.upper <= grid * 1.02  # within the gap (and the grid's resolution)
+
+
+def test_upper_bound_is_never_below_the_searched_value(small):
+    from robustvt.robustness import analyse
+
+    report, _ = analyse(small.study, alpha=ALPHA, samples=5000, prove=True, time_limit=20)
+    for key in ("C_M", "C_M_sym", "C_N", "excess"):
+        assert report[f"{key}_upper"] >= report[key]
+    assert report["proof"]["suprema"]["ratio"]["boxes"] > 0
+    assert report["verdict"]["status"] in ("proved", "undecided", "refuted")
+
+
+def test_verdict_three_ways():
+    alpha = [0.3, 0.5, 0.2]
+    proved = verdict(alpha, 0.1, 0.0, C_M_upper=0.15, C_N_upper=0.0, excess=-0.1,
+                     excess_upper=-0.05, radius=15.0)  # fmt: skip
+    assert proved["status"] == "proved" and proved["decay_status"] == "proved"
+    assert "proved" in proved["statement"] and "holds" not in proved["statement"]
+    undecided = verdict(alpha, 0.1, 0.0, C_M_upper=0.25, C_N_upper=0.0, excess=-0.1,
+                        excess_upper=0.01, radius=15.0)  # fmt: skip
+    assert undecided["status"] == "undecided" and undecided["decay_status"] == "undecided"
+    assert "by 0.05" in undecided["statement"]
+    refuted = verdict(alpha, 0.2, 0.0, excess=0.01)
+    assert refuted["status"] == "refuted" and refuted["decay_status"] == "refuted"
+    # the threshold itself: alpha_min = C_M upper bound is not a proof
+    assert verdict(alpha, 0.1, 0.0, C_M_upper=0.2)["status"] == "undecided"
+    # an ultimate bound outside the invariant ball is no claim
+    far = verdict(alpha, 0.1, 3.0, C_M_upper=0.15, C_N_upper=3.0, radius=15.0)
+    assert far["status"] == "proved" and far["ultimate_bound_proved"] is None
+    near = verdict(alpha, 0.1, 0.3, C_M_upper=0.15, C_N_upper=0.3, radius=15.0)
+    assert near["ultimate_bound_proved"] == pytest.approx(0.3 / 0.05)
