@@ -34,6 +34,7 @@ Kinds (as :class:`robustvt.robustness.DeficitTerms` computes them):
 from __future__ import annotations
 
 import time
+import types
 from dataclasses import dataclass, field
 
 import numba
@@ -366,6 +367,10 @@ def _evaluate_loop(lo, hi, face, kind, coord, constv, alpha, nom, xbar, geom, ou
 
 
 _evaluate_parallel = numba.njit(parallel=True, cache=True, error_model="numpy")(_evaluate_loop)
+# waking the thread pool costs milliseconds: small batches run serially
+_evaluate_serial = numba.njit(cache=True, error_model="numpy")(
+    types.FunctionType(_evaluate_loop.__code__, _evaluate_loop.__globals__, "_evaluate_serial")
+)
 
 
 # --- the problem --------------------------------------------------------------
@@ -522,7 +527,8 @@ class Problem:
         lo, hi = np.ascontiguousarray(lo, float), np.ascontiguousarray(hi, float)
         out = np.empty((len(lo), 4))
         grad = np.zeros((len(lo), 2, self.dim))
-        _evaluate_parallel(
+        kernel = _evaluate_parallel if len(lo) >= 256 else _evaluate_serial
+        kernel(
             lo,
             hi,
             np.ascontiguousarray(face, dtype=np.int64),
@@ -669,21 +675,27 @@ class SupremumBound:
     )
 
     def to_dict(self) -> dict:
+        """JSON-ready; an infinite bound or gap (none proved yet) is None."""
         return {
             "kind": self.kind,
-            "lower": self.lower,
-            "upper": self.upper,
-            "gap": self.gap,
+            "lower": finite_or_none(self.lower),
+            "upper": finite_or_none(self.upper),
+            "gap": finite_or_none(self.gap),
             "reached": self.reached,
             "boxes": self.boxes,
             "boxes_left": self.boxes_left,
             "seconds": self.seconds,
-            "time_limit": self.time_limit,
+            "time_limit": finite_or_none(self.time_limit),
             "target_gap": self.target_gap,
             "method": self.method,
             "label": "upper: a proof (sound bound); lower: the best value found",
-            "where": self.where,
+            "where": [w | {"upper": finite_or_none(w["upper"])} for w in self.where],
         }
+
+
+def finite_or_none(x):
+    """x as a float, or None where it is infinite or NaN (JSON has no infinities)."""
+    return float(x) if x is not None and np.isfinite(x) else None
 
 
 def relative_gap(lower: float, upper: float) -> float:
@@ -701,6 +713,7 @@ def bound_supremum(
     lower: float = -np.inf,
     time_limit: float = 60.0,
     gap: float = 0.01,
+    evaluations: int | None = None,
     batch: int = 2048,
     max_boxes: int = 4_000_000,
     progress=None,
@@ -714,9 +727,13 @@ def bound_supremum(
         A known lower bound (e.g. the worst-case search's value); boxes whose
         bound is at most max(lower, best found) are pruned.
     time_limit : float
-        Seconds, default 60; it stops at the time limit or the gap, whichever first.
+        Seconds, default 60 (inf for none); it stops at the time limit, the
+        gap or the evaluations, whichever comes first.
     gap : float
         Target relative gap (upper - lower) / |lower|, default 0.01.
+    evaluations : int, optional
+        Most boxes to bound: a budget that, unlike time, gives the same result
+        on any machine.
     batch : int
         Boxes split per step, default 2048.
     max_boxes : int
@@ -732,6 +749,9 @@ def bound_supremum(
         raise ValueError(f"time_limit: must be > 0, got {time_limit}")
     if not gap >= 0:
         raise ValueError(f"gap: must be >= 0, got {gap}")
+    if evaluations is not None and evaluations < 1:
+        raise ValueError(f"evaluations: must be >= 1, got {evaluations}")
+    budget = np.inf if evaluations is None else evaluations
     start = time.perf_counter()
     d = problem.dim
     scale = np.where(problem.upper > problem.lower, problem.upper - problem.lower, 1.0)
@@ -760,9 +780,11 @@ def bound_supremum(
         if progress is not None:
             progress(best, upper, boxes, len(out))
         reached = relative_gap(best, upper) <= gap
-        if reached or not len(out) or elapsed >= time_limit or len(out) >= max_boxes:
+        stop = elapsed >= time_limit or boxes >= budget or len(out) >= max_boxes
+        if reached or not len(out) or stop:
             break
-        take = np.argpartition(-out[:, 0], min(batch, len(out)) - 1)[:batch]
+        size = int(min(batch, len(out), max(1, (budget - boxes) // 2)))
+        take = np.argpartition(-out[:, 0], size - 1)[:size]
         rest = np.ones(len(out), bool)
         rest[take] = False
         plo, phi_, pface, pout, pgrad = lo[take], hi[take], face[take], out[take], grad[take]
@@ -791,18 +813,21 @@ def bound_supremum(
         fallback = np.where(partly & ~in_state, 0.0, relative)
         fallback = np.where((fallback > 0).any(axis=1, keepdims=True), fallback, relative)
         score = np.where(unbounded | flat, fallback, smear)
-        axis = np.argmax(np.where(width > 0, score, -np.inf), axis=1)
+        # (splitting along several axes at once when few boxes are alive measured worse:
+        # the bound tightens fastest one best axis at a time)
+        s_axis = np.argmax(np.where(width > 0, score, -np.inf), axis=1)[split]
         s_lo, s_hi, s_face = plo[split], phi_[split], pface[split]
-        s_axis = axis[split]
         rows = np.arange(len(s_lo))
         middle = 0.5 * (s_lo[rows, s_axis] + s_hi[rows, s_axis])
         left_hi = s_hi.copy()
         left_hi[rows, s_axis] = middle
         right_lo = s_lo.copy()
         right_lo[rows, s_axis] = middle
-        new_lo = np.vstack([plo[collapsed], s_lo, right_lo])
-        new_hi = np.vstack([phi_[collapsed], left_hi, s_hi])
-        new_face = np.vstack([pface[collapsed], s_face, s_face])
+        s_lo, s_hi = np.vstack([s_lo, right_lo]), np.vstack([left_hi, s_hi])
+        s_face = np.vstack([s_face, s_face])
+        new_lo = np.vstack([plo[collapsed], s_lo])
+        new_hi = np.vstack([phi_[collapsed], s_hi])
+        new_face = np.vstack([pface[collapsed], s_face])
         n_out, n_grad = problem.evaluate(new_lo, new_hi, new_face)
         boxes += len(new_lo)
         n_lo, n_hi, n_face, n_out, n_grad = keep(new_lo, new_hi, new_face, n_out, n_grad)
@@ -836,7 +861,10 @@ def bound_supremum(
     )
 
 
-def prove(space: Space, alpha, lowers: dict, *, time_limit=60.0, gap=0.02, progress=None):
+def prove(
+    space: Space, alpha, lowers: dict, *, time_limit=np.inf, gap=0.02, evaluations=None,
+    progress=None,
+):  # fmt: skip
     """Sound upper bounds of the four suprema, sharing one time limit.
 
     Parameters
@@ -847,10 +875,13 @@ def prove(space: Space, alpha, lowers: dict, *, time_limit=60.0, gap=0.02, progr
     lowers : dict
         kind -> best value found (the worst-case search's), to prune with.
     time_limit : float
-        Seconds for all four, default 60; a kind that finishes early leaves its
-        time to the next.
+        Seconds for all four, default none (inf); a kind that finishes early
+        leaves its time to the next.
     gap : float
         Target relative gap of each, default 0.02.
+    evaluations : int, optional
+        Most boxes bounded for each supremum (a budget that gives the same
+        result on any machine).
     progress : callable, optional
         Called as progress(kind, lower, upper, boxes, boxes_left).
 
@@ -873,6 +904,7 @@ def prove(space: Space, alpha, lowers: dict, *, time_limit=60.0, gap=0.02, progr
             lower=lowers.get(kind, -np.inf),
             time_limit=share,
             gap=gap,
+            evaluations=evaluations,
             progress=tick,
         )
     return {kind: result[kind] for kind in KINDS}

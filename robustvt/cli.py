@@ -159,6 +159,15 @@ def _progress(label: str):
     return tqdm(total=0, desc=label, unit="", file=sys.stderr, disable=None, leave=False)
 
 
+def _proof_progress(bar):
+    """Show the proof's bracket on the progress bar as it shrinks."""
+
+    def show(kind, lower, upper, boxes, left):
+        bar.set_postfix_str(f"{kind} [{lower:.4g}, {upper:.4g}] boxes {boxes} left {left}")
+
+    return show
+
+
 @app.command()
 def cm(
     study: Annotated[Path, typer.Argument(help="Study file (TOML).")],
@@ -167,10 +176,31 @@ def cm(
     seed: Annotated[int | None, typer.Option(help="Seed (default: study).")] = None,
     eps: Annotated[float | None, typer.Option(help="Certificate eps.")] = None,
     beta: Annotated[float | None, typer.Option(help="Certificate beta.")] = None,
+    prove: Annotated[
+        bool, typer.Option("--prove", help="Also prove sound upper bounds (branch and bound).")
+    ] = False,
+    time_limit: Annotated[
+        float | None,
+        typer.Option(help="Seconds for the proof of all four suprema (default: no limit)."),
+    ] = None,
+    boxes: Annotated[
+        int | None,
+        typer.Option(
+            help="Boxes bounded at most per supremum (default: analysis.prove_boxes, "
+            "or none with --time-limit)."
+        ),
+    ] = None,
+    gap: Annotated[
+        float | None, typer.Option(help="Target relative gap (default: analysis.prove_gap).")
+    ] = None,
     json_: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     out: Annotated[Path | None, typer.Option(help="Write cm.json and cm.png here.")] = None,
 ):
-    """Robustness constants C_M, C_M^sym and C_N of a study, with certificate and worst case."""
+    """Robustness constants C_M, C_M^sym and C_N of a study, with certificate and worst case.
+
+    With --prove, each supremum is also bounded from above, soundly, and the
+    verdicts read proved, refuted or undecided.
+    """
     import json
 
     from .io import provenance
@@ -178,6 +208,12 @@ def cm(
     from .robustness import analyse
     from .studies import load_study
 
+    if time_limit is not None and not time_limit > 0:
+        raise UserError(f"--time-limit: must be > 0, got {time_limit}")
+    if boxes is not None and boxes < 1:
+        raise UserError(f"--boxes: must be >= 1, got {boxes}")
+    if gap is not None and not gap >= 0:
+        raise UserError(f"--gap: must be >= 0, got {gap}")
     spec = load_study(study)
     with _progress("cm") as bar:
         report, values = analyse(
@@ -188,6 +224,11 @@ def cm(
             eps=eps,
             beta=beta,
             progress=bar,
+            prove=prove,
+            time_limit=time_limit,
+            gap=gap,
+            evaluations=boxes,
+            proof_progress=_proof_progress(bar) if prove else None,
         )
     report["provenance"] = provenance(study_text=spec.text)
     if out is not None:
@@ -197,12 +238,26 @@ def cm(
         return
     v = report["verdict"]
     typer.echo(f"study {report['study']}, gains {report['gains']}, {report['samples']} samples")
-    typer.echo(
-        f"  C_M      {report['C_M']:.6g}  (sampled {report['C_M_sampled']:.6g}, "
-        f"refinement +{100 * (report['refinement_gain'] or 0):.1f}%)"
-    )
-    typer.echo(f"  C_M^sym  {report['C_M_sym']:.6g}  (sampled {report['C_M_sym_sampled']:.6g})")
-    typer.echo(f"  C_N      {report['C_N']:.6g}  (sampled {report['C_N_sampled']:.6g})")
+    typer.echo("  constant   found (lower bound)   proved upper bound")
+
+    def row(label, key, sampled=None):
+        upper = report.get(f"{key}_upper")
+        upper = "not proved (--prove)" if upper is None else f"{upper:.6g}"
+        extra = "" if sampled is None else f"  (sampled {report[sampled]:.6g})"
+        typer.echo(f"  {label:<9}  {report[key]:<20.6g}  {upper}{extra}")
+
+    row("C_M", "C_M", "C_M_sampled")
+    row("C_M^sym", "C_M_sym", "C_M_sym_sampled")
+    row("C_N", "C_N", "C_N_sampled")
+    row("excess", "excess")
+    if prove:
+        p = report["proof"]
+        limit = "no time limit" if p["time_limit"] is None else f"limit {p['time_limit']:g} s"
+        gap_text = "none yet" if report["gap"] is None else f"{report['gap']:.3g}"
+        typer.echo(
+            f"  proof: {p['boxes']} boxes in {p['seconds']:.1f} s ({limit}), C_M gap {gap_text}, "
+            f"target gap {p['target_gap']:g} {'reached' if p['reached'] else 'not reached'}"
+        )
     evt = report["evt_estimate"].get("estimate")
     typer.echo(f"  extreme-value estimate {'none' if evt is None else f'{evt:.6g}'} (not a bound)")
     typer.echo(f"  certificate: {report['certificate']['statement']}")

@@ -443,9 +443,14 @@ def _prediction(study: Study, values: dict, cache: dict) -> dict:
     report = cache[key]
     applies = (not quantized) or cstudy.quantizer.law
     bound = report["ultimate_bound"]
+    v = report["verdict"]
+    # an ultimate bound outside the largest invariant ball of the region predicts nothing
+    inside = bound is not None and bound < v["invariant_radius"]
     return {
         "applies": bool(applies),
-        "certified": bool(applies and report["verdict"]["holds"]),
+        "certified": bool(applies and v["holds"] and inside),
+        "status": v["status"],
+        "basis": "the values found (lower bounds of C_M and C_N): a prediction, not a proof",
         "C_M": report["C_M"],
         "C_N": report["C_N"],
         "margin": report["margin"],

@@ -73,7 +73,7 @@ def run_study(study: Study, out, *, progress=None) -> dict:
         )  # checked before anything is written: those results stay intact
     say = progress or (lambda text: None)
     say("robustness constants")
-    cm, values = analyse(study)
+    cm, values = analyse(study, prove=study.analysis.prove_boxes > 0)
     write_cm(cm, values, out)
 
     say("gain design")
@@ -199,6 +199,38 @@ def _fmt_value(v, own, designed):
     return _fmt(v)
 
 
+def _proved_lines(cm: dict) -> list[str]:
+    """Each constant as [found, proved upper bound], and what the proof covered."""
+    if "proof" not in cm:
+        return ["- No proof was run: every constant above is a lower bound only."]
+    p = cm["proof"]
+    rows = [
+        "",
+        "| constant | found (lower bound) | proved upper bound | gap |",
+        "| --- | --- | --- | --- |",
+    ]
+    for label, kind, key in (
+        ("C_M", "ratio", "C_M"),
+        ("C_M^sym", "sym", "C_M_sym"),
+        ("C_N", "c_norm", "C_N"),
+        ("Lyapunov excess", "excess", "excess"),
+    ):
+        gap = p["suprema"][kind]["gap"]
+        rows.append(
+            f"| {label} | {_fmt(cm[key])} | {_fmt(cm[key + '_upper'])} | "
+            f"{'-' if gap == 0 else _fmt(gap, 3)} |"
+        )
+    rows += [
+        "",
+        f"- The upper bounds are proofs (deterministic): {p['method']}, over the whole "
+        f"uncertainty box and region, {p['boxes']} boxes in {_fmt(p['seconds'], 3)} s "
+        f"(time limit {_fmt(p['time_limit'], 3)} s, at most {_fmt(p['evaluations'])} boxes "
+        f"per constant; target gap {_fmt(p['target_gap'], 3)} "
+        f"{'reached' if p['reached'] else 'not reached'}).",
+    ]
+    return rows
+
+
 def render_markdown(report: dict, study: Study) -> str:
     """The report as Markdown, in plain words."""
     cm, g, sweep = report["cm"], report["gains"], report["sweep"]
@@ -226,15 +258,17 @@ def render_markdown(report: dict, study: Study) -> str:
         )
         + f" (scale {_fmt(study.uncertainty.scale)}).",
         "",
-        "## What is certified",
+        "## What is proved, and what is found",
         "",
-        f"- **Verdict for the study's gains:** {v['statement']}.",
+        f"- **Verdict for the study's gains:** Theorem 1's condition {v['status']}, the direct "
+        f"decay condition {v['decay_status']}. {v['statement']}.",
         f"- C_M = {_fmt(cm['C_M'])} 1/s: the largest Xe' M Xe / |Xe|^2 the worst-case search "
         f"found; the maximum over {cm['samples']} i.i.d. samples was {_fmt(cm['C_M_sampled'])}. "
         "Both are lower bounds of the true supremum.",
         f"- C_M^sym = {_fmt(cm['C_M_sym'])} 1/s (every direction), C_N = {_fmt(cm['C_N'])} px/s "
         "(the term that does not vanish with the error; zero means asymptotic convergence is "
         "possible).",
+        *_proved_lines(cm),
         f"- Confidence: {cm['certificate']['statement']}.",
         f"- Extreme-value estimate of the supremum: "
         f"{_fmt(cm['evt_estimate'].get('estimate'))} (an estimate, never a bound).",
@@ -257,7 +291,11 @@ def render_markdown(report: dict, study: Study) -> str:
             f"- Certificate: {g['certificate']['statement']}.",
             f"- Independent check with a fresh seed ({check['seed']}): C_M = "
             f"{_fmt(check['C_M'])}, margin alpha_min / C_M = {_fmt(check['margin'], 3)}: "
-            + ("Theorem 1 holds." if check["alpha_min_above_C_M"] else "Theorem 1 FAILS."),
+            + (
+                "alpha_min is above the C_M found (a lower bound: not a proof)."
+                if check["alpha_min_above_C_M"]
+                else "Theorem 1's condition fails at a point found."
+            ),
             "",
         ]
         if "pareto" in g:

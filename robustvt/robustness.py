@@ -667,6 +667,7 @@ def verdict(
     excess: float | None = None,
     excess_upper: float | None = None,
     radius: float | None = None,
+    proof_run: bool = False,
 ) -> dict:
     """Theorem 1's condition and the direct decay condition: proved, refuted or undecided.
 
@@ -683,6 +684,8 @@ def verdict(
         sup Xe' (M - diag(alpha)) Xe / |Xe|^2.
     radius : float, optional
         The largest ball |Xe| <= radius inside the region (:func:`inner_radius`), px.
+    proof_run : bool
+        Whether a proof was attempted (an upper bound of None then means none was found).
 
     Returns
     -------
@@ -726,6 +729,7 @@ def verdict(
         "C_N_upper": C_N_upper,
         "excess": excess,
         "excess_upper": excess_upper,
+        "proof_run": bool(proof_run or C_M_upper is not None),
     }
     v["statement"] = statement(v)
     return v
@@ -765,7 +769,11 @@ def statement(v: dict) -> str:
             + (
                 f", but the sound upper bound {up:.4g} is not below alpha_min (by {up - a:.3g})"
                 if up is not None
-                else ", a lower bound only (no proof run)"
+                else (
+                    ", and the proof found no finite upper bound in its time"
+                    if v["proof_run"]
+                    else ", a lower bound only (no proof run)"
+                )
             )
         )
         if cn > 0:
@@ -794,8 +802,9 @@ def analyse(
     beta=None,
     progress=None,
     prove=False,
-    time_limit=60.0,
-    gap=0.02,
+    time_limit=None,
+    gap=None,
+    evaluations=None,
     proof_progress=None,
 ):
     """C_M, C_M^sym and C_N of a study for its gains, with certificate and worst case.
@@ -814,9 +823,14 @@ def analyse(
     prove : bool
         Also bound every supremum from above, soundly (:mod:`robustvt.bounds`),
         and search the Lyapunov excess too; default False.
-    time_limit, gap : float
-        The proof's time limit (s, default 60, shared by the four suprema) and
-        target relative gap (default 0.02).
+    time_limit : float, optional
+        The proof's time limit, s, shared by the four suprema; default none.
+    gap : float, optional
+        Target relative gap of each supremum; default ``analysis.prove_gap``.
+    evaluations : int, optional
+        Boxes bounded at most per supremum; default ``analysis.prove_boxes``
+        without a time limit, none with one. A budget of boxes gives the same
+        result on any machine; a time limit does not.
     proof_progress : callable, optional
         Called as proof_progress(kind, lower, upper, boxes, boxes_left).
 
@@ -891,13 +905,23 @@ def analyse(
     report["worst_case"]["plant_check"] = plant_deficit(report["worst_case"], alpha, space)
     uppers = {}
     if prove:
+        from .bounds import finite_or_none
         from .bounds import prove as prove_bounds
 
         lowers = {"ratio": C_M, "sym": est.refined["sym"], "c_norm": C_N, "excess": excess}
+        if evaluations is None and time_limit is None:
+            evaluations = a.prove_boxes
         proof = prove_bounds(
-            space, alpha, lowers, time_limit=time_limit, gap=gap, progress=proof_progress
+            space,
+            alpha,
+            lowers,
+            time_limit=np.inf if time_limit is None else float(time_limit),
+            gap=a.prove_gap if gap is None else float(gap),
+            evaluations=evaluations,
+            progress=proof_progress,
         )
-        uppers = {kind: b.upper for kind, b in proof.items()}
+        # an infinite upper bound is no bound: None, "not proved"
+        uppers = {kind: finite_or_none(b.upper) for kind, b in proof.items()}
         # the branch and bound may find better points than the search: its lower bounds
         C_M, C_N, excess = proof["ratio"].lower, proof["c_norm"].lower, proof["excess"].lower
         report |= {
@@ -909,13 +933,14 @@ def analyse(
             "C_N_upper": uppers["c_norm"],
             "excess": excess,
             "excess_upper": uppers["excess"],
-            "gap": proof["ratio"].gap,
+            "gap": finite_or_none(proof["ratio"].gap),
             "proof": {
                 "method": proof["ratio"].method,
                 "boxes": sum(b.boxes for b in proof.values()),
                 "seconds": sum(b.seconds for b in proof.values()),
                 "time_limit": time_limit,
-                "target_gap": gap,
+                "evaluations": evaluations,
+                "target_gap": proof["ratio"].target_gap,
                 "reached": all(b.reached for b in proof.values()),
                 "label": "deterministic: each upper bound is a proof (outward-rounded "
                 "interval enclosures over the whole region)",
@@ -931,6 +956,7 @@ def analyse(
         excess=excess,
         excess_upper=uppers.get("excess"),
         radius=inner_radius(space),
+        proof_run=prove,
     )
     report |= {"margin": v["margin"], "verdict": v, "ultimate_bound": v["ultimate_bound"]}
     return report, est.values["ratio"]

@@ -279,7 +279,11 @@ class Analysis(_Model):
     a fresh sample exceeds the sampled maximum with probability at most eps,
     with confidence 1 - beta; 0.01 each), ``starts`` (local searches from the
     worst samples, 8), ``blocks`` (block maxima for the extreme-value
-    estimate, 200).
+    estimate, 200); the proof of sound upper bounds that ``robustvt run``
+    adds (``robustvt cm --prove``): ``prove_boxes`` (boxes bounded at most
+    per supremum, 20000; 0 for no proof in ``run``) and ``prove_gap`` (target
+    relative gap, 0.02). A budget of boxes, unlike a time limit, gives the
+    same result on every machine.
     """
 
     samples: Annotated[int, Field(ge=10)] = 100_000
@@ -287,6 +291,8 @@ class Analysis(_Model):
     beta: Annotated[float, Field(gt=0, lt=1)] = 0.01
     starts: Annotated[int, Field(ge=0)] = 8
     blocks: Annotated[int, Field(ge=10)] = 200
+    prove_boxes: Annotated[int, Field(ge=0, le=100_000_000)] = 20_000
+    prove_gap: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = 0.02
 
 
 Triple = tuple[PositiveFloat, PositiveFloat, PositiveFloat]

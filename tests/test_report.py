@@ -32,12 +32,21 @@ def robustvt(*args):
     return run.stdout
 
 
+def untimed(value):
+    """value without its wall-clock timings (keys named seconds), recursively."""
+    if isinstance(value, dict):
+        return {k: untimed(v) for k, v in value.items() if k != "seconds"}
+    if isinstance(value, list):
+        return [untimed(v) for v in value]
+    return value
+
+
 def test_report_matches_the_individual_commands(tmp_path):
     study = small_theorem1(tmp_path)
     robustvt("run", str(study), "--out", str(tmp_path / "run"))
     report = json.loads((tmp_path / "run" / "report.json").read_text())
-    cm = json.loads(robustvt("cm", str(study), "--json"))
-    for key in ("C_M", "C_M_sampled", "C_M_sym", "C_N", "margin"):
+    cm = json.loads(robustvt("cm", str(study), "--json", "--prove"))
+    for key in ("C_M", "C_M_sampled", "C_M_sym", "C_N", "margin", "C_M_upper", "excess_upper"):
         assert report["cm"][key] == cm[key], key
     gains = json.loads(robustvt("gains", str(study), "--json", "--no-pareto"))
     assert report["gains"]["gains"] == gains["gains"] and report["gains"]["eta"] == gains["eta"]
@@ -54,7 +63,7 @@ def test_report_matches_the_individual_commands(tmp_path):
     assert html.count("data:image/png;base64,") >= 5
     md = (tmp_path / "run" / "report.md").read_text()
     for heading in (
-        "## What is certified",
+        "## What is proved, and what is found",
         "## Designed gains",
         "## What the sweep observed",
         "## Where the analysis and the sweep agree and disagree",
@@ -64,7 +73,8 @@ def test_report_matches_the_individual_commands(tmp_path):
     # a second run into the folder is the same report; another study's run is refused
     robustvt("run", str(study), "--out", str(tmp_path / "run"))
     again = json.loads((tmp_path / "run" / "report.json").read_text())
-    assert again["cm"] == report["cm"] and again["sweep"]["cells"] == report["sweep"]["cells"]
+    assert untimed(again["cm"]) == untimed(report["cm"])  # wall time is not a result
+    assert again["sweep"]["cells"] == report["sweep"]["cells"]
     other = tmp_path / "other.toml"
     other.write_text(study.read_text().replace("seed = 20261214", "seed = 7"))
     before = (tmp_path / "run" / "cm.json").read_text()

@@ -1,0 +1,173 @@
+"""Sound upper bounds of C_M: boxes per second, and the time to each gap.
+
+For each case (paper_static and paper_circle with the paper's small and
+large gains, and paper_static's box at half its size, +-5%), the lower bound
+comes from `robustvt cm`'s search (2e4 samples); then the branch and bound
+runs for --seconds and reports its boxes per second, the first time at which
+the gap (upper / lower - 1) fell to 10%, 5%, 2% and 1%, and the gap reached.
+Also the cost of one enclosure by python-flint's arb ball arithmetic (the
+natural extension, no gradient) against robustvt's compiled interval kernel
+(value and gradient), the measurement behind the choice of enclosure.
+
+    python benchmarks/bounds.py [--seconds S] [--cases NAME,...] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+import types
+from pathlib import Path
+
+import numpy as np
+
+from robustvt import model
+from robustvt.bounds import SLOTS, Problem, bound_supremum
+from robustvt.robustness import analyse
+from robustvt.studies import load_study
+from robustvt.uncertainty import Space
+
+STUDIES = Path(__file__).parent.parent / "studies"
+CASES = {
+    "paper_static_small": ("paper_static", "paper_small", 1.0),
+    "paper_static_large": ("paper_static", "paper_large", 1.0),
+    "paper_circle_small": ("paper_circle", "paper_small", 1.0),
+    "paper_circle_large": ("paper_circle", "paper_large", 1.0),
+    "paper_static_5pct": ("paper_static", "paper_small", 0.5),
+}
+GAPS = (0.10, 0.05, 0.02, 0.01)
+
+
+def case_study(name, scale):
+    text = (STUDIES / f"{name}.toml").read_text()
+    if scale != 1.0:
+        text = text.replace("[uncertainty]", f"[uncertainty]\nscale = {scale}")
+    return load_study(text)
+
+
+def run_case(name, gains, scale, seconds):
+    study = case_study(name, scale)
+    report, _ = analyse(study, alpha=gains, samples=20_000)
+    problem = Problem(Space(study), report["gains"], "ratio")
+    problem.evaluate(*problem.initial_boxes())  # compiled outside the clock
+    result = bound_supremum(problem, lower=report["C_M"], time_limit=seconds, gap=0.0)
+    reached = {}
+    for g in GAPS:
+        hit = [t for t, lo, up in result.history if up <= lo * (1 + g)]
+        reached[f"{g:.0%}"] = hit[0] if hit else None
+    return {
+        "dimension": problem.dim,
+        "lower": result.lower,
+        "upper": result.upper,
+        "gap": result.gap,
+        "boxes": result.boxes,
+        "boxes_per_s": result.boxes / result.seconds,
+        "seconds": result.seconds,
+        "time_to_gap_s": reached,
+    }
+
+
+def arb_box_cost(repeat=200):
+    """Seconds per box: one arb enclosure of the ratio (natural extension) on paper_static."""
+    import flint
+
+    study = load_study(STUDIES / "paper_static.toml")
+    problem = Problem(Space(study), study.gains.values(), "ratio")
+
+    class _Arb:
+        sin = staticmethod(lambda x: x.sin())
+        cos = staticmethod(lambda x: x.cos())
+
+    entries = types.FunctionType(
+        model.interaction_entries.__code__, {**model.interaction_entries.__globals__, "np": _Arb}
+    )
+    mid = 0.5 * (problem.lower + problem.upper)
+    rad = 0.01 * (problem.upper - problem.lower)
+    nom = problem.space.nominal
+
+    def enclose():
+        v = {n: flint.arb(float(c)) for n, c in zip(SLOTS, problem.constv, strict=True)}
+        v |= {
+            n: flint.arb(float(m), float(r))
+            for n, m, r in zip(problem.names, mid, rad, strict=True)
+        }
+
+        def phys(k):
+            return flint.arb(getattr(nom, k)) * (1 + v[f"{k}.rel"]) + v[f"{k}.abs"]
+
+        n = [flint.arb(1), v["n[0]"], v["n[1]"]]
+        X = [flint.arb(x) - v["rho"] * c for x, c in zip(problem.space.xbar, n, strict=True)]
+        zero = flint.arb(0)
+        e = entries(*X, v["phi"], v["theta"], zero, zero, zero, *map(phys, ("fx", "fy", "W", "dy")))
+        h = entries(
+            *X, v["phi"] + v["tilt_bias"], v["theta"], zero, zero, zero,
+            *(flint.arb(getattr(nom, k)) for k in ("fx", "fy", "W", "dy")),
+        )  # fmt: skip
+        B = flint.arb_mat(3, 3, list(e[2:11]))
+        for i in range(3):
+            B[i, 1] = B[i, 1] * flint.arb(nom.D) / phys("D")
+        Bh = flint.arb_mat(3, 3, list(h[2:11]))
+        E = flint.arb_mat(3, 3, [1, 0, 0, 0, 1, 0, 0, 0, 1]) - B * Bh.inv()
+        M = E * flint.arb_mat(3, 3, [problem.alpha[0], 0, 0, 0, problem.alpha[1], 0, 0, 0,
+                                     problem.alpha[2]])  # fmt: skip
+        q = sum(n[i] * M[i, j] * n[j] for i in range(3) for j in range(3))
+        return q / sum(c * c for c in n)
+
+    enclose()
+    times = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(repeat):
+            enclose()
+        times.append((time.perf_counter() - t0) / repeat)
+    return statistics.median(times)
+
+
+def kernel_box_cost(repeat=20_000):
+    study = load_study(STUDIES / "paper_static.toml")
+    problem = Problem(Space(study), study.gains.values(), "ratio")
+    mid = 0.5 * (problem.lower + problem.upper)
+    rad = 0.01 * (problem.upper - problem.lower)
+    lo, hi = np.tile(mid - rad, (repeat, 1)), np.tile(mid + rad, (repeat, 1))
+    faces = np.zeros((repeat, 2), dtype=np.int64)
+    problem.evaluate(lo[:10], hi[:10], faces[:10])
+    times = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        problem.evaluate(lo, hi, faces)
+        times.append((time.perf_counter() - t0) / repeat)
+    return statistics.median(times)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=60.0, help="per case (default 60)")
+    parser.add_argument("--cases", default=",".join(CASES), help="comma-separated")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    args = parser.parse_args()
+    figures = {"seconds": args.seconds, "cases": {}}
+    arb, kernel = arb_box_cost(), kernel_box_cost()
+    figures["enclosure_s_per_box"] = {"arb_natural": arb, "robustvt_kernel_with_gradient": kernel}
+    for name in args.cases.split(","):
+        study, gains, scale = CASES[name]
+        figures["cases"][name] = run_case(study, gains, scale, args.seconds)
+    if args.json:
+        print(json.dumps(figures))
+        return
+    print(f"one box: arb (no gradient) {arb * 1e6:.0f} us, robustvt kernel (value and gradient,")
+    print(f"  all cores) {kernel * 1e6:.1f} us: {arb / kernel:.0f}x")
+    print(f"sound upper bound of C_M, {args.seconds:g} s per case")
+    head = "  case                 dim  lower     upper     gap     boxes/s  to 10%  5%  2%  1% (s)"
+    print(head)
+    for name, c in figures["cases"].items():
+        t = "  ".join("-" if v is None else f"{v:.0f}" for v in c["time_to_gap_s"].values())
+        print(
+            f"  {name:<20} {c['dimension']:>3}  {c['lower']:<8.4g}  {c['upper']:<8.4g}  "
+            f"{c['gap']:<6.3g}  {c['boxes_per_s']:>7.0f}  {t}"
+        )
+
+
+if __name__ == "__main__":
+    main()
