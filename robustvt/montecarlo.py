@@ -40,7 +40,19 @@ from .simulation import simulate
 from .studies import Study, load_study, validation_message
 from .uncertainty import Space, child_seed
 
-__all__ = ["Cell", "cells", "clopper_pearson", "place", "run_chunk", "run_sweep"]
+__all__ = [
+    "FAILURE_KINDS",
+    "Cell",
+    "allowed_band",
+    "cells",
+    "clopper_pearson",
+    "failure_kind",
+    "place",
+    "run_chunk",
+    "run_sweep",
+    "simulate_worlds",
+    "trial_success",
+]
 
 
 @dataclass(frozen=True)
@@ -108,13 +120,118 @@ def _draw_trials(study: Study, key: int, first: int, count: int, seed, batch: in
     turn = np.array([rng.uniform(*target.turn_rate_range) for rng in rngs])
     u = np.full((count, space.dim), np.nan)
     todo = np.arange(count)
+    rounds = 0
     while todo.size:
         points = np.stack([rngs[j].random((batch, space.dim)) for j in todo])
         ok = space.valid(space.decode(points.reshape(-1, space.dim))).reshape(len(todo), batch)
         found = ok.any(axis=1)
         u[todo[found]] = points[found, np.argmax(ok[found], axis=1)]
         todo = todo[~found]
+        rounds += 1
+        if todo.size and rounds >= 1000:  # a region of (almost) no valid state
+            raise ValueError("region: no valid state found (outside the image or singular)")
     return space.decode(u), speed, turn
+
+
+def simulate_worlds(
+    study: Study, samples, speed, turn, *, quantized=True, seeds=None, record=False, decimate=1
+):
+    """Simulate the trial worlds of ``samples`` under the study's loop, as a sweep does.
+
+    Parameters
+    ----------
+    study : Study
+        Gains, quantizer (and law (17)), target motion and simulation settings.
+    samples : robustvt.uncertainty.Samples
+        True parameters and initial states (X, phi, theta), n of them.
+    speed, turn : array_like, shape (n,)
+        Target speed (cm/s) and turn rate (rad/s) of moving targets.
+    quantized : bool
+        Quantize the commands (with law (17) as the study sets it).
+    seeds : sequence of SeedSequence, optional
+        Measurement noise seeds, one per trial (needed when noise > 0).
+    record : bool or 'error'
+        As :func:`robustvt.simulation.simulate`.
+    decimate : int
+        Record every ``decimate``-th step.
+
+    Returns
+    -------
+    robustvt.simulation.SimulationResult
+    """
+    sim = study.simulation
+    pose0, start = place(samples)
+    moving = study.target.motion == "circle"
+    motion = Circle(speed, turn, samples.theta + study.target.heading) if moving else Static()
+    nominal = study.nominal.to_nominal()
+    return simulate(
+        samples.truth(),
+        alpha=study.gains.values(),
+        n_steps=round(sim.duration / nominal.T),
+        target_start=start,
+        motion=motion,
+        pose0=pose0,
+        nominal=nominal,
+        quantizer=study.quantizer.to_quantizer() if quantized else None,
+        width=sim.width,
+        rounding=sim.rounding,
+        noise=sim.noise,
+        seeds=seeds,
+        sigma_min=sim.sigma_min,
+        tol=sim.tol,
+        band_fraction=sim.band_fraction,
+        decimate=decimate,
+        record=record,
+        n_trials=len(samples),
+    )
+
+
+def band_norm(band):
+    """|band|: the Euclidean norm of the per-channel steady-state bands (..., 3), px."""
+    band = np.asarray(band, dtype=float)
+    return np.sqrt(np.sum(band * band, axis=-1))
+
+
+def trial_success(lost, converged, band, allowed):
+    """The sweep's success test: not lost, and converged or |band| <= ``allowed`` (px).
+
+    ``band`` is the per-channel band (..., 3) or its norm (...), px.
+    """
+    band = np.asarray(band, dtype=float)
+    norm = band_norm(band) if band.ndim and band.shape[-1:] == (3,) else band
+    return ~np.asarray(lost, bool) & (np.asarray(converged, bool) | (norm <= allowed))
+
+
+#: Kinds of failure a trial can show, in the order they are tested.
+FAILURE_KINDS = ("lost", "singular_stop", "no_convergence", "band_above_bound")
+
+
+def failure_kind(lost, converged, band, singular_stops, allowed, bound):
+    """Per trial: None for a success, else its kind of failure.
+
+    'lost' (the target left the image or went behind the camera),
+    'singular_stop' (a failure on which the singularity guard stopped the
+    robot), 'no_convergence' (no ultimate bound predicted, so convergence was
+    due, and the band exceeds the quantization band), 'band_above_bound' (the
+    band exceeds the predicted ultimate bound ``bound`` plus the quantization band).
+    """
+    ok = trial_success(lost, converged, band, allowed)
+    lost = np.atleast_1d(np.asarray(lost, bool))
+    singular = np.atleast_1d(np.asarray(singular_stops)) > 0
+    rest = "band_above_bound" if bound else "no_convergence"
+    kinds = np.where(lost, "lost", np.where(singular, "singular_stop", rest)).astype(object)
+    kinds[np.atleast_1d(ok)] = None
+    return kinds
+
+
+def allowed_band(study: Study, prediction_bound) -> float:
+    """The band a trial may keep (px): the predicted ultimate bound plus the quantization band.
+
+    ``sweep.ultimate_bound``, when the study sets it, replaces the prediction.
+    """
+    fixed = study.sweep.ultimate_bound
+    bound = fixed if fixed is not None else prediction_bound
+    return (bound or 0.0) + study.sweep.quantization_band
 
 
 def place(samples):
@@ -147,33 +264,18 @@ def run_chunk(study_text: str, cell: Cell, first: int, count: int, seed: int) ->
     cstudy, quantized = cell_study(study, cell.values)
     key = draw_key(cell.values)
     samples, speed, turn = _draw_trials(cstudy, key, first, count, seed)
-    sim = cstudy.simulation
-    pose0, start = place(samples)
-    moving = cstudy.target.motion == "circle"
-    motion = Circle(speed, turn, samples.theta + cstudy.target.heading) if moving else Static()
-    nominal = cstudy.nominal.to_nominal()
-    noisy = sim.noise > 0
+    noisy = cstudy.simulation.noise > 0
     seeds = [child_seed(seed, key, first + j, 1) for j in range(count)] if noisy else None
     every = study.sweep.record_every
-    result = simulate(
-        samples.truth(),
-        alpha=cstudy.gains.values(),
-        n_steps=round(sim.duration / nominal.T),
-        target_start=start,
-        motion=motion,
-        pose0=pose0,
-        nominal=nominal,
-        quantizer=cstudy.quantizer.to_quantizer() if quantized else None,
-        width=sim.width,
-        rounding=sim.rounding,
-        noise=sim.noise,
+    result = simulate_worlds(
+        cstudy,
+        samples,
+        speed,
+        turn,
+        quantized=quantized,
         seeds=seeds,
-        sigma_min=sim.sigma_min,
-        tol=sim.tol,
-        band_fraction=sim.band_fraction,
-        decimate=every,
         record="error",
-        n_trials=count,
+        decimate=every,
     )
     rows = {"cell": np.full(count, cell.index), "trial": first + np.arange(count)}
     for name, value in cell.values.items():
@@ -455,14 +557,13 @@ def _prediction(study: Study, values: dict, cache: dict) -> dict:
 
 def summarize(study: Study, grid, trials: pd.DataFrame) -> dict:
     """Per cell: success rate with its Clopper-Pearson interval, bands, prediction."""
-    band_q = study.sweep.quantization_band
     cache, rows = {}, []
     for cell in grid:
         t = trials[trials["cell"] == cell.index]
         pred = _prediction(study, cell.values, cache)
-        band = np.sqrt(t["band_x"] ** 2 + t["band_y"] ** 2 + t["band_d"] ** 2).to_numpy()
-        allowed = (pred["ultimate_bound"] or 0.0) + band_q
-        success = (~t["lost"]) & (t["converged"] | (band <= allowed))
+        band = band_norm(t[["band_x", "band_y", "band_d"]].to_numpy())
+        allowed = allowed_band(study, pred["ultimate_bound"])
+        success = trial_success(t["lost"].to_numpy(), t["converged"].to_numpy(), band, allowed)
         n, k = len(t), int(success.sum())
         lo, hi = clopper_pearson(k, n) if n else (0.0, 1.0)
         finite = band[np.isfinite(band)]

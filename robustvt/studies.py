@@ -50,25 +50,65 @@ def _range(value, name="range", strict=True):
 Range = tuple[FiniteFloat, FiniteFloat]
 
 
-class Bound(_Model):
-    """Half-widths of an uncertain quantity around its nominal value.
+Interval = tuple[FiniteFloat, FiniteFloat]
 
-    The true value is ``nominal * (1 + e_rel) + e_abs`` with |e_rel| <= rel and
-    |e_abs| <= abs; each error is drawn from ``distribution``: 'uniform'
-    (default) or 'truncnorm' (a normal of standard deviation ``sigma`` times
-    the half-width, truncated to it).
+#: Components of each uncertain quantity (its error is a vector of this length).
+WIDTHS = {"velocity": 3, "dC": 3, "dA": 2, "dB": 9}
+
+
+class Bound(_Model):
+    """The errors of an uncertain quantity around its nominal value.
+
+    The true value is ``nominal * (1 + e_rel) + e_abs``. ``rel`` and ``abs``
+    are each a half-width h >= 0 (|e| <= h, the usual symmetric box), an
+    interval [lo, hi] of the error (lo <= hi; lo = hi is a zero-width box:
+    the error is that value), or, for the vector quantities (velocity, dC: 3
+    components; dA: 2; dB: 9), one such interval per component. Each error is
+    drawn from ``distribution``: 'uniform' (default) or 'truncnorm' (a normal
+    of standard deviation ``sigma`` times the half-width, centred on the
+    interval, truncated to it).
     """
 
-    rel: NonNegativeFloat | None = None
-    abs: NonNegativeFloat | None = None
+    rel: NonNegativeFloat | Interval | list[Interval] | None = None
+    abs: NonNegativeFloat | Interval | list[Interval] | None = None
     distribution: Literal["uniform", "truncnorm"] = "uniform"
     sigma: PositiveFloat = 0.5
+
+    @field_validator("rel", "abs")
+    @classmethod
+    def _ordered(cls, value):
+        if isinstance(value, list):
+            if not value:
+                raise ValueError("expected a half-width, [lo, hi] or one [lo, hi] per component")
+            for lo, hi in value:
+                _range((lo, hi), "error interval", strict=False)
+        elif isinstance(value, tuple):
+            _range(value, "error interval", strict=False)
+        return value
 
     @model_validator(mode="after")
     def _some_bound(self):
         if self.rel is None and self.abs is None:
             raise ValueError("give rel and/or abs")
         return self
+
+    def interval(self, kind: str, width: int = 1, scale: float = 1.0):
+        """The error interval of ``kind`` ('rel' or 'abs') per component, times ``scale``.
+
+        Returns ``(lo, hi)``, arrays of shape (width,), or None where ``kind`` is unset.
+        """
+        value = getattr(self, kind)
+        if value is None:
+            return None
+        if isinstance(value, list):
+            if len(value) != width:
+                raise ValueError(f"{kind}: expected {width} intervals, got {len(value)}")
+            lo, hi = np.array(value, dtype=float).T
+        elif isinstance(value, tuple):
+            lo, hi = np.full(width, float(value[0])), np.full(width, float(value[1]))
+        else:
+            lo, hi = np.full(width, -float(value)), np.full(width, float(value))
+        return lo * scale, hi * scale
 
 
 class Uncertainty(_Model):
@@ -100,10 +140,20 @@ class Uncertainty(_Model):
 
     @model_validator(mode="after")
     def _check(self):
+        for name, bound in self.quantities().items():
+            for kind in ("rel", "abs"):
+                try:
+                    bound.interval(kind, WIDTHS.get(name, 1), self.scale)
+                except ValueError as exc:
+                    raise ValueError(f"{name}.{exc}") from None
         for name in ("fx", "fy", "W", "D"):
             bound = getattr(self, name)
-            if bound is not None and bound.rel is not None and bound.rel * self.scale >= 1:
-                raise ValueError(f"{name}.rel: must be < 1 for a positive quantity")
+            if bound is None or bound.rel is None:
+                continue
+            if bound.interval("rel", 1, self.scale)[0][0] <= -1:
+                raise ValueError(
+                    f"{name}.rel: must be < 1 for a positive quantity (an error above -1)"
+                )
         for name in ("tilt_bias", "heading_bias", "dA", "dC"):
             bound = getattr(self, name)
             if bound is not None and bound.rel is not None:
@@ -113,6 +163,18 @@ class Uncertainty(_Model):
     def quantities(self) -> dict[str, Bound]:
         names = type(self).model_fields
         return {k: getattr(self, k) for k in names if k != "scale" and getattr(self, k)}
+
+    def intervals(self) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
+        """Per quantity and kind ('rel', 'abs'): the scaled error interval (lo, hi) per component.
+
+        The one place that says what box the study means, symmetric or not.
+        """
+        out = {}
+        for name, bound in self.quantities().items():
+            width = WIDTHS.get(name, 1)
+            kinds = {k: bound.interval(k, width, self.scale) for k in ("rel", "abs")}
+            out[name] = {k: v for k, v in kinds.items() if v is not None}
+        return out
 
 
 class Region(_Model):
@@ -127,6 +189,7 @@ class Region(_Model):
     kinds are clipped to the image. ``phi`` (tilt, rad; default [-0.3, 0.3])
     and ``theta`` (heading, rad; default [-pi, pi]) ranges apply to both.
     States where the singularity guard would stop the robot are excluded.
+    A range may have lo = hi (a fixed state; a counterexample's initial world).
     """
 
     x_i: Range | None = None
@@ -139,7 +202,8 @@ class Region(_Model):
     @field_validator("x_i", "y_i", "d_x", "phi", "theta")
     @classmethod
     def _ordered(cls, value):
-        return None if value is None else _range(value)
+        # lo = hi is allowed: a region of one state (a counterexample's initial world)
+        return None if value is None else _range(value, strict=False)
 
     @model_validator(mode="after")
     def _one_kind(self):
@@ -364,6 +428,9 @@ class Sweep(_Model):
     within the predicted ultimate bound plus ``quantization_band`` (px, 1.5).
     ``analysis_samples``: samples of the per-cell prediction (C_M, C_N).
     ``record_every``: steps between the points of the error envelopes.
+    ``ultimate_bound`` (px, optional): judge trials by this predicted bound
+    instead of each cell's analysis (a counterexample keeps the bound of the
+    study it came from, so that its replay is judged the same way).
     """
 
     trials: Annotated[int, Field(ge=1)] = 100
@@ -372,6 +439,7 @@ class Sweep(_Model):
     quantization_band: NonNegativeFloat = 1.5
     analysis_samples: Annotated[int, Field(ge=10)] = 20_000
     record_every: Annotated[int, Field(ge=1)] = 10
+    ultimate_bound: NonNegativeFloat | None = None
 
     @field_validator("axes")
     @classmethod

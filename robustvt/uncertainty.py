@@ -153,15 +153,16 @@ class Space:
         self.names: list[str] = []
         self._decoders = []
         u = study.uncertainty
-        for name, bound in u.quantities().items():
-            width = (
-                9 if name == "dB" else 3 if name in ("velocity", "dC") else 2 if name == "dA" else 1
-            )
-            for kind in ("rel", "abs"):
-                half = getattr(bound, kind)
-                if half is None or half * u.scale == 0:
+        for name, kinds in u.intervals().items():
+            bound = getattr(u, name)
+            for kind, (lo, hi) in kinds.items():
+                if np.all(hi == lo):
+                    if np.any(lo != 0):  # a constant error, applied in its place in the order
+                        self._add(f"{name}.{kind}", 0, ("fixed", name, kind, lo))
                     continue
-                self._add(f"{name}.{kind}", width, (name, kind, bound, half * u.scale))
+                # the centre is exactly 0 for a symmetric box: samples as before intervals
+                centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+                self._add(f"{name}.{kind}", len(lo), (name, kind, bound, centre, half))
         region = study.region
         if region.radius is not None:
             self._add("Xe", 3, ("ball", region.radius))
@@ -177,9 +178,26 @@ class Space:
                 self._add("speed", 1, ("range", "speed", (lo, hi)))
             self._add("direction", 1, ("range", "direction", target.direction))
 
+    def errors(self, u) -> dict:
+        """The uncertainty errors that cube points ``u`` (n, d) decode to.
+
+        Returns ``{(quantity, 'rel' or 'abs'): array (n, components)}``, in
+        the order they are applied, fixed (zero-width) ones included.
+        """
+        u = np.atleast_2d(np.asarray(u, dtype=float))
+        out = {}
+        for sl, spec in self._decoders:
+            if spec[0] == "fixed":
+                out[(spec[1], spec[2])] = np.broadcast_to(spec[3], (len(u), len(spec[3])))
+            elif spec[0] not in ("ball", "box", "range"):
+                name, kind, bound, centre, half = spec
+                out[(name, kind)] = centre + _unit_to_error(u[:, sl], bound, half)
+        return out
+
     def _add(self, name, width, spec):
         start = len(self.names)
         self.names += [name] if width == 1 else [f"{name}[{j}]" for j in range(width)]
+        # width 0 (a fixed error) adds no name: names are the cube's coordinates
         self._decoders.append((slice(start, start + width), spec))
 
     @property
@@ -229,9 +247,12 @@ class Space:
             elif kind == "range":
                 lo, hi = spec[2]
                 ranges[spec[1]] = lo + (hi - lo) * cols[:, 0]
+            elif kind == "fixed":  # a zero-width box: no coordinate
+                _, name, rel_or_abs, value = spec
+                self._apply(out, name, rel_or_abs, np.broadcast_to(value, (n, len(value))))
             else:
-                name, rel_or_abs, bound, half = spec
-                self._apply(out, name, rel_or_abs, _unit_to_error(cols, bound, half))
+                name, rel_or_abs, bound, centre, half = spec
+                self._apply(out, name, rel_or_abs, centre + _unit_to_error(cols, bound, half))
         if clip:
             X = np.clip(X, *self._box())
         phi, theta = ranges.pop("phi"), ranges.pop("theta")
