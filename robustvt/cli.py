@@ -343,6 +343,151 @@ def sweep(
         raise typer.Exit(1)
 
 
+@app.command()
+def falsify(
+    study: Annotated[Path, typer.Argument(help="Study file (TOML).")],
+    budget: Annotated[int, typer.Option(help="Most simulations to spend (each search).")] = 2000,
+    seed: Annotated[int | None, typer.Option(help="Search seed (default: study).")] = None,
+    objective: Annotated[
+        str, typer.Option(help="Graded robustness to minimise: combined, band or edge.")
+    ] = "combined",
+    random: Annotated[
+        bool, typer.Option("--random", help="I.i.d. trials (the sweep's) instead of CMA-ES.")
+    ] = False,
+    bracket: Annotated[
+        str | None,
+        typer.Option(
+            help="Walk this axis (uncertainty_scale or gain_scale): the least severe scale "
+            "broken beside the most severe certified."
+        ),
+    ] = None,
+    scales: Annotated[
+        str | None, typer.Option("--range", help="LO,HI of the bracket's axis.")
+    ] = None,
+    steps: Annotated[int, typer.Option(help="Bisection steps of the bracket.")] = 4,
+    json_: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    out: Annotated[Path | None, typer.Option(help="Result folder.")] = None,
+):
+    """Search the study's box on purpose for a world where the loop fails; write its replay.
+
+    The counterexample is a study file: `robustvt sweep counterexample.toml
+    --trials 1` simulates that world and counts 0 successes.
+    """
+    import json
+
+    from . import falsify as fal
+    from .io import provenance, write_json
+    from .studies import load_study
+
+    if budget < 1:
+        raise UserError(f"--budget: must be >= 1, got {budget}")
+    if objective not in fal.OBJECTIVES:
+        raise UserError(
+            f"--objective: expected one of {', '.join(fal.OBJECTIVES)}, got {objective!r}"
+        )
+    spec = load_study(study)
+    low = high = None
+    if scales is not None:
+        try:
+            low, high = (float(x) for x in scales.split(","))
+        except ValueError:
+            raise UserError(f"--range: expected LO,HI, got {scales!r}") from None
+    if bracket is not None:
+        fal.check_axis(spec, bracket)
+    out = out or DEFAULT_OUT / "falsify" / spec.name
+    if bracket is not None:
+        with _progress("bracket") as bar:
+            result = fal.bracket(
+                spec,
+                axis=bracket,
+                low=low,
+                high=high,
+                steps=steps,
+                budget=budget,
+                seed=seed,
+                objective=objective,
+                progress=bar.set_description_str,
+            )
+        report = result.to_dict() | {
+            "counterexample_path": fal.write_bracket_counterexample(spec, result, out),
+            "provenance": provenance(study_text=spec.text),
+        }
+        from .plots import plot_bracket, save
+
+        save(plot_bracket(report, f"{spec.name}: bracket along {bracket}"), out / "bracket.png")
+        write_json(out / "bracket.json", report)
+        if json_:
+            typer.echo(json.dumps(report))
+            return
+        typer.echo(bracket_text(report))
+        if report["counterexample_path"]:
+            typer.echo(f"counterexample: {report['counterexample_path']}")
+        typer.echo(f"written: {out / 'bracket.json'}, {out / 'bracket.png'}")
+        return
+    search = fal.random_search if random else fal.falsify
+    with _progress("falsify") as bar:
+        bar.total = budget
+
+        def tick(n, lowest):
+            bar.update(n)
+            bar.set_postfix_str(f"lowest robustness {lowest:.3g}")
+
+        result = search(spec, budget=budget, seed=seed, objective=objective, progress=tick)
+    result = fal.write_counterexample(spec, result, out)
+    report = result.to_dict() | {"provenance": provenance(study_text=spec.text)}
+    write_json(out / "falsify.json", report)
+    if json_:
+        typer.echo(json.dumps(report))
+        return
+    if result.found:
+        typer.echo(
+            f"study {spec.name}: {result.failure} failure after {result.simulations} of "
+            f"{budget} simulations ({result.method}, {result.seconds:.1f} s); robustness "
+            f"{result.robustness:.3g}"
+        )
+        typer.echo(
+            f"counterexample: {result.counterexample} (replay: robustvt sweep FILE --trials 1)"
+        )
+    else:
+        typer.echo(
+            f"study {spec.name}: not broken within {budget} simulations ({result.method}, "
+            f"{result.seconds:.1f} s); nearest miss robustness {result.robustness:.3g} "
+            "(a searched lower bound of the margin, no proof)"
+        )
+    typer.echo(f"written: {out / 'falsify.json'}")
+
+
+def bracket_text(report: dict) -> str:
+    """The bracket in a few lines of plain words."""
+    axis = report["axis"]
+
+    def pair(p, yes, no):
+        good, bad = p
+        parts = []
+        if good is not None:
+            parts.append(f"{yes} at {good:.4g}")
+        if bad is not None:
+            parts.append(f"{no} at {bad:.4g}")
+        return "; ".join(parts)
+
+    lines = [f"bracket along {axis} over [{report['low']:.4g}, {report['high']:.4g}]:"]
+    if report["proved"] is None:
+        lines.append("  proved: not computed")
+    else:
+        for condition, p in report["proved"].items():
+            lines.append(f"  proved ({condition}): {pair(p, 'proved', 'not proved') or 'n/a'}")
+    lines.append(
+        "  certified with confidence (sampled analysis): "
+        + pair(report["certified"], "certified", "not certified")
+    )
+    lines.append(
+        f"  falsify ({report['budget']} simulations each): "
+        + pair(report["broken"], "not broken", "broken")
+    )
+    lines += [f"  {f}" for f in report["findings"]]
+    return "\n".join(lines)
+
+
 def default_study() -> Path:
     """studies/theorem1.toml: in the working folder, the source tree, or the installed copy."""
     here = Path(__file__).parent
@@ -379,6 +524,7 @@ def run(
             f"designed gains {', '.join(f'{a:.4g}' for a in g['gains'])} 1/s "
             f"(check: margin {g['check']['margin']:.3g})"
         )
+    typer.echo(bracket_text(report["bracket"]))
     for finding in report["findings"]:
         typer.echo(f"- {finding}")
     typer.echo(f"report: {out / 'report.html'} (and report.md, report.json)")

@@ -21,6 +21,8 @@ from .io import atomic_path
 __all__ = [
     "figure_problems",
     "plot_band_vs_bound",
+    "plot_bracket",
+    "plot_counterexample",
     "plot_envelopes",
     "plot_errors_and_commands",
     "plot_pareto",
@@ -310,6 +312,97 @@ def plot_envelopes(trials, summary, dt):
         ax.legend(fontsize="x-small")
     for ax in list(axes.flat)[len(rows) :]:
         ax.set_visible(False)
+    fig.tight_layout()
+    return fig
+
+
+def plot_counterexample(result, title, allowed=None, kind=None, baseline=None):
+    """Image errors and |Xe| of a counterexample's run (trial 0 of ``result``).
+
+    ``allowed`` (px) marks the band the run may keep over its last part;
+    ``baseline`` (a SimulationResult) adds the |Xe| of other runs (e.g. the
+    worst random trial) for comparison.
+    """
+    fig, (ax_e, ax_n) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    _errors(ax_e, result)
+    ax_e.set_xlabel("")
+    ax_e.set_title(title + ("" if kind is None else f" (replay: {kind})"))
+    norm = np.sqrt(np.sum(result.error[0] ** 2, axis=-1))
+    ax_n.plot(result.t, norm, color="k", label="|Xe|, counterexample")
+    if baseline is not None:
+        for i in range(baseline.error.shape[0]):
+            ax_n.plot(
+                baseline.t,
+                np.sqrt(np.sum(baseline.error[i] ** 2, axis=-1)),
+                color="tab:grey",
+                lw=0.8,
+                label="|Xe|, for comparison" if i == 0 else None,
+            )
+    if allowed is not None:
+        ax_n.axhline(allowed, color="tab:red", ls="--", label=f"allowed band {allowed:.3g} px")
+    ax_n.set_yscale("log")
+    ax_n.set_xlabel("time (s)")
+    ax_n.set_ylabel("|Xe| (px)")
+    ax_n.legend(fontsize="small")
+    fig.tight_layout()
+    return fig
+
+
+BRACKET_COLOURS = {
+    "proved": "tab:green",
+    "certified": "yellowgreen",
+    "not broken": "khaki",
+    "broken": "tab:red",
+}
+
+
+def _claim(entry, claim):
+    """Whether a bracket entry makes ``claim``: True, False, or None (not evaluated)."""
+    if claim.startswith("proved:"):
+        proved = entry.get("proved")
+        return None if proved is None else proved.get(claim[7:]) == "proved"
+    if claim == "certified":
+        return entry.get("certified")
+    found = entry.get("falsify", {}).get("found")
+    return None if found is None else (found if claim == "broken" else not found)
+
+
+def plot_bracket(bracket: dict, title=""):
+    """The bracket along its axis as one picture: proved, certified, not broken, broken.
+
+    One row per claim: a bar over the scales tried where it is made, a
+    marker at every scale tried (filled: the claim is made there, open: not).
+    """
+    lo, hi = bracket["low"], bracket["high"]
+    conditions = list(bracket["proved"] or ["theorem1", "decay"])
+    rows = [(f"proved ({c})", f"proved:{c}", "proved") for c in conditions]
+    rows += [
+        ("certified with confidence", "certified", "certified"),
+        ("not broken within budget", "not broken", "not broken"),
+        ("broken (counterexample)", "broken", "broken"),
+    ]
+    fig, ax = plt.subplots(figsize=(7.5, 3.4))
+    for y, (_, claim, colour) in enumerate(rows):
+        made = [(e["scale"], _claim(e, claim)) for e in bracket["trials"]]
+        yes = [x for x, c in made if c]
+        no = [x for x, c in made if c is False]
+        if bracket["proved"] is None and claim.startswith("proved:"):
+            ax.text(0.5 * (lo + hi), y, "not computed", ha="center", va="center", fontsize="small")
+            continue
+        if yes:
+            width = max(yes) - min(yes) or 0.01 * (hi - lo)
+            ax.barh(y, width, left=min(yes), height=0.5, color=BRACKET_COLOURS[colour], alpha=0.6)
+        ax.plot(yes, [y] * len(yes), "o", color=BRACKET_COLOURS[colour], mec="k")
+        ax.plot(no, [y] * len(no), "o", mfc="none", mec="k")
+    ax.set_yticks(range(len(rows)), [r[0] for r in rows])
+    ax.set_xlim(lo - 0.03 * (hi - lo), hi + 0.03 * (hi - lo))
+    ax.set_ylim(-0.6, len(rows) - 0.4)
+    ax.plot([], [], "o", color="0.6", mec="k", label="made at a scale tried")
+    ax.plot([], [], "o", mfc="none", mec="k", label="not made there")
+    ax.set_xlabel(AXIS_LABELS.get(bracket["axis"], bracket["axis"]))
+    ax.set_ylabel("claim (per scale)")
+    ax.set_title(title or f"bracket along {bracket['axis']} (falsify budget {bracket['budget']})")
+    ax.legend(fontsize="x-small", loc="best")
     fig.tight_layout()
     return fig
 

@@ -53,13 +53,34 @@ def _gains(alpha):
     return "(" + ", ".join(f"{a:.4g}" for a in alpha) + ") 1/s"
 
 
-def run_study(study: Study, out, *, progress=None) -> dict:
+#: Simulations of each falsification of the bracket in ``robustvt run`` (kept modest:
+#: ``robustvt falsify --bracket`` searches harder).
+RUN_BRACKET_BUDGET = 200
+
+
+def run_study(
+    study: Study, out, *, progress=None, prove=None, bracket_budget=RUN_BRACKET_BUDGET
+) -> dict:
     """Run the whole gain-sizing study into ``out``; returns the report as a dict.
 
     Writes ``cm.json``, ``cm.png``, ``gains.json``, ``pareto.csv``, ``pareto.png``, the sweep
-    in ``sweep/``, and ``report.md``, ``report.html``, ``report.json``. A
-    folder of the same study is brought up to date (its sweep resumed); a
-    folder of another study is refused before anything is written.
+    in ``sweep/``, the bracket (``bracket/bracket.json``, ``bracket.png`` and
+    the counterexample at its least severe broken scale), and ``report.md``,
+    ``report.html``, ``report.json``. A folder of the same study is brought
+    up to date (its sweep resumed); a folder of another study is refused
+    before anything is written.
+
+    Parameters
+    ----------
+    study : Study
+    out : path
+    progress : callable, optional
+        Called with the name of each stage.
+    prove : callable, optional
+        ``prove(study) -> {'theorem1': status, 'decay': status}`` for the
+        bracket's proved column; without it that column is "not computed".
+    bracket_budget : int
+        Simulations of each falsification of the bracket. Default 200.
     """
     from .montecarlo import run_sweep
     from .robustness import analyse
@@ -99,6 +120,9 @@ def run_study(study: Study, out, *, progress=None) -> dict:
     # the same study makes the same sweep: a second run resumes (finishes) it
     sweep = run_sweep(swept, out / "sweep", resume=True)
 
+    say("bracket")
+    bracket = run_bracket(study, sweep, own, out / "bracket", bracket_budget, prove)
+
     report = {
         "study": study.name,
         "description": study.description,
@@ -108,7 +132,8 @@ def run_study(study: Study, out, *, progress=None) -> dict:
         "sweep": sweep,
         "own_gains": own,
         "designed_gains": designed,
-        "findings": findings(cm, gains_report, sweep, own, designed),
+        "bracket": bracket,
+        "findings": findings(cm, gains_report, sweep, own, designed) + bracket["findings"],
         "provenance": provenance(study_text=study.text, seed_entropy=study.seed),
     }
     text = render_markdown(report, study)
@@ -117,6 +142,37 @@ def run_study(study: Study, out, *, progress=None) -> dict:
     with atomic_path(out / "report.html") as tmp:
         tmp.write_text(render_html(text, out))
     write_json(out / "report.json", report)
+    return report
+
+
+def run_bracket(study: Study, sweep: dict, own, out, budget, prove=None) -> dict:
+    """The bracket of ``robustvt run``: on the sweep's scales of its axis, whose analyses
+    the sweep made already (the study's gains, law (17)); else on [0.5, 1, 2, 4]."""
+    from .falsify import bracket, write_bracket_counterexample
+    from .plots import plot_bracket
+
+    axis = "gain_scale" if study.target.motion == "circle" else "uncertainty_scale"
+    grid = [v for v in study.sweep.axes.get(axis, []) if v > 0] or [0.5, 1.0, 2.0, 4.0]
+    predictions = {}
+    for row in sweep["cells"]:
+        values, p = row["values"], row["prediction"]
+        if axis not in values or list(values.get("gains", own)) != list(own):
+            continue
+        if not p["applies"]:
+            continue
+        predictions[float(values[axis])] = {
+            "ultimate_bound": p["ultimate_bound"],
+            "verdict": {"holds": p["certified"]},
+            "C_M": p["C_M"],
+            "margin": p["margin"],
+        }
+    result = bracket(
+        study, axis=axis, grid=grid, budget=budget, prove=prove, predictions=predictions
+    )
+    report = result.to_dict()
+    report["counterexample_path"] = write_bracket_counterexample(study, result, out)
+    save(plot_bracket(report, f"{study.name}: bracket along {axis}"), Path(out) / "bracket.png")
+    write_json(Path(out) / "bracket.json", report)
     return report
 
 
@@ -290,6 +346,12 @@ def render_markdown(report: dict, study: Study) -> str:
         "",
         "![error envelopes](sweep/envelopes.png)",
         "",
+        "## The bracket: proved, certified, not broken, broken",
+        "",
+        *bracket_lines(report["bracket"]),
+        "",
+        "![bracket](bracket/bracket.png)",
+        "",
         "## Where the analysis and the sweep agree and disagree",
         "",
         *([f"- {f}" for f in report["findings"]] or ["- They agree on every cell."]),
@@ -302,6 +364,46 @@ def render_markdown(report: dict, study: Study) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def bracket_lines(b: dict) -> list[str]:
+    """The bracket in plain words, one Markdown list item per claim."""
+    axis = b["axis"].replace("_", " ")
+
+    def say(pair, yes, no):
+        good, bad = pair
+        parts = [
+            f"{yes} at {axis} {_fmt(good)}" if good is not None else f"{yes} at no scale tried"
+        ]
+        if bad is not None:
+            parts.append(f"{no} at {_fmt(bad)}")
+        return ", ".join(parts)
+
+    scales = ", ".join(_fmt(e["scale"]) for e in b["trials"])
+    lines = [f"Scales tried along the {axis}: {scales}."]
+    if b["proved"] is None:
+        lines.append("- **Proved:** not computed (no sound-bound prover was given).")
+    else:
+        for condition, pair in b["proved"].items():
+            lines.append(f"- **Proved ({condition}):** {say(pair, 'proved', 'not proved')}.")
+    lines.append(
+        "- **Certified with confidence** (the sampled analysis; a probabilistic statement, "
+        f"not a proof): {say(b['certified'], 'certified', 'not certified')}."
+    )
+    lines.append(
+        f"- **Falsify** (CMA-ES, {b['budget']} simulations per scale): "
+        f"{say(b['broken'], 'not broken within the budget', 'broken')}. Not broken is no "
+        "proof; broken is a counterexample that replays."
+    )
+    if b.get("counterexample_path"):
+        c = b["counterexample"]
+        lines.append(
+            f"- Counterexample at {axis} {_fmt(b['broken'][1])}: a {c['failure']} failure after "
+            f"{c['simulations']} simulations, `{b['counterexample_path']}` "
+            "(`robustvt sweep FILE --trials 1` replays it)."
+        )
+    lines += [f"- {f}" for f in b["findings"]]
+    return lines
 
 
 def render_html(text: str, folder: Path) -> str:

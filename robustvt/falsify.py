@@ -1,0 +1,907 @@
+"""Falsification: search a study's box on purpose for a world where the loop fails.
+
+Random Monte Carlo finds the rare failing world only by luck. Here CMA-ES
+(the ``cma`` package) searches the study's uncertainty box, its initial
+states (pose, and the target's start through the state X in the region) and,
+for a moving target, its speed and turn rate, for a world where the closed
+loop (truth plant, quantization, law (17) as the study sets them) fails the
+sweep's own test (:func:`robustvt.montecarlo.trial_success`): the target is
+lost, or the run neither converges nor keeps its steady-state band within
+the predicted ultimate bound plus the quantization band. Every generation is
+one batched :func:`robustvt.simulation.simulate` call.
+
+The search follows a graded robustness (dimensionless, negative exactly on
+a failure) so that near misses point the way:
+
+- ``band``: (allowed - |band|) / allowed, the margin of the steady-state
+  band (0 or more for a converged run);
+- ``edge``: the smallest distance of the target's image to the image border
+  over the run, over the half-size of the image (the margin to losing it);
+- ``combined`` (default): the smaller of the two.
+
+A lost target scores -1 - (the fraction of the run left when it was lost).
+
+A failure found is written as a study file that replays it: the true
+parameters as zero-width boxes, the initial state as a region of one point,
+the target's speed and turn rate as numbers, and the study's predicted bound
+pinned (``sweep.ultimate_bound``), so that ``robustvt sweep FILE --trials 1``
+simulates that very world and counts 0 successes. What the search shows is
+a counterexample or, without one, a nearest miss: "not broken within the
+budget" is no proof of anything.
+
+:func:`bracket` walks an axis (uncertainty scale, or gain scale) and sets
+the least severe scale falsify breaks beside the most severe scale the
+sampled analysis certifies (a probabilistic statement) and the most severe
+scale a sound proof covers (when a prover is given).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .io import atomic_path
+from .montecarlo import (
+    _draw_trials,
+    allowed_band,
+    band_norm,
+    cell_study,
+    draw_key,
+    failure_kind,
+    simulate_worlds,
+)
+from .robustness import analyse
+from .studies import Study, load_study
+from .uncertainty import Space, child_seed
+
+__all__ = [
+    "AXES",
+    "OBJECTIVES",
+    "Bracket",
+    "Falsification",
+    "bracket",
+    "check_axis",
+    "counterexample_text",
+    "falsify",
+    "random_search",
+    "replay",
+    "write_bracket_counterexample",
+    "write_counterexample",
+]
+
+OBJECTIVES = ("combined", "band", "edge")
+
+#: Axes of the bracket, and whether a larger value is more severe.
+AXES = {"uncertainty_scale": True, "gain_scale": False}
+
+#: Spawn keys under the seed: the CMA-ES restarts draw from (FALSIFY_KEY, restart).
+FALSIFY_KEY = 0xFA15
+
+#: Cube coordinates of a Space that do not change a simulated world.
+_ANALYSIS_ONLY = ("direction", "speed", "dA", "dB", "dC")
+
+_LOST_FLOOR = -1.0
+
+
+@dataclass(frozen=True)
+class Falsification:
+    """What a falsification found.
+
+    Attributes
+    ----------
+    study : str
+        The study's name.
+    method : str
+        'cma-es' or 'random' (the sweep's i.i.d. trials).
+    objective : str
+        The robustness the search followed.
+    found : bool
+        A failing world was found.
+    simulations : int
+        Simulations spent until the first failure (it included), or the budget.
+    budget : int
+    seconds : float
+        Wall time, s, the prediction's analysis included.
+    search_seconds : float
+        Wall time of the search loop alone (simulations and optimiser), s.
+    failure : str or None
+        The failure's kind (see :data:`robustvt.montecarlo.FAILURE_KINDS`).
+    robustness : float
+        The lowest robustness seen: the counterexample's, or the nearest miss's.
+    allowed_band : float
+        The band a run may keep, px: predicted bound plus quantization band.
+    bound : float or None
+        The predicted ultimate bound that band includes, px.
+    world : dict
+        The counterexample (or nearest miss): ``errors`` (quantity.kind ->
+        list), ``X`` (px), ``phi``, ``theta`` (rad), ``speed`` (cm/s),
+        ``turn_rate`` (rad/s), ``u`` (its cube point).
+    outcome : dict
+        Its outcome: final error, band (px), converged, lost, t_lost (s),
+        singular stops.
+    generations, restarts : int
+        CMA-ES generations and restarts (0 for random).
+    seed : int
+    counterexample : str or None
+        Path of the replay study, once written.
+    """
+
+    study: str
+    method: str
+    objective: str
+    found: bool
+    simulations: int
+    budget: int
+    seconds: float
+    search_seconds: float
+    failure: str | None
+    robustness: float
+    allowed_band: float
+    bound: float | None
+    world: dict = field(repr=False)
+    outcome: dict = field(repr=False)
+    generations: int = 0
+    restarts: int = 0
+    seed: int = 0
+    counterexample: str | None = None
+
+    def to_dict(self) -> dict:
+        """JSON-ready (a robustness never measured is None)."""
+        out = asdict(self)
+        if not math.isfinite(out["robustness"]):
+            out["robustness"] = None
+        return out
+
+
+# --- the worlds of search points -------------------------------------------------
+
+
+class _Worlds:
+    """The map from search points z in [0, 1]^k to trial worlds of a study.
+
+    z holds the Space coordinates that change a simulated world (analysis-only
+    and zero-width ones stay at 0.5), then the target's speed and turn rate
+    where their ranges are not a single value.
+    """
+
+    def __init__(self, study: Study):
+        self.study = study
+        self.space = Space(study)
+        region = study.region
+        fixed = {n for n in ("x_i", "y_i", "d_x", "phi", "theta") if _point(getattr(region, n))}
+        self.active = [
+            j
+            for j, name in enumerate(self.space.names)
+            if name.split(".")[0].split("[")[0] not in _ANALYSIS_ONLY and name not in fixed
+        ]
+        target = study.target
+        moving = target.motion == "circle"
+        self.ranges = [
+            (name, r)
+            for name, r in (("speed", target.speed_range), ("turn_rate", target.turn_rate_range))
+            if moving and r[1] > r[0]
+        ]
+        self.dim = len(self.active) + len(self.ranges)
+        self.space.draw(1, child_seed(study.seed, FALSIFY_KEY))  # raises on an empty box
+        self.names = [self.space.names[j] for j in self.active] + [n for n, _ in self.ranges]
+
+    def decode(self, z):
+        """Samples (clipped into the region), speeds and turn rates of points z (n, k)."""
+        z = np.atleast_2d(np.asarray(z, dtype=float))
+        n = len(z)
+        u = np.full((n, self.space.dim), 0.5)
+        u[:, self.active] = z[:, : len(self.active)]
+        target = self.study.target
+        values = {"speed": np.full(n, target.speed_range[0])}
+        values["turn_rate"] = np.full(n, target.turn_rate_range[0])
+        for j, (name, (lo, hi)) in enumerate(self.ranges):
+            values[name] = lo + (hi - lo) * z[:, len(self.active) + j]
+        return self.space.decode(u, clip=True), values["speed"], values["turn_rate"]
+
+
+def _point(r):
+    return r is not None and r[0] == r[1]
+
+
+def _noise_seeds(study: Study, n: int):
+    """The replay's noise: trial 0 of a sweep without axes; one realization for all."""
+    if study.simulation.noise <= 0:
+        return None
+    return [child_seed(study.seed, draw_key({}), 0, 1)] * n
+
+
+class _Judge:
+    """Simulates worlds and scores them: robustness (graded) and failure kind."""
+
+    def __init__(self, study: Study, objective: str, prediction=None):
+        if objective not in OBJECTIVES:
+            raise ValueError(
+                f"objective: expected one of {', '.join(OBJECTIVES)}, got {objective!r}"
+            )
+        self.study = study
+        self.objective = objective
+        fixed = study.sweep.ultimate_bound
+        if fixed is None:
+            fixed = (prediction or _prediction(study))["ultimate_bound"]
+        self.bound = fixed
+        self.allowed = allowed_band(study, fixed)
+        self.scale = self.allowed if self.allowed > 0 else study.simulation.tol
+        self.half = 0.5 * np.asarray(study.nominal.image, dtype=float)
+
+    def __call__(self, samples, speed, turn):
+        """(robustness (n,), kinds (n,) object, outcomes) of the worlds."""
+        study = self.study
+        edge = self.objective in ("combined", "edge")
+        result = simulate_worlds(
+            study,
+            samples,
+            speed,
+            turn,
+            seeds=_noise_seeds(study, len(samples)),
+            record="error" if edge else False,
+        )
+        o = result.outcomes
+        band = band_norm(o.band)
+        r_band = (self.allowed - band) / self.scale
+        r_band = np.where(o.converged, np.maximum(r_band, 0.0), r_band)
+        if edge:
+            X = study.xbar - result.error  # the true image, px; NaN after a loss
+            margin = np.stack([self.half[0] - np.abs(X[..., 0]), self.half[1] - np.abs(X[..., 1])])
+            r_edge = np.nanmin(np.min(margin, axis=0), axis=1) / self.half.min()
+        rob = {"band": r_band, "edge": r_edge if edge else None}.get(self.objective)
+        if self.objective == "combined":
+            rob = np.minimum(r_band, r_edge)
+        duration = study.simulation.duration
+        lost_score = _LOST_FLOOR - (1.0 - np.nan_to_num(o.t_lost) / duration)
+        rob = np.where(o.lost, lost_score, rob)
+        kinds = failure_kind(
+            o.lost, o.converged, o.band, o.singular_stops, self.allowed, self.bound
+        )
+        # a failure by the sweep's test is negative whatever the objective
+        rob = np.where(kinds != None, np.minimum(rob, -1e-12), np.maximum(rob, 0.0))  # noqa: E711
+        return rob, kinds, o
+
+
+_PREDICTIONS: dict = {}
+
+
+def _prediction(study: Study) -> dict:
+    """The study's analysis (``sweep.analysis_samples`` samples), as its sweep makes it.
+
+    Cached by the study's content: a bracket asks for it twice per scale.
+    """
+    key = study.model_dump_json()
+    if key not in _PREDICTIONS:
+        if len(_PREDICTIONS) > 64:
+            _PREDICTIONS.clear()
+        _PREDICTIONS[key], _ = analyse(study, samples=study.sweep.analysis_samples)
+    return _PREDICTIONS[key]
+
+
+def _world(worlds: _Worlds, samples, speed, turn, i, z=None) -> dict:
+    one = samples.take(slice(i, i + 1))
+    errors = worlds.space.errors(one.u)
+    return {
+        "errors": {f"{k[0]}.{k[1]}": np.asarray(v[0], float).tolist() for k, v in errors.items()},
+        "X": one.X[0].tolist(),
+        "phi": float(one.phi[0]),
+        "theta": float(one.theta[0]),
+        "speed": float(speed[i]),
+        "turn_rate": float(turn[i]),
+        "u": one.u[0].tolist(),
+        "z": None if z is None else np.asarray(z, float).tolist(),
+    }
+
+
+def _outcome(o, i) -> dict:
+    def f(x):
+        x = float(x)
+        return x if math.isfinite(x) else None
+
+    return {
+        "final_error": [f(x) for x in o.final_error[i]],
+        "band": [f(x) for x in o.band[i]],
+        "band_norm": f(band_norm(o.band[i])),
+        "converged": bool(o.converged[i]),
+        "lost": bool(o.lost[i]),
+        "t_lost": f(o.t_lost[i]),
+        "singular_stops": int(o.singular_stops[i]),
+    }
+
+
+def _check_budget(budget):
+    if not isinstance(budget, int | np.integer) or isinstance(budget, bool) or budget < 1:
+        raise ValueError(f"budget: must be an integer >= 1, got {budget!r}")
+
+
+class _Tracker:
+    """The search's bookkeeping: simulations spent, first failure, lowest robustness."""
+
+    def __init__(self, worlds, judge, budget, progress):
+        self.worlds, self.judge, self.budget, self.progress = worlds, judge, budget, progress
+        self.spent = 0
+        self.started = time.perf_counter()
+        self.first = None  # (simulations, world, outcome, kind, robustness)
+        self.best = (np.inf, None, None)
+
+    def evaluate(self, samples, speed, turn, z=None):
+        """Robustness of worlds (invalid ones +inf, not simulated), in order."""
+        valid = self.worlds.space.valid(samples)
+        index = np.flatnonzero(valid)[: self.budget - self.spent]
+        rob = np.full(len(samples), np.inf)
+        if index.size:
+            sub = samples.take(index)
+            r, kinds, o = self.judge(sub, speed[index], turn[index])
+            rob[index] = r
+            j = int(np.argmin(r))
+            if r[j] < self.best[0]:
+                zj = None if z is None else z[index[j]]
+                world = _world(self.worlds, sub, speed[index], turn[index], j, zj)
+                self.best = (float(r[j]), world, _outcome(o, j))
+            failed = np.flatnonzero(kinds != None)  # noqa: E711
+            if failed.size and self.first is None:
+                k = int(failed[0])
+                zk = None if z is None else z[index[k]]
+                world = _world(self.worlds, sub, speed[index], turn[index], k, zk)
+                self.first = (self.spent + k + 1, world, _outcome(o, k), kinds[k], float(r[k]))
+            self.spent += index.size
+            if self.progress is not None:
+                self.progress(int(index.size), self.best[0])
+        return rob
+
+    @property
+    def done(self):
+        return self.first is not None or self.spent >= self.budget
+
+    def result(self, study, method, objective, start, seed, generations=0, restarts=0):
+        judge = self.judge
+        if self.first is not None:
+            sims, world, outcome, kind, rob = self.first
+        else:
+            sims, kind = self.spent, None
+            rob, world, outcome = self.best
+            rob = float(rob) if np.isfinite(rob) else float("nan")
+        return Falsification(
+            study=study.name,
+            method=method,
+            objective=objective,
+            found=self.first is not None,
+            simulations=int(sims),
+            budget=int(self.budget),
+            seconds=float(time.perf_counter() - start),
+            search_seconds=float(time.perf_counter() - self.started),
+            failure=kind,
+            robustness=rob,
+            allowed_band=float(judge.allowed),
+            bound=None if judge.bound is None else float(judge.bound),
+            world=world or {},
+            outcome=outcome or {},
+            generations=generations,
+            restarts=restarts,
+            seed=int(seed),
+        )
+
+
+def falsify(
+    study: Study,
+    *,
+    budget: int = 2000,
+    seed: int | None = None,
+    objective: str = "combined",
+    popsize: int | None = None,
+    prediction: dict | None = None,
+    progress: Callable | None = None,
+) -> Falsification:
+    """Search the study's box with CMA-ES for a world where the loop fails.
+
+    Parameters
+    ----------
+    study : Study
+        The loop and its box as the study sets them (its sweep axes are not
+        used; pass a cell of them, :func:`robustvt.montecarlo.cell_study`).
+    budget : int
+        Most simulations to spend. Default 2000.
+    seed : int, optional
+        Root of the search's SeedSequence; default the study's seed.
+    objective : {'combined', 'band', 'edge'}
+        The graded robustness to minimise (module docstring).
+    popsize : int, optional
+        CMA-ES population (one simulate call each); default
+        max(32, 4 + 3 ln k) for k search coordinates, at most ``budget``.
+    prediction : dict, optional
+        The study's analysis (:func:`robustvt.robustness.analyse`) if made
+        already; its ``ultimate_bound`` sets the allowed band. Default: made
+        here with ``sweep.analysis_samples`` samples, as a sweep makes it.
+    progress : callable, optional
+        Called ``progress(simulations, lowest_robustness)`` after each generation.
+
+    Returns
+    -------
+    Falsification
+        Stops at the first failure (the generation it is in is finished, but
+        only simulations until it count).
+    """
+    import cma
+
+    _check_budget(budget)
+    seed = study.seed if seed is None else int(seed)
+    start = time.perf_counter()
+    worlds = _Worlds(study)
+    judge = _Judge(study, objective, prediction)
+    track = _Tracker(worlds, judge, int(budget), progress)
+    k = max(worlds.dim, 2)  # CMA-ES wants 2 coordinates; a padded one changes nothing
+    base = popsize or max(32, int(4 + 3 * math.log(k)))
+    if base < 2:
+        raise ValueError(f"popsize: must be >= 2, got {base}")
+    generations = restarts = 0
+    x0 = np.full(k, 0.5)
+    pop = base
+    while not track.done:
+        rng = np.random.default_rng(child_seed(seed, FALSIFY_KEY, restarts))
+        es = cma.CMAEvolutionStrategy(
+            x0,
+            0.3,
+            {
+                "bounds": [0.0, 1.0],
+                "popsize": min(pop, max(2, budget)),
+                "seed": np.nan,
+                "randn": lambda *shape, rng=rng: rng.standard_normal(shape),
+                "verbose": -9,
+                "tolfun": 1e-6,
+            },
+        )
+        stalled = 0
+        while not track.done and not es.stop():
+            Z = np.clip(np.array(es.ask()), 0.0, 1.0)
+            samples, speed, turn = worlds.decode(Z[:, : worlds.dim])
+            rob = track.evaluate(samples, speed, turn, Z[:, : worlds.dim])
+            generations += 1
+            if track.done:
+                break
+            if np.all(np.isinf(rob)):
+                stalled += 1
+                if stalled >= 20:
+                    raise ValueError("region: no valid state found near the search's points")
+            # invalid points (outside the image, singular) rank last, finitely
+            finite = rob[np.isfinite(rob)]
+            worst = float(finite.max()) + 1.0 if finite.size else 10.0
+            es.tell(list(Z), np.where(np.isfinite(rob), rob, worst).tolist())
+        # a restart (IPOP): a fresh start point, a doubled population
+        restarts += 1
+        x0 = rng.random(k)
+        pop *= 2
+    return track.result(study, "cma-es", objective, start, seed, generations, restarts - 1)
+
+
+def random_search(
+    study: Study,
+    *,
+    budget: int = 2000,
+    seed: int | None = None,
+    objective: str = "combined",
+    batch: int = 250,
+    prediction: dict | None = None,
+    progress: Callable | None = None,
+) -> Falsification:
+    """The same question by i.i.d. sampling: the sweep's own trials, in batches.
+
+    With ``seed`` the study's seed, trial i is the trial i that ``robustvt
+    sweep`` of the study (without axes) would simulate. Parameters as
+    :func:`falsify`; ``batch`` trials per simulate call.
+    """
+    _check_budget(budget)
+    seed = study.seed if seed is None else int(seed)
+    start = time.perf_counter()
+    worlds = _Worlds(study)
+    judge = _Judge(study, objective, prediction)
+    track = _Tracker(worlds, judge, int(budget), progress)
+    key, first = draw_key({}), 0
+    while not track.done:
+        count = min(batch, budget - track.spent)
+        samples, speed, turn = _draw_trials(study, key, first, count, seed)
+        track.evaluate(samples, speed, turn)
+        first += count
+    return track.result(study, "random", objective, start, seed)
+
+
+# --- counterexamples -------------------------------------------------------------
+
+
+def _toml(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    if isinstance(value, float | np.floating):
+        if not math.isfinite(value):
+            raise ValueError(f"counterexample: a value is not finite ({value})")
+        return repr(float(value))
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{k} = {_toml(v)}" for k, v in value.items()) + " }"
+    raise TypeError(f"no TOML for {type(value).__name__}")
+
+
+def counterexample_text(study: Study, result: Falsification) -> str:
+    """The study file that replays ``result``'s world (a failure or a nearest miss)."""
+    if not result.world:
+        raise ValueError("counterexample: the search simulated no world")
+    w, data = result.world, study.model_dump(mode="json")
+    what = f"a {result.failure} failure" if result.found else "the nearest miss (no failure)"
+    head = [
+        f"# robustvt falsify: {what} of study {study.name!r}, found by {result.method}",
+        f"# (objective {result.objective}, seed {result.seed}, after {result.simulations}"
+        f" simulations; robustness {result.robustness:.6g}).",
+        "# True parameters as zero-width boxes, the initial state as a region of one point;",
+        "# `robustvt sweep THIS --trials 1` simulates exactly this world.",
+        f"name = {_toml(study.name + '_counterexample')}",
+        f"description = {_toml(f'{what} of {study.name}')}",
+        f"seed = {study.seed}",
+        "",
+    ]
+    sections = {"nominal": data["nominal"], "gains": {"alpha": list(study.gains.values())}}
+    quantities = {}
+    for key, values in w["errors"].items():
+        name, kind = key.split(".")
+        values = [float(v) for v in values]
+        interval = [values[0], values[0]] if len(values) == 1 else [[v, v] for v in values]
+        quantities.setdefault(name, {})[kind] = interval
+    sections["uncertainty"] = {"scale": 1.0, **quantities}
+    X, phi, theta = w["X"], w["phi"], w["theta"]
+    sections["region"] = {
+        "x_i": [X[0], X[0]],
+        "y_i": [X[1], X[1]],
+        "d_x": [X[2], X[2]],
+        "phi": [phi, phi],
+        "theta": [theta, theta],
+    }
+    target = dict(data["target"])
+    if target["motion"] == "circle":
+        target |= {"speed": w["speed"], "turn_rate": w["turn_rate"]}
+    sections["target"] = target
+    sections["quantizer"] = {k: v for k, v in data["quantizer"].items() if v is not None}
+    sections["simulation"] = data["simulation"]
+    sections["sweep"] = {
+        "trials": 1,
+        "chunk": 1,
+        "quantization_band": study.sweep.quantization_band,
+        "analysis_samples": study.sweep.analysis_samples,
+        "record_every": study.sweep.record_every,
+        "ultimate_bound": 0.0 if result.bound is None else float(result.bound),
+    }
+    lines = list(head)
+    for section, values in sections.items():
+        lines.append(f"[{section}]")
+        lines += [f"{k} = {_toml(v)}" for k, v in values.items()]
+        lines.append("")
+    text = "\n".join(lines)
+    load_study(text)  # what is written must load
+    return text
+
+
+def replay(path_or_text, *, record=True):
+    """Simulate a counterexample study's one world as its sweep would (trial 0).
+
+    Returns ``(result, kind)``: the SimulationResult and the failure kind
+    (None for a success) by the sweep's test.
+    """
+    study = load_study(path_or_text)
+    samples, speed, turn = _draw_trials(study, draw_key({}), 0, 1, study.seed)
+    result = simulate_worlds(
+        study, samples, speed, turn, seeds=_noise_seeds(study, 1), record=record
+    )
+    bound = study.sweep.ultimate_bound
+    bound = bound if bound is not None else _prediction(study)["ultimate_bound"]
+    allowed = allowed_band(study, bound)
+    o = result.outcomes
+    kind = failure_kind(o.lost, o.converged, o.band, o.singular_stops, allowed, bound)[0]
+    return result, kind
+
+
+def write_counterexample(study: Study, result: Falsification, out) -> Falsification:
+    """Write ``counterexample.toml`` and its trajectory plot ``counterexample.png`` in ``out``.
+
+    Without a failure, the nearest miss goes to ``nearest_miss.toml`` and
+    ``.png``. Returns the result with ``counterexample`` set to the study
+    file's path (a failure only).
+    """
+    from dataclasses import replace
+
+    from .plots import plot_counterexample, save
+
+    out = Path(out)
+    text = counterexample_text(study, result)
+    stem = "counterexample" if result.found else "nearest_miss"
+    path = out / f"{stem}.toml"
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+    sim, kind = replay(text)
+    title = (
+        f"{study.name}: {result.failure or 'nearest miss'} "
+        f"({result.method}, {result.simulations} simulations)"
+    )
+    save(plot_counterexample(sim, title, result.allowed_band, kind), out / f"{stem}.png")
+    return replace(result, counterexample=str(path)) if result.found else result
+
+
+def write_bracket_counterexample(study: Study, result: Bracket, out) -> str | None:
+    """Write the counterexample at the bracket's least severe broken scale; its path or None."""
+    if result.counterexample is None:
+        return None
+    cstudy = cell_study(study, {result.axis: result.broken[1]})[0]
+    found = _falsification(result.counterexample)
+    return write_counterexample(cstudy, found, out).counterexample
+
+
+# --- the bracket -------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Bracket:
+    """What is proved, certified, not broken and broken along one axis.
+
+    Scales are the axis's factor on the study (``uncertainty_scale``
+    multiplies every half-width; ``gain_scale`` the gains); ``severe_up``
+    says whether a larger scale is the harder case. Each boundary is a pair
+    (the most severe scale that passed, the least severe that did not) of
+    the scales tried; None where no scale tried passed (or failed).
+
+    Attributes
+    ----------
+    axis : str
+    severe_up : bool
+    low, high : float
+        The range searched.
+    budget : int
+        Simulations of each falsification.
+    broken : tuple
+        (most severe scale not broken, least severe scale broken).
+    certified : tuple
+        (most severe scale certified, least severe not), by the sampled
+        analysis: a statement with the study's confidence, not a proof.
+    proved : dict or None
+        Per condition ('theorem1', 'decay'): (most severe proved, least severe
+        not); None when no prover was given ("not computed").
+    trials : list of dict
+        Every scale tried: what falsify, the analysis and the prover said.
+    findings : list of str
+    counterexample : dict or None
+        The falsification at the least severe broken scale.
+    """
+
+    axis: str
+    severe_up: bool
+    low: float
+    high: float
+    budget: int
+    broken: tuple
+    certified: tuple
+    proved: dict | None
+    trials: list = field(repr=False)
+    findings: list
+    counterexample: dict | None = field(default=None, repr=False)
+
+    def to_dict(self) -> dict:
+        """JSON-ready."""
+        return asdict(self)
+
+
+def check_axis(study: Study, axis: str) -> None:
+    """Raise ValueError (one line) unless the study can be moved along ``axis``."""
+    if axis not in AXES:
+        raise ValueError(f"axis: expected one of {', '.join(AXES)}, got {axis!r}")
+    if axis == "uncertainty_scale" and not study.uncertainty.quantities():
+        raise ValueError(f"axis: {study.name} has no [uncertainty] for uncertainty_scale to scale")
+
+
+def _boundary(passes, low, high, steps, severe_up):
+    """Bisect [low, high] for where ``passes(scale)`` turns False, toward the severe end.
+
+    Returns (most severe passing scale tried, least severe failing one). A
+    geometric midpoint where both ends are positive, else the arithmetic.
+    """
+    mild, severe = (low, high) if severe_up else (high, low)
+    if passes(severe):
+        return severe, None
+    if not passes(mild):
+        return None, mild
+    good, bad = mild, severe
+    for _ in range(steps):
+        mid = math.sqrt(good * bad) if good > 0 and bad > 0 else 0.5 * (good + bad)
+        if passes(mid):
+            good = mid
+        else:
+            bad = mid
+    return good, bad
+
+
+def _on_grid(passes, grid, severe_up):
+    """Every scale of ``grid`` tried: (most severe passing, least severe failing).
+
+    The pair brackets the boundary when the claim is monotone on the grid.
+    """
+    good = [g for g in grid if passes(g)]
+    bad = [g for g in grid if g not in good]
+    pick_good, pick_bad = (max, min) if severe_up else (min, max)
+    return (pick_good(good) if good else None, pick_bad(bad) if bad else None)
+
+
+def _more_severe(a, b, severe_up):
+    """a is at least as severe as b."""
+    return a >= b if severe_up else a <= b
+
+
+def bracket(
+    study: Study,
+    *,
+    axis: str | None = None,
+    low: float | None = None,
+    high: float | None = None,
+    steps: int = 4,
+    budget: int = 400,
+    seed: int | None = None,
+    objective: str = "combined",
+    prove: Callable | None = None,
+    grid=None,
+    predictions: dict | None = None,
+    progress: Callable | None = None,
+) -> Bracket:
+    """The bracket along ``axis``: proved, certified with confidence, not broken, broken.
+
+    Parameters
+    ----------
+    study : Study
+    axis : {'uncertainty_scale', 'gain_scale'}, optional
+        Default: gain scale for a moving target, uncertainty scale otherwise.
+    low, high : float, optional
+        The range of scales; default [0.25, 4] (uncertainty) and [0.25, 8] (gains).
+    steps : int
+        Bisection steps after the two ends, per boundary. Default 4.
+    budget : int
+        Simulations of each falsification. Default 400.
+    seed : int, optional
+        Falsification seed (the same at every scale); default the study's.
+    objective : str
+        Falsification objective.
+    prove : callable, optional
+        ``prove(study) -> {'theorem1': status, 'decay': status}``, status one
+        of 'proved', 'refuted', 'undecided'; without it nothing is proved
+        ("not computed").
+    grid : sequence of float, optional
+        Scales to try, all of them, instead of the bisection (``robustvt run``
+        uses its sweep's: their analyses are made already).
+    predictions : dict, optional
+        Scale -> the analysis at that scale, if made already (a dict with
+        ``ultimate_bound`` and ``verdict['holds']``, and ``C_M``, ``margin``).
+    progress : callable, optional
+        Called with a line of text before each evaluation.
+    """
+    axis = axis or ("gain_scale" if study.target.motion == "circle" else "uncertainty_scale")
+    check_axis(study, axis)
+    severe_up = AXES[axis]
+    default = (0.25, 4.0) if axis == "uncertainty_scale" else (0.25, 8.0)
+    if grid is not None:
+        grid = sorted(float(g) for g in grid)
+        if not grid:
+            raise ValueError("grid: no scale to try")
+        low, high = grid[0], grid[-1]
+    low = default[0] if low is None else float(low)
+    high = default[1] if high is None else float(high)
+    if not (math.isfinite(low) and math.isfinite(high)) or not 0 <= low <= high:
+        raise ValueError(f"range: expected 0 <= low < high, got [{low}, {high}]")
+    if axis == "gain_scale" and low <= 0:
+        raise ValueError(f"range: a gain scale must be > 0, got low = {low}")
+    if not isinstance(steps, int) or steps < 0:
+        raise ValueError(f"steps: must be an integer >= 0, got {steps!r}")
+    _check_budget(budget)
+    say = progress or (lambda text: None)
+    trials: dict[float, dict] = {}
+
+    def entry(scale):
+        return trials.setdefault(scale, {"scale": scale})
+
+    def at(scale):
+        return cell_study(study, {axis: scale})[0]
+
+    known = dict(predictions or {})
+
+    def predicted(scale):
+        if scale not in known:
+            say(f"analysis at {axis} {scale:.4g}")
+            known[scale] = _prediction(at(scale))
+        return known[scale]
+
+    def not_broken(scale):
+        e = entry(scale)
+        if "falsify" not in e:
+            say(f"falsify at {axis} {scale:.4g}")
+            cs = at(scale)
+            pred = predicted(scale) if cs.sweep.ultimate_bound is None else None
+            r = falsify(cs, budget=budget, seed=seed, objective=objective, prediction=pred)
+            e["falsify"] = r.to_dict()
+        return not e["falsify"]["found"]
+
+    def certified(scale):
+        e = entry(scale)
+        if "certified" not in e:
+            report = predicted(scale)
+            e["certified"] = bool(report["verdict"]["holds"])
+            e["C_M"], e["margin"] = report["C_M"], report["margin"]
+        return e["certified"]
+
+    def proved(condition):
+        def test(scale):
+            e = entry(scale)
+            if "proved" not in e:
+                say(f"proof at {axis} {scale:.4g}")
+                e["proved"] = dict(prove(at(scale)))
+            return e["proved"].get(condition) == "proved"
+
+        return test
+
+    def walk(passes):
+        if grid is None:
+            return _boundary(passes, low, high, steps, severe_up)
+        return _on_grid(passes, grid, severe_up)
+
+    broken = walk(not_broken)
+    cert = walk(certified)
+    proofs = None
+    if prove is not None:
+        proofs = {c: walk(proved(c)) for c in ("theorem1", "decay")}
+    first_broken = broken[1]
+    findings = []
+    if first_broken is not None:
+        for e in trials.values():
+            if e.get("falsify", {}).get("found") and e.get("certified"):
+                findings.append(
+                    f"Finding: at {axis} {e['scale']:.4g} the sampled analysis certifies "
+                    f"Theorem 1's condition, yet falsify found a {e['falsify']['failure']} "
+                    "failure: the certificate is about the continuous-time model on the "
+                    "region, the counterexample about the sampled, quantized loop."
+                )
+            for condition, status in (e.get("proved") or {}).items():
+                if status == "proved" and e.get("falsify", {}).get("found"):
+                    findings.append(
+                        f"Finding: at {axis} {e['scale']:.4g} the {condition} condition is "
+                        f"PROVED, yet falsify broke the loop ({e['falsify']['failure']}): the "
+                        "proof's model (continuous time, unquantized) is not the loop simulated."
+                    )
+        if proofs:
+            for condition, (good, _) in proofs.items():
+                if good is not None and _more_severe(good, first_broken, severe_up):
+                    findings.append(
+                        f"Finding: {condition} is proved up to {axis} {good:.4g}, beyond the "
+                        f"least severe broken scale {first_broken:.4g}."
+                    )
+    counter = trials[first_broken]["falsify"] if first_broken is not None else None
+    return Bracket(
+        axis=axis,
+        severe_up=severe_up,
+        low=low,
+        high=high,
+        budget=int(budget),
+        broken=broken,
+        certified=cert,
+        proved=proofs,
+        trials=sorted(trials.values(), key=lambda e: e["scale"]),
+        findings=list(dict.fromkeys(findings)),
+        counterexample=counter,
+    )
+
+
+def _falsification(data: dict) -> Falsification:
+    """A Falsification back from its dict."""
+    data = dict(data)
+    if data.get("robustness") is None:
+        data["robustness"] = float("nan")
+    return Falsification(**data)
