@@ -57,10 +57,21 @@ def test_report_matches_the_individual_commands(tmp_path):
         "## What is certified",
         "## Designed gains",
         "## What the sweep observed",
+        "## The bracket: proved, certified, not broken, broken",
         "## Where the analysis and the sweep agree and disagree",
     ):
         assert heading in md
     assert report["findings"]
+    # the bracket walks the sweep's scales; its certified column is the sweep's prediction
+    b = report["bracket"]
+    assert [e["scale"] for e in b["trials"]] == [0.5, 2.0] and b["proved"] is None
+    for e in b["trials"]:
+        cell = next(r for r in mine if r["values"]["uncertainty_scale"] == e["scale"])
+        assert e["certified"] == cell["prediction"]["certified"]
+        assert e["falsify"]["budget"] == 200 and e["falsify"]["simulations"] <= 200
+    assert (tmp_path / "run" / "bracket" / "bracket.png").exists()
+    if b["broken"][1] is not None:
+        assert Path(b["counterexample_path"]).exists()
     # a second run into the folder is the same report; another study's run is refused
     robustvt("run", str(study), "--out", str(tmp_path / "run"))
     again = json.loads((tmp_path / "run" / "report.json").read_text())
