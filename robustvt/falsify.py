@@ -251,9 +251,11 @@ class _Judge:
         r_band = (self.allowed - band) / self.scale
         r_band = np.where(o.converged, np.maximum(r_band, 0.0), r_band)
         if edge:
-            X = study.xbar - result.error  # the true image, px; NaN after a loss
-            margin = np.stack([self.half[0] - np.abs(X[..., 0]), self.half[1] - np.abs(X[..., 1])])
-            r_edge = np.nanmin(np.min(margin, axis=0), axis=1) / self.half.min()
+            # the farthest the true image got from the centre, per axis (NaN after a loss)
+            err = result.error
+            far_x = np.nanmax(np.abs(study.xbar[0] - err[:, :, 0]), axis=1)
+            far_y = np.nanmax(np.abs(study.xbar[1] - err[:, :, 1]), axis=1)
+            r_edge = np.minimum(self.half[0] - far_x, self.half[1] - far_y) / self.half.min()
         rob = {"band": r_band, "edge": r_edge if edge else None}.get(self.objective)
         if self.objective == "combined":
             rob = np.minimum(r_band, r_edge)
@@ -388,13 +390,61 @@ class _Tracker:
         )
 
 
+def _reflect(x):
+    """Fold R onto [0, 1] by reflection at its ends: continuous, the identity on [0, 1].
+
+    CMA-ES then runs unbounded (its own bound handling costs more than a
+    generation's decoding) and every point it asks for is a point of the box.
+    """
+    return 1.0 - np.abs(np.mod(x, 2.0) - 1.0)
+
+
+class _Strategy:
+    """One CMA-ES run with IPOP restarts (a fresh start, a doubled population)."""
+
+    def __init__(self, k, popsize, seed, index):
+        self.k, self.popsize, self.seed, self.index = k, popsize, seed, index
+        self.restarts = -1
+        self._start(np.full(k, 0.5))
+
+    def _start(self, x0):
+        import cma
+
+        self.restarts += 1
+        self.rng = np.random.default_rng(
+            child_seed(self.seed, FALSIFY_KEY, self.index, self.restarts)
+        )
+        rng = self.rng
+        self.es = cma.CMAEvolutionStrategy(
+            x0,
+            0.3,
+            {
+                "popsize": self.popsize * 2**self.restarts,
+                "seed": np.nan,
+                "randn": lambda *shape: rng.standard_normal(shape),
+                "verbose": -9,
+                "tolfun": 1e-6,
+            },
+        )
+
+    def ask(self):
+        if self.es.stop():
+            self._start(self.rng.random(self.k))
+        self.X = np.array(self.es.ask())
+        return _reflect(self.X)
+
+    def tell(self, values):
+        self.es.tell(list(self.X), list(values))
+
+
 def falsify(
     study: Study,
     *,
     budget: int = 2000,
     seed: int | None = None,
     objective: str = "combined",
-    popsize: int | None = None,
+    popsize: int = 32,
+    runs: int = 8,
     prediction: dict | None = None,
     progress: Callable | None = None,
 ) -> Falsification:
@@ -411,9 +461,12 @@ def falsify(
         Root of the search's SeedSequence; default the study's seed.
     objective : {'combined', 'band', 'edge'}
         The graded robustness to minimise (module docstring).
-    popsize : int, optional
-        CMA-ES population (one simulate call each); default
-        max(32, 4 + 3 ln k) for k search coordinates, at most ``budget``.
+    popsize : int
+        Population of each CMA-ES run (doubled at each of its restarts). Default 32.
+    runs : int
+        Independent CMA-ES runs stepped together: every generation of all of
+        them is one simulate call (a batch large enough to keep the
+        simulator's speed). Default 8.
     prediction : dict, optional
         The study's analysis (:func:`robustvt.robustness.analyse`) if made
         already; its ``ultimate_bound`` sets the allowed band. Default: made
@@ -427,56 +480,38 @@ def falsify(
         Stops at the first failure (the generation it is in is finished, but
         only simulations until it count).
     """
-    import cma
-
     _check_budget(budget)
+    for name, value in (("popsize", popsize), ("runs", runs)):
+        if not isinstance(value, int) or value < (2 if name == "popsize" else 1):
+            raise ValueError(f"{name}: must be an integer >= {2 if name == 'popsize' else 1}")
     seed = study.seed if seed is None else int(seed)
     start = time.perf_counter()
     worlds = _Worlds(study)
     judge = _Judge(study, objective, prediction)
     track = _Tracker(worlds, judge, int(budget), progress)
     k = max(worlds.dim, 2)  # CMA-ES wants 2 coordinates; a padded one changes nothing
-    base = popsize or max(32, int(4 + 3 * math.log(k)))
-    if base < 2:
-        raise ValueError(f"popsize: must be >= 2, got {base}")
-    generations = restarts = 0
-    x0 = np.full(k, 0.5)
-    pop = base
+    strategies = [_Strategy(k, popsize, seed, i) for i in range(runs)]
+    generations = stalled = 0
     while not track.done:
-        rng = np.random.default_rng(child_seed(seed, FALSIFY_KEY, restarts))
-        es = cma.CMAEvolutionStrategy(
-            x0,
-            0.3,
-            {
-                "bounds": [0.0, 1.0],
-                "popsize": min(pop, max(2, budget)),
-                "seed": np.nan,
-                "randn": lambda *shape, rng=rng: rng.standard_normal(shape),
-                "verbose": -9,
-                "tolfun": 1e-6,
-            },
-        )
-        stalled = 0
-        while not track.done and not es.stop():
-            Z = np.clip(np.array(es.ask()), 0.0, 1.0)
-            samples, speed, turn = worlds.decode(Z[:, : worlds.dim])
-            rob = track.evaluate(samples, speed, turn, Z[:, : worlds.dim])
-            generations += 1
-            if track.done:
-                break
-            if np.all(np.isinf(rob)):
-                stalled += 1
-                if stalled >= 20:
-                    raise ValueError("region: no valid state found near the search's points")
-            # invalid points (outside the image, singular) rank last, finitely
-            finite = rob[np.isfinite(rob)]
-            worst = float(finite.max()) + 1.0 if finite.size else 10.0
-            es.tell(list(Z), np.where(np.isfinite(rob), rob, worst).tolist())
-        # a restart (IPOP): a fresh start point, a doubled population
-        restarts += 1
-        x0 = rng.random(k)
-        pop *= 2
-    return track.result(study, "cma-es", objective, start, seed, generations, restarts - 1)
+        asked = [s.ask() for s in strategies]
+        Z = np.concatenate(asked)[:, : worlds.dim]
+        samples, speed, turn = worlds.decode(Z)
+        rob = track.evaluate(samples, speed, turn, Z)
+        generations += 1
+        if track.done:
+            break
+        stalled = stalled + 1 if np.all(np.isinf(rob)) else 0
+        if stalled >= 20:
+            raise ValueError("region: no valid state found near the search's points")
+        # invalid points (outside the image, singular) rank last, finitely
+        finite = rob[np.isfinite(rob)]
+        rob = np.where(np.isfinite(rob), rob, float(finite.max()) + 1.0 if finite.size else 10.0)
+        first = 0
+        for s, points in zip(strategies, asked, strict=True):
+            s.tell(rob[first : first + len(points)])
+            first += len(points)
+    restarts = sum(s.restarts for s in strategies)
+    return track.result(study, "cma-es", objective, start, seed, generations, restarts)
 
 
 def random_search(
