@@ -34,6 +34,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from robustvt import plots
+from robustvt.falsify import bracket, counterexample_text, falsify, random_search, replay
 from robustvt.montecarlo import run_sweep
 from robustvt.parameters import GAIN_SETS
 from robustvt.robustness import analyse
@@ -149,6 +150,58 @@ print("largest scale where every trial succeeded (law 17):", max(converging, def
 # The bound is conservative: trials keep converging far past the certified
 # range. Without law (17) they stall (the quantization breaks the SNC), whatever
 # the uncertainty.
+
+# %% [markdown]
+# ## Falsification: the bracket, and the worst world found
+#
+# Random trials find the rare failing world by luck; `robustvt falsify`
+# searches the box for it on purpose (CMA-ES over the uncertainty box and the
+# initial states, each generation one batched simulation). The bracket walks
+# the uncertainty scale: the least severe scale broken within the budget,
+# beside the largest certified by the sampled analysis (a statement with
+# confidence, not a proof). Nothing here is proved: the proved column reads
+# "not computed" until a sound-bound prover is given.
+
+# %%
+BUDGET = 200 if QUICK else 2000
+falsify_study = load_study(
+    STUDIES / "paper_static.toml", sweep={"analysis_samples": 2000 if QUICK else 20_000}
+)
+walk = bracket(falsify_study, budget=BUDGET, grid=[0.5, 1.0, 2.0, 4.0] if QUICK else None, steps=4)
+plots.plot_bracket(walk.to_dict(), "paper_static: bracket along the uncertainty scale")
+print("not broken / broken:", walk.broken)
+print("certified / not certified:", walk.certified)
+for finding in walk.findings:
+    print(finding)
+
+# %% [markdown]
+# At the least severe broken scale, the worst world CMA-ES found against the
+# worst of as many random trials (the sweep's own draws): each is replayed
+# from the study file a counterexample is written as.
+
+# %%
+scale = walk.broken[1] or 4.0
+at_scale = load_study(
+    STUDIES / "paper_static.toml",
+    uncertainty={"scale": scale * falsify_study.uncertainty.scale},
+    sweep={"analysis_samples": 2000 if QUICK else 20_000},
+)
+searched = falsify(at_scale, budget=BUDGET)
+sampled = random_search(at_scale, budget=BUDGET)
+for name, r in (("CMA-ES", searched), ("random", sampled)):
+    print(
+        f"{name}: found {r.found} ({r.failure}) after {r.simulations} simulations, "
+        f"robustness {r.robustness:.3g}"
+    )
+worst_searched, kind = replay(counterexample_text(at_scale, searched))
+worst_sampled, _ = replay(counterexample_text(at_scale, sampled))
+plots.plot_counterexample(
+    worst_searched,
+    f"paper_static at scale {scale:.3g}: worst world found by CMA-ES (grey: worst random trial)",
+    searched.allowed_band,
+    kind,
+    baseline=worst_sampled,
+)
 #
 # ## Sampled against refined C_M
 #
