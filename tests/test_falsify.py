@@ -221,3 +221,17 @@ def test_an_axis_the_study_lacks_and_an_empty_box_exit_2(tmp_path, capsys):
     assert main(["falsify", str(empty), "--budget", "10", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert "region" in err and "\n" not in err
+
+
+def test_a_moving_target_counterexample_replays_its_speed_and_band():
+    study = load_study(
+        "studies/paper_circle.toml",
+        target={"speed": [8.0, 12.0]},
+        sweep={"analysis_samples": 2000},
+    )
+    result = falsify(study, budget=200)
+    assert result.found
+    assert 8.0 <= result.world["speed"] <= 12.0 and result.world["turn_rate"] == 0.1
+    sim, kind = replay(counterexample_text(study, result))
+    assert kind == result.failure
+    assert sim.outcomes.band[0].tolist() == result.outcome["band"]
