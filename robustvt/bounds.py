@@ -433,20 +433,16 @@ class Problem:
             else:
                 constv[_S[slot]] = a
 
-        u = study.uncertainty
-        for name, bound in u.quantities().items():
-            width = {"velocity": 3, "dA": 2, "dB": 9, "dC": 3}.get(name, 1)
-            for rel_or_abs in ("rel", "abs"):
-                half = getattr(bound, rel_or_abs)
-                if half is None or half * u.scale == 0:
-                    continue
-                half *= u.scale
-                for j in range(width):
-                    slot = name if name in ("tilt_bias", "heading_bias") else f"{name}.{rel_or_abs}"
-                    slot = f"{slot}[{j}]" if width > 1 else slot
-                    if name in ("dA", "dC"):
+        for name, kinds in study.uncertainty.intervals().items():
+            for rel_or_abs, (err_lo, err_hi) in kinds.items():
+                for j in range(len(err_lo)):
+                    if name in ("tilt_bias", "heading_bias"):
+                        slot = name
+                    elif name in ("dA", "dC"):
                         slot = f"{name}[{j}]"
-                    add(slot, -half, half)
+                    else:
+                        slot = f"{name}.{rel_or_abs}" + (f"[{j}]" if len(err_lo) > 1 else "")
+                    add(slot, err_lo[j], err_hi[j])  # an interval of zero width: a constant
         region = study.region
         box_lo, box_hi = space._box()
         xbar = np.asarray(space.xbar, dtype=float)

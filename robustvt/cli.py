@@ -451,6 +451,8 @@ def falsify(
         fal.check_axis(spec, bracket)
     out = out or DEFAULT_OUT / "falsify" / spec.name
     if bracket is not None:
+        from .robustness import prover
+
         with _progress("bracket") as bar:
             result = fal.bracket(
                 spec,
@@ -462,6 +464,7 @@ def falsify(
                 seed=seed,
                 objective=objective,
                 progress=bar.set_description_str,
+                prove=prover(evaluations=max(500, spec.analysis.prove_boxes // 10)),
             )
         report = result.to_dict() | {
             "counterexample_path": fal.write_bracket_counterexample(spec, result, out),

@@ -121,6 +121,10 @@ def run_study(
     sweep = run_sweep(swept, out / "sweep", resume=True)
 
     say("bracket")
+    if prove is None and study.analysis.prove_boxes > 0:
+        from .robustness import prover
+
+        prove = prover(evaluations=max(500, study.analysis.prove_boxes // 10))
     bracket = run_bracket(study, sweep, own, out / "bracket", bracket_budget, prove)
 
     report = {

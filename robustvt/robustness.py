@@ -1010,3 +1010,19 @@ def plant_deficit(case: dict, alpha, space: Space) -> dict:
         "model_delta": state["delta"],
         "method": "central finite differences of the 3-D projection (h = 1e-5 s)",
     }
+
+
+def prover(*, samples: int = 5000, evaluations: int = 2000):
+    """A ``prove(study) -> {'theorem1': status, 'decay': status}`` for brackets.
+
+    Each call analyses the study (``samples`` i.i.d. samples and the search)
+    and proves its bounds with at most ``evaluations`` boxes per supremum: a
+    budget, so the statuses are the same on every machine.
+    """
+
+    def prove(study) -> dict:
+        report, _ = analyse(study, samples=samples, prove=True, evaluations=evaluations)
+        v = report["verdict"]
+        return {"theorem1": v["status"], "decay": v["decay_status"]}
+
+    return prove
