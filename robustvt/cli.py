@@ -335,7 +335,7 @@ def gains(
     )
     if "pareto" in report:
         for name, row in report["pareto"]["paper"].items():
-            typer.echo(f"  {name}: guaranteed decay rate {row['eta']:.4g} 1/s on the samples")
+            typer.echo(f"  {name}: decay rate {row['eta']:.4g} 1/s met on the design samples")
     if out is not None:
         typer.echo(f"written: {out / 'gains.json'}")
 

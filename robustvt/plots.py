@@ -153,7 +153,7 @@ def plot_ratio_distribution(values, report):
 
 
 def plot_pareto(front, title):
-    """Gain size against guaranteed decay rate (and ultimate bound), paper gains marked."""
+    """Gain size against the decay rate met on the design samples, paper gains marked."""
     rows = front["front"]
     bounded = any(r["ultimate_bound"] is not None for r in rows)
     fig, axes = plt.subplots(1, 2 if bounded else 1, figsize=(11 if bounded else 6, 4.2))
@@ -165,7 +165,7 @@ def plot_pareto(front, title):
         axes[0].plot(row["sum"], row["eta"], marker, ms=9, label=f"{name} (Table I)")
     axes[0].axhline(0.0, color="0.6", lw=0.5)
     axes[0].set_xlabel(r"gain size $\alpha_1 + \alpha_2 + \alpha_3$ (1/s)")
-    axes[0].set_ylabel(r"guaranteed decay rate $\eta$ (1/s)")
+    axes[0].set_ylabel(r"decay rate $\eta$ met on the design samples (1/s)")
     axes[0].legend(fontsize="small")
     axes[0].set_title(title)
     if bounded:

@@ -346,8 +346,13 @@ def render_markdown(report: dict, study: Study) -> str:
             f"- Objective {g['objective']}, form {g.get('form', 'n/a')}, condition "
             f"{g.get('condition', 'theorem1')}: gains **{_gains(designed)}** against the study's "
             f"{_gains(own)} and Table I's large set (0.3125, 0.75, 0.25).",
-            f"- Guaranteed decay rate eta = {_fmt(g.get('eta'))} 1/s on the design samples "
-            f"and the points the worst-case search added ({g.get('adversarial_added', 0)}).",
+            f"- Decay rate eta = {_fmt(g.get('eta'))} 1/s met on the design samples "
+            f"and the points the worst-case search added ({g.get('adversarial_added', 0)})"
+            + (
+                "."
+                if g.get("search_converged", True)
+                else ": the search still found violating points when its rounds ran out."
+            ),
             f"- Certificate: {g['certificate']['statement']}.",
             f"- Independent check with a fresh seed ({check['seed']}): C_M = "
             f"{_fmt(check['C_M'])}, margin alpha_min / C_M = {_fmt(check['margin'], 3)}: "

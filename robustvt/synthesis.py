@@ -200,6 +200,12 @@ class Generation:
     index: np.ndarray  # the final working set
     rounds: int
     solve_time: float
+    violated: int = 0  # samples the solution still violates (> 0: stopped at max_rounds)
+
+    @property
+    def converged(self) -> bool:
+        """Whether the solution meets every sample (not stopped by ``max_rounds``)."""
+        return self.violated == 0
 
 
 def generate(
@@ -257,7 +263,7 @@ def generate(
             return Generation(sol, index, rounds, total)
         worst = np.flatnonzero(violated)[np.argsort(slack[violated])][:add]
         index = np.union1d(index, worst)
-    return Generation(sol, index, rounds, total)
+    return Generation(sol, index, rounds, total, violated=int(violated.sum()))
 
 
 @dataclass
@@ -365,6 +371,7 @@ def design(
 
     rounds, adversarial, solve_time, index = 0, 0, 0.0, None
     starts = max(study.analysis.starts, 1)
+    search_converged = False
     for search_round in range(10):
         gen = generate(data, index=index, **kwargs)
         rounds, solve_time, index = rounds + gen.rounds, solve_time + gen.solve_time, gen.index
@@ -376,6 +383,7 @@ def design(
         found = worst_decay(space, top, alpha, form, condition, child_seed(seed, 3, search_round))
         new = found.take(found.decay(form, alpha, condition) - eta < -TOL)
         if len(new) == 0:
+            search_converged = True
             break
         adversarial += len(new)
         index = np.concatenate([index, len(data) + np.arange(len(new))])
@@ -401,14 +409,27 @@ def design(
         "C_N": C_N,
         "ultimate_bound": bound,
         "bound_inside_region": None if radius is None else bool(bound < radius),
-        "status": gen.solution.status,
+        "status": gen.solution.status
+        + ("" if gen.converged else f"; stopped at max_rounds, {gen.violated} samples violated"),
+        "generation_converged": gen.converged,
+        "violated_at_stop": gen.violated,
+        # the search's last points are met only if the loop ended by finding none
+        "search_converged": search_converged,
         "solver": "CLARABEL",
         "solve_time_s": solve_time,
         "rounds": rounds,
         "working_set": len(index),
         "samples": cfg.samples,
         "adversarial_added": adversarial,
-        "certificate": _certificate(cfg.samples, 4, cfg.beta, form, condition),
+        "certificate": _certificate(
+            cfg.samples,
+            decision_variables(objective, condition),
+            cfg.beta,
+            form,
+            condition,
+            met=gen.converged,
+            adversarial=adversarial,
+        ),
     }
     report["check"] = check(study, alpha, form, condition, seed=seed + 1)
     report["paper_gains"] = {
@@ -418,19 +439,39 @@ def design(
     return DesignResult(report, data, index)
 
 
-def _certificate(n, d, beta, form, condition):
+def decision_variables(objective: str, condition: str) -> int:
+    """The program's free decision variables: the gains (3), the epigraph variable
+    alpha_min of the Theorem 1 condition, and eta where it is optimised (not fixed)."""
+    return 3 + (condition == "theorem1") + (objective in ("max-decay", "min-bound"))
+
+
+def _certificate(n, d, beta, form, condition, *, met=True, adversarial=0):
+    """The scenario bound (Campi and Garatti) of a design on n i.i.d. samples: probabilistic."""
     eps = scenario_eps(n, d, beta)
     what = {"decay": "decay condition", "theorem1": "Theorem 1 condition"}[condition]
+    if not met:
+        statement = (
+            f"none: constraint generation stopped at max_rounds with samples still violated, "
+            f"so the design does not meet its own {n} samples"
+        )
+    else:
+        statement = (
+            f"probabilistic: with confidence 1 - {beta:g}, a fresh sample violates the "
+            f"design's {what} ({form}) with probability at most {eps:.3g} (scenario bound, "
+            f"{d} decision variables, {n} i.i.d. samples)"
+        )
+        if adversarial:
+            statement += (
+                f"; the {adversarial} points the worst-case search added are not i.i.d. and the "
+                "bound does not cover them: it is stated for the i.i.d. samples' constraints"
+            )
     return {
-        "eps": eps,
+        "eps": eps if met else None,
         "beta": beta,
         "decision_variables": d,
         "samples": n,
-        "statement": (
-            f"with confidence 1 - {beta:g}, a fresh sample violates the design's {what} "
-            f"({form}) with probability at most {eps:.3g} (scenario bound, {d} decision "
-            f"variables, {n} i.i.d. samples)"
-        ),
+        "kind": "probabilistic",
+        "statement": statement,
     }
 
 
@@ -582,7 +623,7 @@ def pareto_of(study: Study, result: DesignResult) -> dict | None:
 
 
 def pareto(data: DesignData, *, form, condition, lower, upper, points=12, norm="sum") -> dict:
-    """Gain size against the guaranteed decay rate, on the design samples.
+    """Gain size against the decay rate met on the design samples.
 
     min-gain at decay rates from 0 to the largest reachable under the bounds;
     the problem of a working set is declared once and re-solved with its eta
@@ -597,6 +638,7 @@ def pareto(data: DesignData, *, form, condition, lower, upper, points=12, norm="
     rows, index = [], top.index
     for eta in np.linspace(0.0, max(eta_max, 0.0), points):
         problem, alpha, eta_var, params = declare(data, index, objective="min-gain", **common)
+        met = False
         for _ in range(20):  # re-solve with the Parameter, grow the working set if needed
             params["eta"].value = eta
             sol = _solve(problem, alpha, eta_var)
@@ -604,10 +646,11 @@ def pareto(data: DesignData, *, form, condition, lower, upper, points=12, norm="
                 break
             slack = data.decay(form, sol.alpha, condition) - eta
             if slack.min() >= -TOL:
+                met = True
                 break
             index = np.union1d(index, np.argsort(slack)[:64])
             problem, alpha, eta_var, params = declare(data, index, objective="min-gain", **common)
-        if sol.alpha is None:
+        if not met:  # no solution, or one that still violates samples at the cap: no row
             continue
         rows.append(_front_row(data, sol.alpha, eta))
     paper = {

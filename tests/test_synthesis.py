@@ -161,3 +161,40 @@ def test_pareto_front_is_monotone_and_places_the_paper_gains():
     assert set(front["paper"]) == {"paper_small", "paper_large"}
     for row in front["front"]:
         assert data.decay("lp", row["gains"], "theorem1").min() >= row["eta"] - 1e-6
+
+
+@pytest.mark.parametrize(
+    ("objective", "condition"),
+    itertools.product(("min-gain", "max-decay"), ("decay", "theorem1")),
+)
+def test_scenario_counts_the_programs_free_decision_variables(objective, condition):
+    """The count against cvxpy's own variables: min-gain pins eta by an equality."""
+    from robustvt.synthesis import decision_variables, declare
+
+    data = small_data(50)
+    problem, *_ = declare(
+        data,
+        np.arange(10),
+        objective=objective,
+        form="lp",
+        lower=[0.01] * 3,
+        upper=[2.0] * 3,
+        condition=condition,
+    )
+    size = sum(v.size for v in problem.variables())
+    assert decision_variables(objective, condition) == size - (objective == "min-gain")
+
+
+def test_generation_stopped_at_max_rounds_says_so():
+    from robustvt.synthesis import _certificate
+
+    data = small_data(400)
+    common = dict(objective="min-gain", form="lp", lower=[0.01] * 3, upper=[2.0] * 3, eta=0.02)
+    full = generate(data, **common, working_set=4, add=4, max_rounds=100)
+    assert full.converged and full.rounds > 1
+    capped = generate(data, **common, working_set=4, add=4, max_rounds=1)
+    assert not capped.converged and capped.violated > 0
+    slack = data.decay("lp", capped.solution.alpha, "decay") - 0.02
+    assert capped.violated == int((slack < -1e-7).sum())
+    cert = _certificate(400, 3, 1e-6, "lp", "decay", met=capped.converged)
+    assert cert["eps"] is None and cert["statement"].startswith("none")
