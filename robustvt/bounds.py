@@ -613,6 +613,49 @@ class Problem:
             V=V,
         )
 
+    def cube(self, z, faces) -> np.ndarray:
+        """The points z (n, d) on their faces as points of the study's unit cube
+        (:meth:`Space.decode` maps them back), for the worst-case searches."""
+        from scipy.stats import truncnorm
+
+        samples = self.samples(z, faces)
+        z = np.atleast_2d(z)
+        slot = np.tile(self.constv, (len(z), 1))
+        used = self.coord >= 0
+        slot[:, used] = z[:, self.coord[used]]
+        u = np.full((len(z), self.space.dim), 0.5)
+        for sl, spec in self.space._decoders:
+            kind = spec[0]
+            if kind == "ball":
+                y = (np.asarray(self.space.xbar) - samples.X) / spec[1]
+                inf = np.abs(y).max(axis=1, keepdims=True)
+                two = np.sqrt((y * y).sum(axis=1, keepdims=True))
+                u[:, sl] = 0.5 * (y * two / np.maximum(inf, 1e-300) + 1)
+            elif kind == "box":
+                lo, hi = spec[2]
+                u[:, sl] = ((samples.X[:, spec[1]] - lo) / (hi - lo))[:, None] if hi > lo else 0.5
+            elif kind == "range":
+                lo, hi = spec[2]
+                u[:, sl] = ((slot[:, _S[spec[1]]] - lo) / (hi - lo))[:, None] if hi > lo else 0.5
+            elif kind != "fixed":
+                name, rel_or_abs, bound, centre, half = spec
+                width = sl.stop - sl.start
+                if name in ("tilt_bias", "heading_bias"):
+                    names = [name]
+                elif name in ("dA", "dC"):
+                    names = [f"{name}[{j}]" for j in range(width)]
+                else:
+                    names = [f"{name}.{rel_or_abs}"] if width == 1 else [
+                        f"{name}.{rel_or_abs}[{j}]" for j in range(width)
+                    ]  # fmt: skip
+                t = (slot[:, [_S[n] for n in names]] - centre) / np.where(half > 0, half, 1.0)
+                if bound.distribution == "uniform":
+                    u[:, sl] = 0.5 * (t + 1)
+                else:
+                    sig = bound.sigma
+                    u[:, sl] = truncnorm.cdf(t, -1 / sig, 1 / sig, scale=sig)
+        return np.clip(u, 0.0, 1.0)
+
     def point(self, z, face) -> dict:
         """The physical values at a point z of the box, by slot name (for reports)."""
         values = {name: float(v) for name, v in zip(self.names, z, strict=True)}
