@@ -7,6 +7,7 @@ the problem, and exit code 2; no traceback.
 from __future__ import annotations
 
 import dataclasses
+import os
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -392,6 +393,9 @@ def version():
 
 def main(argv=None) -> int:
     """Entry point: run the app, turn user errors into one line and exit code 2."""
+    # files only, no windows: the backend is the command line's choice (never the
+    # library's, so that notebooks show their figures); MPLBACKEND still wins
+    os.environ.setdefault("MPLBACKEND", "Agg")
     try:
         code = app(args=argv, prog_name="robustvt", standalone_mode=False)
     except (UserError, ValueError) as exc:

@@ -1,4 +1,4 @@
-"""The notebooks run top to bottom in a fresh kernel, quickly, and their figures are labelled."""
+"""The notebooks run top to bottom in a fresh kernel, quickly, show their figures, labelled."""
 
 import os
 from pathlib import Path
@@ -19,10 +19,25 @@ assert _plt.get_fignums(), "no figure"
 """
 
 
+def _draws(source: str) -> bool:
+    return "plots.plot_" in source or "plt.subplots" in source
+
+
+def _images(cell) -> list:
+    return [
+        o
+        for o in cell.get("outputs", [])
+        if o.get("output_type") in ("display_data", "execute_result")
+        and "image/png" in o.get("data", {})
+    ]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
-def test_notebook_runs_and_labels_its_figures(path, monkeypatch):
+def test_notebook_runs_shows_and_labels_its_figures(path, monkeypatch):
     monkeypatch.setenv("ROBUSTVT_QUICK", "1")
+    # the kernel as Jupyter starts it: no backend forced (CI sets MPLBACKEND=Agg)
+    monkeypatch.delenv("MPLBACKEND", raising=False)
     nb = jupytext.read(path)
     nb.cells.insert(0, nbformat.v4.new_code_cell("%config InlineBackend.close_figures = False"))
     nb.cells.append(nbformat.v4.new_code_cell(CHECK))
@@ -37,6 +52,10 @@ def test_notebook_runs_and_labels_its_figures(path, monkeypatch):
         if o.get("output_type") == "error"
     ]
     assert not errors
+    drawing = [c for c in nb.cells if c.cell_type == "code" and _draws(c.source)]
+    blank = [c.source.splitlines()[0] for c in drawing if not _images(c)]
+    assert drawing, "no cell draws a figure"
+    assert not blank, f"cells that draw and show no image: {blank}"
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
