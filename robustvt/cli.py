@@ -162,7 +162,7 @@ def _progress(label: str):
 
 @app.command()
 def cm(
-    study: Annotated[Path, typer.Argument(help="Study file (TOML).")],
+    study: Annotated[Path, typer.Argument(help="Study file (TOML) or a shipped study's name.")],
     gains: Annotated[str | None, typer.Option(help="A1,A2,A3 or a named set.")] = None,
     samples: Annotated[int | None, typer.Option(help="I.i.d. samples (default: study).")] = None,
     seed: Annotated[int | None, typer.Option(help="Seed (default: study).")] = None,
@@ -214,7 +214,7 @@ def cm(
 
 @app.command()
 def gains(
-    study: Annotated[Path, typer.Argument(help="Study file (TOML).")],
+    study: Annotated[Path, typer.Argument(help="Study file (TOML) or a shipped study's name.")],
     objective: Annotated[
         str | None, typer.Option(help="min-gain, max-decay, min-bound or paper.")
     ] = None,
@@ -288,7 +288,9 @@ def gains(
 
 @app.command()
 def sweep(
-    study: Annotated[Path, typer.Argument(help="Study file (TOML) with a [sweep] section.")],
+    study: Annotated[
+        Path, typer.Argument(help="Study file (TOML) with a [sweep] section, or a shipped name.")
+    ],
     trials: Annotated[int | None, typer.Option(help="Trials per cell (default: study).")] = None,
     chunk: Annotated[int | None, typer.Option(help="Trials per chunk (default: study).")] = None,
     workers: Annotated[int | None, typer.Option(help="Run on a local Dask cluster.")] = None,
@@ -345,18 +347,74 @@ def sweep(
 
 
 def default_study() -> Path:
-    """studies/theorem1.toml: in the working folder, the source tree, or the installed copy."""
-    here = Path(__file__).parent
-    for folder in (Path("studies"), here.parent / "studies", here / "_studies"):
-        if (folder / "theorem1.toml").exists():
-            return folder / "theorem1.toml"
-    raise UserError("study: no study named and studies/theorem1.toml is nowhere to be found")
+    """studies/theorem1.toml of the working folder, else the shipped theorem1."""
+    from .studies import shipped_studies
+
+    local = Path("studies") / "theorem1.toml"
+    if local.exists():
+        return local
+    if "theorem1" in shipped_studies():
+        return shipped_studies()["theorem1"]
+    raise UserError("study: no study named and the shipped theorem1 is nowhere to be found")
+
+
+studies_app = typer.Typer(
+    help="The studies shipped with robustvt: list them; copy one to start your own.",
+    no_args_is_help=False,
+)
+app.add_typer(studies_app, name="studies")
+
+
+@studies_app.callback(invoke_without_command=True)
+def studies(ctx: typer.Context):
+    """List the shipped studies with their descriptions (any command takes their names)."""
+    from .studies import shipped_descriptions
+
+    if ctx.invoked_subcommand is not None:
+        return
+    found = shipped_descriptions()
+    if not found:
+        raise UserError("studies: no shipped studies found in this installation")
+    width = max(map(len, found))
+    for name, description in found.items():
+        typer.echo(f"{name:{width}s}  {description}")
+    typer.echo(
+        "Every command takes these names in place of a file (robustvt cm paper_static); "
+        "robustvt studies copy NAME [DEST] copies one to start your own."
+    )
+
+
+@studies_app.command("copy")
+def studies_copy(
+    name: Annotated[str, typer.Argument(help="A shipped study (robustvt studies lists them).")],
+    dest: Annotated[
+        Path | None, typer.Argument(help="File or folder to copy to; default ./NAME.toml.")
+    ] = None,
+    force: Annotated[bool, typer.Option(help="Replace an existing file.")] = False,
+):
+    """Copy a shipped study to start your own; edit it, then robustvt run DEST."""
+    from .io import atomic_path
+    from .studies import shipped_studies
+
+    shipped = shipped_studies()
+    if name.removesuffix(".toml") not in shipped:
+        raise UserError(f"name: no shipped study {name!r} (known: {', '.join(shipped)})")
+    source = shipped[name.removesuffix(".toml")]
+    dest = Path(f"{source.stem}.toml") if dest is None else dest
+    if dest.is_dir():
+        dest = dest / source.name
+    if dest.exists() and not force:
+        raise UserError(f"dest: {dest} exists; choose another file or add --force")
+    with atomic_path(dest) as tmp:
+        tmp.write_text(source.read_text())
+    typer.echo(f"copied {source.stem} to {dest}; edit it, then: robustvt run {dest}")
 
 
 @app.command()
 def run(
     study: Annotated[
-        Path | None, typer.Argument(help="Study file (TOML); default studies/theorem1.toml.")
+        Path | None,
+        typer.Argument(help="Study file (TOML) or a shipped study's name; default theorem1."),
     ] = None,
     out: Annotated[Path | None, typer.Option(help="Result folder.")] = None,
 ):

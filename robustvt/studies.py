@@ -29,7 +29,7 @@ from pydantic import (
 
 from . import parameters
 
-__all__ = ["Study", "load_study"]
+__all__ = ["Study", "load_study", "shipped_studies", "study_path"]
 
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegativeFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
@@ -468,7 +468,8 @@ def load_study(source, **overrides) -> Study:
     Parameters
     ----------
     source : str or Path
-        A path to a ``.toml`` file, or TOML text.
+        A path to a ``.toml`` file, the name of a shipped study (``"paper_static"``,
+        see :func:`shipped_studies`), or TOML text.
     **overrides
         Sections to replace, as dicts (``gains={'alpha': [...]}``).
 
@@ -477,10 +478,16 @@ def load_study(source, **overrides) -> Study:
     ValueError
         One line naming the file, the field and the problem.
     """
-    path = None if isinstance(source, str) and "\n" in source else Path(source)
+    path = None if isinstance(source, str) and "\n" in source else study_path(source)
     if path is not None:
         try:
             text = path.read_text()
+        except FileNotFoundError:
+            known = ", ".join(shipped_studies())
+            raise ValueError(
+                f"{path}: cannot read (no such file), nor is it a shipped study ({known}; "
+                "`robustvt studies` lists them)"
+            ) from None
         except OSError as exc:
             raise ValueError(f"{path}: cannot read ({exc.strerror})") from None
         name = str(path)
@@ -498,3 +505,40 @@ def load_study(source, **overrides) -> Study:
         raise ValueError(validation_message(exc, name)) from None
     study._text = text
     return study
+
+
+def _shipped_folder() -> Path | None:
+    """robustvt/_studies of an installed wheel, or studies/ of a source tree (editable install)."""
+    here = Path(__file__).parent
+    for folder in (here / "_studies", here.parent / "studies"):
+        if folder.is_dir() and any(folder.glob("*.toml")):
+            return folder
+    return None
+
+
+def shipped_studies() -> dict[str, Path]:
+    """The studies shipped with robustvt, by name (the file's stem), sorted."""
+    folder = _shipped_folder()
+    return {} if folder is None else {p.stem: p for p in sorted(folder.glob("*.toml"))}
+
+
+def shipped_descriptions() -> dict[str, str]:
+    """Each shipped study's ``description`` (empty when it has none)."""
+    return {
+        name: str(tomllib.loads(path.read_text()).get("description", ""))
+        for name, path in shipped_studies().items()
+    }
+
+
+def study_path(source) -> Path:
+    """The file of a study: ``source`` when it exists, else the shipped study of that name.
+
+    A bare name (``paper_static`` or ``paper_static.toml``, no folder) that is
+    no file in the working folder names a shipped study, so every command and
+    ``load_study`` work from any folder.
+    """
+    path = Path(source)
+    if path.exists() or len(path.parts) != 1:
+        return path
+    name = path.stem if path.suffix == ".toml" else path.name
+    return shipped_studies().get(name, path)
