@@ -160,6 +160,28 @@ def _progress(label: str):
     return tqdm(total=0, desc=label, unit="", file=sys.stderr, disable=None, leave=False)
 
 
+def _advise(spec, cm_report, command, *, infeasible=None, settings=None):
+    """What to do next (robustvt.advice), measured; one line on stderr first: it takes a while."""
+    from .advice import advise
+
+    print(f"robustvt {command}: measuring what to do next ...", file=sys.stderr)
+    return advise(spec, cm_report, infeasible=infeasible, design_settings=settings)
+
+
+def _write_advice(spec, advice, out):
+    from .report import write_advice
+
+    write_advice(spec, advice, out)
+
+
+def _echo_advice(advice):
+    if not advice:
+        return
+    typer.echo("what to do next (each change tried and measured, the most helpful first):")
+    for i, text in enumerate(advice["next"], 1):
+        typer.echo(f"  {i}. {text}")
+
+
 @app.command()
 def cm(
     study: Annotated[Path, typer.Argument(help="Study file (TOML) or a shipped study's name.")],
@@ -170,6 +192,13 @@ def cm(
     beta: Annotated[float | None, typer.Option(help="Certificate beta.")] = None,
     json_: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     out: Annotated[Path | None, typer.Option(help="Write cm.json and cm.png here.")] = None,
+    advice: Annotated[
+        bool,
+        typer.Option(
+            "--advice/--no-advice",
+            help="When the gains fail Theorem 1's test, measure what to do next.",
+        ),
+    ] = True,
 ):
     """Robustness constants C_M, C_M^sym and C_N of a study, with certificate and worst case."""
     import json
@@ -191,8 +220,11 @@ def cm(
             progress=bar,
         )
     report["provenance"] = provenance(study_text=spec.text)
+    if advice and not report["verdict"]["holds"] and gains is None:
+        report["advice"] = _advise(spec, report, "cm")
     if out is not None:
         write_cm(report, values, out)
+        _write_advice(spec, report.get("advice"), out)
     if json_:
         typer.echo(json.dumps(report))
         return
@@ -208,6 +240,7 @@ def cm(
     typer.echo(f"  extreme-value estimate {'none' if evt is None else f'{evt:.6g}'} (not a bound)")
     typer.echo(f"  certificate: {report['certificate']['statement']}")
     typer.echo(f"  verdict: {v['statement']}")
+    _echo_advice(report.get("advice"))
     if out is not None:
         typer.echo(f"written: {out / 'cm.json'}, {out / 'cm.png'}")
 
@@ -228,6 +261,12 @@ def gains(
     out: Annotated[
         Path | None, typer.Option(help="Write gains.json, pareto.csv, pareto.png here.")
     ] = None,
+    advice: Annotated[
+        bool,
+        typer.Option(
+            "--advice/--no-advice", help="When no design exists, measure what to do next."
+        ),
+    ] = True,
 ):
     """Design gains by convex optimisation (cvxpy, Clarabel), certified and checked."""
     import json
@@ -250,6 +289,16 @@ def gains(
             )
         except Infeasible as exc:
             print(f"robustvt: infeasible: {exc}", file=sys.stderr)
+            if advice:
+                bar.set_postfix_str("what to do next")
+                settings = dict(objective=objective, form=form, condition=condition)
+                found = _advise(spec, None, "gains", infeasible=str(exc), settings=settings)
+                if json_:
+                    typer.echo(json.dumps({"infeasible": str(exc), "advice": found}))
+                else:
+                    _echo_advice(found)
+                if out is not None:
+                    _write_advice(spec, found, out)
             raise typer.Exit(1) from None
     report = result.report
     front = pareto_of(spec, result) if pareto_front else None
@@ -279,6 +328,12 @@ def gains(
         f"  check (seed {c['seed']}): C_M = {c['C_M']:.5g}, margin alpha_min / C_M = "
         f"{c['margin']:.4g}, alpha_min > C_M: {c['alpha_min_above_C_M']}"
     )
+    if not c["alpha_min_above_C_M"] and report.get("condition") == "decay":
+        typer.echo(
+            "  note: the decay condition does not imply alpha_min > C_M; these gains make V "
+            "decrease on the samples without passing Theorem 1's test (--condition theorem1 "
+            "asks for both)"
+        )
     if "pareto" in report:
         for name, row in report["pareto"]["paper"].items():
             typer.echo(f"  {name}: guaranteed decay rate {row['eta']:.4g} 1/s on the samples")
@@ -440,6 +495,7 @@ def run(
         )
     for finding in report["findings"]:
         typer.echo(f"- {finding}")
+    _echo_advice(report.get("advice"))
     typer.echo(f"report: {out / 'report.html'} (and report.md, report.json)")
 
 

@@ -22,6 +22,7 @@ __all__ = [
     "plot_errors_and_commands",
     "plot_pareto",
     "plot_ratio_distribution",
+    "plot_sensitivity",
     "plot_success_rate",
     "plot_tracking",
     "save",
@@ -307,6 +308,32 @@ def plot_envelopes(trials, summary, dt):
         ax.legend(fontsize="x-small")
     for ax in list(axes.flat)[len(rows) :]:
         ax.set_visible(False)
+    fig.tight_layout()
+    return fig
+
+
+def plot_sensitivity(sensitivity, title):
+    """C_M with each uncertain quantity removed (bars), against alpha_min and C_M with all.
+
+    ``sensitivity`` as :func:`robustvt.advice.sensitivity` returns it.
+    """
+    rows = sensitivity["rows"]
+    names = ["every quantity"] + [f"without {r['quantity']}" for r in rows]
+    values = [sensitivity["C_M_all"]] + [r["C_M"] for r in rows]
+    fig, ax = plt.subplots(figsize=(7, 1.2 + 0.45 * len(names)))
+    colours = ["0.55"] + ["tab:green" if r["passes"] else "tab:blue" for r in rows]
+    ax.barh(names, values, color=colours)
+    ax.invert_yaxis()  # the study as it is on top, then the most helpful removal
+    ax.axvline(
+        sensitivity["alpha_min"],
+        color="tab:red",
+        ls="--",
+        label=rf"$\alpha_{{min}}$ = {sensitivity['alpha_min']:.4g} (pass: C_M below it)",
+    )
+    ax.set_xlabel(f"C_M (1/s), {sensitivity['samples']} samples each")
+    ax.set_ylabel("uncertain quantities (-)")
+    ax.set_title(title, fontsize="medium")
+    ax.legend(fontsize="small", loc="lower right")
     fig.tight_layout()
     return fig
 

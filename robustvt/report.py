@@ -16,13 +16,13 @@ import re
 from pathlib import Path
 
 from .io import atomic_path, provenance, write_json
-from .plots import plot_pareto, plot_ratio_distribution, save
+from .plots import plot_pareto, plot_ratio_distribution, plot_sensitivity, save
 from .studies import Study
 
 # cvxpy, Dask, pandas and markdown are imported where they are used: `robustvt cm`
 # and `robustvt gains` import this module for its writers and should start fast.
 
-__all__ = ["render_markdown", "run_study", "write_cm", "write_design"]
+__all__ = ["render_markdown", "run_study", "write_advice", "write_cm", "write_design"]
 
 
 UNITS = {
@@ -88,6 +88,17 @@ def run_study(study: Study, out, *, progress=None) -> dict:
         gains_report, designed = {"infeasible": str(exc)}, None
     write_design(study, gains_report, out)
 
+    say("what to do next")
+    from .advice import advise
+
+    advice = advise(
+        study,
+        cm,
+        designed=gains_report if designed is not None else None,
+        infeasible=gains_report.get("infeasible"),
+    )
+    write_advice(study, advice, out)
+
     say("Monte-Carlo sweep")
     own = list(map(float, study.gains.values()))
     gain_sets = [own] + ([designed] if designed is not None else [])
@@ -109,6 +120,7 @@ def run_study(study: Study, out, *, progress=None) -> dict:
         "own_gains": own,
         "designed_gains": designed,
         "findings": findings(cm, gains_report, sweep, own, designed),
+        "advice": advice,
         "provenance": provenance(study_text=study.text, seed_entropy=study.seed),
     }
     text = render_markdown(report, study)
@@ -147,6 +159,67 @@ def write_design(study: Study, gains_report: dict, out) -> None:
         pd.DataFrame(rows).to_csv(tmp, index=False)
     title = f"{study.name}: {gains_report['form']}, {gains_report['condition']}"
     save(plot_pareto(front, title), out / "pareto.png")
+
+
+def write_advice(study: Study, advice: dict | None, out) -> None:
+    """``sensitivity.png``: C_M with each uncertain quantity removed (when advice was needed)."""
+    if advice is None or not (advice.get("sensitivity") or {}).get("rows"):
+        return
+    gains = ", ".join(f"{a:.4g}" for a in advice["sensitivity"]["gains"])
+    title = f"{study.name}: which uncertain quantity drives C_M (gains {gains} 1/s)"
+    save(plot_sensitivity(advice["sensitivity"], title), Path(out) / "sensitivity.png")
+
+
+#: The report's own words on what its results mean (rendered under "How to read this report").
+READING = [
+    "**Theorem 1's test.** V = |Xe|^2 / 2 decreases when the smallest gain alpha_min exceeds "
+    "C_M, the largest rate at which the model's errors can push the image error up "
+    "(Xe' M Xe / |Xe|^2 over the uncertainty box and the region). robustvt finds C_M by "
+    "sampling and worst-case search: the value found is a lower bound of the true supremum, so "
+    "'passes' means alpha_min > C_M at the worst case found, with the stated confidence, not a "
+    "proof. A moving target adds C_N > 0: then only an ultimate bound C_N / (alpha_min - C_M) "
+    "is claimed, never convergence.",
+    "**SNC (the paper's stability necessary condition).** Quantized wheel and tilt commands "
+    "differ from the ideal ones by delta; the Lyapunov decrease survives only when "
+    "Xe' B delta >= 0 on every channel. Law (17) moves each command to the neighbouring "
+    "quantization level whenever that sign is wrong, so the SNC holds at every step and "
+    "Theorem 1's statement applies to the quantized loop. Without law (17) the analysis says "
+    "nothing about the quantized loop: its cells are marked 'no claim'.",
+    "**The two design conditions.** `theorem1` asks alpha_min >= C_M + eta on every design "
+    "sample: gains that meet it pass Theorem 1's test with margin eta. `decay` asks only that "
+    "V decrease at rate eta on every sample (Xe' (diag(alpha) - M) Xe >= eta |Xe|^2): it is "
+    "less conservative, reaches gains `theorem1` cannot, but does not imply alpha_min > C_M, "
+    "so its independent check may fail Theorem 1's test while the loop still decays.",
+    "**Which result to trust.** First the independent check (a fresh seed, the worst-case "
+    "search against the designed gains): it is what a certificate of the gains rests on; the "
+    "design's own eta is measured on the points it was fitted to. Then the sweep: success "
+    "rates against the 3-D truth plant, with Clopper-Pearson intervals, are observations, not "
+    "bounds, but they show where Theorem 1 is conservative (every trial succeeds without a "
+    "certificate) and where it is contradicted (a certified cell with failures: a finding). "
+    "The extreme-value estimate is an estimate only; only a sound upper bound of C_M would be "
+    "a proof.",
+]
+
+
+def _render_advice(advice: dict | None) -> list[str]:
+    lines = ["## What to do next", ""]
+    if advice is None:
+        return [
+            *lines,
+            "Nothing to relax: the study's gains pass Theorem 1's test at the worst case found "
+            "and the design succeeded.",
+            "",
+        ]
+    lines += [
+        "Each suggestion below was tried on a changed copy of the study and measured, the "
+        "most helpful first; change the study file as shown and run again.",
+        "",
+        *[f"{i}. {text}" for i, text in enumerate(advice["next"], 1)],
+        "",
+    ]
+    if (advice.get("sensitivity") or {}).get("rows"):
+        lines += ["![which uncertain quantity drives C_M](sensitivity.png)", ""]
+    return lines
 
 
 def findings(cm, gains_report, sweep, own, designed) -> list[str]:
@@ -294,6 +367,10 @@ def render_markdown(report: dict, study: Study) -> str:
         "",
         *([f"- {f}" for f in report["findings"]] or ["- They agree on every cell."]),
         "",
+        *_render_advice(report.get("advice")),
+        "## How to read this report",
+        "",
+        *[line for text in READING for line in (text, "")],
         "## Provenance",
         "",
         f"Study {report['study']}, seed {report['seed']}, robustvt "

@@ -1,0 +1,400 @@
+"""What to do next when a design is infeasible or a verdict fails: relaxations, measured.
+
+Nothing here is guessed. Each suggestion is a change of the study that was
+tried: the uncertainty box shrunk by bisection until the study's gains pass
+Theorem 1's test (or a design exists), the design's decay rate lowered to
+what the samples allow, the other design condition, and the C_M of the
+study's gains with each uncertain quantity removed in turn (its per-quantity
+sensitivity, like robstab's sensitivity report). Every relaxation that is
+offered as working was confirmed by the same call as ``robustvt cm`` or
+``robustvt gains`` on the relaxed study, at the study's own sample counts.
+
+As everywhere in robustvt, C_M is the largest value found (a lower bound of
+the supremum), so "passes" means alpha_min > C_M at the worst case found.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .robustness import analyse
+from .studies import Study
+
+__all__ = [
+    "advise",
+    "certified_scale",
+    "design_relaxations",
+    "relaxed",
+    "sensitivity",
+]
+
+#: Samples of each light-weight evaluation inside a bisection or the sensitivity.
+LIGHT_SAMPLES = 10_000
+#: Bisection steps on the box scale: resolution 2**-6 of the study's box.
+BISECTION_STEPS = 6
+
+
+def relaxed(study: Study, changes: dict) -> Study:
+    """The study with ``changes`` ({section: {key: value}}) applied, validated.
+
+    A value None removes the key (an uncertain quantity made exact).
+    """
+    data = study.model_dump()
+    for section, values in changes.items():
+        data[section] = {**data[section], **values}
+    out = Study.model_validate(data)
+    out._text = study.text  # provenance: the file the relaxation starts from
+    return out
+
+
+def _light(study: Study, samples: int = LIGHT_SAMPLES) -> Study:
+    return relaxed(
+        study,
+        {
+            # the global search without the local ones: close to the full C_M at a tenth of the cost
+            "analysis": {"samples": min(samples, study.analysis.samples), "starts": 0},
+            "design": {"samples": min(samples, study.design.samples)},
+        },
+    )
+
+
+def _round_down(x: float, digits: int = 2) -> float:
+    """x rounded down to ``digits`` significant digits (a value a user can type)."""
+    if x <= 0:
+        return 0.0
+    e = math.floor(math.log10(x)) - digits + 1
+    return math.floor(x / 10**e) * 10**e
+
+
+def _passes(study: Study, alpha) -> tuple[bool, dict]:
+    report, _ = analyse(study, alpha=alpha)
+    return bool(report["verdict"]["holds"]), report
+
+
+def _bisect(ok, steps: int = BISECTION_STEPS) -> float:
+    """Largest f in (0, 1) with ok(f), assuming ok(0) and not ok(1); 0 if none found."""
+    lo, hi = 0.0, 1.0
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo
+
+
+def _confirm(factor: float, works, tries: int = 4):
+    """Back off from ``factor`` (x 0.8) until ``works(f)`` returns a result; (f, result)."""
+    f = _round_down(factor)
+    for _ in range(tries):
+        if f <= 0:
+            return None, None
+        result = works(f)
+        if result is not None:
+            return f, result
+        f = _round_down(0.8 * f)
+    return None, None
+
+
+def sensitivity(study: Study, alpha=None, *, samples: int = LIGHT_SAMPLES) -> dict:
+    """C_M of the gains with each uncertain quantity removed in turn.
+
+    Parameters
+    ----------
+    study : Study
+    alpha : array_like, shape (3,), optional
+        Gains, 1/s; default the study's.
+    samples : int
+        I.i.d. samples of each evaluation (with the study's worst-case search).
+
+    Returns
+    -------
+    dict
+        ``C_M_all`` (every quantity, the same sample count), ``alpha_min``,
+        and ``rows``: per quantity its ``C_M`` without it and whether the gains
+        then pass, least C_M first. Empty rows without uncertain quantities.
+    """
+    light = _light(study, samples)
+    base, _ = analyse(light, alpha=alpha)
+    rows = []
+    for name in study.uncertainty.quantities():
+        report, _ = analyse(relaxed(light, {"uncertainty": {name: None}}), alpha=alpha)
+        rows.append(
+            {
+                "quantity": name,
+                "C_M": report["C_M"],
+                "passes": bool(report["verdict"]["holds"]),
+                "margin": report["margin"],
+            }
+        )
+    rows.sort(key=lambda r: r["C_M"])
+    return {
+        "gains": base["gains"],
+        "samples": light.analysis.samples,
+        "C_M_all": base["C_M"],
+        "alpha_min": base["verdict"]["alpha_min"],
+        "rows": rows,
+    }
+
+
+def certified_scale(study: Study, alpha=None) -> dict | None:
+    """The largest shrink of the whole uncertainty box at which the gains pass Theorem 1's test.
+
+    Bisection on the factor f of ``uncertainty.scale`` with light
+    evaluations, then confirmed by ``robustvt cm``'s own call at the study's
+    sample count (backing off by 0.8 when it fails). Returns None when the
+    gains pass already or no factor down to 1/64 is confirmed.
+    """
+    if not study.uncertainty.quantities():
+        return None
+    scale = study.uncertainty.scale
+    light = _light(study)
+
+    def ok(f):
+        return _passes(relaxed(light, {"uncertainty": {"scale": scale * f}}), alpha)[0]
+
+    if ok(1.0):
+        return None
+
+    def works(f):
+        holds, report = _passes(relaxed(study, {"uncertainty": {"scale": scale * f}}), alpha)
+        return report if holds else None
+
+    factor, report = _confirm(_bisect(ok), works)
+    if factor is None:
+        return None
+    new = _round_down(scale * factor, 3)
+    return {
+        "factor": factor,
+        "scale": new,
+        "C_M": report["C_M"],
+        "margin": report["margin"],
+        "apply": {"uncertainty": {"scale": new}},
+    }
+
+
+def _reach(study: Study, form: str, condition: str) -> float:
+    """Largest decay rate any gains within the bounds reach on the design samples.
+
+    Before the worst-case search (which can only lower it), as in the
+    message of an infeasible min-gain design.
+    """
+    from .robustness import deficit_terms
+    from .synthesis import DesignData, gain_bounds, generate
+    from .uncertainty import Space, child_seed
+
+    space = Space(study)
+    lower, upper = gain_bounds(study)
+    samples = space.draw(study.design.samples, child_seed(study.seed, 2))
+    data = DesignData.from_terms(deficit_terms(samples, space.nominal, space.xbar), samples.u)
+    cfg = study.design
+    gen = generate(
+        data,
+        objective="max-decay",
+        form=form,
+        condition=condition,
+        lower=lower,
+        upper=upper,
+        working_set=cfg.working_set,
+        add=cfg.add,
+        max_rounds=cfg.max_rounds,
+        start=study.gains.values(),
+    )
+    return -math.inf if gen.solution.eta is None else float(gen.solution.eta)
+
+
+def _try_design(study: Study, objective, form, condition):
+    from .synthesis import Infeasible, design
+
+    try:
+        return design(study, objective=objective, form=form, condition=condition).report
+    except Infeasible:
+        return None
+
+
+def _relaxation(change: str, apply: dict, report: dict) -> dict:
+    check = report["check"]
+    return {
+        "change": change,
+        "apply": apply,
+        "gains": report["gains"],
+        "eta": report.get("eta"),
+        "check_margin": check["margin"],
+        "check_passes": bool(check["alpha_min_above_C_M"]),
+    }
+
+
+def design_relaxations(study: Study, *, objective=None, form=None, condition=None) -> list[dict]:
+    """Relaxations of an infeasible design, each confirmed by a design that succeeds.
+
+    Tried: the decay rate the samples allow (min-gain), the other condition,
+    and the largest shrink of the uncertainty box (bisection on the decay
+    rate the design samples reach, then confirmed by ``robustvt gains``'s
+    own call at the study's sample count). Returns those that designed, in
+    that order; each with ``change`` (in words), ``apply`` (the study
+    sections to change, for :func:`relaxed` or the study file), the gains
+    and the independent check's margin.
+    """
+    cfg = study.design
+    objective = objective or cfg.objective
+    form = form or cfg.form
+    condition = condition or cfg.condition
+    if objective == "paper":
+        return []  # its only knob is the direction; nothing to bisect
+    need = cfg.eta if objective == "min-gain" else 0.0
+    out = []
+    light = _light(study)
+    reach = _reach(light, form, condition)
+    if objective == "min-gain" and reach > 0:
+
+        def with_eta(f):
+            eta = _round_down(f * reach)
+            return _try_design(relaxed(study, {"design": {"eta": eta}}), objective, form, condition)
+
+        f, report = _confirm(0.9, with_eta)
+        if report is not None:
+            eta = report["eta"]
+            out.append(
+                _relaxation(
+                    f"lower the required decay rate to design.eta = {eta:.3g} 1/s "
+                    f"(the design samples reach {reach:.3g} 1/s before the worst-case search)",
+                    {"design": {"eta": eta}},
+                    report,
+                )
+            )
+    other = "decay" if condition == "theorem1" else "theorem1"
+    report = _try_design(study, objective, form, other)
+    if report is not None:
+        out.append(
+            _relaxation(
+                f'use the other condition, design.condition = "{other}"',
+                {"design": {"condition": other}},
+                report,
+            )
+        )
+    if study.uncertainty.quantities():
+        scale = study.uncertainty.scale
+
+        def ok(f):
+            return _reach(relaxed(light, {"uncertainty": {"scale": scale * f}}), form, condition)
+
+        def works(f):
+            new = _round_down(scale * f, 3)
+            changed = relaxed(study, {"uncertainty": {"scale": new}})
+            return _try_design(changed, objective, form, condition)
+
+        f, report = _confirm(_bisect(lambda f: ok(f) > need), works)
+        if report is not None:
+            new = _round_down(scale * f, 3)
+            out.append(
+                _relaxation(
+                    f"shrink the whole uncertainty box to uncertainty.scale = {new:.3g} "
+                    f"({100 * f:.0f}% of the study's half-widths)",
+                    {"uncertainty": {"scale": new}},
+                    report,
+                )
+            )
+    return out
+
+
+def toml_change(apply: dict) -> str:
+    """A relaxation as the study file would say it: ``[design] eta = 0.01``."""
+
+    def value(v):
+        return f'"{v}"' if isinstance(v, str) else f"{v:.6g}" if isinstance(v, float) else str(v)
+
+    return "; ".join(
+        f"[{section}] " + ", ".join(f"{k} = {value(v)}" for k, v in values.items())
+        for section, values in apply.items()
+    )
+
+
+def advise(
+    study: Study,
+    cm: dict | None,
+    *,
+    designed: dict | None = None,
+    infeasible: str | None = None,
+    design_settings: dict | None = None,
+) -> dict | None:
+    """What to do next, measured: None when the study's gains pass and a design exists.
+
+    Parameters
+    ----------
+    study : Study
+    cm : dict or None
+        The report of :func:`robustvt.robustness.analyse` for the study's gains
+        (None: the design alone is advised on).
+    designed : dict, optional
+        The report of a successful design.
+    infeasible : str, optional
+        The message of an infeasible design.
+    design_settings : dict, optional
+        ``objective``, ``form``, ``condition`` the design ran with.
+
+    Returns
+    -------
+    dict or None
+        ``next`` (sentences, the most helpful first), ``sensitivity``,
+        ``certified_scale``, ``relaxations``.
+    """
+    fails = cm is not None and not cm["verdict"]["holds"]
+    if not fails and infeasible is None:
+        return None
+    alpha = study.gains.values().tolist() if cm is None else cm["gains"]
+    lines = []
+    sens = sensitivity(study, alpha) if study.uncertainty.quantities() else None  # one for both
+    scale = certified_scale(study, alpha) if fails else None
+    relaxations = (
+        design_relaxations(study, **(design_settings or {})) if infeasible is not None else []
+    )
+    if fails and designed is not None:
+        check = designed["check"]
+        passes = "passes" if check["alpha_min_above_C_M"] else "does NOT pass"
+        lines.append(
+            f"Use the designed gains {_gains(designed['gains'])}: their independent check "
+            f"(fresh seed) {passes} Theorem 1's test, margin alpha_min / C_M = "
+            f"{check['margin']:.3g}."
+        )
+    relaxations.sort(key=lambda r: not r["check_passes"])  # those that pass Theorem 1's test first
+    for r in relaxations:
+        passes = "passes" if r["check_passes"] else "does not pass"
+        lines.append(
+            f"The design succeeds if you {r['change']} ({toml_change(r['apply'])}): gains "
+            f"{_gains(r['gains'])}; its independent check {passes} Theorem 1's test "
+            f"(margin {r['check_margin']:.3g})."
+        )
+    if scale is not None:
+        lines.append(
+            f"The study's gains {_gains(alpha)} pass Theorem 1's test when the whole "
+            f"uncertainty box shrinks to uncertainty.scale = {scale['scale']:.3g} "
+            f"({toml_change(scale['apply'])}): C_M = {scale['C_M']:.4g}, margin "
+            f"{scale['margin']:.3g}."
+        )
+    if sens is not None and sens["rows"]:
+        top = sens["rows"][0]
+        tied = [r["quantity"] for r in sens["rows"][1:] if r["C_M"] <= top["C_M"] * (1 + 1e-6)]
+        also = f" (or {', '.join(tied)}: the same C_M without it)" if tied else ""
+        verdict = "and the gains then pass" if top["passes"] else "not yet enough to pass"
+        lines.append(
+            f"The uncertain quantity that drives C_M most is {top['quantity']}{also}: without "
+            f"it C_M falls from {sens['C_M_all']:.4g} to {top['C_M']:.4g} 1/s ({verdict}; "
+            f"alpha_min = {sens['alpha_min']:.4g}; {sens['samples']} samples and the global "
+            "search each, a quicker estimate than robustvt cm's). Measure or calibrate it "
+            "better first."
+        )
+    if infeasible is not None and not relaxations:
+        lines.append(
+            "No single relaxation tried (the decay rate, the other condition, the box down to "
+            "1/64 of its size) makes the design succeed: widen design.alpha_upper, "
+            "design.alpha_T_max, or shrink the region."
+        )
+    return {
+        "next": lines,
+        "sensitivity": sens,
+        "certified_scale": scale,
+        "relaxations": relaxations,
+    }
+
+
+def _gains(alpha) -> str:
+    return "(" + ", ".join(f"{a:.4g}" for a in np.asarray(alpha, dtype=float)) + ") 1/s"
