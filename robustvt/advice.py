@@ -65,7 +65,7 @@ def _round_down(x: float, digits: int = 2) -> float:
     if x <= 0:
         return 0.0
     e = math.floor(math.log10(x)) - digits + 1
-    return math.floor(x / 10**e) * 10**e
+    return float(f"{math.floor(x / 10**e) * 10**e:.{digits}g}")  # 0.7, not 0.7000000000000001
 
 
 def _passes(study: Study, alpha) -> tuple[bool, dict]:
@@ -82,16 +82,19 @@ def _bisect(ok, steps: int = BISECTION_STEPS) -> float:
     return lo
 
 
-def _confirm(factor: float, works, tries: int = 4):
-    """Back off from ``factor`` (x 0.8) until ``works(f)`` returns a result; (f, result)."""
-    f = _round_down(factor)
-    for _ in range(tries):
+#: Back-off from a bisection's result until the full call confirms it.
+BACK_OFF = (1.0, 0.9, 0.75, 0.5, 0.25)
+
+
+def _confirm(factor: float, works):
+    """The first of ``factor`` x BACK_OFF for which ``works(f)`` returns a result; (f, result)."""
+    for back in BACK_OFF:
+        f = _round_down(factor * back)
         if f <= 0:
-            return None, None
+            break
         result = works(f)
         if result is not None:
             return f, result
-        f = _round_down(0.8 * f)
     return None, None
 
 
@@ -136,13 +139,14 @@ def sensitivity(study: Study, alpha=None, *, samples: int = LIGHT_SAMPLES) -> di
     }
 
 
-def certified_scale(study: Study, alpha=None) -> dict | None:
+def certified_scale(study: Study, alpha=None, *, fails: bool | None = None) -> dict | None:
     """The largest shrink of the whole uncertainty box at which the gains pass Theorem 1's test.
 
     Bisection on the factor f of ``uncertainty.scale`` with light
     evaluations, then confirmed by ``robustvt cm``'s own call at the study's
-    sample count (backing off by 0.8 when it fails). Returns None when the
-    gains pass already or no factor down to 1/64 is confirmed.
+    sample count (backing off, BACK_OFF, when it fails). Returns None when the
+    gains pass already or no factor down to 1/64 is confirmed. ``fails``:
+    whether the gains fail at the study's box, when already known.
     """
     if not study.uncertainty.quantities():
         return None
@@ -152,7 +156,8 @@ def certified_scale(study: Study, alpha=None) -> dict | None:
     def ok(f):
         return _passes(relaxed(light, {"uncertainty": {"scale": scale * f}}), alpha)[0]
 
-    if ok(1.0):
+    passes = ok(1.0) if fails is None else not fails
+    if passes:
         return None
 
     def works(f):
@@ -343,7 +348,7 @@ def advise(
     alpha = study.gains.values().tolist() if cm is None else cm["gains"]
     lines = []
     sens = sensitivity(study, alpha) if study.uncertainty.quantities() else None  # one for both
-    scale = certified_scale(study, alpha) if fails else None
+    scale = certified_scale(study, alpha, fails=True) if fails else None
     relaxations = (
         design_relaxations(study, **(design_settings or {})) if infeasible is not None else []
     )
@@ -374,12 +379,15 @@ def advise(
         top = sens["rows"][0]
         tied = [r["quantity"] for r in sens["rows"][1:] if r["C_M"] <= top["C_M"] * (1 + 1e-6)]
         also = f" (or {', '.join(tied)}: the same C_M without it)" if tied else ""
+        # confirmed by robustvt cm's own call: the light estimate only ranks the quantities
+        full, _ = analyse(relaxed(study, {"uncertainty": {top["quantity"]: None}}), alpha=alpha)
+        C_M_all = (analyse(study, alpha=alpha)[0] if cm is None else cm)["C_M"]
+        top = {**top, "C_M": full["C_M"], "passes": bool(full["verdict"]["holds"])}
         verdict = "and the gains then pass" if top["passes"] else "not yet enough to pass"
         lines.append(
             f"The uncertain quantity that drives C_M most is {top['quantity']}{also}: without "
-            f"it C_M falls from {sens['C_M_all']:.4g} to {top['C_M']:.4g} 1/s ({verdict}; "
-            f"alpha_min = {sens['alpha_min']:.4g}; {sens['samples']} samples and the global "
-            "search each, a quicker estimate than robustvt cm's). Measure or calibrate it "
+            f"it C_M falls from {C_M_all:.4g} to {top['C_M']:.4g} 1/s ({verdict}; "
+            f"alpha_min = {sens['alpha_min']:.4g}). Measure or calibrate it "
             "better first."
         )
     if infeasible is not None and not relaxations:

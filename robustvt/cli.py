@@ -160,11 +160,10 @@ def _progress(label: str):
     return tqdm(total=0, desc=label, unit="", file=sys.stderr, disable=None, leave=False)
 
 
-def _advise(spec, cm_report, command, *, infeasible=None, settings=None):
-    """What to do next (robustvt.advice), measured; one line on stderr first: it takes a while."""
+def _advise(spec, cm_report, *, infeasible=None, settings=None):
+    """What to do next (robustvt.advice), measured."""
     from .advice import advise
 
-    print(f"robustvt {command}: measuring what to do next ...", file=sys.stderr)
     return advise(spec, cm_report, infeasible=infeasible, design_settings=settings)
 
 
@@ -221,7 +220,7 @@ def cm(
         )
     report["provenance"] = provenance(study_text=spec.text)
     if advice and not report["verdict"]["holds"] and gains is None:
-        report["advice"] = _advise(spec, report, "cm")
+        report["advice"] = _advise(spec, report)
     if out is not None:
         write_cm(report, values, out)
         _write_advice(spec, report.get("advice"), out)
@@ -292,7 +291,7 @@ def gains(
             if advice:
                 bar.set_postfix_str("what to do next")
                 settings = dict(objective=objective, form=form, condition=condition)
-                found = _advise(spec, None, "gains", infeasible=str(exc), settings=settings)
+                found = _advise(spec, None, infeasible=str(exc), settings=settings)
                 if json_:
                     typer.echo(json.dumps({"infeasible": str(exc), "advice": found}))
                 else:
@@ -357,7 +356,7 @@ def sweep(
     """Monte-Carlo validation sweep against the truth plant, in process or on Dask."""
     import json
 
-    from .montecarlo import run_sweep
+    from .montecarlo import cell_label, describe_failures, run_sweep
     from .studies import load_study
 
     if workers is not None and scheduler is not None:
@@ -383,12 +382,15 @@ def sweep(
         typer.echo(f"sweep {spec.name}: {len(summary['cells'])} cells")
         for row in summary["cells"]:
             p = row["prediction"]
-            values = ", ".join(f"{k}={v}" for k, v in row["values"].items())
+            failed = row["trials"] - row["successes"]
+            why = f" (failed: {describe_failures(row['failure_kinds'])})" if failed else ""
             typer.echo(
-                f"  {values}: success {row['successes']}/{row['trials']} "
-                f"[{row['ci_low']:.3f}, {row['ci_high']:.3f}], certified {p['certified']} "
-                f"(margin {p['margin']:.3g}); {row['agreement']}"
+                f"  {cell_label(row['values'])}: success {row['successes']}/{row['trials']} "
+                f"[{row['ci_low']:.3f}, {row['ci_high']:.3f}]{why}, certified "
+                f"{p['certified']} (margin {p['margin']:.3g}); {row['agreement']}"
             )
+            for warning in row["warnings"]:
+                typer.echo(f"    warning: {warning}")
         typer.echo(f"results: {out}")
     if summary["failures"]:
         for f in summary["failures"]:

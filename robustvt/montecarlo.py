@@ -40,7 +40,17 @@ from .simulation import simulate
 from .studies import Study, load_study, validation_message
 from .uncertainty import Space, child_seed
 
-__all__ = ["Cell", "cells", "clopper_pearson", "place", "run_chunk", "run_sweep"]
+__all__ = [
+    "FAILURE_KINDS",
+    "Cell",
+    "cell_label",
+    "cells",
+    "clopper_pearson",
+    "failure_kinds",
+    "place",
+    "run_chunk",
+    "run_sweep",
+]
 
 
 @dataclass(frozen=True)
@@ -494,20 +504,104 @@ def summarize(study: Study, grid, trials: pd.DataFrame) -> dict:
                 "allowed_band": allowed,
                 "prediction": pred,
                 "agreement": agreement,
+                "failure_kinds": failure_kinds(
+                    t, success.to_numpy(), study.simulation.band_fraction
+                ),
+                "warnings": slow_convergence(t, study.simulation.duration),
             }
         )
     return {"study": study.name, "axes": study.sweep.axes, "cells": rows}
 
 
+#: Why a trial failed, each failure counted once, in this order of precedence.
+FAILURE_KINDS = {
+    "lost": "lost (the target left the image or went behind the camera)",
+    "singular_stop": "singular stop (the guard on sigma stopped the robot)",
+    "not_converged": "not converged by the end (|Xe| still falling when the run ended)",
+    "band_above_bound": "band above the bound (|Xe| settled or stalled above the allowed band)",
+}
+#: |Xe| at the end below this fraction of its value where the band window starts: still falling.
+STILL_FALLING = 0.8
+
+
+def failure_kinds(trials: pd.DataFrame, success, band_fraction: float) -> dict:
+    """Counts of the failed trials by kind (FAILURE_KINDS); they add up to the failures.
+
+    Parameters
+    ----------
+    trials : DataFrame
+        Rows of ``trials.parquet``: ``lost``, ``singular_stops`` and ``envelope``
+        (|Xe|(t), px, recorded every ``sweep.record_every`` steps).
+    success : array of bool, shape (n,)
+        Which trials succeeded.
+    band_fraction : float
+        The last part of the run that makes the steady-state band.
+    """
+    failed = ~np.asarray(success, dtype=bool)
+    lost = trials["lost"].to_numpy(dtype=bool) & failed
+    singular = (trials["singular_stops"].to_numpy() > 0) & failed & ~lost
+    rest = failed & ~lost & ~singular
+    falling = np.zeros(len(trials), dtype=bool)
+    if rest.any():
+        env = np.stack(trials["envelope"].to_numpy())
+        start = min(int(np.floor((1 - band_fraction) * env.shape[1])), env.shape[1] - 1)
+        with np.errstate(invalid="ignore"):
+            falling = env[:, -1] < STILL_FALLING * env[:, start]
+    return {
+        "lost": int(lost.sum()),
+        "singular_stop": int(singular.sum()),
+        "not_converged": int((rest & falling).sum()),
+        "band_above_bound": int((rest & ~falling).sum()),
+    }
+
+
+def slow_convergence(trials: pd.DataFrame, duration: float, fraction: float = 0.8) -> list[str]:
+    """A warning when the median convergence time exceeds ``fraction`` of the duration (s).
+
+    Trials that never converged count as converging after the end, so a cell
+    where most trials did not converge warns too.
+    """
+    if len(trials) == 0:
+        return []
+    t = trials["t_converge"].to_numpy(dtype=float)
+    median = float(np.median(np.where(np.isnan(t), np.inf, t)))
+    if median <= fraction * duration:
+        return []
+    said = "after the end of the run" if np.isinf(median) else f"{median:.3g} s"
+    return [
+        f"median convergence time {said} is above {100 * fraction:.0f}% of the duration "
+        f"{duration:g} s: lengthen simulation.duration before reading the failures"
+    ]
+
+
+def cell_label(values: dict, fmt=str) -> str:
+    """A cell in words: its values on the axes, or 'every trial' without axes."""
+    return ", ".join(f"{k} = {fmt(v)}" for k, v in values.items()) or "every trial (no axes)"
+
+
+def describe_failures(kinds: dict) -> str:
+    """Failure counts in words, the non-zero kinds only: '34 not converged by the end'."""
+    short = {
+        "lost": "lost",
+        "singular_stop": "singular stop",
+        "not_converged": "not converged by the end",
+        "band_above_bound": "band above the bound",
+    }
+    return ", ".join(f"{n} {short[k]}" for k, n in kinds.items() if n) or "none"
+
+
 def _write_csv(summary: dict, path: Path):
     flat = []
     for row in summary["cells"]:
-        r = {k: v for k, v in row.items() if k not in ("values", "prediction")}
+        skip = ("values", "prediction", "failure_kinds", "warnings")
+        r = {k: v for k, v in row.items() if k not in skip}
         r |= {
             f"axis_{k}": json.dumps(v) if isinstance(v, list) else v
             for k, v in row["values"].items()
         }
         r |= {f"predicted_{k}": v for k, v in row["prediction"].items()}
+        r |= {f"failed_{k}": v for k, v in row.get("failure_kinds", {}).items()}
+        r["warnings"] = "; ".join(row.get("warnings", []))
         flat.append(r)
     with atomic_path(path) as tmp:
         pd.DataFrame(flat).to_csv(tmp, index=False)

@@ -25,6 +25,7 @@ __all__ = [
     "plot_sensitivity",
     "plot_success_rate",
     "plot_tracking",
+    "plot_worst_case",
     "save",
 ]
 
@@ -334,6 +335,21 @@ def plot_sensitivity(sensitivity, title):
     ax.set_ylabel("uncertain quantities (-)")
     ax.set_title(title, fontsize="medium")
     ax.legend(fontsize="small", loc="lower right")
+    fig.tight_layout()
+    return fig
+
+
+def plot_worst_case(results, title):
+    """Image errors of one world simulated with several gain sets (label -> result)."""
+    fig, axes = plt.subplots(
+        len(results), 1, figsize=(7, 0.6 + 2.6 * len(results)), sharex=True, squeeze=False
+    )
+    for ax, (label, result) in zip(axes[:, 0], results.items(), strict=True):
+        _errors(ax, result)
+        ax.set_title(f"{title}: {label}", fontsize="medium")
+        ax.set_xlabel("")
+        ax.legend(ncol=3, fontsize="small", loc="best")
+    axes[-1, 0].set_xlabel("time (s)")
     fig.tight_layout()
     return fig
 

@@ -16,13 +16,26 @@ import re
 from pathlib import Path
 
 from .io import atomic_path, provenance, write_json
-from .plots import plot_pareto, plot_ratio_distribution, plot_sensitivity, save
+from .plots import (
+    plot_pareto,
+    plot_ratio_distribution,
+    plot_sensitivity,
+    plot_worst_case,
+    save,
+)
 from .studies import Study
 
 # cvxpy, Dask, pandas and markdown are imported where they are used: `robustvt cm`
 # and `robustvt gains` import this module for its writers and should start fast.
 
-__all__ = ["render_markdown", "run_study", "write_advice", "write_cm", "write_design"]
+__all__ = [
+    "render_markdown",
+    "run_study",
+    "simulate_worst_case",
+    "write_advice",
+    "write_cm",
+    "write_design",
+]
 
 
 UNITS = {
@@ -99,8 +112,18 @@ def run_study(study: Study, out, *, progress=None) -> dict:
     )
     write_advice(study, advice, out)
 
+    say("the worst case, simulated")
+    gain_sets = {"the study's gains": own_gains(study)}
+    if designed is not None:
+        gain_sets["the designed gains"] = designed
+    runs = simulate_worst_case(study, cm["worst_case"], gain_sets)
+    save(plot_worst_case(runs, f"{study.name}: the worst case found"), out / "worst_case.png")
+    from .experiments import run_summary
+
+    worst_runs = {label: run_summary(r) for label, r in runs.items()}
+
     say("Monte-Carlo sweep")
-    own = list(map(float, study.gains.values()))
+    own = own_gains(study)
     gain_sets = [own] + ([designed] if designed is not None else [])
     axes = {"gains": gain_sets} | {k: v for k, v in study.sweep.axes.items() if k != "gains"}
     swept = study.model_copy(update={"sweep": study.sweep.model_copy(update={"axes": axes})})
@@ -121,6 +144,7 @@ def run_study(study: Study, out, *, progress=None) -> dict:
         "designed_gains": designed,
         "findings": findings(cm, gains_report, sweep, own, designed),
         "advice": advice,
+        "worst_case_runs": worst_runs,
         "provenance": provenance(study_text=study.text, seed_entropy=study.seed),
     }
     text = render_markdown(report, study)
@@ -130,6 +154,70 @@ def run_study(study: Study, out, *, progress=None) -> dict:
         tmp.write_text(render_html(text, out))
     write_json(out / "report.json", report)
     return report
+
+
+def own_gains(study: Study) -> list[float]:
+    return list(map(float, study.gains.values()))
+
+
+def simulate_worst_case(study: Study, worst: dict, gain_sets: dict) -> dict:
+    """The worst case found (its true parameters and 3-D world) simulated with each gain set.
+
+    Parameters
+    ----------
+    study : Study
+    worst : dict
+        ``worst_case`` of a :func:`robustvt.robustness.analyse` report:
+        ``parameters`` (true values) and ``simulation`` (``pose0``,
+        ``target_start``, placing the world so that the image is its state).
+    gain_sets : dict
+        Label -> gains (1/s).
+
+    Returns
+    -------
+    dict
+        Label -> SimulationResult of one trial against the truth plant, with
+        the study's quantizer and law (17), width model and duration. A
+        moving target moves on a circle with the middle of the study's speed
+        and turn-rate ranges, from the worst case's heading.
+    """
+    import numpy as np
+
+    from .plant import Circle, Static
+    from .simulation import TrueParameters, simulate
+
+    p = worst["parameters"]
+    truth = TrueParameters(
+        **{k: p[k] for k in TrueParameters.SCALARS + TrueParameters.VECTORS if k in p}
+    )
+    pose0 = np.asarray(worst["simulation"]["pose0"])
+    target = study.target
+    motion = Static()
+    if target.motion == "circle":
+        motion = Circle(
+            float(np.mean(target.speed_range)),
+            float(np.mean(target.turn_rate_range)),
+            float(pose0[2] + target.heading),
+        )
+    nominal, sim = study.nominal.to_nominal(), study.simulation
+    return {
+        label: simulate(
+            truth,
+            alpha=list(map(float, alpha)),
+            n_steps=round(sim.duration / nominal.T),
+            target_start=worst["simulation"]["target_start"],
+            motion=motion,
+            pose0=pose0,
+            nominal=nominal,
+            quantizer=study.quantizer.to_quantizer(),
+            width=sim.width,
+            sigma_min=sim.sigma_min,
+            tol=sim.tol,
+            band_fraction=sim.band_fraction,
+            Xbar=study.xbar,
+        )
+        for label, alpha in gain_sets.items()
+    }
 
 
 def write_cm(cm: dict, values, out) -> None:
@@ -199,6 +287,37 @@ READING = [
     "The extreme-value estimate is an estimate only; only a sound upper bound of C_M would be "
     "a proof.",
 ]
+
+
+def _render_worst_case(report: dict, study: Study) -> list[str]:
+    runs = report.get("worst_case_runs")
+    if not runs:
+        return []
+    w = report["cm"]["worst_case"]
+    p, state = w["parameters"], w["state"]
+    names = [n for n in study.uncertainty.quantities() if n in p]
+    where = ", ".join(f"{n} = {_fmt(p[n]) if not isinstance(p[n], list) else p[n]}" for n in names)
+    lines = [
+        "### The worst case found, simulated",
+        "",
+        f"The sample where the search found C_M (ratio {_fmt(state['ratio'])} 1/s): true "
+        f"{where or 'parameters as nominal'}; image state X = "
+        f"({', '.join(_fmt(x, 3) for x in state['X'])}) px, tilt {_fmt(state['phi'], 3)} rad, "
+        f"heading {_fmt(state['theta'], 3)} rad. Its 3-D world, simulated against the truth "
+        f"plant with the study's quantizer and law (17) for {_fmt(study.simulation.duration)} s:",
+        "",
+    ]
+    for label, r in runs.items():
+        final = ", ".join(_fmt(x, 3) for x in r["final_error"])
+        what = (
+            "lost the target"
+            if r["lost"]
+            else f"converged at {_fmt(r['t_converge'], 3)} s"
+            if r["converged"]
+            else "did not converge within the run"
+        )
+        lines.append(f"- {label}: {what}; final error ({final}) px.")
+    return [*lines, "", "![the worst case, simulated](worst_case.png)", ""]
 
 
 def _render_advice(advice: dict | None) -> list[str]:
@@ -274,6 +393,8 @@ def _fmt_value(v, own, designed):
 
 def render_markdown(report: dict, study: Study) -> str:
     """The report as Markdown, in plain words."""
+    from .montecarlo import FAILURE_KINDS, cell_label, describe_failures
+
     cm, g, sweep = report["cm"], report["gains"], report["sweep"]
     own, designed = report["own_gains"], report["designed_gains"]
     v = cm["verdict"]
@@ -314,6 +435,7 @@ def render_markdown(report: dict, study: Study) -> str:
         "",
         "![distribution of the ratio](cm.png)",
         "",
+        *_render_worst_case(report, study),
         "## Designed gains",
         "",
     ]
@@ -343,18 +465,27 @@ def render_markdown(report: dict, study: Study) -> str:
         "predicted ultimate bound plus the quantization band. Intervals are Clopper-Pearson, "
         "95%.",
         "",
-        "| cell | trials | success | 95% interval | certified | agreement |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| cell | trials | success | 95% interval | failures by kind | certified | agreement |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
+    warnings = []
     for row in sweep["cells"]:
-        values = ", ".join(
-            f"{k} = {_fmt_value(x, own, designed)}" for k, x in row["values"].items()
-        )
+        values = cell_label(row["values"], lambda x: _fmt_value(x, own, designed))
+        failed = row["trials"] - row["successes"]
+        kinds = describe_failures(row["failure_kinds"]) if failed else "-"
         lines.append(
             f"| {values} | {row['trials']} | {row['successes']} | "
-            f"[{row['ci_low']:.3f}, {row['ci_high']:.3f}] | "
+            f"[{row['ci_low']:.3f}, {row['ci_high']:.3f}] | {kinds} | "
             f"{'yes' if row['prediction']['certified'] else 'no'} | {row['agreement']} |"
         )
+        warnings += [f"- Warning, {values}: {w}." for w in row.get("warnings", [])]
+    lines += [
+        "",
+        "Failure kinds, each failed trial counted once in this order: "
+        + "; ".join(FAILURE_KINDS.values())
+        + ".",
+        *(["", *warnings] if warnings else []),
+    ]
     lines += [
         "",
         "![success rate](sweep/success_rate.png)",
