@@ -33,8 +33,9 @@ ERROR_LABELS = ("$x_e$", "$y_e$", "$d_e$")
 COLOURS = ("tab:blue", "tab:orange", "tab:green")
 
 
-def save(fig, path) -> Path:
-    """Save a figure as PNG, atomically, and close it."""
+def save(fig, path, *, svg: bool = True) -> Path:
+    """Save a figure as PNG (and, with ``svg``, as SVG next to it), atomically, and close it."""
+    path = Path(path)
     with atomic_path(path) as tmp:
         fig.savefig(
             tmp,
@@ -43,8 +44,16 @@ def save(fig, path) -> Path:
             bbox_inches="tight",
             metadata={"Software": f"robustvt {__version__}"},
         )
+    if svg:  # scalable, for papers and slides
+        with atomic_path(path.with_suffix(".svg")) as tmp:
+            fig.savefig(
+                tmp,
+                format="svg",
+                bbox_inches="tight",
+                metadata={"Creator": f"robustvt {__version__}"},
+            )
     plt.close(fig)
-    return Path(path)
+    return path
 
 
 def _errors(ax, result, style="-", suffix=""):
@@ -149,8 +158,11 @@ def plot_ratio_distribution(values, report):
     return fig
 
 
-def plot_pareto(front, title):
-    """Gain size against guaranteed decay rate (and ultimate bound), paper gains marked."""
+def plot_pareto(front, title, designed=None):
+    """Gain size against guaranteed decay rate (and ultimate bound), paper gains marked.
+
+    ``designed``: the design's report (``gains``, ``eta``, ``ultimate_bound``), marked with a star.
+    """
     rows = front["front"]
     bounded = any(r["ultimate_bound"] is not None for r in rows)
     fig, axes = plt.subplots(1, 2 if bounded else 1, figsize=(11 if bounded else 6, 4.2))
@@ -160,6 +172,10 @@ def plot_pareto(front, title):
     axes[0].plot(size, eta, "o-", label="designed (min-gain)")
     for (name, row), marker in zip(front["paper"].items(), ("s", "^"), strict=False):
         axes[0].plot(row["sum"], row["eta"], marker, ms=9, label=f"{name} (Table I)")
+    if designed is not None and designed.get("eta") is not None:
+        axes[0].plot(
+            sum(designed["gains"]), designed["eta"], "*", ms=14, color="tab:red", label="designed"
+        )
     axes[0].axhline(0.0, color="0.6", lw=0.5)
     axes[0].set_xlabel(r"gain size $\alpha_1 + \alpha_2 + \alpha_3$ (1/s)")
     axes[0].set_ylabel(r"guaranteed decay rate $\eta$ (1/s)")
@@ -171,6 +187,15 @@ def plot_pareto(front, title):
         for (name, row), marker in zip(front["paper"].items(), ("s", "^"), strict=False):
             if row["ultimate_bound"] is not None:
                 axes[1].plot(row["sum"], row["ultimate_bound"], marker, ms=9, label=name)
+        if designed is not None and designed.get("ultimate_bound"):
+            axes[1].plot(
+                sum(designed["gains"]),
+                designed["ultimate_bound"],
+                "*",
+                ms=14,
+                color="tab:red",
+                label="designed",
+            )
         axes[1].set_yscale("log")
         axes[1].set_xlabel(r"gain size $\alpha_1 + \alpha_2 + \alpha_3$ (1/s)")
         axes[1].set_ylabel(r"ultimate bound $C_N / \eta$ (px)")
@@ -205,17 +230,38 @@ AXIS_LABELS = {
 }
 
 
+def _short(value) -> str:
+    """A value on a sweep axis, short: gains to 3 significant digits."""
+    if isinstance(value, list):
+        return "(" + ", ".join(f"{x:.3g}" for x in value) + ")"
+    if isinstance(value, float):
+        return f"{value:.3g}"
+    return str(value)
+
+
 def _label(key):
     def short(v):
         try:
-            values = json.loads(v)
+            return _short(json.loads(v))
         except ValueError:
             return v
-        if isinstance(values, list):
-            return "(" + ", ".join(f"{x:.3g}" for x in values) + ")"
-        return v
 
     return ", ".join(f"{k} = {short(v)}" for k, v in key) or "all trials"
+
+
+def _single_x(ax, x):
+    """One x value: a readable axis around it instead of matplotlib's -0.04 to 0.04."""
+    values = sorted(set(x))
+    if len(values) == 1:
+        v = float(values[0])
+        half = 0.5 * abs(v) if v else 1.0
+        ax.set_xlim(v - half, v + half)
+        ax.set_xticks([v])
+
+
+def _legend_outside(ax):
+    """Legends with many entries beside the axes, never over the data."""
+    ax.legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
 
 
 def plot_success_rate(summary):
@@ -243,7 +289,8 @@ def plot_success_rate(summary):
     ax.set_ylabel("success rate (fraction, 95% Clopper-Pearson)")
     ax.set_ylim(-0.05, 1.05)
     ax.set_title(f"{summary['study']}: success against {axis or 'cell'}")
-    ax.legend(fontsize="small")
+    _single_x(ax, [r["values"].get(axis, r["cell"]) for r in summary["cells"]])
+    _legend_outside(ax)
     fig.tight_layout()
     return fig
 
@@ -273,11 +320,29 @@ def plot_band_vs_bound(summary):
                 color=line[0].get_color(),
                 label=f"predicted bound C_N / (alpha_min - C_M), {_label(key)}",
             )
+        # what a trial may keep and still succeed: the bound (0 for a static target, where
+        # convergence is predicted) plus the quantization band; absent where nothing is predicted
+        allowed = [
+            r.get("allowed_band", float("nan"))
+            if r["prediction"]["ultimate_bound"] is not None
+            else float("nan")
+            for r in rows
+        ]
+        ax.plot(
+            x,
+            allowed,
+            "_",
+            ms=18,
+            mew=2,
+            color=line[0].get_color(),
+            label=f"allowed: bound + quantization band, {_label(key)}",
+        )
     ax.set_yscale("symlog", linthresh=1.0)
     ax.set_xlabel(AXIS_LABELS.get(axis, axis))
     ax.set_ylabel("steady-state band |(x_e, y_e, d_e)| (px)")
-    ax.set_title(f"{summary['study']}: observed band and predicted bound")
-    ax.legend(fontsize="x-small")
+    ax.set_title(f"{summary['study']}: observed band and allowed band")
+    _single_x(ax, [r["values"].get(axis, r["cell"]) for r in summary["cells"]])
+    _legend_outside(ax)
     fig.tight_layout()
     return fig
 
@@ -285,10 +350,10 @@ def plot_band_vs_bound(summary):
 def plot_envelopes(trials, summary, dt):
     """Per cell: median, 5-95% band and maximum of |Xe|(t) over its trials."""
     rows = summary["cells"]
-    ncols = min(4, len(rows))
+    ncols = min(3, len(rows))  # three panels stay legible at a report's column width
     nrows = -(-len(rows) // ncols)
     fig, axes = plt.subplots(
-        nrows, ncols, figsize=(3.6 * ncols, 2.8 * nrows), squeeze=False, sharex=True, sharey=True
+        nrows, ncols, figsize=(3.4 * ncols, 2.6 * nrows), squeeze=False, sharex=True, sharey=True
     )
     for ax, row in zip(axes.flat, rows, strict=False):
         env = np.stack(trials.loc[trials["cell"] == row["cell"], "envelope"].to_numpy())
@@ -303,13 +368,16 @@ def plot_envelopes(trials, summary, dt):
         ax.plot(t, np.nanmedian(env, axis=0), label="median")
         ax.plot(t, np.nanmax(env, axis=0), ":", label="max")
         ax.set_yscale("log")
-        ax.set_title(", ".join(f"{k}={v}" for k, v in row["values"].items()), fontsize="small")
+        title = "\n".join(f"{k} = {_short(v)}" for k, v in row["values"].items())
+        ax.set_title(title or "all trials", fontsize="x-small")
         ax.set_xlabel("time (s)")
         ax.set_ylabel("|Xe| (px)")
-        ax.legend(fontsize="x-small")
     for ax in list(axes.flat)[len(rows) :]:
         ax.set_visible(False)
     fig.tight_layout()
+    # the same three lines in every panel: one legend for the figure, above the panels
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3)
     return fig
 
 
@@ -357,8 +425,8 @@ def plot_worst_case(results, title):
 def figure_problems(fig) -> list[str]:
     """What a figure lacks: axis labels with a unit in parentheses, legends.
 
-    A shared axis may be labelled once. Returns one line per problem (empty
-    when the figure is fine).
+    A shared axis may be labelled once; a legend of the figure serves all its
+    axes. Returns one line per problem (empty when the figure is fine).
     """
     import re
 
@@ -372,6 +440,6 @@ def figure_problems(fig) -> list[str]:
             label = getattr(ax, f"get_{which}label")() or next((t for t in labels if t), "")
             if not unit.search(label):
                 problems.append(f"{ax.get_title()!r}: {which} label without a unit: {label!r}")
-        if len(ax.get_lines()) > 1 and ax.get_legend() is None:
+        if len(ax.get_lines()) > 1 and ax.get_legend() is None and not fig.legends:
             problems.append(f"{ax.get_title()!r}: several lines and no legend")
     return problems

@@ -246,7 +246,7 @@ def write_design(study: Study, gains_report: dict, out) -> None:
     with atomic_path(out / "pareto.csv") as tmp:
         pd.DataFrame(rows).to_csv(tmp, index=False)
     title = f"{study.name}: {gains_report['form']}, {gains_report['condition']}"
-    save(plot_pareto(front, title), out / "pareto.png")
+    save(plot_pareto(front, title, designed=gains_report), out / "pareto.png")
 
 
 def write_advice(study: Study, advice: dict | None, out) -> None:
@@ -524,10 +524,17 @@ def render_html(text: str, folder: Path) -> str:
         return f'src="data:image/png;base64,{data}"'
 
     body = re.sub(r'src="([^"]+\.png)"', embed, body)
+    # a figure wider than the column scrolls inside it at full size, never shrunk to
+    # illegible text; a wide table scrolls too
+    body = re.sub(r"<p>(<img [^>]+>)</p>", r'<div class="figure">\1</div>', body)
+    body = body.replace("<table>", '<div class="wide"><table>').replace(
+        "</table>", "</table></div>"
+    )
     style = (
-        "body{font-family:sans-serif;max-width:60em;margin:2em auto;line-height:1.45}"
+        "body{font-family:sans-serif;max-width:72em;margin:2em auto;padding:0 1em;"
+        "line-height:1.45}"
         "table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:.2em .5em}"
-        "img{max-width:100%}"
+        ".figure,.wide{overflow-x:auto;margin:1em 0}.figure img{max-width:none}"
     )
     return (
         f"<!doctype html><html><head><meta charset='utf-8'><title>robustvt report</title>"

@@ -1,0 +1,82 @@
+"""Figure fixes: readable single-cell axes, the allowed band of a static study, the designed
+point, short panel titles, SVG copies, and HTML that keeps wide figures at full size."""
+
+import numpy as np
+import pandas as pd
+
+from robustvt import plots
+from robustvt.report import render_html
+
+
+def cell(i, values, bound=0.0):
+    return {
+        "cell": i,
+        "values": values,
+        "success_rate": 0.5,
+        "ci_low": 0.3,
+        "ci_high": 0.7,
+        "band_median": 1.0,
+        "band_max": 3.0,
+        "allowed_band": (bound or 0.0) + 1.5,
+        "prediction": {"certified": False, "ultimate_bound": bound},
+    }
+
+
+def test_a_single_cell_gets_a_readable_axis():
+    summary = {"study": "s", "axes": {}, "cells": [cell(0, {})]}
+    for fig in (plots.plot_success_rate(summary), plots.plot_band_vs_bound(summary)):
+        ax = fig.axes[0]
+        lo, hi = ax.get_xlim()
+        assert hi - lo >= 1.0 and list(ax.get_xticks()) == [0.0]
+        assert plots.figure_problems(fig) == []
+        plots.plt.close(fig)
+
+
+def test_a_static_study_shows_its_allowed_band():
+    summary = {"study": "s", "axes": {"gain_scale": [1.0]}, "cells": [cell(0, {"gain_scale": 1.0})]}
+    fig = plots.plot_band_vs_bound(summary)
+    allowed = [l for l in fig.axes[0].get_lines() if l.get_label().startswith("allowed")]
+    assert allowed and allowed[0].get_ydata()[0] == 1.5  # bound 0 + quantization band 1.5 px
+    plots.plt.close(fig)
+
+
+def test_the_pareto_plot_marks_the_designed_point():
+    row = {"eta": 0.1, "sum": 1.0, "ultimate_bound": None}
+    front = {"front": [row, {**row, "eta": 0.2, "sum": 2.0}], "paper": {}}
+    fig = plots.plot_pareto(front, "t", designed={"gains": [0.5, 0.6, 0.4], "eta": 0.15})
+    (star,) = [l for l in fig.axes[0].get_lines() if l.get_label() == "designed"]
+    assert star.get_xdata()[0] == 1.5 and star.get_ydata()[0] == 0.15
+    plots.plt.close(fig)
+
+
+def test_twenty_panels_have_short_titles_and_one_legend():
+    gains = [[0.31249999999, 0.7500000001, 0.2500000001], [0.1437123456, 0.14371, 0.14371]]
+    cells = [
+        cell(i, {"gains": gains[i % 2], "uncertainty_scale": 0.25 * (i // 2 + 1)})
+        for i in range(20)
+    ]
+    summary = {"study": "s", "axes": {"gains": gains}, "cells": cells}
+    trials = pd.DataFrame({"cell": np.repeat(np.arange(20), 2), "envelope": list(np.ones((40, 9)))})
+    fig = plots.plot_envelopes(trials, summary, 0.5)
+    titles = [ax.get_title() for ax in fig.axes if ax.get_visible()]
+    assert len(titles) == 20
+    assert max(len(line) for t in titles for line in t.splitlines()) <= 32
+    assert len(fig.legends) == 1 and plots.figure_problems(fig) == []
+    plots.plt.close(fig)
+
+
+def test_figures_are_saved_as_svg_too(tmp_path):
+    fig, ax = plots.plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    plots.save(fig, tmp_path / "f.png")
+    assert (tmp_path / "f.png").read_bytes()[:4] == b"\x89PNG"
+    assert "<svg" in (tmp_path / "f.svg").read_text()
+
+
+def test_the_html_report_keeps_wide_figures_at_full_size(tmp_path):
+    fig, ax = plots.plt.subplots(figsize=(14, 3))
+    ax.plot([0, 1], [0, 1])
+    plots.save(fig, tmp_path / "wide.png", svg=False)
+    html = render_html("# r\n\n![wide](wide.png)\n\n| a |\n| --- |\n| 1 |\n", tmp_path)
+    assert '<div class="figure"><img alt="wide" src="data:image/png;base64,' in html
+    assert ".figure img{max-width:none}" in html and "overflow-x:auto" in html
