@@ -65,7 +65,8 @@ def _round_down(x: float, digits: int = 2) -> float:
     if x <= 0:
         return 0.0
     e = math.floor(math.log10(x)) - digits + 1
-    return float(f"{math.floor(x / 10**e) * 10**e:.{digits}g}")  # 0.7, not 0.7000000000000001
+    # 1e-9: 0.7 stays 0.7 (not 0.699 by a rounding error); the format: not 0.7000000000000001
+    return float(f"{math.floor(x / 10**e + 1e-9) * 10**e:.{digits}g}")
 
 
 def _passes(study: Study, alpha) -> tuple[bool, dict]:

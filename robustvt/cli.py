@@ -154,10 +154,64 @@ def _gains(text: str | None):
     return values
 
 
+class LineProgress:
+    """Progress for logs (piped, nohup, CI): one line on stderr at most every ``every`` seconds.
+
+    The part of tqdm's interface the commands use: ``total``, ``update``,
+    ``set_description_str``, ``set_postfix_str``, and a context manager.
+    """
+
+    def __init__(self, label: str, every: float = 5.0, stream=None):
+        import time
+
+        self._clock = time.monotonic
+        self.label, self.every, self.stream = label, every, stream or sys.stderr
+        self.total, self.n, self.stage, self.note = 0, 0, "", ""
+        self.start = self._last = self._clock()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if exc[0] is None and self._clock() - self.start >= self.every:
+            self._say(final=True)
+
+    def update(self, n=1):
+        self.n += n
+        self._tick()
+
+    def set_description_str(self, text):
+        self.stage = text
+        self._say()  # a new stage is worth a line
+
+    def set_postfix_str(self, text):
+        self.note = text
+        self._tick()
+
+    def _tick(self):
+        if self._clock() - self._last >= self.every:
+            self._say()
+
+    def _say(self, final=False):
+        self._last = self._clock()
+        parts = [f"robustvt {self.label}:"]
+        if self.stage:
+            parts.append(self.stage)
+        if self.total:
+            parts.append(f"{self.n}/{self.total} ({100 * self.n / self.total:.0f}%)")
+        if self.note:
+            parts.append(self.note)
+        parts.append(f"{self._last - self.start:.0f} s" + (", done" if final else ""))
+        print(" ".join(parts), file=self.stream, flush=True)
+
+
 def _progress(label: str):
+    """A tqdm bar on a terminal; elsewhere a line every few seconds (LineProgress)."""
+    if not sys.stderr.isatty():
+        return LineProgress(label)
     from tqdm import tqdm
 
-    return tqdm(total=0, desc=label, unit="", file=sys.stderr, disable=None, leave=False)
+    return tqdm(total=0, desc=label, unit="", file=sys.stderr, leave=False)
 
 
 def _advise(spec, cm_report, *, infeasible=None, settings=None):
@@ -289,7 +343,6 @@ def gains(
         except Infeasible as exc:
             print(f"robustvt: infeasible: {exc}", file=sys.stderr)
             if advice:
-                bar.set_postfix_str("what to do next")
                 settings = dict(objective=objective, form=form, condition=condition)
                 found = _advise(spec, None, infeasible=str(exc), settings=settings)
                 if json_:
@@ -486,7 +539,7 @@ def run(
     spec = load_study(study or default_study())
     out = out or DEFAULT_OUT / "run" / spec.name
     with _progress("run") as bar:
-        report = run_study(spec, out, progress=bar.set_description_str)
+        report = run_study(spec, out, progress=bar.set_description_str, sweep_progress=bar)
     v = report["cm"]["verdict"]
     typer.echo(f"study {spec.name}: {v['statement']}")
     if report["designed_gains"] is not None:

@@ -22,6 +22,7 @@ import functools
 import hashlib
 import itertools
 import json
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -402,12 +403,17 @@ def _execute(study, out, pending, meta, workers, scheduler, progress):
     cluster = scheduler if isinstance(scheduler, LocalCluster) else None
     owned = scheduler is None
     if owned:
+        import logging
+
         cluster = LocalCluster(
             n_workers=int(workers),
             threads_per_worker=1,
             processes=True,
             dashboard_address=None,
             env={"NUMBA_NUM_THREADS": "1"},
+            # the nanny's notes on closing its workers are no news to a user; a chunk that
+            # fails is reported by its cell and seed
+            silence_logs=logging.ERROR,
         )
     client = Client(cluster if cluster is not None else scheduler)
     try:
@@ -521,7 +527,7 @@ FAILURE_KINDS = {
     "band_above_bound": "band above the bound (|Xe| settled or stalled above the allowed band)",
 }
 #: |Xe| at the end below this fraction of its value where the band window starts: still falling.
-STILL_FALLING = 0.8
+STILL_FALLING = 0.95
 
 
 def failure_kinds(trials: pd.DataFrame, success, band_fraction: float) -> dict:
@@ -545,8 +551,12 @@ def failure_kinds(trials: pd.DataFrame, success, band_fraction: float) -> dict:
     if rest.any():
         env = np.stack(trials["envelope"].to_numpy())
         start = min(int(np.floor((1 - band_fraction) * env.shape[1])), env.shape[1] - 1)
-        with np.errstate(invalid="ignore"):
-            falling = env[:, -1] < STILL_FALLING * env[:, start]
+        with np.errstate(invalid="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # lost trials: all-NaN windows
+            # lower at the end than where the band window starts, and at its lowest there:
+            # a slow decay cut off by the end of the run, not a stall or an oscillation
+            lowest = np.nanmin(env[:, start:], axis=1)
+            falling = (env[:, -1] < STILL_FALLING * env[:, start]) & (env[:, -1] <= 1.02 * lowest)
     return {
         "lost": int(lost.sum()),
         "singular_stop": int(singular.sum()),

@@ -66,8 +66,11 @@ def _gains(alpha):
     return "(" + ", ".join(f"{a:.4g}" for a in alpha) + ") 1/s"
 
 
-def run_study(study: Study, out, *, progress=None) -> dict:
+def run_study(study: Study, out, *, progress=None, sweep_progress=None) -> dict:
     """Run the whole gain-sizing study into ``out``; returns the report as a dict.
+
+    ``progress`` (callable) is told each stage; ``sweep_progress`` (tqdm-like)
+    counts the sweep's trials.
 
     Writes ``cm.json``, ``cm.png``, ``gains.json``, ``pareto.csv``, ``pareto.png``, the sweep
     in ``sweep/``, and ``report.md``, ``report.html``, ``report.json``. A
@@ -131,7 +134,7 @@ def run_study(study: Study, out, *, progress=None) -> dict:
         f"\n# robustvt run adds the gain axis: sweep.axes.gains = {json.dumps(gain_sets)}\n"
     )
     # the same study makes the same sweep: a second run resumes (finishes) it
-    sweep = run_sweep(swept, out / "sweep", resume=True)
+    sweep = run_sweep(swept, out / "sweep", resume=True, progress=sweep_progress)
 
     report = {
         "study": study.name,

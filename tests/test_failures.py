@@ -33,11 +33,12 @@ def test_each_failure_is_counted_once_by_its_kind():
             (False, 2, [10, 9, 8, 8], np.nan),  # singular stop
             (False, 0, [10, 8, 6, 4], np.nan),  # 4 < 0.8 * 6: still falling at the end
             (False, 0, [10, 5, 3, 3], np.nan),  # settled at 3 px above the bound
+            (False, 0, [10, 3, 2, 2.9], np.nan),  # up again at the end: oscillating
         ]
     )
-    success = [True, False, False, False, False, False]
+    success = [True, False, False, False, False, False, False]
     kinds = failure_kinds(trials, success, band_fraction=0.5)
-    assert kinds == {"lost": 2, "singular_stop": 1, "not_converged": 1, "band_above_bound": 1}
+    assert kinds == {"lost": 2, "singular_stop": 1, "not_converged": 1, "band_above_bound": 2}
 
 
 def test_slow_convergence_warns_above_80_percent_of_the_duration():
