@@ -259,15 +259,15 @@ def _single_x(ax, x):
         ax.set_xticks([v])
 
 
-def _legend_outside(ax):
-    """Legends with many entries beside the axes, never over the data."""
-    ax.legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
+def _legend_outside(fig, ax):
+    """A legend of many entries under the axes, never over the data (constrained layout)."""
+    fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", fontsize="x-small")
 
 
 def plot_success_rate(summary):
     """Success rate (Clopper-Pearson 95%) against the swept axis, certified range marked."""
     axis = _swept_axis(summary)
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig, ax = plt.subplots(figsize=(7, 5.5), layout="constrained")
     for key, rows in _series(summary, axis).items():
         x = [r["values"].get(axis, r["cell"]) for r in rows]
         y = [r["success_rate"] for r in rows]
@@ -290,15 +290,14 @@ def plot_success_rate(summary):
     ax.set_ylim(-0.05, 1.05)
     ax.set_title(f"{summary['study']}: success against {axis or 'cell'}")
     _single_x(ax, [r["values"].get(axis, r["cell"]) for r in summary["cells"]])
-    _legend_outside(ax)
-    fig.tight_layout()
+    _legend_outside(fig, ax)
     return fig
 
 
 def plot_band_vs_bound(summary):
     """Observed steady-state band (|band|, median and max) against the predicted bound."""
     axis = _swept_axis(summary)
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig, ax = plt.subplots(figsize=(7, 5.5), layout="constrained")
     for key, rows in _series(summary, axis).items():
         x = [r["values"].get(axis, r["cell"]) for r in rows]
         line = ax.plot(
@@ -324,26 +323,27 @@ def plot_band_vs_bound(summary):
         # convergence is predicted) plus the quantization band; absent where nothing is predicted
         allowed = [
             r.get("allowed_band", float("nan"))
-            if r["prediction"]["ultimate_bound"] is not None
+            if r["prediction"].get("applies", True)
+            and r["prediction"]["ultimate_bound"] is not None
             else float("nan")
             for r in rows
         ]
-        ax.plot(
-            x,
-            allowed,
-            "_",
-            ms=18,
-            mew=2,
-            color=line[0].get_color(),
-            label=f"allowed: bound + quantization band, {_label(key)}",
-        )
+        if not all(np.isnan(allowed)):
+            ax.plot(
+                x,
+                allowed,
+                "-.",
+                lw=2.5,
+                alpha=0.6,
+                color=line[0].get_color(),
+                label=f"allowed: bound + quantization band, {_label(key)}",
+            )
     ax.set_yscale("symlog", linthresh=1.0)
     ax.set_xlabel(AXIS_LABELS.get(axis, axis))
     ax.set_ylabel("steady-state band |(x_e, y_e, d_e)| (px)")
     ax.set_title(f"{summary['study']}: observed band and allowed band")
     _single_x(ax, [r["values"].get(axis, r["cell"]) for r in summary["cells"]])
-    _legend_outside(ax)
-    fig.tight_layout()
+    _legend_outside(fig, ax)
     return fig
 
 
