@@ -108,7 +108,9 @@ def sensitivity(study: Study, alpha=None, *, samples: int = LIGHT_SAMPLES) -> di
     alpha : array_like, shape (3,), optional
         Gains, 1/s; default the study's.
     samples : int
-        I.i.d. samples of each evaluation (with the study's worst-case search).
+        I.i.d. samples of each evaluation, refined by the global search only
+        (no local searches): a quick estimate, the same for every row, which
+        ranks the quantities; :func:`advise` confirms the first with the full call.
 
     Returns
     -------
