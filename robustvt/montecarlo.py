@@ -367,6 +367,10 @@ def _attempt(study_text, cell, first, count, seed, path=None, meta=None):
     return None, error
 
 
+#: Seconds to reach a Dask scheduler before the address is reported as wrong.
+SCHEDULER_TIMEOUT = 15
+
+
 def _execute(study, out, pending, meta, workers, scheduler, progress):
     failures = []
 
@@ -415,7 +419,14 @@ def _execute(study, out, pending, meta, workers, scheduler, progress):
             # fails is reported by its cell and seed
             silence_logs=logging.ERROR,
         )
-    client = Client(cluster if cluster is not None else scheduler)
+    try:
+        client = Client(cluster if cluster is not None else scheduler, timeout=SCHEDULER_TIMEOUT)
+    except (OSError, TimeoutError) as exc:  # a wrong address: the field, not "Timed out"
+        if owned:
+            cluster.close()
+        raise ValueError(
+            f"--scheduler: cannot reach {scheduler!s} within {SCHEDULER_TIMEOUT} s ({exc})"
+        ) from None
     try:
         # a local cluster shares the folder: its workers write their own chunks
         local = cluster is not None

@@ -73,3 +73,17 @@ def test_a_too_short_sweep_says_why_its_trials_failed(tmp_path):
     line = next(x for x in run.stdout.splitlines() if "success" in x)
     assert line.lstrip().startswith("every trial") and "failed:" in line
     assert "warning: median convergence time" in run.stdout
+
+
+def test_a_wrong_scheduler_address_names_the_option(tmp_path):
+    text = (STUDIES / "paper_static.toml").read_text() + "\n[sweep]\ntrials = 2\n"
+    (tmp_path / "s.toml").write_text(text)
+    run = subprocess.run(
+        [sys.executable, "-m", "robustvt", "sweep", "s.toml", "--scheduler", "tcp://127.0.0.1:9"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert run.returncode == 2
+    errors = [x for x in run.stderr.splitlines() if x.startswith("robustvt: error")]
+    assert len(errors) == 1 and "--scheduler" in errors[0] and "Traceback" not in run.stderr
