@@ -32,6 +32,8 @@ __all__ = [
 
 #: Samples of each light-weight evaluation inside a bisection or the sensitivity.
 LIGHT_SAMPLES = 10_000
+#: Local searches per kind of each light-weight evaluation.
+LIGHT_STARTS = 2
 #: Bisection steps on the box scale: resolution 2**-6 of the study's box.
 BISECTION_STEPS = 6
 
@@ -53,8 +55,8 @@ def _light(study: Study, samples: int = LIGHT_SAMPLES) -> Study:
     return relaxed(
         study,
         {
-            # the global search without the local ones: close to the full C_M at a tenth of the cost
-            "analysis": {"samples": min(samples, study.analysis.samples), "starts": 0},
+            # two local searches per kind, not the study's eight: close to the full C_M, cheaper
+            "analysis": {"samples": min(samples, study.analysis.samples), "starts": LIGHT_STARTS},
             "design": {"samples": min(samples, study.design.samples)},
         },
     )
@@ -108,9 +110,9 @@ def sensitivity(study: Study, alpha=None, *, samples: int = LIGHT_SAMPLES) -> di
     alpha : array_like, shape (3,), optional
         Gains, 1/s; default the study's.
     samples : int
-        I.i.d. samples of each evaluation, refined by the global search only
-        (no local searches): a quick estimate, the same for every row, which
-        ranks the quantities; :func:`advise` confirms the first with the full call.
+        I.i.d. samples of each evaluation, refined by LIGHT_STARTS local
+        searches per kind: a quicker estimate than the study's, the same for
+        every row; :func:`advise` confirms the first with the full call.
 
     Returns
     -------

@@ -389,7 +389,7 @@ def plot_sensitivity(sensitivity, title):
     rows = sensitivity["rows"]
     names = ["every quantity"] + [f"without {r['quantity']}" for r in rows]
     values = [sensitivity["C_M_all"]] + [r["C_M"] for r in rows]
-    fig, ax = plt.subplots(figsize=(7, 1.2 + 0.45 * len(names)))
+    fig, ax = plt.subplots(figsize=(7, 1.6 + 0.45 * len(names)), layout="constrained")
     colours = ["0.55"] + ["tab:green" if r["passes"] else "tab:blue" for r in rows]
     ax.barh(names, values, color=colours)
     ax.invert_yaxis()  # the study as it is on top, then the most helpful removal
@@ -402,8 +402,7 @@ def plot_sensitivity(sensitivity, title):
     ax.set_xlabel(f"C_M (1/s), {sensitivity['samples']} samples each")
     ax.set_ylabel("uncertain quantities (-)")
     ax.set_title(title, fontsize="medium")
-    ax.legend(fontsize="small", loc="lower right")
-    fig.tight_layout()
+    _legend_outside(fig, ax)
     return fig
 
 
