@@ -7,6 +7,7 @@ the problem, and exit code 2; no traceback.
 from __future__ import annotations
 
 import dataclasses
+import os
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -153,10 +154,85 @@ def _gains(text: str | None):
     return values
 
 
+class LineProgress:
+    """Progress for logs (piped, nohup, CI): one line on stderr at most every ``every`` seconds.
+
+    The part of tqdm's interface the commands use: ``total``, ``update``,
+    ``set_description_str``, ``set_postfix_str``, and a context manager.
+    """
+
+    def __init__(self, label: str, every: float = 5.0, stream=None):
+        import time
+
+        self._clock = time.monotonic
+        self.label, self.every, self.stream = label, every, stream or sys.stderr
+        self.total, self.n, self.stage, self.note = 0, 0, "", ""
+        self.start = self._last = self._clock()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if exc[0] is None and self._clock() - self.start >= self.every:
+            self._say(final=True)
+
+    def update(self, n=1):
+        self.n += n
+        self._tick()
+
+    def set_description_str(self, text):
+        self.stage = text
+        self._say()  # a new stage is worth a line
+
+    def set_postfix_str(self, text):
+        self.note = text
+        self._tick()
+
+    def _tick(self):
+        if self._clock() - self._last >= self.every:
+            self._say()
+
+    def _say(self, final=False):
+        self._last = self._clock()
+        parts = [f"robustvt {self.label}:"]
+        if self.stage:
+            parts.append(self.stage)
+        if self.total:
+            parts.append(f"{self.n}/{self.total} ({100 * self.n / self.total:.0f}%)")
+        if self.note:
+            parts.append(self.note)
+        parts.append(f"{self._last - self.start:.0f} s" + (", done" if final else ""))
+        print(" ".join(parts), file=self.stream, flush=True)
+
+
 def _progress(label: str):
+    """A tqdm bar on a terminal; elsewhere a line every few seconds (LineProgress)."""
+    if not sys.stderr.isatty():
+        return LineProgress(label)
     from tqdm import tqdm
 
-    return tqdm(total=0, desc=label, unit="", file=sys.stderr, disable=None, leave=False)
+    return tqdm(total=0, desc=label, unit="", file=sys.stderr, leave=False)
+
+
+def _advise(spec, cm_report, *, infeasible=None, settings=None):
+    """What to do next (robustvt.advice), measured."""
+    from .advice import advise
+
+    return advise(spec, cm_report, infeasible=infeasible, design_settings=settings)
+
+
+def _write_advice(spec, advice, out):
+    from .report import write_advice
+
+    write_advice(spec, advice, out)
+
+
+def _echo_advice(advice):
+    if not advice:
+        return
+    typer.echo("what to do next (each change tried and measured, the most helpful first):")
+    for i, text in enumerate(advice["next"], 1):
+        typer.echo(f"  {i}. {text}")
 
 
 def _proof_progress(bar):
@@ -170,7 +246,7 @@ def _proof_progress(bar):
 
 @app.command()
 def cm(
-    study: Annotated[Path, typer.Argument(help="Study file (TOML).")],
+    study: Annotated[Path, typer.Argument(help="Study file (TOML) or a shipped study's name.")],
     gains: Annotated[str | None, typer.Option(help="A1,A2,A3 or a named set.")] = None,
     samples: Annotated[int | None, typer.Option(help="I.i.d. samples (default: study).")] = None,
     seed: Annotated[int | None, typer.Option(help="Seed (default: study).")] = None,
@@ -195,6 +271,13 @@ def cm(
     ] = None,
     json_: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     out: Annotated[Path | None, typer.Option(help="Write cm.json and cm.png here.")] = None,
+    advice: Annotated[
+        bool,
+        typer.Option(
+            "--advice/--no-advice",
+            help="When the gains fail Theorem 1's test, measure what to do next.",
+        ),
+    ] = True,
 ):
     """Robustness constants C_M, C_M^sym and C_N of a study, with certificate and worst case.
 
@@ -231,8 +314,11 @@ def cm(
             proof_progress=_proof_progress(bar) if prove else None,
         )
     report["provenance"] = provenance(study_text=spec.text)
+    if advice and not report["verdict"]["holds"] and gains is None:
+        report["advice"] = _advise(spec, report)
     if out is not None:
         write_cm(report, values, out)
+        _write_advice(spec, report.get("advice"), out)
     if json_:
         typer.echo(json.dumps(report))
         return
@@ -262,13 +348,14 @@ def cm(
     typer.echo(f"  extreme-value estimate {'none' if evt is None else f'{evt:.6g}'} (not a bound)")
     typer.echo(f"  certificate: {report['certificate']['statement']}")
     typer.echo(f"  verdict: {v['statement']}")
+    _echo_advice(report.get("advice"))
     if out is not None:
         typer.echo(f"written: {out / 'cm.json'}, {out / 'cm.png'}")
 
 
 @app.command()
 def gains(
-    study: Annotated[Path, typer.Argument(help="Study file (TOML).")],
+    study: Annotated[Path, typer.Argument(help="Study file (TOML) or a shipped study's name.")],
     objective: Annotated[
         str | None, typer.Option(help="min-gain, max-decay, min-bound or paper.")
     ] = None,
@@ -282,6 +369,12 @@ def gains(
     out: Annotated[
         Path | None, typer.Option(help="Write gains.json, pareto.csv, pareto.png here.")
     ] = None,
+    advice: Annotated[
+        bool,
+        typer.Option(
+            "--advice/--no-advice", help="When no design exists, measure what to do next."
+        ),
+    ] = True,
 ):
     """Design gains by convex optimisation (cvxpy, Clarabel), certified and checked."""
     import json
@@ -304,6 +397,15 @@ def gains(
             )
         except Infeasible as exc:
             print(f"robustvt: infeasible: {exc}", file=sys.stderr)
+            if advice:
+                settings = dict(objective=objective, form=form, condition=condition)
+                found = _advise(spec, None, infeasible=str(exc), settings=settings)
+                if json_:
+                    typer.echo(json.dumps({"infeasible": str(exc), "advice": found}))
+                else:
+                    _echo_advice(found)
+                if out is not None:
+                    _write_advice(spec, found, out)
             raise typer.Exit(1) from None
     report = result.report
     front = pareto_of(spec, result) if pareto_front else None
@@ -333,6 +435,12 @@ def gains(
         f"  check (seed {c['seed']}): C_M = {c['C_M']:.5g}, margin alpha_min / C_M = "
         f"{c['margin']:.4g}, alpha_min > C_M: {c['alpha_min_above_C_M']}"
     )
+    if not c["alpha_min_above_C_M"] and report.get("condition") == "decay":
+        typer.echo(
+            "  note: the decay condition does not imply alpha_min > C_M; these gains make V "
+            "decrease on the samples without passing Theorem 1's test (--condition theorem1 "
+            "asks for both)"
+        )
     if "pareto" in report:
         for name, row in report["pareto"]["paper"].items():
             typer.echo(f"  {name}: decay rate {row['eta']:.4g} 1/s met on the design samples")
@@ -342,7 +450,9 @@ def gains(
 
 @app.command()
 def sweep(
-    study: Annotated[Path, typer.Argument(help="Study file (TOML) with a [sweep] section.")],
+    study: Annotated[
+        Path, typer.Argument(help="Study file (TOML) with a [sweep] section, or a shipped name.")
+    ],
     trials: Annotated[int | None, typer.Option(help="Trials per cell (default: study).")] = None,
     chunk: Annotated[int | None, typer.Option(help="Trials per chunk (default: study).")] = None,
     workers: Annotated[int | None, typer.Option(help="Run on a local Dask cluster.")] = None,
@@ -354,7 +464,7 @@ def sweep(
     """Monte-Carlo validation sweep against the truth plant, in process or on Dask."""
     import json
 
-    from .montecarlo import run_sweep
+    from .montecarlo import cell_label, describe_failures, run_sweep
     from .studies import load_study
 
     if workers is not None and scheduler is not None:
@@ -380,12 +490,15 @@ def sweep(
         typer.echo(f"sweep {spec.name}: {len(summary['cells'])} cells")
         for row in summary["cells"]:
             p = row["prediction"]
-            values = ", ".join(f"{k}={v}" for k, v in row["values"].items())
+            failed = row["trials"] - row["successes"]
+            why = f" (failed: {describe_failures(row['failure_kinds'])})" if failed else ""
             typer.echo(
-                f"  {values}: success {row['successes']}/{row['trials']} "
-                f"[{row['ci_low']:.3f}, {row['ci_high']:.3f}], certified {p['certified']} "
-                f"(margin {p['margin']:.3g}); {row['agreement']}"
+                f"  {cell_label(row['values'])}: success {row['successes']}/{row['trials']} "
+                f"[{row['ci_low']:.3f}, {row['ci_high']:.3f}]{why}, certified "
+                f"{p['certified']} (margin {p['margin']:.3g}); {row['agreement']}"
             )
+            for warning in row["warnings"]:
+                typer.echo(f"    warning: {warning}")
         typer.echo(f"results: {out}")
     if summary["failures"]:
         for f in summary["failures"]:
@@ -547,18 +660,74 @@ def bracket_text(report: dict) -> str:
 
 
 def default_study() -> Path:
-    """studies/theorem1.toml: in the working folder, the source tree, or the installed copy."""
-    here = Path(__file__).parent
-    for folder in (Path("studies"), here.parent / "studies", here / "_studies"):
-        if (folder / "theorem1.toml").exists():
-            return folder / "theorem1.toml"
-    raise UserError("study: no study named and studies/theorem1.toml is nowhere to be found")
+    """studies/theorem1.toml of the working folder, else the shipped theorem1."""
+    from .studies import shipped_studies
+
+    local = Path("studies") / "theorem1.toml"
+    if local.exists():
+        return local
+    if "theorem1" in shipped_studies():
+        return shipped_studies()["theorem1"]
+    raise UserError("study: no study named and the shipped theorem1 is nowhere to be found")
+
+
+studies_app = typer.Typer(
+    help="The studies shipped with robustvt: list them; copy one to start your own.",
+    no_args_is_help=False,
+)
+app.add_typer(studies_app, name="studies")
+
+
+@studies_app.callback(invoke_without_command=True)
+def studies(ctx: typer.Context):
+    """List the shipped studies with their descriptions (any command takes their names)."""
+    from .studies import shipped_descriptions
+
+    if ctx.invoked_subcommand is not None:
+        return
+    found = shipped_descriptions()
+    if not found:
+        raise UserError("studies: no shipped studies found in this installation")
+    width = max(map(len, found))
+    for name, description in found.items():
+        typer.echo(f"{name:{width}s}  {description}")
+    typer.echo(
+        "Every command takes these names in place of a file (robustvt cm paper_static); "
+        "robustvt studies copy NAME [DEST] copies one to start your own."
+    )
+
+
+@studies_app.command("copy")
+def studies_copy(
+    name: Annotated[str, typer.Argument(help="A shipped study (robustvt studies lists them).")],
+    dest: Annotated[
+        Path | None, typer.Argument(help="File or folder to copy to; default ./NAME.toml.")
+    ] = None,
+    force: Annotated[bool, typer.Option(help="Replace an existing file.")] = False,
+):
+    """Copy a shipped study to start your own; edit it, then robustvt run DEST."""
+    from .io import atomic_path
+    from .studies import shipped_studies
+
+    shipped = shipped_studies()
+    if name.removesuffix(".toml") not in shipped:
+        raise UserError(f"name: no shipped study {name!r} (known: {', '.join(shipped)})")
+    source = shipped[name.removesuffix(".toml")]
+    dest = Path(f"{source.stem}.toml") if dest is None else dest
+    if dest.is_dir():
+        dest = dest / source.name
+    if dest.exists() and not force:
+        raise UserError(f"dest: {dest} exists; choose another file or add --force")
+    with atomic_path(dest) as tmp:
+        tmp.write_text(source.read_text())
+    typer.echo(f"copied {source.stem} to {dest}; edit it, then: robustvt run {dest}")
 
 
 @app.command()
 def run(
     study: Annotated[
-        Path | None, typer.Argument(help="Study file (TOML); default studies/theorem1.toml.")
+        Path | None,
+        typer.Argument(help="Study file (TOML) or a shipped study's name; default theorem1."),
     ] = None,
     out: Annotated[Path | None, typer.Option(help="Result folder.")] = None,
 ):
@@ -573,7 +742,7 @@ def run(
     spec = load_study(study or default_study())
     out = out or DEFAULT_OUT / "run" / spec.name
     with _progress("run") as bar:
-        report = run_study(spec, out, progress=bar.set_description_str)
+        report = run_study(spec, out, progress=bar.set_description_str, sweep_progress=bar)
     v = report["cm"]["verdict"]
     typer.echo(f"study {spec.name}: {v['statement']}")
     if report["designed_gains"] is not None:
@@ -585,6 +754,7 @@ def run(
     typer.echo(bracket_text(report["bracket"]))
     for finding in report["findings"]:
         typer.echo(f"- {finding}")
+    _echo_advice(report.get("advice"))
     typer.echo(f"report: {out / 'report.html'} (and report.md, report.json)")
 
 
@@ -596,6 +766,9 @@ def version():
 
 def main(argv=None) -> int:
     """Entry point: run the app, turn user errors into one line and exit code 2."""
+    # files only, no windows: the backend is the command line's choice (never the
+    # library's, so that notebooks show their figures); MPLBACKEND still wins
+    os.environ.setdefault("MPLBACKEND", "Agg")
     try:
         code = app(args=argv, prog_name="robustvt", standalone_mode=False)
     except (UserError, ValueError) as exc:

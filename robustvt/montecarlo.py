@@ -22,6 +22,7 @@ import functools
 import hashlib
 import itertools
 import json
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,9 +45,11 @@ __all__ = [
     "FAILURE_KINDS",
     "Cell",
     "allowed_band",
+    "cell_label",
     "cells",
     "clopper_pearson",
     "failure_kind",
+    "failure_kinds",
     "place",
     "run_chunk",
     "run_sweep",
@@ -458,6 +461,10 @@ def _attempt(study_text, cell, first, count, seed, path=None, meta=None):
     return None, error
 
 
+#: Seconds to reach a Dask scheduler before the address is reported as wrong.
+SCHEDULER_TIMEOUT = 15
+
+
 def _execute(study, out, pending, meta, workers, scheduler, progress):
     failures = []
 
@@ -494,14 +501,26 @@ def _execute(study, out, pending, meta, workers, scheduler, progress):
     cluster = scheduler if isinstance(scheduler, LocalCluster) else None
     owned = scheduler is None
     if owned:
+        import logging
+
         cluster = LocalCluster(
             n_workers=int(workers),
             threads_per_worker=1,
             processes=True,
             dashboard_address=None,
             env={"NUMBA_NUM_THREADS": "1"},
+            # the nanny's notes on closing its workers are no news to a user; a chunk that
+            # fails is reported by its cell and seed
+            silence_logs=logging.ERROR,
         )
-    client = Client(cluster if cluster is not None else scheduler)
+    try:
+        client = Client(cluster if cluster is not None else scheduler, timeout=SCHEDULER_TIMEOUT)
+    except (OSError, TimeoutError) as exc:  # a wrong address: the field, not "Timed out"
+        if owned:
+            cluster.close()
+        raise ValueError(
+            f"--scheduler: cannot reach {scheduler!s} within {SCHEDULER_TIMEOUT} s ({exc})"
+        ) from None
     try:
         # a local cluster shares the folder: its workers write their own chunks
         local = cluster is not None
@@ -600,20 +619,108 @@ def summarize(study: Study, grid, trials: pd.DataFrame) -> dict:
                 "allowed_band": allowed,
                 "prediction": pred,
                 "agreement": agreement,
+                "failure_kinds": failure_kinds(
+                    t, success.to_numpy(), study.simulation.band_fraction
+                ),
+                "warnings": slow_convergence(t, study.simulation.duration),
             }
         )
     return {"study": study.name, "axes": study.sweep.axes, "cells": rows}
 
 
+#: Why a trial failed, each failure counted once, in this order of precedence.
+FAILURE_KINDS = {
+    "lost": "lost (the target left the image or went behind the camera)",
+    "singular_stop": "singular stop (the guard on sigma stopped the robot)",
+    "not_converged": "not converged by the end (|Xe| still falling when the run ended)",
+    "band_above_bound": "band above the bound (|Xe| settled or stalled above the allowed band)",
+}
+#: |Xe| at the end below this fraction of its value where the band window starts: still falling.
+STILL_FALLING = 0.95
+
+
+def failure_kinds(trials: pd.DataFrame, success, band_fraction: float) -> dict:
+    """Counts of the failed trials by kind (FAILURE_KINDS); they add up to the failures.
+
+    Parameters
+    ----------
+    trials : DataFrame
+        Rows of ``trials.parquet``: ``lost``, ``singular_stops`` and ``envelope``
+        (|Xe|(t), px, recorded every ``sweep.record_every`` steps).
+    success : array of bool, shape (n,)
+        Which trials succeeded.
+    band_fraction : float
+        The last part of the run that makes the steady-state band.
+    """
+    failed = ~np.asarray(success, dtype=bool)
+    lost = trials["lost"].to_numpy(dtype=bool) & failed
+    singular = (trials["singular_stops"].to_numpy() > 0) & failed & ~lost
+    rest = failed & ~lost & ~singular
+    falling = np.zeros(len(trials), dtype=bool)
+    if rest.any():
+        env = np.stack(trials["envelope"].to_numpy())
+        start = min(int(np.floor((1 - band_fraction) * env.shape[1])), env.shape[1] - 1)
+        with np.errstate(invalid="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # lost trials: all-NaN windows
+            # lower at the end than where the band window starts, and at its lowest there:
+            # a slow decay cut off by the end of the run, not a stall or an oscillation
+            lowest = np.nanmin(env[:, start:], axis=1)
+            falling = (env[:, -1] < STILL_FALLING * env[:, start]) & (env[:, -1] <= 1.02 * lowest)
+    return {
+        "lost": int(lost.sum()),
+        "singular_stop": int(singular.sum()),
+        "not_converged": int((rest & falling).sum()),
+        "band_above_bound": int((rest & ~falling).sum()),
+    }
+
+
+def slow_convergence(trials: pd.DataFrame, duration: float, fraction: float = 0.8) -> list[str]:
+    """A warning when the median convergence time exceeds ``fraction`` of the duration (s).
+
+    Trials that never converged count as converging after the end, so a cell
+    where most trials did not converge warns too.
+    """
+    if len(trials) == 0:
+        return []
+    t = trials["t_converge"].to_numpy(dtype=float)
+    median = float(np.median(np.where(np.isnan(t), np.inf, t)))
+    if median <= fraction * duration:
+        return []
+    said = "after the end of the run" if np.isinf(median) else f"{median:.3g} s"
+    return [
+        f"median convergence time {said} is above {100 * fraction:.0f}% of the duration "
+        f"{duration:g} s: lengthen simulation.duration before reading the failures"
+    ]
+
+
+def cell_label(values: dict, fmt=str) -> str:
+    """A cell in words: its values on the axes, or 'every trial' without axes."""
+    return ", ".join(f"{k} = {fmt(v)}" for k, v in values.items()) or "every trial (no axes)"
+
+
+def describe_failures(kinds: dict) -> str:
+    """Failure counts in words, the non-zero kinds only: '34 not converged by the end'."""
+    short = {
+        "lost": "lost",
+        "singular_stop": "singular stop",
+        "not_converged": "not converged by the end",
+        "band_above_bound": "band above the bound",
+    }
+    return ", ".join(f"{n} {short[k]}" for k, n in kinds.items() if n) or "none"
+
+
 def _write_csv(summary: dict, path: Path):
     flat = []
     for row in summary["cells"]:
-        r = {k: v for k, v in row.items() if k not in ("values", "prediction")}
+        skip = ("values", "prediction", "failure_kinds", "warnings")
+        r = {k: v for k, v in row.items() if k not in skip}
         r |= {
             f"axis_{k}": json.dumps(v) if isinstance(v, list) else v
             for k, v in row["values"].items()
         }
         r |= {f"predicted_{k}": v for k, v in row["prediction"].items()}
+        r |= {f"failed_{k}": v for k, v in row.get("failure_kinds", {}).items()}
+        r["warnings"] = "; ".join(row.get("warnings", []))
         flat.append(r)
     with atomic_path(path) as tmp:
         pd.DataFrame(flat).to_csv(tmp, index=False)

@@ -9,9 +9,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -27,8 +24,10 @@ __all__ = [
     "plot_errors_and_commands",
     "plot_pareto",
     "plot_ratio_distribution",
+    "plot_sensitivity",
     "plot_success_rate",
     "plot_tracking",
+    "plot_worst_case",
     "save",
 ]
 
@@ -36,8 +35,9 @@ ERROR_LABELS = ("$x_e$", "$y_e$", "$d_e$")
 COLOURS = ("tab:blue", "tab:orange", "tab:green")
 
 
-def save(fig, path) -> Path:
-    """Save a figure as PNG, atomically, and close it."""
+def save(fig, path, *, svg: bool = True) -> Path:
+    """Save a figure as PNG (and, with ``svg``, as SVG next to it), atomically, and close it."""
+    path = Path(path)
     with atomic_path(path) as tmp:
         fig.savefig(
             tmp,
@@ -46,8 +46,16 @@ def save(fig, path) -> Path:
             bbox_inches="tight",
             metadata={"Software": f"robustvt {__version__}"},
         )
+    if svg:  # scalable, for papers and slides
+        with atomic_path(path.with_suffix(".svg")) as tmp:
+            fig.savefig(
+                tmp,
+                format="svg",
+                bbox_inches="tight",
+                metadata={"Creator": f"robustvt {__version__}"},
+            )
     plt.close(fig)
-    return Path(path)
+    return path
 
 
 def _errors(ax, result, style="-", suffix=""):
@@ -152,8 +160,11 @@ def plot_ratio_distribution(values, report):
     return fig
 
 
-def plot_pareto(front, title):
-    """Gain size against the decay rate met on the design samples, paper gains marked."""
+def plot_pareto(front, title, designed=None):
+    """Gain size against the decay rate met on the design samples, paper gains marked.
+
+    ``designed``: the design's report (``gains``, ``eta``, ``ultimate_bound``), marked with a star.
+    """
     rows = front["front"]
     bounded = any(r["ultimate_bound"] is not None for r in rows)
     fig, axes = plt.subplots(1, 2 if bounded else 1, figsize=(11 if bounded else 6, 4.2))
@@ -163,6 +174,10 @@ def plot_pareto(front, title):
     axes[0].plot(size, eta, "o-", label="designed (min-gain)")
     for (name, row), marker in zip(front["paper"].items(), ("s", "^"), strict=False):
         axes[0].plot(row["sum"], row["eta"], marker, ms=9, label=f"{name} (Table I)")
+    if designed is not None and designed.get("eta") is not None:
+        axes[0].plot(
+            sum(designed["gains"]), designed["eta"], "*", ms=14, color="tab:red", label="designed"
+        )
     axes[0].axhline(0.0, color="0.6", lw=0.5)
     axes[0].set_xlabel(r"gain size $\alpha_1 + \alpha_2 + \alpha_3$ (1/s)")
     axes[0].set_ylabel(r"decay rate $\eta$ met on the design samples (1/s)")
@@ -174,6 +189,15 @@ def plot_pareto(front, title):
         for (name, row), marker in zip(front["paper"].items(), ("s", "^"), strict=False):
             if row["ultimate_bound"] is not None:
                 axes[1].plot(row["sum"], row["ultimate_bound"], marker, ms=9, label=name)
+        if designed is not None and designed.get("ultimate_bound"):
+            axes[1].plot(
+                sum(designed["gains"]),
+                designed["ultimate_bound"],
+                "*",
+                ms=14,
+                color="tab:red",
+                label="designed",
+            )
         axes[1].set_yscale("log")
         axes[1].set_xlabel(r"gain size $\alpha_1 + \alpha_2 + \alpha_3$ (1/s)")
         axes[1].set_ylabel(r"ultimate bound $C_N / \eta$ (px)")
@@ -208,23 +232,44 @@ AXIS_LABELS = {
 }
 
 
+def _short(value) -> str:
+    """A value on a sweep axis, short: gains to 3 significant digits."""
+    if isinstance(value, list):
+        return "(" + ", ".join(f"{x:.3g}" for x in value) + ")"
+    if isinstance(value, float):
+        return f"{value:.3g}"
+    return str(value)
+
+
 def _label(key):
     def short(v):
         try:
-            values = json.loads(v)
+            return _short(json.loads(v))
         except ValueError:
             return v
-        if isinstance(values, list):
-            return "(" + ", ".join(f"{x:.3g}" for x in values) + ")"
-        return v
 
     return ", ".join(f"{k} = {short(v)}" for k, v in key) or "all trials"
+
+
+def _single_x(ax, x):
+    """One x value: a readable axis around it instead of matplotlib's -0.04 to 0.04."""
+    values = sorted(set(x))
+    if len(values) == 1:
+        v = float(values[0])
+        half = 0.5 * abs(v) if v else 1.0
+        ax.set_xlim(v - half, v + half)
+        ax.set_xticks([v])
+
+
+def _legend_outside(fig, ax):
+    """A legend of many entries under the axes, never over the data (constrained layout)."""
+    fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", fontsize="x-small")
 
 
 def plot_success_rate(summary):
     """Success rate (Clopper-Pearson 95%) against the swept axis, certified range marked."""
     axis = _swept_axis(summary)
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig, ax = plt.subplots(figsize=(7, 5.5), layout="constrained")
     for key, rows in _series(summary, axis).items():
         x = [r["values"].get(axis, r["cell"]) for r in rows]
         y = [r["success_rate"] for r in rows]
@@ -246,15 +291,15 @@ def plot_success_rate(summary):
     ax.set_ylabel("success rate (fraction, 95% Clopper-Pearson)")
     ax.set_ylim(-0.05, 1.05)
     ax.set_title(f"{summary['study']}: success against {axis or 'cell'}")
-    ax.legend(fontsize="small")
-    fig.tight_layout()
+    _single_x(ax, [r["values"].get(axis, r["cell"]) for r in summary["cells"]])
+    _legend_outside(fig, ax)
     return fig
 
 
 def plot_band_vs_bound(summary):
     """Observed steady-state band (|band|, median and max) against the predicted bound."""
     axis = _swept_axis(summary)
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig, ax = plt.subplots(figsize=(7, 5.5), layout="constrained")
     for key, rows in _series(summary, axis).items():
         x = [r["values"].get(axis, r["cell"]) for r in rows]
         line = ax.plot(
@@ -276,22 +321,41 @@ def plot_band_vs_bound(summary):
                 color=line[0].get_color(),
                 label=f"predicted bound C_N / (alpha_min - C_M), {_label(key)}",
             )
+        # what a trial may keep and still succeed: the bound (0 for a static target, where
+        # convergence is predicted) plus the quantization band; absent where nothing is predicted
+        allowed = [
+            r.get("allowed_band", float("nan"))
+            if r["prediction"].get("applies", True)
+            and r["prediction"]["ultimate_bound"] is not None
+            else float("nan")
+            for r in rows
+        ]
+        if not all(np.isnan(allowed)):
+            ax.plot(
+                x,
+                allowed,
+                "-.",
+                lw=2.5,
+                alpha=0.6,
+                color=line[0].get_color(),
+                label=f"allowed: bound + quantization band, {_label(key)}",
+            )
     ax.set_yscale("symlog", linthresh=1.0)
     ax.set_xlabel(AXIS_LABELS.get(axis, axis))
     ax.set_ylabel("steady-state band |(x_e, y_e, d_e)| (px)")
-    ax.set_title(f"{summary['study']}: observed band and predicted bound")
-    ax.legend(fontsize="x-small")
-    fig.tight_layout()
+    ax.set_title(f"{summary['study']}: observed band and allowed band")
+    _single_x(ax, [r["values"].get(axis, r["cell"]) for r in summary["cells"]])
+    _legend_outside(fig, ax)
     return fig
 
 
 def plot_envelopes(trials, summary, dt):
     """Per cell: median, 5-95% band and maximum of |Xe|(t) over its trials."""
     rows = summary["cells"]
-    ncols = min(4, len(rows))
+    ncols = min(3, len(rows))  # three panels stay legible at a report's column width
     nrows = -(-len(rows) // ncols)
     fig, axes = plt.subplots(
-        nrows, ncols, figsize=(3.6 * ncols, 2.8 * nrows), squeeze=False, sharex=True, sharey=True
+        nrows, ncols, figsize=(3.4 * ncols, 2.6 * nrows), squeeze=False, sharex=True, sharey=True
     )
     for ax, row in zip(axes.flat, rows, strict=False):
         env = np.stack(trials.loc[trials["cell"] == row["cell"], "envelope"].to_numpy())
@@ -306,12 +370,55 @@ def plot_envelopes(trials, summary, dt):
         ax.plot(t, np.nanmedian(env, axis=0), label="median")
         ax.plot(t, np.nanmax(env, axis=0), ":", label="max")
         ax.set_yscale("log")
-        ax.set_title(", ".join(f"{k}={v}" for k, v in row["values"].items()), fontsize="small")
+        title = "\n".join(f"{k} = {_short(v)}" for k, v in row["values"].items())
+        ax.set_title(title or "all trials", fontsize="x-small")
         ax.set_xlabel("time (s)")
         ax.set_ylabel("|Xe| (px)")
-        ax.legend(fontsize="x-small")
     for ax in list(axes.flat)[len(rows) :]:
         ax.set_visible(False)
+    fig.tight_layout()
+    # the same three lines in every panel: one legend for the figure, above the panels
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3)
+    return fig
+
+
+def plot_sensitivity(sensitivity, title):
+    """C_M with each uncertain quantity removed (bars), against alpha_min and C_M with all.
+
+    ``sensitivity`` as :func:`robustvt.advice.sensitivity` returns it.
+    """
+    rows = sensitivity["rows"]
+    names = ["every quantity"] + [f"without {r['quantity']}" for r in rows]
+    values = [sensitivity["C_M_all"]] + [r["C_M"] for r in rows]
+    fig, ax = plt.subplots(figsize=(7, 1.6 + 0.45 * len(names)), layout="constrained")
+    colours = ["0.55"] + ["tab:green" if r["passes"] else "tab:blue" for r in rows]
+    ax.barh(names, values, color=colours)
+    ax.invert_yaxis()  # the study as it is on top, then the most helpful removal
+    ax.axvline(
+        sensitivity["alpha_min"],
+        color="tab:red",
+        ls="--",
+        label=rf"$\alpha_{{min}}$ = {sensitivity['alpha_min']:.4g} (pass: C_M below it)",
+    )
+    ax.set_xlabel(f"C_M (1/s), {sensitivity['samples']} samples each")
+    ax.set_ylabel("uncertain quantities (-)")
+    ax.set_title(title, fontsize="medium")
+    _legend_outside(fig, ax)
+    return fig
+
+
+def plot_worst_case(results, title):
+    """Image errors of one world simulated with several gain sets (label -> result)."""
+    fig, axes = plt.subplots(
+        len(results), 1, figsize=(7, 0.6 + 2.6 * len(results)), sharex=True, squeeze=False
+    )
+    for ax, (label, result) in zip(axes[:, 0], results.items(), strict=True):
+        _errors(ax, result)
+        ax.set_title(f"{title}: {label}", fontsize="medium")
+        ax.set_xlabel("")
+        ax.legend(ncol=3, fontsize="small", loc="best")
+    axes[-1, 0].set_xlabel("time (s)")
     fig.tight_layout()
     return fig
 
@@ -410,8 +517,8 @@ def plot_bracket(bracket: dict, title=""):
 def figure_problems(fig) -> list[str]:
     """What a figure lacks: axis labels with a unit in parentheses, legends.
 
-    A shared axis may be labelled once. Returns one line per problem (empty
-    when the figure is fine).
+    A shared axis may be labelled once; a legend of the figure serves all its
+    axes. Returns one line per problem (empty when the figure is fine).
     """
     import re
 
@@ -425,6 +532,6 @@ def figure_problems(fig) -> list[str]:
             label = getattr(ax, f"get_{which}label")() or next((t for t in labels if t), "")
             if not unit.search(label):
                 problems.append(f"{ax.get_title()!r}: {which} label without a unit: {label!r}")
-        if len(ax.get_lines()) > 1 and ax.get_legend() is None:
+        if len(ax.get_lines()) > 1 and ax.get_legend() is None and not fig.legends:
             problems.append(f"{ax.get_title()!r}: several lines and no legend")
     return problems

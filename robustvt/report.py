@@ -16,13 +16,26 @@ import re
 from pathlib import Path
 
 from .io import atomic_path, provenance, write_json
-from .plots import plot_pareto, plot_ratio_distribution, save
+from .plots import (
+    plot_pareto,
+    plot_ratio_distribution,
+    plot_sensitivity,
+    plot_worst_case,
+    save,
+)
 from .studies import Study
 
 # cvxpy, Dask, pandas and markdown are imported where they are used: `robustvt cm`
 # and `robustvt gains` import this module for its writers and should start fast.
 
-__all__ = ["render_markdown", "run_study", "write_cm", "write_design"]
+__all__ = [
+    "render_markdown",
+    "run_study",
+    "simulate_worst_case",
+    "write_advice",
+    "write_cm",
+    "write_design",
+]
 
 
 UNITS = {
@@ -59,9 +72,18 @@ RUN_BRACKET_BUDGET = 200
 
 
 def run_study(
-    study: Study, out, *, progress=None, prove=None, bracket_budget=RUN_BRACKET_BUDGET
+    study: Study,
+    out,
+    *,
+    progress=None,
+    sweep_progress=None,
+    prove=None,
+    bracket_budget=RUN_BRACKET_BUDGET,
 ) -> dict:
     """Run the whole gain-sizing study into ``out``; returns the report as a dict.
+
+    ``progress`` (callable) is told each stage; ``sweep_progress`` (tqdm-like)
+    counts the sweep's trials.
 
     Writes ``cm.json``, ``cm.png``, ``gains.json``, ``pareto.csv``, ``pareto.png``, the sweep
     in ``sweep/``, the bracket (``bracket/bracket.json``, ``bracket.png`` and
@@ -109,8 +131,29 @@ def run_study(
         gains_report, designed = {"infeasible": str(exc)}, None
     write_design(study, gains_report, out)
 
+    say("what to do next")
+    from .advice import advise
+
+    advice = advise(
+        study,
+        cm,
+        designed=gains_report if designed is not None else None,
+        infeasible=gains_report.get("infeasible"),
+    )
+    write_advice(study, advice, out)
+
+    say("the worst case, simulated")
+    gain_sets = {"the study's gains": own_gains(study)}
+    if designed is not None:
+        gain_sets["the designed gains"] = designed
+    runs = simulate_worst_case(study, cm["worst_case"], gain_sets)
+    save(plot_worst_case(runs, f"{study.name}: the worst case found"), out / "worst_case.png")
+    from .experiments import run_summary
+
+    worst_runs = {label: run_summary(r) for label, r in runs.items()}
+
     say("Monte-Carlo sweep")
-    own = list(map(float, study.gains.values()))
+    own = own_gains(study)
     gain_sets = [own] + ([designed] if designed is not None else [])
     axes = {"gains": gain_sets} | {k: v for k, v in study.sweep.axes.items() if k != "gains"}
     swept = study.model_copy(update={"sweep": study.sweep.model_copy(update={"axes": axes})})
@@ -118,7 +161,7 @@ def run_study(
         f"\n# robustvt run adds the gain axis: sweep.axes.gains = {json.dumps(gain_sets)}\n"
     )
     # the same study makes the same sweep: a second run resumes (finishes) it
-    sweep = run_sweep(swept, out / "sweep", resume=True)
+    sweep = run_sweep(swept, out / "sweep", resume=True, progress=sweep_progress)
 
     say("bracket")
     if prove is None and study.analysis.prove_boxes > 0:
@@ -138,6 +181,8 @@ def run_study(
         "designed_gains": designed,
         "bracket": bracket,
         "findings": findings(cm, gains_report, sweep, own, designed) + bracket["findings"],
+        "advice": advice,
+        "worst_case_runs": worst_runs,
         "provenance": provenance(study_text=study.text, seed_entropy=study.seed),
     }
     text = render_markdown(report, study)
@@ -180,6 +225,70 @@ def run_bracket(study: Study, sweep: dict, own, out, budget, prove=None) -> dict
     return report
 
 
+def own_gains(study: Study) -> list[float]:
+    return list(map(float, study.gains.values()))
+
+
+def simulate_worst_case(study: Study, worst: dict, gain_sets: dict) -> dict:
+    """The worst case found (its true parameters and 3-D world) simulated with each gain set.
+
+    Parameters
+    ----------
+    study : Study
+    worst : dict
+        ``worst_case`` of a :func:`robustvt.robustness.analyse` report:
+        ``parameters`` (true values) and ``simulation`` (``pose0``,
+        ``target_start``, placing the world so that the image is its state).
+    gain_sets : dict
+        Label -> gains (1/s).
+
+    Returns
+    -------
+    dict
+        Label -> SimulationResult of one trial against the truth plant, with
+        the study's quantizer and law (17), width model and duration. A
+        moving target moves on a circle with the middle of the study's speed
+        and turn-rate ranges, from the worst case's heading.
+    """
+    import numpy as np
+
+    from .plant import Circle, Static
+    from .simulation import TrueParameters, simulate
+
+    p = worst["parameters"]
+    truth = TrueParameters(
+        **{k: p[k] for k in TrueParameters.SCALARS + TrueParameters.VECTORS if k in p}
+    )
+    pose0 = np.asarray(worst["simulation"]["pose0"])
+    target = study.target
+    motion = Static()
+    if target.motion == "circle":
+        motion = Circle(
+            float(np.mean(target.speed_range)),
+            float(np.mean(target.turn_rate_range)),
+            float(pose0[2] + target.heading),
+        )
+    nominal, sim = study.nominal.to_nominal(), study.simulation
+    return {
+        label: simulate(
+            truth,
+            alpha=list(map(float, alpha)),
+            n_steps=round(sim.duration / nominal.T),
+            target_start=worst["simulation"]["target_start"],
+            motion=motion,
+            pose0=pose0,
+            nominal=nominal,
+            quantizer=study.quantizer.to_quantizer(),
+            width=sim.width,
+            sigma_min=sim.sigma_min,
+            tol=sim.tol,
+            band_fraction=sim.band_fraction,
+            Xbar=study.xbar,
+        )
+        for label, alpha in gain_sets.items()
+    }
+
+
 def write_cm(cm: dict, values, out) -> None:
     """``cm.json`` and ``cm.png`` (the distribution of the sampled ratio)."""
     save(plot_ratio_distribution(values, cm), Path(out) / "cm.png")
@@ -206,7 +315,99 @@ def write_design(study: Study, gains_report: dict, out) -> None:
     with atomic_path(out / "pareto.csv") as tmp:
         pd.DataFrame(rows).to_csv(tmp, index=False)
     title = f"{study.name}: {gains_report['form']}, {gains_report['condition']}"
-    save(plot_pareto(front, title), out / "pareto.png")
+    save(plot_pareto(front, title, designed=gains_report), out / "pareto.png")
+
+
+def write_advice(study: Study, advice: dict | None, out) -> None:
+    """``sensitivity.png``: C_M with each uncertain quantity removed (when advice was needed)."""
+    if advice is None or not (advice.get("sensitivity") or {}).get("rows"):
+        return
+    gains = ", ".join(f"{a:.4g}" for a in advice["sensitivity"]["gains"])
+    title = f"{study.name}: which uncertain quantity drives C_M (gains {gains} 1/s)"
+    save(plot_sensitivity(advice["sensitivity"], title), Path(out) / "sensitivity.png")
+
+
+#: The report's own words on what its results mean (rendered under "How to read this report").
+READING = [
+    "**Theorem 1's test.** V = |Xe|^2 / 2 decreases when the smallest gain alpha_min exceeds "
+    "C_M, the largest rate at which the model's errors can push the image error up "
+    "(Xe' M Xe / |Xe|^2 over the uncertainty box and the region). robustvt finds C_M by "
+    "sampling and worst-case search: the value found is a lower bound of the true supremum, so "
+    "'passes' means alpha_min > C_M at the worst case found, with the stated confidence, not a "
+    "proof. A moving target adds C_N > 0: then only an ultimate bound C_N / (alpha_min - C_M) "
+    "is claimed, never convergence.",
+    "**SNC (the paper's stability necessary condition).** Quantized wheel and tilt commands "
+    "differ from the ideal ones by delta; the Lyapunov decrease survives only when "
+    "Xe' B delta >= 0 on every channel. Law (17) moves each command to the neighbouring "
+    "quantization level whenever that sign is wrong, so the SNC holds at every step and "
+    "Theorem 1's statement applies to the quantized loop. Without law (17) the analysis says "
+    "nothing about the quantized loop: its cells are marked 'no claim'.",
+    "**The two design conditions.** `theorem1` asks alpha_min >= C_M + eta on every design "
+    "sample: gains that meet it pass Theorem 1's test with margin eta. `decay` asks only that "
+    "V decrease at rate eta on every sample (Xe' (diag(alpha) - M) Xe >= eta |Xe|^2): it is "
+    "less conservative, reaches gains `theorem1` cannot, but does not imply alpha_min > C_M, "
+    "so its independent check may fail Theorem 1's test while the loop still decays.",
+    "**Which result to trust.** First the independent check (a fresh seed, the worst-case "
+    "search against the designed gains): it is what a certificate of the gains rests on; the "
+    "design's own eta is measured on the points it was fitted to. Then the sweep: success "
+    "rates against the 3-D truth plant, with Clopper-Pearson intervals, are observations, not "
+    "bounds, but they show where Theorem 1 is conservative (every trial succeeds without a "
+    "certificate) and where it is contradicted (a certified cell with failures: a finding). "
+    "The extreme-value estimate is an estimate only; only a sound upper bound of C_M would be "
+    "a proof.",
+]
+
+
+def _render_worst_case(report: dict, study: Study) -> list[str]:
+    runs = report.get("worst_case_runs")
+    if not runs:
+        return []
+    w = report["cm"]["worst_case"]
+    p, state = w["parameters"], w["state"]
+    names = [n for n in study.uncertainty.quantities() if n in p]
+    where = ", ".join(f"{n} = {_fmt(p[n]) if not isinstance(p[n], list) else p[n]}" for n in names)
+    lines = [
+        "### The worst case found, simulated",
+        "",
+        f"The sample where the search found C_M (ratio {_fmt(state['ratio'])} 1/s): true "
+        f"{where or 'parameters as nominal'}; image state X = "
+        f"({', '.join(_fmt(x, 3) for x in state['X'])}) px, tilt {_fmt(state['phi'], 3)} rad, "
+        f"heading {_fmt(state['theta'], 3)} rad. Its 3-D world, simulated against the truth "
+        f"plant with the study's quantizer and law (17) for {_fmt(study.simulation.duration)} s:",
+        "",
+    ]
+    for label, r in runs.items():
+        final = ", ".join(_fmt(x, 3) for x in r["final_error"])
+        what = (
+            "lost the target"
+            if r["lost"]
+            else f"converged at {_fmt(r['t_converge'], 3)} s"
+            if r["converged"]
+            else "did not converge within the run"
+        )
+        lines.append(f"- {label}: {what}; final error ({final}) px.")
+    return [*lines, "", "![the worst case, simulated](worst_case.png)", ""]
+
+
+def _render_advice(advice: dict | None) -> list[str]:
+    lines = ["## What to do next", ""]
+    if advice is None:
+        return [
+            *lines,
+            "Nothing to relax: the study's gains pass Theorem 1's test at the worst case found "
+            "and the design succeeded.",
+            "",
+        ]
+    lines += [
+        "Each suggestion below was tried on a changed copy of the study and measured, the "
+        "most helpful first; change the study file as shown and run again.",
+        "",
+        *[f"{i}. {text}" for i, text in enumerate(advice["next"], 1)],
+        "",
+    ]
+    if (advice.get("sensitivity") or {}).get("rows"):
+        lines += ["![which uncertain quantity drives C_M](sensitivity.png)", ""]
+    return lines
 
 
 def findings(cm, gains_report, sweep, own, designed) -> list[str]:
@@ -293,6 +494,8 @@ def _proved_lines(cm: dict) -> list[str]:
 
 def render_markdown(report: dict, study: Study) -> str:
     """The report as Markdown, in plain words."""
+    from .montecarlo import FAILURE_KINDS, cell_label, describe_failures
+
     cm, g, sweep = report["cm"], report["gains"], report["sweep"]
     own, designed = report["own_gains"], report["designed_gains"]
     v = cm["verdict"]
@@ -335,6 +538,7 @@ def render_markdown(report: dict, study: Study) -> str:
         "",
         "![distribution of the ratio](cm.png)",
         "",
+        *_render_worst_case(report, study),
         "## Designed gains",
         "",
     ]
@@ -373,18 +577,27 @@ def render_markdown(report: dict, study: Study) -> str:
         "predicted ultimate bound plus the quantization band. Intervals are Clopper-Pearson, "
         "95%.",
         "",
-        "| cell | trials | success | 95% interval | certified | agreement |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| cell | trials | success | 95% interval | failures by kind | certified | agreement |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
+    warnings = []
     for row in sweep["cells"]:
-        values = ", ".join(
-            f"{k} = {_fmt_value(x, own, designed)}" for k, x in row["values"].items()
-        )
+        values = cell_label(row["values"], lambda x: _fmt_value(x, own, designed))
+        failed = row["trials"] - row["successes"]
+        kinds = describe_failures(row["failure_kinds"]) if failed else "-"
         lines.append(
             f"| {values} | {row['trials']} | {row['successes']} | "
-            f"[{row['ci_low']:.3f}, {row['ci_high']:.3f}] | "
+            f"[{row['ci_low']:.3f}, {row['ci_high']:.3f}] | {kinds} | "
             f"{'yes' if row['prediction']['certified'] else 'no'} | {row['agreement']} |"
         )
+        warnings += [f"- Warning, {values}: {w}." for w in row.get("warnings", [])]
+    lines += [
+        "",
+        "Failure kinds, each failed trial counted once in this order: "
+        + "; ".join(FAILURE_KINDS.values())
+        + ".",
+        *(["", *warnings] if warnings else []),
+    ]
     lines += [
         "",
         "![success rate](sweep/success_rate.png)",
@@ -403,6 +616,10 @@ def render_markdown(report: dict, study: Study) -> str:
         "",
         *([f"- {f}" for f in report["findings"]] or ["- They agree on every cell."]),
         "",
+        *_render_advice(report.get("advice")),
+        "## How to read this report",
+        "",
+        *[line for text in READING for line in (text, "")],
         "## Provenance",
         "",
         f"Study {report['study']}, seed {report['seed']}, robustvt "
@@ -465,10 +682,17 @@ def render_html(text: str, folder: Path) -> str:
         return f'src="data:image/png;base64,{data}"'
 
     body = re.sub(r'src="([^"]+\.png)"', embed, body)
+    # a figure wider than the column scrolls inside it at full size, never shrunk to
+    # illegible text; a wide table scrolls too
+    body = re.sub(r"<p>(<img [^>]+>)</p>", r'<div class="figure">\1</div>', body)
+    body = body.replace("<table>", '<div class="wide"><table>').replace(
+        "</table>", "</table></div>"
+    )
     style = (
-        "body{font-family:sans-serif;max-width:60em;margin:2em auto;line-height:1.45}"
+        "body{font-family:sans-serif;max-width:72em;margin:2em auto;padding:0 1em;"
+        "line-height:1.45}"
         "table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:.2em .5em}"
-        "img{max-width:100%}"
+        ".figure,.wide{overflow-x:auto;margin:1em 0}.figure img{max-width:none}"
     )
     return (
         f"<!doctype html><html><head><meta charset='utf-8'><title>robustvt report</title>"
