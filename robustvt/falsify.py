@@ -111,7 +111,7 @@ class Falsification:
     search_seconds : float
         Wall time of the search loop alone (simulations and optimiser), s.
     failure : str or None
-        The failure's kind (see :data:`robustvt.montecarlo.FAILURE_KINDS`).
+        The failure's kind (see :data:`robustvt.montecarlo.TRIAL_FAILURES`).
     robustness : float
         The lowest robustness seen: the counterexample's, or the nearest miss's.
     allowed_band : float

@@ -43,6 +43,7 @@ from .uncertainty import Space, child_seed
 
 __all__ = [
     "FAILURE_KINDS",
+    "TRIAL_FAILURES",
     "Cell",
     "allowed_band",
     "cell_label",
@@ -205,8 +206,10 @@ def trial_success(lost, converged, band, allowed):
     return ~np.asarray(lost, bool) & (np.asarray(converged, bool) | (norm <= allowed))
 
 
-#: Kinds of failure a trial can show, in the order they are tested.
-FAILURE_KINDS = ("lost", "singular_stop", "no_convergence", "band_above_bound")
+#: Kinds of failure :func:`failure_kind` tells from one trial's outcome alone (falsify),
+#: in the order they are tested; :data:`FAILURE_KINDS` are the sweep's, which also read
+#: the error envelope to tell a slow decay from a stall.
+TRIAL_FAILURES = ("lost", "singular_stop", "no_convergence", "band_above_bound")
 
 
 def failure_kind(lost, converged, band, singular_stops, allowed, bound):
