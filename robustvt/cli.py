@@ -375,6 +375,19 @@ def gains(
             "--advice/--no-advice", help="When no design exists, measure what to do next."
         ),
     ] = True,
+    prove: Annotated[
+        bool,
+        typer.Option(
+            "--prove",
+            help="Prove the design's condition with sound bounds; while it fails, add the "
+            "proof's worst boxes and design again.",
+        ),
+    ] = False,
+    proof_rounds: Annotated[int, typer.Option(help="Designs at most with --prove.")] = 4,
+    boxes: Annotated[
+        int | None,
+        typer.Option(help="Boxes per supremum of each proof (default: analysis.prove_boxes)."),
+    ] = None,
 ):
     """Design gains by convex optimisation (cvxpy, Clarabel), certified and checked."""
     import json
@@ -382,19 +395,24 @@ def gains(
     from .io import provenance
     from .report import write_design
     from .studies import load_study
-    from .synthesis import Infeasible, design, pareto_of
+    from .synthesis import Infeasible, design, pareto_of, prove_design
 
+    if proof_rounds < 1:
+        raise UserError(f"--proof-rounds: must be >= 1, got {proof_rounds}")
+    if boxes is not None and boxes < 1:
+        raise UserError(f"--boxes: must be >= 1, got {boxes}")
     overrides = {} if eta is None else {"design": {"eta": eta}}
     spec = load_study(study, **overrides)
     with _progress("gains") as bar:
         try:
-            result = design(
-                spec,
-                objective=objective,
-                form=form,
-                condition=condition,
-                progress=lambda text: bar.set_postfix_str(text),
-            )
+            options = dict(objective=objective, form=form, condition=condition)
+            say = lambda text: bar.set_postfix_str(text)  # noqa: E731
+            if prove:
+                result = prove_design(
+                    spec, rounds=proof_rounds, evaluations=boxes, progress=say, **options
+                )
+            else:
+                result = design(spec, progress=say, **options)
         except Infeasible as exc:
             print(f"robustvt: infeasible: {exc}", file=sys.stderr)
             if advice:
@@ -441,6 +459,15 @@ def gains(
             "decrease on the samples without passing Theorem 1's test (--condition theorem1 "
             "asks for both)"
         )
+    if "proof" in report:
+        p = report["proof"]
+        upper = p["C_M_upper"] if p["condition"] == "theorem1" else p["excess_upper"]
+        typer.echo(
+            f"  proof ({p['condition']} condition): {p['status']} after {p['rounds']} design(s), "
+            f"{p['points_added']} boxes' centres added; upper bound "
+            f"{'none' if upper is None else f'{upper:.5g}'}"
+        )
+        typer.echo(f"  verdict: {p['verdict']['statement']}")
     if "pareto" in report:
         for name, row in report["pareto"]["paper"].items():
             typer.echo(f"  {name}: decay rate {row['eta']:.4g} 1/s met on the design samples")

@@ -307,7 +307,14 @@ def gain_bounds(study: Study) -> tuple[np.ndarray, np.ndarray]:
 
 
 def design(
-    study: Study, *, objective=None, form=None, condition=None, seed=None, progress=None
+    study: Study,
+    *,
+    objective=None,
+    form=None,
+    condition=None,
+    seed=None,
+    progress=None,
+    extra=None,
 ) -> DesignResult:
     """Design gains for a study; see :class:`robustvt.studies.Design` for the settings.
 
@@ -324,6 +331,10 @@ def design(
         Overrides the study's seed.
     progress : callable, optional
         Called with a short text after each stage.
+    extra : ndarray, optional
+        Cube points (k, d) added to the design samples as constraints (the
+        proof's worst boxes, :func:`prove_design`); not i.i.d., so the scenario
+        certificate does not cover them.
 
     Raises
     ------
@@ -346,6 +357,9 @@ def design(
     lower, upper = gain_bounds(study)
     samples = space.draw(cfg.samples, child_seed(seed, 2))
     data = DesignData.from_terms(deficit_terms(samples, space.nominal, space.xbar), samples.u)
+    if extra is not None and len(extra):
+        ok, terms = terms_at(space, extra)
+        data = data.extend(DesignData.from_terms(terms, np.asarray(extra)[ok]))
     say(f"{len(data)} design samples")
     if objective == "paper":
         return _design_paper(study, space, data, seed, say)
@@ -670,3 +684,69 @@ def _front_row(data, alpha, eta):
         "C_N": C_N,
         "ultimate_bound": C_N / eta if eta > 0 and C_N > 0 else None,
     }
+
+
+def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **options):
+    """Design, prove, and while the proof fails add its worst boxes and design again.
+
+    The proof is :func:`robustvt.robustness.analyse` with ``prove=True`` on the
+    designed gains: Theorem 1's condition (``condition='theorem1'``) or the
+    direct decay condition (``'decay'``) must come out ``proved``. After a
+    failed proof the centres of the boxes with the largest bounds join the
+    design's constraints.
+
+    Parameters
+    ----------
+    study : Study
+    rounds : int
+        Designs at most, default 4.
+    evaluations : int, optional
+        Boxes per supremum of each proof (default ``analysis.prove_boxes``).
+    progress : callable, optional
+        Called with a short text after each round.
+    **options
+        Passed to :func:`design` (objective, form, condition, seed).
+
+    Returns
+    -------
+    DesignResult
+        Its report gains ``proof``: ``status`` ('proved' or 'not proved'),
+        ``rounds``, ``points_added`` and the last analysis' bounds and verdict.
+    """
+    from .bounds import Problem
+
+    say = progress or (lambda text: None)
+    condition = options.get("condition") or study.design.condition
+    kind = "ratio" if condition == "theorem1" else "excess"
+    space = Space(study)
+    extra = np.empty((0, space.dim))
+    for round_ in range(1, rounds + 1):
+        result = design(study, extra=extra, **options)
+        alpha = result.report["gains"]
+        report, _ = analyse(study, alpha=alpha, prove=True, evaluations=evaluations)
+        v = report["verdict"]
+        status = v["status"] if condition == "theorem1" else v["decay_status"]
+        say(f"proof round {round_}: gains {np.round(alpha, 4).tolist()}, {condition} {status}")
+        if status == "proved" or round_ == rounds:
+            break
+        where = report["proof"]["suprema"][kind]["where"]
+        problem = Problem(space, alpha, kind)
+        z = np.array([[np.mean(w["box"][n]) for n in problem.names] for w in where])
+        if not len(z):
+            break
+        faces = np.array([w["face"] for w in where])
+        extra = np.vstack([extra, problem.cube(z, faces)])
+    result.report["proof"] = {
+        "status": "proved" if status == "proved" else "not proved",
+        "condition": condition,
+        "rounds": round_,
+        "points_added": len(extra),
+        "label": "deterministic where proved: sound upper bounds over the whole region",
+        "C_M": report["C_M"],
+        "C_M_upper": report["C_M_upper"],
+        "excess": report["excess"],
+        "excess_upper": report["excess_upper"],
+        "verdict": v,
+        "boxes": report["proof"]["boxes"],
+    }
+    return result
