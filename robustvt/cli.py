@@ -30,6 +30,19 @@ class UserError(Exception):
     """A problem with what the user asked for: reported in one line, exit code 2."""
 
 
+#: What Ctrl-C leaves and how to go on, set by the running command.
+_INTERRUPT = {"hint": "results already written are whole"}
+
+
+def _locked(out):
+    """The lock of an output folder for the life of the command (or nothing without one)."""
+    import contextlib
+
+    from .io import folder_lock
+
+    return contextlib.nullcontext() if out is None else folder_lock(out)
+
+
 def _parse_params(items: list[str]) -> tuple[dict, dict]:
     """Split NAME=VALUE overrides between Nominal and Quantizer fields."""
     from .parameters import Nominal, Quantizer
@@ -75,10 +88,8 @@ def reproduce(
     ] = None,
 ):
     """Reproduce the paper's experiments (Figs. 6-9) against the truth plant."""
-    from .experiments import EXPERIMENTS, exp1, exp2, run_summary
-    from .io import provenance, write_json
+    from .experiments import EXPERIMENTS
     from .parameters import Quantizer
-    from .plots import plot_errors_and_commands, plot_tracking, save
 
     chosen = ["exp1", "exp2"] if experiment == "all" else [experiment]
     if any(name not in EXPERIMENTS for name in chosen):
@@ -92,6 +103,16 @@ def reproduce(
             nominal=base.nominal.replace(**nominal_changes),
             quantizer=Quantizer(**{**dataclasses.asdict(base.quantizer), **quantizer_changes}),
         )
+    _INTERRUPT["hint"] = "nothing partial is written; run the command again"
+    with _locked(out):
+        _reproduce(settings, out)
+
+
+def _reproduce(settings, out):
+    from .experiments import exp1, exp2, run_summary
+    from .io import provenance, write_json
+    from .plots import plot_errors_and_commands, plot_tracking, save
+
     summary, figures = {}, []
     if "exp1" in settings:
         runs = exp1(settings["exp1"])
@@ -150,6 +171,8 @@ def _gains(text: str | None):
         raise UserError(f"--gains: expected A1,A2,A3 or a named set, got {text!r}") from None
     if len(values) != 3:
         raise UserError(f"--gains: expected three values, got {len(values)}")
+    if not all(0 < a <= 1e4 for a in values):  # NaN fails too; 1e4 1/s: see studies.Gain
+        raise UserError(f"--gains: each gain must be in (0, 1e4] 1/s, got {text!r}")
     return values
 
 
@@ -173,13 +196,17 @@ def cm(
     """Robustness constants C_M, C_M^sym and C_N of a study, with certificate and worst case."""
     import json
 
-    from .io import provenance
+    from .io import check_finite, provenance
     from .report import write_cm
     from .robustness import analyse
     from .studies import load_study
 
-    spec = load_study(study)
-    with _progress("cm") as bar:
+    asked = {"samples": samples, "eps": eps, "beta": beta}
+    asked = {k: v for k, v in asked.items() if v is not None}
+    # the options pass the study's checks too (ranges, memory), so --samples is named
+    spec = load_study(study, **({"analysis": asked} if asked else {}))
+    _INTERRUPT["hint"] = "nothing partial is written; run the command again"
+    with _locked(out), _progress("cm") as bar:
         report, values = analyse(
             spec,
             alpha=_gains(gains),
@@ -189,9 +216,10 @@ def cm(
             beta=beta,
             progress=bar,
         )
-    report["provenance"] = provenance(study_text=spec.text)
-    if out is not None:
-        write_cm(report, values, out)
+        report["provenance"] = provenance(study_text=spec.text)
+        check_finite(report)  # an overflow fails here, by name, before any output
+        if out is not None:
+            write_cm(report, values, out)
     if json_:
         typer.echo(json.dumps(report))
         return
@@ -231,14 +259,15 @@ def gains(
     """Design gains by convex optimisation (cvxpy, Clarabel), certified and checked."""
     import json
 
-    from .io import provenance
+    from .io import check_finite, provenance
     from .report import write_design
     from .studies import load_study
     from .synthesis import Infeasible, design, pareto_of
 
     overrides = {} if eta is None else {"design": {"eta": eta}}
     spec = load_study(study, **overrides)
-    with _progress("gains") as bar:
+    _INTERRUPT["hint"] = "nothing partial is written; run the command again"
+    with _locked(out), _progress("gains") as bar:
         try:
             result = design(
                 spec,
@@ -250,13 +279,14 @@ def gains(
         except Infeasible as exc:
             print(f"robustvt: infeasible: {exc}", file=sys.stderr)
             raise typer.Exit(1) from None
-    report = result.report
-    front = pareto_of(spec, result) if pareto_front else None
-    if front is not None:
-        report["pareto"] = front
-    report["provenance"] = provenance(study_text=spec.text)
-    if out is not None:
-        write_design(spec, report, out)
+        report = result.report
+        front = pareto_of(spec, result) if pareto_front else None
+        if front is not None:
+            report["pareto"] = front
+        report["provenance"] = provenance(study_text=spec.text)
+        check_finite(report)  # an overflow fails here, by name, before any output
+        if out is not None:
+            write_design(spec, report, out)
     if json_:
         typer.echo(json.dumps(report))
         return
@@ -307,7 +337,11 @@ def sweep(
     if workers is not None and workers < 1:
         raise UserError(f"--workers: must be >= 1, got {workers}")
     spec = load_study(study)
-    out = out or DEFAULT_OUT / "sweep" / spec.name
+    out = out or DEFAULT_OUT / "sweep" / spec.folder_name
+    _INTERRUPT["hint"] = (
+        f"the chunks written in {out / 'chunks'} are whole; the same command with --resume "
+        "finishes the sweep"
+    )
     with _progress("sweep") as bar:
         summary = run_sweep(
             spec,
@@ -368,7 +402,11 @@ def run(
     from .studies import load_study
 
     spec = load_study(study or default_study())
-    out = out or DEFAULT_OUT / "run" / spec.name
+    out = out or DEFAULT_OUT / "run" / spec.folder_name
+    _INTERRUPT["hint"] = (
+        f"the files written in {out} are whole; the same command again finishes the study "
+        "(its sweep resumes)"
+    )
     with _progress("run") as bar:
         report = run_study(spec, out, progress=bar.set_description_str)
     v = report["cm"]["verdict"]
@@ -401,7 +439,7 @@ def main(argv=None) -> int:
         print(f"robustvt: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("robustvt: interrupted; results already written are whole", file=sys.stderr)
+        print(f"robustvt: interrupted; {_INTERRUPT['hint']}", file=sys.stderr)
         return 130
     except typer.Exit as exc:
         return exc.exit_code
@@ -414,6 +452,8 @@ def main(argv=None) -> int:
             return 0
         print(f"robustvt: error: {exc.format_message()}", file=sys.stderr)
         return 2
+    if code == 130:  # typer turns Ctrl-C into a silent exit code 130; no command returns it
+        print(f"robustvt: interrupted; {_INTERRUPT['hint']}", file=sys.stderr)
     return code if isinstance(code, int) else 0
 
 

@@ -3,15 +3,27 @@
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import json
+import math
 import os
 import platform
+import socket
 import sys
 import tempfile
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
-__all__ = ["atomic_path", "provenance", "write_json"]
+import numpy as np
+
+__all__ = [
+    "FolderLocked",
+    "atomic_path",
+    "check_finite",
+    "folder_lock",
+    "provenance",
+    "write_json",
+]
 
 _PACKAGES = ("robustvt", "numpy", "scipy", "numba", "control", "cvxpy", "clarabel", "matplotlib")
 
@@ -25,7 +37,8 @@ def atomic_path(path):
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
+    # suffix .tmp: a glob for the final suffix never picks up a partial file
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
     umask = os.umask(0)
     os.umask(umask)
@@ -38,8 +51,28 @@ def atomic_path(path):
             os.unlink(tmp)
 
 
+def check_finite(obj, where: str = "") -> None:
+    """Raise ValueError naming the first non-finite number in ``obj`` (nested dicts, lists).
+
+    A result that overflowed must fail in one line naming the quantity, not
+    end in ``Infinity`` in a JSON file or in a serialiser's message.
+    """
+    if isinstance(obj, float | np.floating):
+        if not math.isfinite(obj):
+            raise ValueError(f"{where or 'result'}: not finite ({obj}): the inputs overflow it")
+    elif isinstance(obj, dict):
+        for key, value in obj.items():
+            check_finite(value, f"{where}.{key}" if where else str(key))
+    elif isinstance(obj, list | tuple):
+        for i, value in enumerate(obj):
+            check_finite(value, f"{where}[{i}]")
+    elif isinstance(obj, np.ndarray) and obj.dtype.kind == "f" and not np.all(np.isfinite(obj)):
+        raise ValueError(f"{where or 'result'}: not finite: the inputs overflow it")
+
+
 def write_json(path, obj) -> Path:
-    """Write ``obj`` as indented JSON, atomically."""
+    """Write ``obj`` as indented JSON, atomically; a non-finite number is refused by name."""
+    check_finite(obj)
     with atomic_path(path) as tmp:
         tmp.write_text(json.dumps(obj, indent=2, allow_nan=False) + "\n")
     return Path(path)
@@ -60,3 +93,63 @@ def provenance(**extra) -> dict:
         "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
         **extra,
     }
+
+
+LOCK_NAME = ".robustvt.lock"
+
+
+class FolderLocked(ValueError):
+    """Another live robustvt command holds the output folder."""
+
+
+@contextlib.contextmanager
+def folder_lock(folder, *, field: str = "out"):
+    """Hold ``folder`` for one command: an exclusive lock on a lock file holding the pid.
+
+    A second writer is refused with :class:`FolderLocked` (one line, the
+    field and the holder's pid) before it writes anything. The lock is the
+    kernel's (``flock``): it dies with its process, so a lock file left by a
+    killed command is stale by construction and simply taken over. A folder
+    the lock had to create and that stays empty is removed on release.
+
+    Parameters
+    ----------
+    folder : path
+        The output folder.
+    field : str
+        The option named in the refusal; default 'out'.
+    """
+    folder = Path(folder)
+    created = not folder.exists()
+    folder.mkdir(parents=True, exist_ok=True)
+    lock = folder / LOCK_NAME
+    while True:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "unknown"
+            os.close(fd)
+            raise FolderLocked(
+                f"{field}: {folder} is in use by another robustvt command (pid {holder}); "
+                f"wait for it to finish or choose another --{field}"
+            ) from None
+        # the holder before us may have removed the file after we opened it: retry on the new one
+        try:
+            same = os.stat(lock).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"{os.getpid()} on {socket.gethostname()}\n".encode(), 0)
+    try:
+        yield folder
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            lock.unlink()  # still ours: we hold the lock
+        os.close(fd)
+        if created:
+            with contextlib.suppress(OSError):
+                folder.rmdir()  # only if it stayed empty

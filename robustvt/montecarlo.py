@@ -33,7 +33,7 @@ from pydantic import ValidationError
 from scipy.stats import beta as beta_dist
 
 from . import parameters
-from .io import atomic_path, provenance, write_json
+from .io import atomic_path, check_finite, folder_lock, provenance, write_json
 from .plant import Circle, Static, unproject
 from .robustness import analyse
 from .simulation import simulate
@@ -108,13 +108,26 @@ def _draw_trials(study: Study, key: int, first: int, count: int, seed, batch: in
     turn = np.array([rng.uniform(*target.turn_rate_range) for rng in rngs])
     u = np.full((count, space.dim), np.nan)
     todo = np.arange(count)
-    while todo.size:
+    # prepare() found valid states (Space.draw refuses a region with almost none), so
+    # a trial without one in MAX_DRAWS batches means something else is wrong: stop
+    for _ in range(MAX_DRAWS):
+        if not todo.size:
+            break
         points = np.stack([rngs[j].random((batch, space.dim)) for j in todo])
         ok = space.valid(space.decode(points.reshape(-1, space.dim))).reshape(len(todo), batch)
         found = ok.any(axis=1)
         u[todo[found]] = points[found, np.argmax(ok[found], axis=1)]
         todo = todo[~found]
+    else:
+        if todo.size:
+            raise ValueError(
+                f"region: no valid state in {MAX_DRAWS * batch} draws for trial {first + todo[0]}"
+            )
     return space.decode(u), speed, turn
+
+
+#: Batches of cube points a trial may draw before it gives up on a valid state.
+MAX_DRAWS = 10_000
 
 
 def place(samples):
@@ -250,7 +263,12 @@ def prepare(study: Study, out: Path, *, trials=None, chunk=None, resume=False):
         raise ValueError(f"trials: must be >= 1, got {trials}")
     if chunk < 1:
         raise ValueError(f"chunk: must be >= 1, got {chunk}")
+    from .studies import check_memory
+
+    n_records = study.simulation.duration / study.nominal.T / study.sweep.record_every + 1
+    check_memory("trials", trials * len(cells(study)), 3 * 8 * (n_records + 64), "trials")
     grid = cells(study)
+    _check_regions(study, grid)
     manifest = _manifest(study, trials, chunk)
     existing = out / "manifest.json"
     if existing.exists():
@@ -264,6 +282,27 @@ def prepare(study: Study, out: Path, *, trials=None, chunk=None, resume=False):
             what = ", ".join("study text" if k == "study_sha256" else k for k in changed)
             raise ValueError(f"out: {out} holds a different sweep ({what} changed); resume refused")
     return grid, _plan(grid, trials, chunk), manifest
+
+
+def _check_regions(study: Study, grid) -> None:
+    """Each cell's region has valid states: found once here, before any drawing.
+
+    Space.draw refuses, in one line, a region where almost no cube point is
+    valid (outside the image, or singular everywhere).
+    """
+    seen = set()
+    for cell in grid:
+        cstudy, _ = cell_study(study, cell.values)
+        key = draw_key(cell.values)
+        if key in seen:
+            continue
+        seen.add(key)
+        try:
+            # a key no trial uses (draw keys are 32-bit): the trials' draws are unchanged
+            Space(cstudy).draw(1, child_seed(study.seed, 1 << 33, key))
+        except ValueError as exc:
+            where = f"sweep.axes: cell {cell.values}: " if cell.values else ""
+            raise ValueError(f"{where}{exc}") from None
 
 
 def run_sweep(
@@ -294,8 +333,17 @@ def run_sweep(
         Continue the sweep already in ``out``.
     progress : tqdm-like, optional
         Updated with the number of trials done.
+
+    The folder is locked for the whole call (:func:`robustvt.io.folder_lock`):
+    a second sweep into it is refused before it writes anything.
     """
     out = Path(out)
+    prepare(study, out, trials=trials, chunk=chunk, resume=resume)  # bad specs: no folder made
+    with folder_lock(out):
+        return _run_sweep(study, out, trials, chunk, workers, scheduler, resume, progress)
+
+
+def _run_sweep(study, out, trials, chunk, workers, scheduler, resume, progress) -> dict:
     grid, plan, manifest = prepare(study, out, trials=trials, chunk=chunk, resume=resume)
     meta = {
         "study_text": study.text,
@@ -311,10 +359,17 @@ def run_sweep(
         progress.update(sum(p[2] for p in plan) - sum(p[2] for p in pending))
     failures = _execute(study, out, pending, meta, workers, scheduler, progress)
     paths = [_chunk_path(out, c, f) for c, f, _ in plan]
+    if not any(p.exists() for p in paths):
+        first = failures[0] if failures else {"cell": None, "error": "no chunk ran"}
+        raise ValueError(
+            f"sweep: every chunk failed ({len(failures)} of {len(plan)}), nothing to summarise; "
+            f"the first, cell {first['cell']}: {first['error']}"
+        )
     table = pa.concat_tables([pq.read_table(p) for p in paths if p.exists()])
     _write_parquet(table, out / "trials.parquet", meta)
     trials_frame = table.to_pandas()
     summary = summarize(study, grid, trials_frame)
+    check_finite(summary["cells"], "summary.cells")  # before any summary file is written
     summary["failures"] = failures
     summary["provenance"] = provenance(
         study_text=study.text,

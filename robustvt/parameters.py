@@ -61,6 +61,12 @@ class Nominal:
         for name in ("fx", "fy", "W", "D", "T"):
             _check_positive(name, getattr(self, name))
         _check_finite("dy", self.dy)
+        # the magnitudes a robot and camera can have (as robustvt.studies checks them):
+        # beyond them the loop's arrays or formulas overflow, not the physics
+        _check_range("T", self.T, 1e-4, 10.0, "s")
+        for name in ("fx", "fy", "W", "D"):
+            _check_range(name, getattr(self, name), 1e-6, 1e6, "")
+        _check_range("dy", self.dy, -1e6, 1e6, "cm")
         if np.shape(self.image) != (2,):
             raise ValueError(f"image: expected (width, height), got {self.image!r}")
         for value in self.image:
@@ -105,6 +111,8 @@ class Quantizer:
     def __post_init__(self):
         _check_positive("wheel_step", self.wheel_step)
         _check_positive("tilt_step", self.tilt_step)
+        _check_range("wheel_step", self.wheel_step, 1e-6, 1e6, "cm/s")
+        _check_range("tilt_step", self.tilt_step, 1e-6, 100.0, "rad/s")
         if self.mode not in ("truncate", "round", "floor"):
             raise ValueError(f"mode: expected 'truncate', 'round' or 'floor', got {self.mode!r}")
         if self.wheel_max is not None:
@@ -147,6 +155,12 @@ def gains(alpha) -> np.ndarray:
 def _check_finite(name, value):
     if not np.all(np.isfinite(value)):
         raise ValueError(f"{name}: must be finite, got {value}")
+
+
+def _check_range(name, value, lo, hi, unit):
+    if not np.all((np.asarray(value) >= lo) & (np.asarray(value) <= hi)):
+        unit = f" {unit}" if unit else ""
+        raise ValueError(f"{name}: must be within [{lo:g}, {hi:g}]{unit}, got {value}")
 
 
 def _check_positive(name, value):

@@ -61,19 +61,58 @@ def run_study(study: Study, out, *, progress=None) -> dict:
     folder of the same study is brought up to date (its sweep resumed); a
     folder of another study is refused before anything is written.
     """
+    from .io import folder_lock
+
+    out = Path(out)
+    _check_folder(study, out)  # before the lock: a refused folder is left as it was
+    with folder_lock(out):
+        _check_folder(study, out)  # and again under it: nobody wrote in between
+        return _run_study(study, out, progress)
+
+
+def _folder_studies(out: Path) -> dict[str, str]:
+    """The study texts the files of a run folder say they come from, by file name."""
+    texts = {}
+    if (out / "study.toml").is_file():
+        texts["study.toml"] = (out / "study.toml").read_text()
+    stored = out / "sweep" / "study.toml"
+    if stored.is_file():
+        # run's sweep is the study plus the comment line of its gain axis
+        texts["sweep/study.toml"] = stored.read_text().split(_GAIN_AXIS_NOTE)[0]
+    for name in ("cm.json", "gains.json", "report.json"):
+        try:
+            data = json.loads((out / name).read_text())
+        except (OSError, ValueError):
+            continue
+        text = data.get("provenance", {}).get("study_text") if isinstance(data, dict) else None
+        if text is not None:
+            texts[name] = text
+    return texts
+
+
+def _check_folder(study: Study, out: Path) -> None:
+    """Refuse a folder whose files come from another study (exact text), before any write."""
+    for name, text in _folder_studies(out).items():
+        if text != study.text:
+            raise ValueError(
+                f"out: {out} holds the results of another study ({name}); choose another --out"
+            )
+
+
+_GAIN_AXIS_NOTE = "\n# robustvt run adds the gain axis: "
+
+
+def _run_study(study: Study, out: Path, progress) -> dict:
     from .montecarlo import run_sweep
     from .robustness import analyse
     from .synthesis import Infeasible, design, pareto_of
 
-    out = Path(out)
-    stored = out / "sweep" / "study.toml"
-    if stored.exists() and not stored.read_text().startswith(study.text):
-        raise ValueError(
-            f"out: {out} holds the results of another study; choose another --out"
-        )  # checked before anything is written: those results stay intact
+    with atomic_path(out / "study.toml") as tmp:
+        tmp.write_text(study.text)
     say = progress or (lambda text: None)
     say("robustness constants")
     cm, values = analyse(study)
+    cm["provenance"] = provenance(study_text=study.text)  # what the folder check reads
     write_cm(cm, values, out)
 
     say("gain design")
@@ -86,6 +125,7 @@ def run_study(study: Study, out, *, progress=None) -> dict:
         designed = gains_report["gains"]
     except Infeasible as exc:
         gains_report, designed = {"infeasible": str(exc)}, None
+    gains_report["provenance"] = provenance(study_text=study.text)
     write_design(study, gains_report, out)
 
     say("Monte-Carlo sweep")
@@ -93,9 +133,7 @@ def run_study(study: Study, out, *, progress=None) -> dict:
     gain_sets = [own] + ([designed] if designed is not None else [])
     axes = {"gains": gain_sets} | {k: v for k, v in study.sweep.axes.items() if k != "gains"}
     swept = study.model_copy(update={"sweep": study.sweep.model_copy(update={"axes": axes})})
-    swept._text = study.text + (
-        f"\n# robustvt run adds the gain axis: sweep.axes.gains = {json.dumps(gain_sets)}\n"
-    )
+    swept._text = study.text + (f"{_GAIN_AXIS_NOTE}sweep.axes.gains = {json.dumps(gain_sets)}\n")
     # the same study makes the same sweep: a second run resumes (finishes) it
     sweep = run_sweep(swept, out / "sweep", resume=True)
 
@@ -111,6 +149,7 @@ def run_study(study: Study, out, *, progress=None) -> dict:
         "findings": findings(cm, gains_report, sweep, own, designed),
         "provenance": provenance(study_text=study.text, seed_entropy=study.seed),
     }
+
     text = render_markdown(report, study)
     with atomic_path(out / "report.md") as tmp:
         tmp.write_text(text)

@@ -11,7 +11,11 @@ model below and in the README.
 
 from __future__ import annotations
 
+import datetime
+import json
 import math
+import re
+import stat
 import tomllib
 from pathlib import Path
 from typing import Annotated, Literal
@@ -31,9 +35,64 @@ from . import parameters
 
 __all__ = ["Study", "load_study"]
 
-PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegativeFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+#: Largest magnitude of any length, speed, pixel count or rate a study may give: a robot,
+#: a camera and a target have sizes far below it, and the formulas stay finite above
+#: it by many orders (squares and products of a few such values). Quantities with a
+#: tighter physical range say so on their field.
+MAGNITUDE = 1e6
+
+PositiveFloat = Annotated[float, Field(gt=0, le=MAGNITUDE, allow_inf_nan=False)]
+NonNegativeFloat = Annotated[float, Field(ge=0, le=MAGNITUDE, allow_inf_nan=False)]
+FiniteFloat = Annotated[float, Field(ge=-MAGNITUDE, le=MAGNITUDE, allow_inf_nan=False)]
+#: A physical size that can be small but not vanishingly so (1e-6 of its unit).
+Size = Annotated[float, Field(ge=1e-6, le=MAGNITUDE, allow_inf_nan=False)]
+Angle = Annotated[float, Field(ge=-2 * math.pi, le=2 * math.pi, allow_inf_nan=False)]
+#: Relative errors: at most 10 (1000 %).
+Relative = Annotated[float, Field(ge=0, le=10, allow_inf_nan=False)]
+
+#: Study files larger than this are refused unread (a study is a few kB).
+MAX_STUDY_BYTES = 1 << 20
+
+
+def memory_budget() -> int:
+    """Bytes a study may plan to use: half the machine's physical memory."""
+    import os
+
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") // 2
+    except (ValueError, OSError, AttributeError):  # not POSIX: assume 8 GiB
+        return 4 << 30
+
+
+def _gib(n_bytes: float) -> str:
+    return f"{n_bytes / (1 << 30):.3g} GiB"
+
+
+def check_memory(field: str | None, count: int, bytes_each: float, what: str = "samples") -> None:
+    """Refuse a count whose estimated memory exceeds :func:`memory_budget`, by field.
+
+    Parameters
+    ----------
+    field : str or None
+        Dotted name of the setting, for the message (None: pydantic adds it).
+    count : int
+        The count asked for.
+    bytes_each : float
+        Estimated bytes per unit (measured: see the callers).
+    """
+    need = float(count) * bytes_each
+    budget = memory_budget()
+    if need > budget:
+        raise ValueError(
+            f"{field + ': ' if field else ''}{count} {what} would need about {_gib(need)} "
+            f"of memory, more than the {_gib(budget)} allowed (half this machine's); lower it"
+        )
+
+
+#: Measured peak bytes per sample (tracemalloc, 2e4 to 1e5 samples, with margin):
+#: robustvt cm about 0.5 kB, the gain design about 0.8 kB on top.
+BYTES_PER_ANALYSIS_SAMPLE = 1024
+BYTES_PER_DESIGN_SAMPLE = 2048
 
 
 class _Model(BaseModel):
@@ -59,10 +118,10 @@ class Bound(_Model):
     the half-width, truncated to it).
     """
 
-    rel: NonNegativeFloat | None = None
+    rel: Relative | None = None
     abs: NonNegativeFloat | None = None
     distribution: Literal["uniform", "truncnorm"] = "uniform"
-    sigma: PositiveFloat = 0.5
+    sigma: Annotated[float, Field(ge=1e-3, le=100, allow_inf_nan=False)] = 0.5
 
     @model_validator(mode="after")
     def _some_bound(self):
@@ -96,7 +155,7 @@ class Uncertainty(_Model):
     dA: Bound | None = None
     dB: Bound | None = None
     dC: Bound | None = None
-    scale: NonNegativeFloat = 1.0
+    scale: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = 1.0
 
     @model_validator(mode="after")
     def _check(self):
@@ -132,9 +191,9 @@ class Region(_Model):
     x_i: Range | None = None
     y_i: Range | None = None
     d_x: Range | None = None
-    radius: PositiveFloat | None = None
-    phi: Range = (-0.3, 0.3)
-    theta: Range = (-math.pi, math.pi)
+    radius: Size | None = None
+    phi: tuple[Angle, Angle] = (-0.3, 0.3)
+    theta: tuple[Angle, Angle] = (-math.pi, math.pi)
 
     @field_validator("x_i", "y_i", "d_x", "phi", "theta")
     @classmethod
@@ -163,9 +222,9 @@ class Target(_Model):
 
     motion: Literal["static", "circle"] = "static"
     speed: NonNegativeFloat | Range = 0.0
-    turn_rate: FiniteFloat | Range = 0.0
-    heading: FiniteFloat = math.pi
-    direction: Range = (-math.pi, math.pi)
+    turn_rate: Annotated[float, Field(ge=-100, le=100, allow_inf_nan=False)] | Range = 0.0
+    heading: Angle = math.pi
+    direction: tuple[Angle, Angle] = (-math.pi, math.pi)
     start: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = (15.0, 10.0, 130.0)
 
     @field_validator("speed", "turn_rate")
@@ -201,23 +260,27 @@ class Target(_Model):
 class NominalModel(_Model):
     """The controller's model: Table I's values by default (dy = 5 cm assumed)."""
 
-    fx: PositiveFloat = parameters.TABLE_I.fx
-    fy: PositiveFloat = parameters.TABLE_I.fy
-    W: PositiveFloat = parameters.TABLE_I.W
+    fx: Size = parameters.TABLE_I.fx
+    fy: Size = parameters.TABLE_I.fy
+    W: Size = parameters.TABLE_I.W
     dy: FiniteFloat = parameters.TABLE_I.dy
-    D: PositiveFloat = parameters.TABLE_I.D
-    T: PositiveFloat = parameters.TABLE_I.T
-    image: tuple[PositiveFloat, PositiveFloat] = parameters.TABLE_I.image
+    D: Size = parameters.TABLE_I.D
+    T: Annotated[float, Field(ge=1e-4, le=10, allow_inf_nan=False)] = parameters.TABLE_I.T
+    image: tuple[Size, Size] = parameters.TABLE_I.image
     xbar: tuple[FiniteFloat, FiniteFloat, PositiveFloat] = tuple(map(float, parameters.XBAR))
 
     def to_nominal(self) -> parameters.Nominal:
         return parameters.Nominal(**self.model_dump(exclude={"xbar"}))
 
 
+#: A gain, 1/s: alpha T must stay under 2 for the sampled loop, so 1e4 is far beyond use.
+Gain = Annotated[float, Field(gt=0, le=1e4, allow_inf_nan=False)]
+
+
 class Gains(_Model):
     """``alpha``: three gains (1/s, > 0) or a named set: 'paper_small', 'paper_large'."""
 
-    alpha: str | tuple[PositiveFloat, PositiveFloat, PositiveFloat] = "paper_small"
+    alpha: str | tuple[Gain, Gain, Gain] = "paper_small"
 
     @field_validator("alpha")
     @classmethod
@@ -237,12 +300,14 @@ class QuantizerModel(_Model):
     ``wheel_max`` (cm/s, none), ``tilt_range`` (rad, none).
     """
 
-    wheel_step: PositiveFloat = parameters.Quantizer.wheel_step
-    tilt_step: PositiveFloat = parameters.Quantizer.tilt_step
+    wheel_step: Size = parameters.Quantizer.wheel_step
+    tilt_step: Annotated[float, Field(ge=1e-6, le=100, allow_inf_nan=False)] = (
+        parameters.Quantizer.tilt_step
+    )
     mode: Literal["truncate", "round", "floor"] = parameters.Quantizer.mode
     law: bool = parameters.Quantizer.law
-    wheel_max: PositiveFloat | None = None
-    tilt_range: Range | None = None
+    wheel_max: Size | None = None
+    tilt_range: tuple[Angle, Angle] | None = None
 
     @field_validator("tilt_range")
     @classmethod
@@ -263,11 +328,11 @@ class SimulationModel(_Model):
     (round measured pixels, false).
     """
 
-    duration: PositiveFloat = 60.0
+    duration: Annotated[float, Field(gt=0, le=1e5, allow_inf_nan=False)] = 60.0
     width: Literal["ideal", "cylinder"] = "ideal"
-    tol: PositiveFloat = 1.0
+    tol: Size = 1.0
     band_fraction: Annotated[float, Field(gt=0, le=1)] = 0.25
-    sigma_min: NonNegativeFloat = 0.05
+    sigma_min: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = 0.05
     noise: NonNegativeFloat = 0.0
     rounding: bool = False
 
@@ -283,13 +348,19 @@ class Analysis(_Model):
     """
 
     samples: Annotated[int, Field(ge=10)] = 100_000
-    eps: Annotated[float, Field(gt=0, lt=1)] = 0.01
-    beta: Annotated[float, Field(gt=0, lt=1)] = 0.01
-    starts: Annotated[int, Field(ge=0)] = 8
+    eps: Annotated[float, Field(ge=1e-9, lt=1)] = 0.01
+    beta: Annotated[float, Field(ge=1e-300, lt=1)] = 0.01
+    starts: Annotated[int, Field(ge=0, le=1000)] = 8
     blocks: Annotated[int, Field(ge=10)] = 200
 
+    @field_validator("samples")
+    @classmethod
+    def _memory(cls, value):
+        check_memory(None, value, BYTES_PER_ANALYSIS_SAMPLE)
+        return value
 
-Triple = tuple[PositiveFloat, PositiveFloat, PositiveFloat]
+
+Triple = tuple[Gain, Gain, Gain]
 
 
 class Design(_Model):
@@ -315,16 +386,22 @@ class Design(_Model):
     form: Literal["lp", "lmi"] = "lp"
     condition: Literal["theorem1", "decay"] = "theorem1"
     norm: Literal["sum", "max"] = "sum"
-    eta: NonNegativeFloat = 0.02
+    eta: Annotated[float, Field(ge=0, le=1e4, allow_inf_nan=False)] = 0.02
     alpha_lower: Triple = (0.01, 0.01, 0.01)
     alpha_upper: Triple = (2.0, 2.0, 2.0)
     alpha_T_max: Annotated[float, Field(gt=0, lt=2)] = 0.5
     direction: str | Triple = "paper_large"
     samples: Annotated[int, Field(ge=10)] = 100_000
-    working_set: Annotated[int, Field(ge=1)] = 256
-    add: Annotated[int, Field(ge=1)] = 256
-    max_rounds: Annotated[int, Field(ge=1)] = 100
-    beta: Annotated[float, Field(gt=0, lt=1)] = 1e-6
+    working_set: Annotated[int, Field(ge=1, le=1_000_000)] = 256
+    add: Annotated[int, Field(ge=1, le=1_000_000)] = 256
+    max_rounds: Annotated[int, Field(ge=1, le=10_000)] = 100
+    beta: Annotated[float, Field(ge=1e-300, lt=1)] = 1e-6
+
+    @field_validator("samples")
+    @classmethod
+    def _memory(cls, value):
+        check_memory(None, value, BYTES_PER_DESIGN_SAMPLE)
+        return value
 
     @field_validator("direction")
     @classmethod
@@ -372,6 +449,12 @@ class Sweep(_Model):
     quantization_band: NonNegativeFloat = 1.5
     analysis_samples: Annotated[int, Field(ge=10)] = 20_000
     record_every: Annotated[int, Field(ge=1)] = 10
+
+    @field_validator("analysis_samples")
+    @classmethod
+    def _memory(cls, value):
+        check_memory(None, value, BYTES_PER_ANALYSIS_SAMPLE)
+        return value
 
     @field_validator("axes")
     @classmethod
@@ -427,6 +510,25 @@ class Study(_Model):
 
     _text: str = PrivateAttr(default="")
 
+    @model_validator(mode="after")
+    def _sweep_memory(self):
+        steps = self.simulation.duration / self.nominal.T
+        if steps > 1e8:
+            raise ValueError(
+                f"simulation.duration: {steps:.3g} steps of T = {self.nominal.T} s; at most 1e8"
+            )
+        records = steps / self.sweep.record_every + 1
+        n_cells = math.prod(len(v) for v in self.sweep.axes.values())
+        # trials.parquet in memory: the envelope of each trial and ~64 other columns,
+        # held about three times (chunks, the joined table, pandas)
+        each = 3 * 8 * (records + 64)
+        check_memory("sweep.trials", n_cells * self.sweep.trials, each, "trials")
+        # one chunk's simulation: the recorded errors and the full-rate arrays
+        check_memory(
+            "sweep.chunk", min(self.sweep.chunk, self.sweep.trials), 8 * (4 * records + 64)
+        )
+        return self
+
     @property
     def text(self) -> str:
         """The study file's text, for provenance."""
@@ -435,6 +537,22 @@ class Study(_Model):
     @property
     def xbar(self) -> np.ndarray:
         return np.array(self.nominal.xbar)
+
+    @property
+    def folder_name(self) -> str:
+        """The study's ``name`` as one safe folder name: a label, never a path.
+
+        Characters other than letters, digits, '.', '-' and '_' become '_',
+        leading dots are dropped (no '..', no hidden folder), at most 80
+        characters; an empty result is 'study'.
+        """
+        return folder_name(self.name)
+
+
+def folder_name(name: str) -> str:
+    """``name`` made a single safe path component; see :attr:`Study.folder_name`."""
+    safe = re.sub(r"[^A-Za-z0-9._-]", "_", name).lstrip(".")[:80]
+    return safe or "study"
 
 
 def validation_message(error: ValidationError, source: str) -> str:
@@ -462,6 +580,41 @@ def _model_names():
     return {cls.__name__ for cls in _Model.__subclasses__()}
 
 
+def _read_study(path: Path) -> str:
+    """The text of a study file: a regular file under MAX_STUDY_BYTES, in UTF-8."""
+    try:
+        info = path.stat()
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read ({exc.strerror})") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise ValueError(f"{path}: not a regular file (a study is a TOML file)")
+    if info.st_size > MAX_STUDY_BYTES:
+        raise ValueError(f"{path}: {info.st_size} bytes; a study file is at most {MAX_STUDY_BYTES}")
+    try:
+        with path.open("rb") as handle:
+            raw = handle.read(MAX_STUDY_BYTES + 1)
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read ({exc.strerror})") from None
+    if len(raw) > MAX_STUDY_BYTES:
+        raise ValueError(f"{path}: a study file is at most {MAX_STUDY_BYTES} bytes")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not UTF-8 text (byte {exc.start})") from None
+
+
+def _no_dates(data, name, where=""):
+    """TOML dates and times are no study value: refuse them by dotted key."""
+    if isinstance(data, dict):
+        for key, value in data.items():
+            _no_dates(value, name, f"{where}.{key}" if where else str(key))
+    elif isinstance(data, list):
+        for i, value in enumerate(data):
+            _no_dates(value, name, f"{where}[{i}]")
+    elif isinstance(data, datetime.date | datetime.time):
+        raise ValueError(f"{name}: {where}: a date or time is not a valid value")
+
+
 def load_study(source, **overrides) -> Study:
     """Load and validate a study from a TOML file path or text.
 
@@ -479,22 +632,26 @@ def load_study(source, **overrides) -> Study:
     """
     path = None if isinstance(source, str) and "\n" in source else Path(source)
     if path is not None:
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise ValueError(f"{path}: cannot read ({exc.strerror})") from None
-        name = str(path)
+        text, name = _read_study(path), str(path)
     else:
         text, name = str(source), "study"
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{name}: not valid TOML ({exc})") from None
+    except RecursionError:
+        raise ValueError(f"{name}: not valid TOML (nested too deeply)") from None
     for key, value in overrides.items():
+        if not isinstance(data.get(key, {}), dict):
+            raise ValueError(f"{name}: {key}: expected a table")
         data[key] = {**data.get(key, {}), **value}
+    _no_dates(data, name)
     try:
-        study = Study.model_validate(data)
+        # strict: true is not 1, "100" is not 100, 1e12 is not a count (JSON keeps the types)
+        study = Study.model_validate_json(json.dumps(data), strict=True)
     except ValidationError as exc:
         raise ValueError(validation_message(exc, name)) from None
+    except RecursionError:
+        raise ValueError(f"{name}: nested too deeply") from None
     study._text = text
     return study
