@@ -1,0 +1,90 @@
+"""Compiled kernels from an install nobody may write, and caches that follow the sources."""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parent.parent
+
+PROBE = (
+    "from robustvt.simulation import simulate; "
+    "print(repr(float(simulate(n_steps=40, record='error').error[0, -1, 0])))"
+)
+
+
+def _copy_package(dest: Path) -> Path:
+    shutil.copytree(
+        ROOT / "robustvt", dest / "robustvt", ignore=shutil.ignore_patterns("__pycache__")
+    )
+    return dest
+
+
+def _env(pythonpath, cache_home, **extra):
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
+    return {**env, "PYTHONPATH": str(pythonpath), "XDG_CACHE_HOME": str(cache_home), **extra}
+
+
+def _make_read_only(folder: Path):
+    for path in [folder, *folder.rglob("*")]:
+        path.chmod(0o555 if path.is_dir() else 0o444)
+
+
+def test_the_cli_runs_from_a_package_directory_nobody_may_write(tmp_path):
+    pkg = _copy_package(tmp_path / "site")
+    _make_read_only(pkg / "robustvt")
+    home = tmp_path / "home"
+    home.mkdir()
+    prefix = []
+    if os.geteuid() == 0:  # root writes anywhere: drop the capability that lets it
+        if shutil.which("setpriv") is None:
+            pytest.skip("running as root without setpriv: cannot make a folder unwritable")
+        prefix = ["setpriv", "--bounding-set=-dac_override,-dac_read_search"]
+    target = pkg / "robustvt" / "probe"
+    probe = subprocess.run([*prefix, sys.executable, "-c", f"open({str(target)!r}, 'w')"])
+    assert probe.returncode != 0 and not target.exists()  # the package is unwritable
+    command = [*prefix, sys.executable, "-m", "robustvt", "reproduce", "exp1"]
+    command += ["--out", str(home / "out")]
+    run = subprocess.run(
+        command,
+        capture_output=True,
+        text=True,
+        cwd=home,
+        env=_env(pkg, home / ".cache", HOME=str(home)),
+        timeout=600,
+    )
+    assert run.returncode == 0, run.stderr
+    assert (home / "out" / "summary.json").exists()
+    assert not list((pkg / "robustvt").rglob("*.nbi"))  # nothing cached in the package
+    assert list((home / ".cache" / "robustvt" / "numba").rglob("*.nbi"))
+
+
+def _probe(pkg, cache_home, **extra):
+    run = subprocess.run(
+        [sys.executable, "-c", PROBE],
+        capture_output=True,
+        text=True,
+        cwd=cache_home.parent,  # not the source tree: '' on sys.path would import it
+        env=_env(pkg, cache_home, **extra),
+        timeout=600,
+    )
+    assert run.returncode == 0, run.stderr
+    return float(run.stdout)
+
+
+def test_an_edit_of_an_inlined_helper_recompiles_the_kernel(tmp_path):
+    pkg = _copy_package(tmp_path / "site")
+    cache = tmp_path / "cache"
+    before = _probe(pkg, cache)
+    control = pkg / "robustvt" / "control.py"
+    text = control.read_text()
+    # controller (2) on half the error: a helper the kernel inlines, in another file
+    assert "    e1 = xb1 - xi\n" in text
+    control.write_text(text.replace("    e1 = xb1 - xi\n", "    e1 = 0.5 * (xb1 - xi)\n"))
+    after = _probe(pkg, cache)
+    fresh = _probe(pkg, tmp_path / "fresh-cache")  # compiled from nothing
+    assert after == pytest.approx(fresh, rel=0, abs=0)
+    assert after != before
