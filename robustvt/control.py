@@ -14,7 +14,7 @@ import numpy as np
 from numba.extending import register_jitable
 
 from .model import _split, interaction_entries, sigma_entry, solve3
-from .parameters import XBAR
+from .parameters import XBAR, gains
 
 __all__ = ["SIGMA_MIN", "control"]
 
@@ -74,10 +74,11 @@ def control(X, phi, theta, V, alpha, *, fx, fy, W, dy, Xbar=XBAR, sigma_min=SIGM
     u : ndarray, shape (..., 3)
         (v, w, w_t) in cm/s, rad/s, rad/s; zero where the guard stops.
     stopped : ndarray of bool, shape (...)
-        Where |sigma| < sigma_min.
+        Where the guard stops the robot: |sigma| < sigma_min, d_x <= 0 (det B
+        = 0 with d_x), or a command that is not finite.
     """
     xi, yi, dx, vx, vy, vz = _split(X, V)
-    alpha = np.asarray(alpha, dtype=float)
+    alpha = gains(alpha)  # finite and > 0, or a ValueError naming the gains
     Xbar = np.asarray(Xbar, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         v, w, wt, sig, *_ = control_entries(
@@ -100,6 +101,9 @@ def control(X, phi, theta, V, alpha, *, fx, fy, W, dy, Xbar=XBAR, sigma_min=SIGM
             W,
             dy,
         )
-    stopped = np.abs(sig) < sigma_min
     u = np.stack(np.broadcast_arrays(v, w, wt), axis=-1)
+    # det B = -(d_x^2 / (W f_y)) (f_y sigma)^2 vanishes with sigma and with d_x: both stop
+    # the robot, as does any command that is not a finite number (NaN fails every test)
+    ok = (np.abs(sig) >= sigma_min) & (np.asarray(dx) > 0) & np.all(np.isfinite(u), axis=-1)
+    stopped = ~ok
     return np.where(stopped[..., None], 0.0, u), stopped

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, fields
 
 import numba
 import numpy as np
+from numba.extending import register_jitable
 
 from .control import SIGMA_MIN, control_entries
 from .parameters import TABLE_I, XBAR, Nominal, Quantizer, gains
@@ -160,6 +161,14 @@ class SimulationResult:
     outcomes: Outcomes = field(repr=False)
 
 
+@register_jitable
+def _peak(peak, value):
+    """max(peak, value) in which a NaN, once seen, stays: max() would drop it."""
+    if np.isnan(peak) or value <= peak:
+        return peak
+    return value
+
+
 @numba.njit(parallel=True, cache=True, error_model="numpy")
 def _closed_loop(
     n_steps,
@@ -271,7 +280,10 @@ def _closed_loop(
                 Wn,
                 dyn,
             )
-            if not abs(sig) >= real_cfg[7]:
+            # the guard: |sigma| small, or det B = -(d_x^2/(W f_y)) (f_y sigma)^2 gone with
+            # d_x (a target infinitely far), or a command that is not a number
+            finite = np.isfinite(v) and np.isfinite(w) and np.isfinite(wt)
+            if not (abs(sig) >= real_cfg[7] and md > 0.0 and finite):
                 v, w, wt = 0.0, 0.0, 0.0
                 singular[i] += 1
             if int_cfg[0]:
@@ -282,13 +294,15 @@ def _closed_loop(
                 qr = min(max(qr, -real_cfg[4]), real_cfg[4])
                 va, wa, wta = 0.5 * (ql + qr), (qr - ql) / D, qt
             else:
-                va, wa, wta = v, w, wt
+                # ideal wheel speeds v -+ w D^/2 from the controller's wheel base: the
+                # robot turns at (v_r - v_l) / D = w D^ / D with its true one (MODEL.md)
+                va, wa, wta = v, w * Dn / D, wt
             if record and full:
                 rec_command[i, r, 0], rec_command[i, r, 1], rec_command[i, r, 2] = v, w, wt
                 rec_applied[i, r, 0], rec_applied[i, r, 1], rec_applied[i, r, 2] = va, wa, wta
-            peak[i, 0] = max(peak[i, 0], abs(va))
-            peak[i, 1] = max(peak[i, 1], abs(wa))
-            peak[i, 2] = max(peak[i, 2], abs(wta))
+            peak[i, 0] = _peak(peak[i, 0], abs(va))
+            peak[i, 1] = _peak(peak[i, 1], abs(wa))
+            peak[i, 2] = _peak(peak[i, 2], abs(wta))
             x, z, th = advance_entries(x, z, th, va, wa, T)
             phi = min(max(phi + wta * T, real_cfg[5]), real_cfg[6])
         if lost_step[i] >= 0:

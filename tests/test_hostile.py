@@ -342,3 +342,52 @@ def test_ctrl_c_says_what_is_whole_and_how_to_resume(tmp_path):
     assert len(lines) == 1 and "Traceback" not in err, err
     assert "interrupted" in lines[0] and "--resume" in lines[0] and "whole" in lines[0]
     assert not (out / ".robustvt.lock").exists()
+
+
+# --- 9. the API -------------------------------------------------------------------------
+
+NOMINAL = {"fx": 294.0, "fy": 312.0, "W": 12.0, "dy": 5.0}
+
+
+@pytest.mark.parametrize("dx", [0.0, 1e-200, 1e-320, -3.0])
+def test_control_stops_where_det_b_vanishes_with_the_width(dx):
+    from robustvt.control import control
+
+    u, stopped = control([[5.0, -3.0, dx]], [0.0], [0.0], [[0.0, 0.0, 0.0]], [1, 1, 1], **NOMINAL)
+    assert stopped[0] and np.all(u == 0.0)
+    u, stopped = control([[5.0, -3.0, 35.0]], [0.0], [0.0], [[0.0, 0.0, 0.0]], [1, 1, 1], **NOMINAL)
+    assert not stopped[0] and np.all(np.isfinite(u)) and np.any(u != 0)
+
+
+@pytest.mark.parametrize("alpha", [[np.nan, 1, 1], [0.0, 1, 1], [1, -1, 1], [1, 1, np.inf]])
+def test_control_refuses_gains_that_are_not_positive_numbers(alpha):
+    from robustvt.control import control
+
+    with pytest.raises(ValueError, match="gains"):
+        control([[5.0, -3.0, 35.0]], [0.0], [0.0], [[0.0, 0.0, 0.0]], alpha, **NOMINAL)
+
+
+def test_a_peak_keeps_a_nan_and_simulate_refuses_non_finite_truth():
+    from robustvt.simulation import TrueParameters, _peak, simulate
+
+    assert np.isnan(_peak(0.0, np.nan)) and np.isnan(_peak(np.nan, 5.0))
+    assert _peak(1.0, 2.0) == 2.0 and _peak(2.0, 1.0) == 2.0
+    with pytest.raises(ValueError, match=r"dy: .*finite"):
+        simulate(TrueParameters(dy=np.nan), n_steps=5)
+    with pytest.raises(ValueError, match="velocity_abs"):
+        simulate(TrueParameters(velocity_abs=[0.0, np.inf, 0.0]), n_steps=5)
+
+
+@pytest.mark.parametrize("true_D", [15.0, 30.0, 60.0])
+def test_without_quantization_the_true_wheel_base_scales_the_turn_rate(true_D):
+    """Wheel speeds v -+ w D^/2 from the controller's D^ = 30 cm turn the robot at
+    (v_r - v_l) / D = w D^ / D: read from the plant's own heading, step by step."""
+    from robustvt.simulation import TrueParameters, simulate
+
+    T = 0.051
+    result = simulate(TrueParameters(D=true_D), n_steps=60, quantizer=None)
+    heading = result.pose[0, :, 2]
+    w_command = result.command[0, :-1, 1]
+    turn_rate = np.diff(heading) / T
+    assert np.abs(w_command).max() > 0.01  # the robot does turn
+    np.testing.assert_allclose(turn_rate, w_command * 30.0 / true_D, rtol=1e-9, atol=1e-12)
