@@ -1,0 +1,207 @@
+"""Plant known bugs, one at a time, in a temporary copy, and check that the tests catch them.
+
+    python tests/mutants.py            # every mutant; prints caught/planted
+    python tests/mutants.py -k c_norm  # those whose name contains c_norm
+    python tests/mutants.py --list
+
+Each mutant replaces one exact piece of source text (it must occur exactly
+once, or the mutant is reported stale) and names the tests that should fail.
+A mutant is caught when those tests fail. The copy compiles its own kernels
+(robustvt keys its numba cache on a hash of its sources), so nothing of a
+mutant survives it. Not part of the test suite: it runs the chosen tests
+once per mutant, a few minutes in all.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+#: (name, file, original text, planted text, tests that must fail)
+MUTANTS = [
+    (
+        "c_norm_inf_norm",
+        "robustvt/robustness.py",
+        "return np.linalg.norm(self.c(alpha), axis=-1)",
+        "return np.linalg.norm(self.c(alpha), ord=np.inf, axis=-1)",
+        ["tests/test_planted.py::test_c_n_is_the_euclidean_norm_of_c"],
+    ),
+    (
+        "design_skips_c_n_search",
+        "robustvt/synthesis.py",
+        "    if C_N > 0:  # the worst |c| is as hard to find as the worst ratio",
+        "    if False:",
+        ["tests/test_planted.py::test_the_design_searches_its_c_n_beyond_the_samples"],
+    ),
+    (
+        "success_is_not_lost",
+        "robustvt/montecarlo.py",
+        'success = (~t["lost"]) & (t["converged"] | (band <= allowed))',
+        'success = ~t["lost"]',
+        ["tests/test_planted.py::test_a_trial_that_is_not_lost_still_fails_outside_its_band"],
+    ),
+    (
+        "lawless_cells_certified",
+        "robustvt/montecarlo.py",
+        "applies = (not quantized) or cstudy.quantizer.law",
+        "applies = True",
+        ["tests/test_planted.py::test_a_cell_without_law_17_is_never_certified"],
+    ),
+    (
+        "disagreements_suppressed",
+        "robustvt/report.py",
+        'if pred["certified"] and k < n:',
+        "if False:",
+        ["tests/test_planted.py::test_the_report_says_when_a_certified_cell_misses"],
+    ),
+    (
+        "plant_ignores_true_wheel_base",
+        "robustvt/simulation.py",
+        "va, wa, wta = v, w * Dn / D, wt",
+        "va, wa, wta = v, w, wt",
+        [
+            "tests/test_hostile.py::test_without_quantization_the_true_wheel_base_scales_the_turn_rate"
+        ],
+    ),
+    (
+        "guard_tests_sigma_only",
+        "robustvt/control.py",
+        "ok = (np.abs(sig) >= sigma_min) & (np.asarray(dx) > 0) & np.all(np.isfinite(u), axis=-1)",
+        "ok = np.abs(sig) >= sigma_min",
+        ["tests/test_hostile.py::test_control_stops_where_det_b_vanishes_with_the_width"],
+    ),
+    (
+        "peak_drops_nan",
+        "robustvt/simulation.py",
+        "if np.isnan(peak) or value <= peak:",
+        "if value <= peak:",
+        ["tests/test_hostile.py::test_a_peak_keeps_a_nan_and_simulate_refuses_non_finite_truth"],
+    ),
+    (
+        "no_folder_lock",
+        "robustvt/io.py",
+        "fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)",
+        "pass",
+        [
+            "tests/test_hostile.py::test_a_held_folder_is_refused_and_a_dead_holders_lock_is_taken_over"
+        ],
+    ),
+    (
+        "run_folder_check_by_prefix",
+        "robustvt/report.py",
+        "        if text != study.text:",
+        "        if not text.startswith(study.text):",
+        ["tests/test_hostile.py::test_run_refuses_another_studys_folder_before_writing"],
+    ),
+    (
+        "name_keeps_dots",
+        "robustvt/studies.py",
+        'safe = re.sub(r"[^A-Za-z0-9._-]", "_", name).lstrip(".")[:80]',
+        'safe = re.sub(r"[^A-Za-z0-9._/-]", "_", name)[:80]',
+        ["tests/test_hostile.py::test_a_study_name_is_one_folder_under_the_root"],
+    ),
+    (
+        "lax_types",
+        "robustvt/studies.py",
+        "study = Study.model_validate_json(json.dumps(data), strict=True)",
+        "study = Study.model_validate(data)",
+        ["tests/test_hostile.py::test_bad_values_and_types_are_refused_by_field"],
+    ),
+    (
+        "no_region_check_before_drawing",
+        "robustvt/montecarlo.py",
+        "    _check_regions(study, grid)\n",
+        "",
+        [
+            "tests/test_hostile.py::test_a_sweep_over_a_region_without_valid_states_stops_in_one_line"
+        ],
+    ),
+    (
+        "non_finite_json",
+        "robustvt/io.py",
+        "    check_finite(obj)\n    with atomic_path(path) as tmp:",
+        "    with atomic_path(path) as tmp:",
+        ["tests/test_hostile.py::test_a_non_finite_result_is_refused_by_name"],
+    ),
+    (
+        "kernel_cache_ignores_sources",
+        "robustvt/__init__.py",
+        'digest.update(path.name.encode() + b"\\0" + path.read_bytes())',
+        "pass",
+        ["tests/test_install.py::test_an_edit_of_an_inlined_helper_recompiles_the_kernel"],
+    ),
+    (
+        "silent_ctrl_c",
+        "robustvt/cli.py",
+        "    if code == 130:",
+        "    if False:",
+        ["tests/test_hostile.py::test_ctrl_c_says_what_is_whole_and_how_to_resume"],
+    ),
+]
+
+
+def _copy(dest: Path) -> None:
+    ignore = shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc", ".pytest_cache")
+    for name in ("robustvt", "tests", "studies", "notebooks", "docs"):
+        if (ROOT / name).exists():
+            shutil.copytree(ROOT / name, dest / name, ignore=ignore)
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy2(ROOT / name, dest / name)
+
+
+def run(mutant, verbose=False) -> str:
+    """'caught', 'missed' or 'stale' (the original text is not there exactly once)."""
+    name, file, old, new, tests = mutant
+    with tempfile.TemporaryDirectory(prefix=f"mutant-{name}-") as tmp:
+        tmp = Path(tmp)
+        _copy(tmp)
+        path = tmp / file
+        text = path.read_text()
+        if text.count(old) != 1:
+            return "stale"
+        path.write_text(text.replace(old, new))
+        env = {**os.environ, "PYTHONPATH": str(tmp), "MPLBACKEND": "Agg"}
+        env.pop("NUMBA_CACHE_DIR", None)  # the copy's own, keyed on its sources
+        env["XDG_CACHE_HOME"] = str(tmp / ".cache")
+        command = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests]
+        result = subprocess.run(command, cwd=tmp, env=env, capture_output=True, text=True)
+        if verbose:
+            print(result.stdout[-2000:])
+        if result.returncode == 0:
+            return "missed"
+        if result.returncode in (1,):  # tests failed: caught
+            return "caught"
+        return f"error (pytest exit {result.returncode})"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("-k", default="", help="only mutants whose name contains this")
+    parser.add_argument("--list", action="store_true", help="list the mutants and stop")
+    parser.add_argument("-v", "--verbose", action="store_true")
+    args = parser.parse_args(argv)
+    chosen = [m for m in MUTANTS if args.k in m[0]]
+    if args.list:
+        for m in chosen:
+            print(f"{m[0]:32s} {m[1]}")
+        return 0
+    caught = 0
+    for mutant in chosen:
+        start = time.perf_counter()
+        outcome = run(mutant, args.verbose)
+        caught += outcome == "caught"
+        print(f"{mutant[0]:32s} {outcome:8s} {time.perf_counter() - start:6.1f} s", flush=True)
+    print(f"caught {caught}/{len(chosen)} planted")
+    return 0 if caught == len(chosen) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
