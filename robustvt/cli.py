@@ -436,7 +436,8 @@ def main(argv=None) -> int:
         print(f"robustvt: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:  # a folder or file that cannot be written or read
-        print(f"robustvt: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        where = exc.filename or "output"  # a full disk may name no file
+        print(f"robustvt: error: {where}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"robustvt: interrupted; {_INTERRUPT['hint']}", file=sys.stderr)

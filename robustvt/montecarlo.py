@@ -272,7 +272,10 @@ def prepare(study: Study, out: Path, *, trials=None, chunk=None, resume=False):
     manifest = _manifest(study, trials, chunk)
     existing = out / "manifest.json"
     if existing.exists():
-        old = json.loads(existing.read_text())
+        try:
+            old = json.loads(existing.read_text())
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ValueError(f"out: {existing}: not a manifest robustvt wrote ({exc})") from None
         if not resume:
             raise ValueError(
                 f"out: {out} holds a sweep already; --resume continues it, or choose another --out"

@@ -391,3 +391,22 @@ def test_without_quantization_the_true_wheel_base_scales_the_turn_rate(true_D):
     turn_rate = np.diff(heading) / T
     assert np.abs(w_command).max() > 0.01  # the robot does turn
     np.testing.assert_allclose(turn_rate, w_command * 30.0 / true_D, rtol=1e-9, atol=1e-12)
+
+
+def test_an_undecodable_manifest_is_named(tmp_path):
+    from robustvt.montecarlo import prepare
+
+    (tmp_path / "manifest.json").write_bytes(b"\xff\xfe{")
+    with pytest.raises(ValueError, match=r"manifest\.json: not a manifest"):
+        prepare(load_study(TINY_SWEEP.format(name="s", seed=1, trials=2)), tmp_path, resume=True)
+
+
+def test_an_os_error_without_a_file_names_the_output(monkeypatch, capsys):
+    from robustvt import cli
+
+    def full(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(cli, "app", full)
+    assert cli.main(["version"]) == 2
+    assert capsys.readouterr().err == "robustvt: error: output: No space left on device\n"
