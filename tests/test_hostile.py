@@ -410,3 +410,19 @@ def test_an_os_error_without_a_file_names_the_output(monkeypatch, capsys):
     monkeypatch.setattr(cli, "app", full)
     assert cli.main(["version"]) == 2
     assert capsys.readouterr().err == "robustvt: error: output: No space left on device\n"
+
+
+@pytest.mark.parametrize(
+    "axes, field",
+    [
+        ("wheel_step = [1e308]", "quantizer.wheel_step"),
+        ("gain_scale = [1e300]", "gains.alpha"),
+        ("uncertainty_scale = [1e6]", "uncertainty.scale"),
+    ],
+)
+def test_sweep_axis_values_meet_the_same_magnitudes(axes, field):
+    from robustvt.montecarlo import cells
+
+    with pytest.raises(ValueError, match=r"sweep\.axes: cell") as info:
+        cells(load_study(f"[sweep.axes]\n{axes}\n"))
+    assert field in str(info.value) and "\n" not in str(info.value)
