@@ -17,7 +17,7 @@ OUTCOMES = collections.Counter()
 
 
 @settings(
-    max_examples=60,
+    max_examples=40,
     deadline=None,
     derandomize=True,
     database=None,

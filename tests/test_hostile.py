@@ -249,16 +249,22 @@ def test_a_fifo_a_device_and_a_huge_file_are_not_read(tmp_path):
         (["sweep", "--trials", "1e12"], "--trials"),
     ],
 )
-def test_cli_counts_and_gains_are_checked(tmp_path, args, field):
+def test_cli_counts_and_gains_are_checked(tmp_path, capsys, args, field):
+    from robustvt.cli import main
+
     study = str(ROOT / "studies" / "paper_static.toml")
-    run = robustvt(args[0], study, *args[1:], "--out", str(tmp_path / "o"))
-    one_clean_line(run, field)
+    code = main([args[0], study, *args[1:], "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and field in err[0], err
     assert not (tmp_path / "o").exists()
 
 
-def test_reproduce_with_a_tiny_period_is_refused(tmp_path):
-    run = robustvt("reproduce", "exp1", "--param", "T=1e-9", "--out", str(tmp_path / "o"))
-    one_clean_line(run, "T")
+def test_reproduce_with_a_tiny_period_is_refused(tmp_path, capsys):
+    from robustvt.cli import main
+
+    code = main(["reproduce", "exp1", "--param", "T=1e-9", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "T: must be within" in err[0], err
 
 
 # --- 4. no hang: no valid state found once, before drawing ---------------------------
