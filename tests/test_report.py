@@ -10,8 +10,9 @@ STUDIES = Path(__file__).parent.parent / "studies"
 
 def small_theorem1(tmp_path):
     text = (STUDIES / "theorem1.toml").read_text()
+    # the full 60 s: the prediction is an ultimate bound, and with gains of 0.06 1/s a
+    # 12 s run is still in its transient, so certified cells would "miss" it
     for old, new in [
-        ("duration = 60.0", "duration = 12.0"),
         ("[analysis]\nsamples = 100000", "[analysis]\nsamples = 5000"),
         ("eta = 0.02\nsamples = 100000", "eta = 0.02\nsamples = 5000"),
         ("trials = 200", "trials = 10"),
@@ -61,6 +62,11 @@ def test_report_matches_the_individual_commands(tmp_path):
     ):
         assert heading in md
     assert report["findings"]
+    # the report holds its own claims to the sweep: every trial of a certified cell meets
+    # the prediction, and it says so, with no disagreement
+    certified = [r for r in report["sweep"]["cells"] if r["prediction"]["certified"]]
+    assert certified and all(r["successes"] == r["trials"] for r in certified)
+    assert not any(f.startswith("Disagreement") for f in report["findings"])
     # a second run into the folder is the same report; another study's run is refused
     robustvt("run", str(study), "--out", str(tmp_path / "run"))
     again = json.loads((tmp_path / "run" / "report.json").read_text())
