@@ -107,12 +107,12 @@ def _run_study(study: Study, out: Path, progress) -> dict:
     from .robustness import analyse
     from .synthesis import Infeasible, design, pareto_of
 
-    with atomic_path(out / "study.toml") as tmp:
-        tmp.write_text(study.text)
     say = progress or (lambda text: None)
     say("robustness constants")
-    cm, values = analyse(study)
+    cm, values = analyse(study)  # a study the analysis refuses leaves the folder as it was
     cm["provenance"] = provenance(study_text=study.text)  # what the folder check reads
+    with atomic_path(out / "study.toml") as tmp:
+        tmp.write_text(study.text)
     write_cm(cm, values, out)
 
     say("gain design")

@@ -33,4 +33,5 @@ def test_a_fuzzed_study_ends_in_a_clean_error_or_a_finite_result(mutations, comm
 
 def test_the_fuzz_reached_both_kinds_of_outcome():
     # runs after the fuzz test (file order): it did meet clean errors and finite results
+    print(f"fuzz outcomes: {dict(OUTCOMES)}")  # shown with -s
     assert OUTCOMES["clean"] > 0 and OUTCOMES["finite"] > 0, OUTCOMES

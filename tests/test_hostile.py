@@ -432,3 +432,12 @@ def test_sweep_axis_values_meet_the_same_magnitudes(axes, field):
     with pytest.raises(ValueError, match=r"sweep\.axes: cell") as info:
         cells(load_study(f"[sweep.axes]\n{axes}\n"))
     assert field in str(info.value) and "\n" not in str(info.value)
+
+
+def test_run_on_a_region_without_valid_states_leaves_no_file(tmp_path):
+    from robustvt.report import run_study
+
+    study = load_study(NO_VALID_STATE["outside the image"] + "\n[analysis]\nsamples = 200\n")
+    with pytest.raises(ValueError, match="region"):
+        run_study(study, tmp_path / "run")
+    assert not (tmp_path / "run").exists()
