@@ -103,7 +103,7 @@ def reproduce(
             nominal=base.nominal.replace(**nominal_changes),
             quantizer=Quantizer(**{**dataclasses.asdict(base.quantizer), **quantizer_changes}),
         )
-    _INTERRUPT["hint"] = "nothing partial is written; run the command again"
+    _INTERRUPT["hint"] = "the figures written are whole; run the command again for the rest"
     with _locked(out):
         _reproduce(settings, out)
 

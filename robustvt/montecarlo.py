@@ -265,9 +265,10 @@ def prepare(study: Study, out: Path, *, trials=None, chunk=None, resume=False):
         raise ValueError(f"chunk: must be >= 1, got {chunk}")
     from .studies import check_memory
 
-    n_records = study.simulation.duration / study.nominal.T / study.sweep.record_every + 1
-    check_memory("trials", trials * len(cells(study)), 3 * 8 * (n_records + 64), "trials")
     grid = cells(study)
+    # as Study checks sweep.trials: each trial's envelope and columns, held three times
+    n_records = study.simulation.duration / study.nominal.T / study.sweep.record_every + 1
+    check_memory("trials", trials * len(grid), 3 * 8 * (n_records + 64), "trials")
     _check_regions(study, grid)
     manifest = _manifest(study, trials, chunk)
     existing = out / "manifest.json"
