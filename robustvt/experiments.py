@@ -1,4 +1,4 @@
-"""The paper's two experiments (MODEL.md section 8), run against the truth plant.
+"""The paper's two experiments (docs/model.md §10), run against the truth plant.
 
 - Exp 1 (Figs. 6-7): static target at (15, 10, 130) cm, small gains, 60 s,
   quantized commands with and without law (17), and the unquantized theory.
@@ -6,7 +6,7 @@
   pi) from (0, 10, 150) cm, 70 s, small and large gains, law (17), the
   cylinder width, and a controller that believes the target 10% slower than
   it is. Each run also carries the same run without quantization, the
-  reading of Theorem 1 with C_N > 0 (MODEL.md section 5).
+  reading of Theorem 1 with C_N > 0 (docs/model.md §5).
 """
 
 from __future__ import annotations

@@ -1,9 +1,9 @@
-"""The visual interaction model X_i' = A X_i + B u + C (MODEL.md section 3).
+"""The visual interaction model X_i' = A X_i + B u + C (docs/model.md §3).
 
 The formulas are written once, entry by entry, in functions that take
 scalars or broadcastable arrays alike (``*_entries``). The array functions of
 this module stack them; the compiled simulator calls the same functions on
-scalars (see :mod:`robustvt.kernels`).
+scalars (the loops of :mod:`robustvt.simulation` and :mod:`robustvt.robustness`).
 
 State X = (x_i, y_i, d_x) in px; input u = (v, w, w_t) in cm/s, rad/s,
 rad/s; target velocity V = (v_x, v_y, v_z) in cm/s, world frame (y up).

@@ -678,7 +678,7 @@ def summarize(study: Study, grid, trials: pd.DataFrame) -> dict:
                 "prediction": pred,
                 "agreement": agreement,
                 "failure_kinds": failure_kinds(
-                    t, success.to_numpy(), study.simulation.band_fraction
+                    t, np.asarray(success), study.simulation.band_fraction
                 ),
                 "warnings": slow_convergence(t, study.simulation.duration),
             }

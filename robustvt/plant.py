@@ -1,4 +1,4 @@
-"""The 3-D truth plant (MODEL.md sections 1 and 7).
+"""The 3-D truth plant (docs/model.md §1 and §7).
 
 World frame y up, ground plane x-z. The robot's pivot sits at (x, 0, z) with
 heading (sin theta, 0, cos theta); the optical centre is at pivot + dy * y_c.

@@ -1,4 +1,4 @@
-"""Uniform velocity quantization and the robust law (17) (MODEL.md section 6).
+"""Uniform velocity quantization and the robust law (17) (docs/model.md §6).
 
 The robot accepts quantized wheel speeds (v_l, v_r) and a quantized tilt
 rate w_t. With delta = quantized - ideal and gamma = B^' Xe,

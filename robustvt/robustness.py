@@ -4,14 +4,14 @@ For a sample s (true parameters, true state, what the controller measured),
 
     Delta = Xe' diag(alpha) Xe - Xe' (A X + B u + C)       (true A, B, C)
 
-so that V' = -Xe' diag(alpha) Xe + Delta (MODEL.md section 5). It splits
+so that V' = -Xe' diag(alpha) Xe + Delta (docs/model.md §5). It splits
 exactly into Xe' M Xe + c' Xe with, for E = I - B B^^-1 and the measurement
 error dX = X^ - X,
 
     M = (A - A^) + E K,
     c = -[(A - A^) Xbar + (C - C^) + E (A^ Xbar + C^) - (I - E) K dX].
 
-(MODEL.md states the split for model errors alone, dX = 0; the last term
+(The paper states the split for model errors alone, dX = 0; the last term
 extends it to the width-measurement error.) Both are affine in alpha:
 M = M0 + E diag(alpha), c = c0 + (I - E) diag(alpha) dX.
 
@@ -80,21 +80,6 @@ def true_model(samples: Samples, nominal: Nominal):
     B = B * (1 + samples.dB_rel) + samples.dB_abs
     B[:, :, 1] *= (nominal.D / samples.D)[:, None]
     return A, B, C + samples.dC
-
-
-def model_hat(samples: Samples, nominal: Nominal):
-    """The controller's A^, B^, C^: nominal parameters, measured state, estimates."""
-    V_hat = samples.V * (1 + samples.velocity_rel) + samples.velocity_abs
-    return interaction(
-        samples.measured,
-        samples.phi + samples.tilt_bias,
-        samples.theta + samples.heading_bias,
-        V_hat,
-        fx=nominal.fx,
-        fy=nominal.fy,
-        W=nominal.W,
-        dy=nominal.dy,
-    )
 
 
 def deficit(samples: Samples, alpha, nominal: Nominal, xbar) -> np.ndarray:
@@ -376,7 +361,7 @@ def order_statistic_eps(n: int, beta: float) -> float:
     """The eps that the maximum of n i.i.d. samples guarantees at confidence 1 - beta.
 
     With probability at least 1 - beta, a fresh sample exceeds the empirical
-    maximum with probability at most eps = 1 - beta^(1/n) (MODEL.md section 9).
+    maximum with probability at most eps = 1 - beta^(1/n) (docs/model.md §8).
     """
     return -math.expm1(math.log(beta) / n)
 

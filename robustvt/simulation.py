@@ -295,7 +295,7 @@ def _closed_loop(
                 va, wa, wta = 0.5 * (ql + qr), (qr - ql) / D, qt
             else:
                 # ideal wheel speeds v -+ w D^/2 from the controller's wheel base: the
-                # robot turns at (v_r - v_l) / D = w D^ / D with its true one (MODEL.md)
+                # robot turns at (v_r - v_l) / D = w D^ / D with its true one (docs/model.md §4)
                 va, wa, wta = v, w * Dn / D, wt
             if record and full:
                 rec_command[i, r, 0], rec_command[i, r, 1], rec_command[i, r, 2] = v, w, wt

@@ -1,4 +1,4 @@
-"""Gains from convex optimisation, certified (MODEL.md sections 9 and 10).
+"""Gains from convex optimisation, certified (docs/model.md §8 and §9).
 
 Each sample k gives M_k(alpha) = M0_k + E_k diag(alpha) and c_k(alpha), both
 affine in alpha. Two convex forms of "V decreases at rate eta":

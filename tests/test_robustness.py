@@ -141,7 +141,7 @@ def test_order_statistic_certificate_against_simulation():
     maxima = rng.random((reps, n)).max(axis=1)
     failures = np.mean(1 - maxima > eps)
     assert abs(failures - beta) < 4 * np.sqrt(beta * (1 - beta) / reps)
-    assert samples_needed(0.01, 0.01) == 459  # MODEL.md section 9
+    assert samples_needed(0.01, 0.01) == 459  # docs/model.md §8: ln(1/beta) / ln(1/(1 - eps))
     assert (1 - 0.01) ** 459 <= 0.01 < (1 - 0.01) ** 458
 
 
