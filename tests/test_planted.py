@@ -67,6 +67,8 @@ def test_the_design_searches_its_c_n_beyond_the_samples(circle_design):
 def _frame(rows):
     frame = pd.DataFrame(rows, columns=["cell", "lost", "converged", "band_x", "band_y", "band_d"])
     frame["t_converge"] = np.where(frame["converged"], 1.0, np.nan)
+    frame["singular_stops"] = 0
+    frame["envelope"] = [np.ones(8)] * len(frame)  # |Xe| flat: nothing still falling
     return frame
 
 
