@@ -822,7 +822,9 @@ def bound_supremum(
         stop = elapsed >= time_limit or boxes >= budget or len(out) >= max_boxes
         if reached or not len(out) or stop:
             break
-        size = int(min(batch, len(out), max(1, (budget - boxes) // 2)))
+        # at most half the budget left (each split makes two boxes); inf // 2 is nan
+        room = batch if budget == np.inf else max(1, int(budget - boxes) // 2)
+        size = min(batch, len(out), room)
         take = np.argpartition(-out[:, 0], size - 1)[:size]
         rest = np.ones(len(out), bool)
         rest[take] = False

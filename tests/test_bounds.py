@@ -311,3 +311,19 @@ def test_verdict_three_ways():
     assert far["status"] == "proved" and far["ultimate_bound_proved"] is None
     near = verdict(alpha, 0.1, 0.3, C_M_upper=0.15, C_N_upper=0.3, radius=15.0)
     assert near["ultimate_bound_proved"] == pytest.approx(0.3 / 0.05)
+
+
+def test_each_step_bounds_a_full_batch(small):
+    """Best first, in batches: once enough boxes are alive, a step splits `batch` of them
+    (a step of one box at a time is a slow search that still looks right)."""
+    problem = Problem(small, ALPHA, "ratio")
+    steps = []
+    # no budget of boxes (its arithmetic with inf once made every step one box): the
+    # search stops when 3000 boxes are alive
+    bound_supremum(
+        problem, time_limit=np.inf, gap=0.0, batch=256, max_boxes=3000,
+        progress=lambda lower, upper, boxes, left: steps.append((boxes, left)),
+    )  # fmt: skip
+    assert steps[-1][1] >= 3000
+    grown = [b1 - b0 for (b0, left), (b1, _) in zip(steps, steps[1:], strict=False) if left >= 256]
+    assert grown and min(grown) >= 256
