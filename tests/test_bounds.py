@@ -1,5 +1,6 @@
 """Sound upper bounds: enclosures against 40-digit evaluations, brackets against dense grids."""
 
+import itertools
 import types
 
 import mpmath
@@ -325,5 +326,5 @@ def test_each_step_bounds_a_full_batch(small):
         progress=lambda lower, upper, boxes, left: steps.append((boxes, left)),
     )  # fmt: skip
     assert steps[-1][1] >= 3000
-    grown = [b1 - b0 for (b0, left), (b1, _) in zip(steps, steps[1:], strict=False) if left >= 256]
+    grown = [b1 - b0 for (b0, left), (b1, _) in itertools.pairwise(steps) if left >= 256]
     assert grown and min(grown) >= 256
