@@ -359,7 +359,8 @@ def _evaluate_loop(lo, hi, face, kind, coord, constv, alpha, nom, xbar, geom, ou
         upper = min(upper, q[1, 0])
         lower = qm[0, 0]
         if kind == 2:  # |c| from |c|^2
-            upper = iv._up_u(np.sqrt(max(upper, 0.0)))
+            root = np.sqrt(max(upper, 0.0))
+            upper = root if root == 0.0 else iv._up_u(root)  # sqrt(0) = 0 exactly
             lower = iv._dn_u(np.sqrt(lower)) if lower > 0 else 0.0
         out[b, 0] = upper if upper == upper else np.inf
         out[b, 1] = lower if lower == lower else -np.inf
