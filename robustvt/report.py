@@ -374,7 +374,9 @@ READING = [
     "(Xe' M Xe / |Xe|^2 over the uncertainty box and the region). robustvt finds C_M by "
     "sampling and worst-case search: the value found is a lower bound of the true supremum, so "
     "'passes' means alpha_min > C_M at the worst case found, with the stated confidence, not a "
-    "proof. A moving target adds C_N > 0: then only an ultimate bound C_N / (alpha_min - C_M) "
+    "proof. Only a sound upper bound proves (`robustvt cm --prove`, the table above): the "
+    "verdict then reads proved, refuted or undecided. A moving target adds C_N > 0: then "
+    "only an ultimate bound C_N / (alpha_min - C_M) "
     "is claimed, never convergence.",
     "**SNC (the paper's stability necessary condition).** Quantized wheel and tilt commands "
     "differ from the ideal ones by delta; the Lyapunov decrease survives only when "
@@ -387,7 +389,8 @@ READING = [
     "V decrease at rate eta on every sample (Xe' (diag(alpha) - M) Xe >= eta |Xe|^2): it is "
     "less conservative, reaches gains `theorem1` cannot, but does not imply alpha_min > C_M, "
     "so its independent check may fail Theorem 1's test while the loop still decays.",
-    "**Which result to trust.** First the independent check (a fresh seed, the worst-case "
+    "**Which result to trust.** First a proof, where there is one: it is deterministic and "
+    "covers the whole box and region. Then the independent check (a fresh seed, the worst-case "
     "search against the designed gains): it is what a certificate of the gains rests on; the "
     "design's own eta is measured on the points it was fitted to. Then the sweep: success "
     "rates against the 3-D truth plant, with Clopper-Pearson intervals, are observations, not "
