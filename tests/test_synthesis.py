@@ -165,7 +165,7 @@ def test_pareto_front_is_monotone_and_places_the_paper_gains():
 
 @pytest.mark.parametrize(
     ("objective", "condition"),
-    itertools.product(("min-gain", "max-decay"), ("decay", "theorem1")),
+    list(itertools.product(("min-gain", "max-decay"), ("decay", "theorem1"))),
 )
 def test_scenario_counts_the_programs_free_decision_variables(objective, condition):
     """The count against cvxpy's own variables: min-gain pins eta by an equality."""
