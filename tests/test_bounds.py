@@ -328,3 +328,18 @@ def test_each_step_bounds_a_full_batch(small):
     assert steps[-1][1] >= 3000
     grown = [b1 - b0 for (b0, left), (b1, _) in itertools.pairwise(steps) if left >= 256]
     assert grown and min(grown) >= 256
+
+
+@pytest.mark.parametrize("name", ["paper_static", "paper_circle"])
+def test_upper_bounds_of_the_shipped_studies_are_above_what_search_finds(name):
+    from robustvt.robustness import analyse
+
+    study = load_study(name, analysis={"samples": 5000, "starts": 2})
+    report, _ = analyse(study, prove=True, evaluations=20_000)  # the default budget
+    assert report["C_M_upper"] is not None and report["excess_upper"] is not None
+    for key in ("C_M", "C_M_sym", "C_N", "excess"):
+        upper = report[f"{key}_upper"]  # None: no finite bound within the budget, no claim
+        assert upper is None or upper >= report[key]
+    # lambda_max(sym M) bounds the ratio, and the excess is the ratio less a positive term
+    assert report["C_M_sym_upper"] is None or report["C_M_sym_upper"] >= report["C_M"]
+    assert report["excess"] <= report["C_M"] - min(report["gains"]) * (1 - 1e-9)
