@@ -73,6 +73,17 @@ PHI, THETA, SPEED, DIRECTION, RHO, N0, M0 = (
 )  # fmt: skip
 
 
+def slot_names(name: str, rel_or_abs: str, width: int) -> list[str]:
+    """The slots of an uncertain quantity's error components (a study's name and kind)."""
+    if name in ("tilt_bias", "heading_bias"):  # abs only: the slot is the quantity
+        return [name]
+    if name in ("dA", "dC"):
+        return [f"{name}[{j}]" for j in range(width)]
+    if width == 1:
+        return [f"{name}.{rel_or_abs}"]
+    return [f"{name}.{rel_or_abs}[{j}]" for j in range(width)]
+
+
 # --- the enclosure of one box -------------------------------------------------
 
 
@@ -436,14 +447,10 @@ class Problem:
 
         for name, kinds in study.uncertainty.intervals().items():
             for rel_or_abs, (err_lo, err_hi) in kinds.items():
-                for j in range(len(err_lo)):
-                    if name in ("tilt_bias", "heading_bias"):
-                        slot = name
-                    elif name in ("dA", "dC"):
-                        slot = f"{name}[{j}]"
-                    else:
-                        slot = f"{name}.{rel_or_abs}" + (f"[{j}]" if len(err_lo) > 1 else "")
-                    add(slot, err_lo[j], err_hi[j])  # an interval of zero width: a constant
+                for slot, lo_j, hi_j in zip(
+                    slot_names(name, rel_or_abs, len(err_lo)), err_lo, err_hi, strict=True
+                ):
+                    add(slot, lo_j, hi_j)  # an interval of zero width: a constant
         region = study.region
         box_lo, box_hi = space._box()
         xbar = np.asarray(space.xbar, dtype=float)
@@ -640,15 +647,7 @@ class Problem:
                 u[:, sl] = ((slot[:, _S[spec[1]]] - lo) / (hi - lo))[:, None] if hi > lo else 0.5
             elif kind != "fixed":
                 name, rel_or_abs, bound, centre, half = spec
-                width = sl.stop - sl.start
-                if name in ("tilt_bias", "heading_bias"):
-                    names = [name]
-                elif name in ("dA", "dC"):
-                    names = [f"{name}[{j}]" for j in range(width)]
-                else:
-                    names = [f"{name}.{rel_or_abs}"] if width == 1 else [
-                        f"{name}.{rel_or_abs}[{j}]" for j in range(width)
-                    ]  # fmt: skip
+                names = slot_names(name, rel_or_abs, sl.stop - sl.start)
                 t = (slot[:, [_S[n] for n in names]] - centre) / np.where(half > 0, half, 1.0)
                 if bound.distribution == "uniform":
                     u[:, sl] = 0.5 * (t + 1)
@@ -656,16 +655,6 @@ class Problem:
                     sig = bound.sigma
                     u[:, sl] = truncnorm.cdf(t, -1 / sig, 1 / sig, scale=sig)
         return np.clip(u, 0.0, 1.0)
-
-    def point(self, z, face) -> dict:
-        """The physical values at a point z of the box, by slot name (for reports)."""
-        values = {name: float(v) for name, v in zip(self.names, z, strict=True)}
-        axis, sign = face[0] // 2, (1.0 if face[0] % 2 == 0 else -1.0)
-        s = [values.get("n[0]", 0.0), values.get("n[1]", 0.0)]
-        n = [*s[:axis], sign, *s[axis:]]
-        values["Xe"] = (values.get("rho", 0.0) * np.array(n)).tolist()
-        values["X"] = (np.asarray(self.space.xbar) - np.array(values["Xe"])).tolist()
-        return values
 
 
 # --- branch and bound ---------------------------------------------------------
