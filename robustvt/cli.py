@@ -253,7 +253,10 @@ def _write_advice(spec, advice, out):
 def _echo_advice(advice):
     if not advice:
         return
-    typer.echo("what to do next (each change tried and measured, the most helpful first):")
+    typer.echo(
+        "what to do next (each change tried and measured, the most helpful first; 'passes' "
+        "is at the C_M found, a lower bound, not a proof):"
+    )
     for i, text in enumerate(advice["next"], 1):
         typer.echo(f"  {i}. {text}")
 

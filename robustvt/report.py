@@ -443,7 +443,9 @@ def _render_advice(advice: dict | None) -> list[str]:
         ]
     lines += [
         "Each suggestion below was tried on a changed copy of the study and measured, the "
-        "most helpful first; change the study file as shown and run again.",
+        'most helpful first; change the study file as shown and run again. "Passes Theorem '
+        "1's test\" means alpha_min > C_M found by sampling and search (a lower bound of C_M): "
+        "a prediction, not a proof.",
         "",
         *[f"{i}. {text}" for i, text in enumerate(advice["next"], 1)],
         "",
