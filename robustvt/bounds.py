@@ -41,6 +41,7 @@ import numba
 import numpy as np
 
 from . import intervals as iv
+from .quantities import REGISTRY, columns
 from .uncertainty import Samples, Space
 
 __all__ = ["KINDS", "Problem", "SupremumBound", "bound_supremum", "prove"]
@@ -48,17 +49,26 @@ __all__ = ["KINDS", "Problem", "SupremumBound", "bound_supremum", "prove"]
 KINDS = ("ratio", "sym", "c_norm", "excess")
 _KIND_CODE = {"ratio": 0, "sym": 1, "c_norm": 2, "excess": 3}
 
+
+def slot_names(name: str, rel_or_abs: str, width: int) -> list[str]:
+    """The slots of an uncertain quantity's error components (a study's name and kind)."""
+    if REGISTRY[name].kinds == ("abs",):  # abs only: the slot is the quantity
+        return [name] if width == 1 else [f"{name}[{j}]" for j in range(width)]
+    if width == 1:
+        return [f"{name}.{rel_or_abs}"]
+    return [f"{name}.{rel_or_abs}[{j}]" for j in range(width)]
+
+
 # Slots: every physical input of the enclosure, by name. Each is a constant
-# or one coordinate of the box (coord[slot] = its index, or -1).
+# or one coordinate of the box (coord[slot] = its index, or -1). The
+# quantities' slots come from the registry; the enclosure acts on those below.
 SLOTS = (
-    "fx.rel", "fx.abs", "fy.rel", "fy.abs", "W.rel", "W.abs", "dy.rel", "dy.abs",
-    "D.rel", "D.abs", "tilt_bias", "heading_bias", "width.rel", "width.abs",
-    "velocity.rel[0]", "velocity.rel[1]", "velocity.rel[2]",
-    "velocity.abs[0]", "velocity.abs[1]", "velocity.abs[2]",
-    "dA[0]", "dA[1]",
-    *(f"dB.rel[{j}]" for j in range(9)),
-    *(f"dB.abs[{j}]" for j in range(9)),
-    "dC[0]", "dC[1]", "dC[2]",
+    *(
+        slot
+        for q in REGISTRY.values()
+        for kind in (("rel", "abs") if q.enters == "plant" else q.kinds)
+        for slot in slot_names(q.name, kind, q.components)
+    ),
     "phi", "theta", "speed", "direction", "rho", "n[0]", "n[1]", "m[0]", "m[1]",
 )  # fmt: skip
 _S = {name: k for k, name in enumerate(SLOTS)}
@@ -71,17 +81,6 @@ VREL, VABS, DA, DBR, DBA, DC = (
 PHI, THETA, SPEED, DIRECTION, RHO, N0, M0 = (
     _S["phi"], _S["theta"], _S["speed"], _S["direction"], _S["rho"], _S["n[0]"], _S["m[0]"]
 )  # fmt: skip
-
-
-def slot_names(name: str, rel_or_abs: str, width: int) -> list[str]:
-    """The slots of an uncertain quantity's error components (a study's name and kind)."""
-    if name in ("tilt_bias", "heading_bias"):  # abs only: the slot is the quantity
-        return [name]
-    if name in ("dA", "dC"):
-        return [f"{name}[{j}]" for j in range(width)]
-    if width == 1:
-        return [f"{name}.{rel_or_abs}"]
-    return [f"{name}.{rel_or_abs}[{j}]" for j in range(width)]
 
 
 # --- the enclosure of one box -------------------------------------------------
@@ -591,35 +590,15 @@ class Problem:
         X = np.asarray(self.space.xbar, dtype=float) - value("rho")[:, None] * direction
         psi = value("theta") + value("direction")
         V = value("speed")[:, None] * np.column_stack([np.sin(psi), np.zeros(n), np.cos(psi)])
-        block = {
-            name: slot[:, _S[f"{name}[0]"] : _S[f"{name}[0]"] + width]
-            for name, width in (
-                ("velocity.rel", 3), ("velocity.abs", 3), ("dA", 2), ("dB.rel", 9),
-                ("dB.abs", 9), ("dC", 3),
-            )
-        }  # fmt: skip
-        return Samples(
-            u=z,
-            fx=physical("fx"),
-            fy=physical("fy"),
-            W=physical("W"),
-            dy=physical("dy"),
-            D=physical("D"),
-            tilt_bias=value("tilt_bias"),
-            heading_bias=value("heading_bias"),
-            width_rel=value("width.rel"),
-            width_abs=value("width.abs"),
-            velocity_rel=block["velocity.rel"],
-            velocity_abs=block["velocity.abs"],
-            dA=block["dA"],
-            dB_rel=block["dB.rel"].reshape(n, 3, 3),
-            dB_abs=block["dB.abs"].reshape(n, 3, 3),
-            dC=block["dC"],
-            X=X,
-            phi=value("phi"),
-            theta=value("theta"),
-            V=V,
-        )
+        values = {}
+        for c, q in columns().items():
+            if q.enters == "plant":
+                values[c] = physical(c)
+                continue
+            kind = "abs" if c == q.name else c.rsplit("_", 1)[1]
+            index = [_S[k] for k in slot_names(q.name, kind, q.components)]
+            values[c] = slot[:, index].reshape(n, *q.shape)
+        return Samples(u=z, X=X, phi=value("phi"), theta=value("theta"), V=V, values=values)
 
     def cube(self, z, faces) -> np.ndarray:
         """The points z (n, d) on their faces as points of the study's unit cube

@@ -36,6 +36,7 @@ from scipy.stats import beta as beta_dist
 from . import parameters
 from .io import atomic_path, check_finite, folder_lock, provenance, write_json
 from .plant import Circle, Static, unproject
+from .quantities import truth_columns
 from .robustness import analyse
 from .simulation import simulate
 from .studies import Study, load_study, validation_message
@@ -295,11 +296,11 @@ def run_chunk(study_text: str, cell: Cell, first: int, count: int, seed: int) ->
     rows = {"cell": np.full(count, cell.index), "trial": first + np.arange(count)}
     for name, value in cell.values.items():
         rows[f"axis_{name}"] = [json.dumps(value) if isinstance(value, list) else value] * count
-    for name in ("fx", "fy", "W", "dy", "D", "tilt_bias", "heading_bias", "width_rel", "width_abs"):
-        rows[name] = np.broadcast_to(getattr(samples, name), (count,))
-    for name in ("velocity_rel", "velocity_abs"):
-        value = np.broadcast_to(getattr(samples, name), (count, 3))
-        rows |= {f"{name}_{k}": value[:, j] for j, k in enumerate("xyz")}
+    for name, q in truth_columns().items():  # the world each trial ran in
+        value = np.broadcast_to(samples.values[name], (count, *q.shape)).reshape(count, -1)
+        labels = [""] if not q.shape else ["_" + k for k in "xyz"] if q.shape == (3,) else None
+        labels = labels or [f"_{j}" for j in range(q.components)]
+        rows |= {f"{name}{label}": value[:, j] for j, label in enumerate(labels)}
     rows |= {
         "x_i0": samples.X[:, 0],
         "y_i0": samples.X[:, 1],

@@ -23,6 +23,7 @@ from .plots import (
     plot_worst_case,
     save,
 )
+from .quantities import REGISTRY, truth_columns
 from .studies import Study
 
 # cvxpy, Dask, pandas and markdown are imported where they are used: `robustvt cm`
@@ -36,22 +37,6 @@ __all__ = [
     "write_cm",
     "write_design",
 ]
-
-
-UNITS = {
-    "fx": "px",
-    "fy": "px",
-    "W": "cm",
-    "dy": "cm",
-    "D": "cm",
-    "tilt_bias": "rad",
-    "heading_bias": "rad",
-    "velocity": "cm/s",
-    "width": "px",
-    "dA": "1/s",
-    "dB": "",
-    "dC": "px/s",
-}
 
 
 def _fmt(x, digits=4):
@@ -296,9 +281,7 @@ def simulate_worst_case(study: Study, worst: dict, gain_sets: dict) -> dict:
     from .simulation import TrueParameters, simulate
 
     p = worst["parameters"]
-    truth = TrueParameters(
-        **{k: p[k] for k in TrueParameters.SCALARS + TrueParameters.VECTORS if k in p}
-    )
+    truth = TrueParameters(**{k: p[k] for k in truth_columns() if k in p})
     pose0 = np.asarray(worst["simulation"]["pose0"])
     target = study.target
     motion = Static()
@@ -559,7 +542,7 @@ def render_markdown(report: dict, study: Study) -> str:
         + (
             ", ".join(
                 f"{name} {'±' + _fmt(b.rel * 100, 3) + '%' if b.rel else ''}"
-                f"{' ±' + _fmt(b.abs, 3) + ' ' + UNITS[name] if b.abs else ''}"
+                f"{' ±' + _fmt(b.abs, 3) + ' ' + REGISTRY[name].unit if b.abs else ''}"
                 for name, b in study.uncertainty.quantities().items()
             )
             or "none"

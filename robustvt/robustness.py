@@ -36,6 +36,19 @@ from . import parameters
 from .control import control
 from .model import interaction, interaction_entries
 from .parameters import Nominal
+from .quantities import (
+    D_,
+    DY,
+    FX,
+    FY,
+    HEADING_BIAS,
+    TILT_BIAS,
+    W_,
+    WIDTH_ABS,
+    WIDTH_REL,
+    columns,
+    truth_columns,
+)
 from .uncertainty import Samples, Space, child_seed
 
 __all__ = [
@@ -190,19 +203,7 @@ def deficit_terms(samples: Samples, nominal: Nominal, xbar) -> DeficitTerms:
         samples.phi,
         samples.theta,
         samples.V,
-        np.column_stack(
-            [
-                samples.fx,
-                samples.fy,
-                samples.W,
-                samples.dy,
-                samples.D,
-                samples.tilt_bias,
-                samples.heading_bias,
-                samples.width_rel,
-                samples.width_abs,
-            ]
-        ),
+        samples.truth().table(n, nominal),
         samples.velocity_rel,
         samples.velocity_abs,
         samples.dA,
@@ -224,16 +225,17 @@ def _terms_loop(X, phi, theta, V, p, vrel, vabs, dA, dBr, dBa, dC, nom, xbar, Xe
     # No allocation in the loop: M0[k] and E[k] serve as scratch for B, B^^-1.
     for k in numba.prange(X.shape[0]):
         x, y, d = X[k, 0], X[k, 1], X[k, 2]
+        v1, v2, v3 = V[k, 0], V[k, 1], V[k, 2]
         e = interaction_entries(
-            x, y, d, phi[k], theta[k], V[k, 0], V[k, 1], V[k, 2], p[k, 0], p[k, 1], p[k, 2], p[k, 3]
+            x, y, d, phi[k], theta[k], v1, v2, v3, p[k, FX], p[k, FY], p[k, W_], p[k, DY]
         )
-        dm = d * (1.0 + p[k, 7]) + p[k, 8]
+        dm = d * (1.0 + p[k, WIDTH_REL]) + p[k, WIDTH_ABS]
         h = interaction_entries(
             x,
             y,
             dm,
-            phi[k] + p[k, 5],
-            theta[k] + p[k, 6],
+            phi[k] + p[k, TILT_BIAS],
+            theta[k] + p[k, HEADING_BIAS],
             V[k, 0] * (1.0 + vrel[k, 0]) + vabs[k, 0],
             V[k, 1] * (1.0 + vrel[k, 1]) + vabs[k, 1],
             V[k, 2] * (1.0 + vrel[k, 2]) + vabs[k, 2],
@@ -250,7 +252,7 @@ def _terms_loop(X, phi, theta, V, p, vrel, vabs, dA, dBr, dBa, dC, nom, xbar, Xe
         for i in range(3):
             for j in range(3):
                 M0[k, i, j] = e[2 + 3 * i + j] * (1.0 + dBr[k, i, j]) + dBa[k, i, j]
-            M0[k, i, 1] *= nom[4] / p[k, 4]  # wheel speeds made with the nominal D
+            M0[k, i, 1] *= nom[4] / p[k, D_]  # wheel speeds made with the nominal D
         # B^^-1 by the adjugate
         h11, h12, h13, h21, h22, h23, h31, h32, h33 = h[2:11]
         det = (
@@ -593,25 +595,9 @@ def worst_case(space: Space, u, alpha) -> dict:
     s = space.decode(np.atleast_2d(u), clip=True)
     terms = deficit_terms(s, space.nominal, space.xbar)
     first = s.take(slice(0, 1))
-    params = {
-        name: np.asarray(getattr(first, name))[0].tolist()
-        for name in (
-            "fx",
-            "fy",
-            "W",
-            "dy",
-            "D",
-            "tilt_bias",
-            "heading_bias",
-            "velocity_rel",
-            "velocity_abs",
-            "width_rel",
-            "width_abs",
-        )
-    }
+    params = {name: np.asarray(first.values[name])[0].tolist() for name in truth_columns()}
     if first.has_direct:
-        for name in ("dA", "dB_rel", "dB_abs", "dC"):
-            params[name] = np.asarray(getattr(first, name))[0].tolist()
+        params |= {name: np.asarray(first.values[name])[0].tolist() for name in columns("analysis")}
     pose0 = [0.0, 0.0, float(s.theta[0]), float(s.phi[0])]
     target = unproject(s.X[0], pose0[:3], s.phi[0], fx=s.fx[0], fy=s.fy[0], W=s.W[0], dy=s.dy[0])
     return {

@@ -22,79 +22,23 @@ from numba.extending import register_jitable
 from .control import SIGMA_MIN, control_entries
 from .parameters import TABLE_I, XBAR, Nominal, Quantizer, gains
 from .plant import WIDTHS, Static, advance_entries, circle_entries, project_entries
+from .quantities import (
+    D_,
+    DY,
+    FX,
+    FY,
+    HEADING_BIAS,
+    TILT_BIAS,
+    VELOCITY_ABS,
+    VELOCITY_REL,
+    W_,
+    WIDTH_ABS,
+    WIDTH_REL,
+    TrueParameters,
+)
 from .quantization import MODES, robust_quantize_entries
 
 __all__ = ["Outcomes", "SimulationResult", "TrueParameters", "simulate"]
-
-
-@dataclass(frozen=True)
-class TrueParameters:
-    """What the world really is, per trial, where the controller assumes nominal.
-
-    Every field is a scalar or an array whose leading axis is the trial;
-    ``None`` means "as nominal" (or no error).
-
-    Parameters
-    ----------
-    fx, fy : focal lengths, px.
-    W : target width, cm.
-    dy : pivot to optical centre, cm.
-    D : wheel base, cm.
-    tilt_bias : estimated minus true tilt, rad.
-    heading_bias : estimated minus true heading, rad.
-    velocity_rel : shape (..., 3); estimated target velocity is
-        V (1 + velocity_rel) + velocity_abs, per component.
-    velocity_abs : shape (..., 3), cm/s.
-    width_rel, width_abs : measured width is d_x (1 + width_rel) + width_abs (px).
-    """
-
-    fx: object = None
-    fy: object = None
-    W: object = None
-    dy: object = None
-    D: object = None
-    tilt_bias: object = 0.0
-    heading_bias: object = 0.0
-    velocity_rel: object = 0.0
-    velocity_abs: object = 0.0
-    width_rel: object = 0.0
-    width_abs: object = 0.0
-
-    SCALARS = ("fx", "fy", "W", "dy", "D", "tilt_bias", "heading_bias", "width_rel", "width_abs")
-    VECTORS = ("velocity_rel", "velocity_abs")
-
-    def table(self, n, nominal: Nominal) -> np.ndarray:
-        """The parameters as an array (n, 15), in the compiled loop's order."""
-        cols = []
-        for name in self.SCALARS:
-            value = getattr(self, name)
-            cols.append(_column(name, getattr(nominal, name) if value is None else value, n))
-        for name in self.VECTORS:
-            value = np.asarray(getattr(self, name), dtype=float)
-            value = value if value.shape[-1:] == (3,) else value[..., None] * np.ones(3)
-            cols.extend(_column(name, value[..., j], n) for j in range(3))
-        for name in ("fx", "fy", "W", "D"):
-            if np.any(cols[self.SCALARS.index(name)] <= 0):
-                raise ValueError(f"{name}: true value must be > 0")
-        return np.stack(cols, axis=-1)
-
-    def n_trials(self) -> int:
-        """Number of trials the fields' shapes imply (1 for scalars)."""
-        sizes = [np.shape(getattr(self, name))[:1] for name in self.SCALARS]
-        sizes += [np.shape(getattr(self, name))[:-1] for name in self.VECTORS]
-        return max((s[0] for s in sizes if s), default=1)
-
-
-def _column(name, value, n):
-    value = np.asarray(value, dtype=float)
-    if not np.all(np.isfinite(value)):
-        raise ValueError(f"{name}: must be finite")
-    try:
-        return np.broadcast_to(value, (n,))
-    except ValueError:
-        raise ValueError(
-            f"{name}: expected a scalar or {n} values, got shape {value.shape}"
-        ) from None
 
 
 @dataclass
@@ -209,9 +153,9 @@ def _closed_loop(
     has_noise = noise.shape[1] > 0
     for i in numba.prange(pose0.shape[0]):
         x, z, th, phi = pose0[i, 0], pose0[i, 1], pose0[i, 2], pose0[i, 3]
-        fx, fy, W, dy, D = truth[i, 0], truth[i, 1], truth[i, 2], truth[i, 3], truth[i, 4]
-        tilt_bias, heading_bias = truth[i, 5], truth[i, 6]
-        width_rel, width_abs = truth[i, 7], truth[i, 8]
+        fx, fy, W, dy, D = truth[i, FX], truth[i, FY], truth[i, W_], truth[i, DY], truth[i, D_]
+        tilt_bias, heading_bias = truth[i, TILT_BIAS], truth[i, HEADING_BIAS]
+        width_rel, width_abs = truth[i, WIDTH_REL], truth[i, WIDTH_ABS]
         a1, a2, a3 = alpha[i, 0], alpha[i, 1], alpha[i, 2]
         moving = circle[i, 0] != 0.0
         last_out[i] = -1
@@ -266,9 +210,9 @@ def _closed_loop(
                 md,
                 phi + tilt_bias,
                 th + heading_bias,
-                vx * (1.0 + truth[i, 9]) + truth[i, 12],
-                vy * (1.0 + truth[i, 10]) + truth[i, 13],
-                vz * (1.0 + truth[i, 11]) + truth[i, 14],
+                vx * (1.0 + truth[i, VELOCITY_REL]) + truth[i, VELOCITY_ABS],
+                vy * (1.0 + truth[i, VELOCITY_REL + 1]) + truth[i, VELOCITY_ABS + 1],
+                vz * (1.0 + truth[i, VELOCITY_REL + 2]) + truth[i, VELOCITY_ABS + 2],
                 a1,
                 a2,
                 a3,

@@ -31,7 +31,7 @@ from pydantic import (
     model_validator,
 )
 
-from . import parameters
+from . import parameters, quantities
 
 __all__ = ["Study", "load_study", "shipped_studies", "study_path"]
 
@@ -111,9 +111,6 @@ Range = tuple[FiniteFloat, FiniteFloat]
 
 Interval = tuple[FiniteFloat, FiniteFloat]
 
-#: Components of each uncertain quantity (its error is a vector of this length).
-WIDTHS = {"velocity": 3, "dC": 3, "dA": 2, "dB": 9}
-
 
 class Bound(_Model):
     """The errors of an uncertain quantity around its nominal value.
@@ -173,55 +170,50 @@ class Bound(_Model):
 class Uncertainty(_Model):
     """How far the truth may be from the controller's model.
 
-    Physical quantities: ``fx``, ``fy`` (px), ``W`` (cm), ``dy`` (cm), ``D``
-    (cm); ``tilt_bias`` and ``heading_bias`` (estimated minus true, rad; abs
-    only); ``velocity`` (error of the controller's target velocity, per
-    component: rel, and abs in cm/s); ``width`` (error of the measured width
-    d_x: rel, and abs in px). Direct perturbations of the true model, as the
-    paper's eq. (6) writes them, alone or on top: ``dA`` (abs, 1/s, on the
-    diagonal entries A1 and A2), ``dB`` (entrywise, rel and/or abs), ``dC``
-    (abs, px/s, per entry). ``scale`` multiplies every half-width (default 1).
+    One key per uncertain quantity of the registry
+    (:mod:`robustvt.quantities`), each a :class:`Bound`. Physical quantities:
+    ``fx``, ``fy`` (px), ``W`` (cm), ``dy`` (cm), ``D`` (cm); ``tilt_bias`` and
+    ``heading_bias`` (estimated minus true, rad; abs only); ``velocity`` (error
+    of the controller's target velocity, per component: rel, and abs in cm/s);
+    ``width`` (error of the measured width d_x: rel, and abs in px). Direct
+    perturbations of the true model, as the paper's eq. (6) writes them, alone
+    or on top: ``dA`` (abs, 1/s, on the diagonal entries A1 and A2), ``dB``
+    (entrywise, rel and/or abs), ``dC`` (abs, px/s, per entry). ``scale``
+    multiplies every half-width (default 1).
     """
 
-    fx: Bound | None = None
-    fy: Bound | None = None
-    W: Bound | None = None
-    dy: Bound | None = None
-    D: Bound | None = None
-    tilt_bias: Bound | None = None
-    heading_bias: Bound | None = None
-    velocity: Bound | None = None
-    width: Bound | None = None
-    dA: Bound | None = None
-    dB: Bound | None = None
-    dC: Bound | None = None
+    model_config = ConfigDict(extra="allow", frozen=True)
+    # the quantities: validated as bounds, named by the registry (checked below)
+    __pydantic_extra__: dict[str, Bound | None]
+
     scale: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = 1.0
 
     @model_validator(mode="after")
     def _check(self):
+        for name in self.__pydantic_extra__:
+            if name not in quantities.REGISTRY:
+                known = ", ".join([*quantities.REGISTRY, "scale"])
+                raise ValueError(f"{name}: unknown uncertain quantity (known: {known})")
         for name, bound in self.quantities().items():
+            q = quantities.REGISTRY[name]
             for kind in ("rel", "abs"):
                 try:
-                    bound.interval(kind, WIDTHS.get(name, 1), self.scale)
+                    bound.interval(kind, q.components, self.scale)
                 except ValueError as exc:
                     raise ValueError(f"{name}.{exc}") from None
-        for name in ("fx", "fy", "W", "D"):
-            bound = getattr(self, name)
-            if bound is None or bound.rel is None:
-                continue
-            if bound.interval("rel", 1, self.scale)[0][0] <= -1:
-                raise ValueError(
-                    f"{name}.rel: must be < 1 for a positive quantity (an error above -1)"
-                )
-        for name in ("tilt_bias", "heading_bias", "dA", "dC"):
-            bound = getattr(self, name)
-            if bound is not None and bound.rel is not None:
+            if "rel" not in q.kinds and bound.rel is not None:
                 raise ValueError(f"{name}.rel: not allowed (its nominal value is 0); use abs")
+            if q.positive and bound.rel is not None:
+                if bound.interval("rel", 1, self.scale)[0][0] <= -1:
+                    raise ValueError(
+                        f"{name}.rel: must be < 1 for a positive quantity (an error above -1)"
+                    )
         return self
 
     def quantities(self) -> dict[str, Bound]:
-        names = type(self).model_fields
-        return {k: getattr(self, k) for k in names if k != "scale" and getattr(self, k)}
+        """The bounds given, by quantity, in the registry's order."""
+        given = self.__pydantic_extra__
+        return {k: given[k] for k in quantities.REGISTRY if given.get(k) is not None}
 
     def intervals(self) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
         """Per quantity and kind ('rel', 'abs'): the scaled error interval (lo, hi) per component.
@@ -230,7 +222,7 @@ class Uncertainty(_Model):
         """
         out = {}
         for name, bound in self.quantities().items():
-            width = WIDTHS.get(name, 1)
+            width = quantities.REGISTRY[name].components
             kinds = {k: bound.interval(k, width, self.scale) for k in ("rel", "abs")}
             out[name] = {k: v for k, v in kinds.items() if v is not None}
         return out

@@ -10,16 +10,16 @@ the same cube.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.stats import truncnorm
 
 from .model import sigma_entry
-from .simulation import TrueParameters
+from .quantities import REGISTRY, TrueParameters, columns, truth_columns
 from .studies import Bound, Study
 
-__all__ = ["CHUNK", "Samples", "Space", "child_seed"]
+__all__ = ["CHUNK", "Samples", "Space", "child_seed", "concatenate"]
 
 #: Cube points are drawn in chunks of this size, chunk c from spawn key (c,).
 CHUNK = 1 << 15
@@ -37,44 +37,38 @@ def child_seed(seed, *key) -> np.random.SeedSequence:
 
 @dataclass
 class Samples:
-    """A batch of samples: true parameters, direct perturbations and states.
+    """A batch of samples: uncertain quantities and states.
 
-    Every field has the sample as its leading axis.
+    Every array has the sample as its leading axis. The quantities' columns
+    (:func:`robustvt.quantities.columns`) read as attributes: ``fx``, ``fy``,
+    ``W``, ``dy``, ``D`` (true values), ``tilt_bias``, ``heading_bias``,
+    ``width_rel``, ``width_abs`` (n,) and ``velocity_rel``, ``velocity_abs``
+    (n, 3) (the controller's errors, as in
+    :class:`robustvt.quantities.TrueParameters`); ``dA`` (n, 2), ``dB_rel``,
+    ``dB_abs`` (n, 3, 3) and ``dC`` (n, 3), the direct perturbations.
 
     Attributes
     ----------
     u : (n, d) the points of the unit cube they decode from.
-    fx, fy, W, dy, D, tilt_bias, heading_bias, width_rel, width_abs : (n,)
-        As in :class:`robustvt.simulation.TrueParameters`.
-    velocity_rel, velocity_abs : (n, 3)
-    dA : (n, 2) added to the true A1 and A2, 1/s.
-    dB_rel, dB_abs : (n, 3, 3) the true B becomes B (1 + dB_rel) + dB_abs.
-    dC : (n, 3) added to the true C, px/s.
     X : (n, 3) the true image state, px.
     phi, theta : (n,) true tilt and heading, rad.
     V : (n, 3) true target velocity, world, cm/s.
+    values : dict
+        Column name -> array (n, *shape), every registered quantity's columns.
     """
 
     u: np.ndarray
-    fx: np.ndarray
-    fy: np.ndarray
-    W: np.ndarray
-    dy: np.ndarray
-    D: np.ndarray
-    tilt_bias: np.ndarray
-    heading_bias: np.ndarray
-    width_rel: np.ndarray
-    width_abs: np.ndarray
-    velocity_rel: np.ndarray
-    velocity_abs: np.ndarray
-    dA: np.ndarray
-    dB_rel: np.ndarray
-    dB_abs: np.ndarray
-    dC: np.ndarray
     X: np.ndarray
     phi: np.ndarray
     theta: np.ndarray
     V: np.ndarray
+    values: dict[str, np.ndarray]
+
+    def __getattr__(self, name):
+        values = self.__dict__.get("values")
+        if values is not None and name in values:
+            return values[name]
+        raise AttributeError(f"Samples has no column {name!r}")
 
     def __len__(self):
         return len(self.u)
@@ -82,12 +76,12 @@ class Samples:
     def take(self, index) -> Samples:
         """The samples at ``index`` (an index array, mask or slice)."""
         n = len(self.u[index])
-        return Samples(**{f.name: _take(getattr(self, f.name), index, n) for f in fields(self)})
+        states = {k: _take(getattr(self, k), index, n) for k in STATES}
+        return Samples(**states, values={k: _take(v, index, n) for k, v in self.values.items()})
 
     def truth(self) -> TrueParameters:
-        """The physical part as :class:`TrueParameters`, to feed a simulation."""
-        names = [f.name for f in fields(TrueParameters)]
-        return TrueParameters(**{k: getattr(self, k) for k in names})
+        """The simulated part as :class:`TrueParameters`, to feed a simulation."""
+        return TrueParameters(**{k: self.values[k] for k in truth_columns()})
 
     @property
     def measured(self) -> np.ndarray:
@@ -98,9 +92,19 @@ class Samples:
 
     @property
     def has_direct(self) -> bool:
-        return bool(
-            np.any(self.dA) or np.any(self.dB_rel) or np.any(self.dB_abs) or np.any(self.dC)
-        )
+        """Any direct perturbation of the true model (an analysis-only quantity) nonzero."""
+        return any(np.any(self.values[k]) for k in columns("analysis"))
+
+
+#: The state fields of :class:`Samples` (besides the quantities' columns).
+STATES = ("u", "X", "phi", "theta", "V")
+
+
+def concatenate(parts: list[Samples]) -> Samples:
+    """One batch of the samples of ``parts``, in order."""
+    states = {k: _concatenate([getattr(p, k) for p in parts]) for k in STATES}
+    values = {k: _concatenate([p.values[k] for p in parts]) for k in parts[0].values}
+    return Samples(**states, values=values)
 
 
 def _constant(value, n, *shape):
@@ -154,7 +158,7 @@ class Space:
         self._decoders = []
         u = study.uncertainty
         for name, kinds in u.intervals().items():
-            bound = getattr(u, name)
+            bound = u.quantities()[name]
             for kind, (lo, hi) in kinds.items():
                 if np.all(hi == lo):
                     if np.any(lo != 0):  # a constant error, applied in its place in the order
@@ -218,21 +222,8 @@ class Space:
         nom = self.nominal
         # quantities without uncertainty stay constant views: nothing to copy
         out = {
-            "fx": _constant(nom.fx, n),
-            "fy": _constant(nom.fy, n),
-            "W": _constant(nom.W, n),
-            "dy": _constant(nom.dy, n),
-            "D": _constant(nom.D, n),
-            "tilt_bias": _constant(0.0, n),
-            "heading_bias": _constant(0.0, n),
-            "width_rel": _constant(0.0, n),
-            "width_abs": _constant(0.0, n),
-            "velocity_rel": _constant(0.0, n, 3),
-            "velocity_abs": _constant(0.0, n, 3),
-            "dA": _constant(0.0, n, 2),
-            "dB_rel": _constant(0.0, n, 3, 3),
-            "dB_abs": _constant(0.0, n, 3, 3),
-            "dC": _constant(0.0, n, 3),
+            c: _constant(getattr(nom, c) if q.enters == "plant" else 0.0, n, *q.shape)
+            for c, q in columns().items()
         }
         X = np.empty((n, 3))
         ranges = {"speed": np.zeros(n), "direction": np.zeros(n)}
@@ -249,10 +240,10 @@ class Space:
                 ranges[spec[1]] = lo + (hi - lo) * cols[:, 0]
             elif kind == "fixed":  # a zero-width box: no coordinate
                 _, name, rel_or_abs, value = spec
-                self._apply(out, name, rel_or_abs, np.broadcast_to(value, (n, len(value))))
+                self._apply(out, name, rel_or_abs, np.broadcast_to(value, (n, len(value))), nom)
             else:
                 name, rel_or_abs, bound, centre, half = spec
-                self._apply(out, name, rel_or_abs, centre + _unit_to_error(cols, bound, half))
+                self._apply(out, name, rel_or_abs, centre + _unit_to_error(cols, bound, half), nom)
         if clip:
             X = np.clip(X, *self._box())
         phi, theta = ranges.pop("phi"), ranges.pop("theta")
@@ -260,23 +251,15 @@ class Space:
         speed = ranges["speed"] if "speed" in self.names else np.full(n, target.speed_range[0])
         psi = theta + ranges["direction"]
         V = np.column_stack([speed * np.sin(psi), np.zeros(n), speed * np.cos(psi)])
-        return Samples(u=u, X=X, phi=phi, theta=theta, V=V, **out)
+        return Samples(u=u, X=X, phi=phi, theta=theta, V=V, values=out)
 
-    def _apply(self, out, name, kind, e):
-        if name in ("fx", "fy", "W", "dy", "D"):
-            base = getattr(self.nominal, name)
-            out[name] = out[name] + (base * e[:, 0] if kind == "rel" else e[:, 0])
-        elif name in ("tilt_bias", "heading_bias"):
-            out[name] = e[:, 0]
-        elif name in ("velocity", "width"):
-            key = f"{name}_{kind}"
-            out[key] = e if name == "velocity" else e[:, 0]
-        elif name == "dA":
-            out["dA"] = e
-        elif name == "dB":
-            out[f"dB_{kind}"] = e.reshape(-1, 3, 3)
+    @staticmethod
+    def _apply(out, name, kind, e, nominal):
+        q = REGISTRY[name]
+        if q.enters == "plant":  # the true value: nominal (1 + e_rel) + e_abs
+            out[name] = out[name] + (getattr(nominal, name) * e[:, 0] if kind == "rel" else e[:, 0])
         else:
-            out["dC"] = e
+            out[q.column_of(kind)] = e.reshape(len(e), *q.shape)
 
     def _box(self):
         """Lower and upper corners of the states allowed by the region and the image."""
@@ -322,8 +305,4 @@ class Space:
                 progress(len(index))
             if chunk >= 64 and count < 0.001 * chunk * CHUNK:
                 raise ValueError("region: almost no valid state (outside the image or singular)")
-        if len(kept) == 1:
-            return kept[0]
-        return Samples(
-            **{f.name: _concatenate([getattr(p, f.name) for p in kept]) for f in fields(Samples)}
-        )
+        return kept[0] if len(kept) == 1 else concatenate(kept)
