@@ -41,6 +41,7 @@ import numba
 import numpy as np
 
 from . import intervals as iv
+from .errors import InputError
 from .quantities import REGISTRY, columns
 from .uncertainty import Samples, Space
 
@@ -428,7 +429,7 @@ class Problem:
 
     def __post_init__(self):
         if self.kind not in KINDS:
-            raise ValueError(f"kind: expected one of {', '.join(KINDS)}, got {self.kind!r}")
+            raise InputError(f"kind: expected one of {', '.join(KINDS)}, got {self.kind!r}")
         space = self.space
         study = space.study
         coord = np.full(len(SLOTS), -1, dtype=np.int64)
@@ -457,7 +458,7 @@ class Problem:
             radius2, rho_max = region.radius**2, region.radius
         else:
             if not np.all(np.isfinite(box_hi)):
-                raise ValueError("region: unbounded; give d_x (and x_i, y_i) ranges for a proof")
+                raise InputError("region: unbounded; give d_x (and x_i, y_i) ranges for a proof")
             radius2 = -1.0
             rho_max = float(np.max(np.maximum(xbar - box_lo, box_hi - xbar)))
         add("phi", *region.phi)
@@ -555,7 +556,7 @@ class Problem:
             j = self.names.index(name)
             lo, hi = (value, value) if np.isscalar(value) else value
             if not self.lower[j] <= lo <= hi <= self.upper[j]:
-                raise ValueError(f"{name}: [{lo}, {hi}] is not inside [{lower[j]}, {upper[j]}]")
+                raise InputError(f"{name}: [{lo}, {hi}] is not inside [{lower[j]}, {upper[j]}]")
             lower[j], upper[j] = lo, hi
         copy = object.__new__(Problem)
         faces = self.faces if faces is None else np.atleast_2d(np.asarray(faces, dtype=np.int64))
@@ -754,11 +755,11 @@ def bound_supremum(
     SupremumBound
     """
     if not time_limit > 0:
-        raise ValueError(f"time_limit: must be > 0, got {time_limit}")
+        raise InputError(f"time_limit: must be > 0, got {time_limit}")
     if not gap >= 0:
-        raise ValueError(f"gap: must be >= 0, got {gap}")
+        raise InputError(f"gap: must be >= 0, got {gap}")
     if evaluations is not None and evaluations < 1:
-        raise ValueError(f"evaluations: must be >= 1, got {evaluations}")
+        raise InputError(f"evaluations: must be >= 1, got {evaluations}")
     budget = np.inf if evaluations is None else evaluations
     start = time.perf_counter()
     d = problem.dim

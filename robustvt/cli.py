@@ -6,6 +6,7 @@ the problem, and exit code 2; no traceback.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import sys
@@ -15,6 +16,7 @@ from typing import Annotated
 import typer
 
 from . import __version__
+from .errors import InputError, OptionError
 
 app = typer.Typer(
     add_completion=False,
@@ -27,8 +29,19 @@ app = typer.Typer(
 DEFAULT_OUT = Path("robustvt-results")
 
 
-class UserError(Exception):
-    """A problem with what the user asked for: reported in one line, exit code 2."""
+@contextlib.contextmanager
+def _options(*names):
+    """Name the command's options in the library's errors: ``scheduler:`` reads ``--scheduler:``.
+
+    The library names its arguments; only the command line knows they are options.
+    """
+    try:
+        yield
+    except InputError as exc:
+        field = str(exc).split(":", 1)[0]
+        if field not in names:
+            raise
+        raise OptionError(f"--{exc}") from None
 
 
 #: What Ctrl-C leaves and how to go on, set by the running command.
@@ -55,17 +68,17 @@ def _parse_params(items: list[str]) -> tuple[dict, dict]:
         name, sep, text = item.partition("=")
         if not sep or name not in names:
             known = ", ".join(sorted(names))
-            raise UserError(f"--param: expected NAME=VALUE with NAME one of {known}; got {item!r}")
+            raise OptionError(f"--param: expected NAME=VALUE, NAME one of {known}; got {item!r}")
         if name == "mode":
             value = text
         else:
             try:
                 parts = [float(p) for p in text.split(",")]
             except ValueError:
-                raise UserError(f"{name}: not a number: {text!r}") from None
+                raise OptionError(f"{name}: not a number: {text!r}") from None
             pairs = name in ("image", "tilt_range")
             if len(parts) != (2 if pairs else 1):
-                raise UserError(
+                raise OptionError(
                     f"{name}: expected {'LO,HI' if pairs else 'one number'}, got {text!r}"
                 )
             value = tuple(parts) if pairs else parts[0]
@@ -94,7 +107,7 @@ def reproduce(
 
     chosen = ["exp1", "exp2"] if experiment == "all" else [experiment]
     if any(name not in EXPERIMENTS for name in chosen):
-        raise UserError(f"experiment: unknown {experiment!r} (expected exp1, exp2 or all)")
+        raise OptionError(f"experiment: unknown {experiment!r} (expected exp1, exp2 or all)")
     nominal_changes, quantizer_changes = _parse_params(param or [])
     settings = {}
     for name in chosen:
@@ -169,11 +182,11 @@ def _gains(text: str | None):
     try:
         values = [float(x) for x in text.split(",")]
     except ValueError:
-        raise UserError(f"--gains: expected A1,A2,A3 or a named set, got {text!r}") from None
+        raise OptionError(f"--gains: expected A1,A2,A3 or a named set, got {text!r}") from None
     if len(values) != 3:
-        raise UserError(f"--gains: expected three values, got {len(values)}")
+        raise OptionError(f"--gains: expected three values, got {len(values)}")
     if not all(0 < a <= 1e4 for a in values):  # NaN fails too; 1e4 1/s: see studies.Gain
-        raise UserError(f"--gains: each gain must be in (0, 1e4] 1/s, got {text!r}")
+        raise OptionError(f"--gains: each gain must be in (0, 1e4] 1/s, got {text!r}")
     return values
 
 
@@ -318,11 +331,11 @@ def cm(
     from .studies import load_study
 
     if time_limit is not None and not time_limit > 0:
-        raise UserError(f"--time-limit: must be > 0, got {time_limit}")
+        raise OptionError(f"--time-limit: must be > 0, got {time_limit}")
     if boxes is not None and boxes < 1:
-        raise UserError(f"--boxes: must be >= 1, got {boxes}")
+        raise OptionError(f"--boxes: must be >= 1, got {boxes}")
     if gap is not None and not gap >= 0:
-        raise UserError(f"--gap: must be >= 0, got {gap}")
+        raise OptionError(f"--gap: must be >= 0, got {gap}")
     asked = {"samples": samples, "eps": eps, "beta": beta}
     asked = {k: v for k, v in asked.items() if v is not None}
     # the options pass the study's checks too (ranges, memory), so --samples is named
@@ -429,9 +442,9 @@ def gains(
     from .synthesis import Infeasible, design, pareto_of, prove_design
 
     if proof_rounds < 1:
-        raise UserError(f"--proof-rounds: must be >= 1, got {proof_rounds}")
+        raise OptionError(f"--proof-rounds: must be >= 1, got {proof_rounds}")
     if boxes is not None and boxes < 1:
-        raise UserError(f"--boxes: must be >= 1, got {boxes}")
+        raise OptionError(f"--boxes: must be >= 1, got {boxes}")
     overrides = {} if eta is None else {"design": {"eta": eta}}
     spec = load_study(study, **overrides)
     _INTERRUPT["hint"] = "nothing partial is written; run the command again"
@@ -528,16 +541,16 @@ def sweep(
     from .studies import load_study
 
     if workers is not None and scheduler is not None:
-        raise UserError("--workers and --scheduler: give one of them")
+        raise OptionError("--workers and --scheduler: give one of them")
     if workers is not None and workers < 1:
-        raise UserError(f"--workers: must be >= 1, got {workers}")
+        raise OptionError(f"--workers: must be >= 1, got {workers}")
     spec = load_study(study)
     out = out or DEFAULT_OUT / "sweep" / spec.folder_name
     _INTERRUPT["hint"] = (
         f"the chunks written in {out / 'chunks'} are whole; the same command with --resume "
         "finishes the sweep"
     )
-    with _progress("sweep") as bar:
+    with _progress("sweep") as bar, _options("scheduler"):
         summary = run_sweep(
             spec,
             out,
@@ -612,9 +625,9 @@ def falsify(
     from .studies import load_study
 
     if budget < 1:
-        raise UserError(f"--budget: must be >= 1, got {budget}")
+        raise OptionError(f"--budget: must be >= 1, got {budget}")
     if objective not in fal.OBJECTIVES:
-        raise UserError(
+        raise OptionError(
             f"--objective: expected one of {', '.join(fal.OBJECTIVES)}, got {objective!r}"
         )
     spec = load_study(study)
@@ -623,7 +636,7 @@ def falsify(
         try:
             low, high = (float(x) for x in scales.split(","))
         except ValueError:
-            raise UserError(f"--range: expected LO,HI, got {scales!r}") from None
+            raise OptionError(f"--range: expected LO,HI, got {scales!r}") from None
     if bracket is not None:
         fal.check_axis(spec, bracket)
     out = out or DEFAULT_OUT / "falsify" / spec.name
@@ -732,7 +745,7 @@ def default_study() -> Path:
         return local
     if "theorem1" in shipped_studies():
         return shipped_studies()["theorem1"]
-    raise UserError("study: no study named and the shipped theorem1 is nowhere to be found")
+    raise OptionError("study: no study named and the shipped theorem1 is nowhere to be found")
 
 
 studies_app = typer.Typer(
@@ -751,7 +764,7 @@ def studies(ctx: typer.Context):
         return
     found = shipped_descriptions()
     if not found:
-        raise UserError("studies: no shipped studies found in this installation")
+        raise OptionError("studies: no shipped studies found in this installation")
     width = max(map(len, found))
     for name, description in found.items():
         typer.echo(f"{name:{width}s}  {description}")
@@ -775,13 +788,13 @@ def studies_copy(
 
     shipped = shipped_studies()
     if name.removesuffix(".toml") not in shipped:
-        raise UserError(f"name: no shipped study {name!r} (known: {', '.join(shipped)})")
+        raise OptionError(f"name: no shipped study {name!r} (known: {', '.join(shipped)})")
     source = shipped[name.removesuffix(".toml")]
     dest = Path(f"{source.stem}.toml") if dest is None else dest
     if dest.is_dir():
         dest = dest / source.name
     if dest.exists() and not force:
-        raise UserError(f"dest: {dest} exists; choose another file or add --force")
+        raise OptionError(f"dest: {dest} exists; choose another file or add --force")
     with atomic_path(dest) as tmp:
         tmp.write_text(source.read_text())
     typer.echo(f"copied {source.stem} to {dest}; edit it, then: robustvt run {dest}")
@@ -839,7 +852,7 @@ def main(argv=None) -> int:
     os.environ.setdefault("MPLBACKEND", "Agg")
     try:
         code = app(args=argv, prog_name="robustvt", standalone_mode=False)
-    except (UserError, ValueError) as exc:
+    except InputError as exc:  # bad input; any other exception is a bug: its traceback shows
         print(f"robustvt: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:  # a folder or file that cannot be written or read

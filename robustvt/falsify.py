@@ -46,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import InputError
 from .io import atomic_path
 from .montecarlo import (
     _draw_trials,
@@ -221,7 +222,7 @@ class _Judge:
 
     def __init__(self, study: Study, objective: str, prediction=None):
         if objective not in OBJECTIVES:
-            raise ValueError(
+            raise InputError(
                 f"objective: expected one of {', '.join(OBJECTIVES)}, got {objective!r}"
             )
         self.study = study
@@ -319,7 +320,7 @@ def _outcome(o, i) -> dict:
 
 def _check_budget(budget):
     if not isinstance(budget, int | np.integer) or isinstance(budget, bool) or budget < 1:
-        raise ValueError(f"budget: must be an integer >= 1, got {budget!r}")
+        raise InputError(f"budget: must be an integer >= 1, got {budget!r}")
 
 
 class _Tracker:
@@ -483,7 +484,7 @@ def falsify(
     _check_budget(budget)
     for name, value in (("popsize", popsize), ("runs", runs)):
         if not isinstance(value, int) or value < (2 if name == "popsize" else 1):
-            raise ValueError(f"{name}: must be an integer >= {2 if name == 'popsize' else 1}")
+            raise InputError(f"{name}: must be an integer >= {2 if name == 'popsize' else 1}")
     seed = study.seed if seed is None else int(seed)
     start = time.perf_counter()
     worlds = _Worlds(study)
@@ -502,7 +503,7 @@ def falsify(
             break
         stalled = stalled + 1 if np.all(np.isinf(rob)) else 0
         if stalled >= 20:
-            raise ValueError("region: no valid state found near the search's points")
+            raise InputError("region: no valid state found near the search's points")
         # invalid points (outside the image, singular) rank last, finitely
         finite = rob[np.isfinite(rob)]
         rob = np.where(np.isfinite(rob), rob, float(finite.max()) + 1.0 if finite.size else 10.0)
@@ -555,7 +556,7 @@ def _toml(value) -> str:
         return str(int(value))
     if isinstance(value, float | np.floating):
         if not math.isfinite(value):
-            raise ValueError(f"counterexample: a value is not finite ({value})")
+            raise InputError(f"counterexample: a value is not finite ({value})")
         return repr(float(value))
     if isinstance(value, str):
         return json.dumps(value)
@@ -569,7 +570,7 @@ def _toml(value) -> str:
 def counterexample_text(study: Study, result: Falsification) -> str:
     """The study file that replays ``result``'s world (a failure or a nearest miss)."""
     if not result.world:
-        raise ValueError("counterexample: the search simulated no world")
+        raise InputError("counterexample: the search simulated no world")
     w, data = result.world, study.model_dump(mode="json")
     what = f"a {result.failure} failure" if result.found else "the nearest miss (no failure)"
     head = [
@@ -733,9 +734,9 @@ class Bracket:
 def check_axis(study: Study, axis: str) -> None:
     """Raise ValueError (one line) unless the study can be moved along ``axis``."""
     if axis not in AXES:
-        raise ValueError(f"axis: expected one of {', '.join(AXES)}, got {axis!r}")
+        raise InputError(f"axis: expected one of {', '.join(AXES)}, got {axis!r}")
     if axis == "uncertainty_scale" and not study.uncertainty.quantities():
-        raise ValueError(f"axis: {study.name} has no [uncertainty] for uncertainty_scale to scale")
+        raise InputError(f"axis: {study.name} has no [uncertainty] for uncertainty_scale to scale")
 
 
 def _boundary(passes, low, high, steps, severe_up):
@@ -827,16 +828,16 @@ def bracket(
     if grid is not None:
         grid = sorted(float(g) for g in grid)
         if not grid:
-            raise ValueError("grid: no scale to try")
+            raise InputError("grid: no scale to try")
         low, high = grid[0], grid[-1]
     low = default[0] if low is None else float(low)
     high = default[1] if high is None else float(high)
     if not (math.isfinite(low) and math.isfinite(high)) or not 0 <= low <= high:
-        raise ValueError(f"range: expected 0 <= low < high, got [{low}, {high}]")
+        raise InputError(f"range: expected 0 <= low < high, got [{low}, {high}]")
     if axis == "gain_scale" and low <= 0:
-        raise ValueError(f"range: a gain scale must be > 0, got low = {low}")
+        raise InputError(f"range: a gain scale must be > 0, got low = {low}")
     if not isinstance(steps, int) or steps < 0:
-        raise ValueError(f"steps: must be an integer >= 0, got {steps!r}")
+        raise InputError(f"steps: must be an integer >= 0, got {steps!r}")
     _check_budget(budget)
     say = progress or (lambda text: None)
     trials: dict[float, dict] = {}

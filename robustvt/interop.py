@@ -14,6 +14,7 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
+from .errors import InputError
 from .reference import closed_loop_system
 from .studies import Study
 
@@ -51,7 +52,7 @@ def study_system(study: Study, alpha=None, *, quantized: bool = True) -> ct.Nonl
     >>> response = ct.input_output_response(loop, t, X0=np.zeros(4))
     """
     if study.target.motion != "static":
-        raise ValueError("target.motion: study_system supports a static target only")
+        raise InputError("target.motion: study_system supports a static target only")
     q = study.quantizer.to_quantizer() if quantized else None
     return closed_loop_system(
         study.gains.alpha if alpha is None else list(np.asarray(alpha, dtype=float)),

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import InputError
+
 __all__ = [
     "FolderLocked",
     "atomic_path",
@@ -59,7 +61,7 @@ def check_finite(obj, where: str = "") -> None:
     """
     if isinstance(obj, float | np.floating):
         if not math.isfinite(obj):
-            raise ValueError(f"{where or 'result'}: not finite ({obj}): the inputs overflow it")
+            raise InputError(f"{where or 'result'}: not finite ({obj}): the inputs overflow it")
     elif isinstance(obj, dict):
         for key, value in obj.items():
             check_finite(value, f"{where}.{key}" if where else str(key))
@@ -67,7 +69,7 @@ def check_finite(obj, where: str = "") -> None:
         for i, value in enumerate(obj):
             check_finite(value, f"{where}[{i}]")
     elif isinstance(obj, np.ndarray) and obj.dtype.kind == "f" and not np.all(np.isfinite(obj)):
-        raise ValueError(f"{where or 'result'}: not finite: the inputs overflow it")
+        raise InputError(f"{where or 'result'}: not finite: the inputs overflow it")
 
 
 def write_json(path, obj) -> Path:

@@ -14,6 +14,8 @@ from __future__ import annotations
 import numpy as np
 from numba.extending import register_jitable
 
+from .errors import InputError
+
 __all__ = ["det_interaction", "interaction", "sigma"]
 
 
@@ -77,12 +79,12 @@ def solve3(b11, b12, b13, b21, b22, b23, b31, b32, b33, r1, r2, r3):
 def _split(X, V=None):
     X = np.asarray(X, dtype=float)
     if X.shape[-1:] != (3,):
-        raise ValueError(f"X: expected shape (..., 3), got {X.shape}")
+        raise InputError(f"X: expected shape (..., 3), got {X.shape}")
     out = [X[..., 0], X[..., 1], X[..., 2]]
     if V is not None:
         V = np.asarray(V, dtype=float)
         if V.shape[-1:] != (3,):
-            raise ValueError(f"V: expected shape (..., 3), got {V.shape}")
+            raise InputError(f"V: expected shape (..., 3), got {V.shape}")
         out += [V[..., 0], V[..., 1], V[..., 2]]
     return out
 

@@ -34,6 +34,7 @@ from pydantic import ValidationError
 from scipy.stats import beta as beta_dist
 
 from . import parameters
+from .errors import InputError, StudyError
 from .io import atomic_path, check_finite, folder_lock, provenance, write_json
 from .plant import Circle, Static, unproject
 from .quantities import truth_columns
@@ -96,7 +97,7 @@ def cell_study(study: Study, values: dict) -> tuple[Study, bool]:
     try:
         return Study.model_validate(data), bool(values.get("quantized", True))
     except ValidationError as exc:
-        raise ValueError(validation_message(exc, f"sweep.axes: cell {values}")) from None
+        raise StudyError(validation_message(exc, f"sweep.axes: cell {values}")) from None
 
 
 #: Axes that change what a trial draws; cells that differ on other axes only
@@ -137,7 +138,7 @@ def _draw_trials(study: Study, key: int, first: int, count: int, seed, batch: in
         todo = todo[~found]
     else:
         if todo.size:
-            raise ValueError(
+            raise InputError(
                 f"region: no valid state in {MAX_DRAWS * batch} draws for trial {first + todo[0]}"
             )
     return space.decode(u), speed, turn
@@ -365,9 +366,9 @@ def prepare(study: Study, out: Path, *, trials=None, chunk=None, resume=False):
     trials = study.sweep.trials if trials is None else int(trials)
     chunk = study.sweep.chunk if chunk is None else int(chunk)
     if trials < 1:
-        raise ValueError(f"trials: must be >= 1, got {trials}")
+        raise InputError(f"trials: must be >= 1, got {trials}")
     if chunk < 1:
-        raise ValueError(f"chunk: must be >= 1, got {chunk}")
+        raise InputError(f"chunk: must be >= 1, got {chunk}")
     from .studies import check_memory
 
     grid = cells(study)
@@ -381,15 +382,15 @@ def prepare(study: Study, out: Path, *, trials=None, chunk=None, resume=False):
         try:
             old = json.loads(existing.read_text())
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ValueError(f"out: {existing}: not a manifest robustvt wrote ({exc})") from None
+            raise InputError(f"out: {existing}: not a manifest robustvt wrote ({exc})") from None
         if not resume:
-            raise ValueError(
+            raise InputError(
                 f"out: {out} holds a sweep already; --resume continues it, or choose another --out"
             )
         changed = [k for k in manifest if old.get(k) != manifest[k]]
         if changed:
             what = ", ".join("study text" if k == "study_sha256" else k for k in changed)
-            raise ValueError(f"out: {out} holds a different sweep ({what} changed); resume refused")
+            raise InputError(f"out: {out} holds a different sweep ({what} changed); resume refused")
     return grid, _plan(grid, trials, chunk), manifest
 
 
@@ -411,7 +412,7 @@ def _check_regions(study: Study, grid) -> None:
             Space(cstudy).draw(1, child_seed(study.seed, 1 << 33, key))
         except ValueError as exc:
             where = f"sweep.axes: cell {cell.values}: " if cell.values else ""
-            raise ValueError(f"{where}{exc}") from None
+            raise InputError(f"{where}{exc}") from None
 
 
 def run_sweep(
@@ -470,7 +471,7 @@ def _run_sweep(study, out, trials, chunk, workers, scheduler, resume, progress) 
     paths = [_chunk_path(out, c, f) for c, f, _ in plan]
     if not any(p.exists() for p in paths):
         first = failures[0] if failures else {"cell": None, "error": "no chunk ran"}
-        raise ValueError(
+        raise InputError(
             f"sweep: every chunk failed ({len(failures)} of {len(plan)}), nothing to summarise; "
             f"the first, cell {first['cell']}: {first['error']}"
         )
@@ -577,8 +578,8 @@ def _execute(study, out, pending, meta, workers, scheduler, progress):
     except (OSError, TimeoutError) as exc:  # a wrong address: the field, not "Timed out"
         if owned:
             cluster.close()
-        raise ValueError(
-            f"--scheduler: cannot reach {scheduler!s} within {SCHEDULER_TIMEOUT} s ({exc})"
+        raise InputError(
+            f"scheduler: cannot reach {scheduler!s} within {SCHEDULER_TIMEOUT} s ({exc})"
         ) from None
     try:
         # a local cluster shares the folder: its workers write their own chunks

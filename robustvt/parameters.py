@@ -9,6 +9,8 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
+from .errors import InputError
+
 __all__ = [
     "GAIN_SETS",
     "TABLE_I",
@@ -68,7 +70,7 @@ class Nominal:
             _check_range(name, getattr(self, name), 1e-6, 1e6, "")
         _check_range("dy", self.dy, -1e6, 1e6, "cm")
         if np.shape(self.image) != (2,):
-            raise ValueError(f"image: expected (width, height), got {self.image!r}")
+            raise InputError(f"image: expected (width, height), got {self.image!r}")
         for value in self.image:
             _check_positive("image", value)
 
@@ -114,17 +116,17 @@ class Quantizer:
         _check_range("wheel_step", self.wheel_step, 1e-6, 1e6, "cm/s")
         _check_range("tilt_step", self.tilt_step, 1e-6, 100.0, "rad/s")
         if self.mode not in ("truncate", "round", "floor"):
-            raise ValueError(f"mode: expected 'truncate', 'round' or 'floor', got {self.mode!r}")
+            raise InputError(f"mode: expected 'truncate', 'round' or 'floor', got {self.mode!r}")
         if self.wheel_max is not None:
             _check_positive("wheel_max", self.wheel_max)
         if self.tilt_range is not None:
             if np.shape(self.tilt_range) != (2,):
-                raise ValueError(f"tilt_range: expected (lo, hi), got {self.tilt_range!r}")
+                raise InputError(f"tilt_range: expected (lo, hi), got {self.tilt_range!r}")
             lo, hi = self.tilt_range
             _check_finite("tilt_range", lo)
             _check_finite("tilt_range", hi)
             if not lo < hi:
-                raise ValueError(f"tilt_range: empty or inverted range [{lo}, {hi}]")
+                raise InputError(f"tilt_range: empty or inverted range [{lo}, {hi}]")
 
 
 def gains(alpha) -> np.ndarray:
@@ -142,31 +144,31 @@ def gains(alpha) -> np.ndarray:
     if isinstance(alpha, str):
         if alpha not in GAIN_SETS:
             names = ", ".join(GAIN_SETS)
-            raise ValueError(f"gains: unknown set {alpha!r} (known: {names})")
+            raise InputError(f"gains: unknown set {alpha!r} (known: {names})")
         return np.array(GAIN_SETS[alpha])
     alpha = np.asarray(alpha, dtype=float)
     if alpha.shape[-1:] != (3,):
-        raise ValueError(f"gains: expected three values, got shape {alpha.shape}")
+        raise InputError(f"gains: expected three values, got shape {alpha.shape}")
     if not np.all(np.isfinite(alpha)) or np.any(alpha <= 0):
-        raise ValueError(f"gains: must be finite and > 0, got {alpha.tolist()}")
+        raise InputError(f"gains: must be finite and > 0, got {alpha.tolist()}")
     return alpha
 
 
 def _check_finite(name, value):
     if not np.all(np.isfinite(value)):
-        raise ValueError(f"{name}: must be finite, got {value}")
+        raise InputError(f"{name}: must be finite, got {value}")
 
 
 def _check_range(name, value, lo, hi, unit):
     if not np.all((np.asarray(value) >= lo) & (np.asarray(value) <= hi)):
         unit = f" {unit}" if unit else ""
-        raise ValueError(f"{name}: must be within [{lo:g}, {hi:g}]{unit}, got {value}")
+        raise InputError(f"{name}: must be within [{lo:g}, {hi:g}]{unit}, got {value}")
 
 
 def _check_positive(name, value):
     _check_finite(name, value)
     if np.any(np.asarray(value) <= 0):
-        raise ValueError(f"{name}: must be > 0, got {value}")
+        raise InputError(f"{name}: must be > 0, got {value}")
 
 
 #: Table I of the paper, with robustvt's assumed dy and image size.

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba.extending import register_jitable
 
+from .errors import InputError
+
 __all__ = [
     "Circle",
     "Static",
@@ -160,7 +162,7 @@ def project(P, pose, phi, *, fx, fy, W, dy, width="ideal"):
         Depth along the optical axis, cm.
     """
     if width not in WIDTHS:
-        raise ValueError(f"width: expected 'ideal' or 'cylinder', got {width!r}")
+        raise InputError(f"width: expected 'ideal' or 'cylinder', got {width!r}")
     P = np.asarray(P, dtype=float)
     pose = np.asarray(pose, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -284,7 +286,7 @@ class VelocityFunction:
     def _velocity(self, t):
         out = np.asarray(self.velocity(t), dtype=float)
         if out.shape != (*t.shape, 3):
-            raise ValueError(
+            raise InputError(
                 f"velocity: expected shape {(*t.shape, 3)} for t of shape {t.shape}, "
                 f"got {out.shape}"
             )

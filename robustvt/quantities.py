@@ -30,6 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import InputError
+
 __all__ = [
     "REGISTRY",
     "Quantity",
@@ -77,13 +79,13 @@ class Quantity:
 
     def __post_init__(self):
         if not self.name.isidentifier() or self.name == "scale":
-            raise ValueError(f"name: expected an identifier other than 'scale', got {self.name!r}")
+            raise InputError(f"name: expected an identifier other than 'scale', got {self.name!r}")
         if self.enters not in ENTERS:
-            raise ValueError(f"enters: expected one of {', '.join(ENTERS)}, got {self.enters!r}")
+            raise InputError(f"enters: expected one of {', '.join(ENTERS)}, got {self.enters!r}")
         if not self.kinds or not set(self.kinds) <= {"rel", "abs"}:
-            raise ValueError(f"kinds: expected 'rel' and/or 'abs', got {self.kinds!r}")
+            raise InputError(f"kinds: expected 'rel' and/or 'abs', got {self.kinds!r}")
         if self.enters == "plant" and self.shape != ():
-            raise ValueError("shape: a plant quantity is a scalar (a Nominal field)")
+            raise InputError("shape: a plant quantity is a scalar (a Nominal field)")
 
     @property
     def components(self) -> int:
@@ -113,7 +115,7 @@ def register(quantity: Quantity) -> contextlib.AbstractContextManager:
     notebooks); used as a plain call, the quantity stays.
     """
     if quantity.name in REGISTRY:
-        raise ValueError(f"name: quantity {quantity.name!r} is registered already")
+        raise InputError(f"name: quantity {quantity.name!r} is registered already")
     REGISTRY[quantity.name] = quantity
 
     @contextlib.contextmanager
@@ -202,7 +204,7 @@ class TrueParameters:
         known = truth_columns()
         for name in values:
             if name not in known:
-                raise ValueError(f"{name}: not a true parameter (known: {', '.join(known)})")
+                raise InputError(f"{name}: not a true parameter (known: {', '.join(known)})")
         self._values = values
 
     def __getattr__(self, name):
@@ -229,7 +231,7 @@ class TrueParameters:
                 value = getattr(nominal, name) if value is None else value
                 cols.append(_column(name, value, n))
                 if q.positive and np.any(cols[-1] <= 0):
-                    raise ValueError(f"{name}: true value must be > 0")
+                    raise InputError(f"{name}: true value must be > 0")
                 continue
             value = np.asarray(value, dtype=float)
             if q.shape:  # a vector or matrix per trial: one column per entry
@@ -259,10 +261,10 @@ def _ends_with(shape, tail):
 def _column(name, value, n):
     value = np.asarray(value, dtype=float)
     if not np.all(np.isfinite(value)):
-        raise ValueError(f"{name}: must be finite")
+        raise InputError(f"{name}: must be finite")
     try:
         return np.broadcast_to(value, (n,))
     except ValueError:
-        raise ValueError(
+        raise InputError(
             f"{name}: expected a scalar or {n} values, got shape {value.shape}"
         ) from None

@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 from numba.extending import register_jitable
 
+from .errors import InputError
+
 __all__ = [
     "MODES",
     "body_velocity",
@@ -64,7 +66,7 @@ def robust_quantize_entries(v, w, wt, g1, g2, g3, D, wheel_step, tilt_step, mode
 
 def _mode_code(mode):
     if mode not in MODES:
-        raise ValueError(f"mode: expected one of {sorted(MODES)}, got {mode!r}")
+        raise InputError(f"mode: expected one of {sorted(MODES)}, got {mode!r}")
     return MODES[mode]
 
 
@@ -81,7 +83,7 @@ def quantize(x, step, mode="truncate"):
         Toward zero (the paper's; default), to nearest, or down.
     """
     if not np.isfinite(step) or step <= 0:
-        raise ValueError(f"step: must be finite and > 0, got {step}")
+        raise InputError(f"step: must be finite and > 0, got {step}")
     return quantize_entry(np.asarray(x, dtype=float), step, _mode_code(mode))
 
 
@@ -124,7 +126,7 @@ def robust_quantize(u, gamma, *, D, wheel_step=1.0, tilt_step=0.028, mode="trunc
     """
     for name, value in (("D", D), ("wheel_step", wheel_step), ("tilt_step", tilt_step)):
         if not np.isfinite(value) or value <= 0:
-            raise ValueError(f"{name}: must be finite and > 0, got {value}")
+            raise InputError(f"{name}: must be finite and > 0, got {value}")
     u = np.asarray(u, dtype=float)
     gamma = np.asarray(gamma, dtype=float)
     q = robust_quantize_entries(

@@ -15,6 +15,7 @@ import json
 import re
 from pathlib import Path
 
+from .errors import InputError
 from .io import atomic_path, provenance, write_json
 from .plots import (
     plot_pareto,
@@ -122,7 +123,7 @@ def _check_folder(study: Study, out: Path) -> None:
     """Refuse a folder whose files come from another study (exact text), before any write."""
     for name, text in _folder_studies(out).items():
         if text != study.text:
-            raise ValueError(
+            raise InputError(
                 f"out: {out} holds the results of another study ({name}); choose another --out"
             )
 
@@ -520,6 +521,31 @@ def _proved_lines(cm: dict) -> list[str]:
     return rows
 
 
+def uncertainty_text(study: Study) -> str:
+    """The study's uncertainty box in one sentence, each quantity with its unit."""
+
+    def error(value, unit, percent):
+        def one(x):
+            return _fmt(100 * x, 3) + "%" if percent else _fmt(x, 3) + (f" {unit}" if unit else "")
+
+        if isinstance(value, int | float):
+            return f"±{one(value)}"
+        pairs = value if isinstance(value, list) else [value]
+        return ", ".join(f"[{one(lo)}, {one(hi)}]" for lo, hi in pairs)
+
+    parts = []
+    for name, b in study.uncertainty.quantities().items():
+        unit = REGISTRY[name].unit
+        errors = [error(b.rel, unit, True)] if b.rel is not None else []
+        errors += [error(b.abs, unit, False)] if b.abs is not None else []
+        parts.append(f"{name} {' '.join(errors)}")
+    return (
+        "Uncertainty (errors around the controller's model): "
+        + (", ".join(parts) or "none")
+        + f" (scale {_fmt(study.uncertainty.scale)})."
+    )
+
+
 def render_markdown(report: dict, study: Study) -> str:
     """The report as Markdown, in plain words."""
     from .montecarlo import FAILURE_KINDS, cell_label, describe_failures
@@ -538,16 +564,7 @@ def render_markdown(report: dict, study: Study) -> str:
         "decreasing (Theorem 1 of Tsai and Song) for every perturbation of the study's "
         "uncertainty box and every state of its region, and what gains would?",
         "",
-        "Uncertainty (half-widths around the controller's model): "
-        + (
-            ", ".join(
-                f"{name} {'±' + _fmt(b.rel * 100, 3) + '%' if b.rel else ''}"
-                f"{' ±' + _fmt(b.abs, 3) + ' ' + REGISTRY[name].unit if b.abs else ''}"
-                for name, b in study.uncertainty.quantities().items()
-            )
-            or "none"
-        )
-        + f" (scale {_fmt(study.uncertainty.scale)}).",
+        uncertainty_text(study),
         "",
         "## What is proved, and what is found",
         "",

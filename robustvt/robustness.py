@@ -34,6 +34,7 @@ from scipy.stats import genextreme
 
 from . import parameters
 from .control import control
+from .errors import InputError
 from .model import interaction, interaction_entries
 from .parameters import Nominal
 from .quantities import (
@@ -819,10 +820,10 @@ def analyse(
     eps = a.eps if eps is None else float(eps)
     beta = a.beta if beta is None else float(beta)
     if n < 10:
-        raise ValueError(f"samples: need at least 10, got {n}")
+        raise InputError(f"samples: need at least 10, got {n}")
     for name, value in (("eps", eps), ("beta", beta)):
         if not 0 < value < 1:
-            raise ValueError(f"{name}: must be in (0, 1), got {value}")
+            raise InputError(f"{name}: must be in (0, 1), got {value}")
     space = Space(study)
     kinds = (*KINDS, "excess") if prove else KINDS
     if progress is not None:

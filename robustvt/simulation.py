@@ -20,6 +20,7 @@ import numpy as np
 from numba.extending import register_jitable
 
 from .control import SIGMA_MIN, control_entries
+from .errors import InputError
 from .parameters import TABLE_I, XBAR, Nominal, Quantizer, gains
 from .plant import WIDTHS, Static, advance_entries, circle_entries, project_entries
 from .quantities import (
@@ -347,13 +348,13 @@ def simulate(
     truth = TrueParameters() if truth is None else truth
     motion = Static() if motion is None else motion
     if not isinstance(n_steps, int | np.integer) or n_steps < 1:
-        raise ValueError(f"n_steps: must be a positive integer, got {n_steps}")
+        raise InputError(f"n_steps: must be a positive integer, got {n_steps}")
     if not isinstance(decimate, int | np.integer) or decimate < 1:
-        raise ValueError(f"decimate: must be a positive integer, got {decimate}")
+        raise InputError(f"decimate: must be a positive integer, got {decimate}")
     if not 0 < band_fraction <= 1:
-        raise ValueError(f"band_fraction: must be in (0, 1], got {band_fraction}")
+        raise InputError(f"band_fraction: must be in (0, 1], got {band_fraction}")
     if width not in WIDTHS:
-        raise ValueError(f"width: expected 'ideal' or 'cylinder', got {width!r}")
+        raise InputError(f"width: expected 'ideal' or 'cylinder', got {width!r}")
     alpha = np.atleast_2d(gains(alpha))
     target_start = np.atleast_2d(np.asarray(target_start, dtype=float))
     pose0 = np.zeros((1, 4)) if pose0 is None else np.atleast_2d(np.asarray(pose0, float))
@@ -366,7 +367,7 @@ def simulate(
         try:
             return np.ascontiguousarray(np.broadcast_to(value, (n, width_)), dtype=float)
         except ValueError:
-            raise ValueError(f"{name}: expected shape ({width_},) or ({n}, {width_})") from None
+            raise InputError(f"{name}: expected shape ({width_},) or ({n}, {width_})") from None
 
     alpha = per_trial("alpha", alpha, 3)
     target_start = per_trial("target_start", target_start, 3)
@@ -374,7 +375,7 @@ def simulate(
     circle = per_trial("motion", circle, 3)
     for name, value in (("target_start", target_start), ("pose0", pose0), ("motion", circle)):
         if not np.all(np.isfinite(value)):
-            raise ValueError(f"{name}: must be finite")
+            raise InputError(f"{name}: must be finite")
     t_grid = np.arange(n_steps + 1) * nominal.T
     table = motion.table(t_grid)
     table = np.zeros((n_steps + 1, 6)) if table is None else np.ascontiguousarray(table, float)
@@ -383,7 +384,7 @@ def simulate(
     tilt_lo, tilt_hi = (-np.inf, np.inf) if q is None or q.tilt_range is None else q.tilt_range
     tol = np.broadcast_to(np.asarray(tol, dtype=float), (3,))
     if not np.all(tol > 0):
-        raise ValueError(f"tol: must be > 0, got {tol.tolist()}")
+        raise InputError(f"tol: must be > 0, got {tol.tolist()}")
     real_cfg = np.array(
         [
             *nominal.image,
@@ -403,10 +404,10 @@ def simulate(
 
     noise = np.broadcast_to(np.asarray(noise, dtype=float), (3,))
     if np.any(noise < 0) or not np.all(np.isfinite(noise)):
-        raise ValueError(f"noise: must be finite and >= 0, got {noise.tolist()}")
+        raise InputError(f"noise: must be finite and >= 0, got {noise.tolist()}")
     if np.any(noise > 0):
         if seeds is None or len(seeds) != n:
-            raise ValueError(f"seeds: {n} SeedSequences needed for measurement noise")
+            raise InputError(f"seeds: {n} SeedSequences needed for measurement noise")
         draws = (
             np.stack([np.random.default_rng(s).standard_normal((n_steps + 1, 3)) for s in seeds])
             * noise
@@ -415,7 +416,7 @@ def simulate(
         draws = np.zeros((n, 0, 3))
 
     if record not in (True, False, "error"):
-        raise ValueError(f"record: expected True, False or 'error', got {record!r}")
+        raise InputError(f"record: expected True, False or 'error', got {record!r}")
     n_rec = (n_steps // decimate + 1) if record else 0
     rec = {
         name: np.full((n, n_rec if record is True or name == "error" else 0, d), np.nan)

@@ -32,6 +32,7 @@ from pydantic import (
 )
 
 from . import parameters, quantities
+from .errors import StudyError
 
 __all__ = ["Study", "load_study", "shipped_studies", "study_path"]
 
@@ -83,7 +84,7 @@ def check_memory(field: str | None, count: int, bytes_each: float, what: str = "
     need = float(count) * bytes_each
     budget = memory_budget()
     if need > budget:
-        raise ValueError(
+        raise StudyError(
             f"{field + ': ' if field else ''}{count} {what} would need about {_gib(need)} "
             f"of memory, more than the {_gib(budget)} allowed (half this machine's); lower it"
         )
@@ -102,7 +103,7 @@ class _Model(BaseModel):
 def _range(value, name="range", strict=True):
     lo, hi = value
     if (strict and not lo < hi) or lo > hi:
-        raise ValueError(f"empty or inverted {name} [{lo}, {hi}]")
+        raise StudyError(f"empty or inverted {name} [{lo}, {hi}]")
     return value
 
 
@@ -135,7 +136,7 @@ class Bound(_Model):
     def _ordered(cls, value):
         if isinstance(value, list):
             if not value:
-                raise ValueError("expected a half-width, [lo, hi] or one [lo, hi] per component")
+                raise StudyError("expected a half-width, [lo, hi] or one [lo, hi] per component")
             for lo, hi in value:
                 _range((lo, hi), "error interval", strict=False)
         elif isinstance(value, tuple):
@@ -145,7 +146,7 @@ class Bound(_Model):
     @model_validator(mode="after")
     def _some_bound(self):
         if self.rel is None and self.abs is None:
-            raise ValueError("give rel and/or abs")
+            raise StudyError("give rel and/or abs")
         return self
 
     def interval(self, kind: str, width: int = 1, scale: float = 1.0):
@@ -158,7 +159,7 @@ class Bound(_Model):
             return None
         if isinstance(value, list):
             if len(value) != width:
-                raise ValueError(f"{kind}: expected {width} intervals, got {len(value)}")
+                raise StudyError(f"{kind}: expected {width} intervals, got {len(value)}")
             lo, hi = np.array(value, dtype=float).T
         elif isinstance(value, tuple):
             lo, hi = np.full(width, float(value[0])), np.full(width, float(value[1]))
@@ -193,19 +194,19 @@ class Uncertainty(_Model):
         for name in self.__pydantic_extra__:
             if name not in quantities.REGISTRY:
                 known = ", ".join([*quantities.REGISTRY, "scale"])
-                raise ValueError(f"{name}: unknown uncertain quantity (known: {known})")
+                raise StudyError(f"{name}: unknown uncertain quantity (known: {known})")
         for name, bound in self.quantities().items():
             q = quantities.REGISTRY[name]
             for kind in ("rel", "abs"):
                 try:
                     bound.interval(kind, q.components, self.scale)
                 except ValueError as exc:
-                    raise ValueError(f"{name}.{exc}") from None
+                    raise StudyError(f"{name}.{exc}") from None
             if "rel" not in q.kinds and bound.rel is not None:
-                raise ValueError(f"{name}.rel: not allowed (its nominal value is 0); use abs")
+                raise StudyError(f"{name}.rel: not allowed (its nominal value is 0); use abs")
             if q.positive and bound.rel is not None:
                 if bound.interval("rel", 1, self.scale)[0][0] <= -1:
-                    raise ValueError(
+                    raise StudyError(
                         f"{name}.rel: must be < 1 for a positive quantity (an error above -1)"
                     )
         return self
@@ -259,9 +260,9 @@ class Region(_Model):
     @model_validator(mode="after")
     def _one_kind(self):
         if self.radius is None and any(v is None for v in (self.x_i, self.y_i, self.d_x)):
-            raise ValueError("give radius, or all of x_i, y_i and d_x")
+            raise StudyError("give radius, or all of x_i, y_i and d_x")
         if self.d_x is not None and self.d_x[0] <= 0:
-            raise ValueError(f"d_x: must be > 0, got {list(self.d_x)}")
+            raise StudyError(f"d_x: must be > 0, got {list(self.d_x)}")
         return self
 
 
@@ -297,9 +298,9 @@ class Target(_Model):
     def _speed(self):
         lo, _ = self.speed_range
         if lo < 0:
-            raise ValueError("speed: must be >= 0")
+            raise StudyError("speed: must be >= 0")
         if self.motion == "static" and self.speed_range != (0.0, 0.0):
-            raise ValueError("speed: a static target has speed 0 (set motion = 'circle')")
+            raise StudyError("speed: a static target has speed 0 (set motion = 'circle')")
         return self
 
     @property
@@ -474,7 +475,7 @@ class Design(_Model):
     @model_validator(mode="after")
     def _bounds(self):
         if any(lo >= hi for lo, hi in zip(self.alpha_lower, self.alpha_upper, strict=True)):
-            raise ValueError("alpha_lower: must be under alpha_upper, entry by entry")
+            raise StudyError("alpha_lower: must be under alpha_upper, entry by entry")
         return self
 
 
@@ -527,9 +528,9 @@ class Sweep(_Model):
     def _axes(cls, axes):
         for name, values in axes.items():
             if name not in AXES:
-                raise ValueError(f"{name}: unknown axis (known: {', '.join(AXES)})")
+                raise StudyError(f"{name}: unknown axis (known: {', '.join(AXES)})")
             if not values:
-                raise ValueError(f"{name}: empty axis")
+                raise StudyError(f"{name}: empty axis")
             for value in values:
                 _check_axis_value(name, value)
         return axes
@@ -580,7 +581,7 @@ class Study(_Model):
     def _sweep_memory(self):
         steps = self.simulation.duration / self.nominal.T
         if steps > 1e8:
-            raise ValueError(
+            raise StudyError(
                 f"simulation.duration: {steps:.3g} steps of T = {self.nominal.T} s; at most 1e8"
             )
         records = steps / self.sweep.record_every + 1
@@ -652,27 +653,27 @@ def _read_study(path: Path) -> str:
         info = path.stat()
     except FileNotFoundError:
         known = ", ".join(shipped_studies())
-        raise ValueError(
+        raise StudyError(
             f"{path}: cannot read (no such file), nor is it a shipped study ({known}; "
             "`robustvt studies` lists them)"
         ) from None
     except OSError as exc:
-        raise ValueError(f"{path}: cannot read ({exc.strerror})") from None
+        raise StudyError(f"{path}: cannot read ({exc.strerror})") from None
     if not stat.S_ISREG(info.st_mode):
-        raise ValueError(f"{path}: not a regular file (a study is a TOML file)")
+        raise StudyError(f"{path}: not a regular file (a study is a TOML file)")
     if info.st_size > MAX_STUDY_BYTES:
-        raise ValueError(f"{path}: {info.st_size} bytes; a study file is at most {MAX_STUDY_BYTES}")
+        raise StudyError(f"{path}: {info.st_size} bytes; a study file is at most {MAX_STUDY_BYTES}")
     try:
         with path.open("rb") as handle:
             raw = handle.read(MAX_STUDY_BYTES + 1)
     except OSError as exc:
-        raise ValueError(f"{path}: cannot read ({exc.strerror})") from None
+        raise StudyError(f"{path}: cannot read ({exc.strerror})") from None
     if len(raw) > MAX_STUDY_BYTES:
-        raise ValueError(f"{path}: a study file is at most {MAX_STUDY_BYTES} bytes")
+        raise StudyError(f"{path}: a study file is at most {MAX_STUDY_BYTES} bytes")
     try:
         return raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ValueError(f"{path}: not UTF-8 text (byte {exc.start})") from None
+        raise StudyError(f"{path}: not UTF-8 text (byte {exc.start})") from None
 
 
 def _no_dates(data, name, where=""):
@@ -684,7 +685,7 @@ def _no_dates(data, name, where=""):
         for i, value in enumerate(data):
             _no_dates(value, name, f"{where}[{i}]")
     elif isinstance(data, datetime.date | datetime.time):
-        raise ValueError(f"{name}: {where}: a date or time is not a valid value")
+        raise StudyError(f"{name}: {where}: a date or time is not a valid value")
 
 
 def load_study(source, **overrides) -> Study:
@@ -711,21 +712,21 @@ def load_study(source, **overrides) -> Study:
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{name}: not valid TOML ({exc})") from None
+        raise StudyError(f"{name}: not valid TOML ({exc})") from None
     except RecursionError:
-        raise ValueError(f"{name}: not valid TOML (nested too deeply)") from None
+        raise StudyError(f"{name}: not valid TOML (nested too deeply)") from None
     for key, value in overrides.items():
         if not isinstance(data.get(key, {}), dict):
-            raise ValueError(f"{name}: {key}: expected a table")
+            raise StudyError(f"{name}: {key}: expected a table")
         data[key] = {**data.get(key, {}), **value}
     _no_dates(data, name)
     try:
         # strict: true is not 1, "100" is not 100, 1e12 is not a count (JSON keeps the types)
         study = Study.model_validate_json(json.dumps(data), strict=True)
     except ValidationError as exc:
-        raise ValueError(validation_message(exc, name)) from None
+        raise StudyError(validation_message(exc, name)) from None
     except RecursionError:
-        raise ValueError(f"{name}: nested too deeply") from None
+        raise StudyError(f"{name}: nested too deeply") from None
     study._text = text
     return study
 

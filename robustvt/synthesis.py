@@ -25,6 +25,7 @@ import cvxpy as cp
 import numpy as np
 
 from . import parameters
+from .errors import Infeasible, InputError
 from .robustness import DeficitTerms, analyse, deficit_terms, scenario_eps, search, terms_at
 from .studies import Study
 from .uncertainty import Space, child_seed
@@ -42,10 +43,6 @@ __all__ = [
 
 FORMS = ("lp", "lmi")
 TOL = 1e-7  # slack tolerance, 1/s: Clarabel's accuracy on these problems
-
-
-class Infeasible(Exception):
-    """A requirement cannot be met; the message says which and by how much."""
 
 
 @dataclass
@@ -168,7 +165,7 @@ def declare(
         ]
         problem = cp.Problem(cp.Maximize(eta), constraints)
     else:
-        raise ValueError(f"objective: unknown {objective!r}")
+        raise InputError(f"objective: unknown {objective!r}")
     return problem, alpha, eta, params
 
 
@@ -300,7 +297,7 @@ def gain_bounds(study: Study) -> tuple[np.ndarray, np.ndarray]:
     limit = cfg.alpha_T_max / study.nominal.T
     lower, upper = np.array(cfg.alpha_lower), np.minimum(np.array(cfg.alpha_upper), limit)
     if np.any(lower >= upper):
-        raise ValueError(
+        raise InputError(
             f"alpha_lower: must be under alpha_upper and alpha_T_max / T = {limit:.4g}"
         )
     return lower, upper
@@ -346,11 +343,11 @@ def design(
     form = cfg.form if form is None else form
     condition = cfg.condition if condition is None else condition
     if form not in FORMS:
-        raise ValueError(f"form: expected 'lp' or 'lmi', got {form!r}")
+        raise InputError(f"form: expected 'lp' or 'lmi', got {form!r}")
     if condition not in ("decay", "theorem1"):
-        raise ValueError(f"condition: expected 'decay' or 'theorem1', got {condition!r}")
+        raise InputError(f"condition: expected 'decay' or 'theorem1', got {condition!r}")
     if objective not in ("min-gain", "max-decay", "min-bound", "paper"):
-        raise ValueError(f"objective: unknown {objective!r}")
+        raise InputError(f"objective: unknown {objective!r}")
     seed = study.seed if seed is None else int(seed)
     say = progress or (lambda text: None)
     space = Space(study)

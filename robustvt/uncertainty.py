@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import truncnorm
 
+from .errors import InputError
 from .model import sigma_entry
 from .quantities import REGISTRY, TrueParameters, columns, truth_columns
 from .studies import Bound, Study
@@ -304,5 +305,5 @@ class Space:
             if progress is not None:
                 progress(len(index))
             if chunk >= 64 and count < 0.001 * chunk * CHUNK:
-                raise ValueError("region: almost no valid state (outside the image or singular)")
+                raise InputError("region: almost no valid state (outside the image or singular)")
         return kept[0] if len(kept) == 1 else concatenate(kept)
