@@ -7,15 +7,29 @@ closed loop run trial by trial as a python-control NonlinearIOSystem, timed in
 the same run; a second figure is the loop written with the public numpy array
 functions (all trials per step), the alternative to numba. Figures are medians over repeats.
 
+The robot as it is: the simulator of this tree with latency 0 and with
+latency 3 against the simulator of another commit (``--baseline``, default
+``main``: today's, before the delay line), each in its own process on one
+core, the runs interleaved (A B B A ...) so that a shared machine's load falls
+on both alike; medians of the times and their ratios (targets: latency 0
+within 10 % of today's, latency 3 within 25 %). ``--latency-only`` runs this
+part alone.
+
     python benchmarks/closed_loop.py [--trials N] [--steps K] [--repeat R] [--json]
+        [--baseline REF] [--latency-only]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -63,6 +77,108 @@ def median_time(fn, repeat):
     return statistics.median(times)
 
 
+#: A worker: compiles once, then times one simulate() per line of input (the latency).
+WORKER = """
+import sys, time
+import numpy as np
+from robustvt.parameters import Quantizer
+from robustvt.simulation import simulate
+n, steps = int(sys.argv[1]), int(sys.argv[2])
+rng = np.random.default_rng(np.random.SeedSequence(2026))
+starts = np.column_stack([rng.uniform(-30, 30, n), rng.uniform(0, 20, n), rng.uniform(110, 160, n)])
+def run(latency):
+    extra = {} if latency == 0 else {"latency": latency}  # today's simulate has no latency
+    simulate(target_start=starts, n_steps=steps, quantizer=Quantizer(), record=False, **extra)
+run(0)
+print("ready", flush=True)
+for line in sys.stdin:
+    latency = int(line)
+    t0 = time.perf_counter()
+    run(latency)
+    print(time.perf_counter() - t0, flush=True)
+"""
+
+
+def baseline_tree(ref: str) -> Path:
+    """The package of commit ``ref``, extracted once into a temporary folder (kept for reuse)."""
+    root = Path(__file__).resolve().parent.parent
+    sha = subprocess.run(
+        ["git", "rev-parse", ref], cwd=root, capture_output=True, text=True, check=True
+    ).stdout.strip()
+    folder = Path(tempfile.gettempdir()) / f"robustvt-baseline-{sha[:12]}"
+    if not (folder / "robustvt").is_dir():
+        folder.mkdir(parents=True, exist_ok=True)
+        archive = subprocess.run(
+            ["git", "archive", sha, "robustvt"], cwd=root, capture_output=True, check=True
+        ).stdout
+        subprocess.run(["tar", "-x", "-C", str(folder)], input=archive, check=True)
+    return folder
+
+
+def latency_figures(trials: int, steps: int, repeat: int, ref: str) -> dict:
+    """Seconds (medians) of today's simulator and this one at latency 0 and 3, and ratios."""
+    here = Path(__file__).resolve().parent.parent
+    env = dict(os.environ, NUMBA_NUM_THREADS="1")
+    workers = {}
+    for name, path in (("baseline", baseline_tree(ref)), ("this", here)):
+        workers[name] = subprocess.Popen(
+            [sys.executable, "-c", WORKER, str(trials), str(steps)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            env=dict(env, PYTHONPATH=str(path)),
+            cwd=path,
+        )
+    for worker in workers.values():
+        assert worker.stdout.readline().strip() == "ready"
+
+    def timed(name, latency):
+        worker = workers[name]
+        worker.stdin.write(f"{latency}\n")
+        worker.stdin.flush()
+        return float(worker.stdout.readline())
+
+    runs = [("baseline", 0), ("this", 0), ("this", 3)]
+    times = {r: [] for r in runs}
+    try:
+        for i in range(repeat):
+            for run in runs if i % 2 == 0 else runs[::-1]:  # interleaved, order alternating
+                times[run].append(timed(*run))
+    finally:
+        for worker in workers.values():
+            worker.stdin.close()
+            worker.wait()
+    med = {r: statistics.median(t) for r, t in times.items()}
+    return {
+        "latency_trials": trials,
+        "latency_steps": steps,
+        "latency_repeat": repeat,
+        "baseline_ref": ref,
+        "seconds_baseline": med[("baseline", 0)],
+        "seconds_latency_0": med[("this", 0)],
+        "seconds_latency_3": med[("this", 3)],
+        "ratio_latency_0": med[("this", 0)] / med[("baseline", 0)],
+        "ratio_latency_3": med[("this", 3)] / med[("baseline", 0)],
+        "load_average": os.getloadavg()[0],
+    }
+
+
+def print_latency(figures):
+    print(
+        f"latency, {figures['latency_trials']} trials x {figures['latency_steps']} steps, "
+        f"1 core, interleaved, median of {figures['latency_repeat']} "
+        f"(load average {figures['load_average']:.2f} on {os.cpu_count()} cores)"
+    )
+    today = f"today ({figures['baseline_ref']}), s"
+    print(f"  {today:42s} {figures['seconds_baseline']:14.4g}")
+    for lat in (0, 3):
+        ratio = figures[f"ratio_latency_{lat}"]
+        print(
+            f"  {f'latency {lat}, s':42s} {figures[f'seconds_latency_{lat}']:14.4g}"
+            f"   {ratio:5.3f} x today's"
+        )
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=10_000)
@@ -70,7 +186,13 @@ def main():
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--baseline-trials", type=int, default=3)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--baseline", default="main", help="commit of today's simulator")
+    parser.add_argument("--latency-only", action="store_true", help="the latency figures alone")
     args = parser.parse_args()
+    latency = latency_figures(args.trials, args.steps, max(args.repeat, 5), args.baseline)
+    if args.latency_only:
+        print(json.dumps(latency)) if args.json else print_latency(latency)
+        return
 
     rng = np.random.default_rng(np.random.SeedSequence(2026))
     n = args.trials
@@ -115,9 +237,11 @@ def main():
     figures["speedup_all_cores"] = (
         figures["trial_steps_per_s_all_cores"] / figures["trial_steps_per_s_1_core"]
     )
+    figures |= latency
     if args.json:
         print(json.dumps(figures))
         return
+    print_latency(latency)
     print(f"closed loop, {n} trials x {args.steps} steps, median of {args.repeat}")
     for key, value in figures.items():
         if key.startswith(("trial_steps_per_s_", "baseline")):

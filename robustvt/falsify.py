@@ -211,8 +211,8 @@ def _point(r):
 
 
 def _noise_seeds(study: Study, n: int):
-    """The replay's noise: trial 0 of a sweep without axes; one realization for all."""
-    if study.simulation.noise <= 0:
+    """The replay's noise and lost frames: trial 0 of a sweep without axes; one for all."""
+    if study.simulation.noise <= 0 and study.robot.dropout <= 0:
         return None
     return [child_seed(study.seed, draw_key({}), 0, 1)] * n
 

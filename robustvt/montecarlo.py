@@ -94,6 +94,9 @@ def cell_study(study: Study, values: dict) -> tuple[Study, bool]:
         data["target"].update(motion="static", speed=0.0)
     elif values.get("motion") == "circle":
         data["target"]["motion"] = "circle"
+    for name in ("latency", "dropout", "deadband"):  # the robot as it is
+        if name in values:
+            data["robot"][name] = values[name]
     try:
         return Study.model_validate(data), bool(values.get("quantized", True))
     except ValidationError as exc:
@@ -145,7 +148,16 @@ def _draw_trials(study: Study, key: int, first: int, count: int, seed, batch: in
 
 
 def simulate_worlds(
-    study: Study, samples, speed, turn, *, quantized=True, seeds=None, record=False, decimate=1
+    study: Study,
+    samples,
+    speed,
+    turn,
+    *,
+    quantized=True,
+    seeds=None,
+    record=False,
+    decimate=1,
+    latency=None,
 ):
     """Simulate the trial worlds of ``samples`` under the study's loop, as a sweep does.
 
@@ -160,11 +172,15 @@ def simulate_worlds(
     quantized : bool
         Quantize the commands (with law (17) as the study sets it).
     seeds : sequence of SeedSequence, optional
-        Measurement noise seeds, one per trial (needed when noise > 0).
+        Measurement noise and dropout seeds, one per trial (needed when noise
+        or ``robot.dropout`` > 0).
     record : bool or 'error'
         As :func:`robustvt.simulation.simulate`.
     decimate : int
         Record every ``decimate``-th step.
+    latency : int or array_like of int, shape (n,), optional
+        Latency per trial, sampling periods; default the study's
+        ``robot.latency`` (the largest of a range: the one the analysis covers).
 
     Returns
     -------
@@ -175,6 +191,7 @@ def simulate_worlds(
     moving = study.target.motion == "circle"
     motion = Circle(speed, turn, samples.theta + study.target.heading) if moving else Static()
     nominal = study.nominal.to_nominal()
+    robot = study.robot
     return simulate(
         samples.truth(),
         alpha=study.gains.values(),
@@ -194,6 +211,10 @@ def simulate_worlds(
         decimate=decimate,
         record=record,
         n_trials=len(samples),
+        latency=robot.latency_max if latency is None else latency,
+        dropout=robot.dropout,
+        hold=robot.hold,
+        deadband=robot.deadband,
     )
 
 
@@ -281,8 +302,9 @@ def run_chunk(study_text: str, cell: Cell, first: int, count: int, seed: int) ->
     cstudy, quantized = cell_study(study, cell.values)
     key = draw_key(cell.values)
     samples, speed, turn = _draw_trials(cstudy, key, first, count, seed)
-    noisy = cstudy.simulation.noise > 0
+    noisy = cstudy.simulation.noise > 0 or cstudy.robot.dropout > 0
     seeds = [child_seed(seed, key, first + j, 1) for j in range(count)] if noisy else None
+    latency = _draw_latency(cstudy, seed, key, first, count)
     every = study.sweep.record_every
     result = simulate_worlds(
         cstudy,
@@ -293,6 +315,7 @@ def run_chunk(study_text: str, cell: Cell, first: int, count: int, seed: int) ->
         seeds=seeds,
         record="error",
         decimate=every,
+        latency=latency,
     )
     rows = {"cell": np.full(count, cell.index), "trial": first + np.arange(count)}
     for name, value in cell.values.items():
@@ -310,12 +333,33 @@ def run_chunk(study_text: str, cell: Cell, first: int, count: int, seed: int) ->
         "theta0": samples.theta,
         "speed": speed,
         "turn_rate": turn,
+        # the robot each trial ran on
+        "latency": latency,
+        "dropout": np.full(count, cstudy.robot.dropout),
+        "deadband_wheel": np.full(count, cstudy.robot.deadband[0]),
+        "deadband_tilt": np.full(count, cstudy.robot.deadband[1]),
     }
     rows |= result.outcomes.as_columns()
     envelope = np.sqrt(np.einsum("nkj,nkj->nk", result.error, result.error))  # |Xe|(t)
     table = pa.table({k: np.asarray(v) for k, v in rows.items()})
     return table.append_column(
         "envelope", pa.FixedSizeListArray.from_arrays(pa.array(envelope.ravel()), envelope.shape[1])
+    )
+
+
+def _draw_latency(study: Study, seed, key: int, first: int, count: int) -> np.ndarray:
+    """Latency of trials first..first+count, sampling periods: the study's, or per trial a
+    uniform draw from its range by the trial's child (key, i, 2) of the seed alone (a
+    stream of its own, so the worlds drawn stay those of a study without latency)."""
+    lo, hi = study.robot.latency_range
+    if lo == hi:
+        return np.full(count, lo, dtype=np.int64)
+    return np.array(
+        [
+            np.random.default_rng(child_seed(seed, key, first + j, 2)).integers(lo, hi + 1)
+            for j in range(count)
+        ],
+        dtype=np.int64,
     )
 
 

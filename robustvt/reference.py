@@ -39,20 +39,33 @@ def closed_loop_system(
     quantizer: Quantizer | None = None,
     sigma_min: float = 0.05,
     Xbar=XBAR,
+    latency: int = 0,
+    deadband=(0.0, 0.0),
 ) -> ct.NonlinearIOSystem:
     """Controller, quantizer and truth plant of one trial with a static target.
 
-    States (x, z, theta, phi); no inputs; outputs the image error Xbar - X (px).
-    The true parameters are the nominal ones (ideal width).
+    States (x, z, theta, phi), then the delay line: the measurements of the
+    last ``latency`` steps, oldest first (NaN before the first frame); no
+    inputs; outputs the image error Xbar - X (px). The controller acts on the
+    oldest measurement of the line (none yet: the robot stands); each wheel
+    speed and the tilt rate under ``deadband`` (cm/s, rad/s) in magnitude
+    is applied as 0. The true parameters are the nominal ones (ideal width).
     """
     alpha = gains(alpha)
     P = np.asarray(target_start, dtype=float)
     Xbar = np.asarray(Xbar, dtype=float)
     fx, fy, W, dy, D, T = (nominal.fx, nominal.fy, nominal.W, nominal.dy, nominal.D, nominal.T)
 
-    def command(state):
-        x, z, theta, phi = state
-        X, _ = _image(P, x, z, theta, phi, fx, fy, W, dy)
+    dead = np.array([deadband[0], deadband[0], deadband[1]], dtype=float)
+
+    def motors(q):
+        """Wheel speeds and tilt rate (left, right, tilt) through the deadband, as (v, w, w_t)."""
+        q = np.where(np.abs(q) < dead, 0.0, q)
+        return np.array([(q[0] + q[1]) / 2, (q[1] - q[0]) / D, q[2]])
+
+    def command(X, phi, theta):
+        if np.isnan(X).any():  # no frame has arrived yet
+            return np.zeros(3)
         Xe = Xbar - X
         _, B, _ = interaction(X, phi, theta, np.zeros(3), fx=fx, fy=fy, W=W, dy=dy)
         # sigma: horizontal distance ahead of the pivot over Z_c
@@ -60,39 +73,45 @@ def closed_loop_system(
         if abs(np.cos(phi) - Y * np.sin(phi) / fy) < sigma_min:
             return np.zeros(3)
         u = np.linalg.solve(B, alpha * Xe)  # static target: A = 0, C = 0
-        if quantizer is None:
-            return u
         v, w, wt = u
         ideal = np.array([v - D * w / 2, v + D * w / 2, wt])
+        if quantizer is None:
+            return motors(ideal) if dead.any() else u
         steps = np.array([quantizer.wheel_step, quantizer.wheel_step, quantizer.tilt_step])
         q = _quantize(ideal, steps, quantizer.mode)
         if quantizer.law:
             g = B.T @ Xe
             gamma = np.array([g[0] / 2 - g[1] / D, g[0] / 2 + g[1] / D, g[2]])
             q = q + steps * np.sign(gamma) * (gamma * (q - ideal) < 0)
-        return np.array([(q[0] + q[1]) / 2, (q[1] - q[0]) / D, q[2]])
+        return motors(q)
 
     def update(t, state, u, params):
-        x, z, theta, phi = state
-        v, w, wt = command(state)
+        x, z, theta, phi = state[:4]
+        X, _ = _image(P, x, z, theta, phi, fx, fy, W, dy)
+        line = np.concatenate([state[4:], X])  # this frame joins the delay line
+        v, w, wt = command(line[:3], phi, theta)
         if w == 0.0:
-            return np.array(
-                [x + v * T * np.sin(theta), z + v * T * np.cos(theta), theta, phi + wt * T]
-            )
-        return np.array(
-            [
+            pose = [x + v * T * np.sin(theta), z + v * T * np.cos(theta), theta, phi + wt * T]
+        else:
+            pose = [
                 x + v / w * (np.cos(theta) - np.cos(theta + w * T)),
                 z + v / w * (np.sin(theta + w * T) - np.sin(theta)),
                 theta + w * T,
                 phi + wt * T,
             ]
-        )
+        return np.concatenate([pose, line[3:]])
 
     def output(t, state, u, params):
-        return Xbar - _image(P, *state, fx, fy, W, dy)[0]
+        return Xbar - _image(P, *state[:4], fx, fy, W, dy)[0]
 
     return ct.NonlinearIOSystem(
-        update, output, states=4, inputs=0, outputs=3, dt=T, name="robustvt_reference"
+        update,
+        output,
+        states=4 + 3 * latency,
+        inputs=0,
+        outputs=3,
+        dt=T,
+        name="robustvt_reference",
     )
 
 
@@ -103,9 +122,12 @@ def run_reference(n_steps: int, pose0=(0.0, 0.0, 0.0, 0.0), **kwargs):
     -------
     t : ndarray, shape (n_steps + 1,)
     error : ndarray, shape (n_steps + 1, 3), px
-    states : ndarray, shape (n_steps + 1, 4)
+    states : ndarray, shape (n_steps + 1, 4 + 3 latency)
+        The pose, then the delay line (oldest measurement first, px).
     """
     system = closed_loop_system(**kwargs)
     t = np.arange(n_steps + 1) * system.dt
-    response = ct.input_output_response(system, t, X0=np.asarray(pose0, float))
+    line = np.full(system.nstates - 4, np.nan)  # no frame in the delay line yet
+    X0 = np.concatenate([np.asarray(pose0, float), line])
+    response = ct.input_output_response(system, t, X0=X0)
     return response.time, response.outputs.T, response.states.T

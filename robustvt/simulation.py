@@ -7,6 +7,11 @@ error, optional noise and pixel rounding), controller (2) computes u from
 the controller's model, the command is quantized (with or without law
 (17)) and held over the period while robot and target move exactly.
 
+The robot as it is (docs/model.md §11): the controller sees the frame of
+``latency`` steps ago (a delay line inside the compiled loop), a frame may
+be lost (``dropout``; the controller then holds its last measurement or its
+last command), and a motor ignores commands under its ``deadband``.
+
 The loop is compiled with numba and runs trials in parallel; a trial's
 result does not depend on which other trials share the call.
 """
@@ -56,6 +61,7 @@ class Outcomes:
     t_lost : (N,) s; NaN where not lost.
     singular_stops : (N,) steps on which the guard stopped the robot.
     peak_command : (N, 3) max |applied (v, w, w_t)|.
+    dropped_frames : (N,) frames lost to dropout among those the controller was due to see.
     """
 
     final_error: np.ndarray
@@ -66,6 +72,7 @@ class Outcomes:
     t_lost: np.ndarray
     singular_stops: np.ndarray
     peak_command: np.ndarray
+    dropped_frames: np.ndarray
 
     def as_columns(self) -> dict:
         """Flat columns (``final_error_x`` ...) for tables."""
@@ -91,6 +98,9 @@ class SimulationResult:
     measured : (N, K, 3) the controller's measurement X, px.
     pose : (N, K, 4) robot (x, z, theta) and tilt phi.
     target : (N, K, 3) target centre, world, cm.
+    controller_input : (N, K, 3) the measurement controller (2) used at that step (the
+        frame of ``latency`` steps ago, or the one held over a lost frame), px; NaN
+        while no frame has arrived.
     command : (N, K, 3) ideal (v, w, w_t) of controller (2).
     applied : (N, K, 3) applied (v, w, w_t) after quantization; NaN at the end.
     outcomes : Outcomes
@@ -101,6 +111,7 @@ class SimulationResult:
     measured: np.ndarray
     pose: np.ndarray
     target: np.ndarray
+    controller_input: np.ndarray
     command: np.ndarray
     applied: np.ndarray
     outcomes: Outcomes = field(repr=False)
@@ -112,6 +123,12 @@ def _peak(peak, value):
     if np.isnan(peak) or value <= peak:
         return peak
     return value
+
+
+@register_jitable
+def _dead(command, width):
+    """A motor's deadband: a command under ``width`` in magnitude is applied as 0."""
+    return 0.0 if abs(command) < width else command
 
 
 @numba.njit(parallel=True, cache=True, error_model="numpy")
@@ -129,12 +146,16 @@ def _closed_loop(
     real_cfg,
     int_cfg,
     noise,
+    delay,
+    dropped,
+    frames,
     k_band,
     decimate,
     rec_error,
     rec_measured,
     rec_pose,
     rec_target,
+    rec_input,
     rec_command,
     rec_applied,
     final_error,
@@ -143,15 +164,21 @@ def _closed_loop(
     lost_step,
     singular,
     peak,
+    n_dropped,
 ):
     # real_cfg: image w, h, wheel step, tilt step, wheel max, tilt lo, tilt hi,
-    #           sigma_min, tol x, tol y, tol d
-    # int_cfg: quantize, mode, law, width model, rounding
+    #           sigma_min, tol x, tol y, tol d, deadband left, right, tilt
+    # int_cfg: quantize, mode, law, width model, rounding, hold the command on a lost frame
+    # delay (N,): latency per trial, steps; dropped (N, n_steps + 1) or (N, 0): frame lost;
+    # frames (N, max delay + 1, 3): each trial's delay line of measurements
     fxn, fyn, Wn, dyn, Dn = nominal[0], nominal[1], nominal[2], nominal[3], nominal[4]
     half_w, half_h = 0.5 * real_cfg[0], 0.5 * real_cfg[1]
     n_rec = rec_error.shape[1]
     full = rec_pose.shape[1] == n_rec  # every series, or the errors alone
     has_noise = noise.shape[1] > 0
+    has_dropout = dropped.shape[1] > 0
+    db_l, db_r, db_t = real_cfg[11], real_cfg[12], real_cfg[13]
+    has_deadband = db_l > 0.0 or db_r > 0.0 or db_t > 0.0
     for i in numba.prange(pose0.shape[0]):
         x, z, th, phi = pose0[i, 0], pose0[i, 1], pose0[i, 2], pose0[i, 3]
         fx, fy, W, dy, D = truth[i, FX], truth[i, FY], truth[i, W_], truth[i, DY], truth[i, D_]
@@ -159,9 +186,15 @@ def _closed_loop(
         width_rel, width_abs = truth[i, WIDTH_REL], truth[i, WIDTH_ABS]
         a1, a2, a3 = alpha[i, 0], alpha[i, 1], alpha[i, 2]
         moving = circle[i, 0] != 0.0
+        d = delay[i]
+        direct = d == 0 and not has_dropout  # the paper's loop: no delay line, no loss
+        seen = False  # has a frame reached the controller yet
+        cx, cy, cd = 0.0, 0.0, 0.0  # the measurement it uses (the last one that arrived)
+        v, w, wt, va, wa, wta = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0  # last commands
         last_out[i] = -1
         lost_step[i] = -1
         singular[i] = 0
+        n_dropped[i] = 0
         for j in range(3):
             band[i, j] = 0.0
             peak[i, j] = 0.0
@@ -193,55 +226,83 @@ def _closed_loop(
                 md += noise[i, k, 2]
             if int_cfg[4]:
                 mx, my, md = np.round(mx), np.round(my), np.round(md)
+            # what reaches the controller: this frame, or through the delay line that of
+            # step k - d; a lost frame leaves the last one that arrived (or none)
+            fresh = True
+            if direct:
+                cx, cy, cd = mx, my, md
+                seen = True
+            else:
+                slot = k % (d + 1)
+                frames[i, slot, 0], frames[i, slot, 1], frames[i, slot, 2] = mx, my, md
+                fresh = k >= d
+                if fresh and has_dropout and dropped[i, k - d]:
+                    fresh = False
+                    n_dropped[i] += 1
+                if fresh:
+                    slot = (k - d) % (d + 1)
+                    cx, cy, cd = frames[i, slot, 0], frames[i, slot, 1], frames[i, slot, 2]
+                    seen = True
             record = k % decimate == 0 and k // decimate < n_rec
             r = k // decimate
             if record:
                 rec_error[i, r, 0], rec_error[i, r, 1], rec_error[i, r, 2] = e1, e2, e3
             if record and full:
                 rec_measured[i, r, 0], rec_measured[i, r, 1], rec_measured[i, r, 2] = mx, my, md
+                if seen:
+                    rec_input[i, r, 0], rec_input[i, r, 1], rec_input[i, r, 2] = cx, cy, cd
                 rec_pose[i, r, 0], rec_pose[i, r, 1] = x, z
                 rec_pose[i, r, 2], rec_pose[i, r, 3] = th, phi
                 rec_target[i, r, 0], rec_target[i, r, 1], rec_target[i, r, 2] = px, py, pz
             if k == n_steps:
                 final_error[i, 0], final_error[i, 1], final_error[i, 2] = e1, e2, e3
                 break
-            v, w, wt, sig, g1, g2, g3 = control_entries(
-                mx,
-                my,
-                md,
-                phi + tilt_bias,
-                th + heading_bias,
-                vx * (1.0 + truth[i, VELOCITY_REL]) + truth[i, VELOCITY_ABS],
-                vy * (1.0 + truth[i, VELOCITY_REL + 1]) + truth[i, VELOCITY_ABS + 1],
-                vz * (1.0 + truth[i, VELOCITY_REL + 2]) + truth[i, VELOCITY_ABS + 2],
-                a1,
-                a2,
-                a3,
-                xbar[0],
-                xbar[1],
-                xbar[2],
-                fxn,
-                fyn,
-                Wn,
-                dyn,
-            )
-            # the guard: |sigma| small, or det B = -(d_x^2/(W f_y)) (f_y sigma)^2 gone with
-            # d_x (a target infinitely far), or a command that is not a number
-            finite = np.isfinite(v) and np.isfinite(w) and np.isfinite(wt)
-            if not (abs(sig) >= real_cfg[7] and md > 0.0 and finite):
-                v, w, wt = 0.0, 0.0, 0.0
-                singular[i] += 1
-            if int_cfg[0]:
-                ql, qr, qt = robust_quantize_entries(
-                    v, w, wt, g1, g2, g3, Dn, real_cfg[2], real_cfg[3], int_cfg[1], int_cfg[2]
+            if not seen:  # no frame yet: the robot stands
+                v, w, wt, va, wa, wta = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+            elif fresh or not int_cfg[5]:  # a frame arrived, or hold the last measurement
+                v, w, wt, sig, g1, g2, g3 = control_entries(
+                    cx,
+                    cy,
+                    cd,
+                    phi + tilt_bias,
+                    th + heading_bias,
+                    vx * (1.0 + truth[i, VELOCITY_REL]) + truth[i, VELOCITY_ABS],
+                    vy * (1.0 + truth[i, VELOCITY_REL + 1]) + truth[i, VELOCITY_ABS + 1],
+                    vz * (1.0 + truth[i, VELOCITY_REL + 2]) + truth[i, VELOCITY_ABS + 2],
+                    a1,
+                    a2,
+                    a3,
+                    xbar[0],
+                    xbar[1],
+                    xbar[2],
+                    fxn,
+                    fyn,
+                    Wn,
+                    dyn,
                 )
-                ql = min(max(ql, -real_cfg[4]), real_cfg[4])
-                qr = min(max(qr, -real_cfg[4]), real_cfg[4])
-                va, wa, wta = 0.5 * (ql + qr), (qr - ql) / D, qt
-            else:
-                # ideal wheel speeds v -+ w D^/2 from the controller's wheel base: the
-                # robot turns at (v_r - v_l) / D = w D^ / D with its true one (docs/model.md §4)
-                va, wa, wta = v, w * Dn / D, wt
+                # the guard: |sigma| small, or det B = -(d_x^2/(W f_y)) (f_y sigma)^2 gone with
+                # d_x (a target infinitely far), or a command that is not a number
+                finite = np.isfinite(v) and np.isfinite(w) and np.isfinite(wt)
+                if not (abs(sig) >= real_cfg[7] and cd > 0.0 and finite):
+                    v, w, wt = 0.0, 0.0, 0.0
+                    singular[i] += 1
+                if int_cfg[0]:
+                    ql, qr, qt = robust_quantize_entries(
+                        v, w, wt, g1, g2, g3, Dn, real_cfg[2], real_cfg[3], int_cfg[1], int_cfg[2]
+                    )
+                    ql = min(max(ql, -real_cfg[4]), real_cfg[4])
+                    qr = min(max(qr, -real_cfg[4]), real_cfg[4])
+                    if has_deadband:  # after the quantizer and law (17): the motors' own
+                        ql, qr, qt = _dead(ql, db_l), _dead(qr, db_r), _dead(qt, db_t)
+                    va, wa, wta = 0.5 * (ql + qr), (qr - ql) / D, qt
+                elif has_deadband:
+                    vl, vr = _dead(v - 0.5 * w * Dn, db_l), _dead(v + 0.5 * w * Dn, db_r)
+                    va, wa, wta = 0.5 * (vl + vr), (vr - vl) / D, _dead(wt, db_t)
+                else:
+                    # ideal wheel speeds v -+ w D^/2 from the controller's wheel base: the
+                    # robot turns at (v_r - v_l) / D = w D^ / D with its true one
+                    # (docs/model.md §4)
+                    va, wa, wta = v, w * Dn / D, wt
             if record and full:
                 rec_command[i, r, 0], rec_command[i, r, 1], rec_command[i, r, 2] = v, w, wt
                 rec_applied[i, r, 0], rec_applied[i, r, 1], rec_applied[i, r, 2] = va, wa, wta
@@ -296,6 +357,10 @@ def simulate(
     record: bool | str = True,
     Xbar=XBAR,
     n_trials: int | None = None,
+    latency=0,
+    dropout: float = 0.0,
+    hold: str = "measurement",
+    deadband=(0.0, 0.0),
 ) -> SimulationResult:
     """Simulate N closed-loop trials against the truth plant.
 
@@ -340,6 +405,21 @@ def simulate(
         Desired state, px.
     n_trials : int, optional
         Number of trials; default from the shapes of the other arguments.
+    latency : int or array_like of int, shape (N,)
+        Camera latency, sampling periods: the controller's input at step k is
+        the measurement of step k - latency (none before: the robot stands).
+        Default 0 (the paper's loop).
+    dropout : float
+        Probability in [0, 1] that a frame is lost, drawn per trial from the
+        child (1,) of its seed (``seeds`` required when > 0). Default 0.
+    hold : {'measurement', 'command'}
+        On a lost frame the controller recomputes its command from the last
+        measurement that arrived (with the current tilt, heading and target
+        velocity estimates), or reapplies its last command.
+    deadband : array_like, shape (2,)
+        Deadband of each wheel (cm/s) and of the tilt rate (rad/s): a command
+        under it in magnitude, after the quantizer and law (17) (or the ideal
+        wheel speeds), is applied as 0. Default (0, 0).
 
     Returns
     -------
@@ -402,6 +482,11 @@ def simulate(
         dtype=np.int64,
     )
 
+    delay, dropped, frames, real_cfg, hold_command = _robot(
+        n, n_steps, latency, dropout, hold, deadband, seeds, real_cfg
+    )
+    int_cfg = np.append(int_cfg, hold_command)
+
     noise = np.broadcast_to(np.asarray(noise, dtype=float), (3,))
     if np.any(noise < 0) or not np.all(np.isfinite(noise)):
         raise InputError(f"noise: must be finite and >= 0, got {noise.tolist()}")
@@ -425,6 +510,7 @@ def simulate(
             ("measured", 3),
             ("pose", 4),
             ("target", 3),
+            ("controller_input", 3),
             ("command", 3),
             ("applied", 3),
         )
@@ -435,6 +521,7 @@ def simulate(
     lost_step = np.empty(n, dtype=np.int64)
     singular = np.empty(n, dtype=np.int64)
     peak = np.empty((n, 3))
+    n_dropped = np.empty(n, dtype=np.int64)
     k_band = int(np.ceil((1.0 - band_fraction) * n_steps))
     _closed_loop(
         n_steps,
@@ -450,12 +537,16 @@ def simulate(
         real_cfg,
         int_cfg,
         draws,
+        delay,
+        dropped,
+        frames,
         k_band,
         decimate,
         rec["error"],
         rec["measured"],
         rec["pose"],
         rec["target"],
+        rec["controller_input"],
         rec["command"],
         rec["applied"],
         final_error,
@@ -464,6 +555,7 @@ def simulate(
         lost_step,
         singular,
         peak,
+        n_dropped,
     )
     lost = lost_step >= 0
     converged = ~lost & (last_out < n_steps)
@@ -477,5 +569,58 @@ def simulate(
         t_lost=np.where(lost, lost_step * nominal.T, np.nan),
         singular_stops=singular,
         peak_command=peak,
+        dropped_frames=n_dropped,
     )
     return SimulationResult(t=t_grid[::decimate][:n_rec], outcomes=outcomes, **rec)
+
+
+#: Largest latency, sampling periods (a second or more of frames at any usual rate).
+MAX_LATENCY = 1000
+HOLDS = ("measurement", "command")
+
+
+def dropout_seed(seed: np.random.SeedSequence) -> np.random.SeedSequence:
+    """The SeedSequence of a trial's lost frames: child (1,) of its seed (noise uses the seed)."""
+    return np.random.SeedSequence(seed.entropy, spawn_key=(*seed.spawn_key, 1))
+
+
+def dropped_frames(seeds, n_frames: int, dropout: float) -> np.ndarray:
+    """Which frames are lost, per trial: (N, n_frames) bool, from each trial's seed alone.
+
+    Frame k is lost when the k-th uniform draw of :func:`dropout_seed` is under
+    ``dropout``, so a trial loses the same frames at every dropout below a
+    larger one's (the sweep's cells compare paired).
+    """
+    return np.stack(
+        [np.random.default_rng(dropout_seed(s)).random(n_frames) < dropout for s in seeds]
+    )
+
+
+def _robot(n, n_steps, latency, dropout, hold, deadband, seeds, real_cfg):
+    """The kernel's arrays for latency, dropout and deadband, checked by name."""
+    latency = np.asarray(latency)
+    if latency.dtype == bool or not np.issubdtype(latency.dtype, np.integer):
+        raise InputError(f"latency: expected whole sampling periods, got {latency.tolist()}")
+    if np.any(latency < 0) or np.any(latency > MAX_LATENCY):
+        raise InputError(f"latency: must be within [0, {MAX_LATENCY}] steps")
+    try:
+        delay = np.ascontiguousarray(np.broadcast_to(latency, (n,)), dtype=np.int64)
+    except ValueError:
+        raise InputError(f"latency: expected a whole number or {n} of them") from None
+    if not (isinstance(dropout, int | float | np.floating) and 0.0 <= dropout <= 1.0):
+        raise InputError(f"dropout: expected a probability in [0, 1], got {dropout!r}")
+    if hold not in HOLDS:
+        raise InputError(f"hold: expected 'measurement' or 'command', got {hold!r}")
+    deadband = np.asarray(deadband, dtype=float)
+    if deadband.shape != (2,) or not np.all(np.isfinite(deadband)) or np.any(deadband < 0):
+        raise InputError(f"deadband: expected (wheel, tilt) >= 0, got {deadband.tolist()}")
+    if dropout > 0:
+        if seeds is None or len(seeds) != n:
+            raise InputError(f"seeds: {n} SeedSequences needed for dropout")
+        dropped = dropped_frames(seeds, n_steps + 1, float(dropout))
+    else:
+        dropped = np.zeros((n, 0), dtype=bool)
+    frames = np.zeros((n, int(delay.max(initial=0)) + 1, 3))
+    wheel, tilt = deadband
+    real_cfg = np.append(real_cfg, [wheel, wheel, tilt])
+    return delay, dropped, frames, real_cfg, int(hold == "command")

@@ -394,6 +394,52 @@ class SimulationModel(_Model):
     rounding: bool = False
 
 
+#: Largest latency a study may give, sampling periods (robustvt.simulation.MAX_LATENCY).
+MAX_LATENCY = 1000
+Latency = Annotated[int, Field(ge=0, le=MAX_LATENCY)]
+Probability = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
+
+
+class RobotModel(_Model):
+    """The robot as it is, where the paper's loop is ideal (docs/model.md §11).
+
+    ``latency``: camera latency in sampling periods, the controller's input
+    at step k being the measurement of step k - latency (before the first
+    frame the robot stands): a whole number >= 0 (default 0), or a range
+    [lo, hi] of them, each trial of a sweep drawing one uniformly from its
+    own seed and the analysis covering the largest. ``dropout``: probability
+    that a frame is lost (0 to 1, default 0), drawn per trial from its seed;
+    on a lost frame the controller holds (``hold``) its last 'measurement'
+    (default: it recomputes the command from it with the current tilt,
+    heading and target velocity estimates) or its last 'command'.
+    ``deadband``: [wheel, tilt], cm/s of each wheel speed and rad/s of the
+    tilt rate (default [0, 0]): a command under it in magnitude, after the
+    quantizer and law (17), is applied as 0. The saturations are the
+    quantizer's ``wheel_max`` and ``tilt_range``.
+    """
+
+    latency: Latency | tuple[Latency, Latency] = 0
+    dropout: Probability = 0.0
+    hold: Literal["measurement", "command"] = "measurement"
+    deadband: tuple[NonNegativeFloat, NonNegativeFloat] = (0.0, 0.0)
+
+    @field_validator("latency")
+    @classmethod
+    def _ordered(cls, value):
+        return value if isinstance(value, int) else _range(value, "latency", strict=False)
+
+    @property
+    def latency_range(self) -> tuple[int, int]:
+        """(lo, hi) of the latency, sampling periods (lo = hi for one value)."""
+        lat = self.latency
+        return (lat, lat) if isinstance(lat, int) else (int(lat[0]), int(lat[1]))
+
+    @property
+    def latency_max(self) -> int:
+        """The largest latency, sampling periods: the one the analysis covers."""
+        return self.latency_range[1]
+
+
 class Analysis(_Model):
     """Sampling of the robustness constants.
 
@@ -490,6 +536,9 @@ AXES = {
     "wheel_step": "a wheel-speed step > 0, cm/s",
     "tilt_step": "a tilt-rate step > 0, rad/s",
     "motion": "'static' or 'circle'",
+    "latency": "a latency in sampling periods (a whole number >= 0) or a range [lo, hi] of them",
+    "dropout": "a probability in [0, 1] that a frame is lost",
+    "deadband": "[wheel, tilt]: deadbands >= 0 of each wheel (cm/s) and the tilt rate (rad/s)",
 }
 
 
@@ -499,7 +548,8 @@ class Sweep(_Model):
     ``axes``: a table of axis name to a list of values (the cells are their
     product, in the order written): ``gains``, ``gain_scale``,
     ``uncertainty_scale``, ``law``, ``quantized``, ``mode``, ``wheel_step``,
-    ``tilt_step``, ``motion``. ``chunk``: trials per chunk (each written
+    ``tilt_step``, ``motion``, and the robot's ``latency``, ``dropout`` and
+    ``deadband`` (as in ``[robot]``). ``chunk``: trials per chunk (each written
     whole). A trial succeeds when it converges or, not lost, its band stays
     within the predicted ultimate bound plus ``quantization_band`` (px, 1.5).
     ``analysis_samples``: samples of the per-cell prediction (C_M, C_N).
@@ -536,6 +586,11 @@ class Sweep(_Model):
         return axes
 
 
+def _non_negative(value) -> bool:
+    number = isinstance(value, int | float) and not isinstance(value, bool)
+    return number and math.isfinite(value) and 0 <= value <= MAGNITUDE
+
+
 def _check_axis_value(name, value):
     bad = ValueError(f"{name}: expected {AXES[name]}, got {value!r}")
     if name in ("law", "quantized"):
@@ -551,6 +606,18 @@ def _check_axis_value(name, value):
             raise bad
     elif name == "motion":
         if value not in ("static", "circle"):
+            raise bad
+    elif name == "latency":
+        ends = value if isinstance(value, list) else [value]
+        whole = all(isinstance(v, int) and not isinstance(v, bool) for v in ends)
+        if not whole or len(ends) not in (1, 2) or not 0 <= ends[0] <= ends[-1] <= MAX_LATENCY:
+            raise bad
+    elif name == "dropout":
+        if isinstance(value, bool) or not isinstance(value, int | float) or not 0 <= value <= 1:
+            raise bad
+    elif name == "deadband":
+        pair = isinstance(value, list) and len(value) == 2
+        if not pair or not all(_non_negative(v) for v in value):
             raise bad
     else:
         ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
@@ -571,6 +638,7 @@ class Study(_Model):
     target: Target = Target()
     quantizer: QuantizerModel = QuantizerModel()
     simulation: SimulationModel = SimulationModel()
+    robot: RobotModel = RobotModel()
     analysis: Analysis = Analysis()
     design: Design = Design()
     sweep: Sweep = Sweep()

@@ -49,7 +49,7 @@ def test_batch_equals_single_trials(rng):
     batch = simulate(truth, **kwargs, **common)
     assert not batch.outcomes.lost.all()
     for i in range(n):
-        truth_i = TrueParameters(**{k: take(v, i) for k, v in vars(truth).items()})
+        truth_i = TrueParameters(**{k: take(v, i) for k, v in truth.items()})
         motion = Circle(*(take(v, i) for v in kwargs["motion"].circle()))
         single = simulate(
             truth_i,
