@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from .results import Constants
 from .robustness import analyse
 from .studies import Study
 
@@ -71,9 +72,9 @@ def _round_down(x: float, digits: int = 2) -> float:
     return float(f"{math.floor(x / 10**e + 1e-9) * 10**e:.{digits}g}")
 
 
-def _passes(study: Study, alpha) -> tuple[bool, dict]:
-    report, _ = analyse(study, alpha=alpha)
-    return bool(report["verdict"]["holds"]), report
+def _passes(study: Study, alpha) -> tuple[bool, Constants]:
+    found, _ = analyse(study, alpha=alpha)
+    return found.verdict.holds, found
 
 
 def _bisect(ok, steps: int = BISECTION_STEPS) -> float:
@@ -125,21 +126,21 @@ def sensitivity(study: Study, alpha=None, *, samples: int = LIGHT_SAMPLES) -> di
     base, _ = analyse(light, alpha=alpha)
     rows = []
     for name in study.uncertainty.quantities():
-        report, _ = analyse(relaxed(light, {"uncertainty": {name: None}}), alpha=alpha)
+        found, _ = analyse(relaxed(light, {"uncertainty": {name: None}}), alpha=alpha)
         rows.append(
             {
                 "quantity": name,
-                "C_M": report["C_M"],
-                "passes": bool(report["verdict"]["holds"]),
-                "margin": report["margin"],
+                "C_M": found.C_M,
+                "passes": found.verdict.holds,
+                "margin": found.margin,
             }
         )
     rows.sort(key=lambda r: r["C_M"])
     return {
-        "gains": base["gains"],
+        "gains": list(base.gains),
         "samples": light.analysis.samples,
-        "C_M_all": base["C_M"],
-        "alpha_min": base["verdict"]["alpha_min"],
+        "C_M_all": base.C_M,
+        "alpha_min": base.verdict.alpha_min,
         "rows": rows,
     }
 
@@ -176,8 +177,8 @@ def certified_scale(study: Study, alpha=None, *, fails: bool | None = None) -> d
     return {
         "factor": factor,
         "scale": new,
-        "C_M": report["C_M"],
-        "margin": report["margin"],
+        "C_M": report.C_M,
+        "margin": report.margin,
         "apply": {"uncertainty": {"scale": new}},
     }
 
@@ -320,7 +321,7 @@ def toml_change(apply: dict) -> str:
 
 def advise(
     study: Study,
-    cm: dict | None,
+    cm: Constants | None,
     *,
     designed: dict | None = None,
     infeasible: str | None = None,
@@ -331,8 +332,8 @@ def advise(
     Parameters
     ----------
     study : Study
-    cm : dict or None
-        The report of :func:`robustvt.robustness.analyse` for the study's gains
+    cm : Constants or None
+        The constants of :func:`robustvt.robustness.analyse` for the study's gains
         (None: the design alone is advised on).
     designed : dict, optional
         The report of a successful design.
@@ -347,10 +348,10 @@ def advise(
         ``next`` (sentences, the most helpful first), ``sensitivity``,
         ``certified_scale``, ``relaxations``.
     """
-    fails = cm is not None and not cm["verdict"]["holds"]
+    fails = cm is not None and not cm.verdict.holds
     if not fails and infeasible is None:
         return None
-    alpha = study.gains.values().tolist() if cm is None else cm["gains"]
+    alpha = study.gains.values().tolist() if cm is None else list(cm.gains)
     lines = []
     sens = sensitivity(study, alpha) if study.uncertainty.quantities() else None  # one for both
     scale = certified_scale(study, alpha, fails=True) if fails else None
@@ -386,8 +387,8 @@ def advise(
         also = f" (or {', '.join(tied)}: the same C_M without it)" if tied else ""
         # confirmed by robustvt cm's own call: the light estimate only ranks the quantities
         full, _ = analyse(relaxed(study, {"uncertainty": {top["quantity"]: None}}), alpha=alpha)
-        C_M_all = (analyse(study, alpha=alpha)[0] if cm is None else cm)["C_M"]
-        top = {**top, "C_M": full["C_M"], "passes": bool(full["verdict"]["holds"])}
+        C_M_all = (analyse(study, alpha=alpha)[0] if cm is None else cm).C_M
+        top = {**top, "C_M": full.C_M, "passes": full.verdict.holds}
         verdict = "and the gains then pass" if top["passes"] else "not yet enough to pass"
         lines.append(
             f"The uncertain quantity that drives C_M most is {top['quantity']}{also}: without "

@@ -342,7 +342,7 @@ def cm(
     spec = load_study(study, **({"analysis": asked} if asked else {}))
     _INTERRUPT["hint"] = "nothing partial is written; run the command again"
     with _locked(out), _progress("cm") as bar:
-        report, values = analyse(
+        found, values = analyse(
             spec,
             alpha=_gains(gains),
             samples=samples,
@@ -356,43 +356,45 @@ def cm(
             evaluations=boxes,
             proof_progress=_proof_progress(bar) if prove else None,
         )
-        report["provenance"] = provenance(study_text=spec.text)
-        if advice and not report["verdict"]["holds"] and gains is None:
-            report["advice"] = _advise(spec, report)
-        check_finite(report)  # an overflow fails here, by name, before any output
+        data = found.to_dict() | {"provenance": provenance(study_text=spec.text)}
+        advised = (
+            _advise(spec, found) if advice and not found.verdict.holds and gains is None else None
+        )
+        if advised is not None:
+            data["advice"] = advised
+        check_finite(data)  # an overflow fails here, by name, before any output
         if out is not None:
-            write_cm(report, values, out)
-            _write_advice(spec, report.get("advice"), out)
+            write_cm(found, values, data, out)
+            _write_advice(spec, advised, out)
     if json_:
-        typer.echo(json.dumps(report))
+        typer.echo(json.dumps(data))
         return
-    v = report["verdict"]
-    typer.echo(f"study {report['study']}, gains {report['gains']}, {report['samples']} samples")
+    typer.echo(f"study {found.study}, gains {list(found.gains)}, {found.samples} samples")
     typer.echo("  constant   found (lower bound)   proved upper bound")
 
     def row(label, key, sampled=None):
-        upper = report.get(f"{key}_upper")
+        upper = getattr(found, f"{key}_upper")
         upper = "not proved (--prove)" if upper is None else f"{upper:.6g}"
-        extra = "" if sampled is None else f"  (sampled {report[sampled]:.6g})"
-        typer.echo(f"  {label:<9}  {report[key]:<20.6g}  {upper}{extra}")
+        extra = "" if sampled is None else f"  (sampled {getattr(found, sampled):.6g})"
+        typer.echo(f"  {label:<9}  {getattr(found, key):<20.6g}  {upper}{extra}")
 
     row("C_M", "C_M", "C_M_sampled")
     row("C_M^sym", "C_M_sym", "C_M_sym_sampled")
     row("C_N", "C_N", "C_N_sampled")
     row("excess", "excess")
     if prove:
-        p = report["proof"]
+        p = found.proof
         limit = "no time limit" if p["time_limit"] is None else f"limit {p['time_limit']:g} s"
-        gap_text = "none yet" if report["gap"] is None else f"{report['gap']:.3g}"
+        gap_text = "none yet" if found.gap is None else f"{found.gap:.3g}"
         typer.echo(
             f"  proof: {p['boxes']} boxes in {p['seconds']:.1f} s ({limit}), C_M gap {gap_text}, "
             f"target gap {p['target_gap']:g} {'reached' if p['reached'] else 'not reached'}"
         )
-    evt = report["evt_estimate"].get("estimate")
+    evt = found.bounds["C_M_evt"].value
     typer.echo(f"  extreme-value estimate {'none' if evt is None else f'{evt:.6g}'} (not a bound)")
-    typer.echo(f"  certificate: {report['certificate']['statement']}")
-    typer.echo(f"  verdict: {v['statement']}")
-    _echo_advice(report.get("advice"))
+    typer.echo(f"  certificate: {found.certificate['statement']}")
+    typer.echo(f"  verdict: {found.verdict.statement}")
+    _echo_advice(advised)
     if out is not None:
         typer.echo(f"written: {out / 'cm.json'}, {out / 'cm.png'}")
 

@@ -229,7 +229,7 @@ class _Judge:
         self.objective = objective
         fixed = study.sweep.ultimate_bound
         if fixed is None:
-            fixed = (prediction or _prediction(study))["ultimate_bound"]
+            fixed = (prediction or _prediction(study)).ultimate_bound
         self.bound = fixed
         self.allowed = allowed_band(study, fixed)
         self.scale = self.allowed if self.allowed > 0 else study.simulation.tol
@@ -636,7 +636,7 @@ def replay(path_or_text, *, record=True):
         study, samples, speed, turn, seeds=_noise_seeds(study, 1), record=record
     )
     bound = study.sweep.ultimate_bound
-    bound = bound if bound is not None else _prediction(study)["ultimate_bound"]
+    bound = bound if bound is not None else _prediction(study).ultimate_bound
     allowed = allowed_band(study, bound)
     o = result.outcomes
     kind = failure_kind(o.lost, o.converged, o.band, o.singular_stops, allowed, bound)[0]
@@ -869,9 +869,9 @@ def bracket(
     def certified(scale):
         e = entry(scale)
         if "certified" not in e:
-            report = predicted(scale)
-            e["certified"] = bool(report["verdict"]["holds"])
-            e["C_M"], e["margin"] = report["C_M"], report["margin"]
+            found = predicted(scale)
+            e["certified"] = found.verdict.holds
+            e["C_M"], e["margin"] = found.C_M, found.margin
         return e["certified"]
 
     def proved(condition):

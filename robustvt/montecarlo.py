@@ -38,6 +38,7 @@ from .errors import InputError, StudyError
 from .io import atomic_path, check_finite, folder_lock, provenance, write_json
 from .plant import Circle, Static, unproject
 from .quantities import truth_columns
+from .results import Prediction
 from .robustness import analyse
 from .simulation import simulate
 from .studies import Study, load_study, validation_message
@@ -616,27 +617,12 @@ def _execute(study, out, pending, meta, workers, scheduler, progress):
 # --- summary ---------------------------------------------------------------------
 
 
-def _prediction(study: Study, values: dict, cache: dict) -> dict:
+def _prediction(study: Study, values: dict, cache: dict) -> Prediction:
     cstudy, quantized = cell_study(study, values)
     key = (tuple(cstudy.gains.values()), cstudy.uncertainty.scale, cstudy.target.motion)
     if key not in cache:
         cache[key], _ = analyse(cstudy, samples=study.sweep.analysis_samples)
-    report = cache[key]
-    applies = (not quantized) or cstudy.quantizer.law
-    bound = report["ultimate_bound"]
-    v = report["verdict"]
-    # an ultimate bound outside the largest invariant ball of the region predicts nothing
-    inside = bound is not None and bound < v["invariant_radius"]
-    return {
-        "applies": bool(applies),
-        "certified": bool(applies and v["holds"] and inside),
-        "status": v["status"],
-        "basis": "the values found (lower bounds of C_M and C_N): a prediction, not a proof",
-        "C_M": report["C_M"],
-        "C_N": report["C_N"],
-        "margin": report["margin"],
-        "ultimate_bound": bound,
-    }
+    return Prediction.of(cache[key], applies=(not quantized) or cstudy.quantizer.law)
 
 
 def summarize(study: Study, grid, trials: pd.DataFrame) -> dict:

@@ -138,23 +138,26 @@ def plot_tracking(result, title, unquantized=None):
     return fig
 
 
-def plot_ratio_distribution(values, report):
-    """Histogram of Xe' M Xe / |Xe|^2 over the samples, with the constants marked."""
+def plot_ratio_distribution(values, found):
+    """Histogram of Xe' M Xe / |Xe|^2 over the samples, with the constants marked.
+
+    ``found``: the :class:`robustvt.results.Constants` of the same analysis.
+    """
     fig, ax = plt.subplots(figsize=(7, 4.2))
     ax.hist(values, bins=200, color="0.6", log=True, label=f"{len(values)} samples")
     marks = [
-        (report["C_M_sampled"], "tab:blue", "--", "sampled maximum"),
-        (report["C_M"], "tab:red", "-", "C_M (refined)"),
-        (report["verdict"]["alpha_min"], "tab:green", "-.", r"$\alpha_{min}$"),
+        (found.C_M_sampled, "tab:blue", "--", "sampled maximum"),
+        (found.C_M, "tab:red", "-", "C_M (refined)"),
+        (found.verdict.alpha_min, "tab:green", "-.", r"$\alpha_{min}$"),
     ]
-    evt = report["evt_estimate"].get("estimate")
+    evt = found.bounds["C_M_evt"].value
     if evt is not None:
         marks.append((evt, "tab:purple", ":", "extreme-value estimate"))
     for x, colour, style, label in marks:
         ax.axvline(x, color=colour, ls=style, label=f"{label} = {x:.4g}")
     ax.set_xlabel(r"$X_e^T M X_e / |X_e|^2$ (1/s)")
     ax.set_ylabel("samples per bin (count)")
-    ax.set_title(f"{report['study']}: gains {', '.join(f'{g:.4g}' for g in report['gains'])}")
+    ax.set_title(f"{found.study}: gains {', '.join(f'{g:.4g}' for g in found.gains)}")
     ax.legend(fontsize="small")
     fig.tight_layout()
     return fig

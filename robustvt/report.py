@@ -25,6 +25,7 @@ from .plots import (
     save,
 )
 from .quantities import REGISTRY, truth_columns
+from .results import Constants
 from .studies import Study
 
 # cvxpy, Dask, pandas and markdown are imported where they are used: `robustvt cm`
@@ -313,10 +314,13 @@ def simulate_worst_case(study: Study, worst: dict, gain_sets: dict) -> dict:
     }
 
 
-def write_cm(cm: dict, values, out) -> None:
-    """``cm.json`` and ``cm.png`` (the distribution of the sampled ratio)."""
-    save(plot_ratio_distribution(values, cm), Path(out) / "cm.png")
-    write_json(Path(out) / "cm.json", cm)
+def write_cm(found: Constants, values, data: dict, out) -> None:
+    """``cm.json`` (``data``: the constants' dict with provenance) and ``cm.png``.
+
+    ``cm.png`` is the distribution of the sampled ratio ``values`` with the constants marked.
+    """
+    save(plot_ratio_distribution(values, found), Path(out) / "cm.png")
+    write_json(Path(out) / "cm.json", data)
 
 
 def write_design(study: Study, gains_report: dict, out) -> None:

@@ -50,6 +50,7 @@ from .quantities import (
     columns,
     truth_columns,
 )
+from .results import Constants, Verdict
 from .uncertainty import Samples, Space, child_seed
 
 __all__ = [
@@ -640,7 +641,7 @@ def verdict(
     excess_upper: float | None = None,
     radius: float | None = None,
     proof_run: bool = False,
-) -> dict:
+) -> Verdict:
     """Theorem 1's condition and the direct decay condition: proved, refuted or undecided.
 
     Parameters
@@ -661,107 +662,19 @@ def verdict(
 
     Returns
     -------
-    dict
-        ``status`` (Theorem 1: alpha_min > C_M) and ``decay_status``
-        (excess < 0), each 'proved', 'refuted' or 'undecided'; ``holds``
-        (alpha_min above the C_M found: not refuted), ``margin`` (alpha_min / C_M
-        found), ``ultimate_bound`` (C_N / (alpha_min - C_M) from the values
-        found: an estimate), ``ultimate_bound_proved`` (from the sound bounds,
-        where it lies inside the region), ``invariant_radius`` and ``statement``.
+    Verdict
     """
-    alpha_min = float(np.min(alpha))
-    holds = alpha_min > C_M
-    margin = alpha_min / C_M if C_M > 0 else None
-    bound = C_N / (alpha_min - C_M) if holds and C_N > 0 else (0.0 if holds else None)
-    proved_m = C_M_upper is not None and C_M_upper < alpha_min
-    status = "refuted" if not holds else ("proved" if proved_m else "undecided")
-    if excess is None:
-        decay = "undecided"
-    elif excess >= 0:
-        decay = "refuted"
-    else:
-        decay = "proved" if excess_upper is not None and excess_upper < 0 else "undecided"
-    proved_bound = None
-    if proved_m and C_N_upper is not None:
-        proved_bound = C_N_upper / (alpha_min - C_M_upper) if C_N_upper > 0 else 0.0
-        if radius is not None and proved_bound >= radius:
-            proved_bound = None  # a bound outside the region proves nothing
-    v = {
-        "holds": bool(holds),
-        "status": status,
-        "decay_status": decay,
-        "alpha_min": alpha_min,
-        "margin": margin,
-        "ultimate_bound": bound,
-        "ultimate_bound_proved": proved_bound,
-        "invariant_radius": radius,
-        "C_M": C_M,
-        "C_M_upper": C_M_upper,
-        "C_N": C_N,
-        "C_N_upper": C_N_upper,
-        "excess": excess,
-        "excess_upper": excess_upper,
-        "proof_run": bool(proof_run or C_M_upper is not None),
-    }
-    v["statement"] = statement(v)
-    return v
-
-
-def statement(v: dict) -> str:
-    """The verdict in words; every claim labelled as proved, found or estimated."""
-    a, cm, cn = v["alpha_min"], v["C_M"], v["C_N"]
-    up, r = v["C_M_upper"], v["invariant_radius"]
-    where = "" if r is None else f" |Xe| <= {r:.4g} px"
-    if v["status"] == "refuted":
-        text = (
-            f"not certified: Theorem 1's sufficient condition fails, alpha_min = {a:.4g} <= "
-            f"C_M >= {cm:.4g} (a point of the region reaches it); this alone does not show V' >= 0"
-        )
-    elif v["status"] == "proved":
-        text = (
-            f"Theorem 1's condition proved: alpha_min = {a:.4g} > C_M <= {up:.4g} (sound upper "
-            f"bound; found {cm:.4g})"
-        )
-        if v["C_N_upper"] == 0:
-            text += f", C_N = 0: V' < 0 on the region, the ball{where} is invariant"
-        elif v["ultimate_bound_proved"] is not None:
-            text += (
-                f", C_N <= {v['C_N_upper']:.4g}: |Xe| is driven to at most "
-                f"{v['ultimate_bound_proved']:.4g} px inside the ball{where}"
-            )
-        else:
-            text += (
-                ", but with C_N > 0 the proved ultimate bound does not lie inside the region: "
-                "no convergence claim"
-            )
-    else:
-        text = (
-            f"undecided: alpha_min = {a:.4g} > C_M found = {cm:.4g}"
-            + (f" (margin {v['margin']:.3g})" if v["margin"] is not None else "")
-            + (
-                f", but the sound upper bound {up:.4g} is not below alpha_min (by {up - a:.3g})"
-                if up is not None
-                else (
-                    ", and the proof found no finite upper bound in its time"
-                    if v["proof_run"]
-                    else ", a lower bound only (no proof run)"
-                )
-            )
-        )
-        if cn > 0:
-            text += (
-                f"; C_N = {cn:.4g} > 0: the ultimate bound {v['ultimate_bound']:.4g} px "
-                "(from the values found) is an estimate, not a claim"
-            )
-    if v["decay_status"] == "proved":
-        decay = f"V' <= {v['excess_upper']:.4g} |Xe|^2 < 0 proved" + (
-            " (quadratic part; C_N > 0 adds a linear term)" if cn > 0 else ""
-        )
-    elif v["decay_status"] == "refuted":
-        decay = f"a state with V' >= 0 in the quadratic part found (excess {v['excess']:.4g})"
-    else:
-        decay = "not proved" + ("" if v["excess"] is None else f" (excess found {v['excess']:.4g})")
-    return f"{text}. Direct decay condition: {decay}"
+    return Verdict(
+        alpha_min=float(np.min(alpha)),
+        C_M=C_M,
+        C_N=C_N,
+        C_M_upper=C_M_upper,
+        C_N_upper=C_N_upper,
+        excess=excess,
+        excess_upper=excess_upper,
+        invariant_radius=radius,
+        proof_run=bool(proof_run),
+    )
 
 
 def analyse(
@@ -808,8 +721,9 @@ def analyse(
 
     Returns
     -------
-    dict
-        JSON-ready; see the keys below and ``robustvt cm --help``.
+    Constants
+        The constants found (and proved, with ``prove``) and their verdict;
+        ``to_dict()`` is the JSON of ``robustvt cm``.
     values : ndarray
         The sampled ratios Xe' M Xe / |Xe|^2.
     """
@@ -843,21 +757,21 @@ def analyse(
     if excess is None:
         excess = float(deficit_terms(drawn, space.nominal, space.xbar).excess(alpha).max())
     C_M, C_N = est.refined["ratio"], est.refined["c_norm"]
-    report = {
-        "study": study.name,
-        "gains": [float(x) for x in alpha],
-        "samples": n,
-        "seed": seed,
-        "dimension": space.dim,
-        "coordinates": space.names,
-        "C_M": C_M,
-        "C_M_sampled": est.sampled["ratio"],
-        "C_M_sym": est.refined["sym"],
-        "C_M_sym_sampled": est.sampled["sym"],
-        "C_N": C_N,
-        "C_N_sampled": est.sampled["c_norm"],
-        "refinement_gain": C_M / est.sampled["ratio"] - 1 if est.sampled["ratio"] > 0 else None,
-        "certificate": {
+    found = dict(
+        study=study.name,
+        gains=tuple(float(x) for x in alpha),
+        samples=n,
+        seed=seed,
+        dimension=space.dim,
+        coordinates=tuple(space.names),
+        C_M=C_M,
+        C_M_sampled=est.sampled["ratio"],
+        C_M_sym=est.refined["sym"],
+        C_M_sym_sampled=est.sampled["sym"],
+        C_N=C_N,
+        C_N_sampled=est.sampled["c_norm"],
+        refinement_gain=C_M / est.sampled["ratio"] - 1 if est.sampled["ratio"] > 0 else None,
+        certificate={
             "eps": order_statistic_eps(n, beta),
             "beta": beta,
             "requested_eps": eps,
@@ -869,12 +783,12 @@ def analyse(
                 "of the true supremum"
             ),
         },
-        "worst_case": worst_case(space, est.worst_u["ratio"], alpha),
-        "worst_case_C_N": worst_case(space, est.worst_u["c_norm"], alpha) if C_N > 0 else None,
-        "evt_estimate": evt_estimate(est.values["ratio"], a.blocks),
-    }
-    report["excess"] = excess
-    report["worst_case"]["plant_check"] = plant_deficit(report["worst_case"], alpha, space)
+        worst_case=worst_case(space, est.worst_u["ratio"], alpha),
+        worst_case_C_N=worst_case(space, est.worst_u["c_norm"], alpha) if C_N > 0 else None,
+        evt_estimate=evt_estimate(est.values["ratio"], a.blocks),
+        excess=excess,
+    )
+    found["worst_case"]["plant_check"] = plant_deficit(found["worst_case"], alpha, space)
     uppers = {}
     if prove:
         from .bounds import finite_or_none
@@ -896,17 +810,17 @@ def analyse(
         uppers = {kind: finite_or_none(b.upper) for kind, b in proof.items()}
         # the branch and bound may find better points than the search: its lower bounds
         C_M, C_N, excess = proof["ratio"].lower, proof["c_norm"].lower, proof["excess"].lower
-        report |= {
-            "C_M": C_M,
-            "C_M_upper": uppers["ratio"],
-            "C_M_sym": proof["sym"].lower,
-            "C_M_sym_upper": uppers["sym"],
-            "C_N": C_N,
-            "C_N_upper": uppers["c_norm"],
-            "excess": excess,
-            "excess_upper": uppers["excess"],
-            "gap": finite_or_none(proof["ratio"].gap),
-            "proof": {
+        found |= dict(
+            C_M=C_M,
+            C_M_upper=uppers["ratio"],
+            C_M_sym=proof["sym"].lower,
+            C_M_sym_upper=uppers["sym"],
+            C_N=C_N,
+            C_N_upper=uppers["c_norm"],
+            excess=excess,
+            excess_upper=uppers["excess"],
+            gap=finite_or_none(proof["ratio"].gap),
+            proof={
                 "method": proof["ratio"].method,
                 "boxes": sum(b.boxes for b in proof.values()),
                 "seconds": sum(b.seconds for b in proof.values()),
@@ -918,7 +832,7 @@ def analyse(
                 "interval enclosures over the whole region)",
                 "suprema": {kind: b.to_dict() for kind, b in proof.items()},
             },
-        }
+        )
     v = verdict(
         alpha,
         C_M,
@@ -930,8 +844,7 @@ def analyse(
         radius=inner_radius(space),
         proof_run=prove,
     )
-    report |= {"margin": v["margin"], "verdict": v, "ultimate_bound": v["ultimate_bound"]}
-    return report, est.values["ratio"]
+    return Constants(**found, verdict=v), est.values["ratio"]
 
 
 def plant_deficit(case: dict, alpha, space: Space) -> dict:
@@ -993,8 +906,8 @@ def prover(*, samples: int = 5000, evaluations: int = 2000):
     """
 
     def prove(study) -> dict:
-        report, _ = analyse(study, samples=samples, prove=True, evaluations=evaluations)
-        v = report["verdict"]
-        return {"theorem1": v["status"], "decay": v["decay_status"]}
+        constants, _ = analyse(study, samples=samples, prove=True, evaluations=evaluations)
+        v = constants.verdict
+        return {"theorem1": v.status, "decay": v.decay_status}
 
     return prove

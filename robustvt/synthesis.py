@@ -521,7 +521,7 @@ def check(study: Study, alpha, form, condition, *, seed) -> dict:
     and the least decay rate of the design's own condition on fresh samples
     and their worst-case search.
     """
-    report, _ = analyse(study, alpha=alpha, seed=seed)
+    analysed, _ = analyse(study, alpha=alpha, seed=seed)
     space = Space(study)
     fresh = space.draw(study.analysis.samples, child_seed(seed, 5))
     data = DesignData.from_terms(deficit_terms(fresh, space.nominal, space.xbar))
@@ -531,11 +531,11 @@ def check(study: Study, alpha, form, condition, *, seed) -> dict:
     least = float(min(decay.min(), found.decay(form, alpha, condition).min(initial=np.inf)))
     return {
         "seed": seed,
-        "C_M": report["C_M"],
-        "C_M_sampled": report["C_M_sampled"],
-        "C_N": report["C_N"],
-        "margin": report["margin"],
-        "alpha_min_above_C_M": report["verdict"]["holds"],
+        "C_M": analysed.C_M,
+        "C_M_sampled": analysed.C_M_sampled,
+        "C_N": analysed.C_N,
+        "margin": analysed.margin,
+        "alpha_min_above_C_M": analysed.verdict.holds,
         "eta_found": least,
         "decay_holds": least > 0,
     }
@@ -607,11 +607,11 @@ def _design_paper(study, space, data, seed, say):
         "certificate": _certificate(cfg.samples, 1, cfg.beta, "lp", "theorem1"),
         "check": {
             "seed": seed + 1,
-            "C_M": checked["C_M"],
-            "C_M_sampled": checked["C_M_sampled"],
-            "C_N": checked["C_N"],
-            "margin": checked["margin"],
-            "alpha_min_above_C_M": checked["verdict"]["holds"],
+            "C_M": checked.C_M,
+            "C_M_sampled": checked.C_M_sampled,
+            "C_N": checked.C_N,
+            "margin": checked.margin,
+            "alpha_min_above_C_M": checked.verdict.holds,
         },
     }
     return DesignResult(report, data, np.arange(len(data)))
@@ -720,13 +720,13 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
     for round_ in range(1, rounds + 1):
         result = design(study, extra=extra, **options)
         alpha = result.report["gains"]
-        report, _ = analyse(study, alpha=alpha, prove=True, evaluations=evaluations)
-        v = report["verdict"]
-        status = v["status"] if condition == "theorem1" else v["decay_status"]
+        proved, _ = analyse(study, alpha=alpha, prove=True, evaluations=evaluations)
+        v = proved.verdict
+        status = v.status if condition == "theorem1" else v.decay_status
         say(f"proof round {round_}: gains {np.round(alpha, 4).tolist()}, {condition} {status}")
         if status == "proved" or round_ == rounds:
             break
-        where = report["proof"]["suprema"][kind]["where"]
+        where = proved.proof["suprema"][kind]["where"]
         problem = Problem(space, alpha, kind)
         z = np.array([[np.mean(w["box"][n]) for n in problem.names] for w in where])
         if not len(z):
@@ -739,11 +739,11 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
         "rounds": round_,
         "points_added": len(extra),
         "label": "deterministic where proved: sound upper bounds over the whole region",
-        "C_M": report["C_M"],
-        "C_M_upper": report["C_M_upper"],
-        "excess": report["excess"],
-        "excess_upper": report["excess_upper"],
-        "verdict": v,
-        "boxes": report["proof"]["boxes"],
+        "C_M": proved.C_M,
+        "C_M_upper": proved.C_M_upper,
+        "excess": proved.excess,
+        "excess_upper": proved.excess_upper,
+        "verdict": v.to_dict(),
+        "boxes": proved.proof["boxes"],
     }
     return result

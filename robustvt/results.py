@@ -1,0 +1,399 @@
+"""Typed results handed between the stages: bounds, verdicts, a study's constants.
+
+Each is a frozen dataclass whose fields are numbers, names and nested
+results; prose is a property built from the fields, and ``to_dict()`` gives
+the JSON that the command line writes (``cm.json`` and the parts of
+``gains.json``, ``summary.json`` and ``report.json`` that hold them). In the
+style of python-control's ``TimeResponseData`` and cvxpy's ``Solution``.
+
+What each number is, is part of its type: :class:`Bound` says whether a
+value is a lower bound of a supremum (the best point found), an estimate
+(an extreme-value fit) or an upper bound (a proof).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+__all__ = ["Bound", "Constants", "Prediction", "Verdict"]
+
+STATUSES = ("proved", "refuted", "undecided")
+
+
+@dataclass(frozen=True)
+class Bound:
+    """A bound of a supremum, or an estimate of it.
+
+    Attributes
+    ----------
+    value : float or None
+        None: no such bound was found (an upper bound that stayed infinite).
+    kind : {'lower', 'estimate', 'upper'}
+        'lower': a value reached at a point (the supremum is at least this);
+        'estimate': neither bound (an extreme-value fit); 'upper': a sound
+        upper bound, a proof.
+    method : str
+        How it was obtained.
+    """
+
+    value: float | None
+    kind: Literal["lower", "estimate", "upper"]
+    method: str
+
+    @property
+    def proves(self) -> bool:
+        """Whether this value is a proof (a finite sound upper bound)."""
+        return self.kind == "upper" and self.value is not None
+
+    def to_dict(self) -> dict:
+        return {"value": self.value, "kind": self.kind, "method": self.method}
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """Theorem 1's condition and the direct decay condition: proved, refuted or undecided.
+
+    The fields are the numbers the verdict rests on; everything else is a
+    property of them.
+
+    Attributes
+    ----------
+    alpha_min : float
+        The smallest gain, 1/s.
+    C_M, C_N : float
+        Best values found (lower bounds of the suprema).
+    C_M_upper, C_N_upper : float or None
+        Sound upper bounds; without them nothing is proved.
+    excess, excess_upper : float or None
+        Best value found and sound upper bound of the Lyapunov excess
+        sup Xe' (M - diag(alpha)) Xe / |Xe|^2, 1/s.
+    invariant_radius : float or None
+        The largest ball |Xe| <= radius inside the region, px.
+    proof_run : bool
+        Whether a proof was attempted (an upper bound of None then means none was found).
+    """
+
+    alpha_min: float
+    C_M: float
+    C_N: float
+    C_M_upper: float | None = None
+    C_N_upper: float | None = None
+    excess: float | None = None
+    excess_upper: float | None = None
+    invariant_radius: float | None = None
+    proof_run: bool = False
+
+    @property
+    def holds(self) -> bool:
+        """alpha_min above the C_M found: Theorem 1's condition is not refuted (no proof)."""
+        return bool(self.alpha_min > self.C_M)
+
+    @property
+    def status(self) -> str:
+        """Theorem 1's condition alpha_min > C_M: 'proved', 'refuted' or 'undecided'."""
+        if not self.holds:
+            return "refuted"
+        return "proved" if self._proved_m else "undecided"
+
+    @property
+    def _proved_m(self) -> bool:
+        return self.C_M_upper is not None and self.C_M_upper < self.alpha_min
+
+    @property
+    def decay_status(self) -> str:
+        """The direct decay condition excess < 0: 'proved', 'refuted' or 'undecided'."""
+        if self.excess is None:
+            return "undecided"
+        if self.excess >= 0:
+            return "refuted"
+        return "proved" if self.excess_upper is not None and self.excess_upper < 0 else "undecided"
+
+    @property
+    def margin(self) -> float | None:
+        """alpha_min / C_M found (an upper estimate of the true margin)."""
+        return self.alpha_min / self.C_M if self.C_M > 0 else None
+
+    @property
+    def ultimate_bound(self) -> float | None:
+        """C_N / (alpha_min - C_M) from the values found, px: an estimate, not a claim."""
+        if not self.holds:
+            return None
+        return self.C_N / (self.alpha_min - self.C_M) if self.C_N > 0 else 0.0
+
+    @property
+    def ultimate_bound_proved(self) -> float | None:
+        """The ultimate bound from the sound bounds, px, where it lies inside the region."""
+        if not self._proved_m or self.C_N_upper is None:
+            return None
+        bound = self.C_N_upper / (self.alpha_min - self.C_M_upper) if self.C_N_upper > 0 else 0.0
+        if self.invariant_radius is not None and bound >= self.invariant_radius:
+            return None  # a bound outside the region proves nothing
+        return bound
+
+    @property
+    def statement(self) -> str:
+        """The verdict in words; every claim labelled as proved, found or estimated."""
+        a, cm, cn, up, r = self.alpha_min, self.C_M, self.C_N, self.C_M_upper, self.invariant_radius
+        where = "" if r is None else f" |Xe| <= {r:.4g} px"
+        if self.status == "refuted":
+            text = (
+                f"not certified: Theorem 1's sufficient condition fails, alpha_min = {a:.4g} <= "
+                f"C_M >= {cm:.4g} (a point of the region reaches it); this alone does not show "
+                "V' >= 0"
+            )
+        elif self.status == "proved":
+            text = (
+                f"Theorem 1's condition proved: alpha_min = {a:.4g} > C_M <= {up:.4g} (sound upper "
+                f"bound; found {cm:.4g})"
+            )
+            if self.C_N_upper == 0:
+                text += f", C_N = 0: V' < 0 on the region, the ball{where} is invariant"
+            elif self.ultimate_bound_proved is not None:
+                text += (
+                    f", C_N <= {self.C_N_upper:.4g}: |Xe| is driven to at most "
+                    f"{self.ultimate_bound_proved:.4g} px inside the ball{where}"
+                )
+            else:
+                text += (
+                    ", but with C_N > 0 the proved ultimate bound does not lie inside the region: "
+                    "no convergence claim"
+                )
+        else:
+            if up is not None:
+                why = (
+                    f", but the sound upper bound {up:.4g} is not below alpha_min (by {up - a:.3g})"
+                )
+            elif self.proof_run:
+                why = ", and the proof found no finite upper bound in its time"
+            else:
+                why = ", a lower bound only (no proof run)"
+            margin = "" if self.margin is None else f" (margin {self.margin:.3g})"
+            text = f"undecided: alpha_min = {a:.4g} > C_M found = {cm:.4g}{margin}{why}"
+            if cn > 0:
+                text += (
+                    f"; C_N = {cn:.4g} > 0: the ultimate bound {self.ultimate_bound:.4g} px "
+                    "(from the values found) is an estimate, not a claim"
+                )
+        if self.decay_status == "proved":
+            decay = f"V' <= {self.excess_upper:.4g} |Xe|^2 < 0 proved" + (
+                " (quadratic part; C_N > 0 adds a linear term)" if cn > 0 else ""
+            )
+        elif self.decay_status == "refuted":
+            decay = f"a state with V' >= 0 in the quadratic part found (excess {self.excess:.4g})"
+        else:
+            found = "" if self.excess is None else f" (excess found {self.excess:.4g})"
+            decay = "not proved" + found
+        return f"{text}. Direct decay condition: {decay}"
+
+    def to_dict(self) -> dict:
+        return {
+            "holds": self.holds,
+            "status": self.status,
+            "decay_status": self.decay_status,
+            "alpha_min": self.alpha_min,
+            "margin": self.margin,
+            "ultimate_bound": self.ultimate_bound,
+            "ultimate_bound_proved": self.ultimate_bound_proved,
+            "invariant_radius": self.invariant_radius,
+            "C_M": self.C_M,
+            "C_M_upper": self.C_M_upper,
+            "C_N": self.C_N,
+            "C_N_upper": self.C_N_upper,
+            "excess": self.excess,
+            "excess_upper": self.excess_upper,
+            "proof_run": bool(self.proof_run or self.C_M_upper is not None),
+            "statement": self.statement,
+        }
+
+
+#: How the analysis finds its lower bounds, and how it proves its upper ones.
+SEARCHED = "sampling, then local and global worst-case search"
+BRANCH_AND_BOUND = "branch and bound over outward-rounded interval enclosures"
+
+
+@dataclass(frozen=True)
+class Constants:
+    """The robustness constants of a study for a set of gains: found, and proved where asked.
+
+    Attributes
+    ----------
+    study : str
+    gains : tuple of float
+        alpha, 1/s.
+    samples, seed, dimension : int
+        I.i.d. samples drawn, the seed, and the dimension of the sampled cube.
+    coordinates : tuple of str
+        The cube's coordinates.
+    C_M, C_M_sym, C_N, excess : float
+        Best values found (lower bounds; the branch and bound's where a proof ran).
+    C_M_sampled, C_M_sym_sampled, C_N_sampled : float
+        Maxima over the i.i.d. samples alone.
+    refinement_gain : float or None
+        C_M / C_M_sampled - 1: what the search added.
+    certificate : dict
+        The order-statistic statement about the i.i.d. samples (probabilistic).
+    worst_case, worst_case_C_N : dict or None
+        The points reaching C_M and C_N, with their 3-D worlds and the truth plant's check.
+    evt_estimate : dict
+        Extreme-value estimate of the supremum of the ratio (an estimate, not a bound).
+    verdict : Verdict
+    C_M_upper, C_M_sym_upper, C_N_upper, excess_upper, gap : float or None
+        Sound upper bounds and the relative gap of C_M; None without a proof.
+    proof : dict or None
+        The proof's method, budget, time and per-supremum results.
+    """
+
+    study: str
+    gains: tuple[float, ...]
+    samples: int
+    seed: int
+    dimension: int
+    coordinates: tuple[str, ...]
+    C_M: float
+    C_M_sampled: float
+    C_M_sym: float
+    C_M_sym_sampled: float
+    C_N: float
+    C_N_sampled: float
+    refinement_gain: float | None
+    certificate: dict
+    worst_case: dict
+    worst_case_C_N: dict | None
+    evt_estimate: dict
+    excess: float
+    verdict: Verdict
+    C_M_upper: float | None = None
+    C_M_sym_upper: float | None = None
+    C_N_upper: float | None = None
+    excess_upper: float | None = None
+    gap: float | None = None
+    proof: dict | None = field(default=None, repr=False)
+
+    @property
+    def margin(self) -> float | None:
+        """alpha_min / C_M found."""
+        return self.verdict.margin
+
+    @property
+    def ultimate_bound(self) -> float | None:
+        """C_N / (alpha_min - C_M) from the values found, px (an estimate)."""
+        return self.verdict.ultimate_bound
+
+    @property
+    def proved(self) -> bool:
+        """Whether a proof ran."""
+        return self.proof is not None
+
+    @property
+    def bounds(self) -> dict[str, Bound]:
+        """Every number about a supremum, with its kind and method."""
+        lower = BRANCH_AND_BOUND if self.proved else SEARCHED
+        out = {
+            "C_M": Bound(self.C_M, "lower", lower),
+            "C_M_sym": Bound(self.C_M_sym, "lower", lower),
+            "C_N": Bound(self.C_N, "lower", lower),
+            "excess": Bound(self.excess, "lower", lower),
+            "C_M_evt": Bound(self.evt_estimate["estimate"], "estimate", self.evt_estimate["label"]),
+        }
+        if self.proved:
+            for name in ("C_M", "C_M_sym", "C_N", "excess"):
+                out[f"{name}_upper"] = Bound(getattr(self, f"{name}_upper"), "upper", lower)
+        return out
+
+    def to_dict(self) -> dict:
+        """The JSON of ``robustvt cm`` (without provenance and advice)."""
+        out = {
+            "study": self.study,
+            "gains": list(self.gains),
+            "samples": self.samples,
+            "seed": self.seed,
+            "dimension": self.dimension,
+            "coordinates": list(self.coordinates),
+            "C_M": self.C_M,
+            "C_M_sampled": self.C_M_sampled,
+            "C_M_sym": self.C_M_sym,
+            "C_M_sym_sampled": self.C_M_sym_sampled,
+            "C_N": self.C_N,
+            "C_N_sampled": self.C_N_sampled,
+            "refinement_gain": self.refinement_gain,
+            "certificate": self.certificate,
+            "worst_case": self.worst_case,
+            "worst_case_C_N": self.worst_case_C_N,
+            "evt_estimate": self.evt_estimate,
+            "excess": self.excess,
+        }
+        if self.proved:
+            out |= {
+                "C_M_upper": self.C_M_upper,
+                "C_M_sym_upper": self.C_M_sym_upper,
+                "C_N_upper": self.C_N_upper,
+                "excess_upper": self.excess_upper,
+                "gap": self.gap,
+                "proof": self.proof,
+            }
+        return out | {
+            "margin": self.margin,
+            "verdict": self.verdict.to_dict(),
+            "ultimate_bound": self.ultimate_bound,
+        }
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """What the analysis predicts for a closed loop: the basis of a sweep cell's verdict.
+
+    Attributes
+    ----------
+    applies : bool
+        Whether Theorem 1 speaks of this loop (unquantized, or quantized with law (17)).
+    certified : bool
+        The loop is predicted to meet its ultimate bound: it applies, alpha_min
+        exceeds the C_M found, and the ultimate bound lies inside the region's
+        largest invariant ball. A prediction from lower bounds, not a proof.
+    status : str
+        Theorem 1's verdict, 'proved', 'refuted' or 'undecided'.
+    C_M, C_N : float
+        The values found, 1/s and px/s.
+    margin, ultimate_bound : float or None
+        alpha_min / C_M and C_N / (alpha_min - C_M) (px), from the values found.
+    """
+
+    applies: bool
+    certified: bool
+    status: str
+    C_M: float
+    C_N: float
+    margin: float | None
+    ultimate_bound: float | None
+
+    BASIS = "the values found (lower bounds of C_M and C_N): a prediction, not a proof"
+
+    @classmethod
+    def of(cls, found: Constants, applies: bool = True) -> Prediction:
+        """The prediction of an analysis, for a loop it applies to or not."""
+        v = found.verdict
+        bound = v.ultimate_bound
+        # an ultimate bound outside the largest invariant ball of the region predicts nothing
+        inside = bound is not None and v.invariant_radius is not None and bound < v.invariant_radius
+        return cls(
+            applies=bool(applies),
+            certified=bool(applies and v.holds and inside),
+            status=v.status,
+            C_M=found.C_M,
+            C_N=found.C_N,
+            margin=found.margin,
+            ultimate_bound=bound,
+        )
+
+    def to_dict(self) -> dict:
+        return {
+            "applies": self.applies,
+            "certified": self.certified,
+            "status": self.status,
+            "basis": self.BASIS,
+            "C_M": self.C_M,
+            "C_N": self.C_N,
+            "margin": self.margin,
+            "ultimate_bound": self.ultimate_bound,
+        }
