@@ -76,8 +76,8 @@ exact = load_study(
 for label, s in (("velocity error 10%", circle), ("velocity known", exact)):
     r = analyse(s)[0]
     print(
-        f"{label:20s} C_M = {r['C_M']:.4f}, C_N = {r['C_N']:.3f} px/s, "
-        f"verdict: {r['verdict']['statement']}"
+        f"{label:20s} C_M = {r.C_M:.4f}, C_N = {r.C_N:.3f} px/s, "
+        f"verdict: {r.verdict.statement}"
     )
 
 # %% [markdown]
@@ -93,12 +93,12 @@ sweep = load_study(
 )
 summary = run_sweep(sweep, tempfile.mkdtemp(), trials=10 if QUICK else 200)
 plots.plot_band_vs_bound(summary)
-for row in summary["cells"]:
-    bound = row["prediction"]["ultimate_bound"]
+for row in summary.cells:
+    bound = row.prediction.ultimate_bound
     shown = "none (not certified)" if bound is None else f"{bound:.1f} px"
     print(
-        f"gain scale {row['values']['gain_scale']}: observed max band "
-        f"{row['band_max']:.2f} px, predicted bound {shown}"
+        f"gain scale {row.values['gain_scale']}: observed max band "
+        f"{row.band_max:.2f} px, predicted bound {shown}"
     )
 
 # %% [markdown]

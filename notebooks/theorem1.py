@@ -59,9 +59,9 @@ study = load_study(
 reports = {name: analyse(study, alpha=name)[0] for name in GAIN_SETS}
 for name, r in reports.items():
     print(
-        f"{name:12s} C_M = {r['C_M']:.4f} (sampled {r['C_M_sampled']:.4f}), "
-        f"alpha_min = {r['verdict']['alpha_min']:.4f}, margin {r['margin']:.3f}: "
-        f"{'holds' if r['verdict']['holds'] else 'not certified'}"
+        f"{name:12s} C_M = {r.C_M:.4f} (sampled {r.C_M_sampled:.4f}), "
+        f"alpha_min = {r.verdict.alpha_min:.4f}, margin {r.margin:.3f}: "
+        f"{r.verdict.status} ({r.verdict.statement.split(':')[0]})"
     )
 
 # %% [markdown]
@@ -75,12 +75,12 @@ scales = [0.5, 1.0, 2.0, 4.0]
 large = np.array(GAIN_SETS["paper_large"])
 scaled = [analyse(study, alpha=s * large, samples=N // 2)[0] for s in scales]
 fig, ax = plt.subplots(figsize=(6, 3.8))
-ax.plot(scales, [r["C_M"] for r in scaled], "o-", label="C_M (refined)")
+ax.plot(scales, [r.C_M for r in scaled], "o-", label="C_M (refined)")
 ax.plot(scales, [s * large.min() for s in scales], "s--", label=r"$\alpha_{min}$")
 ax.set_xlabel("gain scale s (x the paper's large gains)")
 ax.set_ylabel("C_M and alpha_min (1/s)")
 ax.legend()
-print("margins:", [round(r["margin"], 4) for r in scaled])
+print("margins:", [round(r.margin, 4) for r in scaled])
 
 # %% [markdown]
 # ## The uncertainty size and the gain ratios do
@@ -104,7 +104,7 @@ for name, alpha in directions.items():
             uncertainty={"scale": u},
             analysis={"samples": N // 2, "starts": 4},
         )
-        margins[name].append(analyse(s, alpha=alpha)[0]["margin"])
+        margins[name].append(analyse(s, alpha=alpha)[0].margin)
 fig, ax = plt.subplots(figsize=(6, 3.8))
 for name, m in margins.items():
     ax.plot(unc, m, "o-", label=name)
@@ -136,12 +136,12 @@ sweep_study = load_study(
 summary = run_sweep(sweep_study, tempfile.mkdtemp(), trials=10 if QUICK else 200)
 plots.plot_success_rate(summary)
 certified = [
-    r["values"]["uncertainty_scale"] for r in summary["cells"] if r["prediction"]["certified"]
+    r.values["uncertainty_scale"] for r in summary.cells if r.prediction.certified
 ]
 converging = [
-    r["values"]["uncertainty_scale"]
-    for r in summary["cells"]
-    if r["values"]["law"] and r["success_rate"] == 1.0
+    r.values["uncertainty_scale"]
+    for r in summary.cells
+    if r.values["law"] and r.success_rate == 1.0
 ]
 print("largest certified scale:", max(certified, default=None))
 print("largest scale where every trial succeeded (law 17):", max(converging, default=None))
@@ -212,8 +212,8 @@ plots.plot_counterexample(
 sizes = [500, 2000, N]
 pairs = [analyse(study, samples=n)[0] for n in sizes]
 fig, ax = plt.subplots(figsize=(6, 3.8))
-ax.semilogx(sizes, [p["C_M_sampled"] for p in pairs], "o-", label="sampled maximum")
-ax.semilogx(sizes, [p["C_M"] for p in pairs], "s-", label="after worst-case search")
+ax.semilogx(sizes, [p.C_M_sampled for p in pairs], "o-", label="sampled maximum")
+ax.semilogx(sizes, [p.C_M for p in pairs], "s-", label="after worst-case search")
 ax.set_xlabel("i.i.d. samples (count)")
 ax.set_ylabel("C_M (1/s)")
 ax.legend()

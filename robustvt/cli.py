@@ -564,23 +564,22 @@ def sweep(
             progress=bar,
         )
     if json_:
-        typer.echo(json.dumps(summary))
+        typer.echo(json.dumps(summary.to_dict()))
     else:
-        typer.echo(f"sweep {spec.name}: {len(summary['cells'])} cells")
-        for row in summary["cells"]:
-            p = row["prediction"]
-            failed = row["trials"] - row["successes"]
-            why = f" (failed: {describe_failures(row['failure_kinds'])})" if failed else ""
+        typer.echo(f"sweep {spec.name}: {len(summary.cells)} cells")
+        for row in summary.cells:
+            p = row.prediction
+            why = f" (failed: {describe_failures(row.failure_kinds)})" if row.failed else ""
             typer.echo(
-                f"  {cell_label(row['values'])}: success {row['successes']}/{row['trials']} "
-                f"[{row['ci_low']:.3f}, {row['ci_high']:.3f}]{why}, certified "
-                f"{p['certified']} (margin {p['margin']:.3g}); {row['agreement']}"
+                f"  {cell_label(row.values)}: success {row.successes}/{row.trials} "
+                f"[{row.ci_low:.3f}, {row.ci_high:.3f}]{why}, certified "
+                f"{p.certified} (margin {p.margin:.3g}); {row.agreement}"
             )
-            for warning in row["warnings"]:
+            for warning in row.warnings:
                 typer.echo(f"    warning: {warning}")
         typer.echo(f"results: {out}")
-    if summary["failures"]:
-        for f in summary["failures"]:
+    if summary.failures:
+        for f in summary.failures:
             print(
                 f"robustvt: chunk failed: cell {f['cell']} {f['values']}, trials from "
                 f"{f['first_trial']}, seed {f['seed_entropy']} key {f['spawn_key']}: "
@@ -826,18 +825,17 @@ def run(
     )
     with _progress("run") as bar:
         report = run_study(spec, out, progress=bar.set_description_str, sweep_progress=bar)
-    v = report["cm"]["verdict"]
-    typer.echo(f"study {spec.name}: {v['statement']}")
-    if report["designed_gains"] is not None:
-        g = report["gains"]
+    typer.echo(f"study {spec.name}: {report.cm.verdict.statement}")
+    if report.designed_gains is not None:
+        g = report.gains
         typer.echo(
             f"designed gains {', '.join(f'{a:.4g}' for a in g['gains'])} 1/s "
             f"(check: margin {g['check']['margin']:.3g})"
         )
-    typer.echo(bracket_text(report["bracket"]))
-    for finding in report["findings"]:
+    typer.echo(bracket_text(report.bracket))
+    for finding in report.findings:
         typer.echo(f"- {finding}")
-    _echo_advice(report.get("advice"))
+    _echo_advice(report.advice)
     typer.echo(f"report: {out / 'report.html'} (and report.md, report.json)")
 
 

@@ -57,6 +57,7 @@ from .montecarlo import (
     failure_kind,
     simulate_worlds,
 )
+from .results import Constants, Prediction
 from .robustness import analyse
 from .studies import Study, load_study
 from .uncertainty import Space, child_seed
@@ -274,7 +275,7 @@ class _Judge:
 _PREDICTIONS: dict = {}
 
 
-def _prediction(study: Study) -> dict:
+def _prediction(study: Study) -> Constants:
     """The study's analysis (``sweep.analysis_samples`` samples), as its sweep makes it.
 
     Cached by the study's content: a bracket asks for it twice per scale.
@@ -446,7 +447,7 @@ def falsify(
     objective: str = "combined",
     popsize: int = 32,
     runs: int = 8,
-    prediction: dict | None = None,
+    prediction: Prediction | Constants | None = None,
     progress: Callable | None = None,
 ) -> Falsification:
     """Search the study's box with CMA-ES for a world where the loop fails.
@@ -468,7 +469,7 @@ def falsify(
         Independent CMA-ES runs stepped together: every generation of all of
         them is one simulate call (a batch large enough to keep the
         simulator's speed). Default 8.
-    prediction : dict, optional
+    prediction : Prediction or Constants, optional
         The study's analysis (:func:`robustvt.robustness.analyse`) if made
         already; its ``ultimate_bound`` sets the allowed band. Default: made
         here with ``sweep.analysis_samples`` samples, as a sweep makes it.
@@ -522,7 +523,7 @@ def random_search(
     seed: int | None = None,
     objective: str = "combined",
     batch: int = 250,
-    prediction: dict | None = None,
+    prediction: Prediction | Constants | None = None,
     progress: Callable | None = None,
 ) -> Falsification:
     """The same question by i.i.d. sampling: the sweep's own trials, in batches.
@@ -816,8 +817,8 @@ def bracket(
         Scales to try, all of them, instead of the bisection (``robustvt run``
         uses its sweep's: their analyses are made already).
     predictions : dict, optional
-        Scale -> the analysis at that scale, if made already (a dict with
-        ``ultimate_bound`` and ``verdict['holds']``, and ``C_M``, ``margin``).
+        Scale -> the :class:`robustvt.results.Prediction` at that scale, if made
+        already (a sweep's).
     progress : callable, optional
         Called with a line of text before each evaluation.
     """
@@ -853,7 +854,7 @@ def bracket(
     def predicted(scale):
         if scale not in known:
             say(f"analysis at {axis} {scale:.4g}")
-            known[scale] = _prediction(at(scale))
+            known[scale] = Prediction.of(_prediction(at(scale)))
         return known[scale]
 
     def not_broken(scale):
@@ -870,7 +871,7 @@ def bracket(
         e = entry(scale)
         if "certified" not in e:
             found = predicted(scale)
-            e["certified"] = found.verdict.holds
+            e["certified"] = found.certified
             e["C_M"], e["margin"] = found.C_M, found.margin
         return e["certified"]
 

@@ -18,6 +18,7 @@ Theorem 1 and the ultimate bound) to hold the observations against.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import itertools
@@ -38,7 +39,7 @@ from .errors import InputError, StudyError
 from .io import atomic_path, check_finite, folder_lock, provenance, write_json
 from .plant import Circle, Static, unproject
 from .quantities import truth_columns
-from .results import Prediction
+from .results import CellSummary, Prediction, SweepSummary
 from .robustness import analyse
 from .simulation import simulate
 from .studies import Study, load_study, validation_message
@@ -445,6 +446,11 @@ def run_sweep(
     progress : tqdm-like, optional
         Updated with the number of trials done.
 
+    Returns
+    -------
+    SweepSummary
+        ``to_dict()`` is ``summary.json``.
+
     The folder is locked for the whole call (:func:`robustvt.io.folder_lock`):
     a second sweep into it is refused before it writes anything.
     """
@@ -454,7 +460,7 @@ def run_sweep(
         return _run_sweep(study, out, trials, chunk, workers, scheduler, resume, progress)
 
 
-def _run_sweep(study, out, trials, chunk, workers, scheduler, resume, progress) -> dict:
+def _run_sweep(study, out, trials, chunk, workers, scheduler, resume, progress) -> SweepSummary:
     grid, plan, manifest = prepare(study, out, trials=trials, chunk=chunk, resume=resume)
     meta = {
         "study_text": study.text,
@@ -480,17 +486,21 @@ def _run_sweep(study, out, trials, chunk, workers, scheduler, resume, progress) 
     _write_parquet(table, out / "trials.parquet", meta)
     trials_frame = table.to_pandas()
     summary = summarize(study, grid, trials_frame)
-    check_finite(summary["cells"], "summary.cells")  # before any summary file is written
-    summary["failures"] = failures
-    summary["provenance"] = provenance(
-        study_text=study.text,
-        seed_entropy=study.seed,
-        workers=workers,
-        scheduler=scheduler,
-        manifest=manifest,
+    summary = dataclasses.replace(
+        summary,
+        failures=tuple(failures),
+        provenance=provenance(
+            study_text=study.text,
+            seed_entropy=study.seed,
+            workers=workers,
+            scheduler=scheduler,
+            manifest=manifest,
+        ),
     )
-    write_json(out / "summary.json", summary)
-    _write_csv(summary, out / "summary.csv")
+    data = summary.to_dict()
+    check_finite(data["cells"], "summary.cells")  # before any summary file is written
+    write_json(out / "summary.json", data)
+    _write_csv(data, out / "summary.csv")
     from .plots import plot_band_vs_bound, plot_envelopes, plot_success_rate, save
 
     save(plot_success_rate(summary), out / "success_rate.png")
@@ -625,53 +635,42 @@ def _prediction(study: Study, values: dict, cache: dict) -> Prediction:
     return Prediction.of(cache[key], applies=(not quantized) or cstudy.quantizer.law)
 
 
-def summarize(study: Study, grid, trials: pd.DataFrame) -> dict:
+def summarize(study: Study, grid, trials: pd.DataFrame) -> SweepSummary:
     """Per cell: success rate with its Clopper-Pearson interval, bands, prediction."""
     cache, rows = {}, []
     for cell in grid:
         t = trials[trials["cell"] == cell.index]
         pred = _prediction(study, cell.values, cache)
         band = band_norm(t[["band_x", "band_y", "band_d"]].to_numpy())
-        allowed = allowed_band(study, pred["ultimate_bound"])
+        allowed = allowed_band(study, pred.ultimate_bound)
         success = trial_success(t["lost"].to_numpy(), t["converged"].to_numpy(), band, allowed)
         n, k = len(t), int(success.sum())
         lo, hi = clopper_pearson(k, n) if n else (0.0, 1.0)
         finite = band[np.isfinite(band)]
         quant = np.quantile(finite, [0.5, 0.9, 0.99]).tolist() if finite.size else [None] * 3
-        if not pred["certified"]:
-            agreement = "no claim (not certified)"
-        elif k == n:
-            agreement = "agrees: every trial meets the prediction"
-        else:
-            agreement = f"finding: {n - k} of {n} trials miss the certified prediction"
         rows.append(
-            {
-                "cell": cell.index,
-                "values": cell.values,
-                "trials": n,
-                "successes": k,
-                "success_rate": k / n if n else None,
-                "ci_low": lo,
-                "ci_high": hi,
-                "converged_rate": float(t["converged"].mean()) if n else None,
-                "lost": int(t["lost"].sum()),
-                "band_median": quant[0],
-                "band_q90": quant[1],
-                "band_q99": quant[2],
-                "band_max": float(finite.max()) if finite.size else None,
-                "t_converge_median": float(t["t_converge"].median())
-                if t["converged"].any()
-                else None,
-                "allowed_band": allowed,
-                "prediction": pred,
-                "agreement": agreement,
-                "failure_kinds": failure_kinds(
-                    t, np.asarray(success), study.simulation.band_fraction
-                ),
-                "warnings": slow_convergence(t, study.simulation.duration),
-            }
+            CellSummary(
+                cell=cell.index,
+                values=cell.values,
+                trials=n,
+                successes=k,
+                success_rate=k / n if n else None,
+                ci_low=lo,
+                ci_high=hi,
+                converged_rate=float(t["converged"].mean()) if n else None,
+                lost=int(t["lost"].sum()),
+                band_median=quant[0],
+                band_q90=quant[1],
+                band_q99=quant[2],
+                band_max=float(finite.max()) if finite.size else None,
+                t_converge_median=float(t["t_converge"].median()) if t["converged"].any() else None,
+                allowed_band=allowed,
+                prediction=pred,
+                failure_kinds=failure_kinds(t, np.asarray(success), study.simulation.band_fraction),
+                warnings=tuple(slow_convergence(t, study.simulation.duration)),
+            )
         )
-    return {"study": study.name, "axes": study.sweep.axes, "cells": rows}
+    return SweepSummary(study=study.name, axes=study.sweep.axes, cells=tuple(rows))
 
 
 #: Why a trial failed, each failure counted once, in this order of precedence.

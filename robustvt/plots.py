@@ -150,7 +150,7 @@ def plot_ratio_distribution(values, found):
         (found.C_M, "tab:red", "-", "C_M (refined)"),
         (found.verdict.alpha_min, "tab:green", "-.", r"$\alpha_{min}$"),
     ]
-    evt = found.bounds["C_M_evt"].value
+    evt = found.evt_estimate.get("estimate")
     if evt is not None:
         marks.append((evt, "tab:purple", ":", "extreme-value estimate"))
     for x, colour, style, label in marks:
@@ -211,7 +211,7 @@ def plot_pareto(front, title, designed=None):
 
 def _swept_axis(summary):
     """The first numeric axis of a sweep (the x of its plots), or None."""
-    for name, values in summary["axes"].items():
+    for name, values in summary.axes.items():
         if all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
             return name
     return None
@@ -220,8 +220,8 @@ def _swept_axis(summary):
 def _series(summary, axis):
     """Cells grouped by their values on every axis but ``axis``."""
     groups = {}
-    for row in summary["cells"]:
-        key = tuple((k, json.dumps(v)) for k, v in row["values"].items() if k != axis)
+    for row in summary.cells:
+        key = tuple((k, json.dumps(v)) for k, v in row.values.items() if k != axis)
         groups.setdefault(key, []).append(row)
     return groups
 
@@ -274,14 +274,14 @@ def plot_success_rate(summary):
     axis = _swept_axis(summary)
     fig, ax = plt.subplots(figsize=(7, 5.5), layout="constrained")
     for key, rows in _series(summary, axis).items():
-        x = [r["values"].get(axis, r["cell"]) for r in rows]
-        y = [r["success_rate"] for r in rows]
+        x = [r.values.get(axis, r.cell) for r in rows]
+        y = [r.success_rate for r in rows]
         err = [
-            [r["success_rate"] - r["ci_low"] for r in rows],
-            [r["ci_high"] - r["success_rate"] for r in rows],
+            [r.success_rate - r.ci_low for r in rows],
+            [r.ci_high - r.success_rate for r in rows],
         ]
         line = ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=_label(key))
-        certified = [xi for xi, r in zip(x, rows, strict=True) if r["prediction"]["certified"]]
+        certified = [xi for xi, r in zip(x, rows, strict=True) if r.prediction.certified]
         if certified:
             ax.axvline(
                 max(certified),
@@ -293,8 +293,8 @@ def plot_success_rate(summary):
     ax.set_xlabel(AXIS_LABELS.get(axis, axis))
     ax.set_ylabel("success rate (fraction, 95% Clopper-Pearson)")
     ax.set_ylim(-0.05, 1.05)
-    ax.set_title(f"{summary['study']}: success against {axis or 'cell'}")
-    _single_x(ax, [r["values"].get(axis, r["cell"]) for r in summary["cells"]])
+    ax.set_title(f"{summary.study}: success against {axis or 'cell'}")
+    _single_x(ax, [r.values.get(axis, r.cell) for r in summary.cells])
     _legend_outside(fig, ax)
     return fig
 
@@ -304,18 +304,16 @@ def plot_band_vs_bound(summary):
     axis = _swept_axis(summary)
     fig, ax = plt.subplots(figsize=(7, 5.5), layout="constrained")
     for key, rows in _series(summary, axis).items():
-        x = [r["values"].get(axis, r["cell"]) for r in rows]
-        line = ax.plot(
-            x, [r["band_median"] for r in rows], "o-", label=f"median band, {_label(key)}"
-        )
+        x = [r.values.get(axis, r.cell) for r in rows]
+        line = ax.plot(x, [r.band_median for r in rows], "o-", label=f"median band, {_label(key)}")
         ax.plot(
             x,
-            [r["band_max"] for r in rows],
+            [r.band_max for r in rows],
             "v:",
             color=line[0].get_color(),
             label=f"max band, {_label(key)}",
         )
-        bound = [r["prediction"]["ultimate_bound"] for r in rows]
+        bound = [r.prediction.ultimate_bound for r in rows]
         if any(b not in (None, 0.0) for b in bound):
             ax.plot(
                 x,
@@ -327,9 +325,8 @@ def plot_band_vs_bound(summary):
         # what a trial may keep and still succeed: the bound (0 for a static target, where
         # convergence is predicted) plus the quantization band; absent where nothing is predicted
         allowed = [
-            r.get("allowed_band", float("nan"))
-            if r["prediction"].get("applies", True)
-            and r["prediction"]["ultimate_bound"] is not None
+            r.allowed_band
+            if r.prediction.applies and r.prediction.ultimate_bound is not None
             else float("nan")
             for r in rows
         ]
@@ -346,22 +343,22 @@ def plot_band_vs_bound(summary):
     ax.set_yscale("symlog", linthresh=1.0)
     ax.set_xlabel(AXIS_LABELS.get(axis, axis))
     ax.set_ylabel("steady-state band |(x_e, y_e, d_e)| (px)")
-    ax.set_title(f"{summary['study']}: observed band and allowed band")
-    _single_x(ax, [r["values"].get(axis, r["cell"]) for r in summary["cells"]])
+    ax.set_title(f"{summary.study}: observed band and allowed band")
+    _single_x(ax, [r.values.get(axis, r.cell) for r in summary.cells])
     _legend_outside(fig, ax)
     return fig
 
 
 def plot_envelopes(trials, summary, dt):
     """Per cell: median, 5-95% band and maximum of |Xe|(t) over its trials."""
-    rows = summary["cells"]
+    rows = summary.cells
     ncols = min(3, len(rows))  # three panels stay legible at a report's column width
     nrows = -(-len(rows) // ncols)
     fig, axes = plt.subplots(
         nrows, ncols, figsize=(3.4 * ncols, 2.6 * nrows), squeeze=False, sharex=True, sharey=True
     )
     for ax, row in zip(axes.flat, rows, strict=False):
-        env = np.stack(trials.loc[trials["cell"] == row["cell"], "envelope"].to_numpy())
+        env = np.stack(trials.loc[trials["cell"] == row.cell, "envelope"].to_numpy())
         t = np.arange(env.shape[1]) * dt
         ax.fill_between(
             t,
@@ -373,7 +370,7 @@ def plot_envelopes(trials, summary, dt):
         ax.plot(t, np.nanmedian(env, axis=0), label="median")
         ax.plot(t, np.nanmax(env, axis=0), ":", label="max")
         ax.set_yscale("log")
-        title = "\n".join(f"{k} = {_short(v)}" for k, v in row["values"].items())
+        title = "\n".join(f"{k} = {_short(v)}" for k, v in row.values.items())
         ax.set_title(title or "all trials", fontsize="x-small")
         ax.set_xlabel("time (s)")
         ax.set_ylabel("|Xe| (px)")

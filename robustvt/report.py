@@ -13,6 +13,7 @@ from __future__ import annotations
 import base64
 import json
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import InputError
@@ -25,7 +26,7 @@ from .plots import (
     save,
 )
 from .quantities import REGISTRY, truth_columns
-from .results import Constants
+from .results import Constants, SweepSummary
 from .studies import Study
 
 # cvxpy, Dask, pandas and markdown are imported where they are used: `robustvt cm`
@@ -58,6 +59,66 @@ def _gains(alpha):
 RUN_BRACKET_BUDGET = 200
 
 
+@dataclass(frozen=True)
+class RunReport:
+    """What ``robustvt run`` found for a study: its stages' results, side by side.
+
+    Attributes
+    ----------
+    study, description : str
+    seed : int
+    cm : Constants
+        The study's gains analysed (and proved, as the study sets ``analysis.prove_boxes``).
+    cm_data : dict
+        ``cm.json`` as written (the constants' dict and its provenance).
+    gains : dict
+        ``gains.json``: the design, or ``{'infeasible': why}``.
+    sweep : SweepSummary
+    own_gains, designed_gains : list of float
+        The study's gains and the designed ones (None without a design), 1/s.
+    bracket : dict
+        ``bracket.json``: proved, certified, not broken, broken along the axis.
+    findings : tuple of str
+    advice : dict or None
+    worst_case_runs : dict
+        Gain set -> the worst case simulated (its outcomes).
+    provenance : dict
+    """
+
+    study: str
+    description: str
+    seed: int
+    cm: Constants
+    cm_data: dict
+    gains: dict
+    sweep: SweepSummary
+    own_gains: list
+    designed_gains: list | None
+    bracket: dict
+    findings: tuple[str, ...]
+    advice: dict | None
+    worst_case_runs: dict
+    provenance: dict
+
+    def to_dict(self) -> dict:
+        """``report.json``."""
+        return {
+            "study": self.study,
+            "description": self.description,
+            "seed": self.seed,
+            "cm": self.cm_data,
+            "gains": self.gains,
+            "sweep": self.sweep.to_dict(),
+            "own_gains": self.own_gains,
+            "designed_gains": self.designed_gains,
+            "bracket": self.bracket,
+            "findings": list(self.findings),
+            "advice": self.advice,
+            "worst_case_runs": self.worst_case_runs,
+            "provenance": self.provenance,
+        }
+
+
 def run_study(
     study: Study,
     out,
@@ -66,7 +127,7 @@ def run_study(
     sweep_progress=None,
     prove=None,
     bracket_budget=RUN_BRACKET_BUDGET,
-) -> dict:
+) -> RunReport:
     """Run the whole gain-sizing study into ``out``; returns the report as a dict.
 
     ``progress`` (callable) is told each stage; ``sweep_progress`` (tqdm-like)
@@ -141,10 +202,10 @@ def _run_study(study: Study, out: Path, progress, sweep_progress, prove, bracket
     say("robustness constants")
     # a study the analysis refuses leaves the folder as it was
     cm, values = analyse(study, prove=study.analysis.prove_boxes > 0)
-    cm["provenance"] = provenance(study_text=study.text)  # what the folder check reads
+    cm_data = cm.to_dict() | {"provenance": provenance(study_text=study.text)}  # folder check
     with atomic_path(out / "study.toml") as tmp:
         tmp.write_text(study.text)
-    write_cm(cm, values, out)
+    write_cm(cm, values, cm_data, out)
 
     say("gain design")
     try:
@@ -174,7 +235,7 @@ def _run_study(study: Study, out: Path, progress, sweep_progress, prove, bracket
     gain_sets = {"the study's gains": own_gains(study)}
     if designed is not None:
         gain_sets["the designed gains"] = designed
-    runs = simulate_worst_case(study, cm["worst_case"], gain_sets)
+    runs = simulate_worst_case(study, cm.worst_case, gain_sets)
     save(plot_worst_case(runs, f"{study.name}: the worst case found"), out / "worst_case.png")
     from .experiments import run_summary
 
@@ -196,32 +257,33 @@ def _run_study(study: Study, out: Path, progress, sweep_progress, prove, bracket
         prove = prover(evaluations=max(500, study.analysis.prove_boxes // 10))
     bracket = run_bracket(study, sweep, own, out / "bracket", bracket_budget, prove)
 
-    report = {
-        "study": study.name,
-        "description": study.description,
-        "seed": study.seed,
-        "cm": cm,
-        "gains": gains_report,
-        "sweep": sweep,
-        "own_gains": own,
-        "designed_gains": designed,
-        "bracket": bracket,
-        "findings": findings(cm, gains_report, sweep, own, designed) + bracket["findings"],
-        "advice": advice,
-        "worst_case_runs": worst_runs,
-        "provenance": provenance(study_text=study.text, seed_entropy=study.seed),
-    }
+    report = RunReport(
+        study=study.name,
+        description=study.description,
+        seed=study.seed,
+        cm=cm,
+        cm_data=cm_data,
+        gains=gains_report,
+        sweep=sweep,
+        own_gains=own,
+        designed_gains=designed,
+        bracket=bracket,
+        findings=(*findings(cm, gains_report, sweep, own, designed), *bracket["findings"]),
+        advice=advice,
+        worst_case_runs=worst_runs,
+        provenance=provenance(study_text=study.text, seed_entropy=study.seed),
+    )
 
     text = render_markdown(report, study)
     with atomic_path(out / "report.md") as tmp:
         tmp.write_text(text)
     with atomic_path(out / "report.html") as tmp:
         tmp.write_text(render_html(text, out))
-    write_json(out / "report.json", report)
+    write_json(out / "report.json", report.to_dict())
     return report
 
 
-def run_bracket(study: Study, sweep: dict, own, out, budget, prove=None) -> dict:
+def run_bracket(study: Study, sweep: SweepSummary, own, out, budget, prove=None) -> dict:
     """The bracket of ``robustvt run``: on the sweep's scales of its axis, whose analyses
     the sweep made already (the study's gains, law (17)); else on [0.5, 1, 2, 4]."""
     from .falsify import bracket, write_bracket_counterexample
@@ -230,18 +292,11 @@ def run_bracket(study: Study, sweep: dict, own, out, budget, prove=None) -> dict
     axis = "gain_scale" if study.target.motion == "circle" else "uncertainty_scale"
     grid = [v for v in study.sweep.axes.get(axis, []) if v > 0] or [0.5, 1.0, 2.0, 4.0]
     predictions = {}
-    for row in sweep["cells"]:
-        values, p = row["values"], row["prediction"]
-        if axis not in values or list(values.get("gains", own)) != list(own):
+    for row in sweep.cells:
+        if axis not in row.values or list(row.values.get("gains", own)) != list(own):
             continue
-        if not p["applies"]:
-            continue
-        predictions[float(values[axis])] = {
-            "ultimate_bound": p["ultimate_bound"],
-            "verdict": {"holds": p["certified"]},
-            "C_M": p["C_M"],
-            "margin": p["margin"],
-        }
+        if row.prediction.applies:
+            predictions[float(row.values[axis])] = row.prediction
     result = bracket(
         study, axis=axis, grid=grid, budget=budget, prove=prove, predictions=predictions
     )
@@ -389,11 +444,11 @@ READING = [
 ]
 
 
-def _render_worst_case(report: dict, study: Study) -> list[str]:
-    runs = report.get("worst_case_runs")
+def _render_worst_case(report: RunReport, study: Study) -> list[str]:
+    runs = report.worst_case_runs
     if not runs:
         return []
-    w = report["cm"]["worst_case"]
+    w = report.cm.worst_case
     p, state = w["parameters"], w["state"]
     names = [n for n in study.uncertainty.quantities() if n in p]
     where = ", ".join(f"{n} = {_fmt(p[n]) if not isinstance(p[n], list) else p[n]}" for n in names)
@@ -443,26 +498,26 @@ def _render_advice(advice: dict | None) -> list[str]:
     return lines
 
 
-def findings(cm, gains_report, sweep, own, designed) -> list[str]:
+def findings(cm: Constants, gains_report, sweep: SweepSummary, own, designed) -> list[str]:
     """Where the analysis and the sweep agree and disagree, in plain words."""
     out, conservative, uncovered = [], {}, [0, 0, 0]
-    for row in sweep["cells"]:
-        values = dict(row["values"])
+    for row in sweep.cells:
+        values = dict(row.values)
         who = _fmt_value(values.pop("gains", own), own, designed)
         where = ", ".join(f"{k} = {_fmt(v)}" for k, v in values.items()) or "every cell"
-        pred, n, k = row["prediction"], row["trials"], row["successes"]
-        if pred["certified"] and k < n:
+        pred, n, k = row.prediction, row.trials, row.successes
+        if pred.certified and k < n:
             out.append(
                 f"Disagreement: {who} at {where} are certified, yet {n - k} of {n} trials "
                 "missed the prediction: a finding about the analysis or the region, not noise."
             )
-        elif not pred["applies"]:
+        elif not pred.applies:
             uncovered[0] += 1
             uncovered[1] += k
             uncovered[2] += n
-        elif not pred["certified"] and k == n:
-            conservative.setdefault(who, []).append(f"{where} (margin {_fmt(pred['margin'], 3)})")
-    if not out and any(r["prediction"]["certified"] for r in sweep["cells"]):
+        elif not pred.certified and k == n:
+            conservative.setdefault(who, []).append(f"{where} (margin {_fmt(pred.margin, 3)})")
+    if not out and any(r.prediction.certified for r in sweep.cells):
         out.append("Every trial of every certified cell met the prediction.")
     for who, cells in conservative.items():
         out.append(
@@ -474,11 +529,11 @@ def findings(cm, gains_report, sweep, own, designed) -> list[str]:
             f"Without law (17) the certificate says nothing (the quantization breaks the "
             f"SNC): {uncovered[1]} of {uncovered[2]} trials succeeded over {uncovered[0]} cells."
         )
-    gain = cm["refinement_gain"]
+    gain = cm.refinement_gain
     if gain and gain > 0.05:
         out.append(
             f"Sampling alone underestimates C_M: the worst-case search raised it by "
-            f"{100 * gain:.0f}% over the maximum of {cm['samples']} i.i.d. samples."
+            f"{100 * gain:.0f}% over the maximum of {cm.samples} i.i.d. samples."
         )
     return out
 
@@ -493,11 +548,11 @@ def _fmt_value(v, own, designed):
     return _fmt(v)
 
 
-def _proved_lines(cm: dict) -> list[str]:
+def _proved_lines(cm: Constants) -> list[str]:
     """Each constant as [found, proved upper bound], and what the proof covered."""
-    if "proof" not in cm:
+    if not cm.proved:
         return ["- No proof was run: every constant above is a lower bound only."]
-    p = cm["proof"]
+    p = cm.proof
     rows = [
         "",
         "| constant | found (lower bound) | proved upper bound | gap |",
@@ -511,7 +566,7 @@ def _proved_lines(cm: dict) -> list[str]:
     ):
         gap = p["suprema"][kind]["gap"]
         rows.append(
-            f"| {label} | {_fmt(cm[key])} | {_fmt(cm[key + '_upper'])} | "
+            f"| {label} | {_fmt(getattr(cm, key))} | {_fmt(getattr(cm, key + '_upper'))} | "
             f"{'-' if gap == 0 else _fmt(gap, 3)} |"
         )
     rows += [
@@ -550,17 +605,17 @@ def uncertainty_text(study: Study) -> str:
     )
 
 
-def render_markdown(report: dict, study: Study) -> str:
+def render_markdown(report: RunReport, study: Study) -> str:
     """The report as Markdown, in plain words."""
     from .montecarlo import FAILURE_KINDS, cell_label, describe_failures
 
-    cm, g, sweep = report["cm"], report["gains"], report["sweep"]
-    own, designed = report["own_gains"], report["designed_gains"]
-    v = cm["verdict"]
+    cm, g, sweep = report.cm, report.gains, report.sweep
+    own, designed = report.own_gains, report.designed_gains
+    v = cm.verdict
     lines = [
-        f"# robustvt report: {report['study']}",
+        f"# robustvt report: {report.study}",
         "",
-        report["description"] or "",
+        report.description or "",
         "",
         "## The question",
         "",
@@ -572,18 +627,18 @@ def render_markdown(report: dict, study: Study) -> str:
         "",
         "## What is proved, and what is found",
         "",
-        f"- **Verdict for the study's gains:** Theorem 1's condition {v['status']}, the direct "
-        f"decay condition {v['decay_status']}. {v['statement']}.",
-        f"- C_M = {_fmt(cm['C_M'])} 1/s: the largest Xe' M Xe / |Xe|^2 the worst-case search "
-        f"found; the maximum over {cm['samples']} i.i.d. samples was {_fmt(cm['C_M_sampled'])}. "
+        f"- **Verdict for the study's gains:** Theorem 1's condition {v.status}, the direct "
+        f"decay condition {v.decay_status}. {v.statement}.",
+        f"- C_M = {_fmt(cm.C_M)} 1/s: the largest Xe' M Xe / |Xe|^2 the worst-case search "
+        f"found; the maximum over {cm.samples} i.i.d. samples was {_fmt(cm.C_M_sampled)}. "
         "Both are lower bounds of the true supremum.",
-        f"- C_M^sym = {_fmt(cm['C_M_sym'])} 1/s (every direction), C_N = {_fmt(cm['C_N'])} px/s "
+        f"- C_M^sym = {_fmt(cm.C_M_sym)} 1/s (every direction), C_N = {_fmt(cm.C_N)} px/s "
         "(the term that does not vanish with the error; zero means asymptotic convergence is "
         "possible).",
         *_proved_lines(cm),
-        f"- Confidence: {cm['certificate']['statement']}.",
+        f"- Confidence: {cm.certificate['statement']}.",
         f"- Extreme-value estimate of the supremum: "
-        f"{_fmt(cm['evt_estimate'].get('estimate'))} (an estimate, never a bound).",
+        f"{_fmt(cm.bounds['C_M_evt'].value)} (an estimate, never a bound).",
         "",
         "![distribution of the ratio](cm.png)",
         "",
@@ -630,16 +685,15 @@ def render_markdown(report: dict, study: Study) -> str:
         "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     warnings = []
-    for row in sweep["cells"]:
-        values = cell_label(row["values"], lambda x: _fmt_value(x, own, designed))
-        failed = row["trials"] - row["successes"]
-        kinds = describe_failures(row["failure_kinds"]) if failed else "-"
+    for row in sweep.cells:
+        values = cell_label(row.values, lambda x: _fmt_value(x, own, designed))
+        kinds = describe_failures(row.failure_kinds) if row.failed else "-"
         lines.append(
-            f"| {values} | {row['trials']} | {row['successes']} | "
-            f"[{row['ci_low']:.3f}, {row['ci_high']:.3f}] | {kinds} | "
-            f"{'yes' if row['prediction']['certified'] else 'no'} | {row['agreement']} |"
+            f"| {values} | {row.trials} | {row.successes} | "
+            f"[{row.ci_low:.3f}, {row.ci_high:.3f}] | {kinds} | "
+            f"{'yes' if row.prediction.certified else 'no'} | {row.agreement} |"
         )
-        warnings += [f"- Warning, {values}: {w}." for w in row.get("warnings", [])]
+        warnings += [f"- Warning, {values}: {w}." for w in row.warnings]
     lines += [
         "",
         "Failure kinds, each failed trial counted once in this order: "
@@ -657,23 +711,23 @@ def render_markdown(report: dict, study: Study) -> str:
         "",
         "## The bracket: proved, certified, not broken, broken",
         "",
-        *bracket_lines(report["bracket"]),
+        *bracket_lines(report.bracket),
         "",
         "![bracket](bracket/bracket.png)",
         "",
         "## Where the analysis and the sweep agree and disagree",
         "",
-        *([f"- {f}" for f in report["findings"]] or ["- They agree on every cell."]),
+        *([f"- {f}" for f in report.findings] or ["- They agree on every cell."]),
         "",
-        *_render_advice(report.get("advice")),
+        *_render_advice(report.advice),
         "## How to read this report",
         "",
         *[line for text in READING for line in (text, "")],
         "## Provenance",
         "",
-        f"Study {report['study']}, seed {report['seed']}, robustvt "
-        f"{report['provenance']['versions']['robustvt']}, numpy "
-        f"{report['provenance']['versions']['numpy']}. The study text is in report.json.",
+        f"Study {report.study}, seed {report.seed}, robustvt "
+        f"{report.provenance['versions']['robustvt']}, numpy "
+        f"{report.provenance['versions']['numpy']}. The study text is in report.json.",
         "",
     ]
     return "\n".join(lines)

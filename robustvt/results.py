@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-__all__ = ["Bound", "Constants", "Prediction", "Verdict"]
+__all__ = ["Bound", "CellSummary", "Constants", "Prediction", "SweepSummary", "Verdict"]
 
 STATUSES = ("proved", "refuted", "undecided")
 
@@ -396,4 +396,120 @@ class Prediction:
             "C_N": self.C_N,
             "margin": self.margin,
             "ultimate_bound": self.ultimate_bound,
+        }
+
+
+@dataclass(frozen=True)
+class CellSummary:
+    """What a sweep observed in one cell of its grid, beside the analysis' prediction.
+
+    Attributes
+    ----------
+    cell : int
+        Index of the cell in the grid.
+    values : dict
+        The cell's value on each axis.
+    trials, successes, lost : int
+        Trials run, trials that met the allowed band, trials that lost the target.
+    success_rate, ci_low, ci_high : float or None
+        Observed rate and its 95% Clopper-Pearson interval (probabilistic).
+    converged_rate : float or None
+    band_median, band_q90, band_q99, band_max : float or None
+        Quantiles of |band| over the trials, px (the band over the last
+        ``simulation.band_fraction`` of the run).
+    t_converge_median : float or None
+        s; None when no trial converged.
+    allowed_band : float
+        The band a trial must stay within, px.
+    prediction : Prediction
+    failure_kinds : dict
+        Failed trials by kind (they add up to the failures).
+    warnings : tuple of str
+    """
+
+    cell: int
+    values: dict
+    trials: int
+    successes: int
+    success_rate: float | None
+    ci_low: float
+    ci_high: float
+    converged_rate: float | None
+    lost: int
+    band_median: float | None
+    band_q90: float | None
+    band_q99: float | None
+    band_max: float | None
+    t_converge_median: float | None
+    allowed_band: float
+    prediction: Prediction
+    failure_kinds: dict
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def failed(self) -> int:
+        return self.trials - self.successes
+
+    @property
+    def agreement(self) -> str:
+        """The observation against the prediction, in words."""
+        if not self.prediction.certified:
+            return "no claim (not certified)"
+        if self.failed == 0:
+            return "agrees: every trial meets the prediction"
+        return f"finding: {self.failed} of {self.trials} trials miss the certified prediction"
+
+    def to_dict(self) -> dict:
+        return {
+            "cell": self.cell,
+            "values": self.values,
+            "trials": self.trials,
+            "successes": self.successes,
+            "success_rate": self.success_rate,
+            "ci_low": self.ci_low,
+            "ci_high": self.ci_high,
+            "converged_rate": self.converged_rate,
+            "lost": self.lost,
+            "band_median": self.band_median,
+            "band_q90": self.band_q90,
+            "band_q99": self.band_q99,
+            "band_max": self.band_max,
+            "t_converge_median": self.t_converge_median,
+            "allowed_band": self.allowed_band,
+            "prediction": self.prediction.to_dict(),
+            "agreement": self.agreement,
+            "failure_kinds": self.failure_kinds,
+            "warnings": list(self.warnings),
+        }
+
+
+@dataclass(frozen=True)
+class SweepSummary:
+    """A sweep's cells, the chunks that failed, and the provenance of the run.
+
+    Attributes
+    ----------
+    study : str
+    axes : dict
+        Axis name -> the values swept.
+    cells : tuple of CellSummary
+    failures : tuple of dict
+        Chunks that raised (cell, first trial, error), kept out of the counts.
+    provenance : dict
+    """
+
+    study: str
+    axes: dict
+    cells: tuple[CellSummary, ...]
+    failures: tuple[dict, ...] = ()
+    provenance: dict = field(default_factory=dict, repr=False)
+
+    def to_dict(self) -> dict:
+        """The JSON of ``robustvt sweep`` (``summary.json``)."""
+        return {
+            "study": self.study,
+            "axes": self.axes,
+            "cells": [c.to_dict() for c in self.cells],
+            "failures": list(self.failures),
+            "provenance": self.provenance,
         }

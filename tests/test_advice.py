@@ -104,7 +104,7 @@ def test_the_quantity_that_drives_c_m_comes_first():
 @pytest.mark.slow
 def test_the_certified_scale_passes_and_a_larger_box_fails():
     study = load_study("paper_static", analysis={"samples": 20000})
-    assert not analyse(study)[0]["verdict"]["holds"]
+    assert not analyse(study)[0].verdict.holds
     found = advice.certified_scale(study)
     assert 0 < found["scale"] < 1
     inside = load_study(
@@ -115,5 +115,5 @@ def test_the_certified_scale_passes_and_a_larger_box_fails():
         analysis={"samples": 20000},
         uncertainty={"scale": min(1.0, found["scale"] * 1.5)},
     )
-    assert analyse(inside, seed=99)[0]["verdict"]["holds"]  # a fresh seed agrees
-    assert not analyse(outside, seed=99)[0]["verdict"]["holds"]
+    assert analyse(inside, seed=99)[0].verdict.holds  # a fresh seed agrees
+    assert not analyse(outside, seed=99)[0].verdict.holds

@@ -288,30 +288,30 @@ def test_upper_bound_is_never_below_the_searched_value(small):
 
     report, _ = analyse(small.study, alpha=ALPHA, samples=5000, prove=True, time_limit=20)
     for key in ("C_M", "C_M_sym", "C_N", "excess"):
-        assert report[f"{key}_upper"] >= report[key]
-    assert report["proof"]["suprema"]["ratio"]["boxes"] > 0
-    assert report["verdict"]["status"] in ("proved", "undecided", "refuted")
+        assert getattr(report, f"{key}_upper") >= getattr(report, key)
+    assert report.proof["suprema"]["ratio"]["boxes"] > 0
+    assert report.verdict.status in ("proved", "undecided", "refuted")
 
 
 def test_verdict_three_ways():
     alpha = [0.3, 0.5, 0.2]
     proved = verdict(alpha, 0.1, 0.0, C_M_upper=0.15, C_N_upper=0.0, excess=-0.1,
                      excess_upper=-0.05, radius=15.0)  # fmt: skip
-    assert proved["status"] == "proved" and proved["decay_status"] == "proved"
-    assert "proved" in proved["statement"] and "holds" not in proved["statement"]
+    assert proved.status == "proved" and proved.decay_status == "proved"
+    assert "proved" in proved.statement and "holds" not in proved.statement
     undecided = verdict(alpha, 0.1, 0.0, C_M_upper=0.25, C_N_upper=0.0, excess=-0.1,
                         excess_upper=0.01, radius=15.0)  # fmt: skip
-    assert undecided["status"] == "undecided" and undecided["decay_status"] == "undecided"
-    assert "by 0.05" in undecided["statement"]
+    assert undecided.status == "undecided" and undecided.decay_status == "undecided"
+    assert "by 0.05" in undecided.statement
     refuted = verdict(alpha, 0.2, 0.0, excess=0.01)
-    assert refuted["status"] == "refuted" and refuted["decay_status"] == "refuted"
+    assert refuted.status == "refuted" and refuted.decay_status == "refuted"
     # the threshold itself: alpha_min = C_M upper bound is not a proof
-    assert verdict(alpha, 0.1, 0.0, C_M_upper=0.2)["status"] == "undecided"
+    assert verdict(alpha, 0.1, 0.0, C_M_upper=0.2).status == "undecided"
     # an ultimate bound outside the invariant ball is no claim
     far = verdict(alpha, 0.1, 3.0, C_M_upper=0.15, C_N_upper=3.0, radius=15.0)
-    assert far["status"] == "proved" and far["ultimate_bound_proved"] is None
+    assert far.status == "proved" and far.ultimate_bound_proved is None
     near = verdict(alpha, 0.1, 0.3, C_M_upper=0.15, C_N_upper=0.3, radius=15.0)
-    assert near["ultimate_bound_proved"] == pytest.approx(0.3 / 0.05)
+    assert near.ultimate_bound_proved == pytest.approx(0.3 / 0.05)
 
 
 def test_each_step_bounds_a_full_batch(small):
@@ -336,10 +336,10 @@ def test_upper_bounds_of_the_shipped_studies_are_above_what_search_finds(name):
 
     study = load_study(name, analysis={"samples": 5000, "starts": 2})
     report, _ = analyse(study, prove=True, evaluations=20_000)  # the default budget
-    assert report["C_M_upper"] is not None and report["excess_upper"] is not None
+    assert report.C_M_upper is not None and report.excess_upper is not None
     for key in ("C_M", "C_M_sym", "C_N", "excess"):
-        upper = report[f"{key}_upper"]  # None: no finite bound within the budget, no claim
-        assert upper is None or upper >= report[key]
+        upper = getattr(report, f"{key}_upper")  # None: no finite bound within the budget, no claim
+        assert upper is None or upper >= getattr(report, key)
     # lambda_max(sym M) bounds the ratio, and the excess is the ratio less a positive term
-    assert report["C_M_sym_upper"] is None or report["C_M_sym_upper"] >= report["C_M"]
-    assert report["excess"] <= report["C_M"] - min(report["gains"]) * (1 - 1e-9)
+    assert report.C_M_sym_upper is None or report.C_M_sym_upper >= report.C_M
+    assert report.excess <= report.C_M - min(report.gains) * (1 - 1e-9)

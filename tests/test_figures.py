@@ -1,11 +1,25 @@
 """Figure fixes: readable single-cell axes, the allowed band of a static study, the designed
 point, short panel titles, SVG copies, and HTML that keeps wide figures at full size."""
 
+from types import SimpleNamespace
+
 import numpy as np
 import pandas as pd
 
 from robustvt import plots
 from robustvt.report import render_html
+
+
+def as_fields(data):
+    """A result dict as the typed result's fields (nested), axis values left as dicts."""
+    if isinstance(data, dict):
+        return SimpleNamespace(
+            **{k: v if k in ("values", "axes", "evt_estimate") else as_fields(v)
+               for k, v in data.items()}
+        )  # fmt: skip
+    if isinstance(data, list):
+        return [as_fields(v) for v in data]
+    return data
 
 
 def cell(i, values, bound=0.0):
@@ -18,12 +32,12 @@ def cell(i, values, bound=0.0):
         "band_median": 1.0,
         "band_max": 3.0,
         "allowed_band": (bound or 0.0) + 1.5,
-        "prediction": {"certified": False, "ultimate_bound": bound},
+        "prediction": {"certified": False, "ultimate_bound": bound, "applies": True},
     }
 
 
 def test_a_single_cell_gets_a_readable_axis():
-    summary = {"study": "s", "axes": {}, "cells": [cell(0, {})]}
+    summary = as_fields({"study": "s", "axes": {}, "cells": [cell(0, {})]})
     for fig in (plots.plot_success_rate(summary), plots.plot_band_vs_bound(summary)):
         ax = fig.axes[0]
         lo, hi = ax.get_xlim()
@@ -33,7 +47,9 @@ def test_a_single_cell_gets_a_readable_axis():
 
 
 def test_a_static_study_shows_its_allowed_band():
-    summary = {"study": "s", "axes": {"gain_scale": [1.0]}, "cells": [cell(0, {"gain_scale": 1.0})]}
+    summary = as_fields(
+        {"study": "s", "axes": {"gain_scale": [1.0]}, "cells": [cell(0, {"gain_scale": 1.0})]}
+    )
     fig = plots.plot_band_vs_bound(summary)
     allowed = [l for l in fig.axes[0].get_lines() if l.get_label().startswith("allowed")]
     assert allowed and allowed[0].get_ydata()[0] == 1.5  # bound 0 + quantization band 1.5 px
@@ -55,7 +71,7 @@ def test_twenty_panels_have_short_titles_and_one_legend():
         cell(i, {"gains": gains[i % 2], "uncertainty_scale": 0.25 * (i // 2 + 1)})
         for i in range(20)
     ]
-    summary = {"study": "s", "axes": {"gains": gains}, "cells": cells}
+    summary = as_fields({"study": "s", "axes": {"gains": gains}, "cells": cells})
     trials = pd.DataFrame({"cell": np.repeat(np.arange(20), 2), "envelope": list(np.ones((40, 9)))})
     fig = plots.plot_envelopes(trials, summary, 0.5)
     titles = [ax.get_title() for ax in fig.axes if ax.get_visible()]

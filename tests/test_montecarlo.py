@@ -143,7 +143,9 @@ def test_failed_chunk_is_retried_once_then_reported(tmp_path, monkeypatch):
         return real(text, cell, first, count, seed)
 
     monkeypatch.setattr(montecarlo, "run_chunk", flaky)
-    summary = run_sweep(load_study(small_study(tmp_path)), tmp_path / "out", trials=4, chunk=2)
+    summary = run_sweep(
+        load_study(small_study(tmp_path)), tmp_path / "out", trials=4, chunk=2
+    ).to_dict()
     assert calls[(1, 2)] == 2 and calls[(0, 0)] == 2
     assert [(f["cell"], f["first_trial"]) for f in summary["failures"]] == [(1, 2)]
     assert "simulated worker fault" in summary["failures"][0]["error"]
@@ -159,7 +161,9 @@ def test_theorem1_sweep_certified_cells_meet_the_prediction(tmp_path):
         .replace("law = [true, false]", "law = [true]")
         .replace("analysis_samples = 20000", "analysis_samples = 20000")
     )
-    summary = run_sweep(load_study(small_study(tmp_path, text)), tmp_path / "out", trials=25)
+    summary = run_sweep(
+        load_study(small_study(tmp_path, text)), tmp_path / "out", trials=25
+    ).to_dict()
     certified = [r for r in summary["cells"] if r["prediction"]["certified"]]
     assert certified, "the sweep should cross the largest certified scale"
     for row in certified:

@@ -7,6 +7,7 @@ and checks that these tests fail.
 
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -56,8 +57,8 @@ def test_the_design_searches_its_c_n_beyond_the_samples(circle_design):
     (another seed, its own search) finds there, and above the sampled maximum."""
     study, report = circle_design
     independent, _ = analyse(study, alpha=report["gains"], seed=99)
-    assert independent["C_N"] > 1.2 * independent["C_N_sampled"]  # the search matters here
-    assert report["C_N"] >= independent["C_N"] * (1 - 1e-6)
+    assert independent.C_N > 1.2 * independent.C_N_sampled  # the search matters here
+    assert report["C_N"] >= independent.C_N * (1 - 1e-6)
     assert report["ultimate_bound"] == pytest.approx(report["C_N"] / report["eta"], rel=1e-12)
 
 
@@ -100,7 +101,7 @@ def summary_by_hand():
             (cell, False, False, 0.0, 0.0, 0.0),  # within any band: a success
             (cell, False, False, 3e3, 4e3, 0.0),  # not lost, band 5000 px: a failure
         ]
-    return study, summarize(study, grid, _frame(rows))
+    return study, summarize(study, grid, _frame(rows)).to_dict()
 
 
 def test_a_trial_that_is_not_lost_still_fails_outside_its_band(summary_by_hand):
@@ -121,30 +122,27 @@ def test_a_cell_without_law_17_is_never_certified(summary_by_hand):
 
 
 def _sweep_row(values, certified, applies, trials, successes):
-    return {
-        "values": values,
-        "trials": trials,
-        "successes": successes,
-        "prediction": {"certified": certified, "applies": applies, "margin": 0.5},
-    }
+    prediction = SimpleNamespace(certified=certified, applies=applies, margin=0.5)
+    return SimpleNamespace(values=values, trials=trials, successes=successes, prediction=prediction)
 
 
 def test_the_report_says_when_a_certified_cell_misses():
     own = [0.1, 0.2, 0.3]
-    sweep = {
-        "cells": [
+    sweep = SimpleNamespace(
+        cells=[
             _sweep_row({"gains": own, "law": True}, True, True, 10, 3),
             _sweep_row({"gains": own, "law": False}, False, False, 10, 10),
         ]
-    }
-    out = findings({"refinement_gain": 0.0, "samples": 10}, {}, sweep, own, None)
+    )
+    cm = SimpleNamespace(refinement_gain=0.0, samples=10)
+    out = findings(cm, {}, sweep, own, None)
     disagreements = [f for f in out if f.startswith("Disagreement")]
     assert len(disagreements) == 1 and "7 of 10" in disagreements[0]
     assert not any(f.startswith("Every trial") for f in out)
     assert any("Without law (17)" in f and "10 of 10" in f for f in out)
     # and when every certified trial meets it, it says that instead
-    sweep["cells"][0]["successes"] = 10
-    out = findings({"refinement_gain": 0.0, "samples": 10}, {}, sweep, own, None)
+    sweep.cells[0].successes = 10
+    out = findings(cm, {}, sweep, own, None)
     assert not any(f.startswith("Disagreement") for f in out)
     assert "Every trial of every certified cell met the prediction." in out
 
@@ -287,11 +285,11 @@ def test_a_sweep_resumed_after_failed_chunks_equals_a_straight_run(tmp_path, str
         return real(text, cell, first, count, seed)
 
     monkeypatch.setattr(montecarlo, "run_chunk", failing)
-    summary = montecarlo.run_sweep(load_study(TINY), tmp_path / "out")
+    summary = montecarlo.run_sweep(load_study(TINY), tmp_path / "out").to_dict()
     assert sorted((f["cell"], f["first_trial"]) for f in summary["failures"]) == [(0, 2), (1, 4)]
     assert len(_trials(tmp_path / "out")) == 8
     monkeypatch.setattr(montecarlo, "run_chunk", real)
-    summary = montecarlo.run_sweep(load_study(TINY), tmp_path / "out", resume=True)
+    summary = montecarlo.run_sweep(load_study(TINY), tmp_path / "out", resume=True).to_dict()
     assert summary["failures"] == []
     pd.testing.assert_frame_equal(_trials(tmp_path / "out"), straight)
 

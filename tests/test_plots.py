@@ -1,5 +1,7 @@
 """Every figure: axis labels with units, and a legend where there is more than one line."""
 
+from types import SimpleNamespace
+
 import matplotlib
 import numpy as np
 import pytest
@@ -8,6 +10,18 @@ matplotlib.use("Agg")
 
 from robustvt import plots
 from robustvt.experiments import EXPERIMENTS, exp1, exp2
+
+
+def as_fields(data):
+    """A result dict as the typed result's fields (nested), axis values left as dicts."""
+    if isinstance(data, dict):
+        return SimpleNamespace(
+            **{k: v if k in ("values", "axes", "evt_estimate") else as_fields(v)
+               for k, v in data.items()}
+        )  # fmt: skip
+    if isinstance(data, list):
+        return [as_fields(v) for v in data]
+    return data
 
 
 def check(fig):
@@ -49,7 +63,9 @@ def test_analysis_figures():
         "study": "s",
         "gains": [0.2, 0.3, 0.4],
     }
-    check(plots.plot_ratio_distribution(np.random.default_rng(0).normal(size=500), report))
+    check(
+        plots.plot_ratio_distribution(np.random.default_rng(0).normal(size=500), as_fields(report))
+    )
     row = {"eta": 0.1, "sum": 1.0, "ultimate_bound": 5.0}
     front = {
         "front": [row, {**row, "eta": 0.2, "sum": 2.0, "ultimate_bound": 3.0}],
@@ -72,14 +88,17 @@ def test_sweep_figures():
                 "ci_high": 1.0,
                 "band_median": 1.0,
                 "band_max": 2.0,
-                "prediction": {"certified": i == 0, "ultimate_bound": 4.0},
+                "prediction": {"certified": i == 0, "ultimate_bound": 4.0, "applies": True},
+                "allowed_band": 5.5,
             }
         )
-    summary = {
-        "study": "s",
-        "axes": {"uncertainty_scale": [0.5, 1.0], "law": [True]},
-        "cells": cells,
-    }
+    summary = as_fields(
+        {
+            "study": "s",
+            "axes": {"uncertainty_scale": [0.5, 1.0], "law": [True]},
+            "cells": cells,
+        }
+    )
     check(plots.plot_success_rate(summary))
     check(plots.plot_band_vs_bound(summary))
     trials = pd.DataFrame({"cell": [0, 0, 1], "envelope": list(np.ones((3, 20)))})

@@ -128,9 +128,9 @@ def test_refined_C_M_matches_a_dense_grid_on_a_small_case():
     alpha = study.gains.values()
     report, _ = analyse(study)
     grid = dense_grid_supremum(space, alpha)
-    assert report["C_M_sampled"] <= grid * (1 + 1e-9)
-    assert abs(report["C_M"] - grid) <= 0.01 * grid
-    assert report["C_M"] >= report["C_M_sampled"]
+    assert report.C_M_sampled <= grid * (1 + 1e-9)
+    assert abs(report.C_M - grid) <= 0.01 * grid
+    assert report.C_M >= report.C_M_sampled
 
 
 def test_order_statistic_certificate_against_simulation():
@@ -169,10 +169,10 @@ def static_reports():
 
 def test_static_target_C_N_vanishes_and_C_M_scales_with_the_gains(static_reports):
     single, double = static_reports["single"], static_reports["double"]
-    assert single["C_N"] == 0.0 and single["C_N_sampled"] == 0.0
-    assert double["C_M_sampled"] == pytest.approx(2 * single["C_M_sampled"], rel=1e-12)
-    assert double["C_M"] == pytest.approx(2 * single["C_M"], rel=1e-3)
-    assert double["margin"] == pytest.approx(single["margin"], rel=1e-3)
+    assert single.C_N == 0.0 and single.C_N_sampled == 0.0
+    assert double.C_M_sampled == pytest.approx(2 * single.C_M_sampled, rel=1e-12)
+    assert double.C_M == pytest.approx(2 * single.C_M, rel=1e-3)
+    assert double.margin == pytest.approx(single.margin, rel=1e-3)
 
 
 def test_worst_case_deficit_from_the_truth_plant(static_reports):
@@ -180,13 +180,13 @@ def test_worst_case_deficit_from_the_truth_plant(static_reports):
     report = static_reports["single"]
     study = load_study(STUDIES / "paper_static.toml")
     nominal = study.nominal.to_nominal()
-    wc = report["worst_case"]
+    wc = report.worst_case
     p, sim = wc["parameters"], wc["simulation"]
     pose0, P = np.array(sim["pose0"]), np.array(sim["target_start"])
     true = dict(fx=p["fx"], fy=p["fy"], W=p["W"], dy=p["dy"])
     X, _ = project(P, pose0[:3], pose0[3], **true)
     np.testing.assert_allclose(X, wc["state"]["X"], atol=1e-9)
-    alpha = np.array(report["gains"])
+    alpha = np.array(report.gains)
     u, stopped = control(
         X,
         pose0[3] + p["tilt_bias"],
@@ -211,13 +211,13 @@ def test_worst_case_deficit_from_the_truth_plant(static_reports):
     rate = (image(h) - image(-h)) / (2 * h)
     Xe = study.xbar - X
     delta = Xe @ (alpha * Xe) - Xe @ rate
-    assert delta == pytest.approx(report["C_M"] * (Xe @ Xe), rel=1e-6)
+    assert delta == pytest.approx(report.C_M * (Xe @ Xe), rel=1e-6)
 
 
 def test_verdict():
     v = verdict([0.3, 0.5, 0.2], C_M=0.1, C_N=0.0)
-    assert v["holds"] and v["margin"] == pytest.approx(2.0) and v["ultimate_bound"] == 0.0
+    assert v.holds and v.margin == pytest.approx(2.0) and v.ultimate_bound == 0.0
     v = verdict([0.3, 0.5, 0.2], C_M=0.1, C_N=3.0)
-    assert v["holds"] and v["ultimate_bound"] == pytest.approx(30.0)
+    assert v.holds and v.ultimate_bound == pytest.approx(30.0)
     v = verdict([0.3, 0.5, 0.2], C_M=0.25, C_N=3.0)
-    assert not v["holds"] and v["ultimate_bound"] is None and "not certified" in v["statement"]
+    assert not v.holds and v.ultimate_bound is None and "not certified" in v.statement

@@ -10,7 +10,7 @@ from robustvt.studies import load_study
 def test_the_simulated_worst_case_starts_at_its_image_state():
     study = load_study("paper_static", analysis={"samples": 3000, "starts": 1})
     cm, _ = analyse(study)
-    worst = cm["worst_case"]
+    worst = cm.worst_case
     runs = simulate_worst_case(study, worst, {"a": [0.1, 0.2, 0.1], "b": [0.2, 0.4, 0.2]})
     for result in runs.values():
         # the plant's true image at t = 0 is the worst case's state X (ideal width)
