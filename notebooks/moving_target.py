@@ -75,10 +75,7 @@ exact = load_study(
 )
 for label, s in (("velocity error 10%", circle), ("velocity known", exact)):
     r = analyse(s)[0]
-    print(
-        f"{label:20s} C_M = {r.C_M:.4f}, C_N = {r.C_N:.3f} px/s, "
-        f"verdict: {r.verdict.statement}"
-    )
+    print(f"{label:20s} C_M = {r.C_M:.4f}, C_N = {r.C_N:.3f} px/s, verdict: {r.verdict.statement}")
 
 # %% [markdown]
 # Even with the velocity known, the tilt and heading errors make the

@@ -135,9 +135,7 @@ sweep_study = load_study(
 )
 summary = run_sweep(sweep_study, tempfile.mkdtemp(), trials=10 if QUICK else 200)
 plots.plot_success_rate(summary)
-certified = [
-    r.values["uncertainty_scale"] for r in summary.cells if r.prediction.certified
-]
+certified = [r.values["uncertainty_scale"] for r in summary.cells if r.prediction.certified]
 converging = [
     r.values["uncertainty_scale"]
     for r in summary.cells
