@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from .results import Constants
+from .results import Constants, Design
 from .robustness import analyse
 from .studies import Study
 
@@ -217,20 +217,19 @@ def _try_design(study: Study, objective, form, condition):
     from .synthesis import Infeasible, design
 
     try:
-        return design(study, objective=objective, form=form, condition=condition).report
+        return design(study, objective=objective, form=form, condition=condition).design
     except Infeasible:
         return None
 
 
-def _relaxation(change: str, apply: dict, report: dict) -> dict:
-    check = report["check"]
+def _relaxation(change: str, apply: dict, designed: Design) -> dict:
     return {
         "change": change,
         "apply": apply,
-        "gains": report["gains"],
-        "eta": report.get("eta"),
-        "check_margin": check["margin"],
-        "check_passes": bool(check["alpha_min_above_C_M"]),
+        "gains": list(designed.gains),
+        "eta": designed.details.get("eta"),
+        "check_margin": designed.check.margin,
+        "check_passes": designed.check.alpha_min_above_C_M,
     }
 
 
@@ -263,7 +262,7 @@ def design_relaxations(study: Study, *, objective=None, form=None, condition=Non
 
         f, report = _confirm(0.9, with_eta)
         if report is not None:
-            eta = report["eta"]
+            eta = report.eta
             out.append(
                 _relaxation(
                     f"lower the required decay rate to design.eta = {eta:.3g} 1/s "
@@ -323,7 +322,7 @@ def advise(
     study: Study,
     cm: Constants | None,
     *,
-    designed: dict | None = None,
+    designed: Design | None = None,
     infeasible: str | None = None,
     design_settings: dict | None = None,
 ) -> dict | None:
@@ -335,7 +334,7 @@ def advise(
     cm : Constants or None
         The constants of :func:`robustvt.robustness.analyse` for the study's gains
         (None: the design alone is advised on).
-    designed : dict, optional
+    designed : Design, optional
         The report of a successful design.
     infeasible : str, optional
         The message of an infeasible design.
@@ -359,12 +358,12 @@ def advise(
         design_relaxations(study, **(design_settings or {})) if infeasible is not None else []
     )
     if fails and designed is not None:
-        check = designed["check"]
-        passes = "passes" if check["alpha_min_above_C_M"] else "does NOT pass"
+        check = designed.check
+        passes = "passes" if check.alpha_min_above_C_M else "does NOT pass"
         lines.append(
-            f"Use the designed gains {_gains(designed['gains'])}: their independent check "
+            f"Use the designed gains {_gains(designed.gains)}: their independent check "
             f"(fresh seed) {passes} Theorem 1's test, margin alpha_min / C_M = "
-            f"{check['margin']:.3g}."
+            f"{check.margin:.3g}."
         )
     relaxations.sort(key=lambda r: not r["check_passes"])  # those that pass Theorem 1's test first
     for r in relaxations:

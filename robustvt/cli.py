@@ -17,6 +17,7 @@ import typer
 
 from . import __version__
 from .errors import InputError, OptionError
+from .options import CONDITIONS, FORMS, OBJECTIVES
 
 app = typer.Typer(
     add_completion=False,
@@ -402,11 +403,11 @@ def cm(
 @app.command()
 def gains(
     study: Annotated[Path, typer.Argument(help="Study file (TOML) or a shipped study's name.")],
-    objective: Annotated[
-        str | None, typer.Option(help="min-gain, max-decay, min-bound or paper.")
+    objective: Annotated[str | None, typer.Option(help=f"{', '.join(OBJECTIVES)}.")] = None,
+    form: Annotated[
+        str | None, typer.Option(help=f"{' or '.join(FORMS)} (exact or all directions).")
     ] = None,
-    form: Annotated[str | None, typer.Option(help="lp (exact directions) or lmi.")] = None,
-    condition: Annotated[str | None, typer.Option(help="theorem1 or decay.")] = None,
+    condition: Annotated[str | None, typer.Option(help=f"{' or '.join(CONDITIONS)}.")] = None,
     eta: Annotated[float | None, typer.Option(help="Required decay rate (min-gain), 1/s.")] = None,
     pareto_front: Annotated[
         bool, typer.Option("--pareto/--no-pareto", help="Also compute the Pareto front.")
@@ -472,43 +473,43 @@ def gains(
                 if out is not None:
                     _write_advice(spec, found, out)
             raise typer.Exit(1) from None
-        report = result.report
+        designed = result.design
         front = pareto_of(spec, result) if pareto_front else None
         if front is not None:
-            report["pareto"] = front
-        report["provenance"] = provenance(study_text=spec.text)
+            designed = dataclasses.replace(designed, pareto=front)
+        report = designed.to_dict() | {"provenance": provenance(study_text=spec.text)}
         check_finite(report)  # an overflow fails here, by name, before any output
         if out is not None:
             write_design(spec, report, out)
     if json_:
         typer.echo(json.dumps(report))
         return
-    typer.echo(f"study {spec.name}: objective {report['objective']}")
-    typer.echo(f"  gains    {', '.join(f'{a:.5g}' for a in report['gains'])} (1/s)")
-    if report["objective"] == "paper":
-        typer.echo(f"  {report['statement']}")
+    d = designed
+    typer.echo(f"study {spec.name}: objective {d.objective}")
+    typer.echo(f"  gains    {', '.join(f'{a:.5g}' for a in d.gains)} (1/s)")
+    if d.objective == "paper":
+        typer.echo(f"  {d.statement}")
     else:
-        typer.echo(f"  eta      {report['eta']:.5g} 1/s ({report['form']}, {report['condition']})")
-        typer.echo(f"  bound    C_N / eta = {report['ultimate_bound']:.5g} px")
+        typer.echo(f"  eta      {d.eta:.5g} 1/s ({d.form}, {d.condition})")
+        typer.echo(f"  bound    C_N / eta = {d.ultimate_bound:.5g} px")
         typer.echo(
-            f"  solver   {report['solver']} {report['status']}, "
-            f"{report['solve_time_s']:.2f} s, {report['rounds']} rounds, working set "
-            f"{report['working_set']}, {report['adversarial_added']} added by search"
+            f"  solver   {d.solver} {d.status}, {d.solve_time_s:.2f} s, {d.rounds} rounds, "
+            f"working set {d.working_set}, {d.adversarial_added} added by search"
         )
-    typer.echo(f"  certificate: {report['certificate']['statement']}")
-    c = report["check"]
+    typer.echo(f"  certificate: {d.certificate['statement']}")
+    c = d.check
     typer.echo(
-        f"  check (seed {c['seed']}): C_M = {c['C_M']:.5g}, margin alpha_min / C_M = "
-        f"{c['margin']:.4g}, alpha_min > C_M: {c['alpha_min_above_C_M']}"
+        f"  check (seed {c.seed}): C_M = {c.C_M:.5g}, margin alpha_min / C_M = "
+        f"{c.margin:.4g}, alpha_min > C_M: {c.alpha_min_above_C_M}"
     )
-    if not c["alpha_min_above_C_M"] and report.get("condition") == "decay":
+    if not c.alpha_min_above_C_M and d.details.get("condition") == "decay":
         typer.echo(
             "  note: the decay condition does not imply alpha_min > C_M; these gains make V "
             "decrease on the samples without passing Theorem 1's test (--condition theorem1 "
             "asks for both)"
         )
-    if "proof" in report:
-        p = report["proof"]
+    if d.proof is not None:
+        p = d.proof
         upper = p["C_M_upper"] if p["condition"] == "theorem1" else p["excess_upper"]
         typer.echo(
             f"  proof ({p['condition']} condition): {p['status']} after {p['rounds']} design(s), "
@@ -516,8 +517,8 @@ def gains(
             f"{'none' if upper is None else f'{upper:.5g}'}"
         )
         typer.echo(f"  verdict: {p['verdict']['statement']}")
-    if "pareto" in report:
-        for name, row in report["pareto"]["paper"].items():
+    if d.pareto is not None:
+        for name, row in d.pareto["paper"].items():
             typer.echo(f"  {name}: decay rate {row['eta']:.4g} 1/s met on the design samples")
     if out is not None:
         typer.echo(f"written: {out / 'gains.json'}")

@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from .errors import InputError
+from .options import QUANTIZER_MODES
 
 __all__ = [
     "GAIN_SETS",
@@ -115,8 +116,9 @@ class Quantizer:
         _check_positive("tilt_step", self.tilt_step)
         _check_range("wheel_step", self.wheel_step, 1e-6, 1e6, "cm/s")
         _check_range("tilt_step", self.tilt_step, 1e-6, 100.0, "rad/s")
-        if self.mode not in ("truncate", "round", "floor"):
-            raise InputError(f"mode: expected 'truncate', 'round' or 'floor', got {self.mode!r}")
+        if self.mode not in QUANTIZER_MODES:
+            known = ", ".join(QUANTIZER_MODES)
+            raise InputError(f"mode: expected one of {known}, got {self.mode!r}")
         if self.wheel_max is not None:
             _check_positive("wheel_max", self.wheel_max)
         if self.tilt_range is not None:

@@ -17,6 +17,7 @@ import numpy as np
 from numba.extending import register_jitable
 
 from .errors import InputError
+from .options import QUANTIZER_MODES
 
 __all__ = [
     "MODES",
@@ -27,7 +28,7 @@ __all__ = [
 ]
 
 #: Quantizer modes and their codes in the compiled simulator.
-MODES = {"truncate": 0, "round": 1, "floor": 2}
+MODES = {mode: code for code, mode in enumerate(QUANTIZER_MODES)}
 
 
 @register_jitable

@@ -13,7 +13,7 @@ from __future__ import annotations
 import base64
 import json
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from .errors import InputError
@@ -210,13 +210,11 @@ def _run_study(study: Study, out: Path, progress, sweep_progress, prove, bracket
     say("gain design")
     try:
         result = design(study)
-        gains_report = result.report
         front = pareto_of(study, result)
-        if front is not None:
-            gains_report["pareto"] = front
-        designed = gains_report["gains"]
+        made = result.design if front is None else replace(result.design, pareto=front)
+        gains_report, designed = made.to_dict(), list(made.gains)
     except Infeasible as exc:
-        gains_report, designed = {"infeasible": str(exc)}, None
+        made, gains_report, designed = None, {"infeasible": str(exc)}, None
     gains_report["provenance"] = provenance(study_text=study.text)
     write_design(study, gains_report, out)
 
@@ -226,7 +224,7 @@ def _run_study(study: Study, out: Path, progress, sweep_progress, prove, bracket
     advice = advise(
         study,
         cm,
-        designed=gains_report if designed is not None else None,
+        designed=made,
         infeasible=gains_report.get("infeasible"),
     )
     write_advice(study, advice, out)

@@ -16,7 +16,16 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-__all__ = ["Bound", "CellSummary", "Constants", "Prediction", "SweepSummary", "Verdict"]
+__all__ = [
+    "Bound",
+    "CellSummary",
+    "Check",
+    "Constants",
+    "Design",
+    "Prediction",
+    "SweepSummary",
+    "Verdict",
+]
 
 STATUSES = ("proved", "refuted", "undecided")
 
@@ -513,3 +522,92 @@ class SweepSummary:
             "failures": list(self.failures),
             "provenance": self.provenance,
         }
+
+
+@dataclass(frozen=True)
+class Check:
+    """The independent check of designed gains: a fresh seed's analysis and search.
+
+    Attributes
+    ----------
+    seed : int
+    C_M, C_M_sampled, C_N : float
+        Found with the fresh seed (lower bounds).
+    margin : float or None
+        alpha_min / C_M found.
+    alpha_min_above_C_M : bool
+        Theorem 1's condition at the C_M found (a prediction, not a proof).
+    eta_found : float or None
+        The least decay rate of the design's own condition on fresh samples and
+        their search, 1/s (None for the paper's form).
+    """
+
+    seed: int
+    C_M: float
+    C_M_sampled: float
+    C_N: float
+    margin: float | None
+    alpha_min_above_C_M: bool
+    eta_found: float | None = None
+
+    def to_dict(self) -> dict:
+        out = {
+            "seed": self.seed,
+            "C_M": self.C_M,
+            "C_M_sampled": self.C_M_sampled,
+            "C_N": self.C_N,
+            "margin": self.margin,
+            "alpha_min_above_C_M": self.alpha_min_above_C_M,
+        }
+        if self.eta_found is not None:
+            out |= {"eta_found": self.eta_found, "decay_holds": self.eta_found > 0}
+        return out
+
+
+@dataclass(frozen=True)
+class Design:
+    """Designed gains with their certificate, independent check, Pareto front and proof.
+
+    Attributes
+    ----------
+    objective : str
+    gains : tuple of float
+        alpha, 1/s.
+    certificate : dict
+        The scenario statement about the design's samples (probabilistic), and
+        what it covers.
+    check : Check
+    details : dict
+        The rest of ``gains.json``, as the objective makes it (the form and
+        condition, eta, C_N and the ultimate bound, the solver's status and
+        rounds; or the paper form's direction and scale).
+    pareto : dict or None
+        The Pareto front of decay rate against gain size, where computed.
+    proof : dict or None
+        The proof of the design's condition (``robustvt gains --prove``).
+    """
+
+    objective: str
+    gains: tuple[float, ...]
+    certificate: dict
+    check: Check
+    details: dict = field(default_factory=dict)
+    pareto: dict | None = None
+    proof: dict | None = None
+
+    def __getattr__(self, name):
+        # the objective's own numbers (eta, form, condition, ...) read as fields too
+        details = self.__dict__.get("details")
+        if details is not None and name in details:
+            return details[name]
+        raise AttributeError(f"Design has no field {name!r}")
+
+    def to_dict(self) -> dict:
+        """``gains.json`` (without provenance)."""
+        out = {"objective": self.objective, **self.details, "gains": list(self.gains)}
+        out |= {"certificate": self.certificate, "check": self.check.to_dict()}
+        if self.pareto is not None:
+            out["pareto"] = self.pareto
+        if self.proof is not None:
+            out["proof"] = self.proof
+        return out

@@ -33,6 +33,7 @@ from pydantic import (
 
 from . import parameters, quantities
 from .errors import StudyError
+from .options import CONDITIONS, DISTRIBUTIONS, FORMS, MOTIONS, OBJECTIVES, QUANTIZER_MODES
 
 __all__ = ["Study", "load_study", "shipped_studies", "study_path"]
 
@@ -128,7 +129,7 @@ class Bound(_Model):
 
     rel: Relative | Interval | list[Interval] | None = None
     abs: NonNegativeFloat | Interval | list[Interval] | None = None
-    distribution: Literal["uniform", "truncnorm"] = "uniform"
+    distribution: Literal[DISTRIBUTIONS] = DISTRIBUTIONS[0]
     sigma: Annotated[float, Field(ge=1e-3, le=100, allow_inf_nan=False)] = 0.5
 
     @field_validator("rel", "abs")
@@ -277,7 +278,7 @@ class Target(_Model):
     ``start``: target centre at t = 0, world, cm (default Exp 1's (15, 10, 130)).
     """
 
-    motion: Literal["static", "circle"] = "static"
+    motion: Literal[MOTIONS] = MOTIONS[0]
     speed: NonNegativeFloat | Range = 0.0
     turn_rate: Annotated[float, Field(ge=-100, le=100, allow_inf_nan=False)] | Range = 0.0
     heading: Angle = math.pi
@@ -361,7 +362,7 @@ class QuantizerModel(_Model):
     tilt_step: Annotated[float, Field(ge=1e-6, le=100, allow_inf_nan=False)] = (
         parameters.Quantizer.tilt_step
     )
-    mode: Literal["truncate", "round", "floor"] = parameters.Quantizer.mode
+    mode: Literal[QUANTIZER_MODES] = parameters.Quantizer.mode
     law: bool = parameters.Quantizer.law
     wheel_max: Size | None = None
     tilt_range: tuple[Angle, Angle] | None = None
@@ -445,9 +446,9 @@ class Design(_Model):
     of the scenario certificate.
     """
 
-    objective: Literal["min-gain", "max-decay", "min-bound", "paper"] = "min-gain"
-    form: Literal["lp", "lmi"] = "lp"
-    condition: Literal["theorem1", "decay"] = "theorem1"
+    objective: Literal[OBJECTIVES] = OBJECTIVES[0]
+    form: Literal[FORMS] = FORMS[0]
+    condition: Literal[CONDITIONS] = CONDITIONS[0]
     norm: Literal["sum", "max"] = "sum"
     eta: Annotated[float, Field(ge=0, le=1e4, allow_inf_nan=False)] = 0.02
     alpha_lower: Triple = (0.01, 0.01, 0.01)

@@ -18,6 +18,7 @@ finds nothing.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -26,6 +27,8 @@ import numpy as np
 
 from . import parameters
 from .errors import Infeasible, InputError
+from .options import CONDITIONS, FORMS, OBJECTIVES
+from .results import Check, Design
 from .robustness import DeficitTerms, analyse, deficit_terms, scenario_eps, search, terms_at
 from .studies import Study
 from .uncertainty import Space, child_seed
@@ -41,7 +44,6 @@ __all__ = [
     "pareto_of",
 ]
 
-FORMS = ("lp", "lmi")
 TOL = 1e-7  # slack tolerance, 1/s: Clarabel's accuracy on these problems
 
 
@@ -84,7 +86,7 @@ class DesignData:
         """Xe' M(alpha) Xe / |Xe|^2 per sample (its maximum is the sampled C_M)."""
         return self.b + (self.w - self.a) @ np.asarray(alpha, dtype=float)
 
-    def decay(self, form: str, alpha, condition: str = "decay") -> np.ndarray:
+    def decay(self, form: str, alpha, condition: str = CONDITIONS[0]) -> np.ndarray:
         """The decay rate each sample guarantees for alpha under a condition.
 
         'decay': a . alpha - b (lp) or lambda_min(diag(alpha) - sym M) (lmi);
@@ -135,7 +137,7 @@ def _constraints(data: DesignData, index, form, condition, alpha, eta):
 
 
 def declare(
-    data: DesignData, index, *, objective, form, lower, upper, norm="sum", condition="decay"
+    data: DesignData, index, *, objective, form, lower, upper, norm="sum", condition=CONDITIONS[0]
 ):
     """Declare the design problem on the samples ``index``.
 
@@ -213,7 +215,7 @@ def generate(
     lower,
     upper,
     norm="sum",
-    condition="decay",
+    condition=CONDITIONS[0],
     eta=None,
     bound=None,
     index=None,
@@ -265,11 +267,25 @@ def generate(
 
 @dataclass
 class DesignResult:
-    """The designed gains, their certificate and the independent check."""
+    """The design (gains, certificate, independent check) and the samples it was fitted to.
 
-    report: dict
+    Attributes
+    ----------
+    design : Design
+    data : DesignData
+        The design samples and the points the worst-case search added.
+    index : ndarray
+        The working set: rows of ``data`` the last program held.
+    """
+
+    design: Design
     data: DesignData
     index: np.ndarray
+
+    @property
+    def report(self) -> dict:
+        """``gains.json`` (:meth:`Design.to_dict`)."""
+        return self.design.to_dict()
 
 
 #: The value the worst-case search maximises for each (form, condition).
@@ -322,7 +338,7 @@ def design(
         Overrides ``design.objective``.
     form : {'lp', 'lmi'}, optional
         Overrides ``design.form``.
-    condition : {'decay', 'theorem1'}, optional
+    condition : {'theorem1', 'decay'}, optional
         Overrides ``design.condition``.
     seed : int, optional
         Overrides the study's seed.
@@ -342,12 +358,13 @@ def design(
     objective = cfg.objective if objective is None else objective
     form = cfg.form if form is None else form
     condition = cfg.condition if condition is None else condition
-    if form not in FORMS:
-        raise InputError(f"form: expected 'lp' or 'lmi', got {form!r}")
-    if condition not in ("decay", "theorem1"):
-        raise InputError(f"condition: expected 'decay' or 'theorem1', got {condition!r}")
-    if objective not in ("min-gain", "max-decay", "min-bound", "paper"):
-        raise InputError(f"objective: unknown {objective!r}")
+    for name, value, known in (
+        ("form", form, FORMS),
+        ("condition", condition, CONDITIONS),
+        ("objective", objective, OBJECTIVES),
+    ):
+        if value not in known:
+            raise InputError(f"{name}: expected one of {', '.join(known)}, got {value!r}")
     seed = study.seed if seed is None else int(seed)
     say = progress or (lambda text: None)
     space = Space(study)
@@ -411,11 +428,9 @@ def design(
         C_N = max(C_N, float(terms.c_norm(alpha).max(initial=0.0)))
     bound = C_N / eta if C_N > 0 else 0.0
     radius = study.region.radius
-    report = {
-        "objective": objective,
+    details = {
         "form": form,
         "condition": condition,
-        "gains": alpha.tolist(),
         "eta": eta,
         "C_N": C_N,
         "ultimate_bound": bound,
@@ -432,22 +447,23 @@ def design(
         "working_set": len(index),
         "samples": cfg.samples,
         "adversarial_added": adversarial,
-        "certificate": _certificate(
-            cfg.samples,
-            decision_variables(objective, condition),
-            cfg.beta,
-            form,
-            condition,
-            met=gen.converged,
-            adversarial=adversarial,
-        ),
+        "paper_gains": {
+            name: {"gains": list(g), "eta": float(data.decay(form, g, condition).min())}
+            for name, g in parameters.GAIN_SETS.items()
+        },
     }
-    report["check"] = check(study, alpha, form, condition, seed=seed + 1)
-    report["paper_gains"] = {
-        name: {"gains": list(g), "eta": float(data.decay(form, g, condition).min())}
-        for name, g in parameters.GAIN_SETS.items()
-    }
-    return DesignResult(report, data, index)
+    certificate = _certificate(
+        cfg.samples,
+        decision_variables(objective, condition),
+        cfg.beta,
+        form,
+        condition,
+        met=gen.converged,
+        adversarial=adversarial,
+    )
+    checked = check(study, alpha, form, condition, seed=seed + 1)
+    designed = Design(objective, tuple(alpha.tolist()), certificate, checked, details)
+    return DesignResult(designed, data, index)
 
 
 def decision_variables(objective: str, condition: str) -> int:
@@ -514,7 +530,7 @@ def _raise_infeasible(objective, solution, data, kwargs, cfg):
     raise Infeasible(f"{objective}: the problem has no solution ({solution.status})")
 
 
-def check(study: Study, alpha, form, condition, *, seed) -> dict:
+def check(study: Study, alpha, form, condition, *, seed) -> Check:
     """Independent check of designed gains with a fresh seed.
 
     C_M re-estimated with the worst-case search (Theorem 1: alpha_min > C_M),
@@ -529,16 +545,15 @@ def check(study: Study, alpha, form, condition, *, seed) -> dict:
     top = fresh.u[np.argsort(decay)[: max(study.analysis.starts, 1)]]
     found = worst_decay(space, top, alpha, form, condition, child_seed(seed, 6))
     least = float(min(decay.min(), found.decay(form, alpha, condition).min(initial=np.inf)))
-    return {
-        "seed": seed,
-        "C_M": analysed.C_M,
-        "C_M_sampled": analysed.C_M_sampled,
-        "C_N": analysed.C_N,
-        "margin": analysed.margin,
-        "alpha_min_above_C_M": analysed.verdict.holds,
-        "eta_found": least,
-        "decay_holds": least > 0,
-    }
+    return Check(
+        seed=seed,
+        C_M=analysed.C_M,
+        C_M_sampled=analysed.C_M_sampled,
+        C_N=analysed.C_N,
+        margin=analysed.margin,
+        alpha_min_above_C_M=analysed.verdict.holds,
+        eta_found=least,
+    )
 
 
 def _paper_scale(data: DesignData, d):
@@ -593,40 +608,39 @@ def _design_paper(study, space, data, seed, say):
         if scale_free
         else f"least scale {s_min:.6g}" + ("" if s_max == np.inf else f", at most {s_max:.6g}")
     )
-    report = {
-        "objective": "paper",
+    details = {
         "direction": d.tolist(),
         "scale": s,
         "scale_free": scale_free,
         "scale_max": None if s_max == np.inf else s_max,
         "statement": statement,
-        "gains": alpha.tolist(),
         "rounds": rounds,
         "samples": cfg.samples,
         "adversarial_added": adversarial,
-        "certificate": _certificate(cfg.samples, 1, cfg.beta, "lp", "theorem1"),
-        "check": {
-            "seed": seed + 1,
-            "C_M": checked.C_M,
-            "C_M_sampled": checked.C_M_sampled,
-            "C_N": checked.C_N,
-            "margin": checked.margin,
-            "alpha_min_above_C_M": checked.verdict.holds,
-        },
     }
-    return DesignResult(report, data, np.arange(len(data)))
+    independent = Check(
+        seed=seed + 1,
+        C_M=checked.C_M,
+        C_M_sampled=checked.C_M_sampled,
+        C_N=checked.C_N,
+        margin=checked.margin,
+        alpha_min_above_C_M=checked.verdict.holds,
+    )
+    certificate = _certificate(cfg.samples, 1, cfg.beta, "lp", "theorem1")
+    designed = Design("paper", tuple(alpha.tolist()), certificate, independent, details)
+    return DesignResult(designed, data, np.arange(len(data)))
 
 
 def pareto_of(study: Study, result: DesignResult) -> dict | None:
     """The Pareto front of a design on its own samples (None for the 'paper' objective)."""
-    report = result.report
-    if report["objective"] == "paper":
+    designed = result.design
+    if designed.objective == "paper":
         return None
     lower, upper = gain_bounds(study)
     return pareto(
         result.data,
-        form=report["form"],
-        condition=report["condition"],
+        form=designed.form,
+        condition=designed.condition,
         lower=lower,
         upper=upper,
         norm=study.design.norm,
@@ -719,7 +733,7 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
     extra = np.empty((0, space.dim))
     for round_ in range(1, rounds + 1):
         result = design(study, extra=extra, **options)
-        alpha = result.report["gains"]
+        alpha = list(result.design.gains)
         proved, _ = analyse(study, alpha=alpha, prove=True, evaluations=evaluations)
         v = proved.verdict
         status = v.status if condition == "theorem1" else v.decay_status
@@ -733,7 +747,7 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
             break
         faces = np.array([w["face"] for w in where])
         extra = np.vstack([extra, problem.cube(z, faces)])
-    result.report["proof"] = {
+    proof = {
         "status": "proved" if status == "proved" else "not proved",
         "condition": condition,
         "rounds": round_,
@@ -746,4 +760,5 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
         "verdict": v.to_dict(),
         "boxes": proved.proof["boxes"],
     }
+    result.design = dataclasses.replace(result.design, proof=proof)
     return result

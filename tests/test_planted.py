@@ -198,7 +198,7 @@ def test_min_bound_is_no_worse_than_a_brute_force_grid():
     best = _bisect_bound(data, {**kwargs, "working_set": 20, "add": 20})
     bounds = []
     for a in _grid(0.95 / 16):
-        eta = data.decay("lp", a).min()
+        eta = data.decay("lp", a, "decay").min()
         if eta > 0:
             bounds.append(data.c_norm(a).max() / eta)
     grid_best = min(bounds)

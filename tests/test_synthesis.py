@@ -54,12 +54,19 @@ def test_lp_min_gain_matches_brute_force(condition):
 def test_lp_max_decay_matches_brute_force():
     data = small_data()
     gen = generate(
-        data, objective="max-decay", form="lp", lower=LOWER, upper=UPPER, working_set=20, add=20
+        data,
+        objective="max-decay",
+        form="lp",
+        condition="decay",
+        lower=LOWER,
+        upper=UPPER,
+        working_set=20,
+        add=20,
     )
     h = 0.95 / 24
     axis = np.arange(0.05, 1.0 + 1e-9, h)
     grid = np.array(list(itertools.product(axis, axis, axis)))
-    rates = np.array([data.decay("lp", a).min() for a in grid])
+    rates = np.array([data.decay("lp", a, "decay").min() for a in grid])
     assert gen.solution.eta >= rates.max() - 1e-7
     lipschitz = np.abs(data.a).sum(axis=1).max()  # |d decay / d alpha|_1 bound
     assert gen.solution.eta <= rates.max() + lipschitz * h
@@ -87,7 +94,7 @@ def test_lmi_is_never_less_conservative_than_lp():
         assert sols["lp"].alpha is not None
         assert sols["lmi"].alpha.sum() >= sols["lp"].alpha.sum() - 1e-6
         # LMI gains satisfy every LP constraint: all directions include the exact one
-        assert data.decay("lp", sols["lmi"].alpha).min() >= eta - 1e-6
+        assert data.decay("lp", sols["lmi"].alpha, "decay").min() >= eta - 1e-6
 
 
 def test_paper_form_static_target_holds_for_every_scale_or_none():
