@@ -17,6 +17,7 @@ import typer
 
 from . import __version__
 from .errors import InputError, OptionError
+from .options import CONDITIONS, FORMS, OBJECTIVES
 
 app = typer.Typer(
     add_completion=False,
@@ -342,7 +343,7 @@ def cm(
     spec = load_study(study, **({"analysis": asked} if asked else {}))
     _INTERRUPT["hint"] = "nothing partial is written; run the command again"
     with _locked(out), _progress("cm") as bar:
-        report, values = analyse(
+        found, values = analyse(
             spec,
             alpha=_gains(gains),
             samples=samples,
@@ -356,43 +357,45 @@ def cm(
             evaluations=boxes,
             proof_progress=_proof_progress(bar) if prove else None,
         )
-        report["provenance"] = provenance(study_text=spec.text)
-        if advice and not report["verdict"]["holds"] and gains is None:
-            report["advice"] = _advise(spec, report)
-        check_finite(report)  # an overflow fails here, by name, before any output
+        data = found.to_dict() | {"provenance": provenance(study_text=spec.text)}
+        advised = (
+            _advise(spec, found) if advice and not found.verdict.holds and gains is None else None
+        )
+        if advised is not None:
+            data["advice"] = advised
+        check_finite(data)  # an overflow fails here, by name, before any output
         if out is not None:
-            write_cm(report, values, out)
-            _write_advice(spec, report.get("advice"), out)
+            write_cm(found, values, data, out)
+            _write_advice(spec, advised, out)
     if json_:
-        typer.echo(json.dumps(report))
+        typer.echo(json.dumps(data))
         return
-    v = report["verdict"]
-    typer.echo(f"study {report['study']}, gains {report['gains']}, {report['samples']} samples")
+    typer.echo(f"study {found.study}, gains {list(found.gains)}, {found.samples} samples")
     typer.echo("  constant   found (lower bound)   proved upper bound")
 
     def row(label, key, sampled=None):
-        upper = report.get(f"{key}_upper")
+        upper = getattr(found, f"{key}_upper")
         upper = "not proved (--prove)" if upper is None else f"{upper:.6g}"
-        extra = "" if sampled is None else f"  (sampled {report[sampled]:.6g})"
-        typer.echo(f"  {label:<9}  {report[key]:<20.6g}  {upper}{extra}")
+        extra = "" if sampled is None else f"  (sampled {getattr(found, sampled):.6g})"
+        typer.echo(f"  {label:<9}  {getattr(found, key):<20.6g}  {upper}{extra}")
 
     row("C_M", "C_M", "C_M_sampled")
     row("C_M^sym", "C_M_sym", "C_M_sym_sampled")
     row("C_N", "C_N", "C_N_sampled")
     row("excess", "excess")
     if prove:
-        p = report["proof"]
+        p = found.proof
         limit = "no time limit" if p["time_limit"] is None else f"limit {p['time_limit']:g} s"
-        gap_text = "none yet" if report["gap"] is None else f"{report['gap']:.3g}"
+        gap_text = "none yet" if found.gap is None else f"{found.gap:.3g}"
         typer.echo(
             f"  proof: {p['boxes']} boxes in {p['seconds']:.1f} s ({limit}), C_M gap {gap_text}, "
             f"target gap {p['target_gap']:g} {'reached' if p['reached'] else 'not reached'}"
         )
-    evt = report["evt_estimate"].get("estimate")
+    evt = found.bounds["C_M_evt"].value
     typer.echo(f"  extreme-value estimate {'none' if evt is None else f'{evt:.6g}'} (not a bound)")
-    typer.echo(f"  certificate: {report['certificate']['statement']}")
-    typer.echo(f"  verdict: {v['statement']}")
-    _echo_advice(report.get("advice"))
+    typer.echo(f"  certificate: {found.certificate['statement']}")
+    typer.echo(f"  verdict: {found.verdict.statement}")
+    _echo_advice(advised)
     if out is not None:
         typer.echo(f"written: {out / 'cm.json'}, {out / 'cm.png'}")
 
@@ -400,11 +403,11 @@ def cm(
 @app.command()
 def gains(
     study: Annotated[Path, typer.Argument(help="Study file (TOML) or a shipped study's name.")],
-    objective: Annotated[
-        str | None, typer.Option(help="min-gain, max-decay, min-bound or paper.")
+    objective: Annotated[str | None, typer.Option(help=f"{', '.join(OBJECTIVES)}.")] = None,
+    form: Annotated[
+        str | None, typer.Option(help=f"{' or '.join(FORMS)} (exact or all directions).")
     ] = None,
-    form: Annotated[str | None, typer.Option(help="lp (exact directions) or lmi.")] = None,
-    condition: Annotated[str | None, typer.Option(help="theorem1 or decay.")] = None,
+    condition: Annotated[str | None, typer.Option(help=f"{' or '.join(CONDITIONS)}.")] = None,
     eta: Annotated[float | None, typer.Option(help="Required decay rate (min-gain), 1/s.")] = None,
     pareto_front: Annotated[
         bool, typer.Option("--pareto/--no-pareto", help="Also compute the Pareto front.")
@@ -470,43 +473,43 @@ def gains(
                 if out is not None:
                     _write_advice(spec, found, out)
             raise typer.Exit(1) from None
-        report = result.report
+        designed = result.design
         front = pareto_of(spec, result) if pareto_front else None
         if front is not None:
-            report["pareto"] = front
-        report["provenance"] = provenance(study_text=spec.text)
+            designed = dataclasses.replace(designed, pareto=front)
+        report = designed.to_dict() | {"provenance": provenance(study_text=spec.text)}
         check_finite(report)  # an overflow fails here, by name, before any output
         if out is not None:
             write_design(spec, report, out)
     if json_:
         typer.echo(json.dumps(report))
         return
-    typer.echo(f"study {spec.name}: objective {report['objective']}")
-    typer.echo(f"  gains    {', '.join(f'{a:.5g}' for a in report['gains'])} (1/s)")
-    if report["objective"] == "paper":
-        typer.echo(f"  {report['statement']}")
+    d = designed
+    typer.echo(f"study {spec.name}: objective {d.objective}")
+    typer.echo(f"  gains    {', '.join(f'{a:.5g}' for a in d.gains)} (1/s)")
+    if d.objective == "paper":
+        typer.echo(f"  {d.statement}")
     else:
-        typer.echo(f"  eta      {report['eta']:.5g} 1/s ({report['form']}, {report['condition']})")
-        typer.echo(f"  bound    C_N / eta = {report['ultimate_bound']:.5g} px")
+        typer.echo(f"  eta      {d.eta:.5g} 1/s ({d.form}, {d.condition})")
+        typer.echo(f"  bound    C_N / eta = {d.ultimate_bound:.5g} px")
         typer.echo(
-            f"  solver   {report['solver']} {report['status']}, "
-            f"{report['solve_time_s']:.2f} s, {report['rounds']} rounds, working set "
-            f"{report['working_set']}, {report['adversarial_added']} added by search"
+            f"  solver   {d.solver} {d.status}, {d.solve_time_s:.2f} s, {d.rounds} rounds, "
+            f"working set {d.working_set}, {d.adversarial_added} added by search"
         )
-    typer.echo(f"  certificate: {report['certificate']['statement']}")
-    c = report["check"]
+    typer.echo(f"  certificate: {d.certificate['statement']}")
+    c = d.check
     typer.echo(
-        f"  check (seed {c['seed']}): C_M = {c['C_M']:.5g}, margin alpha_min / C_M = "
-        f"{c['margin']:.4g}, alpha_min > C_M: {c['alpha_min_above_C_M']}"
+        f"  check (seed {c.seed}): C_M = {c.C_M:.5g}, margin alpha_min / C_M = "
+        f"{c.margin:.4g}, alpha_min > C_M: {c.alpha_min_above_C_M}"
     )
-    if not c["alpha_min_above_C_M"] and report.get("condition") == "decay":
+    if not c.alpha_min_above_C_M and d.details.get("condition") == "decay":
         typer.echo(
             "  note: the decay condition does not imply alpha_min > C_M; these gains make V "
             "decrease on the samples without passing Theorem 1's test (--condition theorem1 "
             "asks for both)"
         )
-    if "proof" in report:
-        p = report["proof"]
+    if d.proof is not None:
+        p = d.proof
         upper = p["C_M_upper"] if p["condition"] == "theorem1" else p["excess_upper"]
         typer.echo(
             f"  proof ({p['condition']} condition): {p['status']} after {p['rounds']} design(s), "
@@ -514,8 +517,8 @@ def gains(
             f"{'none' if upper is None else f'{upper:.5g}'}"
         )
         typer.echo(f"  verdict: {p['verdict']['statement']}")
-    if "pareto" in report:
-        for name, row in report["pareto"]["paper"].items():
+    if d.pareto is not None:
+        for name, row in d.pareto["paper"].items():
             typer.echo(f"  {name}: decay rate {row['eta']:.4g} 1/s met on the design samples")
     if out is not None:
         typer.echo(f"written: {out / 'gains.json'}")
@@ -562,23 +565,22 @@ def sweep(
             progress=bar,
         )
     if json_:
-        typer.echo(json.dumps(summary))
+        typer.echo(json.dumps(summary.to_dict()))
     else:
-        typer.echo(f"sweep {spec.name}: {len(summary['cells'])} cells")
-        for row in summary["cells"]:
-            p = row["prediction"]
-            failed = row["trials"] - row["successes"]
-            why = f" (failed: {describe_failures(row['failure_kinds'])})" if failed else ""
+        typer.echo(f"sweep {spec.name}: {len(summary.cells)} cells")
+        for row in summary.cells:
+            p = row.prediction
+            why = f" (failed: {describe_failures(row.failure_kinds)})" if row.failed else ""
             typer.echo(
-                f"  {cell_label(row['values'])}: success {row['successes']}/{row['trials']} "
-                f"[{row['ci_low']:.3f}, {row['ci_high']:.3f}]{why}, certified "
-                f"{p['certified']} (margin {p['margin']:.3g}); {row['agreement']}"
+                f"  {cell_label(row.values)}: success {row.successes}/{row.trials} "
+                f"[{row.ci_low:.3f}, {row.ci_high:.3f}]{why}, certified "
+                f"{p.certified} (margin {p.margin:.3g}); {row.agreement}"
             )
-            for warning in row["warnings"]:
+            for warning in row.warnings:
                 typer.echo(f"    warning: {warning}")
         typer.echo(f"results: {out}")
-    if summary["failures"]:
-        for f in summary["failures"]:
+    if summary.failures:
+        for f in summary.failures:
             print(
                 f"robustvt: chunk failed: cell {f['cell']} {f['values']}, trials from "
                 f"{f['first_trial']}, seed {f['seed_entropy']} key {f['spawn_key']}: "
@@ -824,18 +826,17 @@ def run(
     )
     with _progress("run") as bar:
         report = run_study(spec, out, progress=bar.set_description_str, sweep_progress=bar)
-    v = report["cm"]["verdict"]
-    typer.echo(f"study {spec.name}: {v['statement']}")
-    if report["designed_gains"] is not None:
-        g = report["gains"]
+    typer.echo(f"study {spec.name}: {report.cm.verdict.statement}")
+    if report.designed_gains is not None:
+        g = report.gains
         typer.echo(
             f"designed gains {', '.join(f'{a:.4g}' for a in g['gains'])} 1/s "
             f"(check: margin {g['check']['margin']:.3g})"
         )
-    typer.echo(bracket_text(report["bracket"]))
-    for finding in report["findings"]:
+    typer.echo(bracket_text(report.bracket))
+    for finding in report.findings:
         typer.echo(f"- {finding}")
-    _echo_advice(report.get("advice"))
+    _echo_advice(report.advice)
     typer.echo(f"report: {out / 'report.html'} (and report.md, report.json)")
 
 
