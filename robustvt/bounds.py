@@ -432,6 +432,14 @@ class Problem:
             raise InputError(f"kind: expected one of {', '.join(KINDS)}, got {self.kind!r}")
         space = self.space
         study = space.study
+        if "delay" in study.uncertainty.quantities() or study.robot.latency_max > 0:
+            # the enclosure reads the measured state without the delay: refuse, never unsound
+            raise InputError(
+                "robot.latency: the sound bounds do not enclose the latency's measurement "
+                "error yet, so there is no proof with latency > 0 (or an uncertainty.delay); "
+                "drop --prove (set analysis.prove_boxes = 0 for robustvt run): the values "
+                "found stand, as lower bounds"
+            )
         coord = np.full(len(SLOTS), -1, dtype=np.int64)
         constv = np.zeros(len(SLOTS))
         names, lo, hi = [], [], []

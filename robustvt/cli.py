@@ -414,8 +414,12 @@ def gains(
     ] = True,
     json_: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     out: Annotated[
-        Path | None, typer.Option(help="Write gains.json, pareto.csv, pareto.png here.")
+        Path | None,
+        typer.Option(help="Write gains.json, gains.yaml (ROS 2), pareto.csv, pareto.png here."),
     ] = None,
+    node: Annotated[
+        str, typer.Option(help="The ROS 2 node of gains.yaml's parameters.")
+    ] = "visual_tracker",
     advice: Annotated[
         bool,
         typer.Option(
@@ -448,6 +452,10 @@ def gains(
         raise OptionError(f"--proof-rounds: must be >= 1, got {proof_rounds}")
     if boxes is not None and boxes < 1:
         raise OptionError(f"--boxes: must be >= 1, got {boxes}")
+    from .interop import valid_node
+
+    if not valid_node(node):
+        raise OptionError(f"--node: expected a ROS 2 node name (letters, digits, _), got {node!r}")
     overrides = {} if eta is None else {"design": {"eta": eta}}
     spec = load_study(study, **overrides)
     _INTERRUPT["hint"] = "nothing partial is written; run the command again"
@@ -480,7 +488,7 @@ def gains(
         report = designed.to_dict() | {"provenance": provenance(study_text=spec.text)}
         check_finite(report)  # an overflow fails here, by name, before any output
         if out is not None:
-            write_design(spec, report, out)
+            write_design(spec, report, out, node=node)
     if json_:
         typer.echo(json.dumps(report))
         return
@@ -521,7 +529,7 @@ def gains(
         for name, row in d.pareto["paper"].items():
             typer.echo(f"  {name}: decay rate {row['eta']:.4g} 1/s met on the design samples")
     if out is not None:
-        typer.echo(f"written: {out / 'gains.json'}")
+        typer.echo(f"written: {out / 'gains.json'}, {out / 'gains.yaml'}")
 
 
 @app.command()

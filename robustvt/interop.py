@@ -18,7 +18,7 @@ from .errors import InputError
 from .reference import closed_loop_system
 from .studies import Study
 
-__all__ = ["study_system"]
+__all__ = ["ros2_parameters", "study_system", "write_ros2_parameters"]
 
 
 def study_system(study: Study, alpha=None, *, quantized: bool = True) -> ct.NonlinearIOSystem:
@@ -62,3 +62,71 @@ def study_system(study: Study, alpha=None, *, quantized: bool = True) -> ct.Nonl
         sigma_min=study.simulation.sigma_min,
         Xbar=study.xbar,
     )
+
+
+#: The ROS 2 node the parameter file is for, unless the user names another.
+ROS_NODE = "visual_tracker"
+
+
+def valid_node(node) -> bool:
+    """A ROS 2 node name, optionally namespaced: letters, digits and '_', parts split by '/'."""
+    import re
+
+    pattern = r"/?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*"
+    return isinstance(node, str) and re.fullmatch(pattern, node) is not None
+
+
+def ros2_parameters(alpha, quantizer, *, node: str = ROS_NODE) -> dict:
+    """Gains and quantizer settings as a ROS 2 parameter file's content.
+
+    Parameters
+    ----------
+    alpha : array_like, shape (3,)
+        Gains (alpha_x, alpha_y, alpha_d), 1/s.
+    quantizer : robustvt.parameters.Quantizer
+        Its steps (cm/s, rad/s), mode, law and the saturations it has
+        (``wheel_max`` cm/s, ``tilt_range`` rad; left out where none: a ROS 2
+        parameter has no null).
+    node : str
+        The node's name (letters, digits, '_' and '/' namespaces).
+
+    Returns
+    -------
+    dict
+        ``{node: {'ros__parameters': {...}}}``, for :func:`write_ros2_parameters`.
+    """
+    from .parameters import gains
+
+    if not valid_node(node):
+        raise InputError(f"node: expected a ROS 2 node name (letters, digits, '_'), got {node!r}")
+    a = [float(x) for x in gains(alpha)]
+    q = {
+        "wheel_step": float(quantizer.wheel_step),
+        "tilt_step": float(quantizer.tilt_step),
+        "mode": str(quantizer.mode),
+        "law": bool(quantizer.law),
+    }
+    if quantizer.wheel_max is not None:
+        q["wheel_max"] = float(quantizer.wheel_max)
+    if quantizer.tilt_range is not None:
+        q["tilt_range"] = [float(x) for x in quantizer.tilt_range]
+    params = {"alpha_x": a[0], "alpha_y": a[1], "alpha_d": a[2], "quantizer": q}
+    return {node: {"ros__parameters": params}}
+
+
+def write_ros2_parameters(path, alpha, quantizer, *, node: str = ROS_NODE):
+    """Write :func:`ros2_parameters` as YAML to ``path``, whole (write, then rename)."""
+    import yaml
+
+    from .io import atomic_path
+
+    content = ros2_parameters(alpha, quantizer, node=node)
+    text = (
+        "# robustvt gains: load with `ros2 run <package> <executable> --ros-args "
+        "--params-file gains.yaml`\n"
+        "# alpha_*: 1/s; quantizer: wheel_step, wheel_max cm/s; tilt_step rad/s; tilt_range rad\n"
+        + yaml.safe_dump(content, sort_keys=False, default_flow_style=False)
+    )
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+    return path

@@ -674,6 +674,7 @@ def _execute(study, out, pending, meta, workers, scheduler, progress):
 def _prediction(study: Study, values: dict, cache: dict) -> Prediction:
     cstudy, quantized = cell_study(study, values)
     key = (tuple(cstudy.gains.values()), cstudy.uncertainty.scale, cstudy.target.motion)
+    key += (cstudy.robot.latency_max,)  # the analysis covers the largest latency
     if key not in cache:
         cache[key], _ = analyse(cstudy, samples=study.sweep.analysis_samples)
     return Prediction.of(cache[key], applies=(not quantized) or cstudy.quantizer.law)

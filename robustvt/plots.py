@@ -231,6 +231,8 @@ AXIS_LABELS = {
     "gain_scale": "gain scale (x the study's gains)",
     "wheel_step": "wheel-speed step (cm/s)",
     "tilt_step": "tilt-rate step (rad/s)",
+    "latency": "camera latency (sampling periods)",
+    "dropout": "probability that a frame is lost",
     None: "cell (index)",
 }
 

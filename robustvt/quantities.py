@@ -144,6 +144,10 @@ for _q in (
     Quantity("dA", "1/s", "analysis", ("abs",), (2,), doc="added to the true A1 and A2"),
     Quantity("dB", "", "analysis", shape=(3, 3), doc="the true B becomes B (1 + rel) + abs"),
     Quantity("dC", "px/s", "analysis", ("abs",), (3,), doc="added to the true C"),
+    Quantity(
+        "delay", "px", "analysis", ("abs",), (3,),
+        doc="added to the measured X: X(t - tau) - X(t) of the camera latency (robot.latency)",
+    ),
 ):  # fmt: skip
     register(_q)
 

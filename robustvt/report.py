@@ -376,12 +376,21 @@ def write_cm(found: Constants, values, data: dict, out) -> None:
     write_json(Path(out) / "cm.json", data)
 
 
-def write_design(study: Study, gains_report: dict, out) -> None:
-    """``gains.json``, and with a Pareto front ``pareto.csv`` and ``pareto.png``."""
+def write_design(study: Study, gains_report: dict, out, *, node: str | None = None) -> None:
+    """``gains.json``, ``gains.yaml`` (ROS 2 parameters of node ``node``, default
+    :data:`robustvt.interop.ROS_NODE`), and with a Pareto front ``pareto.csv``
+    and ``pareto.png``."""
     import pandas as pd
+
+    from .interop import ROS_NODE, write_ros2_parameters
 
     out = Path(out)
     write_json(out / "gains.json", gains_report)
+    if "gains" in gains_report:  # a design, not {'infeasible': why}
+        quantizer = study.quantizer.to_quantizer()
+        write_ros2_parameters(
+            out / "gains.yaml", gains_report["gains"], quantizer, node=node or ROS_NODE
+        )
     front = gains_report.get("pareto")
     if front is None:
         return
@@ -534,6 +543,14 @@ def findings(cm: Constants, gains_report, sweep: SweepSummary, own, designed) ->
             f"{100 * gain:.0f}% over the maximum of {cm.samples} i.i.d. samples."
         )
     return out
+
+
+def _latency_lines(sweep, own, designed) -> list[str]:
+    """With a latency axis: up to which latency each gain set is proved, certified, not broken."""
+    from .latency import reach_lines
+
+    lines = reach_lines(sweep, lambda v: _fmt_value(v, own, designed))
+    return ["## Latency: proved, certified, not broken", "", *lines, ""] if lines else []
 
 
 def _fmt_value(v, own, designed):
@@ -707,6 +724,7 @@ def render_markdown(report: RunReport, study: Study) -> str:
         "",
         "![error envelopes](sweep/envelopes.png)",
         "",
+        *_latency_lines(sweep, own, designed),
         "## The bracket: proved, certified, not broken, broken",
         "",
         *bracket_lines(report.bracket),

@@ -251,6 +251,9 @@ class Constants:
         Sound upper bounds and the relative gap of C_M; None without a proof.
     proof : dict or None
         The proof's method, budget, time and per-supremum results.
+    latency : dict or None
+        With ``robot.latency`` > 0: the delay box the constants cover and what
+        it rests on (:func:`robustvt.latency.with_latency`); None without latency.
     """
 
     study: str
@@ -278,6 +281,7 @@ class Constants:
     excess_upper: float | None = None
     gap: float | None = None
     proof: dict | None = field(default=None, repr=False)
+    latency: dict | None = None
 
     @property
     def margin(self) -> float | None:
@@ -341,6 +345,8 @@ class Constants:
                 "gap": self.gap,
                 "proof": self.proof,
             }
+        if self.latency is not None:
+            out["latency"] = self.latency
         return out | {
             "margin": self.margin,
             "verdict": self.verdict.to_dict(),

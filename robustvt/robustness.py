@@ -212,6 +212,7 @@ def deficit_terms(samples: Samples, nominal: Nominal, xbar) -> DeficitTerms:
         samples.dB_rel,
         samples.dB_abs,
         samples.dC,
+        samples.delay,
         np.array([nominal.fx, nominal.fy, nominal.W, nominal.dy, nominal.D]),
         np.asarray(xbar, dtype=float),
         out["Xe"],
@@ -223,7 +224,9 @@ def deficit_terms(samples: Samples, nominal: Nominal, xbar) -> DeficitTerms:
     return DeficitTerms(**out)
 
 
-def _terms_loop(X, phi, theta, V, p, vrel, vabs, dA, dBr, dBa, dC, nom, xbar, Xe, M0, E, c0, dX):
+def _terms_loop(
+    X, phi, theta, V, p, vrel, vabs, dA, dBr, dBa, dC, delay, nom, xbar, Xe, M0, E, c0, dX
+):
     # No allocation in the loop: M0[k] and E[k] serve as scratch for B, B^^-1.
     for k in numba.prange(X.shape[0]):
         x, y, d = X[k, 0], X[k, 1], X[k, 2]
@@ -231,10 +234,12 @@ def _terms_loop(X, phi, theta, V, p, vrel, vabs, dA, dBr, dBa, dC, nom, xbar, Xe
         e = interaction_entries(
             x, y, d, phi[k], theta[k], v1, v2, v3, p[k, FX], p[k, FY], p[k, W_], p[k, DY]
         )
-        dm = d * (1.0 + p[k, WIDTH_REL]) + p[k, WIDTH_ABS]
+        # the measurement: the latency's delay (docs/model.md §11), then the width error
+        xm, ym = x + delay[k, 0], y + delay[k, 1]
+        dm = (d + delay[k, 2]) * (1.0 + p[k, WIDTH_REL]) + p[k, WIDTH_ABS]
         h = interaction_entries(
-            x,
-            y,
+            xm,
+            ym,
             dm,
             phi[k] + p[k, TILT_BIAS],
             theta[k] + p[k, HEADING_BIAS],
@@ -250,7 +255,7 @@ def _terms_loop(X, phi, theta, V, p, vrel, vabs, dA, dBr, dBa, dC, nom, xbar, Xe
         C = (e[11] + dC[k, 0], e[12] + dC[k, 1], dC[k, 2])
         ah = (h[0], h[1], h[0])
         Ch = (h[11], h[12], 0.0)
-        dx = (0.0, 0.0, dm - d)
+        dx = (xm - x, ym - y, dm - d)
         for i in range(3):
             for j in range(3):
                 M0[k, i, j] = e[2 + 3 * i + j] * (1.0 + dBr[k, i, j]) + dBa[k, i, j]
@@ -738,6 +743,10 @@ def analyse(
     for name, value in (("eps", eps), ("beta", beta)):
         if not 0 < value < 1:
             raise InputError(f"{name}: must be in (0, 1), got {value}")
+    from .latency import with_latency
+
+    # the camera latency as a bounded measurement error: the study's delay box
+    study, latency = with_latency(study, alpha, seed=seed)
     space = Space(study)
     kinds = (*KINDS, "excess") if prove else KINDS
     if progress is not None:
@@ -787,6 +796,7 @@ def analyse(
         worst_case_C_N=worst_case(space, est.worst_u["c_norm"], alpha) if C_N > 0 else None,
         evt_estimate=evt_estimate(est.values["ratio"], a.blocks),
         excess=excess,
+        latency=latency,
     )
     found["worst_case"]["plant_check"] = plant_deficit(found["worst_case"], alpha, space)
     uppers = {}
@@ -865,8 +875,8 @@ def plant_deficit(case: dict, alpha, space: Space) -> dict:
     true = dict(fx=p["fx"], fy=p["fy"], W=p["W"], dy=p["dy"])
     X = np.asarray(state["X"], dtype=float)
     V_hat = V * (1 + np.asarray(p["velocity_rel"])) + np.asarray(p["velocity_abs"])
-    X_hat = X.copy()
-    X_hat[2] = X[2] * (1 + p["width_rel"]) + p["width_abs"]
+    X_hat = X + np.asarray(p.get("delay", 0.0))  # the latency's delay, then the width error
+    X_hat[2] = X_hat[2] * (1 + p["width_rel"]) + p["width_abs"]
     u, _ = control(
         X_hat,
         pose0[3] + p["tilt_bias"],

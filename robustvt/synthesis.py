@@ -366,6 +366,9 @@ def design(
         if value not in known:
             raise InputError(f"{name}: expected one of {', '.join(known)}, got {value!r}")
     seed = study.seed if seed is None else int(seed)
+    if study.robot.latency_max > 0:  # the delay box depends on the gains: see _design_latency
+        options = dict(objective=objective, form=form, condition=condition, seed=seed)
+        return _design_latency(study, progress=progress, extra=extra, **options)
     say = progress or (lambda text: None)
     space = Space(study)
     lower, upper = gain_bounds(study)
@@ -762,3 +765,32 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
     }
     result.design = dataclasses.replace(result.design, proof=proof)
     return result
+
+
+#: Rounds of the latency design: each sizes the delay box at the gains of the round before.
+LATENCY_ROUNDS = 2
+
+
+def _design_latency(study: Study, **options) -> DesignResult:
+    """Gains for a study with camera latency (docs/model.md §11).
+
+    The delay box |dX_i| <= tau R_i grows with the gains (R is the largest
+    image rate found under the controller's command), so the design is
+    repeated: the box of round k is sized at the gains of round k - 1 (the
+    study's gains, clipped to the design's bounds, for the first), for
+    LATENCY_ROUNDS rounds. ``gains.json`` says at which gains the last box
+    was sized (``latency.sized_at``).
+    """
+    import dataclasses
+
+    from .latency import with_latency
+
+    lower, upper = gain_bounds(study)
+    at = np.clip(study.gains.values(), lower, upper)
+    for _ in range(LATENCY_ROUNDS):
+        derived, info = with_latency(study, at, seed=options["seed"])
+        result = design(derived, **options)
+        sized_at, at = at, np.asarray(result.design.gains, dtype=float)
+    info = info | {"sized_at": [float(x) for x in sized_at], "rounds": LATENCY_ROUNDS}
+    details = {**result.design.details, "latency": info}
+    return dataclasses.replace(result, design=dataclasses.replace(result.design, details=details))

@@ -86,8 +86,8 @@ class Samples:
 
     @property
     def measured(self) -> np.ndarray:
-        """The controller's measurement of X (width-measurement error applied)."""
-        X = self.X.copy()
+        """The controller's measurement of X: the latency's delay, then the width error."""
+        X = self.X + self.delay
         X[:, 2] = X[:, 2] * (1 + self.width_rel) + self.width_abs
         return X
 

@@ -211,3 +211,119 @@ def test_sweep_cells_carry_the_robot_and_share_their_worlds():
     # a lost frame on one robot is lost on every robot of the same trial
     lossy = [t for v, t in tables.values() if v["dropout"] > 0 and v["latency"] == 0]
     np.testing.assert_array_equal(lossy[0]["dropped_frames"], lossy[-1]["dropped_frames"])
+
+
+# --- latency in the analysis, the design and the export --------------------------------
+
+EXACT = """
+name = "exact"
+[gains]
+alpha = "paper_large"
+[analysis]
+samples = 4000
+starts = 4
+[design]
+samples = 4000
+"""
+
+
+@pytest.mark.parametrize("quantized", [False, True])
+def test_the_latency_bound_holds_along_simulated_trajectories(quantized):
+    """|X(t - tau) - X(t)| <= tau R per channel, R the analysis's rate bound, on every step."""
+    from robustvt.latency import delay_bound
+    from robustvt.montecarlo import _draw_trials, simulate_worlds
+    from robustvt.studies import load_study
+
+    for latency in (1, 3):
+        study = load_study(
+            "paper_static",
+            robot={"latency": latency},
+            gains={"alpha": "paper_large"},
+            simulation={"duration": 15.0},
+        )
+        r = delay_bound(study, samples=5000)
+        samples, speed, turn = _draw_trials(study, 0, 0, 24, study.seed)
+        result = simulate_worlds(study, samples, speed, turn, quantized=quantized, record=True)
+        assert not result.outcomes.lost.any()  # the trajectories stay in view (assumption 1)
+        X = study.xbar - result.error  # the true image
+        shift = np.nanmax(np.abs(X[:, :-latency] - X[:, latency:]), axis=(0, 1))
+        assert np.all(shift <= r), (shift, r)
+        assert np.all(shift >= 0.25 * r)  # and the bound is not vacuous
+
+
+def test_latency_makes_C_N_positive_and_the_ultimate_bound_grow():
+    from robustvt.robustness import analyse
+    from robustvt.studies import load_study
+
+    found = {}
+    for latency in (0, 1, 2, 3):
+        constants, _ = analyse(load_study(EXACT, robot={"latency": latency}))
+        found[latency] = constants
+    assert found[0].C_N == 0 and found[0].latency is None
+    alpha = np.array(found[0].gains)
+    for latency in (1, 2, 3):
+        c = found[latency]
+        r = np.array(c.latency["delay_bound"])
+        # an exact model: c = (I - E) K dX with E small (B^ at the delayed X), so C_N is
+        # about |K r|, the box's vertex (the hand formula), and the box is tau R
+        np.testing.assert_allclose(c.C_N, np.linalg.norm(alpha * r), rtol=0.1)
+        np.testing.assert_allclose(r, latency * 0.051 * np.array(c.latency["rate_found"]))
+        assert "delay.abs[0]" in c.coordinates and c.to_dict()["latency"]["steps"] == latency
+    bounds = [found[k].verdict.ultimate_bound for k in (1, 2, 3)]
+    assert 0 < bounds[0] < bounds[1] < bounds[2]
+
+
+def test_prove_refuses_latency_rather_than_give_an_unsound_bound():
+    from robustvt.errors import InputError
+    from robustvt.robustness import analyse
+    from robustvt.studies import load_study
+
+    with pytest.raises(InputError, match=r"robot\.latency"):
+        analyse(load_study(EXACT, robot={"latency": 1}), samples=500, prove=True)
+
+
+def test_gains_are_sized_for_the_latency():
+    from robustvt.studies import load_study
+    from robustvt.synthesis import design
+
+    plain = design(load_study(EXACT)).design
+    late = design(load_study(EXACT, robot={"latency": 2})).design
+    # C_M grows with the delay (B^ at the delayed image), so Theorem 1 with margin eta
+    # needs larger gains; the check's C_N is that of the delay box
+    assert min(late.gains) > min(plain.gains)
+    assert plain.check.C_N == 0 and late.check.C_N > 0
+    info = late.details["latency"]
+    assert info["steps"] == 2 and info["rounds"] == 2 and len(info["sized_at"]) == 3
+    assert "latency" in late.to_dict() and "latency" not in plain.to_dict()
+
+
+def test_gains_out_writes_a_ros2_parameter_file(tmp_path):
+    import subprocess
+
+    import yaml
+
+    study = tmp_path / "exact.toml"
+    study.write_text(EXACT + "\n[quantizer]\nwheel_max = 40.0\n")
+    out = tmp_path / "out"
+    run = subprocess.run(
+        [sys.executable, "-m", "robustvt", "gains", str(study), "--out", str(out),
+         "--node", "tracker", "--no-pareto"],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    gains = json.loads((out / "gains.json").read_text())["gains"]
+    params = yaml.safe_load((out / "gains.yaml").read_text())
+    assert list(params) == ["tracker"]
+    p = params["tracker"]["ros__parameters"]
+    assert [p["alpha_x"], p["alpha_y"], p["alpha_d"]] == gains
+    assert p["quantizer"] == {
+        "wheel_step": 1.0, "tilt_step": 0.028, "mode": "truncate", "law": True, "wheel_max": 40.0,
+    }  # fmt: skip
+    assert not list(out.glob(".*.tmp"))  # written whole
+    bad = subprocess.run(
+        [sys.executable, "-m", "robustvt", "gains", str(study), "--out", str(tmp_path / "b"),
+         "--node", "no spaces"],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert bad.returncode == 2 and "--node" in bad.stderr and "Traceback" not in bad.stderr
+    assert not (tmp_path / "b").exists()
