@@ -327,3 +327,34 @@ def test_gains_out_writes_a_ros2_parameter_file(tmp_path):
     )  # fmt: skip
     assert bad.returncode == 2 and "--node" in bad.stderr and "Traceback" not in bad.stderr
     assert not (tmp_path / "b").exists()
+
+
+def test_the_reach_in_latency_is_the_last_latency_of_an_unbroken_run_from_zero():
+    from types import SimpleNamespace
+
+    from robustvt.latency import latency_reach, reach_lines
+
+    def cell(gains, latency, certified, successes, trials=10):
+        prediction = SimpleNamespace(certified=certified)
+        values = {"gains": gains, "latency": latency}
+        return SimpleNamespace(
+            values=values, prediction=prediction, successes=successes, trials=trials
+        )
+
+    a, b = [0.3, 0.7, 0.2], [0.1, 0.1, 0.1]
+    cells = [
+        cell(a, 2, False, 10), cell(a, 0, True, 10), cell(a, 1, True, 9), cell(a, 3, True, 10),
+        cell(b, 0, False, 10), cell(b, [1, 2], True, 10),
+    ]  # fmt: skip
+    reach = latency_reach(SimpleNamespace(cells=cells))
+    # certified at 3 does not count: 2 is not certified; one failure at 1 breaks from 1 on
+    assert reach[json.dumps(a)] == {
+        "proved": None, "certified": 1, "not_broken": 0, "latencies": [0, 1, 2, 3],
+    }  # fmt: skip
+    assert reach[json.dumps(b)]["certified"] is None
+    assert reach[json.dumps(b)]["not_broken"] == 2  # a range counts by its largest latency
+    lines = reach_lines(SimpleNamespace(cells=cells), label=lambda g: f"gains {g[0]}")
+    assert lines[0].startswith("- gains 0.3: proved for no latency")
+    assert "certified up to latency 1" in lines[0] and "not broken up to latency 0" in lines[0]
+    assert "certified up to none of the latencies swept" in lines[1]
+    assert reach_lines(SimpleNamespace(cells=[])) == []
