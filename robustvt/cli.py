@@ -573,8 +573,8 @@ def sweep(
             why = f" (failed: {describe_failures(row.failure_kinds)})" if row.failed else ""
             typer.echo(
                 f"  {cell_label(row.values)}: success {row.successes}/{row.trials} "
-                f"[{row.ci_low:.3f}, {row.ci_high:.3f}]{why}, certified "
-                f"{p.certified} (margin {p.margin:.3g}); {row.agreement}"
+                f"[{row.ci_low:.3f}, {row.ci_high:.3f}]{why}, claim {p.claim} "
+                f"(margin {p.margin:.3g}); {row.agreement}"
             )
             for warning in row.warnings:
                 typer.echo(f"    warning: {warning}")
@@ -827,11 +827,11 @@ def run(
     with _progress("run") as bar:
         report = run_study(spec, out, progress=bar.set_description_str, sweep_progress=bar)
     typer.echo(f"study {spec.name}: {report.cm.verdict.statement}")
-    if report.designed_gains is not None:
-        g = report.gains
+    if report.design is not None:
+        g = report.design
         typer.echo(
-            f"designed gains {', '.join(f'{a:.4g}' for a in g['gains'])} 1/s "
-            f"(check: margin {g['check']['margin']:.3g})"
+            f"designed gains {', '.join(f'{a:.4g}' for a in g.gains)} 1/s "
+            f"(check: margin {g.check.margin:.3g})"
         )
     typer.echo(bracket_text(report.bracket))
     for finding in report.findings:

@@ -631,7 +631,10 @@ def _prediction(study: Study, values: dict, cache: dict) -> Prediction:
     cstudy, quantized = cell_study(study, values)
     key = (tuple(cstudy.gains.values()), cstudy.uncertainty.scale, cstudy.target.motion)
     if key not in cache:
-        cache[key], _ = analyse(cstudy, samples=study.sweep.analysis_samples)
+        boxes = study.sweep.prove_boxes  # a proof per cell, where the study asks for one
+        cache[key], _ = analyse(
+            cstudy, samples=study.sweep.analysis_samples, prove=boxes > 0, evaluations=boxes or None
+        )
     return Prediction.of(cache[key], applies=(not quantized) or cstudy.quantizer.law)
 
 
@@ -642,7 +645,7 @@ def summarize(study: Study, grid, trials: pd.DataFrame) -> SweepSummary:
         t = trials[trials["cell"] == cell.index]
         pred = _prediction(study, cell.values, cache)
         band = band_norm(t[["band_x", "band_y", "band_d"]].to_numpy())
-        allowed = allowed_band(study, pred.ultimate_bound)
+        allowed = allowed_band(study, pred.bound)
         success = trial_success(t["lost"].to_numpy(), t["converged"].to_numpy(), band, allowed)
         n, k = len(t), int(success.sum())
         lo, hi = clopper_pearson(k, n) if n else (0.0, 1.0)

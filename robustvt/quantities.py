@@ -205,18 +205,16 @@ class TrueParameters:
         for name in values:
             if name not in known:
                 raise InputError(f"{name}: not a true parameter (known: {', '.join(known)})")
-        self._values = values
+        self.__dict__.update(values)  # the columns given: vars() lists them
 
-    def __getattr__(self, name):
-        if name.startswith("_"):
-            raise AttributeError(name)
+    def __getattr__(self, name):  # a column not given: its default
         q = truth_columns().get(name)
         if q is None:
             raise AttributeError(f"TrueParameters has no column {name!r}")
-        return self._values.get(name, None if q.enters == "plant" else 0.0)
+        return None if q.enters == "plant" else 0.0
 
     def __repr__(self):
-        return f"TrueParameters({', '.join(f'{k}={v!r}' for k, v in self._values.items())})"
+        return f"TrueParameters({', '.join(f'{k}={v!r}' for k, v in vars(self).items())})"
 
     def items(self):
         """(column, value) of every column, defaults included, in table order."""

@@ -26,7 +26,7 @@ from .plots import (
     save,
 )
 from .quantities import REGISTRY, truth_columns
-from .results import Constants, SweepSummary
+from .results import Constants, Design, SweepSummary
 from .studies import Study
 
 # cvxpy, Dask, pandas and markdown are imported where they are used: `robustvt cm`
@@ -71,8 +71,10 @@ class RunReport:
         The study's gains analysed (and proved, as the study sets ``analysis.prove_boxes``).
     cm_data : dict
         ``cm.json`` as written (the constants' dict and its provenance).
-    gains : dict
-        ``gains.json``: the design, or ``{'infeasible': why}``.
+    design : Design or None
+        The designed gains; None where the design is infeasible (``infeasible`` says why).
+    gains_data : dict
+        ``gains.json`` as written: the design, or ``{'infeasible': why}``, and provenance.
     sweep : SweepSummary
     own_gains, designed_gains : list of float
         The study's gains and the designed ones (None without a design), 1/s.
@@ -90,7 +92,9 @@ class RunReport:
     seed: int
     cm: Constants
     cm_data: dict
-    gains: dict
+    design: Design | None
+    infeasible: str | None
+    gains_data: dict
     sweep: SweepSummary
     own_gains: list
     designed_gains: list | None
@@ -107,7 +111,7 @@ class RunReport:
             "description": self.description,
             "seed": self.seed,
             "cm": self.cm_data,
-            "gains": self.gains,
+            "gains": self.gains_data,
             "sweep": self.sweep.to_dict(),
             "own_gains": self.own_gains,
             "designed_gains": self.designed_gains,
@@ -193,7 +197,9 @@ def _check_folder(study: Study, out: Path) -> None:
 _GAIN_AXIS_NOTE = "\n# robustvt run adds the gain axis: "
 
 
-def _run_study(study: Study, out: Path, progress, sweep_progress, prove, bracket_budget) -> dict:
+def _run_study(
+    study: Study, out: Path, progress, sweep_progress, prove, bracket_budget
+) -> RunReport:
     from .montecarlo import run_sweep
     from .robustness import analyse
     from .synthesis import Infeasible, design, pareto_of
@@ -261,7 +267,9 @@ def _run_study(study: Study, out: Path, progress, sweep_progress, prove, bracket
         seed=study.seed,
         cm=cm,
         cm_data=cm_data,
-        gains=gains_report,
+        design=made,
+        infeasible=gains_report.get("infeasible"),
+        gains_data=gains_report,
         sweep=sweep,
         own_gains=own,
         designed_gains=designed,
@@ -607,7 +615,7 @@ def render_markdown(report: RunReport, study: Study) -> str:
     """The report as Markdown, in plain words."""
     from .montecarlo import FAILURE_KINDS, cell_label, describe_failures
 
-    cm, g, sweep = report.cm, report.gains, report.sweep
+    cm, g, sweep = report.cm, report.design, report.sweep
     own, designed = report.own_gains, report.designed_gains
     v = cm.verdict
     lines = [
@@ -644,32 +652,32 @@ def render_markdown(report: RunReport, study: Study) -> str:
         "## Designed gains",
         "",
     ]
-    if designed is None:
-        lines += [f"No design: {g.get('infeasible')}", ""]
+    if g is None:
+        lines += [f"No design: {report.infeasible}", ""]
     else:
-        check = g["check"]
+        check, more = g.check, g.details
         lines += [
-            f"- Objective {g['objective']}, form {g.get('form', 'n/a')}, condition "
-            f"{g.get('condition', 'theorem1')}: gains **{_gains(designed)}** against the study's "
-            f"{_gains(own)} and Table I's large set (0.3125, 0.75, 0.25).",
-            f"- Decay rate eta = {_fmt(g.get('eta'))} 1/s met on the design samples "
-            f"and the points the worst-case search added ({g.get('adversarial_added', 0)})"
+            f"- Objective {g.objective}, form {more.get('form', 'n/a')}, condition "
+            f"{more.get('condition', 'theorem1')}: gains **{_gains(designed)}** against the "
+            f"study's {_gains(own)} and Table I's large set (0.3125, 0.75, 0.25).",
+            f"- Decay rate eta = {_fmt(more.get('eta'))} 1/s met on the design samples "
+            f"and the points the worst-case search added ({more.get('adversarial_added', 0)})"
             + (
                 "."
-                if g.get("search_converged", True)
+                if more.get("search_converged", True)
                 else ": the search still found violating points when its rounds ran out."
             ),
-            f"- Certificate: {g['certificate']['statement']}.",
-            f"- Independent check with a fresh seed ({check['seed']}): C_M = "
-            f"{_fmt(check['C_M'])}, margin alpha_min / C_M = {_fmt(check['margin'], 3)}: "
+            f"- Certificate: {g.certificate['statement']}.",
+            f"- Independent check with a fresh seed ({check.seed}): C_M = "
+            f"{_fmt(check.C_M)}, margin alpha_min / C_M = {_fmt(check.margin, 3)}: "
             + (
                 "alpha_min is above the C_M found (a lower bound: not a proof)."
-                if check["alpha_min_above_C_M"]
+                if check.alpha_min_above_C_M
                 else "Theorem 1's condition fails at a point found."
             ),
             "",
         ]
-        if "pareto" in g:
+        if g.pareto is not None:
             lines += ["![Pareto front](pareto.png)", ""]
     lines += [
         "## What the sweep observed",
@@ -677,9 +685,12 @@ def render_markdown(report: RunReport, study: Study) -> str:
         "Each cell ran its trials against the 3-D truth plant with quantized commands. A trial "
         "succeeds when it converges, or, not lost, its steady-state band stays within the "
         "predicted ultimate bound plus the quantization band. Intervals are Clopper-Pearson, "
-        "95%.",
+        "95%. The claim of a cell is 'proved' where sound upper bounds prove Theorem 1's "
+        "condition and an ultimate bound inside the region (the trials are then held to the "
+        "proved bound; `sweep.prove_boxes` asks for the proofs), 'certified' where the values "
+        "found predict it (a prediction, not a proof), else none.",
         "",
-        "| cell | trials | success | 95% interval | failures by kind | certified | agreement |",
+        "| cell | trials | success | 95% interval | failures by kind | claim | agreement |",
         "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     warnings = []
@@ -689,7 +700,7 @@ def render_markdown(report: RunReport, study: Study) -> str:
         lines.append(
             f"| {values} | {row.trials} | {row.successes} | "
             f"[{row.ci_low:.3f}, {row.ci_high:.3f}] | {kinds} | "
-            f"{'yes' if row.prediction.certified else 'no'} | {row.agreement} |"
+            f"{row.prediction.claim} | {row.agreement} |"
         )
         warnings += [f"- Warning, {values}: {w}." for w in row.warnings]
     lines += [

@@ -366,6 +366,11 @@ class Prediction:
         The values found, 1/s and px/s.
     margin, ultimate_bound : float or None
         alpha_min / C_M and C_N / (alpha_min - C_M) (px), from the values found.
+    proved : bool or None
+        None: no proof ran. Else whether the loop's claim is proved: it applies,
+        Theorem 1's condition is proved by sound upper bounds, and so is an
+        ultimate bound inside the region (``ultimate_bound_proved``, px).
+    ultimate_bound_proved : float or None
     """
 
     applies: bool
@@ -375,8 +380,21 @@ class Prediction:
     C_N: float
     margin: float | None
     ultimate_bound: float | None
+    proved: bool | None = None
+    ultimate_bound_proved: float | None = None
 
     BASIS = "the values found (lower bounds of C_M and C_N): a prediction, not a proof"
+    PROVED = "sound upper bounds of C_M and C_N over the whole region: a proof"
+
+    @property
+    def claim(self) -> str:
+        """'proved', 'certified' (predicted from the values found) or 'none'."""
+        return "proved" if self.proved else "certified" if self.certified else "none"
+
+    @property
+    def bound(self) -> float | None:
+        """The ultimate bound a trial is held to, px: the proved one where proved."""
+        return self.ultimate_bound_proved if self.proved else self.ultimate_bound
 
     @classmethod
     def of(cls, found: Constants, applies: bool = True) -> Prediction:
@@ -385,6 +403,9 @@ class Prediction:
         bound = v.ultimate_bound
         # an ultimate bound outside the largest invariant ball of the region predicts nothing
         inside = bound is not None and v.invariant_radius is not None and bound < v.invariant_radius
+        proved = None
+        if found.proved:
+            proved = bool(applies and v.status == "proved" and v.ultimate_bound_proved is not None)
         return cls(
             applies=bool(applies),
             certified=bool(applies and v.holds and inside),
@@ -393,19 +414,24 @@ class Prediction:
             C_N=found.C_N,
             margin=found.margin,
             ultimate_bound=bound,
+            proved=proved,
+            ultimate_bound_proved=v.ultimate_bound_proved if proved else None,
         )
 
     def to_dict(self) -> dict:
-        return {
+        out = {
             "applies": self.applies,
             "certified": self.certified,
             "status": self.status,
-            "basis": self.BASIS,
+            "basis": self.PROVED if self.proved else self.BASIS,
             "C_M": self.C_M,
             "C_N": self.C_N,
             "margin": self.margin,
             "ultimate_bound": self.ultimate_bound,
         }
+        if self.proved is not None:  # a proof ran
+            out |= {"proved": self.proved, "ultimate_bound_proved": self.ultimate_bound_proved}
+        return out
 
 
 @dataclass(frozen=True)
@@ -461,12 +487,14 @@ class CellSummary:
 
     @property
     def agreement(self) -> str:
-        """The observation against the prediction, in words."""
-        if not self.prediction.certified:
+        """The observation against the claim (proved, or predicted), in words."""
+        claim = self.prediction.claim
+        if claim == "none":
             return "no claim (not certified)"
         if self.failed == 0:
-            return "agrees: every trial meets the prediction"
-        return f"finding: {self.failed} of {self.trials} trials miss the certified prediction"
+            return f"agrees: every trial meets the {'proof' if claim == 'proved' else 'prediction'}"
+        missed = "proved bound" if claim == "proved" else "certified prediction"
+        return f"finding: {self.failed} of {self.trials} trials miss the {missed}"
 
     def to_dict(self) -> dict:
         return {

@@ -508,6 +508,9 @@ class Sweep(_Model):
     ``ultimate_bound`` (px, optional): judge trials by this predicted bound
     instead of each cell's analysis (a counterexample keeps the bound of the
     study it came from, so that its replay is judged the same way).
+    ``prove_boxes``: boxes per supremum of a proof of each cell's analysis
+    (0, the default: none); a cell whose Theorem 1 condition and ultimate
+    bound are proved is "proved", and its trials are held to the proved bound.
     """
 
     trials: Annotated[int, Field(ge=1)] = 100
@@ -517,6 +520,7 @@ class Sweep(_Model):
     analysis_samples: Annotated[int, Field(ge=10)] = 20_000
     record_every: Annotated[int, Field(ge=1)] = 10
     ultimate_bound: NonNegativeFloat | None = None
+    prove_boxes: Annotated[int, Field(ge=0, le=10_000_000)] = 0
 
     @field_validator("analysis_samples")
     @classmethod
