@@ -130,7 +130,8 @@ def _reproduce(settings, out):
     summary, figures = {}, []
     if "exp1" in settings:
         runs = exp1(settings["exp1"])
-        summary["exp1"] = {k: run_summary(r) for k, r in runs.items()}
+        window = settings["exp1"].band_window
+        summary["exp1"] = {k: run_summary(r, window) for k, r in runs.items()}
         for key, fig_no in (("without_law", 6), ("with_law", 7)):
             title = f"Exp 1 {key.replace('_', ' ')} (17), small gains (paper Fig. {fig_no})"
             fig = plot_errors_and_commands(runs[key], title, theory=runs["theory"])
@@ -139,8 +140,9 @@ def _reproduce(settings, out):
         runs = exp2(settings["exp2"])
         summary["exp2"] = {}
         for key, fig_no in (("small_gains", 8), ("large_gains", 9)):
-            entry = run_summary(runs[key])
-            entry["unquantized"] = run_summary(runs[f"{key}_unquantized"])
+            window = settings["exp2"].band_window
+            entry = run_summary(runs[key], window)
+            entry["unquantized"] = run_summary(runs[f"{key}_unquantized"], window)
             summary["exp2"][key] = entry
             title = f"Exp 2 {key.replace('_', ' ')}, law (17) (paper Fig. {fig_no})"
             fig = plot_tracking(runs[key], title, unquantized=runs[f"{key}_unquantized"])
@@ -165,8 +167,10 @@ def _reproduce(settings, out):
         for key, entry in runs_.items():
             final = ", ".join(f"{x:.2f}" if x is not None else "nan" for x in entry["final_error"])
             band = ", ".join(f"{x:.2f}" if x is not None else "nan" for x in entry["band"])
+            start, end = entry["band_window_s"]
             typer.echo(
-                f"{name} {key:12s} final error ({final}) px, band ({band}) px, "
+                f"{name} {key:12s} final error ({final}) px, "
+                f"band ({band}) px over [{start:.2f}, {end:.2f}] s, "
                 f"converged {entry['converged']}, lost {entry['lost']}"
             )
     typer.echo(f"figures: {', '.join(str(f) for f in figures)}")
