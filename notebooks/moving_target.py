@@ -28,10 +28,11 @@ import os
 import tempfile
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 
 from robustvt import plots
-from robustvt.experiments import exp2
+from robustvt.experiments import EXPERIMENTS, band_windows, exp2, windowed_band
 from robustvt.montecarlo import run_sweep
 from robustvt.robustness import analyse
 from robustvt.studies import load_study
@@ -41,12 +42,13 @@ N = 4000 if QUICK else 100_000
 STUDIES = Path("..") / "studies" if Path("../studies").exists() else Path("studies")
 
 runs = exp2()
+LAST = EXPERIMENTS["exp2"].band_window  # the last 25% of the run: Outcomes.band's window
 for name in ("small_gains", "large_gains"):
     o = runs[name].outcomes
     u = runs[f"{name}_unquantized"].outcomes
     print(
-        f"{name}: band {np.round(o.band[0], 2)} px with law (17); "
-        f"{np.round(u.band[0], 2)} px unquantized"
+        f"{name}: band over [{LAST[0]:.1f}, {LAST[1]:.1f}] s {np.round(o.band[0], 2)} px "
+        f"with law (17); {np.round(u.band[0], 2)} px unquantized"
     )
 
 # %%
@@ -63,7 +65,62 @@ plots.plot_tracking(
 # With law (17), the one-step corrections of the wheels absorb the 10% velocity
 # error in x_e for both gain sets; without quantization it shows as a drift in
 # x_e that the larger gains shrink. d_e shows the gains' effect either way.
+# These bands are taken over the last 25% of the run (52.5-70.0 s); the next
+# section shows how they depend on that window.
 #
+# ## The band against its window
+#
+# The circle's period, 2 pi / 0.1 rad/s = 62.8 s, is about the run's length (70
+# s): the loop never sees a steady state, and a band says little without the
+# window it is taken over. Below, the band (max |error|, px) of each run in
+# consecutive 10 s windows along the run (`windowed_band`, `band_windows`),
+# against the last-25% window of `Outcomes.band` and `robustvt reproduce`.
+
+# %%
+setting = EXPERIMENTS["exp2"]
+period = 2 * np.pi / setting.motion.turn_rate
+windows = band_windows(0.0, 10.0, setting.duration)
+bands = {name: windowed_band(run, windows)[0] for name, run in runs.items()}
+last = {name: windowed_band(run, LAST)[0, 0] for name, run in runs.items()}
+late = windows[:, 0] >= 30.0  # the 10 s windows from 30 s on
+for name, band in bands.items():
+    cells = ", ".join(
+        f"{c} median {np.median(band[late, j]):.2f} "
+        f"[{band[late, j].min():.2f}, {band[late, j].max():.2f}] px"
+        for j, c in ((0, "x_e"), (2, "d_e"))
+    )
+    print(f"{name:24s} 10 s windows from 30 s: {cells}; last 25%: x_e {last[name][0]:.2f} px")
+
+edges = np.append(windows[:, 0], windows[-1, 1])
+fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharex=True, constrained_layout=True)
+for ax, (j, channel) in zip(axes, ((0, "x_e"), (2, "d_e")), strict=True):
+    for name, colour in (("small_gains", "C0"), ("large_gains", "C1")):
+        gains_label = name.replace("_", " ")
+        for run, style in ((name, "-"), (f"{name}_unquantized", ":")):
+            tail = "law (17)" if run == name else "unquantized"
+            label = f"{gains_label}, {tail}"
+            ax.stairs(bands[run][:, j], edges, baseline=None, color=colour, ls=style, label=label)
+            ax.plot(LAST, [last[run][j]] * 2, color=colour, linestyle=style, linewidth=3)
+    ax.axvspan(*LAST, color="0.9", zorder=0, label="last 25% (Outcomes.band; thick lines)")
+    ax.axvline(period, color="k", linestyle="--", label=f"circle's period ({period:.1f} s)")
+    ax.set_yscale("log")
+    ax.set_xlabel("time, 10 s windows (s)")
+    ax.set_ylabel(f"band, max |{channel}| in the window (px)")
+    ax.set_title(f"{channel}: band per 10 s window")
+fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncols=3)
+fig.suptitle("Exp 2: the band depends on its window")
+
+# %% [markdown]
+# Over the last 25% of the run the x_e band is about the same for both gain
+# sets (law (17)'s one-step chatter); in every 10 s window from 30 s on it stays
+# under 1 px for both, a little lower for the large gains. d_e's band is
+# still falling for the small gains (from about 3.9 to 2.3 px over the 10 s
+# windows from 30 s), and without quantization x_e still grows toward the end,
+# so those figures hold for the window named, not for a steady state. Every other
+# band in this notebook (printed above, and the sweep's below) is over the last
+# 25% of its run.
+
+# %% [markdown]
 # ## C_N, the term the paper sets aside
 
 # %%
