@@ -213,3 +213,21 @@ def test_envelopes_have_the_recorded_length(tmp_path):
     n_steps = round(12.0 / 0.051)
     assert all(len(e) == n_steps // study.sweep.record_every + 1 for e in env)
     assert np.all(np.isfinite(np.stack(env.to_numpy())))
+
+
+def test_a_sweep_with_proofs_labels_each_cell_proved_or_not(tmp_path):
+    text = SMALL.replace("[sweep]\n", "[sweep]\nprove_boxes = 400\n", 1)
+    summary = run_sweep(load_study(small_study(tmp_path, text)), tmp_path / "out", trials=3)
+    for row in summary.cells:
+        p = row.prediction
+        assert isinstance(p.proved, bool)  # a proof ran for every cell
+        # proved implies Theorem 1's condition proved, and then the proved bound judges
+        assert not p.proved or p.status == "proved"
+        expected = p.ultimate_bound_proved if p.proved else p.ultimate_bound
+        assert row.allowed_band == pytest.approx((expected or 0.0) + 1.5)
+    # at uncertainty scale 2 the paper's small gains fail Theorem 1's test: never proved
+    assert summary.cells[1].prediction.proved is False
+    saved = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert [c["prediction"]["proved"] for c in saved["cells"]] == [
+        c.prediction.proved for c in summary.cells
+    ]
