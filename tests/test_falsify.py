@@ -18,6 +18,7 @@ from robustvt.falsify import (
     write_counterexample,
 )
 from robustvt.montecarlo import failure_kind, trial_success
+from robustvt.results import Prediction
 from robustvt.studies import load_study
 from robustvt.uncertainty import Space
 
@@ -156,7 +157,10 @@ def test_bisection_brackets_a_known_threshold():
 
 def test_a_proved_scale_that_falsify_breaks_is_a_finding():
     study = load_study(STATIC, sweep={"analysis_samples": 2000})
-    made = {"ultimate_bound": None, "verdict": {"holds": False}, "C_M": 1.0, "margin": 0.1}
+    made = Prediction(
+        applies=True, certified=False, status="refuted", C_M=1.0, C_N=0.0, margin=0.1,
+        ultimate_bound=None,
+    )  # fmt: skip
     result = bracket(
         study,
         grid=[1.0, 4.0],
