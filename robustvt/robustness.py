@@ -789,62 +789,65 @@ def analyse(
         excess=excess,
     )
     found["worst_case"]["plant_check"] = plant_deficit(found["worst_case"], alpha, space)
-    uppers = {}
     if prove:
-        from .bounds import finite_or_none
-        from .bounds import prove as prove_bounds
-
-        lowers = {"ratio": C_M, "sym": est.refined["sym"], "c_norm": C_N, "excess": excess}
         if evaluations is None and time_limit is None:
             evaluations = a.prove_boxes
-        proof = prove_bounds(
-            space,
-            alpha,
-            lowers,
-            time_limit=np.inf if time_limit is None else float(time_limit),
-            gap=a.prove_gap if gap is None else float(gap),
-            evaluations=evaluations,
-            progress=proof_progress,
-        )
-        # an infinite upper bound is no bound: None, "not proved"
-        uppers = {kind: finite_or_none(b.upper) for kind, b in proof.items()}
-        # the branch and bound may find better points than the search: its lower bounds
-        C_M, C_N, excess = proof["ratio"].lower, proof["c_norm"].lower, proof["excess"].lower
-        found |= dict(
-            C_M=C_M,
-            C_M_upper=uppers["ratio"],
-            C_M_sym=proof["sym"].lower,
-            C_M_sym_upper=uppers["sym"],
-            C_N=C_N,
-            C_N_upper=uppers["c_norm"],
-            excess=excess,
-            excess_upper=uppers["excess"],
-            gap=finite_or_none(proof["ratio"].gap),
-            proof={
-                "method": proof["ratio"].method,
-                "boxes": sum(b.boxes for b in proof.values()),
-                "seconds": sum(b.seconds for b in proof.values()),
-                "time_limit": time_limit,
-                "evaluations": evaluations,
-                "target_gap": proof["ratio"].target_gap,
-                "reached": all(b.reached for b in proof.values()),
-                "label": "deterministic: each upper bound is a proof (outward-rounded "
-                "interval enclosures over the whole region)",
-                "suprema": {kind: b.to_dict() for kind, b in proof.items()},
-            },
-        )
+        gap = a.prove_gap if gap is None else float(gap)
+        found |= _proved(space, alpha, found, time_limit, gap, evaluations, proof_progress)
     v = verdict(
         alpha,
-        C_M,
-        C_N,
-        C_M_upper=uppers.get("ratio"),
-        C_N_upper=uppers.get("c_norm"),
-        excess=excess,
-        excess_upper=uppers.get("excess"),
+        found["C_M"],
+        found["C_N"],
+        C_M_upper=found.get("C_M_upper"),
+        C_N_upper=found.get("C_N_upper"),
+        excess=found["excess"],
+        excess_upper=found.get("excess_upper"),
         radius=inner_radius(space),
         proof_run=prove,
     )
     return Constants(**found, verdict=v), est.values["ratio"]
+
+
+def _proved(space: Space, alpha, found: dict, time_limit, gap, evaluations, progress) -> dict:
+    """The sound upper bounds of the four suprema, and the proof's lower bounds and record."""
+    from .bounds import finite_or_none
+    from .bounds import prove as prove_bounds
+
+    lowers = {k: found[name] for k, name in PROVED.items()}
+    proof = prove_bounds(
+        space,
+        alpha,
+        lowers,
+        time_limit=np.inf if time_limit is None else float(time_limit),
+        gap=gap,
+        evaluations=evaluations,
+        progress=progress,
+    )
+    out = {}
+    for kind, name in PROVED.items():
+        # the branch and bound may find better points than the search: its lower bounds;
+        # an infinite upper bound is no bound: None, "not proved"
+        out[name] = proof[kind].lower
+        out[f"{name}_upper"] = finite_or_none(proof[kind].upper)
+    return out | {
+        "gap": finite_or_none(proof["ratio"].gap),
+        "proof": {
+            "method": proof["ratio"].method,
+            "boxes": sum(b.boxes for b in proof.values()),
+            "seconds": sum(b.seconds for b in proof.values()),
+            "time_limit": time_limit,
+            "evaluations": evaluations,
+            "target_gap": proof["ratio"].target_gap,
+            "reached": all(b.reached for b in proof.values()),
+            "label": "deterministic: each upper bound is a proof (outward-rounded "
+            "interval enclosures over the whole region)",
+            "suprema": {kind: b.to_dict() for kind, b in proof.items()},
+        },
+    }
+
+
+#: The suprema a proof bounds, by kind of :mod:`robustvt.bounds`, and their names.
+PROVED = {"ratio": "C_M", "sym": "C_M_sym", "c_norm": "C_N", "excess": "excess"}
 
 
 def plant_deficit(case: dict, alpha, space: Space) -> dict:
