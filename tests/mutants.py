@@ -44,21 +44,21 @@ MUTANTS = [
     (
         "success_is_not_lost",
         "robustvt/montecarlo.py",
-        'success = (~t["lost"]) & (t["converged"] | (band <= allowed))',
-        'success = ~t["lost"]',
+        "return ~np.asarray(lost, bool) & (np.asarray(converged, bool) | (norm <= allowed))",
+        "return ~np.asarray(lost, bool)",
         ["tests/test_planted.py::test_a_trial_that_is_not_lost_still_fails_outside_its_band"],
     ),
     (
         "lawless_cells_certified",
         "robustvt/montecarlo.py",
-        "applies = (not quantized) or cstudy.quantizer.law",
-        "applies = True",
+        "applies=(not quantized) or cstudy.quantizer.law",
+        "applies=True",
         ["tests/test_planted.py::test_a_cell_without_law_17_is_never_certified"],
     ),
     (
         "disagreements_suppressed",
         "robustvt/report.py",
-        'if pred["certified"] and k < n:',
+        "if pred.certified and k < n:",
         "if False:",
         ["tests/test_planted.py::test_the_report_says_when_a_certified_cell_misses"],
     ),
@@ -144,6 +144,61 @@ MUTANTS = [
         "    if code == 130:",
         "    if False:",
         ["tests/test_hostile.py::test_ctrl_c_says_what_is_whole_and_how_to_resume"],
+    ),
+    (
+        "verdict_proves_at_the_threshold",
+        "robustvt/results.py",
+        "return self.C_M_upper is not None and self.C_M_upper < self.alpha_min",
+        "return self.C_M_upper is not None and self.C_M_upper <= self.alpha_min",
+        ["tests/test_results.py::test_a_verdict_is_proved_only_below_alpha_min_by_a_sound_bound"],
+    ),
+    (
+        "proved_bound_outside_the_region_kept",
+        "robustvt/results.py",
+        "            return None  # a bound outside the region proves nothing",
+        "            return bound",
+        ["tests/test_results.py::test_a_verdict_is_proved_only_below_alpha_min_by_a_sound_bound"],
+    ),
+    (
+        "cell_proved_without_a_proved_bound",
+        "robustvt/results.py",
+        'proved = bool(applies and v.status == "proved" and v.ultimate_bound_proved is not None)',
+        'proved = bool(applies and v.status == "proved")',
+        [
+            "tests/test_results.py::"
+            "test_a_prediction_is_proved_only_when_its_bound_is_proved_inside_the_region"
+        ],
+    ),
+    (
+        "proved_cell_judged_by_the_found_bound",
+        "robustvt/results.py",
+        "return self.ultimate_bound_proved if self.proved else self.ultimate_bound",
+        "return self.ultimate_bound",
+        [
+            "tests/test_results.py::"
+            "test_a_prediction_is_proved_only_when_its_bound_is_proved_inside_the_region"
+        ],
+    ),
+    (
+        "truth_table_column_off_by_one",
+        "robustvt/quantities.py",
+        "    return table_layout()[name].start",
+        "    return table_layout()[name].start + (name == 'width_rel')",
+        ["tests/test_quantities.py::test_the_truth_table_layout_is_the_registry_order"],
+    ),
+    (
+        "unknown_quantity_accepted",
+        "robustvt/studies.py",
+        "            if name not in quantities.REGISTRY:",
+        "            if False:",
+        ["tests/test_quantities.py::test_a_study_refuses_a_quantity_the_registry_lacks"],
+    ),
+    (
+        "bugs_pass_for_bad_input",
+        "robustvt/cli.py",
+        "    except InputError as exc:  # bad input; any other exception is a bug",
+        "    except ValueError as exc:  # bad input; any other exception is a bug",
+        ["tests/test_errors.py::test_an_unexpected_error_shows_its_traceback_and_exits_1"],
     ),
 ]
 
