@@ -1,3 +1,5 @@
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -21,3 +23,15 @@ def random_configurations(rng, n, *, dy=5.0):
     centre = np.column_stack([pose[:, 0], np.zeros(n), pose[:, 1]]) + dy * axes[:, 1]
     P = centre + Xc[:, None] * axes[:, 0] + Yc[:, None] * axes[:, 1] + Zc[:, None] * axes[:, 2]
     return pose, phi, P
+
+
+def as_fields(data):
+    """A result dict as the typed result's fields (nested), axis values left as dicts."""
+    if isinstance(data, dict):
+        return SimpleNamespace(
+            **{k: v if k in ("values", "axes", "evt_estimate") else as_fields(v)
+               for k, v in data.items()}
+        )  # fmt: skip
+    if isinstance(data, list):
+        return [as_fields(v) for v in data]
+    return data

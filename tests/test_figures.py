@@ -1,25 +1,12 @@
 """Figure fixes: readable single-cell axes, the allowed band of a static study, the designed
 point, short panel titles, SVG copies, and HTML that keeps wide figures at full size."""
 
-from types import SimpleNamespace
-
 import numpy as np
 import pandas as pd
+from conftest import as_fields
 
 from robustvt import plots
 from robustvt.report import render_html
-
-
-def as_fields(data):
-    """A result dict as the typed result's fields (nested), axis values left as dicts."""
-    if isinstance(data, dict):
-        return SimpleNamespace(
-            **{k: v if k in ("values", "axes", "evt_estimate") else as_fields(v)
-               for k, v in data.items()}
-        )  # fmt: skip
-    if isinstance(data, list):
-        return [as_fields(v) for v in data]
-    return data
 
 
 def cell(i, values, bound=0.0):

@@ -1,27 +1,14 @@
 """Every figure: axis labels with units, and a legend where there is more than one line."""
 
-from types import SimpleNamespace
-
 import matplotlib
 import numpy as np
 import pytest
+from conftest import as_fields
 
 matplotlib.use("Agg")
 
 from robustvt import plots
 from robustvt.experiments import EXPERIMENTS, exp1, exp2
-
-
-def as_fields(data):
-    """A result dict as the typed result's fields (nested), axis values left as dicts."""
-    if isinstance(data, dict):
-        return SimpleNamespace(
-            **{k: v if k in ("values", "axes", "evt_estimate") else as_fields(v)
-               for k, v in data.items()}
-        )  # fmt: skip
-    if isinstance(data, list):
-        return [as_fields(v) for v in data]
-    return data
 
 
 def check(fig):
