@@ -172,11 +172,12 @@ def latency_reach(summary) -> dict:
     -------
     dict
         gains (JSON text of the cell's ``gains`` value, or '' without a gains
-        axis) -> ``{'proved': None, 'certified': L or None, 'not_broken': L or
-        None, 'latencies': [...]}``: the largest latency up to which every
-        swept latency is certified (the prediction), resp. has every trial
-        succeed (observed; a sample, not a proof). ``proved`` is None: no
-        sound bound covers the latency term yet.
+        axis) -> ``{'proved': L or None, 'certified': L or None, 'not_broken':
+        L or None, 'latencies': [...]}``: the largest latency up to which every
+        swept latency is proved (a sweep with ``sweep.prove_boxes``; no sound
+        bound covers latency > 0 yet, so at most 0), certified (predicted from
+        the values found), resp. has every trial succeed (observed; a sample,
+        not a proof); None where the smallest latency already fails.
     """
     import json
 
@@ -192,7 +193,7 @@ def latency_reach(summary) -> dict:
     for key, rows in groups.items():
         rows.sort(key=lambda item: item[0])
         out[key] = {
-            "proved": None,
+            "proved": _reach(rows, lambda r: bool(getattr(r.prediction, "proved", None))),
             "certified": _reach(rows, lambda r: r.prediction.certified),
             "not_broken": _reach(rows, lambda r: r.trials > 0 and r.successes == r.trials),
             "latencies": [top for top, _ in rows],
@@ -223,8 +224,8 @@ def reach_lines(summary, label=str) -> list[str]:
             return "none of the latencies swept" if value is None else f"latency {value}"
 
         lines.append(
-            f"- {name}: proved for no latency (the sweep's predictions are values found, and "
-            "no sound bound covers latency > 0 yet); "
+            f"- {name}: proved up to {upto(r['proved'])} (no sound bound covers latency > 0 "
+            "yet); "
             f"certified up to {upto(r['certified'])} (the values found); not broken up to "
             f"{upto(r['not_broken'])} (every trial succeeded; observed, not proved), "
             f"of latencies {r['latencies']} (sampling periods)"

@@ -677,6 +677,8 @@ def _prediction(study: Study, values: dict, cache: dict) -> Prediction:
     key += (cstudy.robot.latency_max,)  # the analysis covers the largest latency
     if key not in cache:
         boxes = study.sweep.prove_boxes  # a proof per cell, where the study asks for one
+        # and where one exists: no sound bound covers the latency term yet
+        boxes = boxes if cstudy.robot.latency_max == 0 else 0
         cache[key], _ = analyse(
             cstudy, samples=study.sweep.analysis_samples, prove=boxes > 0, evaluations=boxes or None
         )

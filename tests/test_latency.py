@@ -354,7 +354,7 @@ def test_the_reach_in_latency_is_the_last_latency_of_an_unbroken_run_from_zero()
     assert reach[json.dumps(b)]["certified"] is None
     assert reach[json.dumps(b)]["not_broken"] == 2  # a range counts by its largest latency
     lines = reach_lines(SimpleNamespace(cells=cells), label=lambda g: f"gains {g[0]}")
-    assert lines[0].startswith("- gains 0.3: proved for no latency")
+    assert lines[0].startswith("- gains 0.3: proved up to none of the latencies swept")
     assert "certified up to latency 1" in lines[0] and "not broken up to latency 0" in lines[0]
     assert "certified up to none of the latencies swept" in lines[1]
     assert reach_lines(SimpleNamespace(cells=[])) == []
