@@ -399,6 +399,8 @@ def cm(
     typer.echo(f"  extreme-value estimate {'none' if evt is None else f'{evt:.6g}'} (not a bound)")
     typer.echo(f"  certificate: {found.certificate['statement']}")
     typer.echo(f"  verdict: {found.verdict.statement}")
+    if found.latency is not None:
+        typer.echo(f"  latency: {found.latency['statement']}")
     _echo_advice(advised)
     if out is not None:
         typer.echo(f"written: {out / 'cm.json'}, {out / 'cm.png'}")

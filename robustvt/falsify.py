@@ -607,6 +607,8 @@ def counterexample_text(study: Study, result: Falsification) -> str:
     sections["target"] = target
     sections["quantizer"] = {k: v for k, v in data["quantizer"].items() if v is not None}
     sections["simulation"] = data["simulation"]
+    # the robot the world ran on: a latency range ran at its largest (simulate_worlds)
+    sections["robot"] = data["robot"] | {"latency": study.robot.latency_max}
     sections["sweep"] = {
         "trials": 1,
         "chunk": 1,

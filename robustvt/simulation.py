@@ -61,7 +61,8 @@ class Outcomes:
     t_lost : (N,) s; NaN where not lost.
     singular_stops : (N,) steps on which the guard stopped the robot.
     peak_command : (N, 3) max |applied (v, w, w_t)|.
-    dropped_frames : (N,) frames lost to dropout among those the controller was due to see.
+    dropped_frames : (N,) frames lost to dropout among those the controller was due to see
+        (None where an Outcomes is made by hand).
     """
 
     final_error: np.ndarray
@@ -72,13 +73,15 @@ class Outcomes:
     t_lost: np.ndarray
     singular_stops: np.ndarray
     peak_command: np.ndarray
-    dropped_frames: np.ndarray
+    dropped_frames: np.ndarray | None = None  # last, with a default: positional callers
 
     def as_columns(self) -> dict:
         """Flat columns (``final_error_x`` ...) for tables."""
         out = {}
         for f in fields(self):
             value = getattr(self, f.name)
+            if value is None:
+                continue
             if value.ndim == 2:
                 names = ("v", "w", "wt") if f.name == "peak_command" else ("x", "y", "d")
                 out.update({f"{f.name}_{s}": value[:, j] for j, s in enumerate(names)})
@@ -98,12 +101,12 @@ class SimulationResult:
     measured : (N, K, 3) the controller's measurement X, px.
     pose : (N, K, 4) robot (x, z, theta) and tilt phi.
     target : (N, K, 3) target centre, world, cm.
-    controller_input : (N, K, 3) the measurement controller (2) used at that step (the
-        frame of ``latency`` steps ago, or the one held over a lost frame), px; NaN
-        while no frame has arrived.
     command : (N, K, 3) ideal (v, w, w_t) of controller (2).
     applied : (N, K, 3) applied (v, w, w_t) after quantization; NaN at the end.
     outcomes : Outcomes
+    controller_input : (N, K, 3) the measurement controller (2) used at that step (the
+        frame of ``latency`` steps ago, or the one held over a lost frame), px; NaN
+        while no frame has arrived.
     """
 
     t: np.ndarray
@@ -111,10 +114,10 @@ class SimulationResult:
     measured: np.ndarray
     pose: np.ndarray
     target: np.ndarray
-    controller_input: np.ndarray
     command: np.ndarray
     applied: np.ndarray
     outcomes: Outcomes = field(repr=False)
+    controller_input: np.ndarray | None = None  # last, with a default: positional callers
 
 
 @register_jitable
