@@ -100,7 +100,7 @@ def provenance(**extra) -> dict:
 LOCK_NAME = ".robustvt.lock"
 
 
-class FolderLocked(ValueError):
+class FolderLocked(InputError):
     """Another live robustvt command holds the output folder."""
 
 

@@ -412,7 +412,7 @@ def _check_regions(study: Study, grid) -> None:
         try:
             # a key no trial uses (draw keys are 32-bit): the trials' draws are unchanged
             Space(cstudy).draw(1, child_seed(study.seed, 1 << 33, key))
-        except ValueError as exc:
+        except InputError as exc:
             where = f"sweep.axes: cell {cell.values}: " if cell.values else ""
             raise InputError(f"{where}{exc}") from None
 

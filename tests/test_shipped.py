@@ -71,7 +71,9 @@ def test_a_missing_study_names_the_shipped_ones(tmp_path):
 
 def test_the_readme_python_snippet_runs_from_anywhere(tmp_path):
     readme = (ROOT / "README.md").read_text()
-    snippet = re.search(r"```python\n(.*?)```", readme, re.S).group(1)
+    # the library's snippet: the first that calls analyse
+    snippets = re.findall(r"```python\n(.*?)```", readme, re.S)
+    snippet = next(s for s in snippets if "analyse(" in s)
     snippet = snippet.replace("analyse(", "analyse(samples=2000, study=", 1)
     lines = snippet.strip().splitlines()
     lines[-1] = f"print({lines[-1]})"
