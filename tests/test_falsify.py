@@ -9,6 +9,7 @@ import pytest
 from robustvt.cli import main
 from robustvt.falsify import (
     _boundary,
+    _farthest,
     _on_grid,
     bracket,
     counterexample_text,
@@ -121,6 +122,18 @@ def test_symmetric_boxes_decode_as_half_widths():
     u = np.random.default_rng(3).random((5, space.dim))
     j = space.names.index("fx.rel")
     assert np.array_equal(space.decode(u).fx, 294.0 + 294.0 * (0.1 * (2 * u[:, j] - 1)))
+
+
+def test_farthest_excursion_is_the_brute_force_one_and_skips_the_run_after_a_loss():
+    rng = np.random.default_rng(5)
+    error = rng.normal(0.0, 50.0, (4, 30, 3))
+    error[1, 12:] = np.nan  # lost at step 12: nothing is seen after it
+    xbar = np.array([2.0, -3.0, 35.0])
+    far = _farthest(error, xbar)
+    for i in range(4):
+        for j in range(2):
+            seen = [e for e in error[i, :, j].tolist() if not math.isnan(e)]
+            assert far[i, j] == max(abs(xbar[j] - e) for e in seen)
 
 
 def test_success_test_and_failure_kinds_by_hand():
