@@ -462,8 +462,8 @@ def falsify(
     budget: int = 2000,
     seed: int | None = None,
     objective: str = "combined",
-    popsize: int = 32,
-    runs: int = 8,
+    popsize: int = 256,
+    runs: int = 1,
     prediction: dict | None = None,
     progress: Callable | None = None,
 ) -> Falsification:
@@ -481,11 +481,16 @@ def falsify(
     objective : {'combined', 'band', 'edge'}
         The graded robustness to minimise (module docstring).
     popsize : int
-        Population of each CMA-ES run (doubled at each of its restarts). Default 32.
+        Population of each CMA-ES run (doubled at each of its restarts). Default
+        256: one generation is a batch that keeps most of the simulator's
+        speed, and the optimiser's own cost (per run and per generation: a
+        third of a generation's simulations with 8 runs of 32) is paid 8 times
+        in 2000 simulations. On ``paper_static`` one run of 256 also broke more
+        seeds at uncertainty scales 0.6-0.84 than 8 runs of 32
+        (``python benchmarks/falsify.py --layouts 8x32,1x256``).
     runs : int
         Independent CMA-ES runs stepped together: every generation of all of
-        them is one simulate call (a batch large enough to keep the
-        simulator's speed). Default 8.
+        them is one simulate call. Default 1.
     prediction : dict, optional
         The study's analysis (:func:`robustvt.robustness.analyse`) if made
         already; its ``ultimate_bound`` sets the allowed band. Default: made
