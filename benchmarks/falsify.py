@@ -5,20 +5,34 @@ gains, law (17)):
 
 - simulations per second through the CMA-ES search loop (asking, decoding,
   simulating a generation as one batch, scoring, telling; the prediction's
-  analysis not timed) at uncertainty scale 0.5, where nothing breaks so the
-  whole budget is spent, against one bare ``simulate`` call on as many
-  i.i.d. worlds (outcomes only; their drawing not timed), medians of interleaved repeats;
+  analysis not timed) at uncertainty scale 0.25, against one bare
+  ``simulate`` call on as many i.i.d. worlds of the same box (outcomes
+  only; their drawing not timed), medians of interleaved repeats. The
+  scale is one where the search breaks nothing with the study's seed, so
+  that it spends the whole budget: a search that stops at a failure counts
+  the simulations until it, not the rest of the generation it simulated,
+  and its rate would be too low (at 0.5 the search with objective ``band``
+  breaks the loop after 1,795 simulations). A failure found at that scale
+  stops the benchmark. Beside it, for reading the gap only, the bare
+  simulator in calls of one generation's size
+  (``bare_generation_sims_per_s``): what the batch size alone costs;
 - simulations to the first failure at uncertainty scale 4, CMA-ES against
   the sweep's random trials, the median of 5 seeds;
 - the least severe uncertainty scale each breaks within the same budget,
   by bisection over [0.25, 4] (the study's seed).
 
-    python benchmarks/falsify.py [--budget N] [--seeds K] [--steps S] [--repeat R] [--json]
+``--layouts 8x32,1x256`` adds, per CMA-ES layout (runs x population), how
+many of the seeds 0..15 break the loop within the budget at uncertainty
+scales 0.6, 0.71 and 0.84.
+
+    python benchmarks/falsify.py [--budget N] [--seeds K] [--steps S] [--repeat R]
+                                 [--layouts RxP,...] [--json]
 """
 
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import statistics
 import time
@@ -30,6 +44,12 @@ from robustvt.studies import load_study
 
 STUDY = Path(__file__).parent.parent / "studies" / "paper_static.toml"
 
+#: Uncertainty scale of the speed figures: nothing breaks there (see the docstring).
+SPEED_SCALE = 0.25
+
+LAYOUT_SCALES = (0.6, 0.71, 0.84)
+LAYOUT_SEEDS = 16
+
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -37,6 +57,7 @@ def main():
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--steps", type=int, default=4, help="bisection steps")
     parser.add_argument("--repeat", type=int, default=3, help="repeats of the speed figures")
+    parser.add_argument("--layouts", default="", help="CMA-ES layouts RUNSxPOPSIZE to compare")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args()
 
@@ -45,21 +66,41 @@ def main():
         # analysis says (C_N = 0), so a small analysis does
         return load_study(STUDY, uncertainty={"scale": scale}, sweep={"analysis_samples": 2000})
 
-    figures = {"budget": args.budget, "seeds": args.seeds}
-    calm = at(0.5)
+    figures = {"budget": args.budget, "seeds": args.seeds, "speed_scale": SPEED_SCALE}
+    calm = at(SPEED_SCALE)
     falsify(calm, budget=64)  # compile, and cache the prediction
     random_search(calm, budget=64)
     samples, speed, turn = montecarlo._draw_trials(calm, 0, 0, args.budget, calm.seed)
-    rates = {"bare": [], "combined": [], "band": []}
+    defaults = inspect.signature(falsify).parameters  # one generation of the search
+    generation = defaults["popsize"].default * defaults["runs"].default
+    chunks = [
+        (
+            samples.take(slice(a, a + generation)),
+            speed[a : a + generation],
+            turn[a : a + generation],
+        )
+        for a in range(0, args.budget, generation)
+    ]
+    rates = {"bare": [], "bare_generation": [], "combined": [], "band": []}
     for _ in range(args.repeat):  # interleaved, so that a shared machine's load hits all alike
         t0 = time.perf_counter()
         montecarlo.simulate_worlds(calm, samples, speed, turn, record=False)
         rates["bare"].append(args.budget / (time.perf_counter() - t0))
         for objective in ("combined", "band"):
             r = falsify(calm, budget=args.budget, objective=objective)
-            figures[f"search_{objective}_found"] = r.found
+            if r.found:
+                raise SystemExit(
+                    f"falsify broke the loop at the speed scale {SPEED_SCALE} (objective "
+                    f"{objective}): its rate would not be over the whole budget"
+                )
             rates[objective].append(r.simulations / r.search_seconds)
+        t0 = time.perf_counter()
+        for chunk in chunks:
+            montecarlo.simulate_worlds(calm, *chunk, record=False)
+        rates["bare_generation"].append(args.budget / (time.perf_counter() - t0))
+    figures["generation"] = generation
     figures["bare_sims_per_s"] = statistics.median(rates["bare"])
+    figures["bare_generation_sims_per_s"] = statistics.median(rates["bare_generation"])
     for objective in ("combined", "band"):
         figures[f"search_{objective}_sims_per_s"] = statistics.median(rates[objective])
         figures[f"ratio_{objective}"] = (
@@ -88,11 +129,29 @@ def main():
         figures[f"least_broken_scale_{name}"] = bad
         figures[f"most_unbroken_scale_{name}"] = good
 
+    layouts = {}
+    for layout in filter(None, args.layouts.split(",")):
+        runs, popsize = (int(v) for v in layout.lower().split("x"))
+        layouts[layout] = {
+            str(scale): sum(
+                falsify(at(scale), budget=args.budget, seed=seed, runs=runs, popsize=popsize).found
+                for seed in range(LAYOUT_SEEDS)
+            )
+            for scale in LAYOUT_SCALES
+        }
+    if layouts:
+        figures["layouts_seeds_broken"] = layouts
+
     if args.json:
         print(json.dumps(figures))
         return
     print(f"falsify on paper_static, budget {args.budget} simulations")
     print(f"  bare simulator, one call       {figures['bare_sims_per_s']:10.4g} simulations/s")
+    print(
+        f"  bare, calls of {generation} (a generation) "
+        f"{figures['bare_generation_sims_per_s']:7.4g}"
+        f"  ({100 * figures['bare_generation_sims_per_s'] / figures['bare_sims_per_s']:.0f}%)"
+    )
     for objective in ("combined", "band"):
         rate = figures[f"search_{objective}_sims_per_s"]
         print(
@@ -106,6 +165,13 @@ def main():
     for name in ("cma-es", "random"):
         good, bad = figures[f"most_unbroken_scale_{name}"], figures[f"least_broken_scale_{name}"]
         print(f"    {name:7s} broken at {bad}, not broken at {good}")
+    if layouts:
+        print(
+            f"  seeds of 0..{LAYOUT_SEEDS - 1} broken within {args.budget} simulations, by layout:"
+        )
+        for layout, counts in layouts.items():
+            text = ", ".join(f"scale {s}: {n}" for s, n in counts.items())
+            print(f"    {layout:8s} {text}")
 
 
 if __name__ == "__main__":
