@@ -44,6 +44,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from .errors import InputError
@@ -253,11 +254,8 @@ class _Judge:
         r_band = (self.allowed - band) / self.scale
         r_band = np.where(o.converged, np.maximum(r_band, 0.0), r_band)
         if edge:
-            # the farthest the true image got from the centre, per axis (NaN after a loss)
-            err = result.error
-            far_x = np.nanmax(np.abs(study.xbar[0] - err[:, :, 0]), axis=1)
-            far_y = np.nanmax(np.abs(study.xbar[1] - err[:, :, 1]), axis=1)
-            r_edge = np.minimum(self.half[0] - far_x, self.half[1] - far_y) / self.half.min()
+            margin = self.half - _farthest(result.error, study.xbar)
+            r_edge = np.minimum(margin[:, 0], margin[:, 1]) / self.half.min()
         rob = {"band": r_band, "edge": r_edge if edge else None}.get(self.objective)
         if self.objective == "combined":
             rob = np.minimum(r_band, r_edge)
@@ -270,6 +268,27 @@ class _Judge:
         # a failure by the sweep's test is negative whatever the objective
         rob = np.where(kinds != None, np.minimum(rob, -1e-12), np.maximum(rob, 0.0))  # noqa: E711
         return rob, kinds, o
+
+
+@numba.njit(cache=True)
+def _farthest(error, xbar):
+    """Per run, the farthest the true image got from the centre along x and y, px.
+
+    ``error`` (n, steps, 3) is Xbar - X; its entries after a loss (NaN) are
+    skipped. One pass, serial (a millisecond for a generation), in place of
+    numpy's reductions over the error series' middle axis, which are slow.
+    """
+    out = np.zeros((error.shape[0], 2))
+    for i in range(error.shape[0]):
+        far_x = far_y = 0.0
+        for k in range(error.shape[1]):
+            dx, dy = abs(xbar[0] - error[i, k, 0]), abs(xbar[1] - error[i, k, 1])
+            if dx > far_x:  # False for a NaN
+                far_x = dx
+            if dy > far_y:
+                far_y = dy
+        out[i, 0], out[i, 1] = far_x, far_y
+    return out
 
 
 _PREDICTIONS: dict = {}
@@ -445,8 +464,8 @@ def falsify(
     budget: int = 2000,
     seed: int | None = None,
     objective: str = "combined",
-    popsize: int = 32,
-    runs: int = 8,
+    popsize: int = 256,
+    runs: int = 1,
     prediction: Prediction | Constants | None = None,
     progress: Callable | None = None,
 ) -> Falsification:
@@ -464,11 +483,16 @@ def falsify(
     objective : {'combined', 'band', 'edge'}
         The graded robustness to minimise (module docstring).
     popsize : int
-        Population of each CMA-ES run (doubled at each of its restarts). Default 32.
+        Population of each CMA-ES run (doubled at each of its restarts). Default
+        256: one generation is a batch that keeps most of the simulator's
+        speed, and the optimiser's own cost (per run and per generation: a
+        third of a generation's simulations with 8 runs of 32) is paid 8 times
+        in 2000 simulations. On ``paper_static`` one run of 256 also broke more
+        seeds at uncertainty scales 0.6-0.84 than 8 runs of 32
+        (``python benchmarks/falsify.py --layouts 8x32,1x256``).
     runs : int
         Independent CMA-ES runs stepped together: every generation of all of
-        them is one simulate call (a batch large enough to keep the
-        simulator's speed). Default 8.
+        them is one simulate call. Default 1.
     prediction : Prediction or Constants, optional
         The study's analysis (:func:`robustvt.robustness.analyse`) if made
         already; its ``ultimate_bound`` sets the allowed band. Default: made
