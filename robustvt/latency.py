@@ -28,7 +28,7 @@ import numpy as np
 from . import parameters
 from .uncertainty import Space, child_seed
 
-__all__ = ["DELAY", "delay_bound", "image_rate", "rate_bound", "with_latency"]
+__all__ = ["DELAY", "delay_bound", "rate_bound", "with_latency"]
 
 #: The registry's name of the latency's measurement error X(t - tau) - X(t), px.
 DELAY = "delay"
@@ -37,33 +37,6 @@ DELAY = "delay"
 RATE_SAMPLES = 20_000
 #: Spawn key of the rate bound's samples under the analysis seed.
 RATE_KEY = 12
-
-
-def image_rate(samples, alpha, nominal, xbar, *, with_B=False):
-    """X' = A X + B u + C per sample (true A, B, C; u the controller's command), px/s.
-
-    Returns shape (n, 3); with ``with_B`` also the true B, shape (n, 3, 3).
-    """
-    from .control import control
-    from .robustness import true_model
-
-    V_hat = samples.V * (1 + samples.velocity_rel) + samples.velocity_abs
-    u, _ = control(
-        samples.measured,
-        samples.phi + samples.tilt_bias,
-        samples.theta + samples.heading_bias,
-        V_hat,
-        np.asarray(alpha, dtype=float),
-        fx=nominal.fx,
-        fy=nominal.fy,
-        W=nominal.W,
-        dy=nominal.dy,
-        Xbar=xbar,
-        sigma_min=0.0,
-    )
-    A, B, C = true_model(samples, nominal)
-    rate = np.einsum("nij,nj->ni", A, samples.X) + np.einsum("nij,nj->ni", B, u) + C
-    return (rate, B) if with_B else rate
 
 
 def command_error(study) -> np.ndarray:
@@ -95,6 +68,8 @@ def rate_bound(study, alpha=None, *, samples: int | None = None, seed=None) -> n
     seed = study.seed if seed is None else seed
     space = Space(study)
     drawn = space.draw(n, child_seed(seed, RATE_KEY))
+    from .robustness import image_rate
+
     rate, B = image_rate(drawn, alpha, space.nominal, space.xbar, with_B=True)
     return np.max(np.abs(rate) + np.abs(B) @ command_error(study), axis=0)
 

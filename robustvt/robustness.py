@@ -97,19 +97,18 @@ def true_model(samples: Samples, nominal: Nominal):
     return A, B, C + samples.dC
 
 
-def deficit(samples: Samples, alpha, nominal: Nominal, xbar) -> np.ndarray:
-    """Delta computed directly from the true rates under the controller's command.
+def image_rate(samples, alpha, nominal, xbar, *, with_B=False):
+    """X' = A X + B u + C per sample (true A, B, C; u the controller's command), px/s.
 
-    Returns shape (n,).
+    Returns shape (n, 3); with ``with_B`` also the true B, shape (n, 3, 3).
     """
-    alpha = np.asarray(alpha, dtype=float)
     V_hat = samples.V * (1 + samples.velocity_rel) + samples.velocity_abs
     u, _ = control(
         samples.measured,
         samples.phi + samples.tilt_bias,
         samples.theta + samples.heading_bias,
         V_hat,
-        alpha,
+        np.asarray(alpha, dtype=float),
         fx=nominal.fx,
         fy=nominal.fy,
         W=nominal.W,
@@ -119,6 +118,16 @@ def deficit(samples: Samples, alpha, nominal: Nominal, xbar) -> np.ndarray:
     )
     A, B, C = true_model(samples, nominal)
     rate = np.einsum("nij,nj->ni", A, samples.X) + np.einsum("nij,nj->ni", B, u) + C
+    return (rate, B) if with_B else rate
+
+
+def deficit(samples: Samples, alpha, nominal: Nominal, xbar) -> np.ndarray:
+    """Delta computed directly from the true rates under the controller's command.
+
+    Returns shape (n,).
+    """
+    alpha = np.asarray(alpha, dtype=float)
+    rate = image_rate(samples, alpha, nominal, xbar)
     Xe = xbar - samples.X
     return np.einsum("ni,ni->n", Xe, alpha * Xe) - np.einsum("ni,ni->n", Xe, rate)
 
