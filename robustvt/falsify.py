@@ -44,7 +44,6 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-import numba
 import numpy as np
 
 from .errors import InputError
@@ -240,23 +239,14 @@ class _Judge:
     def __call__(self, samples, speed, turn):
         """(robustness (n,), kinds (n,) object, outcomes) of the worlds."""
         study = self.study
-        edge = self.objective in ("combined", "edge")
-        result = simulate_worlds(
-            study,
-            samples,
-            speed,
-            turn,
-            seeds=_noise_seeds(study, len(samples)),
-            record="error" if edge else False,
-        )
-        o = result.outcomes
-        band = band_norm(o.band)
-        r_band = (self.allowed - band) / self.scale
+        o = simulate_worlds(
+            study, samples, speed, turn, seeds=_noise_seeds(study, len(samples)), record=False
+        ).outcomes
+        r_band = (self.allowed - band_norm(o.band)) / self.scale
         r_band = np.where(o.converged, np.maximum(r_band, 0.0), r_band)
-        if edge:
-            margin = self.half - _farthest(result.error, study.xbar)
-            r_edge = np.minimum(margin[:, 0], margin[:, 1]) / self.half.min()
-        rob = {"band": r_band, "edge": r_edge if edge else None}.get(self.objective)
+        margin = self.half - o.reach  # every step's image, not only the recorded ones
+        r_edge = np.minimum(margin[:, 0], margin[:, 1]) / self.half.min()
+        rob = {"band": r_band, "edge": r_edge}.get(self.objective)
         if self.objective == "combined":
             rob = np.minimum(r_band, r_edge)
         duration = study.simulation.duration
@@ -268,27 +258,6 @@ class _Judge:
         # a failure by the sweep's test is negative whatever the objective
         rob = np.where(kinds != None, np.minimum(rob, -1e-12), np.maximum(rob, 0.0))  # noqa: E711
         return rob, kinds, o
-
-
-@numba.njit(cache=True)
-def _farthest(error, xbar):
-    """Per run, the farthest the true image got from the centre along x and y, px.
-
-    ``error`` (n, steps, 3) is Xbar - X; its entries after a loss (NaN) are
-    skipped. One pass, serial (a millisecond for a generation), in place of
-    numpy's reductions over the error series' middle axis, which are slow.
-    """
-    out = np.zeros((error.shape[0], 2))
-    for i in range(error.shape[0]):
-        far_x = far_y = 0.0
-        for k in range(error.shape[1]):
-            dx, dy = abs(xbar[0] - error[i, k, 0]), abs(xbar[1] - error[i, k, 1])
-            if dx > far_x:  # False for a NaN
-                far_x = dx
-            if dy > far_y:
-                far_y = dy
-        out[i, 0], out[i, 1] = far_x, far_y
-    return out
 
 
 _PREDICTIONS: dict = {}

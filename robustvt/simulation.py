@@ -61,6 +61,9 @@ class Outcomes:
     t_lost : (N,) s; NaN where not lost.
     singular_stops : (N,) steps on which the guard stopped the robot.
     peak_command : (N, 3) max |applied (v, w, w_t)|.
+    reach : (N, 2) farthest the true image of the target got from the image centre
+        along x and y over the run (until lost), px: the margin to losing it is
+        ``image / 2 - reach`` (None where an Outcomes is made by hand).
     dropped_frames : (N,) frames lost to dropout among those the controller was due to see
         (None where an Outcomes is made by hand).
     """
@@ -74,6 +77,7 @@ class Outcomes:
     singular_stops: np.ndarray
     peak_command: np.ndarray
     dropped_frames: np.ndarray | None = None  # last, with a default: positional callers
+    reach: np.ndarray | None = None
 
     def as_columns(self) -> dict:
         """Flat columns (``final_error_x`` ...) for tables."""
@@ -84,6 +88,7 @@ class Outcomes:
                 continue
             if value.ndim == 2:
                 names = ("v", "w", "wt") if f.name == "peak_command" else ("x", "y", "d")
+                names = names[: value.shape[1]]
                 out.update({f"{f.name}_{s}": value[:, j] for j, s in enumerate(names)})
             else:
                 out[f.name] = value
@@ -168,6 +173,7 @@ def _closed_loop(
     singular,
     peak,
     n_dropped,
+    reach,
 ):
     # real_cfg: image w, h, wheel step, tilt step, wheel max, tilt lo, tilt hi,
     #           sigma_min, tol x, tol y, tol d, deadband left, right, tilt
@@ -201,6 +207,7 @@ def _closed_loop(
         for j in range(3):
             band[i, j] = 0.0
             peak[i, j] = 0.0
+        reach[i, 0], reach[i, 1] = 0.0, 0.0
         for k in range(n_steps + 1):
             t = k * T
             dxc, dzc, vxc, vzc = 0.0, 0.0, 0.0, 0.0
@@ -214,6 +221,7 @@ def _closed_loop(
             if not (Zc > 0.0 and abs(xi) <= half_w and abs(yi) <= half_h):
                 lost_step[i] = k
                 break
+            reach[i, 0], reach[i, 1] = max(reach[i, 0], abs(xi)), max(reach[i, 1], abs(yi))
             e1, e2, e3 = xbar[0] - xi, xbar[1] - yi, xbar[2] - dx
             if abs(e1) > real_cfg[8] or abs(e2) > real_cfg[9] or abs(e3) > real_cfg[10]:
                 last_out[i] = k
@@ -525,6 +533,7 @@ def simulate(
     singular = np.empty(n, dtype=np.int64)
     peak = np.empty((n, 3))
     n_dropped = np.empty(n, dtype=np.int64)
+    reach = np.empty((n, 2))
     k_band = int(np.ceil((1.0 - band_fraction) * n_steps))
     _closed_loop(
         n_steps,
@@ -559,6 +568,7 @@ def simulate(
         singular,
         peak,
         n_dropped,
+        reach,
     )
     lost = lost_step >= 0
     converged = ~lost & (last_out < n_steps)
@@ -573,6 +583,7 @@ def simulate(
         singular_stops=singular,
         peak_command=peak,
         dropped_frames=n_dropped,
+        reach=reach,
     )
     return SimulationResult(t=t_grid[::decimate][:n_rec], outcomes=outcomes, **rec)
 

@@ -28,6 +28,15 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "reach_signed_image",
+        "robustvt/simulation.py",
+        "max(reach[i, 0], abs(xi)), max(reach[i, 1], abs(yi))",
+        "max(reach[i, 0], xi), max(reach[i, 1], abs(yi))",
+        [
+            "tests/test_falsify.py::test_reach_is_the_farthest_recorded_image_and_skips_the_run_after_a_loss"
+        ],
+    ),
+    (
         "c_norm_inf_norm",
         "robustvt/robustness.py",
         "return np.linalg.norm(self.c(alpha), axis=-1)",

@@ -9,7 +9,6 @@ import pytest
 from robustvt.cli import main
 from robustvt.falsify import (
     _boundary,
-    _farthest,
     _on_grid,
     bracket,
     counterexample_text,
@@ -19,7 +18,9 @@ from robustvt.falsify import (
     write_counterexample,
 )
 from robustvt.montecarlo import failure_kind, trial_success
+from robustvt.parameters import XBAR
 from robustvt.results import Prediction
+from robustvt.simulation import TrueParameters, simulate
 from robustvt.studies import load_study
 from robustvt.uncertainty import Space
 
@@ -125,16 +126,22 @@ def test_symmetric_boxes_decode_as_half_widths():
     assert np.array_equal(space.decode(u).fx, 294.0 + 294.0 * (0.1 * (2 * u[:, j] - 1)))
 
 
-def test_farthest_excursion_is_the_brute_force_one_and_skips_the_run_after_a_loss():
-    rng = np.random.default_rng(5)
-    error = rng.normal(0.0, 50.0, (4, 30, 3))
-    error[1, 12:] = np.nan  # lost at step 12: nothing is seen after it
-    xbar = np.array([2.0, -3.0, 35.0])
-    far = _farthest(error, xbar)
-    for i in range(4):
+def test_reach_is_the_farthest_recorded_image_and_skips_the_run_after_a_loss():
+    # reach is kept by the kernel at every step; the recorded error series gives it
+    # independently (Xbar - error is the true image, NaN from the loss on). Focal
+    # lengths up to 4x the model's with high gains: the sampled loop goes unstable
+    # and the last runs lose the target half-way.
+    fx = np.linspace(200.0, 1200.0, 16)
+    result = simulate(
+        TrueParameters(fx=fx, fy=fx), alpha=[12.0] * 3, n_steps=300, target_start=(5, 3, 130)
+    )
+    lost = result.outcomes.lost
+    assert lost.any() and not lost.all() and np.all(result.outcomes.t_lost[lost] > 1.0)
+    image = XBAR[:2] - result.error[..., :2]
+    for i in range(16):
         for j in range(2):
-            seen = [e for e in error[i, :, j].tolist() if not math.isnan(e)]
-            assert far[i, j] == max(abs(xbar[j] - e) for e in seen)
+            seen = [abs(e) for e in image[i, :, j].tolist() if not math.isnan(e)]
+            assert result.outcomes.reach[i, j] == max(seen)
 
 
 def test_success_test_and_failure_kinds_by_hand():
