@@ -416,6 +416,10 @@ class _Strategy:
                 "tolfun": 1e-6,
             },
         )
+        # the genotype is the phenotype here (no bounds, no scaling), so cma's archive of
+        # sent solutions, a dict keyed by each point's bytes, only costs time (a third of
+        # ask); tell then need not check the points either: they are the ones asked for
+        self.es.sent_solutions = cma.evolution_strategy.get_CMASolutionDict(False)()
 
     def ask(self):
         if self.es.stop():
@@ -424,7 +428,7 @@ class _Strategy:
         return _reflect(self.X)
 
     def tell(self, values):
-        self.es.tell(list(self.X), list(values))
+        self.es.tell(list(self.X), list(values), check_points=False)
 
 
 def falsify(

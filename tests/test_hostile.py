@@ -328,7 +328,8 @@ def test_a_partial_file_left_by_a_kill_is_not_picked_by_a_glob(tmp_path):
 
 def test_ctrl_c_says_what_is_whole_and_how_to_resume(tmp_path):
     study = tmp_path / "s.toml"
-    study.write_text(TINY_SWEEP.format(name="s", seed=1, trials=4000).replace("1.0", "20.0", 1))
+    # many chunks, so that the sweep is still running when the signal comes
+    study.write_text(TINY_SWEEP.format(name="s", seed=1, trials=40000).replace("1.0", "20.0", 1))
     out = tmp_path / "o"
     proc = subprocess.Popen(
         [sys.executable, "-m", "robustvt", "sweep", str(study), "--out", str(out)],
@@ -338,13 +339,15 @@ def test_ctrl_c_says_what_is_whole_and_how_to_resume(tmp_path):
         env={**os.environ, "PYTHONPATH": str(ROOT)},
     )
     deadline = time.time() + 240
-    while time.time() < deadline and not (out / "manifest.json").exists():
-        time.sleep(0.2)
-    time.sleep(1.0)
+    # interrupted once some chunks are whole, long before the 10,000th
+    while time.time() < deadline and len(list(out.glob("chunks/*.parquet"))) < 3:
+        time.sleep(0.05)
+    assert proc.poll() is None, "the sweep ended before it could be interrupted"
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130
-    lines = err.strip().splitlines()
+    # the progress bar may have shown (a slow first chunk: kernels compiling); then one line
+    lines = [ln for ln in err.strip().splitlines() if not ln.startswith("robustvt sweep:")]
     assert len(lines) == 1 and "Traceback" not in err, err
     assert "interrupted" in lines[0] and "--resume" in lines[0] and "whole" in lines[0]
     assert not (out / ".robustvt.lock").exists()
