@@ -337,6 +337,9 @@ def test_ctrl_c_says_what_is_whole_and_how_to_resume(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
         env={**os.environ, "PYTHONPATH": str(ROOT)},
+        # a test runner's worker may ignore SIGINT, and an ignored signal stays ignored
+        # across exec: give the sweep the terminal's default, as a user's shell does
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.time() + 240
     # interrupted once some chunks are whole, long before the 10,000th
@@ -344,7 +347,11 @@ def test_ctrl_c_says_what_is_whole_and_how_to_resume(tmp_path):
         time.sleep(0.05)
     assert proc.poll() is None, "the sweep ended before it could be interrupted"
     proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
+    try:
+        _, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()  # never left running, its pipes open, past a failure
+        proc.communicate()
     assert proc.returncode == 130
     # the progress bar may have shown (a slow first chunk: kernels compiling); then one line
     lines = [ln for ln in err.strip().splitlines() if not ln.startswith("robustvt sweep:")]
