@@ -5,9 +5,13 @@ gains, law (17)):
 
 - simulations per second through the CMA-ES search loop (asking, decoding,
   simulating a generation as one batch, scoring, telling; the prediction's
-  analysis not timed) at uncertainty scale 0.25, against one bare
-  ``simulate`` call on as many i.i.d. worlds of the same box (outcomes
-  only; their drawing not timed), medians of interleaved repeats. The
+  analysis and the optimiser's construction, once per search, not timed) at
+  uncertainty scale 0.25, against one bare ``simulate`` call on as many
+  i.i.d. worlds of the same box (outcomes only; their drawing not timed).
+  The ratios are medians over interleaved repeats of each repeat's rate
+  against the mean of the bare rates just before and after it: this
+  machine's speed drifts by a third over a minute, which a ratio of
+  separate medians would take for a difference. The
   scale is one where the search breaks nothing with the study's seed, so
   that it spends the whole budget: a search that stops at a failure counts
   the simulations until it, not the rest of the generation it simulated,
@@ -82,10 +86,15 @@ def main():
         for a in range(0, args.budget, generation)
     ]
     rates = {"bare": [], "bare_generation": [], "combined": [], "band": []}
-    for _ in range(args.repeat):  # interleaved, so that a shared machine's load hits all alike
+    ratios = {"bare_generation": [], "combined": [], "band": []}
+
+    def bare_rate():
         t0 = time.perf_counter()
         montecarlo.simulate_worlds(calm, samples, speed, turn, record=False)
-        rates["bare"].append(args.budget / (time.perf_counter() - t0))
+        return args.budget / (time.perf_counter() - t0)
+
+    for _ in range(args.repeat):  # interleaved, so that a shared machine's load hits all alike
+        before = bare_rate()
         for objective in ("combined", "band"):
             r = falsify(calm, budget=args.budget, objective=objective)
             if r.found:
@@ -98,14 +107,20 @@ def main():
         for chunk in chunks:
             montecarlo.simulate_worlds(calm, *chunk, record=False)
         rates["bare_generation"].append(args.budget / (time.perf_counter() - t0))
+        # this machine's speed drifts over seconds: each repeat's rates against the mean
+        # of the bare rate just before and just after them
+        bare = 0.5 * (before + bare_rate())
+        rates["bare"].append(bare)
+        for name in ratios:
+            ratios[name].append(rates[name][-1] / bare)
     figures["generation"] = generation
     figures["bare_sims_per_s"] = statistics.median(rates["bare"])
     figures["bare_generation_sims_per_s"] = statistics.median(rates["bare_generation"])
+    figures["ratio_bare_generation"] = statistics.median(ratios["bare_generation"])
     for objective in ("combined", "band"):
         figures[f"search_{objective}_sims_per_s"] = statistics.median(rates[objective])
-        figures[f"ratio_{objective}"] = (
-            figures[f"search_{objective}_sims_per_s"] / figures["bare_sims_per_s"]
-        )
+        figures[f"ratio_{objective}"] = statistics.median(ratios[objective])
+        figures[f"ratio_{objective}_range"] = [min(ratios[objective]), max(ratios[objective])]
 
     rough = at(4.0)
     first = {"cma-es": [], "random": []}
@@ -150,13 +165,15 @@ def main():
     print(
         f"  bare, calls of {generation} (a generation) "
         f"{figures['bare_generation_sims_per_s']:7.4g}"
-        f"  ({100 * figures['bare_generation_sims_per_s'] / figures['bare_sims_per_s']:.0f}%)"
+        f"  ({100 * figures['ratio_bare_generation']:.0f}%)"
     )
     for objective in ("combined", "band"):
         rate = figures[f"search_{objective}_sims_per_s"]
+        lo, hi = figures[f"ratio_{objective}_range"]
         print(
             f"  search loop, objective {objective:8s}{rate:10.4g}"
-            f"  ({100 * figures[f'ratio_{objective}']:.0f}% of bare)"
+            f"  ({100 * figures[f'ratio_{objective}']:.0f}% of bare; repeats "
+            f"{100 * lo:.0f}-{100 * hi:.0f}%)"
         )
     print(f"  simulations to the first failure at scale 4, seeds 0..{args.seeds - 1}:")
     for name, values in first.items():

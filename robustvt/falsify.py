@@ -111,7 +111,9 @@ class Falsification:
     seconds : float
         Wall time, s, the prediction's analysis included.
     search_seconds : float
-        Wall time of the search loop alone (simulations and optimiser), s.
+        Wall time of the search loop alone (each generation's asking, simulating,
+        scoring and telling), s: the prediction and the optimiser's construction,
+        once per search, are in ``seconds`` only.
     failure : str or None
         The failure's kind (see :data:`robustvt.montecarlo.TRIAL_FAILURES`).
     robustness : float
@@ -487,9 +489,9 @@ def falsify(
     start = time.perf_counter()
     worlds = _Worlds(study)
     judge = _Judge(study, objective, prediction)
-    track = _Tracker(worlds, judge, int(budget), progress)
     k = max(worlds.dim, 2)  # CMA-ES wants 2 coordinates; a padded one changes nothing
     strategies = [_Strategy(k, popsize, seed, i) for i in range(runs)]
+    track = _Tracker(worlds, judge, int(budget), progress)  # the search's clock starts here
     generations = stalled = 0
     while not track.done:
         asked = [s.ask() for s in strategies]

@@ -25,6 +25,7 @@ Where a quantity enters (``enters``):
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 from dataclasses import dataclass
 
@@ -92,7 +93,7 @@ class Quantity:
         """Number of error components (entries of ``shape``)."""
         return math.prod(self.shape)
 
-    @property
+    @functools.cached_property  # read on every simulate call, per quantity
     def columns(self) -> tuple[str, ...]:
         """Its columns in :class:`Samples` and :class:`TrueParameters`."""
         if self.enters == "plant" or self.kinds == ("abs",):
@@ -160,7 +161,14 @@ def quantities(enters: str | tuple[str, ...] = ENTERS) -> list[Quantity]:
 
 def columns(enters: str | tuple[str, ...] = ENTERS) -> dict[str, Quantity]:
     """Column name -> its quantity, for the quantities entering at ``enters``."""
-    return {c: q for q in quantities(enters) for c in q.columns}
+    enters = (enters,) if isinstance(enters, str) else tuple(enters)
+    return dict(_columns(enters, tuple(REGISTRY.values())))
+
+
+@functools.lru_cache(maxsize=64)
+def _columns(enters: tuple[str, ...], registered: tuple[Quantity, ...]):
+    # keyed on the registry's content, so that register() and its removal are seen
+    return tuple((c, q) for q in registered if q.enters in enters for c in q.columns)
 
 
 def truth_columns() -> dict[str, Quantity]:
