@@ -235,7 +235,18 @@ def run(mutant, verbose=False) -> str:
         env = {**os.environ, "PYTHONPATH": str(tmp), "MPLBACKEND": "Agg"}
         env.pop("NUMBA_CACHE_DIR", None)  # the copy's own, keyed on its sources
         env["XDG_CACHE_HOME"] = str(tmp / ".cache")
-        command = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests]
+        command = [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-x",
+            "-q",
+            "-n",
+            "0",
+            "-p",
+            "no:cacheprovider",
+            *tests,
+        ]
         result = subprocess.run(command, cwd=tmp, env=env, capture_output=True, text=True)
         if verbose:
             print(result.stdout[-2000:])
