@@ -56,6 +56,7 @@ from .montecarlo import (
     draw_key,
     failure_kind,
     simulate_worlds,
+    world_seeds,
 )
 from .results import Constants, Prediction
 from .robustness import analyse
@@ -213,13 +214,6 @@ def _point(r):
     return r is not None and r[0] == r[1]
 
 
-def _noise_seeds(study: Study, n: int):
-    """The replay's noise and lost frames: trial 0 of a sweep without axes; one for all."""
-    if study.simulation.noise <= 0 and study.robot.dropout <= 0:
-        return None
-    return [child_seed(study.seed, draw_key({}), 0, 1)] * n
-
-
 class _Judge:
     """Simulates worlds and scores them: robustness (graded) and failure kind."""
 
@@ -242,7 +236,7 @@ class _Judge:
         """(robustness (n,), kinds (n,) object, outcomes) of the worlds."""
         study = self.study
         o = simulate_worlds(
-            study, samples, speed, turn, seeds=_noise_seeds(study, len(samples)), record=False
+            study, samples, speed, turn, seeds=world_seeds(study, len(samples)), record=False
         ).outcomes
         r_band = (self.allowed - band_norm(o.band)) / self.scale
         r_band = np.where(o.converged, np.maximum(r_band, 0.0), r_band)
@@ -635,7 +629,7 @@ def replay(path_or_text, *, record=True):
     study = load_study(path_or_text)
     samples, speed, turn = _draw_trials(study, draw_key({}), 0, 1, study.seed)
     result = simulate_worlds(
-        study, samples, speed, turn, seeds=_noise_seeds(study, 1), record=record
+        study, samples, speed, turn, seeds=world_seeds(study, 1), record=record
     )
     bound = study.sweep.ultimate_bound
     bound = bound if bound is not None else _prediction(study).ultimate_bound

@@ -117,6 +117,18 @@ def draw_key(values: dict) -> int:
     return int.from_bytes(digest[:4], "little")
 
 
+def world_seeds(study: Study, n: int):
+    """Noise and lost-frame seeds for n worlds simulated alone (a replay, the worst case).
+
+    Each is trial 0's of a sweep without axes, so that a world written as a
+    study replays through ``robustvt sweep FILE --trials 1`` exactly. None
+    where the study has neither noise nor dropout.
+    """
+    if study.simulation.noise <= 0 and study.robot.dropout <= 0:
+        return None
+    return [child_seed(study.seed, draw_key({}), 0, 1)] * n
+
+
 def _draw_trials(study: Study, key: int, first: int, count: int, seed, batch: int = 8):
     """True parameters, initial states and target motions of trials first..first+count.
 

@@ -334,7 +334,8 @@ def simulate_worst_case(study: Study, worst: dict, gain_sets: dict) -> dict:
     -------
     dict
         Label -> SimulationResult of one trial against the truth plant, with
-        the study's quantizer and law (17), width model and duration. A
+        the study's quantizer and law (17), width model, rounding, noise,
+        robot (latency, its largest; dropout, hold, deadband) and duration. A
         moving target moves on a circle with the middle of the study's speed
         and turn-rate ranges, from the worst case's heading.
     """
@@ -354,7 +355,9 @@ def simulate_worst_case(study: Study, worst: dict, gain_sets: dict) -> dict:
             float(np.mean(target.turn_rate_range)),
             float(pose0[2] + target.heading),
         )
-    nominal, sim = study.nominal.to_nominal(), study.simulation
+    from .montecarlo import world_seeds
+
+    nominal, sim, robot = study.nominal.to_nominal(), study.simulation, study.robot
     return {
         label: simulate(
             truth,
@@ -366,10 +369,17 @@ def simulate_worst_case(study: Study, worst: dict, gain_sets: dict) -> dict:
             nominal=nominal,
             quantizer=study.quantizer.to_quantizer(),
             width=sim.width,
+            rounding=sim.rounding,
+            noise=sim.noise,
+            seeds=world_seeds(study, 1),
             sigma_min=sim.sigma_min,
             tol=sim.tol,
             band_fraction=sim.band_fraction,
             Xbar=study.xbar,
+            latency=robot.latency_max,
+            dropout=robot.dropout,
+            hold=robot.hold,
+            deadband=robot.deadband,
         )
         for label, alpha in gain_sets.items()
     }

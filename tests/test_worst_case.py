@@ -18,3 +18,21 @@ def test_the_simulated_worst_case_starts_at_its_image_state():
         assert np.allclose(result.pose[0, 0], worst["simulation"]["pose0"])
     a, b = runs["a"], runs["b"]
     assert not np.allclose(a.error[0, 10], b.error[0, 10])  # the gains make a difference
+
+
+def test_the_simulated_worst_case_runs_on_the_studys_robot():
+    study = load_study("paper_static", analysis={"samples": 3000, "starts": 1})
+    cm, _ = analyse(study)
+    late = load_study("paper_static", robot={"latency": 2, "deadband": [0.5, 0.0]})
+    (run,) = simulate_worst_case(late, cm.worst_case, {"a": [0.2, 0.4, 0.2]}).values()
+    (now,) = simulate_worst_case(study, cm.worst_case, {"a": [0.2, 0.4, 0.2]}).values()
+    # two frames late: no input before step 2, then the measurement of step k - 2
+    assert np.all(np.isnan(run.controller_input[0, :2]))
+    np.testing.assert_array_equal(run.controller_input[0, 2:], run.measured[0, :-2])
+    assert np.array_equal(now.controller_input[0], now.measured[0])
+    # the deadband: no applied wheel speed under 0.5 cm/s in magnitude (the robot turns
+    # at (v_r - v_l) / D with its true wheel base)
+    v, w = run.applied[0, :-1, 0], run.applied[0, :-1, 1]
+    D = cm.worst_case["parameters"].get("D", late.nominal.D)
+    wheels = np.abs(np.stack([v - 0.5 * w * D, v + 0.5 * w * D]))
+    assert np.all((wheels < 1e-9) | (wheels >= 0.5 - 1e-9))
