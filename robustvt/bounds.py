@@ -79,6 +79,7 @@ VREL, VABS, DA, DBR, DBA, DC = (
     _S["velocity.rel[0]"], _S["velocity.abs[0]"], _S["dA[0]"], _S["dB.rel[0]"],
     _S["dB.abs[0]"], _S["dC[0]"],
 )  # fmt: skip
+DELAY0 = _S["delay[0]"]
 PHI, THETA, SPEED, DIRECTION, RHO, N0, M0 = (
     _S["phi"], _S["theta"], _S["speed"], _S["direction"], _S["rho"], _S["n[0]"], _S["m[0]"]
 )  # fmt: skip
@@ -200,12 +201,24 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
         iv.sub(iv.const(xbar[1], m), iv.mul(rho, n1)),
         iv.sub(iv.const(xbar[2], m), iv.mul(rho, n2)),
     )
-    # what the controller measures and estimates
-    # the measurement error dX = (0, 0, d_x e_rel + e_abs), apart from X (no dependency)
-    dX2 = iv.add(
-        iv.mul(X[2], _slot(WIDTH, zlo, zhi, coord, constv, m)),
-        _slot(WIDTH + 1, zlo, zhi, coord, constv, m),
-    )
+    # what the controller measures and estimates: the latency's delay, then the width error
+    # (docs/model.md §11), X^ = (x + dx, y + dy, (d + dd)(1 + e_rel) + e_abs); the
+    # measurement error dX = X^ - X apart from X (no dependency)
+    w_rel = _slot(WIDTH, zlo, zhi, coord, constv, m)
+    dX2 = iv.add(iv.mul(X[2], w_rel), _slot(WIDTH + 1, zlo, zhi, coord, constv, m))
+    delayed = False
+    for k in range(DELAY0, DELAY0 + 3):
+        delayed = delayed or coord[k] >= 0 or constv[k] != 0.0
+    if delayed:  # (without a delay, not a single operation more: today's bounds, bit for bit)
+        dX0 = _slot(DELAY0, zlo, zhi, coord, constv, m)
+        dX1 = _slot(DELAY0 + 1, zlo, zhi, coord, constv, m)
+        # dX_2 = dd (1 + e_rel) + d e_rel + e_abs
+        dX2 = iv.add(dX2, iv.mul(_slot(DELAY0 + 2, zlo, zhi, coord, constv, m), iv.add(one, w_rel)))
+        xm, ym = iv.add(X[0], dX0), iv.add(X[1], dX1)
+    else:
+        dX0 = dX1 = iv.const(0.0, m)
+        xm, ym = X[0], X[1]
+    dX = (dX0, dX1, dX2)
     dm = iv.add(X[2], dX2)
     phi_h = iv.add(phi, _slot(TILT, zlo, zhi, coord, constv, m))
     theta_h = iv.add(theta, _slot(HEAD, zlo, zhi, coord, constv, m))
@@ -235,7 +248,7 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
         status = min(status, _status(X[j][0, 0], X[j][1, 0], geom[1 + j], geom[1 + j]))
         status = min(status, _status(-X[j][1, 0], -X[j][0, 0], -geom[4 + j], -geom[4 + j]))
     status = min(status, _status(dm[0, 0], dm[1, 0], 0.0, 5e-324))
-    Yh = iv.add(X[1], iv.div(iv.mul(iv.mul(dm, fyn), dyn), iv.mul(fxn, Wn)))
+    Yh = iv.add(ym, iv.div(iv.mul(iv.mul(dm, fyn), dyn), iv.mul(fxn, Wn)))
     sig = iv.sub(iv.cos(phi_h), iv.div(iv.mul(Yh, iv.sin(phi_h)), fyn))
     smin = geom[7]
     if sig[0, 0] >= smin or sig[1, 0] <= -smin:
@@ -269,7 +282,7 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
         Bt.append(iv.mul(e, turn) if k % 3 == 1 else e)
     # the controller's model
     Ah1, Ah2, h, Ch1, Ch2 = _entries(
-        X[0], X[1], dm, phi_h, theta_h, Vh[0], Vh[1], Vh[2], fxn, fyn, Wn, dyn
+        xm, ym, dm, phi_h, theta_h, Vh[0], Vh[1], Vh[2], fxn, fyn, Wn, dyn
     )
     ah = (Ah1, Ah2, Ah1)
     Ch = (Ch1, Ch2, iv.const(0.0, m))
@@ -310,10 +323,12 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
             for j in range(3):
                 drift = iv.add(iv.mul(ah[j], iv.const(xbar[j], m)), Ch[j])
                 ci = iv.sub(ci, iv.mul(E[3 * i + j], drift))
-            k3 = iv.add(ah[2], iv.const(alpha[2], m))  # K_33, the only column dX meets
-            if i == 2:
-                ci = iv.add(ci, iv.mul(k3, dX2))
-            ci = iv.sub(ci, iv.mul(iv.mul(E[3 * i + 2], k3), dX2))
+            # (I - E) K dX, K = diag(A^ + alpha); without a delay only column 2 (the width)
+            for j in range(0 if delayed else 2, 3):
+                kj = iv.add(ah[j], iv.const(alpha[j], m))
+                if i == j:
+                    ci = iv.add(ci, iv.mul(kj, dX[j]))
+                ci = iv.sub(ci, iv.mul(iv.mul(E[3 * i + j], kj), dX[j]))
             q = iv.add(q, iv.sqr(ci))
         return q, status
 
@@ -432,13 +447,19 @@ class Problem:
             raise InputError(f"kind: expected one of {', '.join(KINDS)}, got {self.kind!r}")
         space = self.space
         study = space.study
-        if "delay" in study.uncertainty.quantities() or study.robot.latency_max > 0:
-            # the enclosure reads the measured state without the delay: refuse, never unsound
+        if study.robot.latency_max > 0:
+            # the latency enters as a delay box sized by its rate (latency.with_latency)
             raise InputError(
-                "robot.latency: the sound bounds do not enclose the latency's measurement "
-                "error yet, so there is no proof with latency > 0 (or an uncertainty.delay); "
-                "drop --prove (set analysis.prove_boxes = 0 for robustvt run): the values "
-                "found stand, as lower bounds"
+                "robot.latency: a proof covers the latency through its delay box; analyse the "
+                "study (robustvt.robustness.analyse, prove=True), which sizes and proves the box"
+            )
+        if study._delay_box == "found":
+            # a box from a sampled rate: a bound over it would rest on a value found
+            raise InputError(
+                "robot.latency: its delay box rests on a rate found (a lower bound of the "
+                "supremum), not proved, so there is no proof over it; drop --prove (set "
+                "analysis.prove_boxes = 0 for robustvt run): the values found stand, as lower "
+                "bounds"
             )
         coord = np.full(len(SLOTS), -1, dtype=np.int64)
         constv = np.zeros(len(SLOTS))
@@ -505,6 +526,7 @@ class Problem:
         # the region does not depend on these: monotone in one, the box may collapse
         # even where it is partly outside the region
         constrained = ("rho", "n[0]", "n[1]", "phi", "tilt_bias", "width.rel", "width.abs")
+        constrained += ("delay[1]", "delay[2]")  # the measured y and d_x: the guard
         free = np.array([n not in constrained for n in names])
         object.__setattr__(self, "free_axes", free)
 

@@ -119,6 +119,7 @@ def with_latency(study, alpha=None, *, samples=None, seed=None):
     data["robot"]["latency"] = 0
     derived = Study.model_validate(data)
     derived._text = study.text
+    derived._delay_box = "found"
     info = {
         "steps": steps,
         "tau": tau,

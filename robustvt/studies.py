@@ -649,6 +649,9 @@ class Study(_Model):
     sweep: Sweep = Sweep()
 
     _text: str = PrivateAttr(default="")
+    # a delay box that robot.latency became (latency.with_latency): "found" (its rate a
+    # sampled maximum) or "proved" (a sound rate bound); "" for none
+    _delay_box: str = PrivateAttr(default="")
 
     @model_validator(mode="after")
     def _sweep_memory(self):

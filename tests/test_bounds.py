@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from robustvt import intervals as iv
 from robustvt import model
-from robustvt.bounds import KINDS, Problem, bound_supremum
+from robustvt.bounds import KINDS, SLOTS, Problem, bound_supremum
 from robustvt.robustness import deficit_terms, verdict
 from robustvt.studies import load_study
 from robustvt.uncertainty import Space
@@ -39,6 +39,13 @@ motion = "circle"
 speed = [5.0, 15.0]
 """
 
+# The same with the latency's measurement error: a delay box on the measured x, y, d_x
+# (asymmetric, so that a sign error in it shows).
+DELAYED = EVERYTHING.replace(
+    "dC = { abs = 0.3 }",
+    "dC = { abs = 0.3 }\ndelay = { abs = [[-1.5, 2.0], [-1.0, 1.0], [-3.0, 2.5]] }",
+)
+
 # A small problem for the brackets: one uncertain quantity, a narrow region.
 SMALL = """
 seed = 11
@@ -57,6 +64,16 @@ ALPHA = np.array([0.3, 0.5, 0.2])
 @pytest.fixture(scope="module")
 def everything():
     return Space(load_study(EVERYTHING))
+
+
+@pytest.fixture(scope="module")
+def delayed():
+    return Space(load_study(DELAYED))
+
+
+@pytest.fixture(scope="module")
+def spaces(everything, delayed):
+    return {"everything": everything, "delayed": delayed}
 
 
 @pytest.fixture(scope="module")
@@ -101,13 +118,18 @@ def exact(problem: Problem, z, face) -> mpmath.mpf:
     V = [value["speed"] * mpmath.sin(psi), f(0), value["speed"] * mpmath.cos(psi)]
     fx, fy, W, dy, D = (physical(k) for k in ("fx", "fy", "W", "dy", "D"))
     e = _entries_mp(X[0], X[1], X[2], value["phi"], value["theta"], *V, fx, fy, W, dy)
-    dX = mpmath.matrix([0, 0, X[2] * value["width.rel"] + value["width.abs"]])
+    # the measurement: the latency's delay, then the width error (docs/model.md §11)
+    delay = [value[f"delay[{k}]"] for k in range(3)]
+    measured = [
+        X[0] + delay[0],
+        X[1] + delay[1],
+        (X[2] + delay[2]) * (1 + value["width.rel"]) + value["width.abs"],
+    ]
+    dX = mpmath.matrix(measured) - X
     Vh = [V[k] * (1 + value[f"velocity.rel[{k}]"]) + value[f"velocity.abs[{k}]"] for k in range(3)]
     hat = [f(getattr(nom, k)) for k in ("fx", "fy", "W", "dy")]
     h = _entries_mp(
-        X[0],
-        X[1],
-        X[2] + dX[2],
+        *measured,
         value["phi"] + value["tilt_bias"],
         value["theta"] + value["heading_bias"],
         *Vh,
@@ -182,9 +204,10 @@ def violations(problem, evaluate, lo, hi, faces, points):
 # --- enclosures ----------------------------------------------------------------------
 
 
+@pytest.mark.parametrize("study", ["everything", "delayed"])
 @pytest.mark.parametrize("kind", KINDS)
-def test_enclosures_contain_the_exact_values(everything, kind):
-    problem = Problem(everything, ALPHA, kind)
+def test_enclosures_contain_the_exact_values(spaces, study, kind):
+    problem = Problem(spaces[study], ALPHA, kind)
     rng = np.random.default_rng(1)
     for width in (1e-6, 1e-3, 0.05, 0.5):
         lo, hi, faces, points = _random_boxes(problem, rng, 40, width)
@@ -194,12 +217,13 @@ def test_enclosures_contain_the_exact_values(everything, kind):
 @settings(max_examples=60, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture])  # fmt: skip
 @given(
+    study=st.sampled_from(["everything", "delayed"]),
     kind=st.sampled_from(KINDS),
     seed=st.integers(0, 2**32 - 1),
     width=st.floats(1e-9, 1.0),
 )
-def test_enclosures_contain_the_exact_values_hypothesis(everything, kind, seed, width):
-    problem = Problem(everything, ALPHA, kind)
+def test_enclosures_contain_the_exact_values_hypothesis(spaces, study, kind, seed, width):
+    problem = Problem(spaces[study], ALPHA, kind)
     lo, hi, faces, points = _random_boxes(problem, np.random.default_rng(seed), 1, width)
     assert violations(problem, problem.evaluate, lo, hi, faces, points) == []
 
@@ -218,16 +242,69 @@ def test_a_planted_underestimate_is_caught(everything):
     assert violations(problem, shrunk, lo, hi, faces, points) != []
 
 
-def test_the_float_path_agrees_with_the_exact_evaluation(everything):
+@pytest.mark.parametrize("component", [0, 1, 2])
+def test_a_planted_drop_of_a_delay_component_is_caught(delayed, component):
+    """An enclosure that forgets one component of the delay (reads it as 0) is caught."""
+    problem = Problem(delayed, ALPHA, "c_norm")
+    forgetful = object.__new__(Problem)
+    coord, constv = problem.coord.copy(), problem.constv.copy()
+    slot = SLOTS.index(f"delay[{component}]")
+    coord[slot], constv[slot] = -1, 0.0
+    forgetful.__dict__.update(problem.__dict__, coord=coord, constv=constv)
+    lo, hi, faces, points = _random_boxes(problem, np.random.default_rng(4), 40, 1e-3)
+    assert violations(problem, forgetful.evaluate, lo, hi, faces, points) != []
+    assert violations(problem, problem.evaluate, lo, hi, faces, points) == []
+
+
+@pytest.mark.parametrize("study", ["everything", "delayed"])
+def test_the_float_path_agrees_with_the_exact_evaluation(spaces, study):
     """Problem.samples feeds the analysis' own kernel: a third formula for the same values."""
+    space = spaces[study]
     rng = np.random.default_rng(3)
     for kind in ("ratio", "excess", "c_norm"):
-        problem = Problem(everything, ALPHA, kind)
+        problem = Problem(space, ALPHA, kind)
         _, _, faces, points = _random_boxes(problem, rng, 20, 0.1)
-        terms = deficit_terms(problem.samples(points, faces), everything.nominal, everything.xbar)
+        samples = problem.samples(points, faces)
+        if study == "delayed":  # the delay reaches the kernel, and moves the measurement
+            assert np.abs(samples.delay).min(axis=0).max() > 0
+        terms = deficit_terms(samples, space.nominal, space.xbar)
         floats = getattr(terms, kind)(ALPHA)
         exacts = [float(exact(problem, z, g)) for z, g in zip(points, faces, strict=True)]
         np.testing.assert_allclose(floats, exacts, rtol=1e-8, atol=1e-10)
+
+
+@pytest.mark.parametrize("kind", ["ratio", "excess", "c_norm"])  # (sym: m' M m, exact() has it)
+def test_the_enclosure_contains_the_float_values_at_random_points_of_random_boxes(delayed, kind):
+    """deficit_terms on Problem.samples (the analysis' kernel) inside every box's enclosure."""
+    problem = Problem(delayed, ALPHA, kind)
+    rng = np.random.default_rng(5)
+    for width in (1e-4, 0.05, 0.5):
+        lo, hi, faces, _ = _random_boxes(problem, rng, 60, width)
+        out, _ = problem.evaluate(lo, hi, faces)
+        for b in range(len(lo)):
+            if out[b, 2] == 0:
+                continue
+            z = lo[b] + (hi[b] - lo[b]) * rng.random((20, problem.dim))
+            samples = problem.samples(z, np.tile(faces[b], (20, 1)))
+            ok = problem.space.valid(samples) & np.any(samples.X != delayed.xbar, axis=1)
+            if not ok.any():
+                continue
+            terms = deficit_terms(samples.take(ok), delayed.nominal, delayed.xbar)
+            values = getattr(terms, kind)(ALPHA)
+            # the float path's own rounding: a relative 1e-9
+            assert np.all(values <= out[b, 0] + 1e-9 * (1 + abs(out[b, 0]))), (width, b)
+
+
+def test_a_delay_box_of_zero_width_is_no_delay(everything):
+    """delay = 0 written in the study gives the enclosure of a study without it, bit for bit."""
+    zero = Space(load_study(EVERYTHING.replace("dC = { abs = 0.3 }", "dC = { abs = 0.3 }\n"
+                                               "delay = { abs = 0.0 }")))  # fmt: skip
+    rng = np.random.default_rng(6)
+    for kind in KINDS:
+        a, b = Problem(everything, ALPHA, kind), Problem(zero, ALPHA, kind)
+        assert a.names == b.names
+        lo, hi, faces, _ = _random_boxes(a, rng, 30, 0.05)
+        np.testing.assert_array_equal(a.evaluate(lo, hi, faces)[0], b.evaluate(lo, hi, faces)[0])
 
 
 def test_interval_primitives_are_outward():
