@@ -45,10 +45,19 @@ from .errors import InputError
 from .quantities import REGISTRY, columns
 from .uncertainty import Samples, Space
 
-__all__ = ["KINDS", "Problem", "SupremumBound", "bound_supremum", "prove"]
+__all__ = [
+    "ALL_KINDS", "KINDS", "RATE_KINDS", "STANDING_KINDS", "Problem", "SupremumBound",
+    "bound_supremum", "prove",
+]  # fmt: skip
 
 KINDS = ("ratio", "sym", "c_norm", "excess")
-_KIND_CODE = {"ratio": 0, "sym": 1, "c_norm": 2, "excess": 3}
+#: The image rate under the law: s X'_i + sum_j |B_ij| e_j, s = +-1, e the command error.
+RATE_KINDS = tuple(f"rate{s}[{i}]" for i in range(3) for s in "+-")
+#: The image rate of the robot standing (u = 0: before the first frame, at the guard): s X'_i.
+STANDING_KINDS = tuple(f"standing{s}[{i}]" for i in range(3) for s in "+-")
+ALL_KINDS = KINDS + RATE_KINDS + STANDING_KINDS
+_KIND_CODE = {kind: code for code, kind in enumerate(ALL_KINDS)}
+_RATE, _STANDING = _KIND_CODE["rate+[0]"], _KIND_CODE["standing+[0]"]
 
 
 def slot_names(name: str, rel_or_abs: str, width: int) -> list[str]:
@@ -173,7 +182,8 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
     """The value of one kind on the box [zlo, zhi], and whether the box is in the region.
 
     ``nom`` = (fx, fy, W, dy, D) of the controller; ``geom`` = (radius^2 or
-    -1, box lower corner (3), box upper corner (3), sigma_min).
+    -1, box lower corner (3), box upper corner (3), sigma_min, the command
+    error e (3), which only the rate kinds read).
     Returns ``(q, status)``: q of shape (2, m); status 0 (wholly outside the
     region), 1 (partly) or 2 (wholly inside).
     """
@@ -247,6 +257,7 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
     for j in range(3):
         status = min(status, _status(X[j][0, 0], X[j][1, 0], geom[1 + j], geom[1 + j]))
         status = min(status, _status(-X[j][1, 0], -X[j][0, 0], -geom[4 + j], -geom[4 + j]))
+    x_status = status  # the true state alone: where the robot standing may be
     status = min(status, _status(dm[0, 0], dm[1, 0], 0.0, 5e-324))
     Yh = iv.add(ym, iv.div(iv.mul(iv.mul(dm, fyn), dyn), iv.mul(fxn, Wn)))
     sig = iv.sub(iv.cos(phi_h), iv.div(iv.mul(Yh, iv.sin(phi_h)), fyn))
@@ -272,6 +283,10 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
         iv.add(C2, _slot(DC + 1, zlo, zhi, coord, constv, m)),
         _slot(DC + 2, zlo, zhi, coord, constv, m),
     )
+    if kind >= _STANDING:  # X'_i = A_i X_i + C_i with u = 0; the controller plays no part
+        i = (kind - _STANDING) // 2
+        rate = iv.add(iv.mul(a[i], X[i]), C[i])
+        return (rate if (kind - _STANDING) % 2 == 0 else iv.neg(rate)), x_status
     turn = iv.div(iv.const(nom[4], m), D)
     Bt = []
     for k in range(9):
@@ -313,6 +328,29 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
                 iv.add(iv.mul(dB0, adj[j]), iv.mul(dB1, adj[3 + j])), iv.mul(dB2, adj[6 + j])
             )
             E.append(iv.mul(p, inv_det))
+
+    if kind >= _RATE:  # s X'_i + sum_j |B_ij| e_j, X' = A X + B u + C under the law
+        # B u = (I - E) w, w = K (Xe - dX) - A^ Xbar - C^ (u = B^^-1 w), so X'_i =
+        # (A - A^)_i Xbar_i + C_i - C^_i + (K_i - A_i) Xe_i - K_i dX_i - sum_j E_ij w_j:
+        # X' = diag(alpha) Xe - M Xe - c, each E_ij met once
+        i = (kind - _RATE) // 2
+        Xe = (iv.mul(rho, n0), iv.mul(rho, n1), iv.mul(rho, n2))
+        ki = iv.add(ah[i], iv.const(alpha[i], m))
+        rate = iv.add(iv.mul(iv.sub(a[i], ah[i]), iv.const(xbar[i], m)), iv.sub(C[i], Ch[i]))
+        rate = iv.add(rate, iv.mul(iv.sub(ki, a[i]), Xe[i]))
+        rate = iv.sub(rate, iv.mul(ki, dX[i]))
+        for j in range(3):
+            kj = iv.add(ah[j], iv.const(alpha[j], m))
+            drift = iv.add(iv.mul(ah[j], iv.const(xbar[j], m)), Ch[j])
+            wj = iv.sub(iv.mul(kj, iv.sub(Xe[j], dX[j])), drift)
+            rate = iv.sub(rate, iv.mul(E[3 * i + j], wj))
+        if (kind - _RATE) % 2 == 1:
+            rate = iv.neg(rate)
+        for j in range(3):  # what the quantizer's and deadband's command error can add
+            if geom[8 + j] > 0.0:
+                share = iv.mul(iv.absolute(Bt[3 * i + j]), iv.const(geom[8 + j], m))
+                rate = iv.add(rate, share)
+        return rate, status
 
     if kind == 2:  # |c|^2, c = -[(A - A^) Xbar + C - C^ + E (A^ Xbar + C^)] + (I - E) K dX
         q = iv.const(0.0, m)
@@ -413,7 +451,12 @@ class Problem:
         The study's uncertain quantities and states.
     alpha : array_like, shape (3,)
         Gains, 1/s.
-    kind : {'ratio', 'sym', 'c_norm', 'excess'}
+    kind : str
+        One of :data:`KINDS` (the constants), :data:`RATE_KINDS` (``rate+[i]``,
+        ``rate-[i]``: +-X'_i + sum_j |B_ij| e_j under the law, px/s, e the
+        command error of :func:`robustvt.latency.command_error`) or
+        :data:`STANDING_KINDS` (``standing+[i]``, ``standing-[i]``: +-X'_i with
+        u = 0, the region the true state's alone).
 
     Attributes
     ----------
@@ -443,8 +486,8 @@ class Problem:
     free_axes: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
-        if self.kind not in KINDS:
-            raise InputError(f"kind: expected one of {', '.join(KINDS)}, got {self.kind!r}")
+        if self.kind not in ALL_KINDS:
+            raise InputError(f"kind: expected one of {', '.join(ALL_KINDS)}, got {self.kind!r}")
         space = self.space
         study = space.study
         if study.robot.latency_max > 0:
@@ -453,7 +496,7 @@ class Problem:
                 "robot.latency: a proof covers the latency through its delay box; analyse the "
                 "study (robustvt.robustness.analyse, prove=True), which sizes and proves the box"
             )
-        if study._delay_box == "found":
+        if study._delay_box == "found" and self.kind in KINDS:  # (the rate kinds prove it)
             # a box from a sampled rate: a bound over it would rest on a value found
             raise InputError(
                 "robot.latency: its delay box rests on a rate found (a lower bound of the "
@@ -518,7 +561,10 @@ class Problem:
         object.__setattr__(self, "faces", faces)
         object.__setattr__(self, "coord", coord)
         object.__setattr__(self, "constv", constv)
-        geom = np.array([radius2, *box_lo, *box_hi, study.simulation.sigma_min])
+        from .latency import command_error
+
+        error = command_error(study) if self.kind in RATE_KINDS else np.zeros(3)
+        geom = np.array([radius2, *box_lo, *box_hi, study.simulation.sigma_min, *error])
         object.__setattr__(self, "geom", geom)
         object.__setattr__(self, "rho_cap", rho_cap)
         state = [j for j, n in enumerate(names) if n in ("rho", "n[0]", "n[1]", "phi")]
@@ -694,6 +740,10 @@ class SupremumBound:
     where : list of dict
         The boxes with the largest bounds left, as named coordinate ranges.
     history : list of (seconds, lower, upper)
+    target : float or None
+        The threshold the search was asked to prove the supremum under.
+    below_target : bool or None
+        Whether it did (upper < target); None without a target.
     """
 
     kind: str
@@ -708,6 +758,8 @@ class SupremumBound:
     target_gap: float
     where: list = field(default_factory=list)
     history: list = field(default_factory=list)
+    target: float | None = None
+    below_target: bool | None = None
     method: str = (
         "branch and bound, interval and mean-value enclosures (outward-rounded), "
         "monotonicity collapse"
@@ -726,6 +778,8 @@ class SupremumBound:
             "seconds": self.seconds,
             "time_limit": finite_or_none(self.time_limit),
             "target_gap": self.target_gap,
+            "target": self.target,
+            "below_target": self.below_target,
             "method": self.method,
             "label": "upper: a proof (sound bound); lower: the best value found",
             "where": [w | {"upper": finite_or_none(w["upper"])} for w in self.where],
@@ -755,6 +809,7 @@ def bound_supremum(
     evaluations: int | None = None,
     batch: int = 2048,
     max_boxes: int = 4_000_000,
+    target: float | None = None,
     progress=None,
 ) -> SupremumBound:
     """Bracket the supremum of ``problem`` by branch and bound, anytime.
@@ -777,6 +832,10 @@ def bound_supremum(
         Boxes split per step, default 2048.
     max_boxes : int
         Most boxes kept at once (memory); the search stops there.
+    target : float, optional
+        A threshold to prove the supremum under: the search also stops as soon
+        as the upper bound is below it (then ``below_target``) or a point
+        reaches it (the best value found is at least the target).
     progress : callable, optional
         Called as progress(lower, upper, boxes, boxes_left) after each step.
 
@@ -819,7 +878,9 @@ def bound_supremum(
         if progress is not None:
             progress(best, upper, boxes, len(out))
         reached = relative_gap(best, upper) <= gap
-        stop = elapsed >= time_limit or boxes >= budget or len(out) >= max_boxes
+        # a target decided either way: below it (proved) or reached by a point (refuted)
+        decided = target is not None and (upper < target or best >= target)
+        stop = decided or elapsed >= time_limit or boxes >= budget or len(out) >= max_boxes
         if reached or not len(out) or stop:
             break
         # at most half the budget left (each split makes two boxes); inf // 2 is nan
@@ -899,6 +960,8 @@ def bound_supremum(
         target_gap=float(gap),
         where=where,
         history=history,
+        target=None if target is None else float(target),
+        below_target=None if target is None else bool(upper < target),
     )
 
 

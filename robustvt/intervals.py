@@ -18,7 +18,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["add", "const", "cos", "div", "mul", "neg", "recip", "sin", "sqr", "sub", "var"]
+__all__ = [
+    "absolute", "add", "const", "cos", "div", "mul", "neg", "recip", "sin", "sqr", "sub", "var",
+]  # fmt: skip
 
 _TWO_PI = 2.0 * np.pi
 _TRIG_PAD = 1e-15  # absolute widening of sin and cos
@@ -167,6 +169,34 @@ def sqr(a):
         glo, ghi = _mul_iv(lo, hi, a[0, k], a[1, k])
         r[0, k] = 2.0 * glo
         r[1, k] = 2.0 * ghi
+    return r
+
+
+@jit
+def absolute(a):
+    """|a|, with the gradient sign(a) a'; where a may vanish, sign(a) in [-1, 1].
+
+    |.| is Lipschitz, not differentiable at 0: on a box where a changes sign
+    the gradient enclosure is the hull of a' and -a' (Clarke's generalized
+    gradient), which the mean-value form |a|(z) - |a|(c) in grad . (z - c)
+    (Lebourg's mean value theorem) and a monotonicity test both accept.
+    """
+    lo, hi = a[0, 0], a[1, 0]
+    m = a.shape[1]
+    if lo != lo or hi != hi:  # no enclosure: none of |a| either
+        r = np.empty((2, m))
+        r[0, :], r[1, :] = -np.inf, np.inf
+        r[0, 0] = 0.0
+        return r
+    if lo >= 0.0:
+        return a.copy()
+    if hi <= 0.0:
+        return neg(a)
+    r = np.empty((2, m))
+    r[0, 0], r[1, 0] = 0.0, max(-lo, hi)
+    for k in range(1, m):
+        g = max(abs(a[0, k]), abs(a[1, k]))
+        r[0, k], r[1, k] = -g, g
     return r
 
 

@@ -12,13 +12,15 @@ analysis-only quantity ``delay`` of the registry, a box |dX_i| <= r_i =
 tau R_i, joins the study's uncertainty. Its vertices make c, and so C_N,
 positive: the verdict becomes an ultimate bound that grows with the latency.
 
-R_i is the largest |X_i'| found over the region's samples under the
-controller's command (each X' = A X + B u + C with the true A, B, C, plus
-what the quantizer's and deadband's command error can add): a LOWER bound of
-the supremum, so the box, and the C_M and C_N found with it,
-are values found, not proofs. The sound bounds (:mod:`robustvt.bounds`) do
-not enclose the delay yet: :func:`robustvt.bounds.prove` refuses a study
-with it.
+R_i found (:func:`rate_bound`) is the largest |X_i'| over the region's
+samples under the controller's command (each X' = A X + B u + C with the
+true A, B, C, plus what the quantizer's and deadband's command error can
+add): a LOWER bound of the supremum, so a box sized with it, and the C_M and
+C_N found with it, are values found, not proofs. :func:`prove_rate` proves a
+box instead: a trial rate R0 whose sound bound R1 of the rate over the study
+with the box tau R0 is below it (self-consistency, docs/model.md §11); the
+sound bounds of the constants (:mod:`robustvt.bounds`) run only over a
+proved box.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ import numpy as np
 from . import parameters
 from .uncertainty import Space, child_seed
 
-__all__ = ["DELAY", "delay_bound", "rate_bound", "with_latency"]
+__all__ = ["DELAY", "delay_bound", "delayed_study", "prove_rate", "rate_bound", "with_latency"]
 
 #: The registry's name of the latency's measurement error X(t - tau) - X(t), px.
 DELAY = "delay"
@@ -82,25 +84,101 @@ def delay_bound(study, alpha=None, *, samples=None, seed=None) -> np.ndarray:
     return tau * rate_bound(study, alpha, samples=samples, seed=seed)
 
 
-def with_latency(study, alpha=None, *, samples=None, seed=None):
+#: The trial rate starts at the rate found times 1 + this (docs/model.md §11).
+RATE_MARGIN = 0.25
+#: Each failed round takes the next trial rate as the proved bound times 1 + this.
+RATE_GROWTH = 0.05
+#: Rounds of the rate proof at most.
+RATE_ROUNDS = 3
+#: Boxes per supremum of the rate proof where the study gives no budget.
+RATE_BOXES = 200_000
+
+
+def with_latency(
+    study, alpha=None, *, samples=None, seed=None, prove=False, evaluations=None,
+    time_limit=None, progress=None,
+):  # fmt: skip
     """The study whose uncertainty holds the latency as its delay box, and what the box is.
 
     Returns ``(study, info)``: for ``robot.latency`` 0 the study itself and
     None; otherwise a copy whose ``[uncertainty]`` gains ``delay``
-    (|dX_i| <= r_i, :func:`delay_bound` at the gains ``alpha``, on top of a
-    delay box the study gives) and whose ``robot.latency`` is 0 (the box
-    stands for it, so a second call adds nothing), and a dict: ``steps``,
-    ``tau`` (s), ``rate_found`` (R, px/s), ``delay_bound`` (r, px) and the
+    (|dX_i| <= r_i = tau R_i on top of a delay box the study gives) and whose
+    ``robot.latency`` is 0 (the box stands for it, so a second call adds
+    nothing), and a dict: ``steps``, ``tau`` (s), ``rate_found`` (R found,
+    px/s), ``delay_bound`` (r, px), ``box`` ('found' or 'proved') and the
     ``statement`` of what it rests on.
+
+    Without ``prove``, R is the rate found (:func:`rate_bound`, a lower bound
+    of the supremum): the box is found. With ``prove``, R is a trial rate
+    R0 that :func:`prove_rate` proves self-consistent (the box is then
+    'proved', and ``info['proof']`` says how), or, where that fails, the
+    last trial rate, and the box is 'found'. ``evaluations``, ``time_limit``
+    and ``progress`` go to :func:`prove_rate`.
     """
     steps = study.robot.latency_max
     if steps == 0:
         return study, None
-    from .studies import Study
-
     rate = rate_bound(study, alpha, samples=samples, seed=seed)
     tau = steps * study.nominal.T
+    if not prove:
+        derived = delayed_study(study, tau * rate)
+        return derived, _info(study, rate, rate, derived, None)
+    proof = prove_rate(
+        study, alpha, rate_found=rate, evaluations=evaluations, time_limit=time_limit,
+        progress=progress,
+    )  # fmt: skip
+    derived = proof.pop("study")
+    return derived, _info(study, rate, np.array(proof["rate_trial"]), derived, proof)
+
+
+def _info(study, found, rate, derived, proof) -> dict:
+    steps = study.robot.latency_max
+    tau = steps * study.nominal.T
     r = tau * rate
+    box = ", ".join(f"{x:.3g}" for x in r)
+    if derived._delay_box == "proved":
+        basis = (
+            f"R = ({', '.join(f'{x:.4g}' for x in rate)}) px/s a trial rate proved "
+            "self-consistent: the sound bound of sup |X_i'| (and the command error's share) "
+            "over the region with this box is below it, so along every trajectory that stays "
+            "in the region the delay stays in the box (docs/model.md §11): the box is proved"
+        )
+    elif proof is not None:
+        basis = (
+            "R the last trial rate of a proof that failed (its sound bound "
+            f"({', '.join(f'{x:.4g}' for x in proof['rate_upper'])}) px/s is not below it): "
+            "the box is found, not proved"
+        )
+    else:
+        basis = (
+            "R_i the largest |X_i'| found over the region (a lower bound of the supremum): the "
+            "constants are values found over a box that is found, not proved"
+        )
+    info = {
+        "steps": steps,
+        "tau": tau,
+        "rate_found": found.tolist(),
+        "rate": rate.tolist(),
+        "delay_bound": r.tolist(),
+        "box": derived._delay_box,
+        "statement": (
+            f"latency {steps} periods (tau = {tau:.4g} s) enters as a measurement error "
+            f"|dX_i| <= tau R_i = ({box}) px, {basis} (docs/model.md §11)"
+        ),
+    }
+    if proof is not None:
+        info["proof"] = proof
+    return info
+
+
+def delayed_study(study, r, *, box="found"):
+    """The study with the delay box |dX_i| <= r_i (px) in its uncertainty, latency 0.
+
+    ``box`` ('found' or 'proved') is what r rests on; a bound of the constants
+    (:class:`robustvt.bounds.Problem`) refuses a 'found' box.
+    """
+    from .studies import Study
+
     data = study.model_dump()
     unc = data["uncertainty"]
     scale = unc.get("scale", 1.0)
@@ -110,29 +188,154 @@ def with_latency(study, alpha=None, *, samples=None, seed=None):
     given = study.uncertainty.intervals().get(DELAY, {}).get("abs")
     lo, hi = (np.zeros(3), np.zeros(3)) if given is None else given
     # the box is written unscaled: scale multiplies it back to r
-    box = [
-        [float((lo_i - r_i) / scale), float((hi_i + r_i) / scale)]
-        for lo_i, hi_i, r_i in zip(lo, hi, r, strict=True)
-    ]
-    unc[DELAY] = {"abs": box}
+    unc[DELAY] = {
+        "abs": [
+            [float((lo_i - r_i) / scale), float((hi_i + r_i) / scale)]
+            for lo_i, hi_i, r_i in zip(lo, hi, r, strict=True)
+        ]
+    }
     data["uncertainty"] = unc
     data["robot"]["latency"] = 0
     derived = Study.model_validate(data)
     derived._text = study.text
-    derived._delay_box = "found"
-    info = {
-        "steps": steps,
-        "tau": tau,
-        "rate_found": rate.tolist(),
-        "delay_bound": r.tolist(),
-        "statement": (
-            f"latency {steps} periods (tau = {tau:.4g} s) enters as a measurement error "
-            f"|dX_i| <= tau R_i = ({', '.join(f'{x:.3g}' for x in r)}) px, R_i the largest "
-            "|X_i'| found over the region (a lower bound of the supremum): the constants "
-            "are values found over a box that is found, not proved (docs/model.md §11)"
+    derived._delay_box = box
+    return derived
+
+
+def prove_rate(
+    study, alpha=None, *, rate_found=None, margin=RATE_MARGIN, growth=RATE_GROWTH,
+    rounds=RATE_ROUNDS, evaluations=None, time_limit=None, gap=0.02, progress=None,
+) -> dict:  # fmt: skip
+    """A delay box proved self-consistent: R0 with sound sup |X'| (+ share) < R0 over it.
+
+    Round k takes the trial rate R0 (round 1: ``rate_found`` times 1 +
+    ``margin``), the study with the delay box tau R0, and bounds soundly,
+    per component i, the suprema of +-X_i' + sum_j |B_ij| e_j under the law
+    (:data:`robustvt.bounds.RATE_KINDS`) and of +-X_i' with the robot
+    standing (:data:`robustvt.bounds.STANDING_KINDS`: before the first frame
+    and at the guard), each search stopping as soon as its bound is below
+    R0_i (or as soon as a point reaches R0_i). R1_i, the largest of the four
+    bounds, below R0_i for every i proves the box (docs/model.md §11).
+    Otherwise the next round raises R0_i where R1_i is not below it: to R1_i
+    (1 + ``growth``) where R1_i is within ``margin`` of the best value found,
+    else to that value (or R0_i) times 1 + ``margin``; at most ``rounds`` rounds.
+
+    Parameters
+    ----------
+    study : Study
+        With ``robot.latency`` > 0.
+    alpha : array_like, shape (3,), optional
+        Gains, 1/s; default the study's.
+    rate_found : array_like, shape (3,), optional
+        The rate found (:func:`rate_bound`), px/s; default computed.
+    evaluations : int, optional
+        Boxes at most per supremum; default 200000 without a time limit (a
+        budget, machine-independent; each search stops at its trial rate, so
+        this is a cap).
+    time_limit : float, optional
+        Seconds per round, shared by its suprema; default none.
+    gap : float
+        Target relative gap of a supremum that is not below its trial rate.
+    progress : callable, optional
+        Called as progress(kind, lower, upper, boxes, boxes_left).
+
+    Returns
+    -------
+    dict
+        ``proved`` (bool), ``rate_trial`` (the last R0, px/s), ``rate_upper``
+        (its R1, px/s; None where no finite bound), ``rounds`` (per round: R0,
+        R1 and the best values found, proved), ``boxes``, ``seconds``,
+        ``method``, and ``study`` (the study with the box tau R0, marked
+        'proved' or 'found'); with a saturating quantizer, not proved and a
+        ``reason``.
+    """
+    import time
+
+    from .bounds import RATE_KINDS, STANDING_KINDS, Problem, bound_supremum, finite_or_none
+
+    alpha = study.gains.values() if alpha is None else parameters.gains(alpha)
+    steps = study.robot.latency_max
+    if steps == 0:
+        raise ValueError("prove_rate: the study has no latency")
+    tau = steps * study.nominal.T
+    found = rate_bound(study, alpha) if rate_found is None else np.asarray(rate_found, float)
+    if evaluations is None and time_limit is None:
+        evaluations = RATE_BOXES
+    start = time.perf_counter()
+    trial = found * (1 + margin)
+    record, boxes = [], 0
+    q = study.quantizer
+    if q.wheel_max is not None or q.tilt_range is not None:
+        # a saturated command is outside the command error e: no bound of its rate here
+        return {
+            "proved": False,
+            "reason": "quantizer.wheel_max / tilt_range: a saturated command is not enclosed",
+            "rate_trial": trial.tolist(),
+            "rate_upper": [None] * 3,
+            "rounds": [],
+            "boxes": 0,
+            "seconds": time.perf_counter() - start,
+            "evaluations": evaluations,
+            "time_limit": time_limit,
+            "study": delayed_study(study, tau * trial),
+        }
+    for _ in range(rounds):
+        derived = delayed_study(study, tau * trial)
+        space = Space(derived)
+        upper, lower = np.full(3, -np.inf), np.full(3, -np.inf)
+        round_start = time.perf_counter()
+        kinds = [
+            (i, k) for i in range(3) for k in (*RATE_KINDS, *STANDING_KINDS) if k[-2] == str(i)
+        ]
+        for n, (i, kind) in enumerate(kinds):
+            left = (
+                np.inf if time_limit is None else time_limit - (time.perf_counter() - round_start)
+            )
+            tick = None if progress is None else (lambda *a, k=kind: progress(k, *a))
+            result = bound_supremum(
+                Problem(space, alpha, kind),
+                time_limit=max(left / (len(kinds) - n), 1e-3),
+                gap=gap,
+                evaluations=evaluations,
+                target=trial[i],
+                progress=tick,
+            )
+            boxes += result.boxes
+            upper[i] = max(upper[i], result.upper)
+            lower[i] = max(lower[i], result.lower)
+        proved = bool(np.all(upper < trial))
+        record.append(
+            {
+                "rate_trial": trial.tolist(),
+                "rate_upper": [finite_or_none(x) for x in upper],
+                "rate_lower": [finite_or_none(x) for x in lower],
+                "proved": proved,
+            }
+        )
+        if proved:
+            break
+        # the next trial: above the bound where it is finite and close, else above the
+        # value found (a search stopped by a point beyond the trial bounds it loosely)
+        tight = np.isfinite(upper) & (upper <= lower * (1 + margin))
+        grown = np.where(tight, upper * (1 + growth), np.maximum(lower, trial) * (1 + margin))
+        trial = np.where(upper < trial, trial, grown)
+    derived._delay_box = "proved" if proved else "found"
+    return {
+        "proved": proved,
+        "rate_trial": record[-1]["rate_trial"],
+        "rate_upper": record[-1]["rate_upper"],
+        "rounds": record,
+        "boxes": boxes,
+        "seconds": time.perf_counter() - start,
+        "evaluations": evaluations,
+        "time_limit": time_limit,
+        "method": (
+            "branch and bound of sup +-X_i' + sum_j |B_ij| e_j (law) and of +-X_i' (standing) "
+            "over the region with the trial delay box, interval and mean-value enclosures "
+            "(outward-rounded); proved where every bound is below the trial rate"
         ),
+        "study": derived,
     }
-    return derived, info
 
 
 def latency_reach(summary) -> dict:

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from robustvt import intervals as iv
 from robustvt import model
-from robustvt.bounds import KINDS, SLOTS, Problem, bound_supremum
+from robustvt.bounds import KINDS, RATE_KINDS, SLOTS, STANDING_KINDS, Problem, bound_supremum
 from robustvt.robustness import deficit_terms, verdict
 from robustvt.studies import load_study
 from robustvt.uncertainty import Space
@@ -420,3 +420,126 @@ def test_upper_bounds_of_the_shipped_studies_are_above_what_search_finds(name):
     # lambda_max(sym M) bounds the ratio, and the excess is the ratio less a positive term
     assert report.C_M_sym_upper is None or report.C_M_sym_upper >= report.C_M
     assert report.excess <= report.C_M - min(report.gains) * (1 - 1e-9)
+
+
+# --- the image rate, for the latency's delay box ------------------------------------------
+
+
+def test_interval_abs_encloses_the_value_and_a_generalized_gradient():
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        lo, hi = np.sort(rng.uniform(-2, 2, 2))
+        c = rng.uniform(-1, 1)
+        x = iv.var(lo, hi, 0, 2)
+        # f(z) = |sin(z) - c|: the mean-value form from the midpoint holds at every point
+        f = iv.absolute(iv.sub(iv.sin(x), iv.const(c, 2)))
+        mid = 0.5 * (lo + hi)
+        fm = iv.absolute(iv.sub(iv.sin(iv.var(mid, mid, 0, 2)), iv.const(c, 2)))
+        for z in np.linspace(lo, hi, 25):
+            exact_value = abs(mpmath.sin(mpmath.mpf(z)) - mpmath.mpf(c))
+            assert f[0, 0] <= exact_value <= f[1, 0]
+            g_lo, g_hi = iv._mul_iv(f[0, 1], f[1, 1], z - mid, z - mid)
+            assert fm[0, 0] + g_lo - 1e-12 <= exact_value <= fm[1, 0] + g_hi + 1e-12
+    # by hand: |z - 0.3| on [0, 1] is [0, 0.7] with slope in [-1, 1]; on [0.5, 1] slope 1
+    straddle = iv.absolute(iv.sub(iv.var(0.0, 1.0, 0, 2), iv.const(0.3, 2)))
+    assert straddle[0, 0] == 0.0 and 0.7 <= straddle[1, 0] < 0.7 + 1e-15
+    assert -1 - 1e-15 < straddle[0, 1] <= -1.0 and 1.0 <= straddle[1, 1] < 1 + 1e-15
+    right = iv.absolute(iv.sub(iv.var(0.5, 1.0, 0, 2), iv.const(0.3, 2)))
+    assert right[0, 0] <= 0.2 <= right[1, 0] and 1 - 1e-15 < right[0, 1] <= 1.0 <= right[1, 1]
+    left = iv.absolute(iv.var(-1.0, -0.5, 0, 2))
+    assert (left[0, 0], left[1, 0], left[0, 1], left[1, 1]) == (0.5, 1.0, -1.0, -1.0)
+
+
+def _rate_values(problem, z, faces):
+    """The float path of a rate kind: robustness.image_rate (u from control) and its B."""
+    from robustvt.latency import command_error
+    from robustvt.robustness import image_rate, true_model
+
+    space = problem.space
+    samples = problem.samples(z, faces)
+    ok = space.valid(samples)
+    samples = samples.take(ok)
+    kind = problem.kind
+    i, sign = int(kind[-2]), (1.0 if "+" in kind else -1.0)
+    if kind.startswith("standing"):
+        A, _, C = true_model(samples, space.nominal)
+        return ok, sign * (np.einsum("nj,nj->n", A[:, i], samples.X) + C[:, i])
+    rate, B = image_rate(samples, problem.alpha, space.nominal, space.xbar, with_B=True)
+    return ok, sign * rate[:, i] + np.abs(B[:, i]) @ command_error(space.study)
+
+
+def rate_violations(problem, evaluate, lo, hi, faces, rng, per_box=20):
+    """Boxes whose enclosure misses the float rate at a random point of the box."""
+    out, _ = evaluate(lo, hi, faces)
+    bad = []
+    for b in range(len(lo)):
+        if out[b, 2] == 0:
+            continue
+        z = lo[b] + (hi[b] - lo[b]) * rng.random((per_box, problem.dim))
+        z[0] = 0.5 * (lo[b] + hi[b])
+        ok, values = _rate_values(problem, z, np.tile(faces[b], (per_box, 1)))
+        if not len(values):
+            continue
+        slack = 1e-9 * (1 + np.abs(values))  # the float path's own rounding
+        above = values > out[b, 0] + slack
+        mid_below = ok[0] and out[b, 3] == 2 and out[b, 1] > values[0] + slack[0]
+        if above.any() or mid_below:
+            bad.append(b)
+    return bad
+
+
+@pytest.mark.parametrize("kind", [*RATE_KINDS, *STANDING_KINDS])
+def test_the_rate_enclosures_contain_the_image_rate(delayed, kind):
+    """Against image_rate: the command from control(), then A X + B u + C, a second formula."""
+    problem = Problem(delayed, ALPHA, kind)
+    rng = np.random.default_rng(8)
+    for width in (1e-6, 1e-3, 0.05, 0.5):
+        lo, hi, faces, _ = _random_boxes(problem, rng, 30, width)
+        assert rate_violations(problem, problem.evaluate, lo, hi, faces, rng) == []
+
+
+@settings(max_examples=40, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])  # fmt: skip
+@given(
+    kind=st.sampled_from([*RATE_KINDS, *STANDING_KINDS]),
+    seed=st.integers(0, 2**32 - 1),
+    width=st.floats(1e-9, 1.0),
+)
+def test_the_rate_enclosures_contain_the_image_rate_hypothesis(delayed, kind, seed, width):
+    problem = Problem(delayed, ALPHA, kind)
+    rng = np.random.default_rng(seed)
+    lo, hi, faces, _ = _random_boxes(problem, rng, 2, width)
+    assert rate_violations(problem, problem.evaluate, lo, hi, faces, rng) == []
+
+
+@pytest.mark.parametrize("planted", ["command error", "delay[1]"])
+def test_a_planted_drop_in_the_rate_enclosure_is_caught(delayed, planted):
+    """Forget the command error's share, or one delay component: the float rate escapes."""
+    problem = Problem(delayed, ALPHA, "rate+[1]")
+    forgetful = object.__new__(Problem)
+    geom, coord, constv = problem.geom.copy(), problem.coord.copy(), problem.constv.copy()
+    if planted == "command error":
+        geom[8:] = 0.0
+    else:
+        slot = SLOTS.index(planted)
+        coord[slot], constv[slot] = -1, 0.0
+    forgetful.__dict__.update(problem.__dict__, geom=geom, coord=coord, constv=constv)
+    rng = np.random.default_rng(9)
+    lo, hi, faces, _ = _random_boxes(problem, rng, 40, 1e-4)
+    assert rate_violations(problem, forgetful.evaluate, lo, hi, faces, rng) != []
+
+
+def test_the_image_rate_is_alpha_xe_less_m_xe_less_c(delayed):
+    """X' = diag(alpha) Xe - M Xe - c (the split the rate enclosure uses), to rounding."""
+    from robustvt.robustness import image_rate
+
+    problem = Problem(delayed, ALPHA, "ratio")
+    _, _, faces, points = _random_boxes(problem, np.random.default_rng(10), 500, 0.5)
+    samples = problem.samples(points, faces)
+    samples = samples.take(delayed.valid(samples))
+    rate = image_rate(samples, ALPHA, delayed.nominal, delayed.xbar)
+    terms = deficit_terms(samples, delayed.nominal, delayed.xbar)
+    split = ALPHA * terms.Xe - np.einsum("nij,nj->ni", terms.M(ALPHA), terms.Xe) - terms.c(ALPHA)
+    # to 1e-14 of the largest rate (the rate is a sum of terms that cancel)
+    np.testing.assert_allclose(rate, split, rtol=0, atol=1e-14 * np.abs(rate).max())
+    assert np.abs(samples.delay).max() > 0.5  # the delay is in it

@@ -282,6 +282,67 @@ def test_prove_refuses_latency_rather_than_give_an_unsound_bound():
         analyse(load_study(EXACT, robot={"latency": 1}), samples=500, prove=True)
 
 
+def test_the_rate_is_proved_self_consistent_and_bounds_what_sampling_finds():
+    """R1 < R0 over the box tau R0, and R1 above every rate sampled over that box."""
+    from robustvt.bounds import Problem
+    from robustvt.errors import InputError
+    from robustvt.latency import command_error, prove_rate
+    from robustvt.robustness import image_rate
+    from robustvt.studies import load_study
+    from robustvt.uncertainty import Space
+
+    study = load_study(EXACT, robot={"latency": 2})
+    proof = prove_rate(study)
+    trial, upper = np.array(proof["rate_trial"]), np.array(proof["rate_upper"])
+    assert proof["proved"] and np.all(upper < trial)
+    derived = proof["study"]
+    assert derived._delay_box == "proved" and derived.robot.latency == 0
+    tau = 2 * study.nominal.T
+    lo, hi = derived.uncertainty.intervals()["delay"]["abs"]
+    np.testing.assert_allclose(hi, tau * trial)
+    np.testing.assert_allclose(lo, -tau * trial)
+    # brute force over the same box: the controller at X + dX, the applied command's share
+    space = Space(derived)
+    drawn = space.draw(20_000, np.random.SeedSequence(3))
+    rate, B = image_rate(drawn, study.gains.values(), space.nominal, space.xbar, with_B=True)
+    sampled = np.max(np.abs(rate) + np.abs(B) @ command_error(study), axis=0)
+    assert np.all(sampled <= upper)
+    assert np.all(sampled >= 0.8 * upper)  # and the bound is not loose
+    # the proved box opens the bounds of the constants; a found box does not
+    Problem(space, study.gains.values(), "ratio")
+    found = prove_rate(study, margin=-0.5, rounds=1)  # a trial under the rate found
+    assert not found["proved"] and found["study"]._delay_box == "found"
+    assert np.any(np.array(found["rounds"][0]["rate_lower"]) >= found["rate_trial"])
+    with pytest.raises(InputError, match="found"):
+        Problem(Space(found["study"]), study.gains.values(), "ratio")
+    # a budget too small to decide: no point reaches the trial, nor is the bound below it
+    undecided = prove_rate(study, evaluations=40, rounds=1)["rounds"][0]
+    assert not undecided["proved"]
+    assert np.all(np.array(undecided["rate_lower"]) < undecided["rate_trial"])
+
+
+def test_the_proved_delay_box_holds_along_simulated_trajectories():
+    """|X(t - tau) - X(t)| <= tau R0, R0 the proved trial rate, on every step of every trial."""
+    from robustvt.latency import prove_rate
+    from robustvt.montecarlo import _draw_trials, simulate_worlds
+    from robustvt.studies import load_study
+
+    latency = 2
+    study = load_study(
+        "latency", robot={"latency": latency}, gains={"alpha": "paper_large"},
+        simulation={"duration": 15.0},
+    )  # fmt: skip
+    proof = prove_rate(study)
+    assert proof["proved"]
+    r = latency * study.nominal.T * np.array(proof["rate_trial"])
+    samples, speed, turn = _draw_trials(study, 0, 0, 24, study.seed)
+    result = simulate_worlds(study, samples, speed, turn, quantized=True, record=True)
+    assert not result.outcomes.lost.any()  # the trajectories stay in view
+    X = study.xbar - result.error
+    shift = np.nanmax(np.abs(X[:, :-latency] - X[:, latency:]), axis=(0, 1))
+    assert np.all(shift <= r), (shift, r)
+
+
 def test_gains_are_sized_for_the_latency():
     from robustvt.studies import load_study
     from robustvt.synthesis import design
