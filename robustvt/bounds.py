@@ -28,7 +28,16 @@ Kinds (as :class:`robustvt.robustness.DeficitTerms` computes them):
 - ``sym``: lambda_max(sym M), supremum C_M^sym;
 - ``c_norm``: |c|, supremum C_N;
 - ``excess``: Xe' (M - diag(alpha)) Xe / |Xe|^2, whose supremum below 0
-  proves V' <= excess |Xe|^2 < 0 (wherever c = 0), the direct decay condition.
+  proves V' <= excess |Xe|^2 < 0 (wherever c = 0), the direct decay condition;
+- ``rate+[i]``, ``rate-[i]``: +-X_i' + sum_j |B_ij| e_j under the law (e the
+  quantizer's and deadband's command error), and ``standing+[i]``,
+  ``standing-[i]``: +-X_i' with u = 0, which prove a latency's delay box
+  (:func:`robustvt.latency.prove_rate`, docs/model.md §11).
+
+The controller measures X^ = (x + dx, y + dy, (d_x + dd)(1 + width.rel) +
+width.abs), dX the latency's ``delay`` (zero without latency), and computes
+its model at X^; the region is the true X's. A delay box from a rate found
+(not proved) admits no bound of the constants: :class:`Problem` refuses it.
 """
 
 from __future__ import annotations

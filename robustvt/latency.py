@@ -144,10 +144,10 @@ def _info(study, found, rate, derived, proof) -> dict:
             "in the region the delay stays in the box (docs/model.md §11): the box is proved"
         )
     elif proof is not None:
+        bound = ", ".join("none" if x is None else f"{x:.4g}" for x in proof["rate_upper"])
+        why = proof.get("reason", f"its sound bound ({bound}) px/s is not below it")
         basis = (
-            "R the last trial rate of a proof that failed (its sound bound "
-            f"({', '.join(f'{x:.4g}' for x in proof['rate_upper'])}) px/s is not below it): "
-            "the box is found, not proved"
+            f"R the last trial rate of a proof that failed ({why}): the box is found, not proved"
         )
     else:
         basis = (
@@ -353,8 +353,9 @@ def latency_reach(summary) -> dict:
         gains (JSON text of the cell's ``gains`` value, or '' without a gains
         axis) -> ``{'proved': L or None, 'certified': L or None, 'not_broken':
         L or None, 'latencies': [...]}``: the largest latency up to which every
-        swept latency is proved (a sweep with ``sweep.prove_boxes``; no sound
-        bound covers latency > 0 yet, so at most 0), certified (predicted from
+        swept latency is proved (a sweep with ``sweep.prove_boxes``: sound
+        bounds of the constants over a delay box proved self-consistent,
+        :func:`prove_rate`; None without such proofs), certified (predicted from
         the values found), resp. has every trial succeed (observed; a sample,
         not a proof); None where the smallest latency already fails.
     """
@@ -396,15 +397,21 @@ def reach_lines(summary, label=str) -> list[str]:
     import json
 
     lines = []
+    proofs = any(getattr(row.prediction, "proved", None) is not None for row in summary.cells)
     for key, r in latency_reach(summary).items():
         name = label(json.loads(key)) if key != '""' else "the study's gains"
 
         def upto(value):
             return "none of the latencies swept" if value is None else f"latency {value}"
 
+        proved = (
+            f"proved up to {upto(r['proved'])} (sound bounds over a delay box proved "
+            "self-consistent)"
+            if proofs
+            else "proved: no proof ran (sweep.prove_boxes = 0)"
+        )
         lines.append(
-            f"- {name}: proved up to {upto(r['proved'])} (no sound bound covers latency > 0 "
-            "yet); "
+            f"- {name}: {proved}; "
             f"certified up to {upto(r['certified'])} (the values found); not broken up to "
             f"{upto(r['not_broken'])} (every trial succeeded; observed, not proved), "
             f"of latencies {r['latencies']} (sampling periods)"

@@ -676,9 +676,9 @@ def _prediction(study: Study, values: dict, cache: dict) -> Prediction:
     key = (tuple(cstudy.gains.values()), cstudy.uncertainty.scale, cstudy.target.motion)
     key += (cstudy.robot.latency_max,)  # the analysis covers the largest latency
     if key not in cache:
-        boxes = study.sweep.prove_boxes  # a proof per cell, where the study asks for one
-        # and where one exists: no sound bound covers the latency term yet
-        boxes = boxes if cstudy.robot.latency_max == 0 else 0
+        # a proof per cell, where the study asks for one (with latency: over its delay box,
+        # proved first; a cell whose box is not proved stays unproved)
+        boxes = study.sweep.prove_boxes
         cache[key], _ = analyse(
             cstudy, samples=study.sweep.analysis_samples, prove=boxes > 0, evaluations=boxes or None
         )

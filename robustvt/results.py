@@ -81,6 +81,9 @@ class Verdict:
         The largest ball |Xe| <= radius inside the region, px.
     proof_run : bool
         Whether a proof was attempted (an upper bound of None then means none was found).
+    delay_box : {'proved', 'found'} or None
+        With camera latency: what the delay box the constants cover rests on
+        (docs/model.md §11); None without latency.
     """
 
     alpha_min: float
@@ -92,6 +95,7 @@ class Verdict:
     excess_upper: float | None = None
     invariant_radius: float | None = None
     proof_run: bool = False
+    delay_box: str | None = None
 
     @property
     def holds(self) -> bool:
@@ -193,7 +197,18 @@ class Verdict:
         else:
             found = "" if self.excess is None else f" (excess found {self.excess:.4g})"
             decay = "not proved" + found
-        return f"{text}. Direct decay condition: {decay}"
+        latency = ""
+        if self.delay_box == "proved":
+            latency = (
+                ". The latency's delay box is proved (a self-consistent sound rate bound): the "
+                "constants cover the latency"
+            )
+        elif self.delay_box == "found":
+            latency = (
+                ". The latency's delay box is found, not proved (its rate a value found): no "
+                "proof covers the latency"
+            )
+        return f"{text}. Direct decay condition: {decay}{latency}"
 
     def to_dict(self) -> dict:
         return {
@@ -213,7 +228,7 @@ class Verdict:
             "excess_upper": self.excess_upper,
             "proof_run": bool(self.proof_run or self.C_M_upper is not None),
             "statement": self.statement,
-        }
+        } | ({} if self.delay_box is None else {"delay_box": self.delay_box})
 
 
 #: How the analysis finds its lower bounds, and how it proves its upper ones.

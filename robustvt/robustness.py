@@ -655,6 +655,7 @@ def verdict(
     excess_upper: float | None = None,
     radius: float | None = None,
     proof_run: bool = False,
+    delay_box: str | None = None,
 ) -> Verdict:
     """Theorem 1's condition and the direct decay condition: proved, refuted or undecided.
 
@@ -673,6 +674,8 @@ def verdict(
         The largest ball |Xe| <= radius inside the region (:func:`inner_radius`), px.
     proof_run : bool
         Whether a proof was attempted (an upper bound of None then means none was found).
+    delay_box : {'proved', 'found'} or None
+        With latency, what the delay box rests on.
 
     Returns
     -------
@@ -688,6 +691,7 @@ def verdict(
         excess_upper=excess_upper,
         invariant_radius=radius,
         proof_run=bool(proof_run),
+        delay_box=delay_box,
     )
 
 
@@ -721,7 +725,12 @@ def analyse(
         Anything with ``update(n)`` and a writable ``total``.
     prove : bool
         Also bound every supremum from above, soundly (:mod:`robustvt.bounds`),
-        and search the Lyapunov excess too; default False.
+        and search the Lyapunov excess too; default False. With
+        ``robot.latency`` > 0 the delay box is first proved self-consistent
+        (:func:`robustvt.latency.prove_rate`, up to 10 times ``evaluations``
+        boxes per supremum, each search stopping at its trial rate); where that
+        fails the box is found and the constants are not proved (no proof over
+        a found box).
     time_limit : float, optional
         The proof's time limit, s, shared by the four suprema; default none.
     gap : float, optional
@@ -754,8 +763,16 @@ def analyse(
             raise InputError(f"{name}: must be in (0, 1), got {value}")
     from .latency import with_latency
 
-    # the camera latency as a bounded measurement error: the study's delay box
-    study, latency = with_latency(study, alpha, seed=seed)
+    if prove and evaluations is None and time_limit is None:
+        evaluations = a.prove_boxes
+    # the camera latency as a bounded measurement error: the study's delay box, proved
+    # self-consistent where a proof is asked (the constants, found and proved, over it)
+    study, latency = with_latency(
+        study, alpha, seed=seed, prove=prove, time_limit=time_limit, progress=proof_progress,
+        evaluations=None if evaluations is None else RATE_BOXES_PER_BOX * evaluations,
+    )  # fmt: skip
+    # a box that rests on a rate found admits no proof of the constants: the values found
+    prove_constants = prove and (latency is None or latency["box"] == "proved")
     space = Space(study)
     kinds = (*KINDS, "excess") if prove else KINDS
     if progress is not None:
@@ -808,9 +825,7 @@ def analyse(
         latency=latency,
     )
     found["worst_case"]["plant_check"] = plant_deficit(found["worst_case"], alpha, space)
-    if prove:
-        if evaluations is None and time_limit is None:
-            evaluations = a.prove_boxes
+    if prove_constants:
         gap = a.prove_gap if gap is None else float(gap)
         found |= _proved(space, alpha, found, time_limit, gap, evaluations, proof_progress)
     v = verdict(
@@ -822,7 +837,8 @@ def analyse(
         excess=found["excess"],
         excess_upper=found.get("excess_upper"),
         radius=inner_radius(space),
-        proof_run=prove,
+        proof_run=prove_constants,
+        delay_box=None if latency is None else latency["box"],
     )
     return Constants(**found, verdict=v), est.values["ratio"]
 
@@ -864,6 +880,10 @@ def _proved(space: Space, alpha, found: dict, time_limit, gap, evaluations, prog
         },
     }
 
+
+#: The rate proof of a latency's delay box may bound this many times the boxes of a
+#: constant's proof per supremum: each of its searches stops at its trial rate.
+RATE_BOXES_PER_BOX = 10
 
 #: The suprema a proof bounds, by kind of :mod:`robustvt.bounds`, and their names.
 PROVED = {"ratio": "C_M", "sym": "C_M_sym", "c_norm": "C_N", "excess": "excess"}

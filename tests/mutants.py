@@ -209,6 +209,50 @@ MUTANTS = [
         "    except ValueError as exc:  # bad input; any other exception is a bug",
         ["tests/test_errors.py::test_an_unexpected_error_shows_its_traceback_and_exits_1"],
     ),
+    (
+        "enclosure_c_forgets_the_delay_columns",
+        "robustvt/bounds.py",
+        "            for j in range(0 if delayed else 2, 3):",
+        "            for j in range(2, 3):",
+        [
+            "tests/test_bounds.py::"
+            "test_the_enclosure_contains_the_float_values_at_random_points_of_random_boxes"
+        ],
+    ),
+    (
+        "enclosure_controller_at_the_undelayed_y",
+        "robustvt/bounds.py",
+        "        xm, ym = iv.add(X[0], dX0), iv.add(X[1], dX1)",
+        "        xm, ym = iv.add(X[0], dX0), X[1]",
+        [
+            "tests/test_bounds.py::"
+            "test_the_enclosure_contains_the_float_values_at_random_points_of_random_boxes"
+        ],
+    ),
+    (
+        "rate_delay_term_sign",
+        "robustvt/bounds.py",
+        "        rate = iv.sub(rate, iv.mul(ki, dX[i]))",
+        "        rate = iv.add(rate, iv.mul(ki, dX[i]))",
+        ["tests/test_bounds.py::test_the_rate_enclosures_contain_the_image_rate_hypothesis"],
+    ),
+    (
+        "rate_share_with_the_controllers_B",
+        "robustvt/bounds.py",
+        "share = iv.mul(iv.absolute(Bt[3 * i + j]), iv.const(geom[8 + j], m))",
+        "share = iv.mul(iv.absolute(h[3 * i + j]), iv.const(geom[8 + j], m))",
+        ["tests/test_bounds.py::test_the_rate_enclosures_contain_the_image_rate_hypothesis"],
+    ),
+    (
+        "rate_proved_by_the_values_found",
+        "robustvt/latency.py",
+        "        proved = bool(np.all(upper < trial))",
+        "        proved = bool(np.all(lower < trial))",
+        [
+            "tests/test_latency.py::"
+            "test_the_rate_is_proved_self_consistent_and_bounds_what_sampling_finds"
+        ],
+    ),
 ]
 
 

@@ -273,13 +273,44 @@ def test_latency_makes_C_N_positive_and_the_ultimate_bound_grow():
     assert 0 < bounds[0] < bounds[1] < bounds[2]
 
 
-def test_prove_refuses_latency_rather_than_give_an_unsound_bound():
-    from robustvt.errors import InputError
+def test_prove_with_latency_proves_the_box_and_the_constants_over_it():
     from robustvt.robustness import analyse
     from robustvt.studies import load_study
 
-    with pytest.raises(InputError, match=r"robot\.latency"):
-        analyse(load_study(EXACT, robot={"latency": 1}), samples=500, prove=True)
+    study = load_study(EXACT, robot={"latency": 1})
+    c, _ = analyse(study, samples=2000, prove=True, evaluations=20_000)
+    info = c.latency
+    assert info["box"] == "proved" and info["proof"]["proved"]
+    rate = np.array(info["rate"])
+    # the box is tau R0 (R0 the proved trial rate, above the rate found), for the values
+    # found and the proofs alike: the hand formula C_N ~ |alpha r| holds with that r
+    np.testing.assert_allclose(info["delay_bound"], 0.051 * rate)
+    assert np.all(rate > np.array(info["rate_found"]))
+    assert np.all(np.array(info["proof"]["rate_upper"]) < rate)
+    r = np.array(info["delay_bound"])
+    np.testing.assert_allclose(c.C_N, np.linalg.norm(np.array(c.gains) * r), rtol=0.1)
+    assert c.C_N_upper >= c.C_N > 0 and c.C_M_upper >= c.C_M
+    assert c.verdict.proof_run and c.verdict.delay_box == "proved"
+    assert "delay box is proved" in c.verdict.statement
+    assert "box is proved" in info["statement"] and "not proved" not in info["statement"]
+
+
+def test_a_box_that_is_not_proved_proves_nothing():
+    """A saturating quantizer is outside the rate's enclosure: the box stays found."""
+    from robustvt.robustness import analyse
+    from robustvt.studies import load_study
+
+    study = load_study(EXACT, robot={"latency": 1}, quantizer={"wheel_max": 40.0})
+    c, _ = analyse(study, samples=1000, prove=True, evaluations=500)
+    assert c.latency["box"] == "found" and not c.latency["proof"]["proved"]
+    assert "saturated" in c.latency["proof"]["reason"]
+    assert c.proof is None and c.C_M_upper is None and not c.verdict.proof_run
+    assert c.verdict.status != "proved" and "found, not proved" in c.verdict.statement
+    assert "found, not proved" in c.latency["statement"]
+    # without a proof asked, the box is the rate found, and says so
+    plain, _ = analyse(study, samples=1000)
+    assert plain.latency["box"] == "found" and plain.latency["rate"] == plain.latency["rate_found"]
+    assert "lower bound of the supremum" in plain.latency["statement"]
 
 
 def test_the_rate_is_proved_self_consistent_and_bounds_what_sampling_finds():
@@ -415,7 +446,32 @@ def test_the_reach_in_latency_is_the_last_latency_of_an_unbroken_run_from_zero()
     assert reach[json.dumps(b)]["certified"] is None
     assert reach[json.dumps(b)]["not_broken"] == 2  # a range counts by its largest latency
     lines = reach_lines(SimpleNamespace(cells=cells), label=lambda g: f"gains {g[0]}")
-    assert lines[0].startswith("- gains 0.3: proved up to none of the latencies swept")
+    assert lines[0].startswith("- gains 0.3: proved: no proof ran")
     assert "certified up to latency 1" in lines[0] and "not broken up to latency 0" in lines[0]
     assert "certified up to none of the latencies swept" in lines[1]
     assert reach_lines(SimpleNamespace(cells=[])) == []
+    # with proofs: proved up to the last latency of an unbroken run of proved cells
+    for row, proved in zip(cells, [False, True, True, True, True, True], strict=True):
+        row.prediction.proved = proved
+    reach = latency_reach(SimpleNamespace(cells=cells))
+    assert reach[json.dumps(a)]["proved"] == 1 and reach[json.dumps(b)]["proved"] == 2
+    lines = reach_lines(SimpleNamespace(cells=cells), label=lambda g: f"gains {g[0]}")
+    assert lines[0].startswith("- gains 0.3: proved up to latency 1 (sound bounds over a delay")
+
+
+def test_a_sweep_with_proofs_proves_its_latency_cells_too():
+    from robustvt.montecarlo import _prediction
+    from robustvt.studies import load_study
+
+    study = load_study(
+        EXACT,
+        sweep={"prove_boxes": 4000, "analysis_samples": 1000, "axes": {"latency": [0, 1]}},
+    )
+    cache = {}
+    for latency in (0, 1):
+        prediction = _prediction(study, {"latency": latency}, cache)
+        assert prediction.proved is not None  # a proof ran, at latency 1 too
+    (plain,) = [c for c in cache.values() if c.latency is None]
+    (late,) = [c for c in cache.values() if c.latency is not None]
+    assert plain.proof is not None and late.proof is not None
+    assert late.latency["box"] == "proved" and late.verdict.delay_box == "proved"
