@@ -387,7 +387,9 @@ def cm(
     row("C_M^sym", "C_M_sym", "C_M_sym_sampled")
     row("C_N", "C_N", "C_N_sampled")
     row("excess", "excess")
-    if prove:
+    if prove and found.proof is None:  # a latency's delay box that is not proved
+        typer.echo("  proof: none (the latency's delay box is not proved; see latency below)")
+    elif prove:
         p = found.proof
         limit = "no time limit" if p["time_limit"] is None else f"limit {p['time_limit']:g} s"
         gap_text = "none yet" if found.gap is None else f"{found.gap:.3g}"

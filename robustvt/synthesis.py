@@ -729,6 +729,11 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
     """
     from .bounds import Problem
 
+    if study.robot.latency_max > 0:  # the box would follow the gains of every round
+        raise InputError(
+            "robot.latency: the proof-driven design does not cover latency yet; design "
+            "without --prove, then prove the gains with robustvt cm --prove"
+        )
     say = progress or (lambda text: None)
     condition = options.get("condition") or study.design.condition
     kind = "ratio" if condition == "theorem1" else "excess"

@@ -475,3 +475,28 @@ def test_a_sweep_with_proofs_proves_its_latency_cells_too():
     (late,) = [c for c in cache.values() if c.latency is not None]
     assert plain.proof is not None and late.proof is not None
     assert late.latency["box"] == "proved" and late.verdict.delay_box == "proved"
+
+
+def test_the_cli_says_when_the_latency_leaves_nothing_proved(tmp_path):
+    """cm --prove with a box that is not proved: no proof, said in words, exit 0; the
+    proof-driven design refuses latency by name."""
+    import subprocess
+
+    path = tmp_path / "sat.toml"
+    path.write_text(
+        EXACT.replace("samples = 4000\nstarts = 4", "samples = 500\nstarts = 1\nprove_boxes = 200")
+        + "[robot]\nlatency = 1\n[quantizer]\nwheel_max = 40.0\n"
+    )
+
+    def run(*args):
+        return subprocess.run(
+            [sys.executable, "-m", "robustvt", *args], capture_output=True, text=True
+        )
+
+    cm = run("cm", str(path), "--prove")
+    assert cm.returncode == 0, cm.stderr
+    assert "proof: none (the latency's delay box is not proved" in cm.stdout
+    assert "the box is found, not proved" in cm.stdout
+    gains = run("gains", str(path), "--prove")
+    assert gains.returncode == 2 and "Traceback" not in gains.stderr
+    assert gains.stderr.strip().startswith("robustvt: error: robot.latency: the proof-driven")
