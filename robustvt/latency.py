@@ -251,7 +251,7 @@ def prove_rate(
     """
     import time
 
-    from .bounds import RATE_KINDS, STANDING_KINDS, Problem, bound_supremum, finite_or_none
+    from .bounds import Problem, bound_supremum, finite_or_none
 
     alpha = study.gains.values() if alpha is None else parameters.gains(alpha)
     steps = study.robot.latency_max
@@ -284,9 +284,8 @@ def prove_rate(
         space = Space(derived)
         upper, lower = np.full(3, -np.inf), np.full(3, -np.inf)
         round_start = time.perf_counter()
-        kinds = [
-            (i, k) for i in range(3) for k in (*RATE_KINDS, *STANDING_KINDS) if k[-2] == str(i)
-        ]
+        # per component i: +-X_i' under the law, and with the robot standing
+        kinds = [(i, f"{k}{s}[{i}]") for i in range(3) for k in ("rate", "standing") for s in "+-"]
         for n, (i, kind) in enumerate(kinds):
             left = (
                 np.inf if time_limit is None else time_limit - (time.perf_counter() - round_start)
