@@ -23,16 +23,23 @@ def test_the_simulated_worst_case_starts_at_its_image_state():
 def test_the_simulated_worst_case_runs_on_the_studys_robot():
     study = load_study("paper_static", analysis={"samples": 3000, "starts": 1})
     cm, _ = analyse(study)
-    late = load_study("paper_static", robot={"latency": 2, "deadband": [0.5, 0.0]})
+    late = load_study("paper_static", robot={"latency": 2, "deadband": [2.5, 0.0]})
     (run,) = simulate_worst_case(late, cm.worst_case, {"a": [0.2, 0.4, 0.2]}).values()
     (now,) = simulate_worst_case(study, cm.worst_case, {"a": [0.2, 0.4, 0.2]}).values()
     # two frames late: no input before step 2, then the measurement of step k - 2
     assert np.all(np.isnan(run.controller_input[0, :2]))
     np.testing.assert_array_equal(run.controller_input[0, 2:], run.measured[0, :-2])
     assert np.array_equal(now.controller_input[0], now.measured[0])
-    # the deadband: no applied wheel speed under 0.5 cm/s in magnitude (the robot turns
-    # at (v_r - v_l) / D with its true wheel base)
-    v, w = run.applied[0, :-1, 0], run.applied[0, :-1, 1]
+    # the deadband: no applied wheel speed under 2.5 cm/s in magnitude (the robot turns
+    # at (v_r - v_l) / D with its true wheel base), where without it the quantizer's
+    # levels of 1 and 2 cm/s are applied
     D = cm.worst_case["parameters"].get("D", late.nominal.D)
-    wheels = np.abs(np.stack([v - 0.5 * w * D, v + 0.5 * w * D]))
-    assert np.all((wheels < 1e-9) | (wheels >= 0.5 - 1e-9))
+
+    def wheels(result):
+        v, w = result.applied[0, :-1, 0], result.applied[0, :-1, 1]
+        return np.abs(np.stack([v - 0.5 * w * D, v + 0.5 * w * D]))
+
+    def under_the_deadband(result):
+        return np.any((wheels(result) > 1e-9) & (wheels(result) < 2.5 - 1e-9))
+
+    assert under_the_deadband(now) and not under_the_deadband(run)
