@@ -1,7 +1,7 @@
 """Falsification: search a study's box on purpose for a world where the loop fails.
 
 Random Monte Carlo finds the rare failing world only by luck. Here CMA-ES
-(the ``cma`` package) searches the study's uncertainty box, its initial
+(:mod:`robustvt.cmaes`) searches the study's uncertainty box, its initial
 states (pose, and the target's start through the state X in the region) and,
 for a moving target, its speed and turn rate, for a world where the closed
 loop (truth plant, quantization, law (17) as the study sets them) fails the
@@ -46,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .cmaes import CMAES
 from .errors import InputError
 from .io import atomic_path
 from .montecarlo import (
@@ -379,8 +380,7 @@ class _Tracker:
 def _reflect(x):
     """Fold R onto [0, 1] by reflection at its ends: continuous, the identity on [0, 1].
 
-    CMA-ES then runs unbounded (its own bound handling costs more than a
-    generation's decoding) and every point it asks for is a point of the box.
+    CMA-ES then runs unbounded and every point it asks for is a point of the box.
     """
     return 1.0 - np.abs(np.mod(x, 2.0) - 1.0)
 
@@ -394,37 +394,18 @@ class _Strategy:
         self._start(np.full(k, 0.5))
 
     def _start(self, x0):
-        import cma
-
         self.restarts += 1
-        self.rng = np.random.default_rng(
-            child_seed(self.seed, FALSIFY_KEY, self.index, self.restarts)
-        )
-        rng = self.rng
-        self.es = cma.CMAEvolutionStrategy(
-            x0,
-            0.3,
-            {
-                "popsize": self.popsize * 2**self.restarts,
-                "seed": np.nan,
-                "randn": lambda *shape: rng.standard_normal(shape),
-                "verbose": -9,
-                "tolfun": 1e-6,
-            },
-        )
-        # the genotype is the phenotype here (no bounds, no scaling), so cma's archive of
-        # sent solutions, a dict keyed by each point's bytes, only costs time (a third of
-        # ask); tell then need not check the points either: they are the ones asked for
-        self.es.sent_solutions = cma.evolution_strategy.get_CMASolutionDict(False)()
+        rng = np.random.default_rng(child_seed(self.seed, FALSIFY_KEY, self.index, self.restarts))
+        self.rng = rng
+        self.es = CMAES(x0, 0.3, self.popsize * 2**self.restarts, rng, tolfun=1e-6)
 
     def ask(self):
         if self.es.stop():
             self._start(self.rng.random(self.k))
-        self.X = np.array(self.es.ask())
-        return _reflect(self.X)
+        return _reflect(self.es.ask())
 
     def tell(self, values):
-        self.es.tell(list(self.X), list(values), check_points=False)
+        self.es.tell(values)
 
 
 def falsify(
@@ -454,10 +435,9 @@ def falsify(
     popsize : int
         Population of each CMA-ES run (doubled at each of its restarts). Default
         256: one generation is a batch that keeps most of the simulator's
-        speed, and the optimiser's own cost (per run and per generation: a
-        third of a generation's simulations with 8 runs of 32) is paid 8 times
-        in 2000 simulations. On ``paper_static`` one run of 256 also broke more
-        seeds at uncertainty scales 0.6-0.84 than 8 runs of 32
+        speed, and 2000 simulations are 8 generations. On ``paper_static`` one
+        run of 256 broke 4, 13 and 15 of the seeds 0-15 at uncertainty scales
+        0.6, 0.71 and 0.84, and 8 runs of 32 broke 7, 8 and 15
         (``python benchmarks/falsify.py --layouts 8x32,1x256``).
     runs : int
         Independent CMA-ES runs stepped together: every generation of all of

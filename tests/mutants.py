@@ -28,6 +28,48 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "cmaes_path_in_the_wrong_metric",
+        "robustvt/cmaes.py",
+        "self.B @ (w[: self.mu] @ z[: self.mu])",
+        "(w[: self.mu] @ y[: self.mu])",
+        ["tests/test_cmaes.py"],
+    ),
+    (
+        "cmaes_step_size_update_sign",
+        "robustvt/cmaes.py",
+        "(ps_norm / self.chi_n - 1))",
+        "(1 - ps_norm / self.chi_n))",
+        ["tests/test_cmaes.py"],
+    ),
+    (
+        "cmaes_negative_weights_unscaled",
+        "robustvt/cmaes.py",
+        'w * n / np.maximum(np.einsum("ij,ij->i", z, z), 1e-300)',
+        "w",
+        ["tests/test_cmaes.py"],
+    ),
+    (
+        "cmaes_covariance_decay_forgets_the_weights",
+        "robustvt/cmaes.py",
+        "self.cmu * w.sum()) * self.C",
+        "self.cmu) * self.C",
+        ["tests/test_cmaes.py"],
+    ),
+    (
+        "cmaes_no_rank_one_update",
+        "robustvt/cmaes.py",
+        "+ self.c1 * np.outer(self.pc, self.pc)",
+        "+ 0.0 * np.outer(self.pc, self.pc)",
+        ["tests/test_cmaes.py"],
+    ),
+    (
+        "cmaes_h_sigma_threshold",
+        "robustvt/cmaes.py",
+        "< (1.4 + 2 / (n + 1)) * self.chi_n",
+        "< (0.4 + 2 / (n + 1)) * self.chi_n",
+        ["tests/test_cmaes.py"],
+    ),
+    (
         "reach_signed_image",
         "robustvt/simulation.py",
         "max(reach[i, 0], abs(xi)), max(reach[i, 1], abs(yi))",
