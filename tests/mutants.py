@@ -28,6 +28,20 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "rate_proof_forgets_the_falling_side",
+        "robustvt/latency.py",
+        'for k in ("rate", "standing") for s in "+-"]',
+        'for k in ("rate", "standing") for s in "+"]',
+        ["tests/test_latency.py::test_the_rate_proof_bounds_each_sign_where_one_side_dominates"],
+    ),
+    (
+        "rate_proof_forgets_the_rising_side",
+        "robustvt/latency.py",
+        'for k in ("rate", "standing") for s in "+-"]',
+        'for k in ("rate", "standing") for s in "-"]',
+        ["tests/test_latency.py::test_the_rate_proof_bounds_each_sign_where_one_side_dominates"],
+    ),
+    (
         "cmaes_path_in_the_wrong_metric",
         "robustvt/cmaes.py",
         "self.B @ (w[: self.mu] @ z[: self.mu])",

@@ -352,6 +352,32 @@ def test_the_rate_is_proved_self_consistent_and_bounds_what_sampling_finds():
     assert np.all(np.array(undecided["rate_lower"]) < undecided["rate_trial"])
 
 
+def test_the_rate_proof_bounds_each_sign_where_one_side_dominates():
+    """A region on one side of Xbar: x falls and y rises; a trial between the sides fails."""
+    from robustvt.latency import command_error, prove_rate
+    from robustvt.robustness import image_rate
+    from robustvt.studies import load_study
+    from robustvt.uncertainty import Space
+
+    one_sided = EXACT + "[region]\nx_i = [4.0, 20.0]\ny_i = [-16.0, -4.0]\nd_x = [37.0, 45.0]\n"
+    study = load_study(one_sided, robot={"latency": 2})
+    proof = prove_rate(study)
+    assert proof["proved"]
+    space = Space(proof["study"])
+    drawn = space.draw(20_000, np.random.SeedSequence(4))
+    rate, B = image_rate(drawn, study.gains.values(), space.nominal, space.xbar, with_B=True)
+    share = np.abs(B) @ command_error(study)
+    plus, minus = np.max(rate + share, axis=0), np.max(-rate + share, axis=0)
+    assert np.all(np.maximum(plus, minus) <= np.array(proof["rate_upper"]))
+    # a trial rate above x's rising side and y's falling side, below the other sides
+    # (sampled here): the proof must find each beaten, by a fall in x and a rise in y
+    one_round = prove_rate(study, rate_found=[18.0, 15.0, 4.0], rounds=1)["rounds"][0]
+    trial = np.array(one_round["rate_trial"])
+    assert plus[0] < trial[0] < minus[0] and minus[1] < trial[1] < plus[1]
+    assert not one_round["proved"]
+    assert np.all(np.array(one_round["rate_lower"])[:2] >= trial[:2])
+
+
 def test_the_proved_delay_box_holds_along_simulated_trajectories():
     """|X(t - tau) - X(t)| <= tau R0, R0 the proved trial rate, on every step of every trial."""
     from robustvt.latency import prove_rate
