@@ -50,9 +50,9 @@ def case_study(name, scale):
 def run_case(name, gains, scale, seconds):
     study = case_study(name, scale)
     report, _ = analyse(study, alpha=gains, samples=20_000)
-    problem = Problem(Space(study), report["gains"], "ratio")
+    problem = Problem(Space(study), report.gains, "ratio")
     problem.evaluate(*problem.initial_boxes())  # compiled outside the clock
-    result = bound_supremum(problem, lower=report["C_M"], time_limit=seconds, gap=0.0)
+    result = bound_supremum(problem, lower=report.C_M, time_limit=seconds, gap=0.0)
     reached = {}
     for g in GAPS:
         hit = [t for t, lo, up in result.history if up <= lo * (1 + g)]

@@ -6,7 +6,9 @@ side: an upper bound that no point of the study's region exceeds, whatever
 the floating-point rounding. Over a box of the uncertain quantities and the
 states, :mod:`robustvt.intervals` encloses the value and its gradient; the
 bound of a box is the tighter of the natural enclosure and the mean-value
-form f(c) + grad f(box) . (box - c). Boxes are processed best first, in
+form f(c) + grad f(box) . (box - c), taken about Baumann's centre c (the point
+of the box that makes its linear term least: the corner where a monotone
+coordinate is largest; it also gives the box's lower bound). Boxes are processed best first, in
 batches, compiled and parallel: a box whose bound cannot beat the best lower
 bound is pruned; a box wholly inside the region on which the value is
 monotone in a coordinate collapses to the face where it is largest; any
@@ -401,43 +403,77 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
     return _quadratic(M, n[0], n[1], n[2], m), status
 
 
-def _evaluate_loop(lo, hi, face, kind, coord, constv, alpha, nom, xbar, geom, out, grad):
-    """Bound every box: out[:, 0] upper bound, 1 lower bound at the midpoint
-    (valid only where out[:, 3] is 2), 2 status of the box, 3 status of the midpoint;
-    grad[:, 0] and grad[:, 1] enclose the gradient over the box."""
+@iv.jit
+def _mean_value(upper, q, lo, hi, centre):
+    """upper + sup grad(box) . (box - centre): the mean-value form's bound about a point
+    of the box at which the value is at most ``upper``."""
+    for j in range(lo.shape[0]):
+        if hi[j] > lo[j]:
+            w_lo = iv._dn(lo[j] - centre[j])
+            w_hi = iv._up(hi[j] - centre[j])
+            upper = iv._up(upper + iv._mul_iv(q[0, 1 + j], q[1, 1 + j], w_lo, w_hi)[1])
+    return upper
+
+
+@iv.jit
+def _baumann_centre(q, lo, hi):
+    """The point of the box about which the mean-value form's upper bound is least.
+
+    Per coordinate, sup over g in [g_lo, g_hi], z in [lo, hi] of g (z - c) is
+    max(g_hi (hi - c), g_lo (lo - c)) where g_lo < 0 < g_hi, least at
+    c = (g_hi hi - g_lo lo) / (g_hi - g_lo) (Baumann's centre, a point of [lo, hi]);
+    at hi where g_lo >= 0, at lo where g_hi <= 0; the midpoint where the gradient is
+    unbounded. Any point of the box is sound: the choice only makes the bound tighter.
+    """
+    d = lo.shape[0]
+    c = 0.5 * (lo + hi)
+    for j in range(d):
+        g_lo, g_hi = q[0, 1 + j], q[1, 1 + j]
+        if not (np.isfinite(g_lo) and np.isfinite(g_hi)) or not hi[j] > lo[j]:
+            continue
+        if g_lo >= 0.0:
+            c[j] = hi[j]
+        elif g_hi <= 0.0:
+            c[j] = lo[j]
+        else:
+            c[j] = min(max((g_hi * hi[j] - g_lo * lo[j]) / (g_hi - g_lo), lo[j]), hi[j])
+    return c
+
+
+def _evaluate_loop(lo, hi, face, kind, coord, constv, alpha, nom, xbar, geom, out, grad, where):
+    """Bound every box: out[:, 0] upper bound, 1 lower bound at the box's centre
+    (:func:`_baumann_centre`, written to ``where``; valid only where out[:, 3] is 2),
+    2 status of the box, 3 status of the centre; grad[:, 0] and grad[:, 1] enclose
+    the gradient over the box."""
     d = lo.shape[1]
     for b in numba.prange(lo.shape[0]):
         q, status = _enclose(
             lo[b], hi[b], d + 1, face[b, 0], face[b, 1], kind, coord, constv, alpha, nom, xbar, geom
         )
         out[b, 2] = status
+        for j in range(d):
+            grad[b, 0, j] = q[0, 1 + j]
+            grad[b, 1, j] = q[1, 1 + j]
         if status == 0:
             out[b, 0] = -np.inf
             out[b, 1] = -np.inf
             out[b, 3] = 0
+            where[b] = 0.5 * (lo[b] + hi[b])
             continue
-        mid = 0.5 * (lo[b] + hi[b])
-        qm, mid_status = _enclose(
-            mid, mid, 1, face[b, 0], face[b, 1], kind, coord, constv, alpha, nom, xbar, geom
+        centre = _baumann_centre(q, lo[b], hi[b])
+        where[b] = centre
+        qc, centre_status = _enclose(
+            centre, centre, 1, face[b, 0], face[b, 1], kind, coord, constv, alpha, nom, xbar, geom
         )
-        upper = qm[1, 0]
-        for j in range(d):
-            g_lo, g_hi = q[0, 1 + j], q[1, 1 + j]
-            grad[b, 0, j] = g_lo
-            grad[b, 1, j] = g_hi
-            if hi[b, j] > lo[b, j]:
-                w_lo = iv._dn(lo[b, j] - mid[j])
-                w_hi = iv._up(hi[b, j] - mid[j])
-                upper = iv._up(upper + iv._mul_iv(g_lo, g_hi, w_lo, w_hi)[1])
-        upper = min(upper, q[1, 0])
-        lower = qm[0, 0]
+        upper = min(q[1, 0], _mean_value(qc[1, 0], q, lo[b], hi[b], centre))
+        lower = qc[0, 0]
         if kind == 2:  # |c| from |c|^2
             root = np.sqrt(max(upper, 0.0))
             upper = root if root == 0.0 else iv._up_u(root)  # sqrt(0) = 0 exactly
             lower = iv._dn_u(np.sqrt(lower)) if lower > 0 else 0.0
         out[b, 0] = upper if upper == upper else np.inf
         out[b, 1] = lower if lower == lower else -np.inf
-        out[b, 3] = mid_status
+        out[b, 3] = centre_status
 
 
 _evaluate_parallel = numba.njit(parallel=True, cache=True, error_model="numpy")(_evaluate_loop)
@@ -543,8 +579,18 @@ class Problem:
             radius2 = -1.0
             rho_max = float(np.max(np.maximum(xbar - box_lo, box_hi - xbar)))
         add("phi", *region.phi)
-        add("theta", *region.theta)
         target = study.target
+        # theta (and the heading bias) enter only through the target's velocity V and
+        # the controller's V^ = V (1 + rel) + abs: with a static target and no absolute
+        # velocity error both are exact zeros and theta no coordinate (a constant)
+        velocity_abs = [_S[f"velocity.abs[{k}]"] for k in range(3)]
+        moves = target.motion != "static" or any(
+            coord[k] >= 0 or constv[k] != 0.0 for k in velocity_abs
+        )
+        if moves:
+            add("theta", *region.theta)
+        else:
+            constv[_S["theta"]] = 0.5 * (region.theta[0] + region.theta[1])
         if target.motion != "static":
             add("speed", *target.speed_range)
             add("direction", *target.direction)
@@ -602,20 +648,32 @@ class Problem:
         nom = self.space.nominal
         return np.array([nom.fx, nom.fy, nom.W, nom.dy, nom.D])
 
-    def evaluate(self, lo, hi, face):
+    def evaluate(self, lo, hi, face, *, centres=False):
         """Bounds of the boxes [lo, hi] on their faces.
+
+        Parameters
+        ----------
+        lo, hi : ndarray, shape (n, d)
+        face : ndarray of int, shape (n, 2)
+        centres : bool
+            Also return each box's centre, the point of the box about which the
+            mean-value form is taken (Baumann's centre) and the lower bound is
+            evaluated; default False.
 
         Returns
         -------
         out : ndarray, shape (n, 4)
-            Upper bound, lower bound at the midpoint, status of the box and
-            of the midpoint (0 outside the region, 1 partly, 2 inside).
+            Upper bound, lower bound at the centre, status of the box and of
+            its centre (0 outside the region, 1 partly, 2 inside).
         grad : ndarray, shape (n, 2, d)
             Enclosure of the gradient over each box.
+        centre : ndarray, shape (n, d)
+            Only with ``centres``.
         """
         lo, hi = np.ascontiguousarray(lo, float), np.ascontiguousarray(hi, float)
         out = np.empty((len(lo), 4))
         grad = np.zeros((len(lo), 2, self.dim))
+        where = np.empty_like(lo)
         kernel = _evaluate_parallel if len(lo) >= 256 else _evaluate_serial
         kernel(
             lo,
@@ -630,8 +688,9 @@ class Problem:
             self.geom,
             out,
             grad,
+            where,
         )
-        return out, grad
+        return (out, grad, where) if centres else (out, grad)
 
     def restrict(self, faces=None, **ranges) -> Problem:
         """A copy with some coordinates narrowed to ``(lo, hi)`` or fixed to a value (a slice),

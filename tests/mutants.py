@@ -244,6 +244,32 @@ MUTANTS = [
         ["tests/test_bounds.py::test_the_rate_enclosures_contain_the_image_rate_hypothesis"],
     ),
     (
+        "mean_value_skips_the_last_coordinate",
+        "robustvt/bounds.py",
+        "        if hi[j] > lo[j]:\n            w_lo = iv._dn(",
+        "        if hi[j] > lo[j] and j < lo.shape[0] - 1:\n            w_lo = iv._dn(",
+        [
+            "tests/test_bounds.py::test_each_coordinate_alone_bounds_a_dense_sample_of_its_slice",
+        ],
+    ),
+    (
+        "baumann_centre_off_the_box",
+        "robustvt/bounds.py",
+        "            c[j] = min(max((g_hi * hi[j] - g_lo * lo[j]) / (g_hi - g_lo), lo[j]), hi[j])",
+        "            c[j] = (g_hi * hi[j] - g_lo * lo[j]) / (g_hi - g_lo) + 0.5 * (hi[j] - lo[j])",
+        [
+            "tests/test_bounds.py::test_baumanns_centre_minimises_the_mean_value_forms_linear_term",
+            "tests/test_bounds.py::test_enclosures_contain_the_exact_values",
+        ],
+    ),
+    (
+        "theta_fixed_for_a_moving_target",
+        "robustvt/bounds.py",
+        '        moves = target.motion != "static" or any(',
+        "        moves = any(",
+        ["tests/test_bounds.py::test_theta_is_a_coordinate_exactly_where_it_changes_the_value"],
+    ),
+    (
         "rate_proved_by_the_values_found",
         "robustvt/latency.py",
         "        proved = bool(np.all(upper < trial))",

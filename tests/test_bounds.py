@@ -182,8 +182,8 @@ def _random_boxes(problem, rng, count, width):
 
 def violations(problem, evaluate, lo, hi, faces, points):
     """Boxes whose upper bound is below the exact value at a point of the box, or
-    whose midpoint lower bound is above the exact value at the midpoint."""
-    out, grad = evaluate(lo, hi, faces)
+    whose lower bound at its centre is above the exact value there."""
+    out, grad, centre = evaluate(lo, hi, faces, centres=True)
     # the corner the gradient points to: where the value is near its largest on the box
     with np.errstate(invalid="ignore"):  # unbounded gradients: inf - inf
         ascent = np.where(grad[:, 0] + grad[:, 1] > 0, hi, lo)
@@ -193,7 +193,8 @@ def violations(problem, evaluate, lo, hi, faces, points):
             continue
         try:
             at_points = [exact(problem, z[b], faces[b]) for z in (points, ascent)]
-            at_mid = exact(problem, 0.5 * (lo[b] + hi[b]), faces[b])
+            at_mid = exact(problem, centre[b], faces[b])
+            assert np.all(lo[b] <= centre[b]) and np.all(centre[b] <= hi[b])
         except ZeroDivisionError:
             continue  # B^ singular at the point: the value is not defined there
         if not out[b, 0] >= max(at_points) or not out[b, 1] <= at_mid:
@@ -228,15 +229,53 @@ def test_enclosures_contain_the_exact_values_hypothesis(spaces, study, kind, see
     assert violations(problem, problem.evaluate, lo, hi, faces, points) == []
 
 
+@pytest.mark.parametrize("kind", ["ratio", "excess"])
+def test_each_coordinate_alone_bounds_a_dense_sample_of_its_slice(everything, kind):
+    """Each coordinate in turn free over a wide interval, the others fixed at a random
+    point: the box's bound is above the float path's values on a dense grid of it (a
+    slice where that one coordinate's share of the mean-value form is all there is)."""
+    problem = Problem(everything, ALPHA, kind)
+    rng = np.random.default_rng(12)
+    span = problem.upper - problem.lower
+    checked = 0
+    for j in range(problem.dim):
+        for _ in range(3):
+            point = problem.lower + span * rng.random(problem.dim)
+            lo, hi = point.copy(), point.copy()
+            a, b = np.sort(rng.random(2))
+            lo[j], hi[j] = problem.lower[j] + span[j] * a, problem.lower[j] + span[j] * b
+            face = problem.faces[rng.integers(len(problem.faces))]
+            out, _ = problem.evaluate(lo[None], hi[None], face[None])
+            if out[0, 2] == 0:
+                continue
+            z = np.tile(point, (401, 1))
+            z[:, j] = np.linspace(lo[j], hi[j], 401)
+            samples = problem.samples(z, np.tile(face, (401, 1)))
+            ok = problem.space.valid(samples) & np.any(samples.X != everything.xbar, axis=1)
+            if not ok.any():
+                continue
+            terms = deficit_terms(samples.take(ok), everything.nominal, everything.xbar)
+            values = getattr(terms, kind)(ALPHA)
+            assert values.max() <= out[0, 0] + 1e-9 * (1 + abs(out[0, 0])), problem.names[j]
+            checked += 1
+    assert checked > problem.dim
+
+
 def test_a_planted_underestimate_is_caught(everything):
-    """Pull each box's upper bound a quarter of the way toward its midpoint value."""
+    """Pull each box's upper bound a quarter of the way toward its midpoint value.
+
+    (Not toward its centre's: Baumann's centre sits at the corner where a monotone
+    value is largest, so its value is close to the box's maximum.)
+    """
     problem = Problem(everything, ALPHA, "ratio")
 
-    def shrunk(lo, hi, faces):
-        out, grad = problem.evaluate(lo, hi, faces)
-        finite = np.isfinite(out[:, 0]) & np.isfinite(out[:, 1])
-        out[finite, 0] -= 0.25 * (out[finite, 0] - out[finite, 1])
-        return out, grad
+    def shrunk(lo, hi, faces, centres):
+        out, grad, centre = problem.evaluate(lo, hi, faces, centres=centres)
+        mid = 0.5 * (lo + hi)
+        at_mid = problem.evaluate(mid, mid, faces)[0][:, 1]  # a point's box: its value
+        finite = np.isfinite(out[:, 0]) & np.isfinite(at_mid)
+        out[finite, 0] -= 0.25 * (out[finite, 0] - at_mid[finite])
+        return out, grad, centre
 
     lo, hi, faces, points = _random_boxes(problem, np.random.default_rng(2), 40, 1e-3)
     assert violations(problem, shrunk, lo, hi, faces, points) != []
@@ -305,6 +344,55 @@ def test_a_delay_box_of_zero_width_is_no_delay(everything):
         assert a.names == b.names
         lo, hi, faces, _ = _random_boxes(a, rng, 30, 0.05)
         np.testing.assert_array_equal(a.evaluate(lo, hi, faces)[0], b.evaluate(lo, hi, faces)[0])
+
+
+def _linear_term(g_lo, g_hi, lo, hi, c):
+    """sup over g in [g_lo, g_hi], z in [lo, hi] of g (z - c): a bilinear form's corners."""
+    return max(g * (z - c) for g in (g_lo, g_hi) for z in (lo, hi))
+
+
+def test_baumanns_centre_minimises_the_mean_value_forms_linear_term():
+    """By hand (g in [-1, 3] on [0, 1]: 3 (1 - c) = c, so c = 3/4; monotone: the end where
+    the value is largest; unbounded: the midpoint), and against a grid of centres."""
+    from robustvt.bounds import _baumann_centre
+
+    g = np.array([[-1.0, 0.5, -2.0, -np.inf, 1.0], [3.0, 2.0, -0.1, 1.0, 2.0]])
+    lo = np.array([0.0, 0.0, 0.0, 0.0, 0.5])
+    hi = np.array([1.0, 1.0, 1.0, 1.0, 0.5])
+    q = np.column_stack([np.zeros(2), g])
+    np.testing.assert_allclose(_baumann_centre(q, lo, hi), [0.75, 1.0, 0.0, 0.5, 0.5])
+    rng = np.random.default_rng(8)
+    grid = np.linspace(0.0, 1.0, 2001)
+    for _ in range(200):
+        g_lo, g_hi = np.sort(rng.normal(size=2)) + rng.normal(scale=0.5)
+        q = np.array([[0.0, g_lo], [0.0, g_hi]])
+        c = _baumann_centre(q, np.zeros(1), np.ones(1))[0]
+        assert 0.0 <= c <= 1.0
+        best = min(_linear_term(g_lo, g_hi, 0.0, 1.0, x) for x in grid)
+        assert _linear_term(g_lo, g_hi, 0.0, 1.0, c) <= best + 1e-12
+
+
+def test_theta_is_a_coordinate_exactly_where_it_changes_the_value():
+    """Static, no absolute velocity error: theta no coordinate, and the float path's ratio
+    at random points does not change with theta; a moving target or V^ != 0: a coordinate."""
+    import dataclasses
+
+    static = Space(load_study(SMALL))
+    problem = Problem(static, ALPHA, "ratio")
+    assert "theta" not in problem.names
+    rng = np.random.default_rng(9)
+    _, _, faces, points = _random_boxes(problem, rng, 200, 0.5)
+    samples = problem.samples(points, faces)
+    ok = static.valid(samples)
+    turned = dataclasses.replace(samples, theta=rng.uniform(-np.pi, np.pi, len(points)))
+    ratio = deficit_terms(samples.take(ok), static.nominal, static.xbar).ratio(ALPHA)
+    again = deficit_terms(turned.take(ok), static.nominal, static.xbar).ratio(ALPHA)
+    assert ok.sum() > 50
+    np.testing.assert_array_equal(ratio, again)
+    circling = SMALL + '[target]\nmotion = "circle"\nspeed = [5.0, 15.0]\n'
+    assert "theta" in Problem(Space(load_study(circling)), ALPHA, "ratio").names
+    drift = SMALL.replace("[region]", "velocity = { abs = 0.5 }\n[region]")
+    assert "theta" in Problem(Space(load_study(drift)), ALPHA, "ratio").names
 
 
 def test_interval_primitives_are_outward():
@@ -470,13 +558,13 @@ def _rate_values(problem, z, faces):
 
 def rate_violations(problem, evaluate, lo, hi, faces, rng, per_box=20):
     """Boxes whose enclosure misses the float rate at a random point of the box."""
-    out, _ = evaluate(lo, hi, faces)
+    out, _, centre = evaluate(lo, hi, faces, centres=True)
     bad = []
     for b in range(len(lo)):
         if out[b, 2] == 0:
             continue
         z = lo[b] + (hi[b] - lo[b]) * rng.random((per_box, problem.dim))
-        z[0] = 0.5 * (lo[b] + hi[b])
+        z[0] = centre[b]  # where the lower bound is taken
         ok, values = _rate_values(problem, z, np.tile(faces[b], (per_box, 1)))
         if not len(values):
             continue
