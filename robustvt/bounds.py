@@ -117,6 +117,28 @@ def _slot(k, zlo, zhi, coord, constv, m):
 
 
 @iv.jit
+def _absent(k, coord, constv):
+    """Whether slot k is the constant 0 (an error the study does not have)."""
+    return coord[k] < 0 and constv[k] == 0.0
+
+
+@iv.jit
+def _plus(x, k, zlo, zhi, coord, constv, m):
+    """x + slot k; x itself where the slot is the constant 0 (x + 0 = x exactly)."""
+    if _absent(k, coord, constv):
+        return x
+    return iv.add(x, _slot(k, zlo, zhi, coord, constv, m))
+
+
+@iv.jit
+def _scaled(x, k_rel, k_abs, zlo, zhi, coord, constv, m):
+    """x (1 + rel) + abs from the slots k_rel, k_abs, skipping those that are the constant 0."""
+    if not _absent(k_rel, coord, constv):
+        x = iv.mul(x, iv.add(iv.const(1.0, m), _slot(k_rel, zlo, zhi, coord, constv, m)))
+    return _plus(x, k_abs, zlo, zhi, coord, constv, m)
+
+
+@iv.jit
 def _param(k, nominal, zlo, zhi, coord, constv, m):
     """nominal (1 + rel) + abs, from the slots k (rel) and k + 1 (abs)."""
     rel = _slot(k, zlo, zhi, coord, constv, m)
@@ -141,14 +163,9 @@ def _entries(xi, yi, dx, phi, theta, vx, vy, vz, fx, fy, W, dy):
     """The interval extension of model.interaction_entries, operation by operation."""
     c = iv.cos(phi)
     s = iv.sin(phi)
-    st = iv.sin(theta)
-    ct = iv.cos(theta)
     kx = iv.div(dx, W)
     ky = iv.div(iv.mul(kx, fy), fx)
     Y = iv.add(yi, iv.mul(ky, dy))
-    along = iv.add(iv.add(iv.mul(iv.mul(vx, c), st), iv.mul(vy, s)), iv.mul(iv.mul(vz, c), ct))
-    A1 = iv.neg(iv.mul(iv.div(kx, fx), along))
-    A2 = iv.neg(iv.mul(iv.div(ky, fy), along))
     b11 = iv.div(iv.mul(iv.mul(kx, xi), c), fx)
     b12 = iv.sub(
         iv.div(iv.mul(iv.add(iv.sqr(xi), iv.sqr(fx)), c), fx), iv.div(iv.mul(iv.mul(fx, Y), s), fy)
@@ -161,11 +178,21 @@ def _entries(xi, yi, dx, phi, theta, vx, vy, vz, fx, fy, W, dy):
     b31 = iv.div(iv.mul(iv.mul(kx, dx), c), fx)
     b32 = iv.div(iv.mul(iv.mul(xi, dx), c), fx)
     b33 = iv.neg(iv.div(iv.mul(dx, Y), fy))
+    b = (b11, b12, b13, b21, b22, b23, b31, b32, b33)
+    if iv.is_zero(vx) and iv.is_zero(vy) and iv.is_zero(vz):
+        # a target at rest (V the exact 0): A and C are exact zeros, theta plays no part
+        zero = iv.const(0.0, dx.shape[1])
+        return zero, zero, b, zero, zero
+    st = iv.sin(theta)
+    ct = iv.cos(theta)
+    along = iv.add(iv.add(iv.mul(iv.mul(vx, c), st), iv.mul(vy, s)), iv.mul(iv.mul(vz, c), ct))
+    A1 = iv.neg(iv.mul(iv.div(kx, fx), along))
+    A2 = iv.neg(iv.mul(iv.div(ky, fy), along))
     C1 = iv.mul(kx, iv.sub(iv.mul(vz, st), iv.mul(vx, ct)))
     C2 = iv.mul(
         ky, iv.sub(iv.sub(iv.mul(vy, c), iv.mul(iv.mul(vx, s), st)), iv.mul(iv.mul(vz, s), ct))
     )
-    return A1, A2, (b11, b12, b13, b21, b22, b23, b31, b32, b33), C1, C2
+    return A1, A2, b, C1, C2
 
 
 @iv.jit
@@ -226,7 +253,10 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
     # (docs/model.md §11), X^ = (x + dx, y + dy, (d + dd)(1 + e_rel) + e_abs); the
     # measurement error dX = X^ - X apart from X (no dependency)
     w_rel = _slot(WIDTH, zlo, zhi, coord, constv, m)
-    dX2 = iv.add(iv.mul(X[2], w_rel), _slot(WIDTH + 1, zlo, zhi, coord, constv, m))
+    dX2 = iv.const(0.0, m)
+    if not _absent(WIDTH, coord, constv):
+        dX2 = iv.mul(X[2], w_rel)
+    dX2 = _plus(dX2, WIDTH + 1, zlo, zhi, coord, constv, m)
     delayed = False
     for k in range(DELAY0, DELAY0 + 3):
         delayed = delayed or coord[k] >= 0 or constv[k] != 0.0
@@ -240,22 +270,13 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
         dX0 = dX1 = iv.const(0.0, m)
         xm, ym = X[0], X[1]
     dX = (dX0, dX1, dX2)
-    dm = iv.add(X[2], dX2)
+    dm = X[2] if iv.is_zero(dX2) else iv.add(X[2], dX2)
     phi_h = iv.add(phi, _slot(TILT, zlo, zhi, coord, constv, m))
     theta_h = iv.add(theta, _slot(HEAD, zlo, zhi, coord, constv, m))
     Vh = (
-        iv.add(
-            iv.mul(V[0], iv.add(one, _slot(VREL, zlo, zhi, coord, constv, m))),
-            _slot(VABS, zlo, zhi, coord, constv, m),
-        ),
-        iv.add(
-            iv.mul(V[1], iv.add(one, _slot(VREL + 1, zlo, zhi, coord, constv, m))),
-            _slot(VABS + 1, zlo, zhi, coord, constv, m),
-        ),
-        iv.add(
-            iv.mul(V[2], iv.add(one, _slot(VREL + 2, zlo, zhi, coord, constv, m))),
-            _slot(VABS + 2, zlo, zhi, coord, constv, m),
-        ),
+        _scaled(V[0], VREL, VABS, zlo, zhi, coord, constv, m),
+        _scaled(V[1], VREL + 1, VABS + 1, zlo, zhi, coord, constv, m),
+        _scaled(V[2], VREL + 2, VABS + 2, zlo, zhi, coord, constv, m),
     )
     fxn, fyn = iv.const(nom[0], m), iv.const(nom[1], m)
     Wn, dyn = iv.const(nom[2], m), iv.const(nom[3], m)
@@ -284,14 +305,11 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
 
     # the true model, with the direct perturbations; the robot turns at w D^ / D
     A1, A2, b, C1, C2 = _entries(X[0], X[1], X[2], phi, theta, V[0], V[1], V[2], fx, fy, W, dy)
-    a = (
-        iv.add(A1, _slot(DA, zlo, zhi, coord, constv, m)),
-        iv.add(A2, _slot(DA + 1, zlo, zhi, coord, constv, m)),
-        iv.add(A1, _slot(DA, zlo, zhi, coord, constv, m)),
-    )
+    a0 = _plus(A1, DA, zlo, zhi, coord, constv, m)
+    a = (a0, _plus(A2, DA + 1, zlo, zhi, coord, constv, m), a0)
     C = (
-        iv.add(C1, _slot(DC, zlo, zhi, coord, constv, m)),
-        iv.add(C2, _slot(DC + 1, zlo, zhi, coord, constv, m)),
+        _plus(C1, DC, zlo, zhi, coord, constv, m),
+        _plus(C2, DC + 1, zlo, zhi, coord, constv, m),
         _slot(DC + 2, zlo, zhi, coord, constv, m),
     )
     if kind >= _STANDING:  # X'_i = A_i X_i + C_i with u = 0; the controller plays no part
@@ -301,10 +319,7 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
     turn = iv.div(iv.const(nom[4], m), D)
     Bt = []
     for k in range(9):
-        e = iv.add(
-            iv.mul(b[k], iv.add(one, _slot(DBR + k, zlo, zhi, coord, constv, m))),
-            _slot(DBA + k, zlo, zhi, coord, constv, m),
-        )
+        e = _scaled(b[k], DBR + k, DBA + k, zlo, zhi, coord, constv, m)
         Bt.append(iv.mul(e, turn) if k % 3 == 1 else e)
     # the controller's model
     Ah1, Ah2, h, Ch1, Ch2 = _entries(

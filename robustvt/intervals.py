@@ -19,7 +19,8 @@ import numpy as np
 from numba import njit
 
 __all__ = [
-    "absolute", "add", "const", "cos", "div", "mul", "neg", "recip", "sin", "sqr", "sub", "var",
+    "absolute", "add", "const", "cos", "div", "is_zero", "mul", "neg", "recip", "sin", "sqr",
+    "sub", "var",
 ]  # fmt: skip
 
 _TWO_PI = 2.0 * np.pi
@@ -108,6 +109,15 @@ def var(lo, hi, j, m):
         a[0, 1 + j] = 1.0
         a[1, 1 + j] = 1.0
     return a
+
+
+@jit
+def is_zero(a):
+    """Whether a is the exact 0 (value and gradient): an operand that changes nothing."""
+    for k in range(a.shape[1]):
+        if a[0, k] != 0.0 or a[1, k] != 0.0:
+            return False
+    return True
 
 
 @jit

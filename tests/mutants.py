@@ -270,6 +270,20 @@ MUTANTS = [
         ["tests/test_bounds.py::test_theta_is_a_coordinate_exactly_where_it_changes_the_value"],
     ),
     (
+        "scaled_drops_the_absolute_error",
+        "robustvt/bounds.py",
+        "    return _plus(x, k_abs, zlo, zhi, coord, constv, m)",
+        "    return x",
+        ["tests/test_bounds.py::test_enclosures_contain_the_exact_values"],
+    ),
+    (
+        "a_moving_target_taken_at_rest",
+        "robustvt/bounds.py",
+        "    if iv.is_zero(vx) and iv.is_zero(vy) and iv.is_zero(vz):",
+        "    if iv.is_zero(vy):",
+        ["tests/test_bounds.py::test_enclosures_contain_the_exact_values"],
+    ),
+    (
         "rate_proved_by_the_values_found",
         "robustvt/latency.py",
         "        proved = bool(np.all(upper < trial))",
