@@ -9,7 +9,11 @@ Also the cost of one enclosure by python-flint's arb ball arithmetic (the
 natural extension, no gradient) against robustvt's compiled interval kernel
 (value and gradient), the measurement behind the choice of enclosure.
 
-    python benchmarks/bounds.py [--seconds S] [--cases NAME,...] [--json]
+    python benchmarks/bounds.py [--seconds S] [--boxes N] [--cases NAME,...] [--json]
+
+--boxes N bounds N boxes per case instead (no time limit): the gap reached for
+a given number of boxes does not depend on the machine or its load, so it
+compares two versions of the enclosure on a shared machine.
 """
 
 from __future__ import annotations
@@ -47,12 +51,18 @@ def case_study(name, scale):
     return load_study(text)
 
 
-def run_case(name, gains, scale, seconds):
+def run_case(name, gains, scale, seconds, boxes=None):
     study = case_study(name, scale)
     report, _ = analyse(study, alpha=gains, samples=20_000)
     problem = Problem(Space(study), report.gains, "ratio")
     problem.evaluate(*problem.initial_boxes())  # compiled outside the clock
-    result = bound_supremum(problem, lower=report.C_M, time_limit=seconds, gap=0.0)
+    result = bound_supremum(
+        problem,
+        lower=report.C_M,
+        time_limit=np.inf if boxes else seconds,
+        gap=0.0,
+        evaluations=boxes,
+    )
     reached = {}
     for g in GAPS:
         hit = [t for t, lo, up in result.history if up <= lo * (1 + g)]
@@ -144,28 +154,30 @@ def kernel_box_cost(repeat=20_000):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="per case (default 60)")
+    parser.add_argument("--boxes", type=int, help="bound this many boxes per case, no time limit")
     parser.add_argument("--cases", default=",".join(CASES), help="comma-separated")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args()
-    figures = {"seconds": args.seconds, "cases": {}}
+    figures = {"seconds": None if args.boxes else args.seconds, "boxes": args.boxes, "cases": {}}
     arb, kernel = arb_box_cost(), kernel_box_cost()
     figures["enclosure_s_per_box"] = {"arb_natural": arb, "robustvt_kernel_with_gradient": kernel}
     for name in args.cases.split(","):
         study, gains, scale = CASES[name]
-        figures["cases"][name] = run_case(study, gains, scale, args.seconds)
+        figures["cases"][name] = run_case(study, gains, scale, args.seconds, args.boxes)
     if args.json:
         print(json.dumps(figures))
         return
     print(f"one box: arb (no gradient) {arb * 1e6:.0f} us, robustvt kernel (value and gradient,")
     print(f"  all cores) {kernel * 1e6:.1f} us: {arb / kernel:.0f}x")
-    print(f"sound upper bound of C_M, {args.seconds:g} s per case")
-    head = "  case                 dim  lower     upper     gap     boxes/s  to 10%  5%  2%  1% (s)"
+    budget = f"{args.boxes} boxes" if args.boxes else f"{args.seconds:g} s"
+    print(f"sound upper bound of C_M, {budget} per case")
+    head = "  case                 dim  lower     upper     gap   boxes/s  seconds  to 10% 5% 2% 1%"
     print(head)
     for name, c in figures["cases"].items():
         t = "  ".join("-" if v is None else f"{v:.0f}" for v in c["time_to_gap_s"].values())
         print(
             f"  {name:<20} {c['dimension']:>3}  {c['lower']:<8.4g}  {c['upper']:<8.4g}  "
-            f"{c['gap']:<6.3g}  {c['boxes_per_s']:>7.0f}  {t}"
+            f"{c['gap']:<6.3g}  {c['boxes_per_s']:>7.0f}  {c['seconds']:>7.1f}  {t}"
         )
 
 

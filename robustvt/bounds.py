@@ -844,8 +844,8 @@ class SupremumBound:
     target: float | None = None
     below_target: bool | None = None
     method: str = (
-        "branch and bound, interval and mean-value enclosures (outward-rounded), "
-        "monotonicity collapse"
+        "branch and bound, interval and mean-value enclosures (outward-rounded, the "
+        "mean-value form about Baumann's centre), monotonicity collapse"
     )
 
     def to_dict(self) -> dict:
