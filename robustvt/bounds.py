@@ -197,13 +197,19 @@ def _entries(xi, yi, dx, phi, theta, vx, vy, vz, fx, fy, W, dy):
 
 @iv.jit
 def _quadratic(M, n0, n1, n2, m):
-    """n' M n / |n|^2 for a 3 x 3 matrix M given as a tuple of 9 entries (row-major)."""
+    """n' M n / |n|^2 for a 3 x 3 matrix M given as a tuple of 9 entries (row-major).
+
+    As sum_i M_ii n_i^2 + sum_{i<j} (M_ij + M_ji) n_i n_j: each product of directions
+    once, the squares never negative, and (a + b) c inside a c + b c (fewer
+    operations, a tighter enclosure of the same value).
+    """
     n = (n0, n1, n2)
-    q = iv.const(0.0, m)
+    sq = (iv.sqr(n0), iv.sqr(n1), iv.sqr(n2))
+    q = iv.add(iv.add(iv.mul(M[0], sq[0]), iv.mul(M[4], sq[1])), iv.mul(M[8], sq[2]))
     for i in range(3):
-        for j in range(3):
-            q = iv.add(q, iv.mul(iv.mul(n[i], M[3 * i + j]), n[j]))
-    norm2 = iv.add(iv.add(iv.sqr(n0), iv.sqr(n1)), iv.sqr(n2))
+        for j in range(i + 1, 3):
+            q = iv.add(q, iv.mul(iv.add(M[3 * i + j], M[3 * j + i]), iv.mul(n[i], n[j])))
+    norm2 = iv.add(iv.add(sq[0], sq[1]), sq[2])
     return iv.div(q, norm2)
 
 

@@ -284,6 +284,13 @@ MUTANTS = [
         ["tests/test_bounds.py::test_enclosures_contain_the_exact_values"],
     ),
     (
+        "quadratic_form_takes_m_symmetric",
+        "robustvt/bounds.py",
+        "iv.mul(iv.add(M[3 * i + j], M[3 * j + i]), iv.mul(n[i], n[j]))",
+        "iv.mul(iv.add(M[3 * i + j], M[3 * i + j]), iv.mul(n[i], n[j]))",
+        ["tests/test_bounds.py::test_enclosures_contain_the_exact_values"],
+    ),
+    (
         "rate_proved_by_the_values_found",
         "robustvt/latency.py",
         "        proved = bool(np.all(upper < trial))",
