@@ -6,9 +6,10 @@ side: an upper bound that no point of the study's region exceeds, whatever
 the floating-point rounding. Over a box of the uncertain quantities and the
 states, :mod:`robustvt.intervals` encloses the value and its gradient; the
 bound of a box is the tighter of the natural enclosure and the mean-value
-form f(c) + grad f(box) . (box - c), taken about Baumann's centre c (the point
-of the box that makes its linear term least: the corner where a monotone
-coordinate is largest; it also gives the box's lower bound). Boxes are processed best first, in
+form f(c) + grad f(box) . (box - c), taken about Baumann's centre c (the
+point of the box that makes its linear term least: the corner where a
+monotone coordinate is largest), where the box's lower bound is evaluated
+too. Boxes are processed best first, in
 batches, compiled and parallel: a box whose bound cannot beat the best lower
 bound is pruned; a box wholly inside the region on which the value is
 monotone in a coordinate collapses to the face where it is largest; any
@@ -528,8 +529,9 @@ class Problem:
     ----------
     names : tuple of str
         Coordinate names: uncertain quantities as in :class:`Space`
-        (``fx.rel``, ``velocity.rel[0]``, ...), then ``phi``, ``theta``,
-        ``speed``, ``direction``, ``rho`` (|Xe|_inf, px), ``n[0]``, ``n[1]``
+        (``fx.rel``, ``velocity.rel[0]``, ...), then ``phi``, ``theta`` (only
+        where the target moves or V^ has an absolute error: else it changes
+        nothing), ``speed``, ``direction``, ``rho`` (|Xe|_inf, px), ``n[0]``, ``n[1]``
         (the direction of Xe on a cube face), and for ``sym`` ``m[0]``, ``m[1]``.
     lower, upper : ndarray, shape (d,)
         The box.
