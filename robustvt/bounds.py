@@ -6,7 +6,10 @@ side: an upper bound that no point of the study's region exceeds, whatever
 the floating-point rounding. Over a box of the uncertain quantities and the
 states, :mod:`robustvt.intervals` encloses the value and its gradient; the
 bound of a box is the tighter of the natural enclosure and the mean-value
-form f(c) + grad f(box) . (box - c). Boxes are processed best first, in
+form f(c) + grad f(box) . (box - c), taken about Baumann's centre c (the
+point of the box that makes its linear term least: the corner where a
+monotone coordinate is largest), where the box's lower bound is evaluated
+too. Boxes are processed best first, in
 batches, compiled and parallel: a box whose bound cannot beat the best lower
 bound is pruned; a box wholly inside the region on which the value is
 monotone in a coordinate collapses to the face where it is largest; any
@@ -115,6 +118,28 @@ def _slot(k, zlo, zhi, coord, constv, m):
 
 
 @iv.jit
+def _absent(k, coord, constv):
+    """Whether slot k is the constant 0 (an error the study does not have)."""
+    return coord[k] < 0 and constv[k] == 0.0
+
+
+@iv.jit
+def _plus(x, k, zlo, zhi, coord, constv, m):
+    """x + slot k; x itself where the slot is the constant 0 (x + 0 = x exactly)."""
+    if _absent(k, coord, constv):
+        return x
+    return iv.add(x, _slot(k, zlo, zhi, coord, constv, m))
+
+
+@iv.jit
+def _scaled(x, k_rel, k_abs, zlo, zhi, coord, constv, m):
+    """x (1 + rel) + abs from the slots k_rel, k_abs, skipping those that are the constant 0."""
+    if not _absent(k_rel, coord, constv):
+        x = iv.mul(x, iv.add(iv.const(1.0, m), _slot(k_rel, zlo, zhi, coord, constv, m)))
+    return _plus(x, k_abs, zlo, zhi, coord, constv, m)
+
+
+@iv.jit
 def _param(k, nominal, zlo, zhi, coord, constv, m):
     """nominal (1 + rel) + abs, from the slots k (rel) and k + 1 (abs)."""
     rel = _slot(k, zlo, zhi, coord, constv, m)
@@ -139,14 +164,9 @@ def _entries(xi, yi, dx, phi, theta, vx, vy, vz, fx, fy, W, dy):
     """The interval extension of model.interaction_entries, operation by operation."""
     c = iv.cos(phi)
     s = iv.sin(phi)
-    st = iv.sin(theta)
-    ct = iv.cos(theta)
     kx = iv.div(dx, W)
     ky = iv.div(iv.mul(kx, fy), fx)
     Y = iv.add(yi, iv.mul(ky, dy))
-    along = iv.add(iv.add(iv.mul(iv.mul(vx, c), st), iv.mul(vy, s)), iv.mul(iv.mul(vz, c), ct))
-    A1 = iv.neg(iv.mul(iv.div(kx, fx), along))
-    A2 = iv.neg(iv.mul(iv.div(ky, fy), along))
     b11 = iv.div(iv.mul(iv.mul(kx, xi), c), fx)
     b12 = iv.sub(
         iv.div(iv.mul(iv.add(iv.sqr(xi), iv.sqr(fx)), c), fx), iv.div(iv.mul(iv.mul(fx, Y), s), fy)
@@ -159,22 +179,38 @@ def _entries(xi, yi, dx, phi, theta, vx, vy, vz, fx, fy, W, dy):
     b31 = iv.div(iv.mul(iv.mul(kx, dx), c), fx)
     b32 = iv.div(iv.mul(iv.mul(xi, dx), c), fx)
     b33 = iv.neg(iv.div(iv.mul(dx, Y), fy))
+    b = (b11, b12, b13, b21, b22, b23, b31, b32, b33)
+    if iv.is_zero(vx) and iv.is_zero(vy) and iv.is_zero(vz):
+        # a target at rest (V the exact 0): A and C are exact zeros, theta plays no part
+        zero = iv.const(0.0, dx.shape[1])
+        return zero, zero, b, zero, zero
+    st = iv.sin(theta)
+    ct = iv.cos(theta)
+    along = iv.add(iv.add(iv.mul(iv.mul(vx, c), st), iv.mul(vy, s)), iv.mul(iv.mul(vz, c), ct))
+    A1 = iv.neg(iv.mul(iv.div(kx, fx), along))
+    A2 = iv.neg(iv.mul(iv.div(ky, fy), along))
     C1 = iv.mul(kx, iv.sub(iv.mul(vz, st), iv.mul(vx, ct)))
     C2 = iv.mul(
         ky, iv.sub(iv.sub(iv.mul(vy, c), iv.mul(iv.mul(vx, s), st)), iv.mul(iv.mul(vz, s), ct))
     )
-    return A1, A2, (b11, b12, b13, b21, b22, b23, b31, b32, b33), C1, C2
+    return A1, A2, b, C1, C2
 
 
 @iv.jit
 def _quadratic(M, n0, n1, n2, m):
-    """n' M n / |n|^2 for a 3 x 3 matrix M given as a tuple of 9 entries (row-major)."""
+    """n' M n / |n|^2 for a 3 x 3 matrix M given as a tuple of 9 entries (row-major).
+
+    As sum_i M_ii n_i^2 + sum_{i<j} (M_ij + M_ji) n_i n_j: each product of directions
+    once, the squares never negative, and (a + b) c inside a c + b c (fewer
+    operations, a tighter enclosure of the same value).
+    """
     n = (n0, n1, n2)
-    q = iv.const(0.0, m)
+    sq = (iv.sqr(n0), iv.sqr(n1), iv.sqr(n2))
+    q = iv.add(iv.add(iv.mul(M[0], sq[0]), iv.mul(M[4], sq[1])), iv.mul(M[8], sq[2]))
     for i in range(3):
-        for j in range(3):
-            q = iv.add(q, iv.mul(iv.mul(n[i], M[3 * i + j]), n[j]))
-    norm2 = iv.add(iv.add(iv.sqr(n0), iv.sqr(n1)), iv.sqr(n2))
+        for j in range(i + 1, 3):
+            q = iv.add(q, iv.mul(iv.add(M[3 * i + j], M[3 * j + i]), iv.mul(n[i], n[j])))
+    norm2 = iv.add(iv.add(sq[0], sq[1]), sq[2])
     return iv.div(q, norm2)
 
 
@@ -224,7 +260,10 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
     # (docs/model.md §11), X^ = (x + dx, y + dy, (d + dd)(1 + e_rel) + e_abs); the
     # measurement error dX = X^ - X apart from X (no dependency)
     w_rel = _slot(WIDTH, zlo, zhi, coord, constv, m)
-    dX2 = iv.add(iv.mul(X[2], w_rel), _slot(WIDTH + 1, zlo, zhi, coord, constv, m))
+    dX2 = iv.const(0.0, m)
+    if not _absent(WIDTH, coord, constv):
+        dX2 = iv.mul(X[2], w_rel)
+    dX2 = _plus(dX2, WIDTH + 1, zlo, zhi, coord, constv, m)
     delayed = False
     for k in range(DELAY0, DELAY0 + 3):
         delayed = delayed or coord[k] >= 0 or constv[k] != 0.0
@@ -238,22 +277,13 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
         dX0 = dX1 = iv.const(0.0, m)
         xm, ym = X[0], X[1]
     dX = (dX0, dX1, dX2)
-    dm = iv.add(X[2], dX2)
+    dm = X[2] if iv.is_zero(dX2) else iv.add(X[2], dX2)
     phi_h = iv.add(phi, _slot(TILT, zlo, zhi, coord, constv, m))
     theta_h = iv.add(theta, _slot(HEAD, zlo, zhi, coord, constv, m))
     Vh = (
-        iv.add(
-            iv.mul(V[0], iv.add(one, _slot(VREL, zlo, zhi, coord, constv, m))),
-            _slot(VABS, zlo, zhi, coord, constv, m),
-        ),
-        iv.add(
-            iv.mul(V[1], iv.add(one, _slot(VREL + 1, zlo, zhi, coord, constv, m))),
-            _slot(VABS + 1, zlo, zhi, coord, constv, m),
-        ),
-        iv.add(
-            iv.mul(V[2], iv.add(one, _slot(VREL + 2, zlo, zhi, coord, constv, m))),
-            _slot(VABS + 2, zlo, zhi, coord, constv, m),
-        ),
+        _scaled(V[0], VREL, VABS, zlo, zhi, coord, constv, m),
+        _scaled(V[1], VREL + 1, VABS + 1, zlo, zhi, coord, constv, m),
+        _scaled(V[2], VREL + 2, VABS + 2, zlo, zhi, coord, constv, m),
     )
     fxn, fyn = iv.const(nom[0], m), iv.const(nom[1], m)
     Wn, dyn = iv.const(nom[2], m), iv.const(nom[3], m)
@@ -282,14 +312,11 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
 
     # the true model, with the direct perturbations; the robot turns at w D^ / D
     A1, A2, b, C1, C2 = _entries(X[0], X[1], X[2], phi, theta, V[0], V[1], V[2], fx, fy, W, dy)
-    a = (
-        iv.add(A1, _slot(DA, zlo, zhi, coord, constv, m)),
-        iv.add(A2, _slot(DA + 1, zlo, zhi, coord, constv, m)),
-        iv.add(A1, _slot(DA, zlo, zhi, coord, constv, m)),
-    )
+    a0 = _plus(A1, DA, zlo, zhi, coord, constv, m)
+    a = (a0, _plus(A2, DA + 1, zlo, zhi, coord, constv, m), a0)
     C = (
-        iv.add(C1, _slot(DC, zlo, zhi, coord, constv, m)),
-        iv.add(C2, _slot(DC + 1, zlo, zhi, coord, constv, m)),
+        _plus(C1, DC, zlo, zhi, coord, constv, m),
+        _plus(C2, DC + 1, zlo, zhi, coord, constv, m),
         _slot(DC + 2, zlo, zhi, coord, constv, m),
     )
     if kind >= _STANDING:  # X'_i = A_i X_i + C_i with u = 0; the controller plays no part
@@ -299,10 +326,7 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
     turn = iv.div(iv.const(nom[4], m), D)
     Bt = []
     for k in range(9):
-        e = iv.add(
-            iv.mul(b[k], iv.add(one, _slot(DBR + k, zlo, zhi, coord, constv, m))),
-            _slot(DBA + k, zlo, zhi, coord, constv, m),
-        )
+        e = _scaled(b[k], DBR + k, DBA + k, zlo, zhi, coord, constv, m)
         Bt.append(iv.mul(e, turn) if k % 3 == 1 else e)
     # the controller's model
     Ah1, Ah2, h, Ch1, Ch2 = _entries(
@@ -401,43 +425,77 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
     return _quadratic(M, n[0], n[1], n[2], m), status
 
 
-def _evaluate_loop(lo, hi, face, kind, coord, constv, alpha, nom, xbar, geom, out, grad):
-    """Bound every box: out[:, 0] upper bound, 1 lower bound at the midpoint
-    (valid only where out[:, 3] is 2), 2 status of the box, 3 status of the midpoint;
-    grad[:, 0] and grad[:, 1] enclose the gradient over the box."""
+@iv.jit
+def _mean_value(upper, q, lo, hi, centre):
+    """upper + sup grad(box) . (box - centre): the mean-value form's bound about a point
+    of the box at which the value is at most ``upper``."""
+    for j in range(lo.shape[0]):
+        if hi[j] > lo[j]:
+            w_lo = iv._dn(lo[j] - centre[j])
+            w_hi = iv._up(hi[j] - centre[j])
+            upper = iv._up(upper + iv._mul_iv(q[0, 1 + j], q[1, 1 + j], w_lo, w_hi)[1])
+    return upper
+
+
+@iv.jit
+def _baumann_centre(q, lo, hi):
+    """The point of the box about which the mean-value form's upper bound is least.
+
+    Per coordinate, sup over g in [g_lo, g_hi], z in [lo, hi] of g (z - c) is
+    max(g_hi (hi - c), g_lo (lo - c)) where g_lo < 0 < g_hi, least at
+    c = (g_hi hi - g_lo lo) / (g_hi - g_lo) (Baumann's centre, a point of [lo, hi]);
+    at hi where g_lo >= 0, at lo where g_hi <= 0; the midpoint where the gradient is
+    unbounded. Any point of the box is sound: the choice only makes the bound tighter.
+    """
+    d = lo.shape[0]
+    c = 0.5 * (lo + hi)
+    for j in range(d):
+        g_lo, g_hi = q[0, 1 + j], q[1, 1 + j]
+        if not (np.isfinite(g_lo) and np.isfinite(g_hi)) or not hi[j] > lo[j]:
+            continue
+        if g_lo >= 0.0:
+            c[j] = hi[j]
+        elif g_hi <= 0.0:
+            c[j] = lo[j]
+        else:
+            c[j] = min(max((g_hi * hi[j] - g_lo * lo[j]) / (g_hi - g_lo), lo[j]), hi[j])
+    return c
+
+
+def _evaluate_loop(lo, hi, face, kind, coord, constv, alpha, nom, xbar, geom, out, grad, where):
+    """Bound every box: out[:, 0] upper bound, 1 lower bound at the box's centre
+    (:func:`_baumann_centre`, written to ``where``; valid only where out[:, 3] is 2),
+    2 status of the box, 3 status of the centre; grad[:, 0] and grad[:, 1] enclose
+    the gradient over the box."""
     d = lo.shape[1]
     for b in numba.prange(lo.shape[0]):
         q, status = _enclose(
             lo[b], hi[b], d + 1, face[b, 0], face[b, 1], kind, coord, constv, alpha, nom, xbar, geom
         )
         out[b, 2] = status
+        for j in range(d):
+            grad[b, 0, j] = q[0, 1 + j]
+            grad[b, 1, j] = q[1, 1 + j]
         if status == 0:
             out[b, 0] = -np.inf
             out[b, 1] = -np.inf
             out[b, 3] = 0
+            where[b] = 0.5 * (lo[b] + hi[b])
             continue
-        mid = 0.5 * (lo[b] + hi[b])
-        qm, mid_status = _enclose(
-            mid, mid, 1, face[b, 0], face[b, 1], kind, coord, constv, alpha, nom, xbar, geom
+        centre = _baumann_centre(q, lo[b], hi[b])
+        where[b] = centre
+        qc, centre_status = _enclose(
+            centre, centre, 1, face[b, 0], face[b, 1], kind, coord, constv, alpha, nom, xbar, geom
         )
-        upper = qm[1, 0]
-        for j in range(d):
-            g_lo, g_hi = q[0, 1 + j], q[1, 1 + j]
-            grad[b, 0, j] = g_lo
-            grad[b, 1, j] = g_hi
-            if hi[b, j] > lo[b, j]:
-                w_lo = iv._dn(lo[b, j] - mid[j])
-                w_hi = iv._up(hi[b, j] - mid[j])
-                upper = iv._up(upper + iv._mul_iv(g_lo, g_hi, w_lo, w_hi)[1])
-        upper = min(upper, q[1, 0])
-        lower = qm[0, 0]
+        upper = min(q[1, 0], _mean_value(qc[1, 0], q, lo[b], hi[b], centre))
+        lower = qc[0, 0]
         if kind == 2:  # |c| from |c|^2
             root = np.sqrt(max(upper, 0.0))
             upper = root if root == 0.0 else iv._up_u(root)  # sqrt(0) = 0 exactly
             lower = iv._dn_u(np.sqrt(lower)) if lower > 0 else 0.0
         out[b, 0] = upper if upper == upper else np.inf
         out[b, 1] = lower if lower == lower else -np.inf
-        out[b, 3] = mid_status
+        out[b, 3] = centre_status
 
 
 _evaluate_parallel = numba.njit(parallel=True, cache=True, error_model="numpy")(_evaluate_loop)
@@ -471,8 +529,9 @@ class Problem:
     ----------
     names : tuple of str
         Coordinate names: uncertain quantities as in :class:`Space`
-        (``fx.rel``, ``velocity.rel[0]``, ...), then ``phi``, ``theta``,
-        ``speed``, ``direction``, ``rho`` (|Xe|_inf, px), ``n[0]``, ``n[1]``
+        (``fx.rel``, ``velocity.rel[0]``, ...), then ``phi``, ``theta`` (only
+        where the target moves or V^ has an absolute error: else it changes
+        nothing), ``speed``, ``direction``, ``rho`` (|Xe|_inf, px), ``n[0]``, ``n[1]``
         (the direction of Xe on a cube face), and for ``sym`` ``m[0]``, ``m[1]``.
     lower, upper : ndarray, shape (d,)
         The box.
@@ -543,8 +602,18 @@ class Problem:
             radius2 = -1.0
             rho_max = float(np.max(np.maximum(xbar - box_lo, box_hi - xbar)))
         add("phi", *region.phi)
-        add("theta", *region.theta)
         target = study.target
+        # theta (and the heading bias) enter only through the target's velocity V and
+        # the controller's V^ = V (1 + rel) + abs: with a static target and no absolute
+        # velocity error both are exact zeros and theta no coordinate (a constant)
+        velocity_abs = [_S[f"velocity.abs[{k}]"] for k in range(3)]
+        moves = target.motion != "static" or any(
+            coord[k] >= 0 or constv[k] != 0.0 for k in velocity_abs
+        )
+        if moves:
+            add("theta", *region.theta)
+        else:
+            constv[_S["theta"]] = 0.5 * (region.theta[0] + region.theta[1])
         if target.motion != "static":
             add("speed", *target.speed_range)
             add("direction", *target.direction)
@@ -602,20 +671,32 @@ class Problem:
         nom = self.space.nominal
         return np.array([nom.fx, nom.fy, nom.W, nom.dy, nom.D])
 
-    def evaluate(self, lo, hi, face):
+    def evaluate(self, lo, hi, face, *, centres=False):
         """Bounds of the boxes [lo, hi] on their faces.
+
+        Parameters
+        ----------
+        lo, hi : ndarray, shape (n, d)
+        face : ndarray of int, shape (n, 2)
+        centres : bool
+            Also return each box's centre, the point of the box about which the
+            mean-value form is taken (Baumann's centre) and the lower bound is
+            evaluated; default False.
 
         Returns
         -------
         out : ndarray, shape (n, 4)
-            Upper bound, lower bound at the midpoint, status of the box and
-            of the midpoint (0 outside the region, 1 partly, 2 inside).
+            Upper bound, lower bound at the centre, status of the box and of
+            its centre (0 outside the region, 1 partly, 2 inside).
         grad : ndarray, shape (n, 2, d)
             Enclosure of the gradient over each box.
+        centre : ndarray, shape (n, d)
+            Only with ``centres``.
         """
         lo, hi = np.ascontiguousarray(lo, float), np.ascontiguousarray(hi, float)
         out = np.empty((len(lo), 4))
         grad = np.zeros((len(lo), 2, self.dim))
+        where = np.empty_like(lo)
         kernel = _evaluate_parallel if len(lo) >= 256 else _evaluate_serial
         kernel(
             lo,
@@ -630,8 +711,9 @@ class Problem:
             self.geom,
             out,
             grad,
+            where,
         )
-        return out, grad
+        return (out, grad, where) if centres else (out, grad)
 
     def restrict(self, faces=None, **ranges) -> Problem:
         """A copy with some coordinates narrowed to ``(lo, hi)`` or fixed to a value (a slice),
@@ -770,8 +852,8 @@ class SupremumBound:
     target: float | None = None
     below_target: bool | None = None
     method: str = (
-        "branch and bound, interval and mean-value enclosures (outward-rounded), "
-        "monotonicity collapse"
+        "branch and bound, interval and mean-value enclosures (outward-rounded, the "
+        "mean-value form about Baumann's centre), monotonicity collapse"
     )
 
     def to_dict(self) -> dict:
