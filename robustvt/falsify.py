@@ -395,9 +395,10 @@ class _Strategy:
 
     def _start(self, x0):
         self.restarts += 1
-        rng = np.random.default_rng(child_seed(self.seed, FALSIFY_KEY, self.index, self.restarts))
-        self.rng = rng
-        self.es = CMAES(x0, 0.3, self.popsize * 2**self.restarts, rng, tolfun=1e-6)
+        self.rng = np.random.default_rng(
+            child_seed(self.seed, FALSIFY_KEY, self.index, self.restarts)
+        )
+        self.es = CMAES(x0, 0.3, self.popsize * 2**self.restarts, self.rng, tolfun=1e-6)
 
     def ask(self):
         if self.es.stop():
