@@ -27,11 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
-from robustvt import model
-from robustvt.bounds import SLOTS, Problem, bound_supremum
-from robustvt.robustness import analyse
-from robustvt.studies import load_study
-from robustvt.uncertainty import Space
+from robustvt.analysis.bounds import SLOTS, Problem, bound_supremum
+from robustvt.analysis.constants import analyse
+from robustvt.model import interaction
+from robustvt.study.schema import load_study
+from robustvt.study.space import Space
 
 STUDIES = Path(__file__).parent.parent / "studies"
 CASES = {
@@ -91,7 +91,8 @@ def arb_box_cost(repeat=200):
         cos = staticmethod(lambda x: x.cos())
 
     entries = types.FunctionType(
-        model.interaction_entries.__code__, {**model.interaction_entries.__globals__, "np": _Arb}
+        interaction.interaction_entries.__code__,
+        {**interaction.interaction_entries.__globals__, "np": _Arb},
     )
     mid = 0.5 * (problem.lower + problem.upper)
     rad = 0.01 * (problem.upper - problem.lower)

@@ -34,17 +34,17 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from robustvt.parameters import Quantizer
-from robustvt.reference import run_reference
-from robustvt.simulation import simulate
+from robustvt.model.parameters import Quantizer
+from robustvt.model.reference import run_reference
+from robustvt.model.simulation import simulate
 
 
 def numpy_steps(starts, steps, quantizer):
     """The same loop written with the public numpy array functions, all trials per step."""
-    from robustvt.control import control
-    from robustvt.model import interaction
-    from robustvt.plant import advance, project
-    from robustvt.quantization import robust_quantize
+    from robustvt.model.controller import control
+    from robustvt.model.interaction import interaction
+    from robustvt.model.plant import advance, project
+    from robustvt.model.quantization import robust_quantize
 
     n = len(starts)
     pose, phi = np.zeros((n, 3)), np.zeros(n)

@@ -42,9 +42,9 @@ import statistics
 import time
 from pathlib import Path
 
-from robustvt import montecarlo
-from robustvt.falsify import _boundary, falsify, random_search
-from robustvt.studies import load_study
+from robustvt.study.schema import load_study
+from robustvt.validation import montecarlo
+from robustvt.validation.falsify import _boundary, falsify, random_search
 
 STUDY = Path(__file__).parent.parent / "studies" / "paper_static.toml"
 

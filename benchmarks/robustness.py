@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numba
 
-from robustvt.robustness import deficit_terms
-from robustvt.studies import load_study
-from robustvt.uncertainty import Space
+from robustvt.analysis.deficit import deficit_terms
+from robustvt.study.schema import load_study
+from robustvt.study.space import Space
 
 STUDY = Path(__file__).parent.parent / "studies" / "paper_static.toml"
 

@@ -21,9 +21,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from robustvt import montecarlo
-from robustvt.simulation import simulate
-from robustvt.studies import load_study
+from robustvt.model.simulation import simulate
+from robustvt.study.schema import load_study
+from robustvt.validation import montecarlo
 
 STUDY = Path(__file__).parent.parent / "studies" / "theorem1_sweep.toml"
 

@@ -16,8 +16,8 @@ import statistics
 import time
 from pathlib import Path
 
-from robustvt.studies import load_study
-from robustvt.synthesis import design
+from robustvt.design.synthesis import design
+from robustvt.study.schema import load_study
 
 STUDIES = Path(__file__).parent.parent / "studies"
 

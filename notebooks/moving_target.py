@@ -31,11 +31,11 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from robustvt import plots
-from robustvt.experiments import EXPERIMENTS, band_windows, exp2, windowed_band
-from robustvt.montecarlo import run_sweep
-from robustvt.robustness import analyse
-from robustvt.studies import load_study
+from robustvt.analysis.constants import analyse
+from robustvt.output import plots
+from robustvt.study.schema import load_study
+from robustvt.validation.experiments import EXPERIMENTS, band_windows, exp2, windowed_band
+from robustvt.validation.montecarlo import run_sweep
 
 QUICK = os.environ.get("ROBUSTVT_QUICK") == "1"
 N = 4000 if QUICK else 100_000

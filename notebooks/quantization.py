@@ -25,8 +25,8 @@ from dataclasses import replace
 import matplotlib.pyplot as plt
 import numpy as np
 
-from robustvt import plots
-from robustvt.experiments import EXPERIMENTS, exp1
+from robustvt.output import plots
+from robustvt.validation.experiments import EXPERIMENTS, exp1
 
 runs = exp1()
 for name, r in runs.items():

@@ -33,13 +33,19 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from robustvt import plots
-from robustvt.falsify import bracket, counterexample_text, falsify, random_search, replay
-from robustvt.montecarlo import run_sweep
-from robustvt.parameters import GAIN_SETS
-from robustvt.robustness import analyse
-from robustvt.studies import load_study
-from robustvt.synthesis import design
+from robustvt.analysis.constants import analyse
+from robustvt.design.synthesis import design
+from robustvt.model.parameters import GAIN_SETS
+from robustvt.output import plots
+from robustvt.study.schema import load_study
+from robustvt.validation.falsify import (
+    bracket,
+    counterexample_text,
+    falsify,
+    random_search,
+    replay,
+)
+from robustvt.validation.montecarlo import run_sweep
 
 QUICK = os.environ.get("ROBUSTVT_QUICK") == "1"
 N = 4000 if QUICK else 100_000

@@ -19,16 +19,16 @@ def _kernel_cache_dir() -> str | None:
     """A writable folder for numba's compiled kernels, keyed on the package's sources.
 
     numba keys a cached kernel on the file of the jitted function alone, not on
-    the ``register_jitable`` helpers it inlines from other modules (model.py,
-    control.py, ...): an edit there would run a stale kernel. A folder per hash
+    the ``register_jitable`` helpers it inlines from other modules (model/interaction.py,
+    model/controller.py, ...): an edit there would run a stale kernel. A folder per hash
     of every source file of the package makes any edit compile afresh. It lives
     in the user's cache directory, so an install nobody may write works too;
     None if no such folder can be made (numba then finds its own, or none).
     """
     package = _Path(__file__).parent
     digest = _hashlib.sha256()
-    for path in sorted(package.glob("*.py")):
-        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    for path in sorted(package.rglob("*.py")):
+        digest.update(path.relative_to(package).as_posix().encode() + b"\0" + path.read_bytes())
     key = f"robustvt-{__version__}-{digest.hexdigest()[:16]}"
     if _sys.platform == "darwin":
         base = _Path.home() / "Library" / "Caches"

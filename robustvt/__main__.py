@@ -1,5 +1,5 @@
 """``python -m robustvt``: the command line."""
 
-from .cli import entry
+from robustvt.cli import entry
 
 entry()

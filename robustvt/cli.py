@@ -15,9 +15,9 @@ from typing import Annotated
 
 import typer
 
-from . import __version__
-from .errors import InputError, OptionError
-from .options import CONDITIONS, FORMS, OBJECTIVES
+from robustvt import __version__
+from robustvt.errors import InputError, OptionError
+from robustvt.options import CONDITIONS, FORMS, OBJECTIVES
 
 app = typer.Typer(
     add_completion=False,
@@ -53,14 +53,14 @@ def _locked(out):
     """The lock of an output folder for the life of the command (or nothing without one)."""
     import contextlib
 
-    from .io import folder_lock
+    from robustvt.files import folder_lock
 
     return contextlib.nullcontext() if out is None else folder_lock(out)
 
 
 def _parse_params(items: list[str]) -> tuple[dict, dict]:
     """Split NAME=VALUE overrides between Nominal and Quantizer fields."""
-    from .parameters import Nominal, Quantizer
+    from robustvt.model.parameters import Nominal, Quantizer
 
     nominal, quantizer = {}, {}
     names = {f.name: nominal for f in dataclasses.fields(Nominal)}
@@ -103,8 +103,8 @@ def reproduce(
     ] = None,
 ):
     """Reproduce the paper's experiments (Figs. 6-9) against the truth plant."""
-    from .experiments import EXPERIMENTS
-    from .parameters import Quantizer
+    from robustvt.model.parameters import Quantizer
+    from robustvt.validation.experiments import EXPERIMENTS
 
     chosen = ["exp1", "exp2"] if experiment == "all" else [experiment]
     if any(name not in EXPERIMENTS for name in chosen):
@@ -124,9 +124,9 @@ def reproduce(
 
 
 def _reproduce(settings, out):
-    from .experiments import exp1, exp2, run_summary
-    from .io import provenance, write_json
-    from .plots import plot_errors_and_commands, plot_tracking, save
+    from robustvt.files import provenance, write_json
+    from robustvt.output.plots import plot_errors_and_commands, plot_tracking, save
+    from robustvt.validation.experiments import exp1, exp2, run_summary
 
     summary, figures = {}, []
     if "exp1" in settings:
@@ -257,13 +257,13 @@ def _progress(label: str):
 
 def _advise(spec, cm_report, *, infeasible=None, settings=None):
     """What to do next (robustvt.advice), measured."""
-    from .advice import advise
+    from robustvt.design.advice import advise
 
     return advise(spec, cm_report, infeasible=infeasible, design_settings=settings)
 
 
 def _write_advice(spec, advice, out):
-    from .report import write_advice
+    from robustvt.output.report import write_advice
 
     write_advice(spec, advice, out)
 
@@ -330,10 +330,10 @@ def cm(
     """
     import json
 
-    from .io import check_finite, provenance
-    from .report import write_cm
-    from .robustness import analyse
-    from .studies import load_study
+    from robustvt.analysis.constants import analyse
+    from robustvt.files import check_finite, provenance
+    from robustvt.output.report import write_cm
+    from robustvt.study.schema import load_study
 
     if time_limit is not None and not time_limit > 0:
         raise OptionError(f"--time-limit: must be > 0, got {time_limit}")
@@ -451,16 +451,16 @@ def gains(
     """Design gains by convex optimisation (cvxpy, Clarabel), certified and checked."""
     import json
 
-    from .io import check_finite, provenance
-    from .report import write_design
-    from .studies import load_study
-    from .synthesis import Infeasible, design, pareto_of, prove_design
+    from robustvt.design.synthesis import Infeasible, design, pareto_of, prove_design
+    from robustvt.files import check_finite, provenance
+    from robustvt.output.report import write_design
+    from robustvt.study.schema import load_study
 
     if proof_rounds < 1:
         raise OptionError(f"--proof-rounds: must be >= 1, got {proof_rounds}")
     if boxes is not None and boxes < 1:
         raise OptionError(f"--boxes: must be >= 1, got {boxes}")
-    from .interop import valid_node
+    from robustvt.output.interop import valid_node
 
     if not valid_node(node):
         raise OptionError(f"--node: expected a ROS 2 node name (letters, digits, _), got {node!r}")
@@ -556,8 +556,9 @@ def sweep(
     """Monte-Carlo validation sweep against the truth plant, in process or on Dask."""
     import json
 
-    from .montecarlo import cell_label, describe_failures, run_sweep
-    from .studies import load_study
+    from robustvt import pipeline
+    from robustvt.study.schema import load_study
+    from robustvt.validation.montecarlo import cell_label, describe_failures
 
     if workers is not None and scheduler is not None:
         raise OptionError("--workers and --scheduler: give one of them")
@@ -570,7 +571,7 @@ def sweep(
         "finishes the sweep"
     )
     with _progress("sweep") as bar, _options("scheduler"):
-        summary = run_sweep(
+        summary = pipeline.run_sweep_stage(
             spec,
             out,
             trials=trials,
@@ -638,9 +639,10 @@ def falsify(
     """
     import json
 
-    from . import falsify as fal
-    from .io import provenance, write_json
-    from .studies import load_study
+    from robustvt import pipeline
+    from robustvt.files import provenance, write_json
+    from robustvt.study.schema import load_study
+    from robustvt.validation import falsify as fal
 
     if budget < 1:
         raise OptionError(f"--budget: must be >= 1, got {budget}")
@@ -659,7 +661,7 @@ def falsify(
         fal.check_axis(spec, bracket)
     out = out or DEFAULT_OUT / "falsify" / spec.name
     if bracket is not None:
-        from .robustness import prover
+        from robustvt.analysis.constants import prover
 
         with _progress("bracket") as bar:
             result = fal.bracket(
@@ -674,14 +676,7 @@ def falsify(
                 progress=bar.set_description_str,
                 prove=prover(evaluations=max(500, spec.analysis.prove_boxes // 10)),
             )
-        report = result.to_dict() | {
-            "counterexample_path": fal.write_bracket_counterexample(spec, result, out),
-            "provenance": provenance(study_text=spec.text),
-        }
-        from .plots import plot_bracket, save
-
-        save(plot_bracket(report, f"{spec.name}: bracket along {bracket}"), out / "bracket.png")
-        write_json(out / "bracket.json", report)
+        report = pipeline.write_bracket(spec, result, out)
         if json_:
             typer.echo(json.dumps(report))
             return
@@ -699,7 +694,7 @@ def falsify(
             bar.set_postfix_str(f"lowest robustness {lowest:.3g}")
 
         result = search(spec, budget=budget, seed=seed, objective=objective, progress=tick)
-    result = fal.write_counterexample(spec, result, out)
+    result = pipeline.write_counterexample(spec, result, out)
     report = result.to_dict() | {"provenance": provenance(study_text=spec.text)}
     write_json(out / "falsify.json", report)
     if json_:
@@ -756,7 +751,7 @@ def bracket_text(report: dict) -> str:
 
 def default_study() -> Path:
     """studies/theorem1.toml of the working folder, else the shipped theorem1."""
-    from .studies import shipped_studies
+    from robustvt.study.schema import shipped_studies
 
     local = Path("studies") / "theorem1.toml"
     if local.exists():
@@ -776,7 +771,7 @@ app.add_typer(studies_app, name="studies")
 @studies_app.callback(invoke_without_command=True)
 def studies(ctx: typer.Context):
     """List the shipped studies with their descriptions (any command takes their names)."""
-    from .studies import shipped_descriptions
+    from robustvt.study.schema import shipped_descriptions
 
     if ctx.invoked_subcommand is not None:
         return
@@ -801,8 +796,8 @@ def studies_copy(
     force: Annotated[bool, typer.Option(help="Replace an existing file.")] = False,
 ):
     """Copy a shipped study to start your own; edit it, then robustvt run DEST."""
-    from .io import atomic_path
-    from .studies import shipped_studies
+    from robustvt.files import atomic_path
+    from robustvt.study.schema import shipped_studies
 
     shipped = shipped_studies()
     if name.removesuffix(".toml") not in shipped:
@@ -831,8 +826,8 @@ def run(
     Run again into the same folder, it finishes an interrupted sweep and
     rewrites the report; a folder of another study is refused.
     """
-    from .report import run_study
-    from .studies import load_study
+    from robustvt.pipeline import run_study
+    from robustvt.study.schema import load_study
 
     spec = load_study(study or default_study())
     out = out or DEFAULT_OUT / "run" / spec.folder_name

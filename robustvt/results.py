@@ -660,3 +660,67 @@ class Design:
         if self.proof is not None:
             out["proof"] = self.proof
         return out
+
+
+@dataclass(frozen=True)
+class RunReport:
+    """What ``robustvt run`` found for a study: its stages' results, side by side.
+
+    Attributes
+    ----------
+    study, description : str
+    seed : int
+    cm : Constants
+        The study's gains analysed (and proved, as the study sets ``analysis.prove_boxes``).
+    cm_data : dict
+        ``cm.json`` as written (the constants' dict and its provenance).
+    design : Design or None
+        The designed gains; None where the design is infeasible (``infeasible`` says why).
+    gains_data : dict
+        ``gains.json`` as written: the design, or ``{'infeasible': why}``, and provenance.
+    sweep : SweepSummary
+    own_gains, designed_gains : list of float
+        The study's gains and the designed ones (None without a design), 1/s.
+    bracket : dict
+        ``bracket.json``: proved, certified, not broken, broken along the axis.
+    findings : tuple of str
+    advice : dict or None
+    worst_case_runs : dict
+        Gain set -> the worst case simulated (its outcomes).
+    provenance : dict
+    """
+
+    study: str
+    description: str
+    seed: int
+    cm: Constants
+    cm_data: dict
+    design: Design | None
+    infeasible: str | None
+    gains_data: dict
+    sweep: SweepSummary
+    own_gains: list
+    designed_gains: list | None
+    bracket: dict
+    findings: tuple[str, ...]
+    advice: dict | None
+    worst_case_runs: dict
+    provenance: dict
+
+    def to_dict(self) -> dict:
+        """``report.json``."""
+        return {
+            "study": self.study,
+            "description": self.description,
+            "seed": self.seed,
+            "cm": self.cm_data,
+            "gains": self.gains_data,
+            "sweep": self.sweep.to_dict(),
+            "own_gains": self.own_gains,
+            "designed_gains": self.designed_gains,
+            "bracket": self.bracket,
+            "findings": list(self.findings),
+            "advice": self.advice,
+            "worst_case_runs": self.worst_case_runs,
+            "provenance": self.provenance,
+        }

@@ -3,7 +3,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from robustvt.plant import camera_axes
+from robustvt.model.plant import camera_axes
 
 
 @pytest.fixture

@@ -6,10 +6,11 @@ import sys
 
 import pytest
 
-from robustvt import advice, plots
-from robustvt.robustness import analyse
-from robustvt.studies import load_study
-from robustvt.synthesis import Infeasible, design
+from robustvt.analysis.constants import analyse
+from robustvt.design import advice
+from robustvt.design.synthesis import Infeasible, design
+from robustvt.output import plots
+from robustvt.study.schema import load_study
 
 #: Another robot (500 px lenses, 20 cm target, 640 x 480): the paper's large gains fail
 #: Theorem 1's test and no min-gain design with eta = 0.02 exists on its box.

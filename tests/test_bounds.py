@@ -9,12 +9,20 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from robustvt import intervals as iv
-from robustvt import model
-from robustvt.bounds import KINDS, RATE_KINDS, SLOTS, STANDING_KINDS, Problem, bound_supremum
-from robustvt.robustness import deficit_terms, verdict
-from robustvt.studies import load_study
-from robustvt.uncertainty import Space
+from robustvt.analysis import intervals as iv
+from robustvt.analysis.bounds import (
+    KINDS,
+    RATE_KINDS,
+    SLOTS,
+    STANDING_KINDS,
+    Problem,
+    bound_supremum,
+)
+from robustvt.analysis.constants import verdict
+from robustvt.analysis.deficit import deficit_terms
+from robustvt.model import interaction
+from robustvt.study.schema import load_study
+from robustvt.study.space import Space
 
 EVERYTHING = """
 seed = 3
@@ -89,9 +97,10 @@ class _MP:
     cos = staticmethod(mpmath.cos)
 
 
-# model.interaction_entries, with mpmath in place of numpy: the same formula, 40 digits
+# interaction.interaction_entries, with mpmath in place of numpy: the same formula, 40 digits
 _entries_mp = types.FunctionType(
-    model.interaction_entries.__code__, {**model.interaction_entries.__globals__, "np": _MP}
+    interaction.interaction_entries.__code__,
+    {**interaction.interaction_entries.__globals__, "np": _MP},
 )
 
 
@@ -163,7 +172,7 @@ def exact(problem: Problem, z, face) -> mpmath.mpf:
 
 
 def _slot_names():
-    from robustvt.bounds import SLOTS
+    from robustvt.analysis.bounds import SLOTS
 
     return SLOTS
 
@@ -354,7 +363,7 @@ def _linear_term(g_lo, g_hi, lo, hi, c):
 def test_baumanns_centre_minimises_the_mean_value_forms_linear_term():
     """By hand (g in [-1, 3] on [0, 1]: 3 (1 - c) = c, so c = 3/4; monotone: the end where
     the value is largest; unbounded: the midpoint), and against a grid of centres."""
-    from robustvt.bounds import _baumann_centre
+    from robustvt.analysis.bounds import _baumann_centre
 
     g = np.array([[-1.0, 0.5, -2.0, -np.inf, 1.0], [3.0, 2.0, -0.1, 1.0, 2.0]])
     lo = np.array([0.0, 0.0, 0.0, 0.0, 0.5])
@@ -449,7 +458,7 @@ def test_bound_brackets_a_dense_grid_on_a_slice(small, free):
 
 
 def test_upper_bound_is_never_below_the_searched_value(small):
-    from robustvt.robustness import analyse
+    from robustvt.analysis.constants import analyse
 
     report, _ = analyse(small.study, alpha=ALPHA, samples=5000, prove=True, time_limit=20)
     for key in ("C_M", "C_M_sym", "C_N", "excess"):
@@ -497,7 +506,7 @@ def test_each_step_bounds_a_full_batch(small):
 
 @pytest.mark.parametrize("name", ["paper_static", "paper_circle"])
 def test_upper_bounds_of_the_shipped_studies_are_above_what_search_finds(name):
-    from robustvt.robustness import analyse
+    from robustvt.analysis.constants import analyse
 
     study = load_study(name, analysis={"samples": 5000, "starts": 2})
     report, _ = analyse(study, prove=True, evaluations=20_000)  # the default budget
@@ -540,8 +549,8 @@ def test_interval_abs_encloses_the_value_and_a_generalized_gradient():
 
 def _rate_values(problem, z, faces):
     """The float path of a rate kind: robustness.image_rate (u from control) and its B."""
-    from robustvt.latency import command_error
-    from robustvt.robustness import image_rate, true_model
+    from robustvt.analysis.deficit import image_rate, true_model
+    from robustvt.model.quantization import command_error
 
     space = problem.space
     samples = problem.samples(z, faces)
@@ -619,7 +628,7 @@ def test_a_planted_drop_in_the_rate_enclosure_is_caught(delayed, planted):
 
 def test_the_image_rate_is_alpha_xe_less_m_xe_less_c(delayed):
     """X' = diag(alpha) Xe - M Xe - c (the split the rate enclosure uses), to rounding."""
-    from robustvt.robustness import image_rate
+    from robustvt.analysis.deficit import image_rate
 
     problem = Problem(delayed, ALPHA, "ratio")
     _, _, faces, points = _random_boxes(problem, np.random.default_rng(10), 500, 0.5)

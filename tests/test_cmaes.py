@@ -8,7 +8,7 @@ import cma
 import numpy as np
 import pytest
 
-from robustvt.cmaes import CMAES
+from robustvt.validation.cmaes import CMAES
 
 
 def sphere(X):

@@ -6,7 +6,7 @@ import sys
 import pytest
 
 from robustvt import errors
-from robustvt.studies import load_study
+from robustvt.study.schema import load_study
 
 
 def run(code):
@@ -15,10 +15,10 @@ def run(code):
 
 BUG = """
 import sys
-import robustvt.robustness as robustness
+import robustvt.analysis.constants as constants
 def broken(*args, **kwargs):
     raise ValueError("an internal mistake")  # a ValueError that is no bad input
-robustness.analyse = broken
+constants.analyse = broken
 from robustvt.cli import main
 sys.exit(main(["cm", "paper_static", "--samples", "100"]))
 """
@@ -32,7 +32,7 @@ def test_an_unexpected_error_shows_its_traceback_and_exits_1():
 
 
 def test_bad_input_through_the_same_path_is_one_line_and_exit_2():
-    done = run(BUG.replace("robustness.analyse = broken\n", "").replace('"100"', '"3"'))
+    done = run(BUG.replace("constants.analyse = broken\n", "").replace('"100"', '"3"'))
     assert done.returncode == 2, done.stderr
     last = done.stderr.strip().splitlines()[-1]
     assert last.startswith("robustvt: error: ") and "analysis.samples" in last

@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 
 from robustvt.errors import InputError
-from robustvt.experiments import (
+from robustvt.model.simulation import Outcomes, SimulationResult, TrueParameters, simulate
+from robustvt.validation.experiments import (
     EXPERIMENTS,
     band_windows,
     exp2,
     run_summary,
     windowed_band,
 )
-from robustvt.simulation import Outcomes, SimulationResult, TrueParameters, simulate
 
 
 def hand_made(error, t):

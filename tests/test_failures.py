@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from robustvt.montecarlo import cell_label, failure_kinds, slow_convergence
+from robustvt.validation.montecarlo import cell_label, failure_kinds, slow_convergence
 
 STUDIES = Path(__file__).parent.parent / "studies"
 

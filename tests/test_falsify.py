@@ -7,7 +7,13 @@ import pandas as pd
 import pytest
 
 from robustvt.cli import main
-from robustvt.falsify import (
+from robustvt.model.parameters import XBAR
+from robustvt.model.simulation import TrueParameters, simulate
+from robustvt.pipeline import write_counterexample
+from robustvt.results import Prediction
+from robustvt.study.schema import load_study
+from robustvt.study.space import Space
+from robustvt.validation.falsify import (
     _boundary,
     _on_grid,
     bracket,
@@ -15,14 +21,8 @@ from robustvt.falsify import (
     falsify,
     random_search,
     replay,
-    write_counterexample,
 )
-from robustvt.montecarlo import failure_kind, trial_success
-from robustvt.parameters import XBAR
-from robustvt.results import Prediction
-from robustvt.simulation import TrueParameters, simulate
-from robustvt.studies import load_study
-from robustvt.uncertainty import Space
+from robustvt.validation.montecarlo import failure_kind, trial_success
 
 STATIC = "studies/paper_static.toml"
 

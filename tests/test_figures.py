@@ -5,8 +5,8 @@ import numpy as np
 import pandas as pd
 from conftest import as_fields
 
-from robustvt import plots
-from robustvt.report import render_html
+from robustvt.output import plots
+from robustvt.output.report import render_html
 
 
 def cell(i, values, bound=0.0):

@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from robustvt.io import FolderLocked, check_finite, folder_lock, write_json
-from robustvt.studies import folder_name, load_study
+from robustvt.files import FolderLocked, check_finite, folder_lock, write_json
+from robustvt.study.schema import folder_name, load_study
 
 ROOT = Path(__file__).parent.parent
 
@@ -140,7 +140,7 @@ def test_two_sweeps_started_together_never_mix(tmp_path):
 
 
 def test_run_refuses_another_studys_folder_before_writing(tmp_path):
-    from robustvt.report import run_study
+    from robustvt.pipeline import run_study
 
     # the old check took a prefix for the same study: seed 1 is a prefix of seed 12
     other = 'name = "a"\nseed = 12\n'
@@ -300,7 +300,7 @@ def test_a_non_finite_result_is_refused_by_name(tmp_path):
 
 
 def test_a_sweep_whose_chunks_all_fail_says_so_in_one_line(tmp_path, monkeypatch):
-    from robustvt import montecarlo
+    from robustvt.validation import montecarlo
 
     def broken(*args, **kwargs):
         raise RuntimeError("planted")
@@ -315,7 +315,7 @@ def test_a_sweep_whose_chunks_all_fail_says_so_in_one_line(tmp_path, monkeypatch
 
 
 def test_a_partial_file_left_by_a_kill_is_not_picked_by_a_glob(tmp_path):
-    from robustvt.io import atomic_path
+    from robustvt.files import atomic_path
 
     with atomic_path(tmp_path / "c0001.parquet") as tmp:
         tmp.write_bytes(b"partial")  # a SIGKILL here leaves this file behind
@@ -367,7 +367,7 @@ NOMINAL = {"fx": 294.0, "fy": 312.0, "W": 12.0, "dy": 5.0}
 
 @pytest.mark.parametrize("dx", [0.0, 1e-200, 1e-320, -3.0])
 def test_control_stops_where_det_b_vanishes_with_the_width(dx):
-    from robustvt.control import control
+    from robustvt.model.controller import control
 
     u, stopped = control([[5.0, -3.0, dx]], [0.0], [0.0], [[0.0, 0.0, 0.0]], [1, 1, 1], **NOMINAL)
     assert stopped[0] and np.all(u == 0.0)
@@ -377,14 +377,14 @@ def test_control_stops_where_det_b_vanishes_with_the_width(dx):
 
 @pytest.mark.parametrize("alpha", [[np.nan, 1, 1], [0.0, 1, 1], [1, -1, 1], [1, 1, np.inf]])
 def test_control_refuses_gains_that_are_not_positive_numbers(alpha):
-    from robustvt.control import control
+    from robustvt.model.controller import control
 
     with pytest.raises(ValueError, match="gains"):
         control([[5.0, -3.0, 35.0]], [0.0], [0.0], [[0.0, 0.0, 0.0]], alpha, **NOMINAL)
 
 
 def test_a_peak_keeps_a_nan_and_simulate_refuses_non_finite_truth():
-    from robustvt.simulation import TrueParameters, _peak, simulate
+    from robustvt.model.simulation import TrueParameters, _peak, simulate
 
     assert np.isnan(_peak(0.0, np.nan)) and np.isnan(_peak(np.nan, 5.0))
     assert _peak(1.0, 2.0) == 2.0 and _peak(2.0, 1.0) == 2.0
@@ -398,7 +398,7 @@ def test_a_peak_keeps_a_nan_and_simulate_refuses_non_finite_truth():
 def test_without_quantization_the_true_wheel_base_scales_the_turn_rate(true_D):
     """Wheel speeds v -+ w D^/2 from the controller's D^ = 30 cm turn the robot at
     (v_r - v_l) / D = w D^ / D: read from the plant's own heading, step by step."""
-    from robustvt.simulation import TrueParameters, simulate
+    from robustvt.model.simulation import TrueParameters, simulate
 
     T = 0.051
     result = simulate(TrueParameters(D=true_D), n_steps=60, quantizer=None)
@@ -410,7 +410,7 @@ def test_without_quantization_the_true_wheel_base_scales_the_turn_rate(true_D):
 
 
 def test_an_undecodable_manifest_is_named(tmp_path):
-    from robustvt.montecarlo import prepare
+    from robustvt.validation.montecarlo import prepare
 
     (tmp_path / "manifest.json").write_bytes(b"\xff\xfe{")
     with pytest.raises(ValueError, match=r"manifest\.json: not a manifest"):
@@ -437,7 +437,7 @@ def test_an_os_error_without_a_file_names_the_output(monkeypatch, capsys):
     ],
 )
 def test_sweep_axis_values_meet_the_same_magnitudes(axes, field):
-    from robustvt.montecarlo import cells
+    from robustvt.validation.montecarlo import cells
 
     with pytest.raises(ValueError, match=r"sweep\.axes: cell") as info:
         cells(load_study(f"[sweep.axes]\n{axes}\n"))
@@ -445,7 +445,7 @@ def test_sweep_axis_values_meet_the_same_magnitudes(axes, field):
 
 
 def test_run_on_a_region_without_valid_states_leaves_no_file(tmp_path):
-    from robustvt.report import run_study
+    from robustvt.pipeline import run_study
 
     study = load_study(NO_VALID_STATE["outside the image"] + "\n[analysis]\nsamples = 200\n")
     with pytest.raises(ValueError, match="region"):

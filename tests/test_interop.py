@@ -4,9 +4,9 @@ import control as ct
 import numpy as np
 import pytest
 
-from robustvt.interop import study_system
-from robustvt.simulation import simulate
-from robustvt.studies import load_study
+from robustvt.model.simulation import simulate
+from robustvt.output.interop import study_system
+from robustvt.study.schema import load_study
 
 OTHER_ROBOT = """
 [nominal]

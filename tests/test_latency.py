@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from robustvt.parameters import XBAR, Quantizer
-from robustvt.reference import run_reference
-from robustvt.simulation import dropped_frames, simulate
+from robustvt.model.parameters import XBAR, Quantizer
+from robustvt.model.reference import run_reference
+from robustvt.model.simulation import dropped_frames, simulate
 
 sys.path.insert(0, str(Path(__file__).parent / "golden"))
 from simulation_cases import HERE, cases, fingerprint
@@ -148,7 +148,7 @@ deadband = [[0.0, 0.0], [3.0, 0.05]]
 
 
 def test_the_robot_table_is_read_with_units_and_defaults():
-    from robustvt.studies import load_study
+    from robustvt.study.schema import load_study
 
     robot = load_study(ROBOT_STUDY).robot
     assert robot.latency_range == (0, 4) and robot.latency_max == 4
@@ -174,15 +174,15 @@ def test_the_robot_table_is_read_with_units_and_defaults():
 )
 def test_bad_robot_settings_name_the_field(line, field):
     from robustvt.errors import StudyError
-    from robustvt.studies import load_study
+    from robustvt.study.schema import load_study
 
     with pytest.raises(StudyError, match=field):
         load_study(f"name = 'x'\n{line}\n")
 
 
 def test_sweep_cells_carry_the_robot_and_share_their_worlds():
-    from robustvt.montecarlo import cells, run_chunk
-    from robustvt.studies import load_study
+    from robustvt.study.schema import load_study
+    from robustvt.validation.montecarlo import cells, run_chunk
 
     study = load_study(ROBOT_STUDY)
     tables = {}
@@ -230,9 +230,9 @@ samples = 4000
 @pytest.mark.parametrize("quantized", [False, True])
 def test_the_latency_bound_holds_along_simulated_trajectories(quantized):
     """|X(t - tau) - X(t)| <= tau R per channel, R the analysis's rate bound, on every step."""
-    from robustvt.latency import delay_bound
-    from robustvt.montecarlo import _draw_trials, simulate_worlds
-    from robustvt.studies import load_study
+    from robustvt.analysis.latency import delay_bound
+    from robustvt.study.schema import load_study
+    from robustvt.validation.montecarlo import _draw_trials, simulate_worlds
 
     for latency in (1, 3):
         study = load_study(
@@ -252,8 +252,8 @@ def test_the_latency_bound_holds_along_simulated_trajectories(quantized):
 
 
 def test_latency_makes_C_N_positive_and_the_ultimate_bound_grow():
-    from robustvt.robustness import analyse
-    from robustvt.studies import load_study
+    from robustvt.analysis.constants import analyse
+    from robustvt.study.schema import load_study
 
     found = {}
     for latency in (0, 1, 2, 3):
@@ -274,8 +274,8 @@ def test_latency_makes_C_N_positive_and_the_ultimate_bound_grow():
 
 
 def test_prove_with_latency_proves_the_box_and_the_constants_over_it():
-    from robustvt.robustness import analyse
-    from robustvt.studies import load_study
+    from robustvt.analysis.constants import analyse
+    from robustvt.study.schema import load_study
 
     study = load_study(EXACT, robot={"latency": 1})
     c, _ = analyse(study, samples=2000, prove=True, evaluations=20_000)
@@ -297,8 +297,8 @@ def test_prove_with_latency_proves_the_box_and_the_constants_over_it():
 
 def test_a_box_that_is_not_proved_proves_nothing():
     """A saturating quantizer is outside the rate's enclosure: the box stays found."""
-    from robustvt.robustness import analyse
-    from robustvt.studies import load_study
+    from robustvt.analysis.constants import analyse
+    from robustvt.study.schema import load_study
 
     study = load_study(EXACT, robot={"latency": 1}, quantizer={"wheel_max": 40.0})
     c, _ = analyse(study, samples=1000, prove=True, evaluations=500)
@@ -315,12 +315,13 @@ def test_a_box_that_is_not_proved_proves_nothing():
 
 def test_the_rate_is_proved_self_consistent_and_bounds_what_sampling_finds():
     """R1 < R0 over the box tau R0, and R1 above every rate sampled over that box."""
-    from robustvt.bounds import Problem
+    from robustvt.analysis.bounds import Problem
+    from robustvt.analysis.deficit import image_rate
+    from robustvt.analysis.latency import prove_rate
     from robustvt.errors import InputError
-    from robustvt.latency import command_error, prove_rate
-    from robustvt.robustness import image_rate
-    from robustvt.studies import load_study
-    from robustvt.uncertainty import Space
+    from robustvt.model.quantization import command_error
+    from robustvt.study.schema import load_study
+    from robustvt.study.space import Space
 
     study = load_study(EXACT, robot={"latency": 2})
     proof = prove_rate(study)
@@ -354,10 +355,11 @@ def test_the_rate_is_proved_self_consistent_and_bounds_what_sampling_finds():
 
 def test_the_rate_proof_bounds_each_sign_where_one_side_dominates():
     """A region on one side of Xbar: x falls and y rises; a trial between the sides fails."""
-    from robustvt.latency import command_error, prove_rate
-    from robustvt.robustness import image_rate
-    from robustvt.studies import load_study
-    from robustvt.uncertainty import Space
+    from robustvt.analysis.deficit import image_rate
+    from robustvt.analysis.latency import prove_rate
+    from robustvt.model.quantization import command_error
+    from robustvt.study.schema import load_study
+    from robustvt.study.space import Space
 
     one_sided = EXACT + "[region]\nx_i = [4.0, 20.0]\ny_i = [-16.0, -4.0]\nd_x = [37.0, 45.0]\n"
     study = load_study(one_sided, robot={"latency": 2})
@@ -380,9 +382,9 @@ def test_the_rate_proof_bounds_each_sign_where_one_side_dominates():
 
 def test_the_proved_delay_box_holds_along_simulated_trajectories():
     """|X(t - tau) - X(t)| <= tau R0, R0 the proved trial rate, on every step of every trial."""
-    from robustvt.latency import prove_rate
-    from robustvt.montecarlo import _draw_trials, simulate_worlds
-    from robustvt.studies import load_study
+    from robustvt.analysis.latency import prove_rate
+    from robustvt.study.schema import load_study
+    from robustvt.validation.montecarlo import _draw_trials, simulate_worlds
 
     latency = 2
     study = load_study(
@@ -401,8 +403,8 @@ def test_the_proved_delay_box_holds_along_simulated_trajectories():
 
 
 def test_gains_are_sized_for_the_latency():
-    from robustvt.studies import load_study
-    from robustvt.synthesis import design
+    from robustvt.design.synthesis import design
+    from robustvt.study.schema import load_study
 
     plain = design(load_study(EXACT)).design
     late = design(load_study(EXACT, robot={"latency": 2})).design
@@ -450,7 +452,8 @@ def test_gains_out_writes_a_ros2_parameter_file(tmp_path):
 def test_the_reach_in_latency_is_the_last_latency_of_an_unbroken_run_from_zero():
     from types import SimpleNamespace
 
-    from robustvt.latency import latency_reach, reach_lines
+    from robustvt.output.text import reach_lines
+    from robustvt.validation.reach import latency_reach
 
     def cell(gains, latency, certified, successes, trials=10):
         prediction = SimpleNamespace(certified=certified)
@@ -486,8 +489,8 @@ def test_the_reach_in_latency_is_the_last_latency_of_an_unbroken_run_from_zero()
 
 
 def test_a_sweep_with_proofs_proves_its_latency_cells_too():
-    from robustvt.montecarlo import _prediction
-    from robustvt.studies import load_study
+    from robustvt.study.schema import load_study
+    from robustvt.validation.montecarlo import _prediction
 
     study = load_study(
         EXACT,

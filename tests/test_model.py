@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from conftest import random_configurations
 
-from robustvt.model import det_interaction, interaction, sigma
-from robustvt.plant import project
+from robustvt.model.interaction import det_interaction, interaction, sigma
+from robustvt.model.plant import project
 
 
 def test_interaction_matches_finite_differences_of_the_projection(rng):

@@ -12,9 +12,10 @@ import pandas as pd
 import pytest
 from scipy.stats import binomtest
 
-from robustvt import montecarlo
-from robustvt.montecarlo import clopper_pearson, run_sweep
-from robustvt.studies import load_study
+from robustvt.pipeline import run_sweep_stage
+from robustvt.study.schema import load_study
+from robustvt.validation import montecarlo
+from robustvt.validation.montecarlo import clopper_pearson, run_sweep
 
 STUDIES = Path(__file__).parent.parent / "studies"
 
@@ -161,7 +162,7 @@ def test_theorem1_sweep_certified_cells_meet_the_prediction(tmp_path):
         .replace("law = [true, false]", "law = [true]")
         .replace("analysis_samples = 20000", "analysis_samples = 20000")
     )
-    summary = run_sweep(
+    summary = run_sweep_stage(
         load_study(small_study(tmp_path, text)), tmp_path / "out", trials=25
     ).to_dict()
     certified = [r for r in summary["cells"] if r["prediction"]["certified"]]

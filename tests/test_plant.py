@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from robustvt.plant import Circle, VelocityFunction, advance, camera_axes, project
+from robustvt.model.plant import Circle, VelocityFunction, advance, camera_axes, project
 
 
 @pytest.mark.parametrize("w", [0.0, 1e-9, 0.3, -2.0])
@@ -50,7 +50,7 @@ def test_target_behind_the_camera_has_negative_depth():
 
 def test_velocity_function_integrates_a_circle_like_the_closed_form():
     circle = Circle(speed=10.5, turn_rate=0.1, heading=np.pi)
-    from robustvt.plant import circle_entries
+    from robustvt.model.plant import circle_entries
 
     def velocity(t):
         _, _, vx, vz = circle_entries(t, 10.5, 0.1, np.pi)

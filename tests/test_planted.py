@@ -13,10 +13,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from robustvt.montecarlo import Cell, summarize
-from robustvt.report import findings
-from robustvt.robustness import DeficitTerms, analyse
-from robustvt.studies import load_study
+from robustvt.analysis.constants import analyse
+from robustvt.analysis.deficit import DeficitTerms
+from robustvt.output.report import findings
+from robustvt.study.schema import load_study
+from robustvt.validation.montecarlo import Cell, summarize
 
 STUDIES = Path(__file__).parent.parent / "studies"
 
@@ -45,7 +46,7 @@ def test_c_n_is_the_euclidean_norm_of_c():
 
 @pytest.fixture(scope="module")
 def circle_design():
-    from robustvt.synthesis import design
+    from robustvt.design.synthesis import design
 
     fast = {"analysis": {"samples": 20_000, "starts": 4}, "design": {"samples": 20_000}}
     study = load_study(STUDIES / "paper_circle.toml", **fast)
@@ -171,9 +172,9 @@ def test_the_cli_prints_what_the_json_says(tmp_path):
 
 
 def _small_data(n=300):
-    from robustvt.robustness import deficit_terms
-    from robustvt.synthesis import DesignData
-    from robustvt.uncertainty import Space
+    from robustvt.analysis.deficit import deficit_terms
+    from robustvt.design.synthesis import DesignData
+    from robustvt.study.space import Space
 
     study = load_study(STUDIES / "paper_circle.toml")
     space = Space(study)
@@ -191,7 +192,7 @@ def _grid(h):
 
 
 def test_min_bound_is_no_worse_than_a_brute_force_grid():
-    from robustvt.synthesis import _bisect_bound
+    from robustvt.design.synthesis import _bisect_bound
 
     data = _small_data()
     kwargs = {"form": "lp", "condition": "decay", "lower": LOWER, "upper": UPPER}
@@ -207,7 +208,7 @@ def test_min_bound_is_no_worse_than_a_brute_force_grid():
 
 
 def test_lmi_min_gain_under_theorem1_matches_brute_force():
-    from robustvt.synthesis import generate
+    from robustvt.design.synthesis import generate
 
     data = _small_data()
     eta = 0.05
@@ -255,7 +256,7 @@ def _trials(out):
 
 @pytest.fixture(scope="module")
 def straight(tmp_path_factory):
-    from robustvt.montecarlo import run_sweep
+    from robustvt.validation.montecarlo import run_sweep
 
     out = tmp_path_factory.mktemp("straight") / "out"
     run_sweep(load_study(TINY), out)
@@ -265,7 +266,7 @@ def straight(tmp_path_factory):
 def test_a_scheduler_given_by_address_gives_the_same_trials(tmp_path, straight):
     from dask.distributed import LocalCluster
 
-    from robustvt.montecarlo import run_sweep
+    from robustvt.validation.montecarlo import run_sweep
 
     with LocalCluster(
         n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
@@ -275,7 +276,7 @@ def test_a_scheduler_given_by_address_gives_the_same_trials(tmp_path, straight):
 
 
 def test_a_sweep_resumed_after_failed_chunks_equals_a_straight_run(tmp_path, straight, monkeypatch):
-    from robustvt import montecarlo
+    from robustvt.validation import montecarlo
 
     real = montecarlo.run_chunk
 
@@ -295,8 +296,8 @@ def test_a_sweep_resumed_after_failed_chunks_equals_a_straight_run(tmp_path, str
 
 
 def test_saturations_bound_the_wheels_and_the_tilt():
-    from robustvt.parameters import Quantizer
-    from robustvt.simulation import simulate
+    from robustvt.model.parameters import Quantizer
+    from robustvt.model.simulation import simulate
 
     wheel_max, tilt = 3.0, (-0.05, 0.02)
     D = 30.0

@@ -7,8 +7,8 @@ from conftest import as_fields
 
 matplotlib.use("Agg")
 
-from robustvt import plots
-from robustvt.experiments import EXPERIMENTS, exp1, exp2
+from robustvt.output import plots
+from robustvt.validation.experiments import EXPERIMENTS, exp1, exp2
 
 
 def check(fig):

@@ -6,11 +6,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from robustvt import montecarlo, quantities, simulation
-from robustvt.quantities import REGISTRY, Quantity, TrueParameters, register
-from robustvt.report import uncertainty_text
-from robustvt.studies import load_study
-from robustvt.uncertainty import Space
+from robustvt.model import quantities, simulation
+from robustvt.model.quantities import REGISTRY, Quantity, TrueParameters, register
+from robustvt.output.report import uncertainty_text
+from robustvt.study.schema import load_study
+from robustvt.study.space import Space
+from robustvt.validation import montecarlo
 
 STUDIES = Path(__file__).parent.parent / "studies"
 

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from robustvt.quantization import body_velocity, quantize, robust_quantize, wheel_speeds
+from robustvt.model.quantization import body_velocity, quantize, robust_quantize, wheel_speeds
 
 
 def test_modes_on_known_values():

@@ -6,20 +6,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from robustvt.control import control
-from robustvt.plant import project
-from robustvt.robustness import (
-    analyse,
-    deficit,
-    deficit_terms,
+from robustvt.analysis.constants import analyse, verdict
+from robustvt.analysis.deficit import deficit, deficit_terms
+from robustvt.analysis.statistics import (
     evt_estimate,
     order_statistic_eps,
     samples_needed,
     scenario_eps,
-    verdict,
 )
-from robustvt.studies import load_study
-from robustvt.uncertainty import Space
+from robustvt.model.controller import control
+from robustvt.model.plant import project
+from robustvt.study.schema import load_study
+from robustvt.study.space import Space
 
 STUDIES = Path(__file__).parent.parent / "studies"
 
@@ -102,7 +100,7 @@ def test_samples_are_reproducible_and_prefix_stable():
 
 def dense_grid_supremum(space, alpha, coarse=9, fine=9):
     """Supremum of the ratio on a two-level grid over the whole cube."""
-    from robustvt.robustness import _values
+    from robustvt.analysis.search import _values
 
     def best_on(levels):
         grid = np.array(list(itertools.product(*levels)))

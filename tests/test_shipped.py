@@ -6,7 +6,7 @@ import sys
 import tomllib
 from pathlib import Path
 
-from robustvt.studies import load_study, shipped_studies
+from robustvt.study.schema import load_study, shipped_studies
 
 ROOT = Path(__file__).parent.parent
 STUDIES = sorted((ROOT / "studies").glob("*.toml"))

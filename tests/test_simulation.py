@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from robustvt.experiments import EXPERIMENTS, exp1, exp2
-from robustvt.parameters import GAIN_SETS, Quantizer
-from robustvt.plant import Circle, VelocityFunction
-from robustvt.reference import run_reference
-from robustvt.simulation import TrueParameters, simulate
+from robustvt.model.parameters import GAIN_SETS, Quantizer
+from robustvt.model.plant import Circle, VelocityFunction
+from robustvt.model.reference import run_reference
+from robustvt.model.simulation import TrueParameters, simulate
+from robustvt.validation.experiments import EXPERIMENTS, exp1, exp2
 
 
 def random_batch(rng, n):
@@ -80,7 +80,7 @@ def test_one_trial_agrees_with_python_control(quantizer):
 
 
 def decay_mismatch(T):
-    from robustvt.parameters import TABLE_I
+    from robustvt.model.parameters import TABLE_I
 
     nominal = TABLE_I.replace(T=T)
     alpha = np.array(GAIN_SETS["paper_large"])

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from robustvt.studies import load_study
+from robustvt.study.schema import load_study
 
 STUDIES = Path(__file__).parent.parent / "studies"
 

@@ -6,10 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from robustvt.robustness import deficit_terms
-from robustvt.studies import load_study
-from robustvt.synthesis import DesignData, Infeasible, design, generate, pareto
-from robustvt.uncertainty import Space
+from robustvt.analysis.deficit import deficit_terms
+from robustvt.design.synthesis import DesignData, Infeasible, design, generate, pareto
+from robustvt.study.schema import load_study
+from robustvt.study.space import Space
 
 STUDIES = Path(__file__).parent.parent / "studies"
 FAST = {"analysis": {"samples": 20_000, "starts": 4}, "design": {"samples": 20_000}}
@@ -176,7 +176,7 @@ def test_pareto_front_is_monotone_and_places_the_paper_gains():
 )
 def test_scenario_counts_the_programs_free_decision_variables(objective, condition):
     """The count against cvxpy's own variables: min-gain pins eta by an equality."""
-    from robustvt.synthesis import decision_variables, declare
+    from robustvt.design.synthesis import decision_variables, declare
 
     data = small_data(50)
     problem, *_ = declare(
@@ -193,7 +193,7 @@ def test_scenario_counts_the_programs_free_decision_variables(objective, conditi
 
 
 def test_generation_stopped_at_max_rounds_says_so():
-    from robustvt.synthesis import _certificate
+    from robustvt.design.synthesis import _certificate
 
     data = small_data(400)
     common = dict(objective="min-gain", form="lp", lower=[0.01] * 3, upper=[2.0] * 3, eta=0.02)

@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from robustvt.report import simulate_worst_case
-from robustvt.robustness import analyse
-from robustvt.studies import load_study
+from robustvt.analysis.constants import analyse
+from robustvt.pipeline import simulate_worst_case
+from robustvt.study.schema import load_study
 
 
 def test_the_simulated_worst_case_starts_at_its_image_state():

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from robustvt.parameters import Quantizer
-from robustvt.plant import Circle
-from robustvt.simulation import TrueParameters, simulate
+from robustvt.model.parameters import Quantizer
+from robustvt.model.plant import Circle
+from robustvt.model.simulation import TrueParameters, simulate
 
 HERE = Path(__file__).parent
 SERIES = ("error", "measured", "pose", "target", "command", "applied")

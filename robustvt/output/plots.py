@@ -12,8 +12,8 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from . import __version__
-from .io import atomic_path
+from robustvt import __version__
+from robustvt.files import atomic_path
 
 __all__ = [
     "figure_problems",

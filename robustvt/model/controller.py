@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 from numba.extending import register_jitable
 
-from .model import _split, interaction_entries, sigma_entry, solve3
-from .parameters import XBAR, gains
+from robustvt.model.interaction import _split, interaction_entries, sigma_entry, solve3
+from robustvt.model.parameters import XBAR, gains
 
 __all__ = ["SIGMA_MIN", "control"]
 

@@ -31,9 +31,9 @@ from pydantic import (
     model_validator,
 )
 
-from . import parameters, quantities
-from .errors import StudyError
-from .options import CONDITIONS, DISTRIBUTIONS, FORMS, MOTIONS, OBJECTIVES, QUANTIZER_MODES
+from robustvt.errors import StudyError
+from robustvt.model import parameters, quantities
+from robustvt.options import CONDITIONS, DISTRIBUTIONS, FORMS, MOTIONS, OBJECTIVES, QUANTIZER_MODES
 
 __all__ = ["Study", "load_study", "shipped_studies", "study_path"]
 
@@ -809,7 +809,7 @@ def load_study(source, **overrides) -> Study:
 
 def _shipped_folder() -> Path | None:
     """robustvt/_studies of an installed wheel, or studies/ of a source tree (editable install)."""
-    here = Path(__file__).parent
+    here = Path(__file__).resolve().parent.parent  # the package
     for folder in (here / "_studies", here.parent / "studies"):
         if folder.is_dir() and any(folder.glob("*.toml")):
             return folder

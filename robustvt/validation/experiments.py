@@ -21,10 +21,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .errors import InputError
-from .parameters import TABLE_I, Nominal, Quantizer
-from .plant import Circle
-from .simulation import SimulationResult, TrueParameters, simulate
+from robustvt.errors import InputError
+from robustvt.model.parameters import TABLE_I, Nominal, Quantizer
+from robustvt.model.plant import Circle
+from robustvt.model.simulation import SimulationResult, TrueParameters, simulate
 
 __all__ = [
     "EXPERIMENTS",

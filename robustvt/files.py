@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from robustvt.errors import InputError
 
 __all__ = [
     "FolderLocked",

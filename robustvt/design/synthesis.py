@@ -25,13 +25,16 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
-from . import parameters
-from .errors import Infeasible, InputError
-from .options import CONDITIONS, FORMS, OBJECTIVES
-from .results import Check, Design
-from .robustness import DeficitTerms, analyse, deficit_terms, scenario_eps, search, terms_at
-from .studies import Study
-from .uncertainty import Space, child_seed
+from robustvt.analysis.constants import analyse
+from robustvt.analysis.deficit import DeficitTerms, deficit_terms
+from robustvt.analysis.search import search, terms_at
+from robustvt.analysis.statistics import scenario_eps
+from robustvt.errors import Infeasible, InputError
+from robustvt.model import parameters
+from robustvt.options import CONDITIONS, FORMS, OBJECTIVES
+from robustvt.results import Check, Design
+from robustvt.study.schema import Study
+from robustvt.study.space import Space, child_seed
 
 __all__ = [
     "DesignData",
@@ -727,7 +730,7 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
         Its report gains ``proof``: ``status`` ('proved' or 'not proved'),
         ``rounds``, ``points_added`` and the last analysis' bounds and verdict.
     """
-    from .bounds import Problem
+    from robustvt.analysis.bounds import Problem
 
     if study.robot.latency_max > 0:  # the box would follow the gains of every round
         raise InputError(
@@ -788,7 +791,7 @@ def _design_latency(study: Study, **options) -> DesignResult:
     """
     import dataclasses
 
-    from .latency import with_latency
+    from robustvt.analysis.latency import with_latency
 
     lower, upper = gain_bounds(study)
     at = np.clip(study.gains.values(), lower, upper)

@@ -34,16 +34,16 @@ import pyarrow.parquet as pq
 from pydantic import ValidationError
 from scipy.stats import beta as beta_dist
 
-from . import parameters
-from .errors import InputError, StudyError
-from .io import atomic_path, check_finite, folder_lock, provenance, write_json
-from .plant import Circle, Static, unproject
-from .quantities import truth_columns
-from .results import CellSummary, Prediction, SweepSummary
-from .robustness import analyse
-from .simulation import simulate
-from .studies import Study, load_study, validation_message
-from .uncertainty import Space, child_seed
+from robustvt.analysis.constants import analyse
+from robustvt.errors import InputError, StudyError
+from robustvt.files import atomic_path, check_finite, folder_lock, provenance, write_json
+from robustvt.model import parameters
+from robustvt.model.plant import Circle, Static, unproject
+from robustvt.model.quantities import truth_columns
+from robustvt.model.simulation import simulate
+from robustvt.results import CellSummary, Prediction, SweepSummary
+from robustvt.study.schema import Study, load_study, validation_message
+from robustvt.study.space import Space, child_seed
 
 __all__ = [
     "FAILURE_KINDS",
@@ -427,7 +427,7 @@ def prepare(study: Study, out: Path, *, trials=None, chunk=None, resume=False):
         raise InputError(f"trials: must be >= 1, got {trials}")
     if chunk < 1:
         raise InputError(f"chunk: must be >= 1, got {chunk}")
-    from .studies import check_memory
+    from robustvt.study.schema import check_memory
 
     grid = cells(study)
     # as Study checks sweep.trials: each trial's envelope and columns, held three times
@@ -557,14 +557,6 @@ def _run_sweep(study, out, trials, chunk, workers, scheduler, resume, progress) 
     check_finite(data["cells"], "summary.cells")  # before any summary file is written
     write_json(out / "summary.json", data)
     _write_csv(data, out / "summary.csv")
-    from .plots import plot_band_vs_bound, plot_envelopes, plot_success_rate, save
-
-    save(plot_success_rate(summary), out / "success_rate.png")
-    save(plot_band_vs_bound(summary), out / "band_vs_bound.png")
-    save(
-        plot_envelopes(trials_frame, summary, study.nominal.T * study.sweep.record_every),
-        out / "envelopes.png",
-    )
     return summary
 
 

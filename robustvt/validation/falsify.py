@@ -46,10 +46,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .cmaes import CMAES
-from .errors import InputError
-from .io import atomic_path
-from .montecarlo import (
+from robustvt.analysis.constants import analyse
+from robustvt.errors import InputError
+from robustvt.files import atomic_path
+from robustvt.results import Constants, Prediction
+from robustvt.study.schema import Study, load_study
+from robustvt.study.space import Space, child_seed
+from robustvt.validation.cmaes import CMAES
+from robustvt.validation.montecarlo import (
     _draw_trials,
     allowed_band,
     band_norm,
@@ -59,10 +63,6 @@ from .montecarlo import (
     simulate_worlds,
     world_seeds,
 )
-from .results import Constants, Prediction
-from .robustness import analyse
-from .studies import Study, load_study
-from .uncertainty import Space, child_seed
 
 __all__ = [
     "AXES",
@@ -70,12 +70,12 @@ __all__ = [
     "Bracket",
     "Falsification",
     "bracket",
+    "bracket_counterexample",
     "check_axis",
     "counterexample_text",
     "falsify",
     "random_search",
     "replay",
-    "write_bracket_counterexample",
     "write_counterexample",
 ]
 
@@ -621,38 +621,33 @@ def replay(path_or_text, *, record=True):
 
 
 def write_counterexample(study: Study, result: Falsification, out) -> Falsification:
-    """Write ``counterexample.toml`` and its trajectory plot ``counterexample.png`` in ``out``.
+    """Write ``counterexample.toml`` in ``out`` (its figure: :mod:`robustvt.output.figures`).
 
-    Without a failure, the nearest miss goes to ``nearest_miss.toml`` and
-    ``.png``. Returns the result with ``counterexample`` set to the study
-    file's path (a failure only).
+    Without a failure, the nearest miss goes to ``nearest_miss.toml``.
+    Returns the result with ``counterexample`` set to the study file's path
+    (a failure only).
     """
     from dataclasses import replace
 
-    from .plots import plot_counterexample, save
-
-    out = Path(out)
-    text = counterexample_text(study, result)
-    stem = "counterexample" if result.found else "nearest_miss"
-    path = out / f"{stem}.toml"
+    path = Path(out) / f"{counterexample_stem(result)}.toml"
     with atomic_path(path) as tmp:
-        tmp.write_text(text)
-    sim, kind = replay(text)
-    title = (
-        f"{study.name}: {result.failure or 'nearest miss'} "
-        f"({result.method}, {result.simulations} simulations)"
-    )
-    save(plot_counterexample(sim, title, result.allowed_band, kind), out / f"{stem}.png")
+        tmp.write_text(counterexample_text(study, result))
     return replace(result, counterexample=str(path)) if result.found else result
 
 
-def write_bracket_counterexample(study: Study, result: Bracket, out) -> str | None:
-    """Write the counterexample at the bracket's least severe broken scale; its path or None."""
+def counterexample_stem(result: Falsification) -> str:
+    """``counterexample`` for a failure, ``nearest_miss`` without one."""
+    return "counterexample" if result.found else "nearest_miss"
+
+
+def bracket_counterexample(study: Study, result: Bracket) -> tuple[Study, Falsification] | None:
+    """The counterexample at the bracket's least severe broken scale, with the study of that
+    scale; None where nothing broke."""
     if result.counterexample is None:
         return None
-    cstudy = cell_study(study, {result.axis: result.broken[1]})[0]
-    found = _falsification(result.counterexample)
-    return write_counterexample(cstudy, found, out).counterexample
+    return cell_study(study, {result.axis: result.broken[1]})[0], _falsification(
+        result.counterexample
+    )
 
 
 # --- the bracket -------------------------------------------------------------------

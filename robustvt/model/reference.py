@@ -12,9 +12,9 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
-from .model import interaction
-from .parameters import TABLE_I, XBAR, Nominal, Quantizer, gains
-from .plant import camera_axes
+from robustvt.model.interaction import interaction
+from robustvt.model.parameters import TABLE_I, XBAR, Nominal, Quantizer, gains
+from robustvt.model.plant import camera_axes
 
 __all__ = ["closed_loop_system", "run_reference"]
 

@@ -27,8 +27,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import parameters
-from .uncertainty import Space, child_seed
+from robustvt.model import parameters
+from robustvt.model.quantization import command_error
+from robustvt.study.space import Space, child_seed
 
 __all__ = ["DELAY", "delay_bound", "delayed_study", "prove_rate", "rate_bound", "with_latency"]
 
@@ -39,20 +40,6 @@ DELAY = "delay"
 RATE_SAMPLES = 20_000
 #: Spawn key of the rate bound's samples under the analysis seed.
 RATE_KEY = 12
-
-
-def command_error(study) -> np.ndarray:
-    """Largest |applied - ideal| of (v, w, w_t) the quantizer and deadband allow.
-
-    Truncation, rounding and floor, with or without law (17), leave each
-    wheel speed within one step of the ideal one (law (17) moves a level
-    only toward the ideal side of zero error), the deadband adds its width:
-    e_wheel = step + deadband per wheel, so |dv| <= e_wheel,
-    |dw| <= 2 e_wheel / D^, |dw_t| <= tilt step + tilt deadband.
-    """
-    q, (db_wheel, db_tilt) = study.quantizer, study.robot.deadband
-    wheel = q.wheel_step + db_wheel
-    return np.array([wheel, 2 * wheel / study.nominal.D, q.tilt_step + db_tilt])
 
 
 def rate_bound(study, alpha=None, *, samples: int | None = None, seed=None) -> np.ndarray:
@@ -70,7 +57,7 @@ def rate_bound(study, alpha=None, *, samples: int | None = None, seed=None) -> n
     seed = study.seed if seed is None else seed
     space = Space(study)
     drawn = space.draw(n, child_seed(seed, RATE_KEY))
-    from .robustness import image_rate
+    from robustvt.analysis.deficit import image_rate
 
     rate, B = image_rate(drawn, alpha, space.nominal, space.xbar, with_B=True)
     return np.max(np.abs(rate) + np.abs(B) @ command_error(study), axis=0)
@@ -177,7 +164,7 @@ def delayed_study(study, r, *, box="found"):
     ``box`` ('found' or 'proved') is what r rests on; a bound of the constants
     (:class:`robustvt.bounds.Problem`) refuses a 'found' box.
     """
-    from .studies import Study
+    from robustvt.study.schema import Study
 
     data = study.model_dump()
     unc = data["uncertainty"]
@@ -251,7 +238,7 @@ def prove_rate(
     """
     import time
 
-    from .bounds import Problem, bound_supremum, finite_or_none
+    from robustvt.analysis.bounds import Problem, bound_supremum, finite_or_none
 
     alpha = study.gains.values() if alpha is None else parameters.gains(alpha)
     steps = study.robot.latency_max
@@ -335,84 +322,3 @@ def prove_rate(
         ),
         "study": derived,
     }
-
-
-def latency_reach(summary) -> dict:
-    """Per gain set of a sweep with a ``latency`` axis: up to which latency it is proved,
-    certified and not broken.
-
-    Parameters
-    ----------
-    summary : robustvt.results.SweepSummary
-        Its cells (values, prediction, successes, trials).
-
-    Returns
-    -------
-    dict
-        gains (JSON text of the cell's ``gains`` value, or '' without a gains
-        axis) -> ``{'proved': L or None, 'certified': L or None, 'not_broken':
-        L or None, 'latencies': [...]}``: the largest latency up to which every
-        swept latency is proved (a sweep with ``sweep.prove_boxes``: sound
-        bounds of the constants over a delay box proved self-consistent,
-        :func:`prove_rate`; None without such proofs), certified (predicted from
-        the values found), resp. has every trial succeed (observed; a sample,
-        not a proof); None where the smallest latency already fails.
-    """
-    import json
-
-    groups = {}
-    for row in summary.cells:
-        if "latency" not in row.values:
-            continue
-        latency = row.values["latency"]
-        top = latency if isinstance(latency, int) else max(latency)
-        key = json.dumps(row.values.get("gains", ""))
-        groups.setdefault(key, []).append((top, row))
-    out = {}
-    for key, rows in groups.items():
-        rows.sort(key=lambda item: item[0])
-        out[key] = {
-            "proved": _reach(rows, lambda r: bool(getattr(r.prediction, "proved", None))),
-            "certified": _reach(rows, lambda r: r.prediction.certified),
-            "not_broken": _reach(rows, lambda r: r.trials > 0 and r.successes == r.trials),
-            "latencies": [top for top, _ in rows],
-        }
-    return out
-
-
-def _reach(rows, ok):
-    """The largest latency up to which every row (sorted by latency) is ``ok``, or None."""
-    last = None
-    for top, row in rows:
-        if not ok(row):
-            break
-        last = top
-    return last
-
-
-def reach_lines(summary, label=str) -> list[str]:
-    """:func:`latency_reach` in words, one Markdown list item per gain set (none without
-    a latency axis). ``label`` names a gain set from its value."""
-    import json
-
-    lines = []
-    proofs = any(getattr(row.prediction, "proved", None) is not None for row in summary.cells)
-    for key, r in latency_reach(summary).items():
-        name = label(json.loads(key)) if key != '""' else "the study's gains"
-
-        def upto(value):
-            return "none of the latencies swept" if value is None else f"latency {value}"
-
-        proved = (
-            f"proved up to {upto(r['proved'])} (sound bounds over a delay box proved "
-            "self-consistent)"
-            if proofs
-            else "proved: no proof ran (sweep.prove_boxes = 0)"
-        )
-        lines.append(
-            f"- {name}: {proved}; "
-            f"certified up to {upto(r['certified'])} (the values found); not broken up to "
-            f"{upto(r['not_broken'])} (every trial succeeded; observed, not proved), "
-            f"of latencies {r['latencies']} (sampling periods)"
-        )
-    return lines

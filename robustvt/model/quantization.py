@@ -16,8 +16,8 @@ from __future__ import annotations
 import numpy as np
 from numba.extending import register_jitable
 
-from .errors import InputError
-from .options import QUANTIZER_MODES
+from robustvt.errors import InputError
+from robustvt.options import QUANTIZER_MODES
 
 __all__ = [
     "MODES",
@@ -144,3 +144,17 @@ def robust_quantize(u, gamma, *, D, wheel_step=1.0, tilt_step=0.028, mode="trunc
         law,
     )
     return np.stack(np.broadcast_arrays(*q), axis=-1)
+
+
+def command_error(study) -> np.ndarray:
+    """Largest |applied - ideal| of (v, w, w_t) the quantizer and deadband allow.
+
+    Truncation, rounding and floor, with or without law (17), leave each
+    wheel speed within one step of the ideal one (law (17) moves a level
+    only toward the ideal side of zero error), the deadband adds its width:
+    e_wheel = step + deadband per wheel, so |dv| <= e_wheel,
+    |dw| <= 2 e_wheel / D^, |dw_t| <= tilt step + tilt deadband.
+    """
+    q, (db_wheel, db_tilt) = study.quantizer, study.robot.deadband
+    wheel = q.wheel_step + db_wheel
+    return np.array([wheel, 2 * wheel / study.nominal.D, q.tilt_step + db_tilt])

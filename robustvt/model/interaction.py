@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numba.extending import register_jitable
 
-from .errors import InputError
+from robustvt.errors import InputError
 
 __all__ = ["det_interaction", "interaction", "sigma"]
 

@@ -11,31 +11,25 @@ disagree. Each stage is the same call as its own command (``cm``, ``gains``,
 from __future__ import annotations
 
 import base64
-import json
 import re
-from dataclasses import dataclass, replace
 from pathlib import Path
 
-from .errors import InputError
-from .io import atomic_path, provenance, write_json
-from .plots import (
+from robustvt.files import atomic_path, write_json
+from robustvt.model.quantities import REGISTRY
+from robustvt.output.plots import (
     plot_pareto,
     plot_ratio_distribution,
     plot_sensitivity,
-    plot_worst_case,
     save,
 )
-from .quantities import REGISTRY, truth_columns
-from .results import Constants, Design, SweepSummary
-from .studies import Study
+from robustvt.results import Constants, RunReport, SweepSummary
+from robustvt.study.schema import Study
 
 # cvxpy, Dask, pandas and markdown are imported where they are used: `robustvt cm`
 # and `robustvt gains` import this module for its writers and should start fast.
 
 __all__ = [
     "render_markdown",
-    "run_study",
-    "simulate_worst_case",
     "write_advice",
     "write_cm",
     "write_design",
@@ -54,337 +48,6 @@ def _gains(alpha):
     return "(" + ", ".join(f"{a:.4g}" for a in alpha) + ") 1/s"
 
 
-#: Simulations of each falsification of the bracket in ``robustvt run`` (kept modest:
-#: ``robustvt falsify --bracket`` searches harder).
-RUN_BRACKET_BUDGET = 200
-
-
-@dataclass(frozen=True)
-class RunReport:
-    """What ``robustvt run`` found for a study: its stages' results, side by side.
-
-    Attributes
-    ----------
-    study, description : str
-    seed : int
-    cm : Constants
-        The study's gains analysed (and proved, as the study sets ``analysis.prove_boxes``).
-    cm_data : dict
-        ``cm.json`` as written (the constants' dict and its provenance).
-    design : Design or None
-        The designed gains; None where the design is infeasible (``infeasible`` says why).
-    gains_data : dict
-        ``gains.json`` as written: the design, or ``{'infeasible': why}``, and provenance.
-    sweep : SweepSummary
-    own_gains, designed_gains : list of float
-        The study's gains and the designed ones (None without a design), 1/s.
-    bracket : dict
-        ``bracket.json``: proved, certified, not broken, broken along the axis.
-    findings : tuple of str
-    advice : dict or None
-    worst_case_runs : dict
-        Gain set -> the worst case simulated (its outcomes).
-    provenance : dict
-    """
-
-    study: str
-    description: str
-    seed: int
-    cm: Constants
-    cm_data: dict
-    design: Design | None
-    infeasible: str | None
-    gains_data: dict
-    sweep: SweepSummary
-    own_gains: list
-    designed_gains: list | None
-    bracket: dict
-    findings: tuple[str, ...]
-    advice: dict | None
-    worst_case_runs: dict
-    provenance: dict
-
-    def to_dict(self) -> dict:
-        """``report.json``."""
-        return {
-            "study": self.study,
-            "description": self.description,
-            "seed": self.seed,
-            "cm": self.cm_data,
-            "gains": self.gains_data,
-            "sweep": self.sweep.to_dict(),
-            "own_gains": self.own_gains,
-            "designed_gains": self.designed_gains,
-            "bracket": self.bracket,
-            "findings": list(self.findings),
-            "advice": self.advice,
-            "worst_case_runs": self.worst_case_runs,
-            "provenance": self.provenance,
-        }
-
-
-def run_study(
-    study: Study,
-    out,
-    *,
-    progress=None,
-    sweep_progress=None,
-    prove=None,
-    bracket_budget=RUN_BRACKET_BUDGET,
-) -> RunReport:
-    """Run the whole gain-sizing study into ``out``; returns the report as a dict.
-
-    ``progress`` (callable) is told each stage; ``sweep_progress`` (tqdm-like)
-    counts the sweep's trials.
-
-    Writes ``cm.json``, ``cm.png``, ``gains.json``, ``pareto.csv``, ``pareto.png``, the sweep
-    in ``sweep/``, the bracket (``bracket/bracket.json``, ``bracket.png`` and
-    the counterexample at its least severe broken scale), and ``report.md``,
-    ``report.html``, ``report.json``. A folder of the same study is brought
-    up to date (its sweep resumed); a folder of another study is refused
-    before anything is written.
-
-    Parameters
-    ----------
-    study : Study
-    out : path
-    progress : callable, optional
-        Called with the name of each stage.
-    prove : callable, optional
-        ``prove(study) -> {'theorem1': status, 'decay': status}`` for the
-        bracket's proved column; without it that column is "not computed".
-    bracket_budget : int
-        Simulations of each falsification of the bracket. Default 200.
-    """
-    from .io import folder_lock
-
-    out = Path(out)
-    _check_folder(study, out)  # before the lock: a refused folder is left as it was
-    with folder_lock(out):
-        _check_folder(study, out)  # and again under it: nobody wrote in between
-        return _run_study(study, out, progress, sweep_progress, prove, bracket_budget)
-
-
-def _folder_studies(out: Path) -> dict[str, str]:
-    """The study texts the files of a run folder say they come from, by file name."""
-    texts = {}
-    if (out / "study.toml").is_file():
-        texts["study.toml"] = (out / "study.toml").read_text()
-    stored = out / "sweep" / "study.toml"
-    if stored.is_file():
-        # run's sweep is the study plus the comment line of its gain axis
-        texts["sweep/study.toml"] = stored.read_text().split(_GAIN_AXIS_NOTE)[0]
-    for name in ("cm.json", "gains.json", "report.json"):
-        try:
-            data = json.loads((out / name).read_text())
-        except (OSError, ValueError):
-            continue
-        text = data.get("provenance", {}).get("study_text") if isinstance(data, dict) else None
-        if text is not None:
-            texts[name] = text
-    return texts
-
-
-def _check_folder(study: Study, out: Path) -> None:
-    """Refuse a folder whose files come from another study (exact text), before any write."""
-    for name, text in _folder_studies(out).items():
-        if text != study.text:
-            raise InputError(
-                f"out: {out} holds the results of another study ({name}); choose another --out"
-            )
-
-
-_GAIN_AXIS_NOTE = "\n# robustvt run adds the gain axis: "
-
-
-def _run_study(
-    study: Study, out: Path, progress, sweep_progress, prove, bracket_budget
-) -> RunReport:
-    from .montecarlo import run_sweep
-    from .robustness import analyse
-    from .synthesis import Infeasible, design, pareto_of
-
-    say = progress or (lambda text: None)
-    say("robustness constants")
-    # a study the analysis refuses leaves the folder as it was
-    cm, values = analyse(study, prove=study.analysis.prove_boxes > 0)
-    cm_data = cm.to_dict() | {"provenance": provenance(study_text=study.text)}  # folder check
-    with atomic_path(out / "study.toml") as tmp:
-        tmp.write_text(study.text)
-    write_cm(cm, values, cm_data, out)
-
-    say("gain design")
-    try:
-        result = design(study)
-        front = pareto_of(study, result)
-        made = result.design if front is None else replace(result.design, pareto=front)
-        gains_report, designed = made.to_dict(), list(made.gains)
-    except Infeasible as exc:
-        made, gains_report, designed = None, {"infeasible": str(exc)}, None
-    gains_report["provenance"] = provenance(study_text=study.text)
-    write_design(study, gains_report, out)
-
-    say("what to do next")
-    from .advice import advise
-
-    advice = advise(
-        study,
-        cm,
-        designed=made,
-        infeasible=gains_report.get("infeasible"),
-    )
-    write_advice(study, advice, out)
-
-    say("the worst case, simulated")
-    gain_sets = {"the study's gains": own_gains(study)}
-    if designed is not None:
-        gain_sets["the designed gains"] = designed
-    runs = simulate_worst_case(study, cm.worst_case, gain_sets)
-    save(plot_worst_case(runs, f"{study.name}: the worst case found"), out / "worst_case.png")
-    from .experiments import run_summary
-
-    worst_runs = {label: run_summary(r) for label, r in runs.items()}
-
-    say("Monte-Carlo sweep")
-    own = own_gains(study)
-    gain_sets = [own] + ([designed] if designed is not None else [])
-    axes = {"gains": gain_sets} | {k: v for k, v in study.sweep.axes.items() if k != "gains"}
-    swept = study.model_copy(update={"sweep": study.sweep.model_copy(update={"axes": axes})})
-    swept._text = study.text + (f"{_GAIN_AXIS_NOTE}sweep.axes.gains = {json.dumps(gain_sets)}\n")
-    # the same study makes the same sweep: a second run resumes (finishes) it
-    sweep = run_sweep(swept, out / "sweep", resume=True, progress=sweep_progress)
-
-    say("bracket")
-    if prove is None and study.analysis.prove_boxes > 0:
-        from .robustness import prover
-
-        prove = prover(evaluations=max(500, study.analysis.prove_boxes // 10))
-    bracket = run_bracket(study, sweep, own, out / "bracket", bracket_budget, prove)
-
-    report = RunReport(
-        study=study.name,
-        description=study.description,
-        seed=study.seed,
-        cm=cm,
-        cm_data=cm_data,
-        design=made,
-        infeasible=gains_report.get("infeasible"),
-        gains_data=gains_report,
-        sweep=sweep,
-        own_gains=own,
-        designed_gains=designed,
-        bracket=bracket,
-        findings=(*findings(cm, gains_report, sweep, own, designed), *bracket["findings"]),
-        advice=advice,
-        worst_case_runs=worst_runs,
-        provenance=provenance(study_text=study.text, seed_entropy=study.seed),
-    )
-
-    text = render_markdown(report, study)
-    with atomic_path(out / "report.md") as tmp:
-        tmp.write_text(text)
-    with atomic_path(out / "report.html") as tmp:
-        tmp.write_text(render_html(text, out))
-    write_json(out / "report.json", report.to_dict())
-    return report
-
-
-def run_bracket(study: Study, sweep: SweepSummary, own, out, budget, prove=None) -> dict:
-    """The bracket of ``robustvt run``: on the sweep's scales of its axis, whose analyses
-    the sweep made already (the study's gains, law (17)); else on [0.5, 1, 2, 4]."""
-    from .falsify import bracket, write_bracket_counterexample
-    from .plots import plot_bracket
-
-    axis = "gain_scale" if study.target.motion == "circle" else "uncertainty_scale"
-    grid = [v for v in study.sweep.axes.get(axis, []) if v > 0] or [0.5, 1.0, 2.0, 4.0]
-    predictions = {}
-    for row in sweep.cells:
-        if axis not in row.values or list(row.values.get("gains", own)) != list(own):
-            continue
-        if row.prediction.applies:
-            predictions[float(row.values[axis])] = row.prediction
-    result = bracket(
-        study, axis=axis, grid=grid, budget=budget, prove=prove, predictions=predictions
-    )
-    report = result.to_dict()
-    report["counterexample_path"] = write_bracket_counterexample(study, result, out)
-    save(plot_bracket(report, f"{study.name}: bracket along {axis}"), Path(out) / "bracket.png")
-    write_json(Path(out) / "bracket.json", report)
-    return report
-
-
-def own_gains(study: Study) -> list[float]:
-    return list(map(float, study.gains.values()))
-
-
-def simulate_worst_case(study: Study, worst: dict, gain_sets: dict) -> dict:
-    """The worst case found (its true parameters and 3-D world) simulated with each gain set.
-
-    Parameters
-    ----------
-    study : Study
-    worst : dict
-        ``worst_case`` of a :func:`robustvt.robustness.analyse` report:
-        ``parameters`` (true values) and ``simulation`` (``pose0``,
-        ``target_start``, placing the world so that the image is its state).
-    gain_sets : dict
-        Label -> gains (1/s).
-
-    Returns
-    -------
-    dict
-        Label -> SimulationResult of one trial against the truth plant, with
-        the study's quantizer and law (17), width model, rounding, noise,
-        robot (latency, its largest; dropout, hold, deadband) and duration. A
-        moving target moves on a circle with the middle of the study's speed
-        and turn-rate ranges, from the worst case's heading.
-    """
-    import numpy as np
-
-    from .plant import Circle, Static
-    from .simulation import TrueParameters, simulate
-
-    p = worst["parameters"]
-    truth = TrueParameters(**{k: p[k] for k in truth_columns() if k in p})
-    pose0 = np.asarray(worst["simulation"]["pose0"])
-    target = study.target
-    motion = Static()
-    if target.motion == "circle":
-        motion = Circle(
-            float(np.mean(target.speed_range)),
-            float(np.mean(target.turn_rate_range)),
-            float(pose0[2] + target.heading),
-        )
-    from .montecarlo import world_seeds
-
-    nominal, sim, robot = study.nominal.to_nominal(), study.simulation, study.robot
-    return {
-        label: simulate(
-            truth,
-            alpha=list(map(float, alpha)),
-            n_steps=round(sim.duration / nominal.T),
-            target_start=worst["simulation"]["target_start"],
-            motion=motion,
-            pose0=pose0,
-            nominal=nominal,
-            quantizer=study.quantizer.to_quantizer(),
-            width=sim.width,
-            rounding=sim.rounding,
-            noise=sim.noise,
-            seeds=world_seeds(study, 1),
-            sigma_min=sim.sigma_min,
-            tol=sim.tol,
-            band_fraction=sim.band_fraction,
-            Xbar=study.xbar,
-            latency=robot.latency_max,
-            dropout=robot.dropout,
-            hold=robot.hold,
-            deadband=robot.deadband,
-        )
-        for label, alpha in gain_sets.items()
-    }
-
-
 def write_cm(found: Constants, values, data: dict, out) -> None:
     """``cm.json`` (``data``: the constants' dict with provenance) and ``cm.png``.
 
@@ -400,7 +63,7 @@ def write_design(study: Study, gains_report: dict, out, *, node: str | None = No
     and ``pareto.png``."""
     import pandas as pd
 
-    from .interop import ROS_NODE, write_ros2_parameters
+    from robustvt.output.interop import ROS_NODE, write_ros2_parameters
 
     out = Path(out)
     write_json(out / "gains.json", gains_report)
@@ -565,7 +228,7 @@ def findings(cm: Constants, gains_report, sweep: SweepSummary, own, designed) ->
 
 def _latency_lines(sweep, own, designed) -> list[str]:
     """With a latency axis: up to which latency each gain set is proved, certified, not broken."""
-    from .latency import reach_lines
+    from robustvt.output.text import reach_lines
 
     lines = reach_lines(sweep, lambda v: _fmt_value(v, own, designed))
     return ["## Latency: proved, certified, not broken", "", *lines, ""] if lines else []
@@ -640,7 +303,7 @@ def uncertainty_text(study: Study) -> str:
 
 def render_markdown(report: RunReport, study: Study) -> str:
     """The report as Markdown, in plain words."""
-    from .montecarlo import FAILURE_KINDS, cell_label, describe_failures
+    from robustvt.validation.montecarlo import FAILURE_KINDS, cell_label, describe_failures
 
     cm, g, sweep = report.cm, report.design, report.sweep
     own, designed = report.own_gains, report.designed_gains

@@ -24,11 +24,11 @@ import numba
 import numpy as np
 from numba.extending import register_jitable
 
-from .control import SIGMA_MIN, control_entries
-from .errors import InputError
-from .parameters import TABLE_I, XBAR, Nominal, Quantizer, gains
-from .plant import WIDTHS, Static, advance_entries, circle_entries, project_entries
-from .quantities import (
+from robustvt.errors import InputError
+from robustvt.model.controller import SIGMA_MIN, control_entries
+from robustvt.model.parameters import TABLE_I, XBAR, Nominal, Quantizer, gains
+from robustvt.model.plant import WIDTHS, Static, advance_entries, circle_entries, project_entries
+from robustvt.model.quantities import (
     D_,
     DY,
     FX,
@@ -42,7 +42,7 @@ from .quantities import (
     WIDTH_REL,
     TrueParameters,
 )
-from .quantization import MODES, robust_quantize_entries
+from robustvt.model.quantization import MODES, robust_quantize_entries
 
 __all__ = ["Outcomes", "SimulationResult", "TrueParameters", "simulate"]
 

@@ -52,10 +52,10 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from . import intervals as iv
-from .errors import InputError
-from .quantities import REGISTRY, columns
-from .uncertainty import Samples, Space
+from robustvt.analysis import intervals as iv
+from robustvt.errors import InputError
+from robustvt.model.quantities import REGISTRY, columns
+from robustvt.study.space import Samples, Space
 
 __all__ = [
     "ALL_KINDS", "KINDS", "RATE_KINDS", "STANDING_KINDS", "Problem", "SupremumBound",
@@ -639,7 +639,7 @@ class Problem:
         object.__setattr__(self, "faces", faces)
         object.__setattr__(self, "coord", coord)
         object.__setattr__(self, "constv", constv)
-        from .latency import command_error
+        from robustvt.model.quantization import command_error
 
         error = command_error(study) if self.kind in RATE_KINDS else np.zeros(3)
         geom = np.array([radius2, *box_lo, *box_hi, study.simulation.sigma_min, *error])

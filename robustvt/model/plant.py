@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba.extending import register_jitable
 
-from .errors import InputError
+from robustvt.errors import InputError
 
 __all__ = [
     "Circle",

@@ -9,8 +9,8 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from .errors import InputError
-from .options import QUANTIZER_MODES
+from robustvt.errors import InputError
+from robustvt.options import QUANTIZER_MODES
 
 __all__ = [
     "GAIN_SETS",

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError
+from robustvt.errors import InputError
 
 __all__ = [
     "REGISTRY",

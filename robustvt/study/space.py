@@ -15,10 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import truncnorm
 
-from .errors import InputError
-from .model import sigma_entry
-from .quantities import REGISTRY, TrueParameters, columns, truth_columns
-from .studies import Bound, Study
+from robustvt.errors import InputError
+from robustvt.model.interaction import sigma_entry
+from robustvt.model.quantities import REGISTRY, TrueParameters, columns, truth_columns
+from robustvt.study.schema import Bound, Study
 
 __all__ = ["CHUNK", "Samples", "Space", "child_seed", "concatenate"]
 

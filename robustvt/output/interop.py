@@ -14,9 +14,9 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
-from .errors import InputError
-from .reference import closed_loop_system
-from .studies import Study
+from robustvt.errors import InputError
+from robustvt.model.reference import closed_loop_system
+from robustvt.study.schema import Study
 
 __all__ = ["ros2_parameters", "study_system", "write_ros2_parameters"]
 
@@ -95,7 +95,7 @@ def ros2_parameters(alpha, quantizer, *, node: str = ROS_NODE) -> dict:
     dict
         ``{node: {'ros__parameters': {...}}}``, for :func:`write_ros2_parameters`.
     """
-    from .parameters import gains
+    from robustvt.model.parameters import gains
 
     if not valid_node(node):
         raise InputError(f"node: expected a ROS 2 node name (letters, digits, '_'), got {node!r}")
@@ -118,7 +118,7 @@ def write_ros2_parameters(path, alpha, quantizer, *, node: str = ROS_NODE):
     """Write :func:`ros2_parameters` as YAML to ``path``, whole (write, then rename)."""
     import yaml
 
-    from .io import atomic_path
+    from robustvt.files import atomic_path
 
     content = ros2_parameters(alpha, quantizer, node=node)
     text = (

@@ -19,9 +19,9 @@ import math
 
 import numpy as np
 
-from .results import Constants, Design
-from .robustness import analyse
-from .studies import Study
+from robustvt.analysis.constants import analyse
+from robustvt.results import Constants, Design
+from robustvt.study.schema import Study
 
 __all__ = [
     "advise",
@@ -189,9 +189,9 @@ def _reach(study: Study, form: str, condition: str) -> float:
     Before the worst-case search (which can only lower it), as in the
     message of an infeasible min-gain design.
     """
-    from .robustness import deficit_terms
-    from .synthesis import DesignData, gain_bounds, generate
-    from .uncertainty import Space, child_seed
+    from robustvt.analysis.deficit import deficit_terms
+    from robustvt.design.synthesis import DesignData, gain_bounds, generate
+    from robustvt.study.space import Space, child_seed
 
     space = Space(study)
     lower, upper = gain_bounds(study)
@@ -214,7 +214,7 @@ def _reach(study: Study, form: str, condition: str) -> float:
 
 
 def _try_design(study: Study, objective, form, condition):
-    from .synthesis import Infeasible, design
+    from robustvt.design.synthesis import Infeasible, design
 
     try:
         return design(study, objective=objective, form=form, condition=condition).design

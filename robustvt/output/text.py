@@ -1,0 +1,33 @@
+"""The sentences robustvt writes: numbers and statuses from the stages, put in words here."""
+
+from __future__ import annotations
+
+from robustvt.validation.reach import latency_reach
+
+
+def reach_lines(summary, label=str) -> list[str]:
+    """:func:`latency_reach` in words, one Markdown list item per gain set (none without
+    a latency axis). ``label`` names a gain set from its value."""
+    import json
+
+    lines = []
+    proofs = any(getattr(row.prediction, "proved", None) is not None for row in summary.cells)
+    for key, r in latency_reach(summary).items():
+        name = label(json.loads(key)) if key != '""' else "the study's gains"
+
+        def upto(value):
+            return "none of the latencies swept" if value is None else f"latency {value}"
+
+        proved = (
+            f"proved up to {upto(r['proved'])} (sound bounds over a delay box proved "
+            "self-consistent)"
+            if proofs
+            else "proved: no proof ran (sweep.prove_boxes = 0)"
+        )
+        lines.append(
+            f"- {name}: {proved}; "
+            f"certified up to {upto(r['certified'])} (the values found); not broken up to "
+            f"{upto(r['not_broken'])} (every trial succeeded; observed, not proved), "
+            f"of latencies {r['latencies']} (sampling periods)"
+        )
+    return lines
