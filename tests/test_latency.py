@@ -452,7 +452,7 @@ def test_gains_out_writes_a_ros2_parameter_file(tmp_path):
 def test_the_reach_in_latency_is_the_last_latency_of_an_unbroken_run_from_zero():
     from types import SimpleNamespace
 
-    from robustvt.output.text import reach_lines
+    from robustvt.output.text.latency import reach_lines
     from robustvt.validation.reach import latency_reach
 
     def cell(gains, latency, certified, successes, trials=10):

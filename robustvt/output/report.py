@@ -228,7 +228,7 @@ def findings(cm: Constants, gains_report, sweep: SweepSummary, own, designed) ->
 
 def _latency_lines(sweep, own, designed) -> list[str]:
     """With a latency axis: up to which latency each gain set is proved, certified, not broken."""
-    from robustvt.output.text import reach_lines
+    from robustvt.output.text.latency import reach_lines
 
     lines = reach_lines(sweep, lambda v: _fmt_value(v, own, designed))
     return ["## Latency: proved, certified, not broken", "", *lines, ""] if lines else []

@@ -1,4 +1,4 @@
-"""The sentences robustvt writes: numbers and statuses from the stages, put in words here."""
+"""The latency along a sweep in words: up to which latency each gain set is proved, certified, not broken."""
 
 from __future__ import annotations
 
