@@ -1,4 +1,7 @@
-"""The latency along a sweep in words: up to which latency each gain set is proved, certified, not broken."""
+"""A sweep's latency axis in words.
+
+Up to which latency each gain set is proved, certified and not broken.
+"""
 
 from __future__ import annotations
 
