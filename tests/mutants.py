@@ -356,6 +356,160 @@ MUTANTS = [
             "test_the_rate_is_proved_self_consistent_and_bounds_what_sampling_finds"
         ],
     ),
+    (
+        'interval_sum_lower_not_outward',
+        'robustvt/analysis/intervals.py',
+        'r[0, k] = _dn(a[0, k] + b[0, k])',
+        'r[0, k] = a[0, k] + b[0, k]',
+        ['tests/test_intervals.py::test_a_sum_contains_the_exact_sum'],
+    ),
+    (
+        'interval_sum_upper_not_outward',
+        'robustvt/analysis/intervals.py',
+        'r[1, k] = _up(a[1, k] + b[1, k])',
+        'r[1, k] = a[1, k] + b[1, k]',
+        ['tests/test_intervals.py::test_a_sum_contains_the_exact_sum'],
+    ),
+    (
+        'interval_difference_lower_not_outward',
+        'robustvt/analysis/intervals.py',
+        'r[0, k] = _dn(a[0, k] - b[1, k])',
+        'r[0, k] = a[0, k] - b[1, k]',
+        ['tests/test_intervals.py::test_a_difference_contains_the_exact_difference'],
+    ),
+    (
+        'interval_difference_upper_not_outward',
+        'robustvt/analysis/intervals.py',
+        'r[1, k] = _up(a[1, k] - b[0, k])',
+        'r[1, k] = a[1, k] - b[0, k]',
+        ['tests/test_intervals.py::test_a_difference_contains_the_exact_difference'],
+    ),
+    (
+        'interval_product_lower_not_outward',
+        'robustvt/analysis/intervals.py',
+        'return 0.0 if a == 0.0 or b == 0.0 else _dn_u(a * b)',
+        'return 0.0 if a == 0.0 or b == 0.0 else a * b',
+        ['tests/test_intervals.py::test_a_product_and_its_gradient_contain_the_exact_ones'],
+    ),
+    (
+        'interval_product_upper_not_outward',
+        'robustvt/analysis/intervals.py',
+        'return 0.0 if a == 0.0 or b == 0.0 else _up_u(a * b)',
+        'return 0.0 if a == 0.0 or b == 0.0 else a * b',
+        ['tests/test_intervals.py::test_a_product_and_its_gradient_contain_the_exact_ones'],
+    ),
+    (
+        'interval_product_gradient_lower_not_outward',
+        'robustvt/analysis/intervals.py',
+        'r[0, k] = _dn(lo1 + lo2)',
+        'r[0, k] = lo1 + lo2',
+        ['tests/test_intervals.py::test_a_product_and_its_gradient_contain_the_exact_ones'],
+    ),
+    (
+        'interval_product_gradient_upper_not_outward',
+        'robustvt/analysis/intervals.py',
+        'r[1, k] = _up(hi1 + hi2)',
+        'r[1, k] = hi1 + hi2',
+        ['tests/test_intervals.py::test_a_product_and_its_gradient_contain_the_exact_ones'],
+    ),
+    (
+        'interval_underflow_lower_not_outward',
+        'robustvt/analysis/intervals.py',
+        'r = x - (abs(x) * _EPS + _TINY)',
+        'r = x - abs(x) * _EPS',
+        ['tests/test_intervals.py::test_a_product_and_its_gradient_contain_the_exact_ones'],
+    ),
+    (
+        'interval_underflow_upper_not_outward',
+        'robustvt/analysis/intervals.py',
+        'r = x + (abs(x) * _EPS + _TINY)',
+        'r = x + abs(x) * _EPS',
+        ['tests/test_intervals.py::test_a_product_and_its_gradient_contain_the_exact_ones'],
+    ),
+    (
+        'interval_square_lower_not_outward',
+        'robustvt/analysis/intervals.py',
+        'r[0, 0] = max(_prod_dn(small, small), 0.0)',
+        'r[0, 0] = max(small * small, 0.0)',
+        ['tests/test_intervals.py::test_a_square_contains_the_exact_square'],
+    ),
+    (
+        'interval_square_upper_not_outward',
+        'robustvt/analysis/intervals.py',
+        'r[1, 0] = _prod_up(large, large)',
+        'r[1, 0] = large * large',
+        ['tests/test_intervals.py::test_a_square_contains_the_exact_square'],
+    ),
+    (
+        'interval_square_of_a_straddle_from_hi',
+        'robustvt/analysis/intervals.py',
+        'small, large = 0.0, max(-lo, hi)',
+        'small, large = 0.0, hi',
+        ['tests/test_intervals.py::test_a_square_contains_the_exact_square'],
+    ),
+    (
+        'interval_reciprocal_lower_not_outward',
+        'robustvt/analysis/intervals.py',
+        'r[0, 0], r[1, 0] = _dn_u(1.0 / hi), _up_u(1.0 / lo)',
+        'r[0, 0], r[1, 0] = 1.0 / hi, _up_u(1.0 / lo)',
+        ['tests/test_intervals.py::test_a_reciprocal_and_its_gradient_contain_the_exact_ones'],
+    ),
+    (
+        'interval_reciprocal_upper_not_outward',
+        'robustvt/analysis/intervals.py',
+        'r[0, 0], r[1, 0] = _dn_u(1.0 / hi), _up_u(1.0 / lo)',
+        'r[0, 0], r[1, 0] = _dn_u(1.0 / hi), 1.0 / lo',
+        ['tests/test_intervals.py::test_a_reciprocal_and_its_gradient_contain_the_exact_ones'],
+    ),
+    (
+        'interval_reciprocal_gradient_sign',
+        'robustvt/analysis/intervals.py',
+        'glo, ghi = _mul_iv(-a[1, k], -a[0, k], s_lo, s_hi)',
+        'glo, ghi = _mul_iv(a[0, k], a[1, k], s_lo, s_hi)',
+        ['tests/test_intervals.py::test_a_reciprocal_and_its_gradient_contain_the_exact_ones'],
+    ),
+    (
+        'interval_abs_of_a_straddle_from_hi',
+        'robustvt/analysis/intervals.py',
+        'r[0, 0], r[1, 0] = 0.0, max(-lo, hi)',
+        'r[0, 0], r[1, 0] = 0.0, hi',
+        ['tests/test_intervals.py::test_an_absolute_value_and_its_generalized_gradient_contain_the_exact_ones'],
+    ),
+    (
+        'interval_sine_lower_not_padded',
+        'robustvt/analysis/intervals.py',
+        'slo = min(s1, s2) - _TRIG_PAD',
+        'slo = min(s1, s2)',
+        ['tests/test_intervals.py::test_a_sine_and_its_gradient_contain_the_exact_ones'],
+    ),
+    (
+        'interval_sine_upper_not_padded',
+        'robustvt/analysis/intervals.py',
+        'shi = max(s1, s2) + _TRIG_PAD',
+        'shi = max(s1, s2)',
+        ['tests/test_intervals.py::test_a_sine_and_its_gradient_contain_the_exact_ones'],
+    ),
+    (
+        'interval_cosine_lower_not_padded',
+        'robustvt/analysis/intervals.py',
+        'clo = min(c1, c2) - _TRIG_PAD',
+        'clo = min(c1, c2)',
+        ['tests/test_intervals.py::test_a_cosine_and_its_gradient_contain_the_exact_ones'],
+    ),
+    (
+        'interval_cosine_upper_not_padded',
+        'robustvt/analysis/intervals.py',
+        'chi = max(c1, c2) + _TRIG_PAD',
+        'chi = max(c1, c2)',
+        ['tests/test_intervals.py::test_a_cosine_and_its_gradient_contain_the_exact_ones'],
+    ),
+    (
+        'interval_cosine_misses_its_minimum',
+        'robustvt/analysis/intervals.py',
+        'if _contains(lo, hi, np.pi):',
+        'if _contains(lo, hi, 2.0 * np.pi):',
+        ['tests/test_intervals.py::test_a_cosine_and_its_gradient_contain_the_exact_ones'],
+    ),
 ]
 
 
@@ -368,8 +522,9 @@ def _copy(dest: Path) -> None:
         shutil.copy2(ROOT / name, dest / name)
 
 
-def run(mutant, verbose=False) -> str:
-    """'caught', 'missed' or 'stale' (the original text is not there exactly once)."""
+def run(mutant, verbose=False) -> tuple[str, str]:
+    """(outcome, the test that caught it): 'caught', 'missed', 'stale' (the original text
+    is not there exactly once) or an error of pytest's."""
     name, file, old, new, tests = mutant
     with tempfile.TemporaryDirectory(prefix=f"mutant-{name}-") as tmp:
         tmp = Path(tmp)
@@ -377,7 +532,7 @@ def run(mutant, verbose=False) -> str:
         path = tmp / file
         text = path.read_text()
         if text.count(old) != 1:
-            return "stale"
+            return "stale", ""
         path.write_text(text.replace(old, new))
         env = {**os.environ, "PYTHONPATH": str(tmp), "MPLBACKEND": "Agg"}
         env.pop("NUMBA_CACHE_DIR", None)  # the copy's own, keyed on its sources
@@ -388,6 +543,7 @@ def run(mutant, verbose=False) -> str:
             "pytest",
             "-x",
             "-q",
+            "-rf",  # the summary names the failing test: the one that caught the mutant
             "-n",
             "0",
             "-p",
@@ -397,11 +553,12 @@ def run(mutant, verbose=False) -> str:
         result = subprocess.run(command, cwd=tmp, env=env, capture_output=True, text=True)
         if verbose:
             print(result.stdout[-2000:])
+        failed = [ln.split()[1] for ln in result.stdout.splitlines() if ln.startswith("FAILED ")]
         if result.returncode == 0:
-            return "missed"
+            return "missed", ""
         if result.returncode in (1,):  # tests failed: caught
-            return "caught"
-        return f"error (pytest exit {result.returncode})"
+            return "caught", failed[0] if failed else "?"
+        return f"error (pytest exit {result.returncode})", ""
 
 
 def main(argv=None) -> int:
@@ -413,14 +570,15 @@ def main(argv=None) -> int:
     chosen = [m for m in MUTANTS if args.k in m[0]]
     if args.list:
         for m in chosen:
-            print(f"{m[0]:32s} {m[1]}")
+            print(f"{m[0]:44s} {m[1]}")
         return 0
     caught = 0
     for mutant in chosen:
         start = time.perf_counter()
-        outcome = run(mutant, args.verbose)
+        outcome, by = run(mutant, args.verbose)
         caught += outcome == "caught"
-        print(f"{mutant[0]:32s} {outcome:8s} {time.perf_counter() - start:6.1f} s", flush=True)
+        seconds = time.perf_counter() - start
+        print(f"{mutant[0]:44s} {outcome:8s} {seconds:6.1f} s  {by}", flush=True)
     print(f"caught {caught}/{len(chosen)} planted")
     return 0 if caught == len(chosen) else 1
 

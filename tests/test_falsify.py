@@ -259,3 +259,61 @@ def test_a_moving_target_counterexample_replays_its_speed_and_band():
     sim, kind = replay(counterexample_text(study, result))
     assert kind == result.failure
     assert sim.outcomes.band[0].tolist() == result.outcome["band"]
+
+
+# --- a counterexample replays whole -------------------------------------------------
+
+#: robot settings that change a world: a latency range (its largest runs), lost frames
+#: (their seed is the study's), a deadband and holding the last command
+ROBOT = {"latency": [0, 2], "dropout": 0.1, "deadband": [0.5, 0.01], "hold": "command"}
+
+
+@pytest.mark.parametrize(
+    "name, overrides",
+    [
+        (STATIC, {"uncertainty": {"scale": 4.0}}),
+        (
+            "studies/paper_circle.toml",
+            {"target": {"speed": [8.0, 12.0], "turn_rate": [0.05, 0.2]}},
+        ),
+    ],
+    ids=["static", "moving"],
+)
+def test_a_counterexample_re_read_from_its_toml_is_the_failing_world_whole(name, overrides):
+    """Every quantity, the initial state, the target's motion (speed and turn rate),
+    the robot and the seed of its lost frames: the world re-read from the TOML is
+    the one searched, and its outcome the failing trial's, field for field."""
+    from robustvt.model.quantities import truth_columns
+    from robustvt.validation.falsify import _outcome
+    from robustvt.validation.montecarlo import _draw_trials, draw_key
+
+    study = load_study(name, robot=ROBOT, sweep={"analysis_samples": 2000}, **overrides)
+    result = falsify(study, budget=200)
+    assert result.found
+    w = result.world
+    searched = Space(study).decode(np.array([w["u"]]), clip=True)  # the world falsify ran
+    again = load_study(counterexample_text(study, result))
+    samples, speed, turn = _draw_trials(again, draw_key({}), 0, 1, again.seed)
+    assert (speed[0], turn[0]) == (w["speed"], w["turn_rate"])
+    for column in truth_columns():
+        np.testing.assert_array_equal(samples.values[column], searched.values[column], column)
+    for state in ("X", "phi", "theta"):
+        np.testing.assert_array_equal(getattr(samples, state), getattr(searched, state), state)
+    # the target's motion and the robot, as written
+    moving = study.target.motion == "circle"
+    assert again.target.motion == study.target.motion
+    assert (again.target.start, again.target.heading) == (study.target.start, study.target.heading)
+    assert again.target.speed_range == ((w["speed"],) * 2 if moving else (0.0, 0.0))
+    assert again.target.turn_rate_range == (
+        (w["turn_rate"],) * 2 if moving else study.target.turn_rate_range
+    )
+    if moving:  # the searched turn rate is not the range's first value: it must be written
+        assert w["turn_rate"] != study.target.turn_rate_range[0]
+    assert again.robot.latency_range == (2, 2) and again.seed == study.seed
+    for setting in ("dropout", "deadband", "hold"):
+        assert getattr(again.robot, setting) == getattr(study.robot, setting), setting
+    # and the outcome, field for field
+    sim, kind = replay(counterexample_text(study, result))
+    assert kind == result.failure
+    assert _outcome(sim.outcomes, 0) == result.outcome
+    assert sim.outcomes.dropped_frames[0] > 0 or sim.outcomes.lost[0]

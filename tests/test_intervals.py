@@ -63,7 +63,13 @@ def floats(draw, exponents=None):
             st.integers(500, 1023),  # products overflow
         )
     )
-    mantissa = draw(st.one_of(st.just(1.0), st.floats(1.0, 2.0, exclude_max=True)))
+    mantissa = draw(
+        st.one_of(
+            st.just(1.0),
+            st.integers(1, 8).map(lambda k: 2.0 - k * 2.0**-52),  # the top of a binade
+            st.floats(1.0, 2.0, exclude_max=True),
+        )
+    )
     x = math.ldexp(mantissa, exponent)
     x = _step(x, draw(st.integers(-3, 3)))
     x = x if math.isfinite(x) else 1.0
@@ -139,6 +145,12 @@ def test_a_difference_contains_the_exact_difference(a, b, ga, gb):
 @example((-0.1, -0.1), (3.0, 3.0), (-0.1, -0.1), (0.2, 0.2))
 @example((1e-200, 1e-200), (1e-200, 1e-200), (1.0, 1.0), (1.0, 1.0))  # underflows to 0
 @example((-1e-200, -1e-200), (1e-200, 1e-200), (1.0, 1.0), (1.0, 1.0))
+# the gradient's sum a' b + a b' of two outward products still rounds past the exact one
+# where it crosses into the binade above (found by a search of 2e5 random points)
+@example((3.774477093711087,) * 2, (2.8648399209246906,) * 2, (-7.999999999999995,) * 2,
+         (-3.032525353740473,) * 2)  # fmt: skip
+@example((3.774477093711087,) * 2, (2.8648399209246906,) * 2, (7.999999999999995,) * 2,
+         (3.032525353740473,) * 2)  # fmt: skip
 def test_a_product_and_its_gradient_contain_the_exact_ones(a, b, ga, gb):
     r = iv.mul(_number(a, ga), _number(b, gb))
     _check(r, 0, (a, b), lambda x, y: x * y)

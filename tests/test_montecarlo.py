@@ -56,6 +56,34 @@ def test_same_results_in_process_on_dask_and_with_another_chunk(tmp_path):
     pd.testing.assert_frame_equal(d[d["trial"] < 12].reset_index(drop=True), a, check_exact=True)
 
 
+NOISY = (
+    SMALL.replace("duration = 12.0", "duration = 3.0")
+    .replace("[simulation]", "[simulation]\nnoise = 0.7")
+    .replace("[sweep]\n", "[robot]\nlatency = [0, 2]\ndropout = 0.3\n\n[sweep]\n", 1)
+)
+
+
+def test_noise_dropout_and_latency_do_not_depend_on_chunks_or_workers(tmp_path):
+    """Chunks of 1, 7 and the default (100: one chunk a cell), in process and on 2
+    workers: the same trials.parquet row for row, every world drawn from its trial's
+    seed alone, its noise, lost frames and latency included."""
+    study = load_study(small_study(tmp_path, NOISY))
+    assert study.simulation.noise > 0 and study.robot.dropout > 0 and study.sweep.chunk == 100
+    runs = {}
+    for chunk in (1, 7, None):
+        for workers in (None, 2):
+            out = tmp_path / f"c{chunk}-w{workers}"
+            run_sweep(study, out, trials=9, chunk=chunk, workers=workers)
+            runs[chunk, workers] = trials_of(out)
+    first = runs[1, None]
+    assert len(first) == 18 and first["cell"].nunique() == 2
+    # the draws that could depend on the chunk are really drawn, and differ across trials
+    assert first["dropped_frames"].gt(0).any() and first["latency"].nunique() > 1
+    assert first["band_x"].nunique() == len(first)
+    for key, table in runs.items():
+        pd.testing.assert_frame_equal(table, first, check_exact=True, obj=str(key))
+
+
 def test_killed_sweep_resumes_to_the_same_results(tmp_path):
     path = small_study(tmp_path)
     cmd = [sys.executable, "-m", "robustvt", "sweep", str(path), "--trials", "60", "--chunk", "1"]

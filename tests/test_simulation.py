@@ -6,7 +6,7 @@ import pytest
 from robustvt.model.parameters import GAIN_SETS, Quantizer
 from robustvt.model.plant import Circle, VelocityFunction
 from robustvt.model.reference import run_reference
-from robustvt.model.simulation import TrueParameters, simulate
+from robustvt.model.simulation import TrueParameters, dropped_frames, simulate
 from robustvt.validation.experiments import EXPERIMENTS, exp1, exp2
 
 
@@ -180,3 +180,42 @@ def test_bad_arguments_name_the_field(kwargs, field):
 def test_paper_experiment_settings():
     assert EXPERIMENTS["exp1"].n_steps == 1176
     assert EXPERIMENTS["exp2"].velocity_rel == pytest.approx(-0.1)
+
+
+# --- the delay line: latency and lost frames ------------------------------------------
+
+
+@pytest.mark.parametrize("latency", [1, 3])
+def test_the_delay_line_hands_the_controller_the_frame_of_latency_steps_ago(latency):
+    """Noise makes every frame distinct: the input at step k is the measurement of
+    step k - latency exactly, and nothing before the first frame arrives."""
+    n = 40
+    seeds = [np.random.SeedSequence(11)]
+    r = simulate(n_steps=n, latency=latency, noise=0.5, seeds=seeds)
+    measured, used = r.measured[0], r.controller_input[0]
+    assert not r.outcomes.lost[0]
+    assert np.isnan(used[:latency]).all()
+    np.testing.assert_array_equal(used[latency:], measured[: n + 1 - latency])
+    assert np.unique(measured[:, 0]).size == n + 1
+
+
+@pytest.mark.parametrize("latency", [0, 2])
+def test_a_lost_frame_leaves_the_controller_the_last_one_that_arrived(latency):
+    """Frame j (taken at step j, due at step j + latency) is lost where its dropout
+    draw says so; the controller then keeps the latest frame that arrived."""
+    n, p = 60, 0.3
+    seeds = [np.random.SeedSequence(12)]
+    r = simulate(n_steps=n, latency=latency, dropout=p, noise=0.5, seeds=seeds)
+    lost = dropped_frames(seeds, n + 1, p)[0]
+    measured, used = r.measured[0], r.controller_input[0]
+    arrived = -1
+    for k in range(n + 1):
+        j = k - latency
+        if j >= 0 and not lost[j]:
+            arrived = j
+        if arrived < 0:
+            assert np.isnan(used[k]).all(), k
+        else:
+            np.testing.assert_array_equal(used[k], measured[arrived], str(k))
+    due = lost[: n + 1 - latency]
+    assert 0 < due.sum() < due.size and r.outcomes.dropped_frames[0] == due.sum()
