@@ -251,7 +251,7 @@ _PI = flint.arb.pi()
 def _extrema(lo: float, hi: float, phase):
     """The exact angles phase + k pi inside [lo, hi] (at most a few), as arb balls."""
     a, b = flint.arb(lo), flint.arb(hi)
-    k = int(math.floor((lo - float(phase)) / math.pi)) - 1
+    k = math.floor((lo - float(phase)) / math.pi) - 1
     found = []
     while True:
         x = phase + k * _PI

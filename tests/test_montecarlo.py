@@ -63,10 +63,18 @@ NOISY = (
 )
 
 
-def test_noise_dropout_and_latency_do_not_depend_on_chunks_or_workers(tmp_path):
+def test_noise_dropout_and_latency_do_not_depend_on_chunks_or_workers(tmp_path, monkeypatch):
     """Chunks of 1, 7 and the default (100: one chunk a cell), in process and on 2
     workers: the same trials.parquet row for row, every world drawn from its trial's
     seed alone, its noise, lost frames and latency included."""
+    real, analysed = montecarlo._prediction, {}
+
+    def once(study, values, cache):  # the summary's analysis, once a cell for all six runs
+        key = json.dumps(values, sort_keys=True)
+        analysed[key] = analysed.get(key) or real(study, values, cache)
+        return analysed[key]
+
+    monkeypatch.setattr(montecarlo, "_prediction", once)
     study = load_study(small_study(tmp_path, NOISY))
     assert study.simulation.noise > 0 and study.robot.dropout > 0 and study.sweep.chunk == 100
     runs = {}

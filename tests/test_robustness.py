@@ -143,6 +143,13 @@ def test_order_statistic_certificate_against_simulation():
     assert (1 - 0.01) ** 459 <= 0.01 < (1 - 0.01) ** 458
 
 
+def test_the_order_statistic_eps_solves_one_minus_eps_to_the_n_equals_beta():
+    """Exactly, not within a simulation's noise: (1 - eps)^n = beta."""
+    for n, beta in [(1, 0.5), (100, 0.05), (10**6, 1e-9)]:
+        assert (1 - order_statistic_eps(n, beta)) ** n == pytest.approx(beta, rel=1e-9)
+    assert order_statistic_eps(1, 0.5) == 0.5
+
+
 def test_scenario_bound_reduces_to_the_order_statistic_for_one_variable():
     assert scenario_eps(1000, 1, 1e-3) == pytest.approx(order_statistic_eps(1000, 1e-3), rel=1e-9)
     assert scenario_eps(1000, 3, 1e-3) > scenario_eps(1000, 1, 1e-3)
