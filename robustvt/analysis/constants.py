@@ -1,23 +1,11 @@
-"""The deficit Delta, the robustness constants C_M and C_N, and their certificates.
+"""A study's robustness constants and their verdict: :func:`analyse`.
 
-For a sample s (true parameters, true state, what the controller measured),
-
-    Delta = Xe' diag(alpha) Xe - Xe' (A X + B u + C)       (true A, B, C)
-
-so that V' = -Xe' diag(alpha) Xe + Delta (docs/model.md §5). It splits
-exactly into Xe' M Xe + c' Xe with, for E = I - B B^^-1 and the measurement
-error dX = X^ - X,
-
-    M = (A - A^) + E K,
-    c = -[(A - A^) Xbar + (C - C^) + E (A^ Xbar + C^) - (I - E) K dX].
-
-(The paper states the split for model errors alone, dX = 0; the last term
-extends it to the width-measurement error.) Both are affine in alpha:
-M = M0 + E diag(alpha), c = c0 + (I - E) diag(alpha) dX.
-
-C_M is the supremum of Xe' M Xe / |Xe|^2, which is Delta / |Xe|^2 wherever
-c = 0; C_M^sym of lambda_max(sym M); C_N of |c|. Sampled maxima are lower
-bounds of the suprema; the local search from the worst samples raises them.
+C_M, C_M^sym and C_N of a study for its gains: sampled (:mod:`.statistics`'s
+certificate), raised by worst-case search (:mod:`.search`, lower bounds), the
+worst case re-evaluated through the truth plant (:mod:`.worst_case`), and with
+``prove`` bounded from above soundly (:mod:`.bounds`), over the latency's delay
+box where there is one (:mod:`.latency`). The verdict then reads proved,
+refuted or undecided (:class:`robustvt.results.Verdict`).
 """
 
 from __future__ import annotations

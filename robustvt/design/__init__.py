@@ -1,0 +1,1 @@
+"""The design: gains by convex optimisation (:mod:`.synthesis`) and what to do next (:mod:`.advice`)."""

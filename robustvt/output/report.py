@@ -1,11 +1,8 @@
-"""One study end to end (``robustvt run``) and its report.
+"""The report of ``robustvt run`` (Markdown, HTML with the figures embedded, JSON) and the
+result files of ``cm`` and ``gains``.
 
-The robustness constants of the study's gains, the gain design, a
-Monte-Carlo sweep of both gain sets over the study's sweep axes, and a report
-in plain words (Markdown, HTML with the figures embedded, JSON) of what is
-certified, with what confidence, what the sweep observed, and where the two
-disagree. Each stage is the same call as its own command (``cm``, ``gains``,
-``sweep``) on the same study and seed, so the numbers agree.
+In plain words: what is proved, what is found, with what confidence, what the
+sweep observed, and where they disagree.
 """
 
 from __future__ import annotations
