@@ -1,1 +1,3 @@
-"""The design: gains by convex optimisation (:mod:`.synthesis`) and what to do next (:mod:`.advice`)."""
+"""The design: gains by convex optimisation (:mod:`.synthesis`), and what to do next
+(:mod:`.advice`) when a design fails.
+"""
