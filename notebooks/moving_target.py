@@ -26,20 +26,19 @@
 # %%
 import os
 import tempfile
-from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 
 from robustvt.analysis.constants import analyse
 from robustvt.output import plots
-from robustvt.study.schema import load_study
+from robustvt.study.schema import load_study, study_path
 from robustvt.validation.experiments import EXPERIMENTS, band_windows, exp2, windowed_band
 from robustvt.validation.montecarlo import run_sweep
 
 QUICK = os.environ.get("ROBUSTVT_QUICK") == "1"
 N = 4000 if QUICK else 100_000
-STUDIES = Path("..") / "studies" if Path("../studies").exists() else Path("studies")
+STUDIES = study_path("paper_static").parent  # the shipped studies, from any folder
 
 runs = exp2()
 LAST = EXPERIMENTS["exp2"].band_window  # the last 25% of the run: Outcomes.band's window

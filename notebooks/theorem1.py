@@ -28,7 +28,6 @@
 # %%
 import os
 import tempfile
-from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -37,7 +36,7 @@ from robustvt.analysis.constants import analyse
 from robustvt.design.synthesis import design
 from robustvt.model.parameters import GAIN_SETS
 from robustvt.output import plots
-from robustvt.study.schema import load_study
+from robustvt.study.schema import load_study, study_path
 from robustvt.validation.falsify import (
     bracket,
     counterexample_text,
@@ -49,7 +48,7 @@ from robustvt.validation.montecarlo import run_sweep
 
 QUICK = os.environ.get("ROBUSTVT_QUICK") == "1"
 N = 4000 if QUICK else 100_000
-STUDIES = Path("..") / "studies" if Path("../studies").exists() else Path("studies")
+STUDIES = study_path("paper_static").parent  # the shipped studies, from any folder
 study = load_study(
     STUDIES / "paper_static.toml", analysis={"samples": N, "starts": 4 if QUICK else 8}
 )
