@@ -81,8 +81,8 @@ def median_time(fn, repeat):
 WORKER = """
 import sys, time
 import numpy as np
-from robustvt.parameters import Quantizer
-from robustvt.simulation import simulate
+from robustvt.model.parameters import Quantizer
+from robustvt.model.simulation import simulate
 n, steps = int(sys.argv[1]), int(sys.argv[2])
 rng = np.random.default_rng(np.random.SeedSequence(2026))
 starts = np.column_stack([rng.uniform(-30, 30, n), rng.uniform(0, 20, n), rng.uniform(110, 160, n)])

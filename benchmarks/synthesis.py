@@ -1,6 +1,6 @@
 """Speed of the gain design: 1e5 samples, min-gain, LP form, with constraint generation.
 
-Times `robustvt.synthesis.design` on the shipped studies (drawing, constraint
+Times `robustvt.design.synthesis.design` on the shipped studies (drawing, constraint
 generation, the worst-case search against the designed gains, and the
 independent check with a fresh seed), median over repeats, and prints the
 number of rounds and the final working-set size.

@@ -256,7 +256,7 @@ def _progress(label: str):
 
 
 def _advise(spec, cm_report, *, infeasible=None, settings=None):
-    """What to do next (robustvt.advice), measured."""
+    """What to do next (robustvt.design.advice), measured."""
     from robustvt.design.advice import advise
 
     return advise(spec, cm_report, infeasible=infeasible, design_settings=settings)

@@ -1,6 +1,6 @@
 """The options chosen by name, declared once.
 
-Study files (:mod:`robustvt.studies`), the library's argument checks and the
+Study files (:mod:`robustvt.study.schema`), the library's argument checks and the
 command line's help all use these tuples; the first entry of each is its default.
 """
 

@@ -235,7 +235,7 @@ def simulate_worst_case(study: Study, worst: dict, gain_sets: dict) -> dict:
     ----------
     study : Study
     worst : dict
-        ``worst_case`` of a :func:`robustvt.robustness.analyse` report:
+        ``worst_case`` of a :func:`robustvt.analysis.constants.analyse` report:
         ``parameters`` (true values) and ``simulation`` (``pose0``,
         ``target_start``, placing the world so that the image is its state).
     gain_sets : dict

@@ -268,7 +268,7 @@ class Constants:
         The proof's method, budget, time and per-supremum results.
     latency : dict or None
         With ``robot.latency`` > 0: the delay box the constants cover and what
-        it rests on (:func:`robustvt.latency.with_latency`); None without latency.
+        it rests on (:func:`robustvt.analysis.latency.with_latency`); None without latency.
     """
 
     study: str

@@ -58,7 +58,7 @@ def one_clean_line(run, *words):
 
 HOLD = """
 import sys, time
-from robustvt.io import folder_lock
+from robustvt.files import folder_lock
 with folder_lock(sys.argv[1]):
     print("held", flush=True)
     time.sleep(60)

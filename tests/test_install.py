@@ -12,7 +12,7 @@ import pytest
 ROOT = Path(__file__).parent.parent
 
 PROBE = (
-    "from robustvt.simulation import simulate; "
+    "from robustvt.model.simulation import simulate; "
     "print(repr(float(simulate(n_steps=40, record='error').error[0, -1, 0])))"
 )
 

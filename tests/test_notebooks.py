@@ -12,7 +12,7 @@ NOTEBOOKS = sorted((Path(__file__).parent.parent / "notebooks").glob("*.py"))
 
 CHECK = """
 import matplotlib.pyplot as _plt
-from robustvt.plots import figure_problems as _problems
+from robustvt.output.plots import figure_problems as _problems
 _found = [p for n in _plt.get_fignums() for p in _problems(_plt.figure(n))]
 assert not _found, _found
 assert _plt.get_fignums(), "no figure"

@@ -1,10 +1,10 @@
 """Sound upper bounds of C_M, C_M^sym, C_N and the Lyapunov excess, by branch and bound.
 
-The analysis of :mod:`robustvt.robustness` finds *lower* bounds of each
+The analysis of :mod:`robustvt.analysis.constants` finds *lower* bounds of each
 supremum (the best value sampled or searched). This module proves the other
 side: an upper bound that no point of the study's region exceeds, whatever
 the floating-point rounding. Over a box of the uncertain quantities and the
-states, :mod:`robustvt.intervals` encloses the value and its gradient; the
+states, :mod:`robustvt.analysis.intervals` encloses the value and its gradient; the
 bound of a box is the tighter of the natural enclosure and the mean-value
 form f(c) + grad f(box) . (box - c), taken about Baumann's centre c (the
 point of the box that makes its linear term least: the corner where a
@@ -25,7 +25,7 @@ direction m, which joins the box. Boxes that leave the region (the ball, the
 clipping box and the image, the singularity guard) are dropped when wholly
 outside and bounded whole otherwise: a superset, so still sound.
 
-Kinds (as :class:`robustvt.robustness.DeficitTerms` computes them):
+Kinds (as :class:`robustvt.analysis.constants.DeficitTerms` computes them):
 
 - ``ratio``: Xe' M Xe / |Xe|^2, supremum C_M;
 - ``sym``: lambda_max(sym M), supremum C_M^sym;
@@ -35,7 +35,7 @@ Kinds (as :class:`robustvt.robustness.DeficitTerms` computes them):
 - ``rate+[i]``, ``rate-[i]``: +-X_i' + sum_j |B_ij| e_j under the law (e the
   quantizer's and deadband's command error), and ``standing+[i]``,
   ``standing-[i]``: +-X_i' with u = 0, which prove a latency's delay box
-  (:func:`robustvt.latency.prove_rate`, docs/model.md §11).
+  (:func:`robustvt.analysis.latency.prove_rate`, docs/model.md §11).
 
 The controller measures X^ = (x + dx, y + dy, (d_x + dd)(1 + width.rel) +
 width.abs), dX the latency's ``delay`` (zero without latency), and computes
@@ -521,7 +521,7 @@ class Problem:
     kind : str
         One of :data:`KINDS` (the constants), :data:`RATE_KINDS` (``rate+[i]``,
         ``rate-[i]``: +-X'_i + sum_j |B_ij| e_j under the law, px/s, e the
-        command error of :func:`robustvt.latency.command_error`) or
+        command error of :func:`robustvt.analysis.latency.command_error`) or
         :data:`STANDING_KINDS` (``standing+[i]``, ``standing-[i]``: +-X'_i with
         u = 0, the region the true state's alone).
 
@@ -562,7 +562,7 @@ class Problem:
             # the latency enters as a delay box sized by its rate (latency.with_latency)
             raise InputError(
                 "robot.latency: a proof covers the latency through its delay box; analyse the "
-                "study (robustvt.robustness.analyse, prove=True), which sizes and proves the box"
+                "study (robustvt.analysis.constants.analyse, prove=True), which sizes and proves the box"
             )
         if study._delay_box == "found" and self.kind in KINDS:  # (the rate kinds prove it)
             # a box from a sampled rate: a bound over it would rest on a value found

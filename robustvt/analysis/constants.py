@@ -19,7 +19,8 @@ from robustvt.analysis.worst_case import plant_deficit, worst_case
 from robustvt.errors import InputError
 from robustvt.model import parameters
 from robustvt.results import Constants, Verdict
-from robustvt.study.space import Space, child_seed
+from robustvt.seeds import Key, child_seed
+from robustvt.study.space import Space
 
 __all__ = [
     "analyse",
@@ -62,7 +63,7 @@ def verdict(
     C_M, C_N : float
         Best values found (lower bounds of the suprema).
     C_M_upper, C_N_upper : float, optional
-        Sound upper bounds (from :mod:`robustvt.bounds`); without them nothing is proved.
+        Sound upper bounds (from :mod:`robustvt.analysis.bounds`); without them nothing is proved.
     excess, excess_upper : float, optional
         Best value found and sound upper bound of the Lyapunov excess
         sup Xe' (M - diag(alpha)) Xe / |Xe|^2.
@@ -120,10 +121,10 @@ def analyse(
     progress : tqdm-like, optional
         Anything with ``update(n)`` and a writable ``total``.
     prove : bool
-        Also bound every supremum from above, soundly (:mod:`robustvt.bounds`),
+        Also bound every supremum from above, soundly (:mod:`robustvt.analysis.bounds`),
         and search the Lyapunov excess too; default False. With
         ``robot.latency`` > 0 the delay box is first proved self-consistent
-        (:func:`robustvt.latency.prove_rate`, up to 10 times ``evaluations``
+        (:func:`robustvt.analysis.latency.prove_rate`, up to 10 times ``evaluations``
         boxes per supremum, each search stopping at its trial rate); where that
         fails the box is found and the constants are not proved (no proof over
         a found box).
@@ -174,13 +175,13 @@ def analyse(
     if progress is not None:
         progress.total = n + local_searches(a.starts, kinds)
     tick = None if progress is None else progress.update
-    drawn = space.draw(n, child_seed(seed, 0), progress=tick)
+    drawn = space.draw(n, child_seed(seed, Key.ANALYSIS_SAMPLES), progress=tick)
     est = estimate(
         space,
         drawn,
         alpha,
         starts=a.starts,
-        seed=child_seed(seed, 1),
+        seed=child_seed(seed, Key.ANALYSIS_SEARCH),
         progress=None if tick is None else lambda: tick(1),
         kinds=kinds,
     )
@@ -281,7 +282,7 @@ def _proved(space: Space, alpha, found: dict, time_limit, gap, evaluations, prog
 #: constant's proof per supremum: each of its searches stops at its trial rate.
 RATE_BOXES_PER_BOX = 10
 
-#: The suprema a proof bounds, by kind of :mod:`robustvt.bounds`, and their names.
+#: The suprema a proof bounds, by kind of :mod:`robustvt.analysis.bounds`, and their names.
 PROVED = {"ratio": "C_M", "sym": "C_M_sym", "c_norm": "C_N", "excess": "excess"}
 
 

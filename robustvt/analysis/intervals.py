@@ -9,8 +9,8 @@ the rounding (IEEE 754: +, -, *, /, sqrt are correctly rounded). ``sin`` and
 ``cos`` are widened by 1e-15 absolute, far above any libm's error on the
 angles met here. A NaN anywhere (0 times infinity) widens to (-inf, inf).
 
-This is the enclosure layer of :mod:`robustvt.bounds`; the functions mirror
-the scalar formulas of :mod:`robustvt.model` one operation at a time.
+This is the enclosure layer of :mod:`robustvt.analysis.bounds`; the functions mirror
+the scalar formulas of :mod:`robustvt.model.interaction` one operation at a time.
 """
 
 from __future__ import annotations

@@ -19,7 +19,7 @@ add): a LOWER bound of the supremum, so a box sized with it, and the C_M and
 C_N found with it, are values found, not proofs. :func:`prove_rate` proves a
 box instead: a trial rate R0 whose sound bound R1 of the rate over the study
 with the box tau R0 is below it (self-consistency, docs/model.md §11); the
-sound bounds of the constants (:mod:`robustvt.bounds`) run only over a
+sound bounds of the constants (:mod:`robustvt.analysis.bounds`) run only over a
 proved box.
 """
 
@@ -29,7 +29,8 @@ import numpy as np
 
 from robustvt.model import parameters
 from robustvt.model.quantization import command_error
-from robustvt.study.space import Space, child_seed
+from robustvt.seeds import Key, child_seed
+from robustvt.study.space import Space
 
 __all__ = ["DELAY", "delay_bound", "delayed_study", "prove_rate", "rate_bound", "with_latency"]
 
@@ -38,8 +39,6 @@ DELAY = "delay"
 
 #: Samples of the region for the rate bound R (at most; fewer if the study asks fewer).
 RATE_SAMPLES = 20_000
-#: Spawn key of the rate bound's samples under the analysis seed.
-RATE_KEY = 12
 
 
 def rate_bound(study, alpha=None, *, samples: int | None = None, seed=None) -> np.ndarray:
@@ -56,7 +55,7 @@ def rate_bound(study, alpha=None, *, samples: int | None = None, seed=None) -> n
     n = min(study.analysis.samples, RATE_SAMPLES) if samples is None else int(samples)
     seed = study.seed if seed is None else seed
     space = Space(study)
-    drawn = space.draw(n, child_seed(seed, RATE_KEY))
+    drawn = space.draw(n, child_seed(seed, Key.RATE))
     from robustvt.analysis.deficit import image_rate
 
     rate, B = image_rate(drawn, alpha, space.nominal, space.xbar, with_B=True)
@@ -162,7 +161,7 @@ def delayed_study(study, r, *, box="found"):
     """The study with the delay box |dX_i| <= r_i (px) in its uncertainty, latency 0.
 
     ``box`` ('found' or 'proved') is what r rests on; a bound of the constants
-    (:class:`robustvt.bounds.Problem`) refuses a 'found' box.
+    (:class:`robustvt.analysis.bounds.Problem`) refuses a 'found' box.
     """
     from robustvt.study.schema import Study
 
@@ -198,8 +197,8 @@ def prove_rate(
     Round k takes the trial rate R0 (round 1: ``rate_found`` times 1 +
     ``margin``), the study with the delay box tau R0, and bounds soundly,
     per component i, the suprema of +-X_i' + sum_j |B_ij| e_j under the law
-    (:data:`robustvt.bounds.RATE_KINDS`) and of +-X_i' with the robot
-    standing (:data:`robustvt.bounds.STANDING_KINDS`: before the first frame
+    (:data:`robustvt.analysis.bounds.RATE_KINDS`) and of +-X_i' with the robot
+    standing (:data:`robustvt.analysis.bounds.STANDING_KINDS`: before the first frame
     and at the guard), each search stopping as soon as its bound is below
     R0_i (or as soon as a point reaches R0_i). R1_i, the largest of the four
     bounds, below R0_i for every i proves the box (docs/model.md §11).

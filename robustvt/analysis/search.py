@@ -15,7 +15,8 @@ import numpy as np
 from scipy.optimize import differential_evolution, minimize
 
 from robustvt.analysis.deficit import DeficitTerms, deficit_terms
-from robustvt.study.space import Samples, Space, child_seed
+from robustvt.seeds import child_seed
+from robustvt.study.space import Samples, Space
 
 KINDS = ("ratio", "sym", "c_norm")
 
@@ -173,7 +174,9 @@ def estimate(
         if kind == "c_norm" and values[kind].max() == 0.0:
             continue  # c vanishes identically (no velocity or width error)
         top = samples.u[np.argsort(values[kind])[::-1][: max(starts, 1)]]
-        candidates += search(space, top, alpha, kind, child_seed(seed, i), progress=progress)
+        candidates += search(
+            space, top, alpha, kind, child_seed(seed, i), progress=progress
+        )  # child i: the kind's search
     candidates = np.array(candidates).reshape(-1, space.dim)
     sampled, refined, worst_u = {}, {}, {}
     for kind in kinds:

@@ -21,6 +21,7 @@ import numpy as np
 
 from robustvt.analysis.constants import analyse
 from robustvt.results import Constants, Design
+from robustvt.seeds import Key, child_seed
 from robustvt.study.schema import Study
 
 __all__ = [
@@ -191,11 +192,11 @@ def _reach(study: Study, form: str, condition: str) -> float:
     """
     from robustvt.analysis.deficit import deficit_terms
     from robustvt.design.synthesis import DesignData, gain_bounds, generate
-    from robustvt.study.space import Space, child_seed
+    from robustvt.study.space import Space
 
     space = Space(study)
     lower, upper = gain_bounds(study)
-    samples = space.draw(study.design.samples, child_seed(study.seed, 2))
+    samples = space.draw(study.design.samples, child_seed(study.seed, Key.DESIGN_SAMPLES))
     data = DesignData.from_terms(deficit_terms(samples, space.nominal, space.xbar), samples.u)
     cfg = study.design
     gen = generate(
@@ -332,7 +333,7 @@ def advise(
     ----------
     study : Study
     cm : Constants or None
-        The constants of :func:`robustvt.robustness.analyse` for the study's gains
+        The constants of :func:`robustvt.analysis.constants.analyse` for the study's gains
         (None: the design alone is advised on).
     designed : Design, optional
         The report of a successful design.

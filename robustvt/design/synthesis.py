@@ -33,8 +33,9 @@ from robustvt.errors import Infeasible, InputError
 from robustvt.model import parameters
 from robustvt.options import CONDITIONS, FORMS, OBJECTIVES
 from robustvt.results import Check, Design
+from robustvt.seeds import Key, child_seed
 from robustvt.study.schema import Study
-from robustvt.study.space import Space, child_seed
+from robustvt.study.space import Space
 
 __all__ = [
     "DesignData",
@@ -332,7 +333,7 @@ def design(
     progress=None,
     extra=None,
 ) -> DesignResult:
-    """Design gains for a study; see :class:`robustvt.studies.Design` for the settings.
+    """Design gains for a study; see :class:`robustvt.study.schema.Design` for the settings.
 
     Parameters
     ----------
@@ -375,7 +376,7 @@ def design(
     say = progress or (lambda text: None)
     space = Space(study)
     lower, upper = gain_bounds(study)
-    samples = space.draw(cfg.samples, child_seed(seed, 2))
+    samples = space.draw(cfg.samples, child_seed(seed, Key.DESIGN_SAMPLES))
     data = DesignData.from_terms(deficit_terms(samples, space.nominal, space.xbar), samples.u)
     if extra is not None and len(extra):
         ok, terms = terms_at(space, extra)
@@ -414,7 +415,9 @@ def design(
         alpha, eta = gen.solution.alpha, gen.solution.eta
         say(f"round {search_round}: gains {np.round(alpha, 4).tolist()}, eta {eta:.4g}")
         top = data.u[np.argsort(data.decay(form, alpha, condition))[:starts]]
-        found = worst_decay(space, top, alpha, form, condition, child_seed(seed, 3, search_round))
+        found = worst_decay(
+            space, top, alpha, form, condition, child_seed(seed, Key.DESIGN_SEARCH, search_round)
+        )
         new = found.take(found.decay(form, alpha, condition) - eta < -TOL)
         if len(new) == 0:
             search_converged = True
@@ -430,7 +433,9 @@ def design(
     C_N = float(data.c_norm(alpha).max())
     if C_N > 0:  # the worst |c| is as hard to find as the worst ratio
         top = data.u[np.argsort(data.c_norm(alpha))[::-1][:starts]]
-        _, terms = terms_at(space, search(space, top, alpha, "c_norm", child_seed(seed, 7)))
+        _, terms = terms_at(
+            space, search(space, top, alpha, "c_norm", child_seed(seed, Key.DESIGN_C_N))
+        )
         C_N = max(C_N, float(terms.c_norm(alpha).max(initial=0.0)))
     bound = C_N / eta if C_N > 0 else 0.0
     radius = study.region.radius
@@ -545,11 +550,11 @@ def check(study: Study, alpha, form, condition, *, seed) -> Check:
     """
     analysed, _ = analyse(study, alpha=alpha, seed=seed)
     space = Space(study)
-    fresh = space.draw(study.analysis.samples, child_seed(seed, 5))
+    fresh = space.draw(study.analysis.samples, child_seed(seed, Key.CHECK_SAMPLES))
     data = DesignData.from_terms(deficit_terms(fresh, space.nominal, space.xbar))
     decay = data.decay(form, alpha, condition)
     top = fresh.u[np.argsort(decay)[: max(study.analysis.starts, 1)]]
-    found = worst_decay(space, top, alpha, form, condition, child_seed(seed, 6))
+    found = worst_decay(space, top, alpha, form, condition, child_seed(seed, Key.CHECK_SEARCH))
     least = float(min(decay.min(), found.decay(form, alpha, condition).min(initial=np.inf)))
     return Check(
         seed=seed,
@@ -600,7 +605,9 @@ def _design_paper(study, space, data, seed, say):
         s = 1.0 if scale_free else s_min * (1 + 1e-9)
         alpha = s * d
         top = data.u[np.argsort(data.ratio(alpha))[::-1][:4]]
-        found = worst_decay(space, top, alpha, "lp", "theorem1", child_seed(seed, 4, rounds))
+        found = worst_decay(
+            space, top, alpha, "lp", "theorem1", child_seed(seed, Key.DESIGN_PROOF, rounds)
+        )
         bad = found.take(found.ratio(alpha) >= alpha.min())
         if not len(bad):
             break
@@ -706,7 +713,7 @@ def _front_row(data, alpha, eta):
 def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **options):
     """Design, prove, and while the proof fails add its worst boxes and design again.
 
-    The proof is :func:`robustvt.robustness.analyse` with ``prove=True`` on the
+    The proof is :func:`robustvt.analysis.constants.analyse` with ``prove=True`` on the
     designed gains: Theorem 1's condition (``condition='theorem1'``) or the
     direct decay condition (``'decay'``) must come out ``proved``. After a
     failed proof the centres of the boxes with the largest bounds join the

@@ -3,7 +3,7 @@
 The formulas are written once, entry by entry, in functions that take
 scalars or broadcastable arrays alike (``*_entries``). The array functions of
 this module stack them; the compiled simulator calls the same functions on
-scalars (the loops of :mod:`robustvt.simulation` and :mod:`robustvt.robustness`).
+scalars (the loops of :mod:`robustvt.model.simulation` and :mod:`robustvt.analysis.constants`).
 
 State X = (x_i, y_i, d_x) in px; input u = (v, w, w_t) in cm/s, rad/s,
 rad/s; target velocity V = (v_x, v_y, v_z) in cm/s, world frame (y up).

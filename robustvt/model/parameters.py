@@ -64,7 +64,7 @@ class Nominal:
         for name in ("fx", "fy", "W", "D", "T"):
             _check_positive(name, getattr(self, name))
         _check_finite("dy", self.dy)
-        # the magnitudes a robot and camera can have (as robustvt.studies checks them):
+        # the magnitudes a robot and camera can have (as robustvt.study.schema checks them):
         # beyond them the loop's arrays or formulas overflow, not the physics
         _check_range("T", self.T, 1e-4, 10.0, "s")
         for name in ("fx", "fy", "W", "D"):

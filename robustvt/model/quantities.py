@@ -1,11 +1,11 @@
 """The registry of uncertain quantities: one entry per quantity a study may perturb.
 
 Every other list of them is built from this one: the study's
-``[uncertainty]`` keys (:class:`robustvt.studies.Uncertainty`), the samples'
-columns (:class:`robustvt.uncertainty.Samples`), the truth table the compiled
-loop reads (:class:`robustvt.simulation.TrueParameters`, through the named
+``[uncertainty]`` keys (:class:`robustvt.study.schema.Uncertainty`), the samples'
+columns (:class:`robustvt.study.space.Samples`), the truth table the compiled
+loop reads (:class:`robustvt.model.simulation.TrueParameters`, through the named
 index constants of :func:`column`), the slots of the sound bounds
-(:mod:`robustvt.bounds`), the sweep's Parquet columns and the report's units.
+(:mod:`robustvt.analysis.bounds`), the sweep's Parquet columns and the report's units.
 Adding a quantity is one :func:`register` call (or one entry below) plus the
 physics where it acts; a quantity nobody reads is carried everywhere and acts
 nowhere.
@@ -191,7 +191,7 @@ def column(name: str) -> int:
 
 
 # The truth table's columns, by name: compile-time constants of the compiled loops
-# (robustvt.simulation, robustvt.robustness), which never read a bare position.
+# (robustvt.model.simulation, robustvt.analysis.constants), which never read a bare position.
 FX, FY, W_, DY, D_ = column("fx"), column("fy"), column("W"), column("dy"), column("D")
 TILT_BIAS, HEADING_BIAS = column("tilt_bias"), column("heading_bias")
 WIDTH_REL, WIDTH_ABS = column("width_rel"), column("width_abs")

@@ -111,7 +111,7 @@ def robust_quantize(u, gamma, *, D, wheel_step=1.0, tilt_step=0.028, mode="trunc
         Ideal command (v, w, w_t), cm/s, rad/s, rad/s.
     gamma : array_like, shape (..., 3)
         gamma = B^' Xe from the controller's model (see
-        :func:`robustvt.control.control_entries`).
+        :func:`robustvt.model.controller.control_entries`).
     D : float
         The controller's wheel base, cm.
     wheel_step, tilt_step : float

@@ -5,7 +5,7 @@ quantizer and law (17), its static target, its desired state) with the chosen
 gains, as a discrete-time ``control.NonlinearIOSystem``: simulate it with
 ``control.input_output_response``, or, unquantized, linearise it with
 ``control.linearize`` about a pose where the target is centred. It is the
-same loop robustvt simulates (``robustvt.reference``, checked against the
+same loop robustvt simulates (``robustvt.model.reference``, checked against the
 compiled simulator), with the true world equal to the controller's model.
 """
 
@@ -45,7 +45,7 @@ def study_system(study: Study, alpha=None, *, quantized: bool = True) -> ct.Nonl
     Examples
     --------
     >>> import control as ct, numpy as np
-    >>> from robustvt.studies import load_study
+    >>> from robustvt.study.schema import load_study
     >>> study = load_study("paper_static")
     >>> loop = study_system(study, [0.14, 0.14, 0.14])
     >>> t = np.arange(600) * loop.dt
@@ -83,7 +83,7 @@ def ros2_parameters(alpha, quantizer, *, node: str = ROS_NODE) -> dict:
     ----------
     alpha : array_like, shape (3,)
         Gains (alpha_x, alpha_y, alpha_d), 1/s.
-    quantizer : robustvt.parameters.Quantizer
+    quantizer : robustvt.model.parameters.Quantizer
         Its steps (cm/s, rad/s), mode, law and the saturations it has
         (``wheel_max`` cm/s, ``tilt_range`` rad; left out where none: a ROS 2
         parameter has no null).

@@ -388,7 +388,7 @@ def plot_envelopes(trials, summary, dt):
 def plot_sensitivity(sensitivity, title):
     """C_M with each uncertain quantity removed (bars), against alpha_min and C_M with all.
 
-    ``sensitivity`` as :func:`robustvt.advice.sensitivity` returns it.
+    ``sensitivity`` as :func:`robustvt.design.advice.sensitivity` returns it.
     """
     rows = sensitivity["rows"]
     names = ["every quantity"] + [f"without {r['quantity']}" for r in rows]

@@ -56,7 +56,7 @@ def write_cm(found: Constants, values, data: dict, out) -> None:
 
 def write_design(study: Study, gains_report: dict, out, *, node: str | None = None) -> None:
     """``gains.json``, ``gains.yaml`` (ROS 2 parameters of node ``node``, default
-    :data:`robustvt.interop.ROS_NODE`), and with a Pareto front ``pareto.csv``
+    :data:`robustvt.output.interop.ROS_NODE`), and with a Pareto front ``pareto.csv``
     and ``pareto.png``."""
     import pandas as pd
 

@@ -173,7 +173,7 @@ class Uncertainty(_Model):
     """How far the truth may be from the controller's model.
 
     One key per uncertain quantity of the registry
-    (:mod:`robustvt.quantities`), each a :class:`Bound`. Physical quantities:
+    (:mod:`robustvt.model.quantities`), each a :class:`Bound`. Physical quantities:
     ``fx``, ``fy`` (px), ``W`` (cm), ``dy`` (cm), ``D`` (cm); ``tilt_bias`` and
     ``heading_bias`` (estimated minus true, rad; abs only); ``velocity`` (error
     of the controller's target velocity, per component: rel, and abs in cm/s);
@@ -351,7 +351,7 @@ class Gains(_Model):
 
 
 class QuantizerModel(_Model):
-    """Quantization of the commands; see :class:`robustvt.parameters.Quantizer`.
+    """Quantization of the commands; see :class:`robustvt.model.parameters.Quantizer`.
 
     ``wheel_step`` (cm/s, 1), ``tilt_step`` (rad/s, 0.028), ``mode``
     ('truncate', 'round', 'floor'), ``law`` (apply law (17), true),
@@ -395,7 +395,7 @@ class SimulationModel(_Model):
     rounding: bool = False
 
 
-#: Largest latency a study may give, sampling periods (robustvt.simulation.MAX_LATENCY).
+#: Largest latency a study may give, sampling periods (robustvt.model.simulation.MAX_LATENCY).
 MAX_LATENCY = 1000
 Latency = Annotated[int, Field(ge=0, le=MAX_LATENCY)]
 Probability = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]

@@ -4,7 +4,7 @@ Every uncertain quantity and every state coordinate of a study is one
 coordinate of the unit cube [0, 1]^d; :meth:`Space.decode` maps cube points to
 samples. I.i.d. sampling draws cube points (from a ``SeedSequence`` tree, in
 fixed chunks, so that the first N samples are the same whatever else is
-asked), and the worst-case search of :mod:`robustvt.robustness` moves within
+asked), and the worst-case search of :mod:`robustvt.analysis.constants` moves within
 the same cube.
 """
 
@@ -18,6 +18,7 @@ from scipy.stats import truncnorm
 from robustvt.errors import InputError
 from robustvt.model.interaction import sigma_entry
 from robustvt.model.quantities import REGISTRY, TrueParameters, columns, truth_columns
+from robustvt.seeds import child_seed
 from robustvt.study.schema import Bound, Study
 
 __all__ = ["CHUNK", "Samples", "Space", "child_seed", "concatenate"]
@@ -26,26 +27,16 @@ __all__ = ["CHUNK", "Samples", "Space", "child_seed", "concatenate"]
 CHUNK = 1 << 15
 
 
-def child_seed(seed, *key) -> np.random.SeedSequence:
-    """The child of ``seed`` (an int or SeedSequence) at spawn key ``key``.
-
-    Unlike ``SeedSequence.spawn`` it has no state: the same key always gives
-    the same child, however often it is asked for.
-    """
-    root = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-    return np.random.SeedSequence(root.entropy, spawn_key=(*root.spawn_key, *key))
-
-
 @dataclass
 class Samples:
     """A batch of samples: uncertain quantities and states.
 
     Every array has the sample as its leading axis. The quantities' columns
-    (:func:`robustvt.quantities.columns`) read as attributes: ``fx``, ``fy``,
+    (:func:`robustvt.model.quantities.columns`) read as attributes: ``fx``, ``fy``,
     ``W``, ``dy``, ``D`` (true values), ``tilt_bias``, ``heading_bias``,
     ``width_rel``, ``width_abs`` (n,) and ``velocity_rel``, ``velocity_abs``
     (n, 3) (the controller's errors, as in
-    :class:`robustvt.quantities.TrueParameters`); ``dA`` (n, 2), ``dB_rel``,
+    :class:`robustvt.model.quantities.TrueParameters`); ``dA`` (n, 2), ``dB_rel``,
     ``dB_abs`` (n, 3, 3) and ``dC`` (n, 3), the direct perturbations.
 
     Attributes

@@ -1,14 +1,14 @@
 """Falsification: search a study's box on purpose for a world where the loop fails.
 
 Random Monte Carlo finds the rare failing world only by luck. Here CMA-ES
-(:mod:`robustvt.cmaes`) searches the study's uncertainty box, its initial
+(:mod:`robustvt.validation.cmaes`) searches the study's uncertainty box, its initial
 states (pose, and the target's start through the state X in the region) and,
 for a moving target, its speed and turn rate, for a world where the closed
 loop (truth plant, quantization, law (17) as the study sets them) fails the
-sweep's own test (:func:`robustvt.montecarlo.trial_success`): the target is
+sweep's own test (:func:`robustvt.validation.montecarlo.trial_success`): the target is
 lost, or the run neither converges nor keeps its steady-state band within
 the predicted ultimate bound plus the quantization band. Every generation is
-one batched :func:`robustvt.simulation.simulate` call.
+one batched :func:`robustvt.model.simulation.simulate` call.
 
 The search follows a graded robustness (dimensionless, negative exactly on
 a failure) so that near misses point the way:
@@ -50,8 +50,9 @@ from robustvt.analysis.constants import analyse
 from robustvt.errors import InputError
 from robustvt.files import atomic_path
 from robustvt.results import Constants, Prediction
+from robustvt.seeds import Key, child_seed
 from robustvt.study.schema import Study, load_study
-from robustvt.study.space import Space, child_seed
+from robustvt.study.space import Space
 from robustvt.validation.cmaes import CMAES
 from robustvt.validation.montecarlo import (
     _draw_trials,
@@ -84,8 +85,6 @@ OBJECTIVES = ("combined", "band", "edge")
 #: Axes of the bracket, and whether a larger value is more severe.
 AXES = {"uncertainty_scale": True, "gain_scale": False}
 
-#: Spawn keys under the seed: the CMA-ES restarts draw from (FALSIFY_KEY, restart).
-FALSIFY_KEY = 0xFA15
 
 #: Cube coordinates of a Space that do not change a simulated world.
 _ANALYSIS_ONLY = ("direction", "speed", "dA", "dB", "dC")
@@ -117,7 +116,7 @@ class Falsification:
         scoring and telling), s: the prediction and the optimiser's construction,
         once per search, are in ``seconds`` only.
     failure : str or None
-        The failure's kind (see :data:`robustvt.montecarlo.TRIAL_FAILURES`).
+        The failure's kind (see :data:`robustvt.validation.montecarlo.TRIAL_FAILURES`).
     robustness : float
         The lowest robustness seen: the counterexample's, or the nearest miss's.
     allowed_band : float
@@ -194,7 +193,7 @@ class _Worlds:
             if moving and r[1] > r[0]
         ]
         self.dim = len(self.active) + len(self.ranges)
-        self.space.draw(1, child_seed(study.seed, FALSIFY_KEY))  # raises on an empty box
+        self.space.draw(1, child_seed(study.seed, Key.FALSIFY))  # raises on an empty box
         self.names = [self.space.names[j] for j in self.active] + [n for n, _ in self.ranges]
 
     def decode(self, z):
@@ -396,7 +395,7 @@ class _Strategy:
     def _start(self, x0):
         self.restarts += 1
         self.rng = np.random.default_rng(
-            child_seed(self.seed, FALSIFY_KEY, self.index, self.restarts)
+            child_seed(self.seed, Key.FALSIFY, self.index, self.restarts)
         )
         self.es = CMAES(x0, 0.3, self.popsize * 2**self.restarts, self.rng, tolfun=1e-6)
 
@@ -426,7 +425,7 @@ def falsify(
     ----------
     study : Study
         The loop and its box as the study sets them (its sweep axes are not
-        used; pass a cell of them, :func:`robustvt.montecarlo.cell_study`).
+        used; pass a cell of them, :func:`robustvt.validation.montecarlo.cell_study`).
     budget : int
         Most simulations to spend. Default 2000.
     seed : int, optional
@@ -444,7 +443,7 @@ def falsify(
         Independent CMA-ES runs stepped together: every generation of all of
         them is one simulate call. Default 1.
     prediction : Prediction or Constants, optional
-        The study's analysis (:func:`robustvt.robustness.analyse`) if made
+        The study's analysis (:func:`robustvt.analysis.constants.analyse`) if made
         already; its ``ultimate_bound`` sets the allowed band. Default: made
         here with ``sweep.analysis_samples`` samples, as a sweep makes it.
     progress : callable, optional

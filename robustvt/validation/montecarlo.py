@@ -42,8 +42,9 @@ from robustvt.model.plant import Circle, Static, unproject
 from robustvt.model.quantities import truth_columns
 from robustvt.model.simulation import simulate
 from robustvt.results import CellSummary, Prediction, SweepSummary
+from robustvt.seeds import Key, TrialKey, child_seed
 from robustvt.study.schema import Study, load_study, validation_message
-from robustvt.study.space import Space, child_seed
+from robustvt.study.space import Space
 
 __all__ = [
     "FAILURE_KINDS",
@@ -126,7 +127,7 @@ def world_seeds(study: Study, n: int):
     """
     if study.simulation.noise <= 0 and study.robot.dropout <= 0:
         return None
-    return [child_seed(study.seed, draw_key({}), 0, 1)] * n
+    return [child_seed(study.seed, draw_key({}), 0, TrialKey.NOISE)] * n
 
 
 def _draw_trials(study: Study, key: int, first: int, count: int, seed, batch: int = 8):
@@ -179,7 +180,7 @@ def simulate_worlds(
     ----------
     study : Study
         Gains, quantizer (and law (17)), target motion and simulation settings.
-    samples : robustvt.uncertainty.Samples
+    samples : robustvt.study.space.Samples
         True parameters and initial states (X, phi, theta), n of them.
     speed, turn : array_like, shape (n,)
         Target speed (cm/s) and turn rate (rad/s) of moving targets.
@@ -189,7 +190,7 @@ def simulate_worlds(
         Measurement noise and dropout seeds, one per trial (needed when noise
         or ``robot.dropout`` > 0).
     record : bool or 'error'
-        As :func:`robustvt.simulation.simulate`.
+        As :func:`robustvt.model.simulation.simulate`.
     decimate : int
         Record every ``decimate``-th step.
     latency : int or array_like of int, shape (n,), optional
@@ -198,7 +199,7 @@ def simulate_worlds(
 
     Returns
     -------
-    robustvt.simulation.SimulationResult
+    robustvt.model.simulation.SimulationResult
     """
     sim = study.simulation
     pose0, start = place(samples)
@@ -317,7 +318,9 @@ def run_chunk(study_text: str, cell: Cell, first: int, count: int, seed: int) ->
     key = draw_key(cell.values)
     samples, speed, turn = _draw_trials(cstudy, key, first, count, seed)
     noisy = cstudy.simulation.noise > 0 or cstudy.robot.dropout > 0
-    seeds = [child_seed(seed, key, first + j, 1) for j in range(count)] if noisy else None
+    seeds = (
+        [child_seed(seed, key, first + j, TrialKey.NOISE) for j in range(count)] if noisy else None
+    )
     latency = _draw_latency(cstudy, seed, key, first, count)
     every = study.sweep.record_every
     result = simulate_worlds(
@@ -370,7 +373,9 @@ def _draw_latency(study: Study, seed, key: int, first: int, count: int) -> np.nd
         return np.full(count, lo, dtype=np.int64)
     return np.array(
         [
-            np.random.default_rng(child_seed(seed, key, first + j, 2)).integers(lo, hi + 1)
+            np.random.default_rng(child_seed(seed, key, first + j, TrialKey.LATENCY)).integers(
+                lo, hi + 1
+            )
             for j in range(count)
         ],
         dtype=np.int64,
@@ -467,7 +472,7 @@ def _check_regions(study: Study, grid) -> None:
         seen.add(key)
         try:
             # a key no trial uses (draw keys are 32-bit): the trials' draws are unchanged
-            Space(cstudy).draw(1, child_seed(study.seed, 1 << 33, key))
+            Space(cstudy).draw(1, child_seed(study.seed, Key.CELL_PROBE, key))
         except InputError as exc:
             where = f"sweep.axes: cell {cell.values}: " if cell.values else ""
             raise InputError(f"{where}{exc}") from None
@@ -507,7 +512,7 @@ def run_sweep(
     SweepSummary
         ``to_dict()`` is ``summary.json``.
 
-    The folder is locked for the whole call (:func:`robustvt.io.folder_lock`):
+    The folder is locked for the whole call (:func:`robustvt.files.folder_lock`):
     a second sweep into it is refused before it writes anything.
     """
     out = Path(out)
