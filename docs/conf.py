@@ -1,4 +1,7 @@
-"""Sphinx configuration of robustvt's documentation: ``sphinx-build -W -b html docs docs/_build/html``."""
+"""Sphinx configuration of robustvt's documentation.
+
+Build: ``sphinx-build -W -b html docs docs/_build/html``.
+"""
 
 import os
 import shutil
@@ -21,7 +24,7 @@ extensions = [
     "sphinx.ext.mathjax",
     "sphinx.ext.viewcode",
 ]
-source_suffix = {".md": "myst-nb", ".ipynb": "myst-nb"}
+source_suffix = {".rst": "restructuredtext", ".md": "myst-nb", ".ipynb": "myst-nb"}
 exclude_patterns = ["_build", "jupyter_execute", "**.ipynb_checkpoints"]
 html_theme = "pydata_sphinx_theme"
 html_title = f"robustvt {__version__}"
@@ -52,6 +55,7 @@ nb_execution_timeout = 600
 nb_execution_raise_on_error = True
 nb_execution_cache_path = str(HERE / "_build" / ".jupyter_cache")
 
+templates_path = ["_templates"]
 autosummary_generate = True
 autodoc_default_options = {"members": True, "show-inheritance": False}
 autodoc_typehints = "none"
@@ -60,3 +64,18 @@ numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
 numpydoc_validation_checks: set[str] = set()
+
+
+def _absolute_values(app, what, name, obj, options, lines):
+    """Docstrings write norms as |Xe| (plain text for the terminal); in reST a bar opens a
+    substitution, so escape it, except in doctests and tables."""
+    for i, line in enumerate(lines):
+        stripped = line.lstrip()
+        table = stripped.startswith("+-") or (stripped.startswith("| ") and stripped.endswith(" |"))
+        if table or stripped.startswith((">>>", "...")) or "|" not in line:
+            continue
+        lines[i] = line.replace("|", "\\|")
+
+
+def setup(app):
+    app.connect("autodoc-process-docstring", _absolute_values, priority=600)

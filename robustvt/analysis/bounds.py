@@ -562,7 +562,7 @@ class Problem:
             # the latency enters as a delay box sized by its rate (latency.with_latency)
             raise InputError(
                 "robot.latency: a proof covers the latency through its delay box; analyse the "
-                "study (robustvt.analysis.constants.analyse, prove=True), which sizes and proves the box"
+                "study (analysis.constants.analyse, prove=True), which sizes and proves the box"
             )
         if study._delay_box == "found" and self.kind in KINDS:  # (the rate kinds prove it)
             # a box from a sampled rate: a bound over it would rest on a value found

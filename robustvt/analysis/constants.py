@@ -4,7 +4,7 @@ C_M, C_M^sym and C_N of a study for its gains: sampled (:mod:`.statistics`'s
 certificate), raised by worst-case search (:mod:`.search`, lower bounds), the
 worst case re-evaluated through the truth plant (:mod:`.worst_case`), and with
 ``prove`` bounded from above soundly (:mod:`.bounds`), over the latency's delay
-box where there is one (:mod:`.latency`). The verdict then reads proved,
+box where there is one (:mod:`robustvt.analysis.latency`). The verdict then reads proved,
 refuted or undecided (:class:`robustvt.results.Verdict`).
 """
 

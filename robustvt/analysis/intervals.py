@@ -5,7 +5,7 @@ bounds; column 0 encloses the value, columns 1..m-1 enclose its partial
 derivatives with respect to the box's coordinates (m = 1: value only). Every
 bound is rounded outward by one ulp after each floating-point operation
 (``np.nextafter``), so an enclosure contains the exact real result whatever
-the rounding (IEEE 754: +, -, *, /, sqrt are correctly rounded). ``sin`` and
+the rounding (IEEE 754: ``+``, ``-``, ``*``, ``/``, ``sqrt`` are correctly rounded). ``sin`` and
 ``cos`` are widened by 1e-15 absolute, far above any libm's error on the
 angles met here. A NaN anywhere (0 times infinity) widens to (-inf, inf).
 

@@ -46,7 +46,7 @@ class Samples:
     phi, theta : (n,) true tilt and heading, rad.
     V : (n, 3) true target velocity, world, cm/s.
     values : dict
-        Column name -> array (n, *shape), every registered quantity's columns.
+        Column name -> array ``(n, *shape)``, every registered quantity's columns.
     """
 
     u: np.ndarray

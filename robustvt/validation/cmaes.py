@@ -1,4 +1,4 @@
-"""CMA-ES, one generation as a few array operations: the search step of :mod:`robustvt.validation.falsify`.
+"""CMA-ES, one generation as a few array operations: the search step of falsification.
 
 The covariance matrix adaptation evolution strategy with the default
 parameters and the active (negative-weight) covariance update of Hansen's
