@@ -199,7 +199,7 @@ MUTANTS = [
     (
         "kernel_cache_ignores_sources",
         "robustvt/__init__.py",
-        'digest.update(path.name.encode() + b"\\0" + path.read_bytes())',
+        'digest.update(path.relative_to(package).as_posix().encode() + b"\\0" + path.read_bytes())',
         "pass",
         ["tests/test_install.py::test_an_edit_of_an_inlined_helper_recompiles_the_kernel"],
     ),
@@ -515,8 +515,8 @@ MUTANTS = [
     (
         "noise_seed_relative_to_the_chunk",
         "robustvt/validation/montecarlo.py",
-        "seeds = [child_seed(seed, key, first + j, 1) for j in range(count)] if noisy else None",
-        "seeds = [child_seed(seed, key, j, 1) for j in range(count)] if noisy else None",
+        "child_seed(seed, key, first + j, TrialKey.NOISE)",
+        "child_seed(seed, key, j, TrialKey.NOISE)",
         [
             "tests/test_montecarlo.py::test_noise_dropout_and_latency_do_not_depend_on_chunks_or_workers"
         ],
@@ -533,8 +533,8 @@ MUTANTS = [
     (
         "latency_seed_relative_to_the_chunk",
         "robustvt/validation/montecarlo.py",
-        "np.random.default_rng(child_seed(seed, key, first + j, 2)).integers(lo, hi + 1)",
-        "np.random.default_rng(child_seed(seed, key, j, 2)).integers(lo, hi + 1)",
+        "child_seed(seed, key, first + j, TrialKey.LATENCY)",
+        "child_seed(seed, key, j, TrialKey.LATENCY)",
         [
             "tests/test_montecarlo.py::test_noise_dropout_and_latency_do_not_depend_on_chunks_or_workers"
         ],

@@ -77,19 +77,19 @@ def test_noise_dropout_and_latency_do_not_depend_on_chunks_or_workers(tmp_path, 
     monkeypatch.setattr(montecarlo, "_prediction", once)
     study = load_study(small_study(tmp_path, NOISY))
     assert study.simulation.noise > 0 and study.robot.dropout > 0 and study.sweep.chunk == 100
-    runs = {}
-    for chunk in (1, 7, None):
-        for workers in (None, 2):
+    first = None
+    for workers in (None, 2):
+        for chunk in (1, 7, None):
             out = tmp_path / f"c{chunk}-w{workers}"
             run_sweep(study, out, trials=9, chunk=chunk, workers=workers)
-            runs[chunk, workers] = trials_of(out)
-    first = runs[1, None]
-    assert len(first) == 18 and first["cell"].nunique() == 2
-    # the draws that could depend on the chunk are really drawn, and differ across trials
-    assert first["dropped_frames"].gt(0).any() and first["latency"].nunique() > 1
-    assert first["band_x"].nunique() == len(first)
-    for key, table in runs.items():
-        pd.testing.assert_frame_equal(table, first, check_exact=True, obj=str(key))
+            table = trials_of(out)
+            if first is None:
+                first = table
+                assert len(first) == 18 and first["cell"].nunique() == 2
+                # what could depend on the chunk is really drawn, and differs across trials
+                assert first["dropped_frames"].gt(0).any() and first["latency"].nunique() > 1
+                assert first["band_x"].nunique() == len(first)
+            pd.testing.assert_frame_equal(table, first, check_exact=True, obj=f"{chunk}, {workers}")
 
 
 def test_killed_sweep_resumes_to_the_same_results(tmp_path):
