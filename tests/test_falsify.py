@@ -268,6 +268,7 @@ def test_a_moving_target_counterexample_replays_its_speed_and_band():
 ROBOT = {"latency": [0, 2], "dropout": 0.1, "deadband": [0.5, 0.01], "hold": "command"}
 
 
+@pytest.mark.slow  # two searches of 200 simulations, each with its analysis
 @pytest.mark.parametrize(
     "name, overrides",
     [

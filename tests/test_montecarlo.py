@@ -63,6 +63,7 @@ NOISY = (
 )
 
 
+@pytest.mark.slow  # six sweeps, two of them on a Dask cluster
 def test_noise_dropout_and_latency_do_not_depend_on_chunks_or_workers(tmp_path, monkeypatch):
     """Chunks of 1, 7 and the default (100: one chunk a cell), in process and on 2
     workers: the same trials.parquet row for row, every world drawn from its trial's
