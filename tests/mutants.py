@@ -664,6 +664,27 @@ MUTANTS = [
         "endpoint = loc - scale / c if c > 0 else None",
         ["tests/test_robustness.py::test_evt_estimate_of_a_bounded_distribution"],
     ),
+    (
+        "law_17_left_wheel_gamma_sign",
+        "robustvt/model/quantization.py",
+        "ql = law_entry(ql, vl, 0.5 * g1 - g2 / D, wheel_step)",
+        "ql = law_entry(ql, vl, 0.5 * g1 + g2 / D, wheel_step)",
+        ["tests/test_quantization.py::test_law_17"],
+    ),
+    (
+        "law_17_moves_where_the_snc_holds",
+        "robustvt/model/quantization.py",
+        "(gamma * (q - x) < 0.0)",
+        "(gamma * (q - x) <= 0.0)",
+        ["tests/test_quantization.py::test_law_17"],
+    ),
+    (
+        "floor_mode_ceils",
+        "robustvt/model/quantization.py",
+        "return step * np.floor(x / step)",
+        "return step * np.ceil(x / step)",
+        ["tests/test_quantization.py::test_modes_on_known_values"],
+    ),
 ]
 
 
