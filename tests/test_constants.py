@@ -37,6 +37,7 @@ def _space(region: str) -> Space:
         # a region that leaves Xbar out: no ball
         ("x_i = [-30.0, 50.0]\ny_i = [-40.0, 40.0]\nd_x = [40.0, 60.0]", 0.0),
     ],
+    ids=["nearest_face", "d_x_face", "ball", "room", "image", "no_ball"],
 )
 def test_the_inner_radius_is_the_distance_to_the_nearest_face_or_the_ball(region, radius):
     assert inner_radius(_space(region)) == pytest.approx(radius, abs=1e-12)
