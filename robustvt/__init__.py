@@ -15,6 +15,23 @@ from pathlib import Path as _Path
 __version__ = _version("robustvt")
 
 
+def _sources_digest() -> str:
+    """A hash of every source file of the package (its path and bytes), 16 hex digits.
+
+    The key of the compiled kernels' cache and the code a sweep's manifest
+    records: any edit of any module changes it.
+    """
+    package = _Path(__file__).parent
+    digest = _hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        digest.update(path.relative_to(package).as_posix().encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+#: The hash of the package's sources (:func:`_sources_digest`), computed once at import.
+SOURCES = _sources_digest()
+
+
 def _kernel_cache_dir() -> str | None:
     """A writable folder for numba's compiled kernels, keyed on the package's sources.
 
@@ -25,11 +42,7 @@ def _kernel_cache_dir() -> str | None:
     in the user's cache directory, so an install nobody may write works too;
     None if no such folder can be made (numba then finds its own, or none).
     """
-    package = _Path(__file__).parent
-    digest = _hashlib.sha256()
-    for path in sorted(package.rglob("*.py")):
-        digest.update(path.relative_to(package).as_posix().encode() + b"\0" + path.read_bytes())
-    key = f"robustvt-{__version__}-{digest.hexdigest()[:16]}"
+    key = f"robustvt-{__version__}-{SOURCES}"
     if _sys.platform == "darwin":
         base = _Path.home() / "Library" / "Caches"
     else:

@@ -188,11 +188,10 @@ def _gains(text: str | None):
         values = [float(x) for x in text.split(",")]
     except ValueError:
         raise OptionError(f"--gains: expected A1,A2,A3 or a named set, got {text!r}") from None
-    if len(values) != 3:
-        raise OptionError(f"--gains: expected three values, got {len(values)}")
-    if not all(0 < a <= 1e4 for a in values):  # NaN fails too; 1e4 1/s: see studies.Gain
-        raise OptionError(f"--gains: each gain must be in (0, 1e4] 1/s, got {text!r}")
-    return values
+    from robustvt import checks
+
+    with _options("gains"):  # the library's check, named as the option
+        return checks.gains(values, "gains").tolist()
 
 
 class LineProgress:
@@ -330,17 +329,19 @@ def cm(
     """
     import json
 
+    from robustvt import checks
     from robustvt.analysis.constants import analyse
     from robustvt.files import check_finite, provenance
     from robustvt.output.report import write_cm
     from robustvt.study.schema import load_study
 
-    if time_limit is not None and not time_limit > 0:
-        raise OptionError(f"--time-limit: must be > 0, got {time_limit}")
-    if boxes is not None and boxes < 1:
-        raise OptionError(f"--boxes: must be >= 1, got {boxes}")
-    if gap is not None and not gap >= 0:
-        raise OptionError(f"--gap: must be >= 0, got {gap}")
+    with _options("time-limit", "boxes", "gap"):  # the library's checks, named as options
+        if time_limit is not None:
+            checks.time_limit(time_limit, "time-limit")
+        if boxes is not None:
+            checks.count(boxes, "boxes", high=checks.MAX_BOXES)
+        if gap is not None:
+            checks.gap(gap)
     asked = {"samples": samples, "eps": eps, "beta": beta}
     asked = {k: v for k, v in asked.items() if v is not None}
     # the options pass the study's checks too (ranges, memory), so --samples is named
@@ -550,6 +551,14 @@ def sweep(
     workers: Annotated[int | None, typer.Option(help="Run on a local Dask cluster.")] = None,
     scheduler: Annotated[str | None, typer.Option(help="Address of a Dask scheduler.")] = None,
     resume: Annotated[bool, typer.Option(help="Continue the sweep in --out.")] = False,
+    allow_code_change: Annotated[
+        bool,
+        typer.Option(
+            "--allow-code-change",
+            help="With --resume: rerun the chunks another version or edit of robustvt made "
+            "(else such a folder is refused).",
+        ),
+    ] = False,
     out: Annotated[Path | None, typer.Option(help="Result folder.")] = None,
     json_: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ):
@@ -564,13 +573,15 @@ def sweep(
         raise OptionError("--workers and --scheduler: give one of them")
     if workers is not None and workers < 1:
         raise OptionError(f"--workers: must be >= 1, got {workers}")
+    if allow_code_change and not resume:
+        raise OptionError("--allow-code-change: only with --resume (it reruns a folder's chunks)")
     spec = load_study(study)
     out = out or DEFAULT_OUT / "sweep" / spec.folder_name
     _INTERRUPT["hint"] = (
         f"the chunks written in {out / 'chunks'} are whole; the same command with --resume "
         "finishes the sweep"
     )
-    with _progress("sweep") as bar, _options("scheduler"):
+    with _progress("sweep") as bar, _options("scheduler", "trials", "chunk", "workers"):
         summary = pipeline.run_sweep_stage(
             spec,
             out,
@@ -579,6 +590,7 @@ def sweep(
             workers=workers,
             scheduler=scheduler,
             resume=resume,
+            allow_code_change=allow_code_change,
             progress=bar,
         )
     if json_:

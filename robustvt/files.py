@@ -23,7 +23,9 @@ __all__ = [
     "atomic_path",
     "check_finite",
     "folder_lock",
+    "is_temporary",
     "provenance",
+    "remove_temporaries",
     "write_json",
 ]
 
@@ -38,19 +40,48 @@ def atomic_path(path):
     writing fails.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # suffix .tmp: a glob for the final suffix never picks up a partial file
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # as an ordinary file would be, not mkstemp's 0600
+    tmp = None
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        # suffix .tmp: a glob for the final suffix never picks up a partial file
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        os.close(fd)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # as an ordinary file would be, not mkstemp's 0600
         yield Path(tmp)
         os.replace(tmp, path)
+    except OSError as exc:
+        # a full disk (ENOSPC) often names no file, or the hidden temporary: name the file
+        if exc.filename is None or exc.filename == tmp or str(exc.filename) == str(tmp):
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
+        raise
     finally:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
+        if tmp is not None:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+
+
+def is_temporary(path) -> bool:
+    """Whether ``path`` is named as :func:`atomic_path`'s temporaries are: ``.NAME.XXXX.tmp``."""
+    name = Path(path).name
+    return name.startswith(".") and name.endswith(".tmp") and name.count(".") >= 3
+
+
+def remove_temporaries(folder) -> list[Path]:
+    """Remove the temporaries :func:`atomic_path` left in ``folder`` and below; returns them.
+
+    Only a command killed while writing (SIGKILL, power loss) leaves one: call
+    this with the folder's lock held (:func:`folder_lock` does), when no
+    writer of it can be alive.
+    """
+    removed = []
+    for path in sorted(Path(folder).rglob(".*.tmp")):
+        if is_temporary(path) and path.is_file() and not path.is_symlink():
+            with contextlib.suppress(FileNotFoundError):
+                path.unlink()
+                removed.append(path)
+    return removed
 
 
 def check_finite(obj, where: str = "") -> None:
@@ -111,8 +142,10 @@ def folder_lock(folder, *, field: str = "out"):
     A second writer is refused with :class:`FolderLocked` (one line, the
     field and the holder's pid) before it writes anything. The lock is the
     kernel's (``flock``): it dies with its process, so a lock file left by a
-    killed command is stale by construction and simply taken over. A folder
-    the lock had to create and that stays empty is removed on release.
+    killed command is stale by construction and simply taken over, and so
+    are the temporaries a killed writer left (:func:`remove_temporaries`): a
+    command that finishes leaves none. A folder the lock had to create and
+    that stays empty is removed on release.
 
     Parameters
     ----------
@@ -147,6 +180,8 @@ def folder_lock(folder, *, field: str = "out"):
     os.ftruncate(fd, 0)
     os.pwrite(fd, f"{os.getpid()} on {socket.gethostname()}\n".encode(), 0)
     try:
+        # every writer of the folder holds its lock: a temporary here is a dead one's
+        remove_temporaries(folder)
         yield folder
     finally:
         with contextlib.suppress(FileNotFoundError):

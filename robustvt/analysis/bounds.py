@@ -52,6 +52,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
+from robustvt import checks
 from robustvt.analysis import intervals as iv
 from robustvt.errors import InputError
 from robustvt.model.quantities import REGISTRY, columns
@@ -625,7 +626,8 @@ class Problem:
             add("m[0]", -1.0, 1.0)
             add("m[1]", -1.0, 1.0)
             faces_m = [0, 2, 4]  # n' M n is even in n: three faces suffice for m
-        object.__setattr__(self, "alpha", np.asarray(self.alpha, dtype=float))
+        # the kernel reads three gains: fewer would read past the array
+        object.__setattr__(self, "alpha", checks.gains(self.alpha))
         object.__setattr__(self, "names", tuple(names))
         object.__setattr__(self, "lower", np.array(lo))
         object.__setattr__(self, "upper", np.array(hi))
@@ -694,6 +696,8 @@ class Problem:
             Only with ``centres``.
         """
         lo, hi = np.ascontiguousarray(lo, float), np.ascontiguousarray(hi, float)
+        face = np.ascontiguousarray(face, dtype=np.int64)
+        _check_boxes(lo, hi, face, self.dim)  # the kernel reads d coordinates and two faces
         out = np.empty((len(lo), 4))
         grad = np.zeros((len(lo), 2, self.dim))
         where = np.empty_like(lo)
@@ -701,7 +705,7 @@ class Problem:
         kernel(
             lo,
             hi,
-            np.ascontiguousarray(face, dtype=np.int64),
+            face,
             _KIND_CODE[self.kind],
             self.coord,
             self.constv,
@@ -802,6 +806,18 @@ class Problem:
                     sig = bound.sigma
                     u[:, sl] = truncnorm.cdf(t, -1 / sig, 1 / sig, scale=sig)
         return np.clip(u, 0.0, 1.0)
+
+
+def _check_boxes(lo, hi, face, dim: int) -> None:
+    """Boxes the kernel may read: (n, d) ends with lo <= hi, no NaN, faces (n, 2) in 0..5."""
+    n = len(lo)
+    if lo.shape != (n, dim) or hi.shape != (n, dim) or face.shape != (n, 2):
+        raise InputError(
+            f"boxes: expected lo, hi of shape ({n}, {dim}) and faces ({n}, 2), got "
+            f"{lo.shape}, {hi.shape}, {face.shape}"
+        )
+    if n and (not np.all(lo <= hi) or face.min() < 0 or face.max() > 5):  # NaN fails lo <= hi
+        raise InputError("boxes: each needs lo <= hi (no NaN) and faces in 0..5")
 
 
 # --- branch and bound ---------------------------------------------------------
@@ -934,12 +950,11 @@ def bound_supremum(
     -------
     SupremumBound
     """
-    if not time_limit > 0:
-        raise InputError(f"time_limit: must be > 0, got {time_limit}")
-    if not gap >= 0:
-        raise InputError(f"gap: must be >= 0, got {gap}")
-    if evaluations is not None and evaluations < 1:
-        raise InputError(f"evaluations: must be >= 1, got {evaluations}")
+    checks.instance(problem, "problem", Problem)
+    time_limit, gap = checks.time_limit(time_limit), checks.gap(gap)
+    if evaluations is not None:
+        evaluations = checks.count(evaluations, "evaluations", high=checks.MAX_BOXES)
+    lower = checks.values_by_name({problem.kind: lower}, "lower", (problem.kind,))[problem.kind]
     budget = np.inf if evaluations is None else evaluations
     start = time.perf_counter()
     d = problem.dim
@@ -1085,6 +1100,9 @@ def prove(
     dict
         kind -> :class:`SupremumBound`.
     """
+    space, alpha, lowers, time_limit, gap, evaluations = _checked(
+        space, alpha, lowers, time_limit, gap, evaluations
+    )
     order = ("c_norm", "ratio", "excess", "sym")  # C_N is often 0 at once
     warm = Problem(space, alpha, "ratio")
     warm.evaluate(*warm.initial_boxes())  # compile (or load) the kernel outside the clock
@@ -1103,3 +1121,14 @@ def prove(
             progress=tick,
         )
     return {kind: result[kind] for kind in KINDS}
+
+
+def _checked(space, alpha, lowers, time_limit, gap, evaluations):
+    """prove's arguments checked by name (robustvt.checks) before any kernel runs."""
+    checks.instance(space, "space", Space, "Space (robustvt.study.space.Space(study))")
+    alpha = checks.gains(alpha)
+    lowers = checks.values_by_name(lowers, "lowers", KINDS)
+    time_limit, gap = checks.time_limit(time_limit), checks.gap(gap)
+    if evaluations is not None:
+        evaluations = checks.count(evaluations, "evaluations", high=checks.MAX_BOXES)
+    return space, alpha, lowers, time_limit, gap, evaluations

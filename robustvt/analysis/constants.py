@@ -24,13 +24,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from robustvt import checks
 from robustvt.analysis.deficit import deficit_terms
 from robustvt.analysis.search import KINDS, estimate, local_searches
 from robustvt.analysis.statistics import evt_estimate, order_statistic_eps, samples_needed
 from robustvt.analysis.worst_case import plant_deficit, worst_case
-from robustvt.errors import InputError
 from robustvt.model import parameters
 from robustvt.results import Constants, Verdict
+from robustvt.study.schema import BYTES_PER_ANALYSIS_SAMPLE, Study
 from robustvt.study.space import Space, child_seed
 
 __all__ = [
@@ -158,17 +159,25 @@ def analyse(
     values : ndarray
         The sampled ratios Xe' M Xe / |Xe|^2.
     """
+    checks.instance(study, "study", Study, "Study (robustvt.study.schema.load_study)")
     a = study.analysis
-    alpha = study.gains.values() if alpha is None else parameters.gains(alpha)
-    n = a.samples if samples is None else int(samples)
-    seed = study.seed if seed is None else int(seed)
-    eps = a.eps if eps is None else float(eps)
-    beta = a.beta if beta is None else float(beta)
-    if n < 10:
-        raise InputError(f"samples: need at least 10, got {n}")
-    for name, value in (("eps", eps), ("beta", beta)):
-        if not 0 < value < 1:
-            raise InputError(f"{name}: must be in (0, 1), got {value}")
+    # as the command line and a study's [analysis] check them: one line naming the argument
+    if alpha is None:
+        alpha = study.gains.values()
+    else:
+        alpha = parameters.gains(alpha) if isinstance(alpha, str) else checks.gains(alpha)
+    n = a.samples
+    if samples is not None:
+        n = checks.count(samples, "samples", low=10, bytes_each=BYTES_PER_ANALYSIS_SAMPLE)
+    seed = study.seed if seed is None else checks.seed(seed)
+    eps = a.eps if eps is None else checks.probability(eps, "eps")
+    beta = a.beta if beta is None else checks.probability(beta, "beta")
+    if time_limit is not None:
+        time_limit = checks.time_limit(time_limit)
+    if gap is not None:
+        gap = checks.gap(gap)
+    if evaluations is not None:
+        evaluations = checks.count(evaluations, "evaluations", high=checks.MAX_BOXES)
     from robustvt.analysis.latency import with_latency
 
     if prove and evaluations is None and time_limit is None:

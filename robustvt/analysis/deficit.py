@@ -24,6 +24,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from robustvt import checks
+from robustvt.errors import InputError
 from robustvt.model.controller import control
 from robustvt.model.interaction import interaction, interaction_entries
 from robustvt.model.parameters import Nominal
@@ -175,6 +177,7 @@ class DeficitTerms:
 def deficit_terms(samples: Samples, nominal: Nominal, xbar) -> DeficitTerms:
     """The split of Delta into M and c for a batch of samples (compiled, parallel)."""
     n = len(samples)
+    xbar = _check_kernel_inputs(samples, xbar)
     out = {k: np.empty((n, 3, 3)) for k in ("M0", "E")} | {
         k: np.empty((n, 3)) for k in ("Xe", "c0", "dX")
     }
@@ -192,7 +195,7 @@ def deficit_terms(samples: Samples, nominal: Nominal, xbar) -> DeficitTerms:
         samples.dC,
         samples.delay,
         np.array([nominal.fx, nominal.fy, nominal.W, nominal.dy, nominal.D]),
-        np.asarray(xbar, dtype=float),
+        xbar,
         out["Xe"],
         out["M0"],
         out["E"],
@@ -200,6 +203,17 @@ def deficit_terms(samples: Samples, nominal: Nominal, xbar) -> DeficitTerms:
         out["dX"],
     )
     return DeficitTerms(**out)
+
+
+def _check_kernel_inputs(samples: Samples, xbar) -> np.ndarray:
+    """The compiled loop reads rows of three and the set point's three entries: each array's
+    shape checked by name (a shorter one would be read past its end), the set point finite."""
+    n = len(samples)
+    for name, shape in (("X", (n, 3)), ("phi", (n,)), ("theta", (n,)), ("V", (n, 3))):
+        if np.shape(getattr(samples, name)) != shape:
+            got = np.shape(getattr(samples, name))
+            raise InputError(f"samples.{name}: expected shape {shape}, got {got}")
+    return np.ascontiguousarray(checks.array(xbar, "xbar", shape=(3,)))
 
 
 def _terms_loop(

@@ -102,6 +102,25 @@ def _confirm(factor: float, works):
     return None, None
 
 
+#: Relative difference under which two values found by the worst-case search are a tie: the
+#: search's maxima agree to about 1e-8 across processors (7e-9 seen between two), so their
+#: order within 1e-6 of each other says nothing about the quantities.
+TIE_RTOL = 1e-6
+
+
+def ranked(rows: list[dict], key: str, *, name: str = "quantity", rtol: float = TIE_RTOL):
+    """``rows`` by ``key``, least first; values within ``rtol`` of each other (relative) are a
+    tie, ordered by ``name`` (case-folded), so that the order is the same on every machine."""
+    rows = sorted(rows, key=lambda r: (r[key], r[name].casefold()))
+    out, group = [], []
+    for row in rows:
+        if group and abs(row[key] - group[0][key]) > rtol * max(abs(group[0][key]), 1e-300):
+            out += sorted(group, key=lambda r: r[name].casefold())
+            group = []
+        group.append(row)
+    return out + sorted(group, key=lambda r: r[name].casefold())
+
+
 def sensitivity(study: Study, alpha=None, *, samples: int = LIGHT_SAMPLES) -> dict:
     """C_M of the gains with each uncertain quantity removed in turn.
 
@@ -120,7 +139,8 @@ def sensitivity(study: Study, alpha=None, *, samples: int = LIGHT_SAMPLES) -> di
     dict
         ``C_M_all`` (every quantity, the same sample count), ``alpha_min``,
         and ``rows``: per quantity its ``C_M`` without it and whether the gains
-        then pass, least C_M first. Empty rows without uncertain quantities.
+        then pass, least C_M first (ties within TIE_RTOL by name, :func:`ranked`). Empty
+        rows without uncertain quantities.
     """
     light = _light(study, samples)
     base, _ = analyse(light, alpha=alpha)
@@ -135,7 +155,7 @@ def sensitivity(study: Study, alpha=None, *, samples: int = LIGHT_SAMPLES) -> di
                 "margin": found.margin,
             }
         )
-    rows.sort(key=lambda r: r["C_M"])
+    rows = ranked(rows, "C_M")
     return {
         "gains": list(base.gains),
         "samples": light.analysis.samples,

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
+from robustvt import checks
 from robustvt.analysis.constants import analyse
 from robustvt.analysis.deficit import DeficitTerms, deficit_terms
 from robustvt.analysis.search import search, terms_at
@@ -357,6 +358,7 @@ def design(
     Infeasible
         With the requirement that cannot be met and by how much.
     """
+    checks.instance(study, "study", Study, "Study (robustvt.study.schema.load_study)")
     cfg = study.design
     objective = cfg.objective if objective is None else objective
     form = cfg.form if form is None else form
@@ -368,7 +370,11 @@ def design(
     ):
         if value not in known:
             raise InputError(f"{name}: expected one of {', '.join(known)}, got {value!r}")
-    seed = study.seed if seed is None else int(seed)
+    seed = study.seed if seed is None else checks.seed(seed)
+    if extra is not None and np.size(extra):  # cube points: (k, d) in [0, 1]
+        extra = checks.array(extra, "extra", shape=(-1, -1))
+        if not np.all((extra >= 0) & (extra <= 1)):
+            raise InputError("extra: cube points must lie in [0, 1]")
     if study.robot.latency_max > 0:  # the delay box depends on the gains: see _design_latency
         options = dict(objective=objective, form=form, condition=condition, seed=seed)
         return _design_latency(study, progress=progress, extra=extra, **options)

@@ -24,6 +24,7 @@ import numba
 import numpy as np
 from numba.extending import register_jitable
 
+from robustvt import checks
 from robustvt.errors import InputError
 from robustvt.model.controller import SIGMA_MIN, control_entries
 from robustvt.model.parameters import TABLE_I, XBAR, Nominal, Quantizer, gains
@@ -347,6 +348,80 @@ def _closed_loop(
                 rec_target[i, r, 2] = target0[i, 2] + dzc + table[kr, 2]
 
 
+def _checked(args: dict) -> dict:
+    """simulate's arguments checked by name (robustvt.checks), before any array is made.
+
+    Returns the scalars (n_steps, decimate, band_fraction, sigma_min) and the
+    arrays (alpha, target_start, pose0, Xbar, tol, noise) in the forms the
+    loop reads; every refusal an InputError naming the argument.
+    """
+    checks.instance(args["truth"], "truth", TrueParameters)
+    checks.instance(args["nominal"], "nominal", Nominal)
+    if args["quantizer"] is not None:
+        checks.instance(args["quantizer"], "quantizer", Quantizer, "Quantizer or None")
+    for name in ("circle", "table"):
+        if not callable(getattr(args["motion"], name, None)):
+            raise InputError("motion: expected Static, Circle or a VelocityFunction")
+    record = args["record"]
+    if not (isinstance(record, bool | np.bool_) or (isinstance(record, str) and record == "error")):
+        raise InputError(f"record: expected True, False or 'error', got {record!r}")
+    if args["n_trials"] is not None:
+        checks.count(args["n_trials"], "n_trials")
+    scalars = (
+        checks.count(args["n_steps"], "n_steps", high=MAX_STEPS),
+        checks.count(args["decimate"], "decimate"),
+        checks.finite(args["band_fraction"], "band_fraction", low=0, high=1, open_low=True),
+        # as a study's simulation.sigma_min: a NaN stops the robot at every step, a
+        # negative value disables the guard; neither is a guard
+        checks.finite(args["sigma_min"], "sigma_min", low=0, high=1, open_high=True),
+    )
+    alpha = args["alpha"]
+    alpha = gains(alpha) if isinstance(alpha, str) else checks.gains(alpha, shape=(-1, 3))
+    pose0 = args["pose0"]
+
+    def triple(name):  # one value for every channel, or one a channel
+        value = checks.array(args[name], name)
+        try:
+            return np.broadcast_to(value, (3,))
+        except ValueError:
+            raise InputError(
+                f"{name}: expected one value or three, got shape {value.shape}"
+            ) from None
+
+    arrays = (
+        alpha,
+        checks.array(args["target_start"], "target_start"),
+        None if pose0 is None else checks.array(pose0, "pose0"),
+        # the loop indexes three entries of Xbar: two would read past the array
+        np.ascontiguousarray(checks.array(args["Xbar"], "Xbar", shape=(3,))),
+        triple("tol"),
+        triple("noise"),
+    )
+    half_w, half_h = 0.5 * np.asarray(args["nominal"].image, dtype=float)
+    x, y, d = arrays[3]
+    if not (abs(x) <= half_w and abs(y) <= half_h and 0 < d <= MAX_PIXELS):
+        raise InputError(
+            f"Xbar: the desired (x_i, y_i, d_x) must lie in the image (|x_i| <= {half_w:g}, "
+            f"|y_i| <= {half_h:g} px) with 0 < d_x <= {MAX_PIXELS:g} px, got {arrays[3].tolist()}"
+        )
+    return {"scalars": scalars, "arrays": arrays}
+
+
+#: Most sampling periods of one run (a study's simulation.duration / T limit).
+MAX_STEPS = 100_000_000
+#: Largest pixel count a set point may have (a study's magnitude limit).
+MAX_PIXELS = 1e6
+
+
+def _bytes_per_trial(n_steps: int, n_rec: int, noise, dropout) -> float:
+    """Bytes a trial of simulate holds: its recorded series (at most 22 numbers a record),
+    its noise draws and lost frames, and its outcomes (measured with margin)."""
+    full = 8 * 22 * n_rec
+    draws = 8 * 3 * (n_steps + 1) if np.any(np.asarray(noise) > 0) else 0
+    lost = (n_steps + 1) if isinstance(dropout, int | float) and dropout > 0 else 0
+    return full + draws + lost + 1024
+
+
 def simulate(
     truth: TrueParameters | None = None,
     *,
@@ -438,20 +513,20 @@ def simulate(
     """
     truth = TrueParameters() if truth is None else truth
     motion = Static() if motion is None else motion
-    if not isinstance(n_steps, int | np.integer) or n_steps < 1:
-        raise InputError(f"n_steps: must be a positive integer, got {n_steps}")
-    if not isinstance(decimate, int | np.integer) or decimate < 1:
-        raise InputError(f"decimate: must be a positive integer, got {decimate}")
-    if not 0 < band_fraction <= 1:
-        raise InputError(f"band_fraction: must be in (0, 1], got {band_fraction}")
+    # the compiled loop reads what it is given: every argument checked first, by name
+    checked = _checked(locals())
+    n_steps, decimate, band_fraction, sigma_min = checked["scalars"]
+    alpha, target_start, pose0, Xbar, tol, noise = checked["arrays"]
     if width not in WIDTHS:
         raise InputError(f"width: expected 'ideal' or 'cylinder', got {width!r}")
-    alpha = np.atleast_2d(gains(alpha))
-    target_start = np.atleast_2d(np.asarray(target_start, dtype=float))
-    pose0 = np.zeros((1, 4)) if pose0 is None else np.atleast_2d(np.asarray(pose0, float))
+    alpha = np.atleast_2d(alpha)
+    target_start = np.atleast_2d(target_start)
+    pose0 = np.zeros((1, 4)) if pose0 is None else np.atleast_2d(pose0)
     circle = np.stack(np.broadcast_arrays(*map(np.asarray, motion.circle())), axis=-1)
     circle = np.atleast_2d(circle.astype(float))
     n = n_trials or max(truth.n_trials(), len(alpha), len(target_start), len(pose0), len(circle))
+    n_rec = (n_steps // decimate + 1) if record else 0
+    checks.memory("n_trials", n, _bytes_per_trial(n_steps, n_rec, noise, dropout), "trials")
     params = truth.table(n, nominal)
 
     def per_trial(name, value, width_):
@@ -473,7 +548,6 @@ def simulate(
 
     q = quantizer
     tilt_lo, tilt_hi = (-np.inf, np.inf) if q is None or q.tilt_range is None else q.tilt_range
-    tol = np.broadcast_to(np.asarray(tol, dtype=float), (3,))
     if not np.all(tol > 0):
         raise InputError(f"tol: must be > 0, got {tol.tolist()}")
     real_cfg = np.array(
@@ -498,7 +572,6 @@ def simulate(
     )
     int_cfg = np.append(int_cfg, hold_command)
 
-    noise = np.broadcast_to(np.asarray(noise, dtype=float), (3,))
     if np.any(noise < 0) or not np.all(np.isfinite(noise)):
         raise InputError(f"noise: must be finite and >= 0, got {noise.tolist()}")
     if np.any(noise > 0):
@@ -511,9 +584,6 @@ def simulate(
     else:
         draws = np.zeros((n, 0, 3))
 
-    if record not in (True, False, "error"):
-        raise InputError(f"record: expected True, False or 'error', got {record!r}")
-    n_rec = (n_steps // decimate + 1) if record else 0
     rec = {
         name: np.full((n, n_rec if record is True or name == "error" else 0, d), np.nan)
         for name, d in (
@@ -545,7 +615,7 @@ def simulate(
         params,
         np.array([nominal.fx, nominal.fy, nominal.W, nominal.dy, nominal.D]),
         alpha,
-        np.asarray(Xbar, dtype=float),
+        Xbar,
         real_cfg,
         int_cfg,
         draws,

@@ -31,6 +31,7 @@ from pydantic import (
     model_validator,
 )
 
+from robustvt.checks import memory as check_memory
 from robustvt.errors import StudyError
 from robustvt.model import parameters, quantities
 from robustvt.options import CONDITIONS, DISTRIBUTIONS, FORMS, MOTIONS, OBJECTIVES, QUANTIZER_MODES
@@ -54,41 +55,6 @@ Relative = Annotated[float, Field(ge=0, le=10, allow_inf_nan=False)]
 
 #: Study files larger than this are refused unread (a study is a few kB).
 MAX_STUDY_BYTES = 1 << 20
-
-
-def memory_budget() -> int:
-    """Bytes a study may plan to use: half the machine's physical memory."""
-    import os
-
-    try:
-        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") // 2
-    except (ValueError, OSError, AttributeError):  # not POSIX: assume 8 GiB
-        return 4 << 30
-
-
-def _gib(n_bytes: float) -> str:
-    return f"{n_bytes / (1 << 30):.3g} GiB"
-
-
-def check_memory(field: str | None, count: int, bytes_each: float, what: str = "samples") -> None:
-    """Refuse a count whose estimated memory exceeds :func:`memory_budget`, by field.
-
-    Parameters
-    ----------
-    field : str or None
-        Dotted name of the setting, for the message (None: pydantic adds it).
-    count : int
-        The count asked for.
-    bytes_each : float
-        Estimated bytes per unit (measured: see the callers).
-    """
-    need = float(count) * bytes_each
-    budget = memory_budget()
-    if need > budget:
-        raise StudyError(
-            f"{field + ': ' if field else ''}{count} {what} would need about {_gib(need)} "
-            f"of memory, more than the {_gib(budget)} allowed (half this machine's); lower it"
-        )
 
 
 #: Measured peak bytes per sample (tracemalloc, 2e4 to 1e5 samples, with margin):

@@ -46,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from robustvt import checks
 from robustvt.analysis.constants import analyse
 from robustvt.errors import InputError
 from robustvt.files import atomic_path
@@ -304,9 +305,28 @@ def _outcome(o, i) -> dict:
     }
 
 
+#: Bytes one simulated world of a search holds at once (its outcomes and arrays, with margin).
+BYTES_PER_WORLD = 4096
+
+
+def _check_search(study, budget, seed, prediction, **batches) -> tuple[int, int | None]:
+    """A search's arguments checked by name (robustvt.checks): (budget, seed).
+
+    ``batches``: the worlds simulated together (popsize, runs, batch), each
+    bounded by memory as a sweep's chunk is.
+    """
+    checks.instance(study, "study", Study, "Study (robustvt.study.schema.load_study)")
+    budget = checks.count(budget, "budget")
+    if prediction is not None:
+        checks.instance(prediction, "prediction", Prediction | Constants, "Prediction or Constants")
+    for name, value in batches.items():
+        low = 2 if name == "popsize" else 1
+        checks.count(value, name, low=low, bytes_each=BYTES_PER_WORLD, what="worlds at once")
+    return budget, None if seed is None else checks.seed(seed)
+
+
 def _check_budget(budget):
-    if not isinstance(budget, int | np.integer) or isinstance(budget, bool) or budget < 1:
-        raise InputError(f"budget: must be an integer >= 1, got {budget!r}")
+    checks.count(budget, "budget")
 
 
 class _Tracker:
@@ -456,11 +476,9 @@ def falsify(
         Stops at the first failure (the generation it is in is finished, but
         only simulations until it count).
     """
-    _check_budget(budget)
-    for name, value in (("popsize", popsize), ("runs", runs)):
-        if not isinstance(value, int) or value < (2 if name == "popsize" else 1):
-            raise InputError(f"{name}: must be an integer >= {2 if name == 'popsize' else 1}")
-    seed = study.seed if seed is None else int(seed)
+    budget, seed = _check_search(study, budget, seed, prediction, popsize=popsize, runs=runs)
+    checks.count(popsize * runs, "popsize", bytes_each=BYTES_PER_WORLD, what="worlds at once")
+    seed = study.seed if seed is None else seed
     start = time.perf_counter()
     worlds = _Worlds(study)
     judge = _Judge(study, objective, prediction)
@@ -506,8 +524,8 @@ def random_search(
     sweep`` of the study (without axes) would simulate. Parameters as
     :func:`falsify`; ``batch`` trials per simulate call.
     """
-    _check_budget(budget)
-    seed = study.seed if seed is None else int(seed)
+    budget, seed = _check_search(study, budget, seed, prediction, batch=batch)
+    seed = study.seed if seed is None else seed
     start = time.perf_counter()
     worlds = _Worlds(study)
     judge = _Judge(study, objective, prediction)

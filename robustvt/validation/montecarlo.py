@@ -34,6 +34,7 @@ import pyarrow.parquet as pq
 from pydantic import ValidationError
 from scipy.stats import beta as beta_dist
 
+from robustvt import SOURCES, __version__, checks
 from robustvt.analysis.constants import analyse
 from robustvt.errors import InputError, StudyError
 from robustvt.files import atomic_path, check_finite, folder_lock, provenance, write_json
@@ -388,13 +389,43 @@ def clopper_pearson(k: int, n: int, confidence: float = 0.95) -> tuple[float, fl
 # --- the folder of a sweep ------------------------------------------------------
 
 
+def code() -> dict:
+    """The code that runs: robustvt's version and the hash of its sources (the kernels'
+    cache key, :data:`robustvt.SOURCES`)."""
+    return {"version": __version__, "sources": SOURCES}
+
+
+def code_text(code: dict | None) -> str:
+    """A code in words: 'robustvt 0.1.0 (sources 6df722c99ecb65e7)'."""
+    if not isinstance(code, dict) or "sources" not in code:
+        return "robustvt of unknown code (no sources hash recorded)"
+    return f"robustvt {code.get('version')} (sources {code['sources']})"
+
+
 def _manifest(study: Study, trials: int, chunk: int) -> dict:
     return {
         "study_sha256": hashlib.sha256(study.text.encode()).hexdigest(),
         "seed": study.seed,
         "trials": trials,
         "chunk": chunk,
+        "code": code(),
     }
+
+
+def _chunk_code(path: Path) -> dict | None:
+    """The code a chunk file says made it (its Parquet metadata), None where it says none."""
+    try:
+        meta = pq.read_schema(path).metadata or {}
+        return json.loads(meta.get(b"robustvt", b"{}")).get("code")
+    except (OSError, ValueError, pa.ArrowException):
+        return None
+
+
+def stale_chunks(out: Path, plan) -> list[Path]:
+    """The chunk files of ``plan`` in ``out`` that another code made (or that say none)."""
+    now = code()
+    paths = (_chunk_path(out, cell, first) for cell, first, _ in plan)
+    return [p for p in paths if p.exists() and _chunk_code(p) != now]
 
 
 def _plan(grid, trials, chunk):
@@ -415,24 +446,25 @@ def _write_parquet(table: pa.Table, path: Path, meta: dict):
         pq.write_table(table, tmp, use_dictionary=False)  # dictionaries cost more than they save
 
 
-def prepare(study: Study, out: Path, *, trials=None, chunk=None, resume=False):
+def prepare(
+    study: Study, out: Path, *, trials=None, chunk=None, resume=False, allow_code_change=False
+):
     """Check the sweep and its folder before any work; returns (grid, plan, manifest).
 
-    Raises ValueError, leaving the folder untouched, when the spec is bad, the
-    folder holds another sweep, or it holds this one and ``resume`` is off.
+    Raises InputError, leaving the folder untouched, when the spec is bad, the
+    folder holds another sweep, it holds this one and ``resume`` is off, or
+    its chunks were made by other code (another version or sources of
+    robustvt) and ``allow_code_change`` is off.
     """
-    trials = study.sweep.trials if trials is None else int(trials)
-    chunk = study.sweep.chunk if chunk is None else int(chunk)
-    if trials < 1:
-        raise InputError(f"trials: must be >= 1, got {trials}")
-    if chunk < 1:
-        raise InputError(f"chunk: must be >= 1, got {chunk}")
-    from robustvt.study.schema import check_memory
-
+    checks.instance(study, "study", Study, "Study (robustvt.study.schema.load_study)")
+    trials = study.sweep.trials if trials is None else checks.count(trials, "trials")
+    chunk = study.sweep.chunk if chunk is None else checks.count(chunk, "chunk")
     grid = cells(study)
     # as Study checks sweep.trials: each trial's envelope and columns, held three times
     n_records = study.simulation.duration / study.nominal.T / study.sweep.record_every + 1
-    check_memory("trials", trials * len(grid), 3 * 8 * (n_records + 64), "trials")
+    checks.memory("trials", trials * len(grid), 3 * 8 * (n_records + 64), "trials")
+    # and one chunk's simulation, as Study checks sweep.chunk
+    checks.memory("chunk", min(chunk, trials), 8 * (4 * n_records + 64), "trials")
     _check_regions(study, grid)
     manifest = _manifest(study, trials, chunk)
     existing = out / "manifest.json"
@@ -445,11 +477,34 @@ def prepare(study: Study, out: Path, *, trials=None, chunk=None, resume=False):
             raise InputError(
                 f"out: {out} holds a sweep already; --resume continues it, or choose another --out"
             )
-        changed = [k for k in manifest if old.get(k) != manifest[k]]
+        changed = [k for k in manifest if k != "code" and old.get(k) != manifest[k]]
         if changed:
             what = ", ".join("study text" if k == "study_sha256" else k for k in changed)
             raise InputError(f"out: {out} holds a different sweep ({what} changed); resume refused")
+        plan = _plan(grid, trials, chunk)
+        _check_code(out, old.get("code"), plan, allow_code_change)
+        return grid, plan, manifest
     return grid, _plan(grid, trials, chunk), manifest
+
+
+def _check_code(out: Path, recorded, plan, allow: bool) -> None:
+    """Refuse to mix chunks of two codes in one sweep, in one line naming both.
+
+    The manifest's code and each chunk's (its metadata) must be this one's;
+    with ``allow`` the other code's chunks are rerun instead (run_sweep).
+    """
+    if allow:
+        return
+    stale = stale_chunks(out, plan)
+    if recorded == code() and not stale:
+        return
+    # the code of the manifest, or of a chunk where the manifest's is this one's
+    other = recorded if recorded != code() else _chunk_code(stale[0])
+    raise InputError(
+        f"out: {out} was swept by {code_text(other)}, this is {code_text(code())}: resume "
+        f"refused, its trials would mix two codes; --resume --allow-code-change reruns its "
+        f"{len(stale)} chunk(s) with this code"
+    )
 
 
 def _check_regions(study: Study, grid) -> None:
@@ -482,6 +537,7 @@ def run_sweep(
     workers=None,
     scheduler=None,
     resume=False,
+    allow_code_change=False,
     progress=None,
 ) -> dict:
     """Run (or resume) a sweep into ``out``; returns the summary.
@@ -499,6 +555,10 @@ def run_sweep(
         back), or a running local cluster (its workers write them).
     resume : bool
         Continue the sweep already in ``out``.
+    allow_code_change : bool
+        With ``resume``: where the folder's chunks were made by other code
+        (another version or sources of robustvt, :func:`code`), rerun them
+        with this one instead of refusing; default False.
     progress : tqdm-like, optional
         Updated with the number of trials done.
 
@@ -510,23 +570,37 @@ def run_sweep(
     The folder is locked for the whole call (:func:`robustvt.io.folder_lock`):
     a second sweep into it is refused before it writes anything.
     """
-    out = Path(out)
-    prepare(study, out, trials=trials, chunk=chunk, resume=resume)  # bad specs: no folder made
+    out = Path(checks.instance(out, "out", str | Path, "path"))
+    if workers is not None:
+        workers = checks.count(workers, "workers", high=4096)
+    if scheduler is not None and not isinstance(scheduler, str):
+        from dask.distributed import LocalCluster
+
+        checks.instance(scheduler, "scheduler", LocalCluster, "scheduler address or LocalCluster")
+    for name, value in (("resume", resume), ("allow_code_change", allow_code_change)):
+        checks.instance(value, name, bool | np.bool_, "bool")
+    options = dict(trials=trials, chunk=chunk, resume=resume, allow_code_change=allow_code_change)
+    prepare(study, out, **options)  # bad specs, another code's folder: no folder made
     with folder_lock(out):
-        return _run_sweep(study, out, trials, chunk, workers, scheduler, resume, progress)
+        return _run_sweep(study, out, options, workers, scheduler, progress)
 
 
-def _run_sweep(study, out, trials, chunk, workers, scheduler, resume, progress) -> SweepSummary:
-    grid, plan, manifest = prepare(study, out, trials=trials, chunk=chunk, resume=resume)
+def _run_sweep(study, out, options, workers, scheduler, progress) -> SweepSummary:
+    grid, plan, manifest = prepare(study, out, **options)
     meta = {
         "study_text": study.text,
         "seed_entropy": study.seed,
         "versions": provenance()["versions"],
+        "code": code(),
     }
     write_json(out / "manifest.json", manifest)
     with atomic_path(out / "study.toml") as tmp:
         tmp.write_text(study.text)
-    pending = [p for p in plan if not _chunk_path(out, p[0], p[1]).exists()]
+    # another code's chunks (allowed: prepare refused them otherwise) run again with this one
+    stale = set(stale_chunks(out, plan))
+    pending = [
+        p for p in plan if (path := _chunk_path(out, p[0], p[1])) in stale or not path.exists()
+    ]
     if progress is not None:
         progress.total = sum(p[2] for p in plan)
         progress.update(sum(p[2] for p in plan) - sum(p[2] for p in pending))
@@ -541,7 +615,7 @@ def _run_sweep(study, out, trials, chunk, workers, scheduler, resume, progress) 
     table = pa.concat_tables([pq.read_table(p) for p in paths if p.exists()])
     _write_parquet(table, out / "trials.parquet", meta)
     trials_frame = table.to_pandas()
-    summary = summarize(study, grid, trials_frame)
+    summary = summarize(study, grid, trials_frame, folder=out)
     summary = dataclasses.replace(
         summary,
         failures=tuple(failures),
@@ -675,26 +749,68 @@ def _execute(study, out, pending, meta, workers, scheduler, progress):
 # --- summary ---------------------------------------------------------------------
 
 
-def _prediction(study: Study, values: dict, cache: dict) -> Prediction:
+def _prediction(study: Study, values: dict, cache: dict, folder=None) -> Prediction:
+    """A cell's prediction: its analysis, made once per (gains, uncertainty, motion,
+    latency), kept in ``cache`` and, with a ``folder``, in its ``predictions/`` (so that
+    a resumed sweep's summary does not analyse again what an interrupted one did)."""
     cstudy, quantized = cell_study(study, values)
     key = (tuple(cstudy.gains.values()), cstudy.uncertainty.scale, cstudy.target.motion)
     key += (cstudy.robot.latency_max,)  # the analysis covers the largest latency
     if key not in cache:
+        cache[key] = _stored_prediction(study, key, folder)
+    if cache[key] is None:
         # a proof per cell, where the study asks for one (with latency: over its delay box,
         # proved first; a cell whose box is not proved stays unproved)
         boxes = study.sweep.prove_boxes
         cache[key], _ = analyse(
             cstudy, samples=study.sweep.analysis_samples, prove=boxes > 0, evaluations=boxes or None
         )
-    return Prediction.of(cache[key], applies=(not quantized) or cstudy.quantizer.law)
+        _store_prediction(study, key, folder, cache[key])
+    applies = bool((not quantized) or cstudy.quantizer.law)
+    if isinstance(cache[key], dict):  # read from the folder: both predictions
+        return cache[key][applies]
+    return Prediction.of(cache[key], applies=applies)
 
 
-def summarize(study: Study, grid, trials: pd.DataFrame) -> SweepSummary:
-    """Per cell: success rate with its Clopper-Pearson interval, bands, prediction."""
+def _prediction_path(study: Study, key: tuple, folder) -> Path:
+    """Where a cell's analysis is kept: a hash of what it depends on, this code included."""
+    what = [list(key[0]), *key[1:], study.sweep.analysis_samples, study.sweep.prove_boxes]
+    what += [hashlib.sha256(study.text.encode()).hexdigest(), code()]
+    digest = hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:24]
+    return Path(folder) / "predictions" / f"{digest}.json"
+
+
+def _stored_prediction(study: Study, key: tuple, folder) -> dict | None:
+    """{applies: Prediction} of a cell's analysis kept in the folder, or None."""
+    if folder is None:
+        return None
+    try:
+        data = json.loads(_prediction_path(study, key, folder).read_text())
+        return {a: Prediction(**data[str(a).lower()]) for a in (True, False)}
+    except (OSError, ValueError, TypeError, KeyError):  # none yet, or not one we wrote
+        return None
+
+
+def _store_prediction(study: Study, key: tuple, folder, found) -> None:
+    if folder is None:
+        return
+    data = {str(a).lower(): dataclasses.asdict(Prediction.of(found, a)) for a in (True, False)}
+    try:
+        write_json(_prediction_path(study, key, folder), data)
+    except InputError:  # a non-finite prediction: made again on resume, as before
+        pass
+
+
+def summarize(study: Study, grid, trials: pd.DataFrame, *, folder=None) -> SweepSummary:
+    """Per cell: success rate with its Clopper-Pearson interval, bands, prediction.
+
+    With ``folder``, each cell's analysis is kept in its ``predictions/`` and
+    read from there when the summary is made again (a resumed sweep).
+    """
     cache, rows = {}, []
     for cell in grid:
         t = trials[trials["cell"] == cell.index]
-        pred = _prediction(study, cell.values, cache)
+        pred = _prediction(study, cell.values, cache, folder)
         band = band_norm(t[["band_x", "band_y", "band_d"]].to_numpy())
         allowed = allowed_band(study, pred.bound)
         success = trial_success(t["lost"].to_numpy(), t["converged"].to_numpy(), band, allowed)
