@@ -66,6 +66,15 @@ def outcome(name, call, arguments):
     return result
 
 
+def draw(data, valid: dict, hostile: dict) -> dict:
+    """Valid arguments, one of them (or none, a fifth of the time) replaced by a hostile one."""
+    kwargs = {name: data.draw(strategy, label=name) for name, strategy in valid.items()}
+    which = data.draw(st.sampled_from([None, *valid]), label="hostile")
+    if which is not None:
+        kwargs[which] = data.draw(hostile.get(which, HOSTILE), label=which)
+    return kwargs
+
+
 def finite(*values):
     return all(v is None or math.isfinite(v) for v in values)
 
@@ -138,23 +147,32 @@ def space():
 
 
 @FAST
-@given(
-    alpha=GAINS,
-    lowers=st.one_of(
-        st.dictionaries(
-            st.sampled_from(["ratio", "sym", "c_norm", "excess", "bogus"]),
-            st.one_of(SPECIAL, st.floats(-1, 1), st.text(max_size=2)),
-            max_size=3,
+@given(data=st.data())
+def test_prove_refuses_by_name_or_bounds_soundly(space, data):
+    valid = {
+        "alpha": st.lists(st.floats(0.01, 2.0), min_size=3, max_size=3),
+        "lowers": st.dictionaries(
+            st.sampled_from(["ratio", "sym", "c_norm", "excess"]), st.floats(-1, 0.01), max_size=2
         ),
-        HOSTILE,
-    ),
-    time_limit=st.one_of(st.floats(0.05, 0.3), st.none(), HOSTILE),
-    gap=st.one_of(st.floats(0, 1), HOSTILE),
-    evaluations=st.one_of(st.integers(1, 40), st.none(), HOSTILE),
-)
-def test_prove_refuses_by_name_or_bounds_soundly(
-    space, alpha, lowers, time_limit, gap, evaluations
-):
+        "time_limit": st.one_of(st.floats(0.05, 0.3), st.none()),
+        "gap": st.floats(0, 1),
+        "evaluations": st.integers(1, 40),
+    }
+    hostile = {
+        "alpha": GAINS,
+        "lowers": st.one_of(
+            st.dictionaries(
+                st.sampled_from(["ratio", "bogus"]),
+                st.one_of(SPECIAL, st.text(max_size=2)),
+                min_size=1,
+                max_size=2,
+            ),
+            HOSTILE,
+        ),
+    }
+    kwargs = draw(data, valid, hostile)
+    alpha, lowers = kwargs.pop("alpha"), kwargs.pop("lowers")
+    time_limit, gap, evaluations = kwargs["time_limit"], kwargs["gap"], kwargs["evaluations"]
     from robustvt.analysis import bounds
 
     if evaluations is None and not (isinstance(time_limit, float) and 0 < time_limit < 1):
@@ -182,21 +200,36 @@ def test_prove_refuses_what_is_not_a_space():
 
 
 @FAST
-@given(
-    alpha=st.one_of(st.sampled_from(["paper_small", "paper_large", "nope"]), GAINS),
-    n_steps=st.one_of(st.integers(1, 30), HOSTILE),
-    n_trials=st.one_of(st.none(), st.integers(1, 3), st.just(10**9), HOSTILE),
-    Xbar=st.one_of(
-        st.lists(st.one_of(SPECIAL, st.floats(-200, 200)), min_size=0, max_size=4), HOSTILE
-    ),
-    sigma_min=st.one_of(st.floats(0, 0.5), HOSTILE),
-    target_start=st.one_of(st.just((15.0, 10.0, 130.0)), HOSTILE),
-    tol=st.one_of(st.floats(0.1, 3), HOSTILE),
-    noise=st.one_of(st.just(0.0), HOSTILE),
-    decimate=st.one_of(st.integers(1, 5), HOSTILE),
-    band_fraction=st.one_of(st.floats(0.05, 1), HOSTILE),
-)
-def test_simulate_refuses_by_name_or_simulates_finitely(space, **kwargs):
+@given(data=st.data())
+def test_simulate_refuses_by_name_or_simulates_finitely(space, data):
+    valid = {
+        "alpha": st.one_of(
+            st.sampled_from(["paper_small", "paper_large"]),
+            st.lists(st.floats(0.01, 2.0), min_size=3, max_size=3),
+        ),
+        "n_steps": st.integers(1, 30),
+        "n_trials": st.one_of(st.none(), st.integers(1, 3)),
+        "Xbar": st.tuples(st.floats(-50, 50), st.floats(-50, 50), st.floats(10, 60)),
+        "sigma_min": st.floats(0, 0.5),
+        "target_start": st.tuples(st.floats(-20, 20), st.floats(-20, 20), st.floats(80, 200)),
+        "tol": st.floats(0.1, 3),
+        "noise": st.just(0.0),
+        "decimate": st.integers(1, 5),
+        "band_fraction": st.floats(0.05, 1),
+    }
+    hostile = {
+        "alpha": st.one_of(st.just("nope"), GAINS),
+        "n_trials": st.one_of(st.just(10**9), HOSTILE),
+        # (a valid long run is a long run, not a hang: only counts out of range here)
+        "n_steps": st.one_of(
+            st.integers(max_value=0), st.integers(min_value=10**8 + 1), SPECIAL, st.text(max_size=2)
+        ),
+        "decimate": st.one_of(st.integers(max_value=0), SPECIAL, st.text(max_size=2)),
+        "Xbar": st.one_of(
+            st.lists(st.one_of(SPECIAL, st.floats(-500, 500)), min_size=0, max_size=4), HOSTILE
+        ),
+    }
+    kwargs = draw(data, valid, hostile)
     from robustvt.model.simulation import simulate
 
     result = outcome(
@@ -241,17 +274,20 @@ def light():
 
 
 @SLOWER
-@given(
-    alpha=st.one_of(st.none(), GAINS),
-    samples=st.one_of(st.none(), st.integers(10, 300), st.just(10**12), HOSTILE),
-    seed=st.one_of(st.none(), st.integers(0, 99), HOSTILE),
-    eps=st.one_of(st.none(), st.floats(0.001, 0.5), HOSTILE),
-    beta=st.one_of(st.none(), st.floats(0.001, 0.5), HOSTILE),
-    prove=st.booleans(),
-    evaluations=st.one_of(st.integers(1, 30), HOSTILE),
-    gap=st.one_of(st.none(), st.floats(0, 1), HOSTILE),
-)
-def test_analyse_refuses_by_name_or_gives_finite_constants(light, prove, evaluations, **kwargs):
+@given(data=st.data())
+def test_analyse_refuses_by_name_or_gives_finite_constants(light, data):
+    valid = {
+        "alpha": st.one_of(st.none(), st.lists(st.floats(0.05, 2.0), min_size=3, max_size=3)),
+        "samples": st.one_of(st.none(), st.integers(10, 300)),
+        "seed": st.one_of(st.none(), st.integers(0, 99)),
+        "eps": st.one_of(st.none(), st.floats(0.001, 0.5)),
+        "beta": st.one_of(st.none(), st.floats(0.001, 0.5)),
+        "evaluations": st.integers(1, 30),
+        "gap": st.one_of(st.none(), st.floats(0, 1)),
+    }
+    hostile = {"alpha": GAINS, "samples": st.one_of(st.just(10**12), HOSTILE)}
+    kwargs = draw(data, valid, hostile)
+    prove, evaluations = data.draw(st.booleans(), label="prove"), kwargs.pop("evaluations")
     from robustvt.analysis.constants import analyse
 
     names = set(kwargs) | {"evaluations", "time_limit"}
@@ -270,14 +306,20 @@ def test_analyse_refuses_by_name_or_gives_finite_constants(light, prove, evaluat
 
 
 @SLOWER
-@given(
-    objective=st.one_of(st.none(), st.sampled_from(["min-gain", "max-decay", "x"]), HOSTILE),
-    form=st.one_of(st.none(), st.sampled_from(["lp", "lmi", "qp"]), HOSTILE),
-    condition=st.one_of(st.none(), st.sampled_from(["theorem1", "decay", "y"]), HOSTILE),
-    seed=st.one_of(st.none(), st.integers(0, 99), HOSTILE),
-    extra=st.one_of(st.none(), HOSTILE, st.just(np.full((2, 11), 0.5))),
-)
-def test_design_refuses_by_name_or_designs_finite_gains(light, **kwargs):
+@given(data=st.data())
+def test_design_refuses_by_name_or_designs_finite_gains(light, data):
+    valid = {
+        "objective": st.one_of(st.none(), st.sampled_from(["min-gain", "max-decay"])),
+        "form": st.one_of(st.none(), st.just("lp")),
+        "condition": st.one_of(st.none(), st.sampled_from(["theorem1", "decay"])),
+        "seed": st.one_of(st.none(), st.integers(0, 99)),
+        "extra": st.one_of(st.none(), st.just(np.full((2, 11), 0.5))),
+    }
+    hostile = {
+        "form": st.one_of(st.just("qp"), HOSTILE),
+        "objective": st.one_of(st.just("x"), HOSTILE),
+    }
+    kwargs = draw(data, valid, hostile)
     from robustvt.design.synthesis import design
 
     try:
@@ -285,7 +327,8 @@ def test_design_refuses_by_name_or_designs_finite_gains(light, **kwargs):
     except Infeasible:  # a requirement that cannot be met, said by how much: an answer
         return
     if result is not None:
-        assert np.all(np.isfinite(result.design.gains)) and np.all(result.design.gains > 0)
+        gains = np.asarray(result.design.gains)
+        assert np.all(np.isfinite(gains)) and np.all(gains > 0)
 
 
 # --- run_sweep, falsify -----------------------------------------------------------------
@@ -308,13 +351,20 @@ def tiny():
 
 
 @SLOWER
-@given(
-    trials=st.one_of(st.none(), st.integers(1, 5), st.just(10**12), HOSTILE),
-    chunk=st.one_of(st.none(), st.integers(1, 3), HOSTILE),
-    workers=st.one_of(st.none(), st.sampled_from([0, -1, 2.5, "two", math.nan])),
-    resume=st.one_of(st.booleans(), st.sampled_from([None, "yes", 1.5])),
-)
-def test_run_sweep_refuses_by_name_or_sums_its_trials(tiny, **kwargs):
+@given(data=st.data())
+def test_run_sweep_refuses_by_name_or_sums_its_trials(tiny, data):
+    valid = {
+        "trials": st.one_of(st.none(), st.integers(1, 5)),
+        "chunk": st.one_of(st.none(), st.integers(1, 3)),
+        "workers": st.none(),
+        "resume": st.booleans(),
+    }
+    hostile = {
+        "trials": st.one_of(st.just(10**12), HOSTILE),
+        "workers": st.sampled_from([0, -1, 2.5, "two", math.nan]),  # (no cluster started)
+        "resume": st.sampled_from([None, "yes", 1.5]),
+    }
+    kwargs = draw(data, valid, hostile)
     from robustvt.validation.montecarlo import run_sweep
 
     with tempfile.TemporaryDirectory() as folder:
@@ -330,14 +380,20 @@ def test_run_sweep_refuses_by_name_or_sums_its_trials(tiny, **kwargs):
 
 
 @SLOWER
-@given(
-    budget=st.one_of(st.integers(1, 6), HOSTILE),
-    popsize=st.one_of(st.integers(2, 4), st.just(10**12), HOSTILE),
-    runs=st.one_of(st.integers(1, 2), HOSTILE),
-    seed=st.one_of(st.none(), st.integers(0, 99), HOSTILE),
-    objective=st.one_of(st.sampled_from(["combined", "band", "edge", "worst"]), HOSTILE),
-)
-def test_falsify_refuses_by_name_or_searches_within_its_budget(tiny, **kwargs):
+@given(data=st.data())
+def test_falsify_refuses_by_name_or_searches_within_its_budget(tiny, data):
+    valid = {
+        "budget": st.integers(1, 6),
+        "popsize": st.integers(2, 4),
+        "runs": st.integers(1, 2),
+        "seed": st.one_of(st.none(), st.integers(0, 99)),
+        "objective": st.sampled_from(["combined", "band", "edge"]),
+    }
+    hostile = {
+        "popsize": st.one_of(st.just(10**12), HOSTILE),
+        "objective": st.one_of(st.just("worst"), HOSTILE),
+    }
+    kwargs = draw(data, valid, hostile)
     from robustvt.validation.falsify import falsify
 
     result = outcome("falsify", lambda: falsify(tiny, **kwargs), set(kwargs))
@@ -350,5 +406,5 @@ def test_the_properties_ran_both_ways():
     """Each property met refused and accepted arguments (run last in this file)."""
     for name in ("prove", "simulate", "analyse", "design", "run_sweep", "falsify"):
         if name in CASES:  # (absent when its test was deselected)
-            assert CASES[name]["refused"] > 0, (name, CASES[name])
+            assert CASES[name]["refused"] > 0 and CASES[name]["ran"] > 0, (name, CASES[name])
     print("cases:", CASES)
