@@ -28,6 +28,71 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "checks_gains_take_zero",
+        "robustvt/checks.py",
+        "if not np.all((alpha > 0) & (alpha <= MAX_GAIN)):",
+        "if not np.all((alpha >= 0) & (alpha <= MAX_GAIN)):",
+        ["tests/test_checks.py::test_gains_are_three_finite_positive_numbers"],
+    ),
+    (
+        "checks_counts_take_fractions",
+        "robustvt/checks.py",
+        "ok = float(value).is_integer()",
+        "ok = True",
+        ["tests/test_checks.py::test_a_count_is_a_whole_number_in_range"],
+    ),
+    (
+        "checks_lowers_take_any_key",
+        "robustvt/checks.py",
+        "        if key not in known:",
+        "        if False:",
+        [
+            "tests/test_checks.py::test_named_values_refuse_unknown_keys_and_nan_and_keep_minus_infinity"
+        ],
+    ),
+    (
+        "simulate_reads_two_set_point_entries",
+        "robustvt/model/simulation.py",
+        'checks.array(args["Xbar"], "Xbar", shape=(3,))',
+        'checks.array(args["Xbar"], "Xbar")',
+        ["tests/test_checks.py::test_the_two_reads_past_an_array_are_refused"],
+    ),
+    (
+        "simulate_guard_takes_negative",
+        "robustvt/model/simulation.py",
+        'checks.finite(args["sigma_min"], "sigma_min", low=0, high=1, open_high=True)',
+        'checks.finite(args["sigma_min"], "sigma_min", low=-1e300, high=1, open_high=True)',
+        ["tests/test_checks.py::test_the_two_reads_past_an_array_are_refused"],
+    ),
+    (
+        "ranking_ties_kept_by_value",
+        "robustvt/design/advice.py",
+        "> rtol * max(abs(group[0][key]), 1e-300)",
+        "> 0.0 * max(abs(group[0][key]), 1e-300)",
+        ["tests/test_golden.py::test_rankings_break_ties_by_name"],
+    ),
+    (
+        "resume_ignores_the_code",
+        "robustvt/validation/montecarlo.py",
+        "    if recorded == code() and not stale:",
+        "    if True:",
+        ["tests/test_sweep_folder.py::test_a_folder_left_half_rerun_is_still_refused"],
+    ),
+    (
+        "temporaries_left_in_the_folder",
+        "robustvt/files.py",
+        "        remove_temporaries(folder)\n",
+        "        pass\n",
+        ["tests/test_sweep_folder.py::test_temporaries_a_kill_left_are_gone_after_the_resume"],
+    ),
+    (
+        "full_disk_names_the_temporary",
+        "robustvt/files.py",
+        "raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc",
+        "raise",
+        ["tests/test_sweep_folder.py::test_a_full_disk_names_the_file"],
+    ),
+    (
         "rate_proof_forgets_the_falling_side",
         "robustvt/analysis/latency.py",
         'for k in ("rate", "standing") for s in "+-"]',

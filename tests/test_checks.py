@@ -106,6 +106,7 @@ def test_gains_are_three_finite_positive_numbers():
         ([], "empty"),
         ([math.nan, 0.5, 0.2], "must be finite"),
         ([-1, 0.5, 0.2], "each gain must be finite and in (0, 10000]"),
+        ([0.0, 0.5, 0.2], "each gain must be finite and in (0, 10000]"),
         ([0.1, 0.2, 2e4], "each gain"),
         ("fast", "expected an array of numbers"),
         (None, "expected an array of numbers"),
@@ -265,7 +266,7 @@ def test_the_two_reads_past_an_array_are_refused():
 
 
 @pytest.fixture(scope="module")
-def light():
+def light(space):  # (space: the kernels compiled or loaded off the properties' clocks)
     return load_study(
         "theorem1",
         analysis={"samples": 200, "starts": 1, "blocks": 10},
@@ -346,7 +347,7 @@ analysis_samples = 200
 
 
 @pytest.fixture(scope="module")
-def tiny():
+def tiny(space):
     return load_study(TINY)
 
 
@@ -384,7 +385,7 @@ def test_run_sweep_refuses_by_name_or_sums_its_trials(tiny, data):
 def test_falsify_refuses_by_name_or_searches_within_its_budget(tiny, data):
     valid = {
         "budget": st.integers(1, 6),
-        "popsize": st.integers(2, 4),
+        "popsize": st.integers(4, 6),
         "runs": st.integers(1, 2),
         "seed": st.one_of(st.none(), st.integers(0, 99)),
         "objective": st.sampled_from(["combined", "band", "edge"]),

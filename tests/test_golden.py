@@ -2,8 +2,11 @@
 
 The golden files hold what these commands printed before the results became
 typed dataclasses; a refactor must leave every number and word in place.
-Floats compare within 1e-9 relative, for another machine's compiled loops
-(FMA, vector width); ``ROBUSTVT_GOLDEN_EXACT=1`` asks for the last digit.
+What is deterministic compares exactly (the study, seeds, counts, statuses,
+words); each float within the tolerance of what it is (``commands.tolerance``:
+plain arithmetic 1e-9, a searched maximum 1e-6, where it lies 1e-3), so that
+the files mean the same on any machine. ``ROBUSTVT_GOLDEN_EXACT=1`` asks for
+the last digit of every float.
 """
 
 import json
@@ -14,9 +17,19 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent / "golden"))
-from commands import COMMANDS, HERE, differences, run
+from commands import (
+    AMPLIFIED,
+    ARITHMETIC,
+    COMMANDS,
+    HERE,
+    LOCATION,
+    SEARCHED,
+    differences,
+    run,
+    tolerance,
+)
 
-RTOL = 0.0 if os.environ.get("ROBUSTVT_GOLDEN_EXACT") else 1e-9
+RTOL = 0.0 if os.environ.get("ROBUSTVT_GOLDEN_EXACT") else None
 
 
 @pytest.mark.parametrize("name", sorted(COMMANDS))
@@ -26,12 +39,78 @@ def test_the_json_is_the_golden_one(name, tmp_path):
     assert differences(got, want, rtol=RTOL) == []
 
 
+PERTURBED = [
+    pytest.param(name, marks=() if name == "paper_static.cm.json" else pytest.mark.slow)
+    for name in sorted(COMMANDS)
+]
+
+
+@pytest.mark.parametrize("name", PERTURBED)
+def test_the_golden_one_holds_with_another_machines_rounding(name, tmp_path):
+    """Every value of the analysis a few ulps off (golden/perturbed.py): the searches stop
+    elsewhere, as on another processor, and the files still agree (paper_static's C_M and
+    its sensitivity rows W and fx are the AMD host's 34 differences)."""
+    want = json.loads((HERE / name).read_text())
+    got = run(COMMANDS[name], tmp_path, perturbed=True)
+    assert differences(got, want) == []
+
+
+@pytest.mark.slow
+def test_the_golden_ones_hold_with_bounds_checked_kernels(tmp_path):
+    """Every command again with NUMBA_BOUNDSCHECK=1 (kernels compiled afresh into a
+    folder of their own): no kernel reads past an array, and the results are the same."""
+    env = {"NUMBA_BOUNDSCHECK": "1", "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    for name in sorted(COMMANDS):
+        want = json.loads((HERE / name).read_text())
+        folder = tmp_path / name
+        folder.mkdir()
+        assert differences(run(COMMANDS[name], folder, env=env), want) == [], name
+
+
 def test_a_changed_number_is_a_difference():
     want = json.loads((HERE / "paper_static.cm.json").read_text())
     got = json.loads(json.dumps(want))
-    got["C_M"] *= 1 + 1e-6
+    got["C_M"] *= 1 + 1e-5
+    got["C_M_sampled"] *= 1 + 1e-8
     got["verdict"]["status"] = "proved"
-    assert differences(got, want, rtol=1e-9) == [
+    got["samples"] += 1
+    assert differences(got, want) == [
         f"/C_M: {got['C_M']!r} != {want['C_M']!r}",
+        f"/C_M_sampled: {got['C_M_sampled']!r} != {want['C_M_sampled']!r}",
+        f"/samples: {got['samples']!r} != {want['samples']!r}",
         "/verdict/status: 'proved' != 'refuted'",
     ]
+    got = json.loads(json.dumps(want))
+    got["C_M"] *= 1 + 1e-7  # within what the search can promise
+    got["worst_case"]["state"]["X"][0] += 1e-4  # where the maximum lies: to 1e-3
+    assert differences(got, want) == []
+    assert differences(got, want, rtol=0.0) != []
+
+
+def test_each_float_has_the_tolerance_of_what_it_is():
+    assert tolerance("/C_M") == SEARCHED and tolerance("/C_M_sampled") == ARITHMETIC
+    assert tolerance("/worst_case/state/ratio") == SEARCHED
+    assert tolerance("/worst_case/state/X[0]") == LOCATION
+    assert tolerance("/worst_case/parameters/fx") == LOCATION
+    assert tolerance("/refinement_gain") == AMPLIFIED
+    assert tolerance("/cells[3]/band_median") == ARITHMETIC
+    assert tolerance("/gains[0]") == SEARCHED
+
+
+def test_rankings_break_ties_by_name():
+    """Values within TIE_RTOL of each other are a tie, ordered by name (case-folded):
+    the order of paper_static's fx and W rows does not depend on the processor."""
+    from robustvt.design.advice import TIE_RTOL, ranked
+
+    rows = [
+        {"quantity": "W", "C_M": 0.06347641934984018},
+        {"quantity": "fx", "C_M": 0.06347638723121532},
+        {"quantity": "fy", "C_M": 0.05353316007410795},
+        {"quantity": "D", "C_M": 0.0819675196},
+    ]
+    order = [r["quantity"] for r in ranked(rows, "C_M")]
+    assert order == ["fy", "fx", "W", "D"]
+    swapped = [dict(rows[0], C_M=0.06347638723121532), dict(rows[1], C_M=0.06347641934984018)]
+    assert [r["quantity"] for r in ranked(swapped + rows[2:], "C_M")] == order
+    apart = [{"quantity": "b", "C_M": 1.0}, {"quantity": "a", "C_M": 1.0 + 10 * TIE_RTOL}]
+    assert [r["quantity"] for r in ranked(apart, "C_M")] == ["b", "a"]

@@ -320,7 +320,8 @@ def _check_search(study, budget, seed, prediction, **batches) -> tuple[int, int 
     if prediction is not None:
         checks.instance(prediction, "prediction", Prediction | Constants, "Prediction or Constants")
     for name, value in batches.items():
-        low = 2 if name == "popsize" else 1
+        # CMA-ES needs two positive weights (mu_eff > 1, else c_mu = 0 divides): 4 worlds
+        low = 4 if name == "popsize" else 1
         checks.count(value, name, low=low, bytes_each=BYTES_PER_WORLD, what="worlds at once")
     return budget, None if seed is None else checks.seed(seed)
 
@@ -454,7 +455,7 @@ def falsify(
     objective : {'combined', 'band', 'edge'}
         The graded robustness to minimise (module docstring).
     popsize : int
-        Population of each CMA-ES run (doubled at each of its restarts). Default
+        Population of each CMA-ES run, >= 4 (doubled at each of its restarts). Default
         256: one generation is a batch that keeps most of the simulator's
         speed, and 2000 simulations are 8 generations. On ``paper_static`` one
         run of 256 broke 4, 13 and 15 of the seeds 0-15 at uncertainty scales
