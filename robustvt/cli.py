@@ -832,6 +832,14 @@ def run(
         typer.Argument(help="Study file (TOML) or a shipped study's name; default theorem1."),
     ] = None,
     out: Annotated[Path | None, typer.Option(help="Result folder.")] = None,
+    allow_code_change: Annotated[
+        bool,
+        typer.Option(
+            "--allow-code-change",
+            help="Rerun the sweep's chunks another version or edit of robustvt made in --out "
+            "(else such a folder is refused).",
+        ),
+    ] = False,
 ):
     """One study end to end: C_M and C_N, gain design, Monte-Carlo validation, report.
 
@@ -848,7 +856,13 @@ def run(
         "(its sweep resumes)"
     )
     with _progress("run") as bar:
-        report = run_study(spec, out, progress=bar.set_description_str, sweep_progress=bar)
+        report = run_study(
+            spec,
+            out,
+            progress=bar.set_description_str,
+            sweep_progress=bar,
+            allow_code_change=allow_code_change,
+        )
     typer.echo(f"study {spec.name}: {report.cm.verdict.statement}")
     if report.design is not None:
         g = report.design

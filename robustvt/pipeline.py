@@ -48,6 +48,7 @@ def run_study(
     sweep_progress=None,
     prove=None,
     bracket_budget=RUN_BRACKET_BUDGET,
+    allow_code_change=False,
 ) -> RunReport:
     """Run the whole gain-sizing study into ``out``; returns the report as a dict.
 
@@ -72,6 +73,9 @@ def run_study(
         bracket's proved column; without it that column is "not computed".
     bracket_budget : int
         Simulations of each falsification of the bracket. Default 200.
+    allow_code_change : bool
+        Rerun the chunks of the folder's sweep that another version or edit of robustvt
+        made, instead of refusing the folder; default False.
     """
     from robustvt.files import folder_lock
 
@@ -79,7 +83,8 @@ def run_study(
     _check_folder(study, out)  # before the lock: a refused folder is left as it was
     with folder_lock(out):
         _check_folder(study, out)  # and again under it: nobody wrote in between
-        return _run_study(study, out, progress, sweep_progress, prove, bracket_budget)
+        options = {"prove": prove, "bracket_budget": bracket_budget}
+        return _run_study(study, out, progress, sweep_progress, allow_code_change, **options)
 
 
 def _folder_studies(out: Path) -> dict[str, str]:
@@ -115,7 +120,7 @@ _GAIN_AXIS_NOTE = "\n# robustvt run adds the gain axis: "
 
 
 def _run_study(
-    study: Study, out: Path, progress, sweep_progress, prove, bracket_budget
+    study: Study, out: Path, progress, sweep_progress, allow_code_change, *, prove, bracket_budget
 ) -> RunReport:
     from robustvt.analysis.constants import analyse
     from robustvt.design.synthesis import Infeasible, design, pareto_of
@@ -168,7 +173,13 @@ def _run_study(
     swept = study.model_copy(update={"sweep": study.sweep.model_copy(update={"axes": axes})})
     swept._text = study.text + (f"{_GAIN_AXIS_NOTE}sweep.axes.gains = {json.dumps(gain_sets)}\n")
     # the same study makes the same sweep: a second run resumes (finishes) it
-    sweep = run_sweep_stage(swept, out / "sweep", resume=True, progress=sweep_progress)
+    sweep = run_sweep_stage(
+        swept,
+        out / "sweep",
+        resume=True,
+        allow_code_change=allow_code_change,
+        progress=sweep_progress,
+    )
 
     say("bracket")
     if prove is None and study.analysis.prove_boxes > 0:

@@ -267,11 +267,15 @@ def test_the_two_reads_past_an_array_are_refused():
 
 @pytest.fixture(scope="module")
 def light(space):  # (space: the kernels compiled or loaded off the properties' clocks)
-    return load_study(
+    from robustvt.analysis.constants import analyse
+
+    study = load_study(
         "theorem1",
         analysis={"samples": 200, "starts": 1, "blocks": 10},
         design={"samples": 300, "working_set": 64, "add": 64, "max_rounds": 5},
     )
+    analyse(study, samples=10)  # the deficit's kernels, off the clock too
+    return study
 
 
 @SLOWER

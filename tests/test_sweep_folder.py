@@ -92,7 +92,8 @@ def test_a_resume_with_other_code_is_refused_naming_both_and_the_flag_reruns_it(
     assert line == (
         f"robustvt: error: out: {out} was swept by robustvt 0.0.9 (sources 0123456789abcdef), "
         f"this is robustvt {__version__} (sources {SOURCES}): resume refused, its trials "
-        "would mix two codes; --resume --allow-code-change reruns its 3 chunk(s) with this code"
+        "would mix two codes; --resume --allow-code-change reruns its 3 chunk(s) with this code "
+        "(robustvt run: --allow-code-change)"
     )
     assert _codes(out) == [OTHER] * 3  # refused before anything was written
     args = ["sweep", str(study), "--out", str(out), "--resume", "--allow-code-change"]

@@ -380,6 +380,10 @@ def design(
         return _design_latency(study, progress=progress, extra=extra, **options)
     say = progress or (lambda text: None)
     space = Space(study)
+    if extra is not None and np.size(extra) and np.shape(extra)[1] != space.dim:
+        raise InputError(
+            f"extra: expected cube points of {space.dim} coordinates, got {extra.shape}"
+        )
     lower, upper = gain_bounds(study)
     samples = space.draw(cfg.samples, child_seed(seed, 2))
     data = DesignData.from_terms(deficit_terms(samples, space.nominal, space.xbar), samples.u)

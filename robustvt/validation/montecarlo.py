@@ -503,7 +503,7 @@ def _check_code(out: Path, recorded, plan, allow: bool) -> None:
     raise InputError(
         f"out: {out} was swept by {code_text(other)}, this is {code_text(code())}: resume "
         f"refused, its trials would mix two codes; --resume --allow-code-change reruns its "
-        f"{len(stale)} chunk(s) with this code"
+        f"{len(stale)} chunk(s) with this code (robustvt run: --allow-code-change)"
     )
 
 
