@@ -267,7 +267,7 @@ MUTANTS = [
     ),
     (
         "enclosure_c_forgets_the_delay_columns",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "            for j in range(0 if delayed else 2, 3):",
         "            for j in range(2, 3):",
         [
@@ -277,7 +277,7 @@ MUTANTS = [
     ),
     (
         "enclosure_controller_at_the_undelayed_y",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "        xm, ym = iv.add(X[0], dX0), iv.add(X[1], dX1)",
         "        xm, ym = iv.add(X[0], dX0), X[1]",
         [
@@ -287,21 +287,21 @@ MUTANTS = [
     ),
     (
         "rate_delay_term_sign",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "        rate = iv.sub(rate, iv.mul(ki, dX[i]))",
         "        rate = iv.add(rate, iv.mul(ki, dX[i]))",
         ["tests/test_bounds.py::test_the_rate_enclosures_contain_the_image_rate_hypothesis"],
     ),
     (
         "rate_share_with_the_controllers_B",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "share = iv.mul(iv.absolute(Bt[3 * i + j]), iv.const(geom[8 + j], m))",
         "share = iv.mul(iv.absolute(h[3 * i + j]), iv.const(geom[8 + j], m))",
         ["tests/test_bounds.py::test_the_rate_enclosures_contain_the_image_rate_hypothesis"],
     ),
     (
         "mean_value_skips_the_last_coordinate",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "        if hi[j] > lo[j]:\n            w_lo = iv._dn(",
         "        if hi[j] > lo[j] and j < lo.shape[0] - 1:\n            w_lo = iv._dn(",
         [
@@ -310,7 +310,7 @@ MUTANTS = [
     ),
     (
         "baumann_centre_off_the_box",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "            c[j] = min(max((g_hi * hi[j] - g_lo * lo[j]) / (g_hi - g_lo), lo[j]), hi[j])",
         "            c[j] = (g_hi * hi[j] - g_lo * lo[j]) / (g_hi - g_lo) + 0.5 * (hi[j] - lo[j])",
         [
@@ -327,21 +327,21 @@ MUTANTS = [
     ),
     (
         "scaled_drops_the_absolute_error",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "    return _plus(x, k_abs, zlo, zhi, coord, constv, m)",
         "    return x",
         ["tests/test_bounds.py::test_enclosures_contain_the_exact_values"],
     ),
     (
         "a_moving_target_taken_at_rest",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "    if iv.is_zero(vx) and iv.is_zero(vy) and iv.is_zero(vz):",
         "    if iv.is_zero(vy):",
         ["tests/test_bounds.py::test_enclosures_contain_the_exact_values"],
     ),
     (
         "quadratic_form_takes_m_symmetric",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "iv.mul(iv.add(M[3 * i + j], M[3 * j + i]), iv.mul(n[i], n[j]))",
         "iv.mul(iv.add(M[3 * i + j], M[3 * i + j]), iv.mul(n[i], n[j]))",
         ["tests/test_bounds.py::test_enclosures_contain_the_exact_values"],

@@ -46,463 +46,33 @@ its model at X^; the region is the true X's. A delay box from a rate found
 from __future__ import annotations
 
 import time
-import types
 from dataclasses import dataclass, field
 
 import numba
 import numpy as np
 
-from robustvt.analysis import intervals as iv
+from robustvt.analysis.enclosures import (
+    _KIND_CODE,
+    _S,
+    ALL_KINDS,
+    CHUNK,
+    KINDS,
+    RATE_KINDS,
+    SLOTS,
+    STANDING_KINDS,
+    _baumann_centre,  # noqa: F401 (re-exported: the enclosure's tests)
+    _evaluate_parallel,
+    _evaluate_serial,
+    slot_names,
+)
 from robustvt.errors import InputError
-from robustvt.model.quantities import REGISTRY, columns
+from robustvt.model.quantities import columns
 from robustvt.study.space import Samples, Space
 
 __all__ = [
-    "ALL_KINDS", "KINDS", "RATE_KINDS", "STANDING_KINDS", "Problem", "SupremumBound",
-    "bound_supremum", "prove",
+    "ALL_KINDS", "KINDS", "RATE_KINDS", "STANDING_KINDS", "Problem", "Search", "SupremumBound",
+    "bound_supremum", "decide_verdicts", "prove", "thresholds",
 ]  # fmt: skip
-
-KINDS = ("ratio", "sym", "c_norm", "excess")
-#: The image rate under the law: s X'_i + sum_j |B_ij| e_j, s = +-1, e the command error.
-RATE_KINDS = tuple(f"rate{s}[{i}]" for i in range(3) for s in "+-")
-#: The image rate of the robot standing (u = 0: before the first frame, at the guard): s X'_i.
-STANDING_KINDS = tuple(f"standing{s}[{i}]" for i in range(3) for s in "+-")
-ALL_KINDS = KINDS + RATE_KINDS + STANDING_KINDS
-_KIND_CODE = {kind: code for code, kind in enumerate(ALL_KINDS)}
-_RATE, _STANDING = _KIND_CODE["rate+[0]"], _KIND_CODE["standing+[0]"]
-
-
-def slot_names(name: str, rel_or_abs: str, width: int) -> list[str]:
-    """The slots of an uncertain quantity's error components (a study's name and kind)."""
-    if REGISTRY[name].kinds == ("abs",):  # abs only: the slot is the quantity
-        return [name] if width == 1 else [f"{name}[{j}]" for j in range(width)]
-    if width == 1:
-        return [f"{name}.{rel_or_abs}"]
-    return [f"{name}.{rel_or_abs}[{j}]" for j in range(width)]
-
-
-# Slots: every physical input of the enclosure, by name. Each is a constant
-# or one coordinate of the box (coord[slot] = its index, or -1). The
-# quantities' slots come from the registry; the enclosure acts on those below.
-SLOTS = (
-    *(
-        slot
-        for q in REGISTRY.values()
-        for kind in (("rel", "abs") if q.enters == "plant" else q.kinds)
-        for slot in slot_names(q.name, kind, q.components)
-    ),
-    "phi", "theta", "speed", "direction", "rho", "n[0]", "n[1]", "m[0]", "m[1]",
-)  # fmt: skip
-_S = {name: k for k, name in enumerate(SLOTS)}
-FX, FY, WW, DY, DD = _S["fx.rel"], _S["fy.rel"], _S["W.rel"], _S["dy.rel"], _S["D.rel"]
-TILT, HEAD, WIDTH = _S["tilt_bias"], _S["heading_bias"], _S["width.rel"]
-VREL, VABS, DA, DBR, DBA, DC = (
-    _S["velocity.rel[0]"], _S["velocity.abs[0]"], _S["dA[0]"], _S["dB.rel[0]"],
-    _S["dB.abs[0]"], _S["dC[0]"],
-)  # fmt: skip
-DELAY0 = _S["delay[0]"]
-PHI, THETA, SPEED, DIRECTION, RHO, N0, M0 = (
-    _S["phi"], _S["theta"], _S["speed"], _S["direction"], _S["rho"], _S["n[0]"], _S["m[0]"]
-)  # fmt: skip
-
-
-# --- the enclosure of one box -------------------------------------------------
-
-
-@iv.jit
-def _slot(k, zlo, zhi, coord, constv, m):
-    j = coord[k]
-    if j < 0:
-        return iv.const(constv[k], m)
-    return iv.var(zlo[j], zhi[j], j, m)
-
-
-@iv.jit
-def _absent(k, coord, constv):
-    """Whether slot k is the constant 0 (an error the study does not have)."""
-    return coord[k] < 0 and constv[k] == 0.0
-
-
-@iv.jit
-def _plus(x, k, zlo, zhi, coord, constv, m):
-    """x + slot k; x itself where the slot is the constant 0 (x + 0 = x exactly)."""
-    if _absent(k, coord, constv):
-        return x
-    return iv.add(x, _slot(k, zlo, zhi, coord, constv, m))
-
-
-@iv.jit
-def _scaled(x, k_rel, k_abs, zlo, zhi, coord, constv, m):
-    """x (1 + rel) + abs from the slots k_rel, k_abs, skipping those that are the constant 0."""
-    if not _absent(k_rel, coord, constv):
-        x = iv.mul(x, iv.add(iv.const(1.0, m), _slot(k_rel, zlo, zhi, coord, constv, m)))
-    return _plus(x, k_abs, zlo, zhi, coord, constv, m)
-
-
-@iv.jit
-def _param(k, nominal, zlo, zhi, coord, constv, m):
-    """nominal (1 + rel) + abs, from the slots k (rel) and k + 1 (abs)."""
-    rel = _slot(k, zlo, zhi, coord, constv, m)
-    ab = _slot(k + 1, zlo, zhi, coord, constv, m)
-    return iv.add(iv.mul(iv.const(nominal, m), iv.add(iv.const(1.0, m), rel)), ab)
-
-
-@iv.jit
-def _face(f, s1, s2, m):
-    """The direction on face f of the cube: axis f // 2 fixed at +1 (f even) or -1."""
-    axis = f // 2
-    fixed = iv.const(1.0 if f % 2 == 0 else -1.0, m)
-    if axis == 0:
-        return fixed, s1, s2
-    if axis == 1:
-        return s1, fixed, s2
-    return s1, s2, fixed
-
-
-@iv.jit
-def _entries(xi, yi, dx, phi, theta, vx, vy, vz, fx, fy, W, dy):
-    """The interval extension of model.interaction_entries, operation by operation."""
-    c = iv.cos(phi)
-    s = iv.sin(phi)
-    kx = iv.div(dx, W)
-    ky = iv.div(iv.mul(kx, fy), fx)
-    Y = iv.add(yi, iv.mul(ky, dy))
-    b11 = iv.div(iv.mul(iv.mul(kx, xi), c), fx)
-    b12 = iv.sub(
-        iv.div(iv.mul(iv.add(iv.sqr(xi), iv.sqr(fx)), c), fx), iv.div(iv.mul(iv.mul(fx, Y), s), fy)
-    )
-    b13 = iv.neg(iv.div(iv.mul(xi, Y), fy))
-    t = iv.add(s, iv.div(iv.mul(yi, c), fy))
-    b21 = iv.mul(ky, t)
-    b22 = iv.div(iv.mul(iv.mul(fy, xi), t), fx)
-    b23 = iv.neg(iv.div(iv.add(iv.add(iv.sqr(yi), iv.sqr(fy)), iv.mul(iv.mul(ky, yi), dy)), fy))
-    b31 = iv.div(iv.mul(iv.mul(kx, dx), c), fx)
-    b32 = iv.div(iv.mul(iv.mul(xi, dx), c), fx)
-    b33 = iv.neg(iv.div(iv.mul(dx, Y), fy))
-    b = (b11, b12, b13, b21, b22, b23, b31, b32, b33)
-    if iv.is_zero(vx) and iv.is_zero(vy) and iv.is_zero(vz):
-        # a target at rest (V the exact 0): A and C are exact zeros, theta plays no part
-        zero = iv.const(0.0, dx.shape[1])
-        return zero, zero, b, zero, zero
-    st = iv.sin(theta)
-    ct = iv.cos(theta)
-    along = iv.add(iv.add(iv.mul(iv.mul(vx, c), st), iv.mul(vy, s)), iv.mul(iv.mul(vz, c), ct))
-    A1 = iv.neg(iv.mul(iv.div(kx, fx), along))
-    A2 = iv.neg(iv.mul(iv.div(ky, fy), along))
-    C1 = iv.mul(kx, iv.sub(iv.mul(vz, st), iv.mul(vx, ct)))
-    C2 = iv.mul(
-        ky, iv.sub(iv.sub(iv.mul(vy, c), iv.mul(iv.mul(vx, s), st)), iv.mul(iv.mul(vz, s), ct))
-    )
-    return A1, A2, b, C1, C2
-
-
-@iv.jit
-def _quadratic(M, n0, n1, n2, m):
-    """n' M n / |n|^2 for a 3 x 3 matrix M given as a tuple of 9 entries (row-major).
-
-    As sum_i M_ii n_i^2 + sum_{i<j} (M_ij + M_ji) n_i n_j: each product of directions
-    once, the squares never negative, and (a + b) c inside a c + b c (fewer
-    operations, a tighter enclosure of the same value).
-    """
-    n = (n0, n1, n2)
-    sq = (iv.sqr(n0), iv.sqr(n1), iv.sqr(n2))
-    q = iv.add(iv.add(iv.mul(M[0], sq[0]), iv.mul(M[4], sq[1])), iv.mul(M[8], sq[2]))
-    for i in range(3):
-        for j in range(i + 1, 3):
-            q = iv.add(q, iv.mul(iv.add(M[3 * i + j], M[3 * j + i]), iv.mul(n[i], n[j])))
-    norm2 = iv.add(iv.add(sq[0], sq[1]), sq[2])
-    return iv.div(q, norm2)
-
-
-@iv.jit
-def _status(lo, hi, outside_if_below, inside_if_at_least):
-    """2 if [lo, hi] >= inside_if_at_least, 0 if hi < outside_if_below, else 1."""
-    if hi < outside_if_below:
-        return 0
-    return 2 if lo >= inside_if_at_least else 1
-
-
-@iv.jit
-def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar, geom):
-    """The value of one kind on the box [zlo, zhi], and whether the box is in the region.
-
-    ``nom`` = (fx, fy, W, dy, D) of the controller; ``geom`` = (radius^2 or
-    -1, box lower corner (3), box upper corner (3), sigma_min, the command
-    error e (3), which only the rate kinds read).
-    Returns ``(q, status)``: q of shape (2, m); status 0 (wholly outside the
-    region), 1 (partly) or 2 (wholly inside).
-    """
-    one = iv.const(1.0, m)
-    fx = _param(FX, nom[0], zlo, zhi, coord, constv, m)
-    fy = _param(FY, nom[1], zlo, zhi, coord, constv, m)
-    W = _param(WW, nom[2], zlo, zhi, coord, constv, m)
-    dy = _param(DY, nom[3], zlo, zhi, coord, constv, m)
-    D = _param(DD, nom[4], zlo, zhi, coord, constv, m)
-    phi = _slot(PHI, zlo, zhi, coord, constv, m)
-    theta = _slot(THETA, zlo, zhi, coord, constv, m)
-    speed = _slot(SPEED, zlo, zhi, coord, constv, m)
-    psi = iv.add(theta, _slot(DIRECTION, zlo, zhi, coord, constv, m))
-    V = (iv.mul(speed, iv.sin(psi)), iv.const(0.0, m), iv.mul(speed, iv.cos(psi)))
-    rho = _slot(RHO, zlo, zhi, coord, constv, m)
-    n0, n1, n2 = _face(
-        face_n,
-        _slot(N0, zlo, zhi, coord, constv, m),
-        _slot(N0 + 1, zlo, zhi, coord, constv, m),
-        m,
-    )
-    n = (n0, n1, n2)
-    X = (
-        iv.sub(iv.const(xbar[0], m), iv.mul(rho, n0)),
-        iv.sub(iv.const(xbar[1], m), iv.mul(rho, n1)),
-        iv.sub(iv.const(xbar[2], m), iv.mul(rho, n2)),
-    )
-    # what the controller measures and estimates: the latency's delay, then the width error
-    # (docs/model.md §11), X^ = (x + dx, y + dy, (d + dd)(1 + e_rel) + e_abs); the
-    # measurement error dX = X^ - X apart from X (no dependency)
-    w_rel = _slot(WIDTH, zlo, zhi, coord, constv, m)
-    dX2 = iv.const(0.0, m)
-    if not _absent(WIDTH, coord, constv):
-        dX2 = iv.mul(X[2], w_rel)
-    dX2 = _plus(dX2, WIDTH + 1, zlo, zhi, coord, constv, m)
-    delayed = False
-    for k in range(DELAY0, DELAY0 + 3):
-        delayed = delayed or coord[k] >= 0 or constv[k] != 0.0
-    if delayed:  # (without a delay, not a single operation more: today's bounds, bit for bit)
-        dX0 = _slot(DELAY0, zlo, zhi, coord, constv, m)
-        dX1 = _slot(DELAY0 + 1, zlo, zhi, coord, constv, m)
-        # dX_2 = dd (1 + e_rel) + d e_rel + e_abs
-        dX2 = iv.add(dX2, iv.mul(_slot(DELAY0 + 2, zlo, zhi, coord, constv, m), iv.add(one, w_rel)))
-        xm, ym = iv.add(X[0], dX0), iv.add(X[1], dX1)
-    else:
-        dX0 = dX1 = iv.const(0.0, m)
-        xm, ym = X[0], X[1]
-    dX = (dX0, dX1, dX2)
-    dm = X[2] if iv.is_zero(dX2) else iv.add(X[2], dX2)
-    phi_h = iv.add(phi, _slot(TILT, zlo, zhi, coord, constv, m))
-    theta_h = iv.add(theta, _slot(HEAD, zlo, zhi, coord, constv, m))
-    Vh = (
-        _scaled(V[0], VREL, VABS, zlo, zhi, coord, constv, m),
-        _scaled(V[1], VREL + 1, VABS + 1, zlo, zhi, coord, constv, m),
-        _scaled(V[2], VREL + 2, VABS + 2, zlo, zhi, coord, constv, m),
-    )
-    fxn, fyn = iv.const(nom[0], m), iv.const(nom[1], m)
-    Wn, dyn = iv.const(nom[2], m), iv.const(nom[3], m)
-
-    # is the box in the region? (values only)
-    status = 2
-    if geom[0] >= 0.0:
-        r2 = iv.mul(iv.sqr(rho), iv.add(iv.add(iv.sqr(n0), iv.sqr(n1)), iv.sqr(n2)))
-        status = min(status, _status(-r2[1, 0], -r2[0, 0], -geom[0], -geom[0]))
-    for j in range(3):
-        status = min(status, _status(X[j][0, 0], X[j][1, 0], geom[1 + j], geom[1 + j]))
-        status = min(status, _status(-X[j][1, 0], -X[j][0, 0], -geom[4 + j], -geom[4 + j]))
-    x_status = status  # the true state alone: where the robot standing may be
-    status = min(status, _status(dm[0, 0], dm[1, 0], 0.0, 5e-324))
-    Yh = iv.add(ym, iv.div(iv.mul(iv.mul(dm, fyn), dyn), iv.mul(fxn, Wn)))
-    sig = iv.sub(iv.cos(phi_h), iv.div(iv.mul(Yh, iv.sin(phi_h)), fyn))
-    smin = geom[7]
-    if sig[0, 0] >= smin or sig[1, 0] <= -smin:
-        s_status = 2
-    elif sig[0, 0] > -smin and sig[1, 0] < smin:
-        s_status = 0
-    else:
-        s_status = 1
-    status = min(status, s_status)
-    # the value is computed even outside the region: the mean-value form needs it at the midpoint
-
-    # the true model, with the direct perturbations; the robot turns at w D^ / D
-    A1, A2, b, C1, C2 = _entries(X[0], X[1], X[2], phi, theta, V[0], V[1], V[2], fx, fy, W, dy)
-    a0 = _plus(A1, DA, zlo, zhi, coord, constv, m)
-    a = (a0, _plus(A2, DA + 1, zlo, zhi, coord, constv, m), a0)
-    C = (
-        _plus(C1, DC, zlo, zhi, coord, constv, m),
-        _plus(C2, DC + 1, zlo, zhi, coord, constv, m),
-        _slot(DC + 2, zlo, zhi, coord, constv, m),
-    )
-    if kind >= _STANDING:  # X'_i = A_i X_i + C_i with u = 0; the controller plays no part
-        i = (kind - _STANDING) // 2
-        rate = iv.add(iv.mul(a[i], X[i]), C[i])
-        return (rate if (kind - _STANDING) % 2 == 0 else iv.neg(rate)), x_status
-    turn = iv.div(iv.const(nom[4], m), D)
-    Bt = []
-    for k in range(9):
-        e = _scaled(b[k], DBR + k, DBA + k, zlo, zhi, coord, constv, m)
-        Bt.append(iv.mul(e, turn) if k % 3 == 1 else e)
-    # the controller's model
-    Ah1, Ah2, h, Ch1, Ch2 = _entries(
-        xm, ym, dm, phi_h, theta_h, Vh[0], Vh[1], Vh[2], fxn, fyn, Wn, dyn
-    )
-    ah = (Ah1, Ah2, Ah1)
-    Ch = (Ch1, Ch2, iv.const(0.0, m))
-    h11, h12, h13, h21, h22, h23, h31, h32, h33 = h
-    adj = (
-        iv.sub(iv.mul(h22, h33), iv.mul(h23, h32)),
-        iv.sub(iv.mul(h13, h32), iv.mul(h12, h33)),
-        iv.sub(iv.mul(h12, h23), iv.mul(h13, h22)),
-        iv.sub(iv.mul(h23, h31), iv.mul(h21, h33)),
-        iv.sub(iv.mul(h11, h33), iv.mul(h13, h31)),
-        iv.sub(iv.mul(h13, h21), iv.mul(h11, h23)),
-        iv.sub(iv.mul(h21, h32), iv.mul(h22, h31)),
-        iv.sub(iv.mul(h12, h31), iv.mul(h11, h32)),
-        iv.sub(iv.mul(h11, h22), iv.mul(h12, h21)),
-    )
-    # det B^ in closed form, -(d^2 / (W f_y)) (f_y sigma)^2: far tighter than the cofactors
-    inv_det = iv.recip(
-        iv.neg(iv.mul(iv.div(iv.sqr(dm), iv.mul(Wn, fyn)), iv.sqr(iv.mul(fyn, sig))))
-    )
-    # E = I - B B^^-1 = (B^ - B) B^^-1: no cancellation against I, so a far tighter enclosure
-    E = []
-    for i in range(3):
-        dB0 = iv.sub(h[3 * i], Bt[3 * i])
-        dB1 = iv.sub(h[3 * i + 1], Bt[3 * i + 1])
-        dB2 = iv.sub(h[3 * i + 2], Bt[3 * i + 2])
-        for j in range(3):
-            p = iv.add(
-                iv.add(iv.mul(dB0, adj[j]), iv.mul(dB1, adj[3 + j])), iv.mul(dB2, adj[6 + j])
-            )
-            E.append(iv.mul(p, inv_det))
-
-    if kind >= _RATE:  # s X'_i + sum_j |B_ij| e_j, X' = A X + B u + C under the law
-        # B u = (I - E) w, w = K (Xe - dX) - A^ Xbar - C^ (u = B^^-1 w), so X'_i =
-        # (A - A^)_i Xbar_i + C_i - C^_i + (K_i - A_i) Xe_i - K_i dX_i - sum_j E_ij w_j:
-        # X' = diag(alpha) Xe - M Xe - c, each E_ij met once
-        i = (kind - _RATE) // 2
-        Xe = (iv.mul(rho, n0), iv.mul(rho, n1), iv.mul(rho, n2))
-        ki = iv.add(ah[i], iv.const(alpha[i], m))
-        rate = iv.add(iv.mul(iv.sub(a[i], ah[i]), iv.const(xbar[i], m)), iv.sub(C[i], Ch[i]))
-        rate = iv.add(rate, iv.mul(iv.sub(ki, a[i]), Xe[i]))
-        rate = iv.sub(rate, iv.mul(ki, dX[i]))
-        for j in range(3):
-            kj = iv.add(ah[j], iv.const(alpha[j], m))
-            drift = iv.add(iv.mul(ah[j], iv.const(xbar[j], m)), Ch[j])
-            wj = iv.sub(iv.mul(kj, iv.sub(Xe[j], dX[j])), drift)
-            rate = iv.sub(rate, iv.mul(E[3 * i + j], wj))
-        if (kind - _RATE) % 2 == 1:
-            rate = iv.neg(rate)
-        for j in range(3):  # what the quantizer's and deadband's command error can add
-            if geom[8 + j] > 0.0:
-                share = iv.mul(iv.absolute(Bt[3 * i + j]), iv.const(geom[8 + j], m))
-                rate = iv.add(rate, share)
-        return rate, status
-
-    if kind == 2:  # |c|^2, c = -[(A - A^) Xbar + C - C^ + E (A^ Xbar + C^)] + (I - E) K dX
-        q = iv.const(0.0, m)
-        for i in range(3):
-            ci = iv.neg(
-                iv.add(iv.mul(iv.sub(a[i], ah[i]), iv.const(xbar[i], m)), iv.sub(C[i], Ch[i]))
-            )
-            for j in range(3):
-                drift = iv.add(iv.mul(ah[j], iv.const(xbar[j], m)), Ch[j])
-                ci = iv.sub(ci, iv.mul(E[3 * i + j], drift))
-            # (I - E) K dX, K = diag(A^ + alpha); without a delay only column 2 (the width)
-            for j in range(0 if delayed else 2, 3):
-                kj = iv.add(ah[j], iv.const(alpha[j], m))
-                if i == j:
-                    ci = iv.add(ci, iv.mul(kj, dX[j]))
-                ci = iv.sub(ci, iv.mul(iv.mul(E[3 * i + j], kj), dX[j]))
-            q = iv.add(q, iv.sqr(ci))
-        return q, status
-
-    # M = (A - A^) + E K, K = diag(A^ + alpha); the excess subtracts diag(alpha)
-    M = []
-    for i in range(3):
-        for j in range(3):
-            mij = iv.mul(E[3 * i + j], iv.add(ah[j], iv.const(alpha[j], m)))
-            if i == j:
-                mij = iv.add(mij, iv.sub(a[i], ah[i]))
-                if kind == 3:
-                    mij = iv.sub(mij, iv.const(alpha[i], m))
-            M.append(mij)
-    M = (M[0], M[1], M[2], M[3], M[4], M[5], M[6], M[7], M[8])
-    if kind == 1:
-        m0, m1, m2 = _face(
-            face_m,
-            _slot(M0, zlo, zhi, coord, constv, m),
-            _slot(M0 + 1, zlo, zhi, coord, constv, m),
-            m,
-        )
-        return _quadratic(M, m0, m1, m2, m), status
-    return _quadratic(M, n[0], n[1], n[2], m), status
-
-
-@iv.jit
-def _mean_value(upper, q, lo, hi, centre):
-    """upper + sup grad(box) . (box - centre): the mean-value form's bound about a point
-    of the box at which the value is at most ``upper``."""
-    for j in range(lo.shape[0]):
-        if hi[j] > lo[j]:
-            w_lo = iv._dn(lo[j] - centre[j])
-            w_hi = iv._up(hi[j] - centre[j])
-            upper = iv._up(upper + iv._mul_iv(q[0, 1 + j], q[1, 1 + j], w_lo, w_hi)[1])
-    return upper
-
-
-@iv.jit
-def _baumann_centre(q, lo, hi):
-    """The point of the box about which the mean-value form's upper bound is least.
-
-    Per coordinate, sup over g in [g_lo, g_hi], z in [lo, hi] of g (z - c) is
-    max(g_hi (hi - c), g_lo (lo - c)) where g_lo < 0 < g_hi, least at
-    c = (g_hi hi - g_lo lo) / (g_hi - g_lo) (Baumann's centre, a point of [lo, hi]);
-    at hi where g_lo >= 0, at lo where g_hi <= 0; the midpoint where the gradient is
-    unbounded. Any point of the box is sound: the choice only makes the bound tighter.
-    """
-    d = lo.shape[0]
-    c = 0.5 * (lo + hi)
-    for j in range(d):
-        g_lo, g_hi = q[0, 1 + j], q[1, 1 + j]
-        if not (np.isfinite(g_lo) and np.isfinite(g_hi)) or not hi[j] > lo[j]:
-            continue
-        if g_lo >= 0.0:
-            c[j] = hi[j]
-        elif g_hi <= 0.0:
-            c[j] = lo[j]
-        else:
-            c[j] = min(max((g_hi * hi[j] - g_lo * lo[j]) / (g_hi - g_lo), lo[j]), hi[j])
-    return c
-
-
-def _evaluate_loop(lo, hi, face, kind, coord, constv, alpha, nom, xbar, geom, out, grad, where):
-    """Bound every box: out[:, 0] upper bound, 1 lower bound at the box's centre
-    (:func:`_baumann_centre`, written to ``where``; valid only where out[:, 3] is 2),
-    2 status of the box, 3 status of the centre; grad[:, 0] and grad[:, 1] enclose
-    the gradient over the box."""
-    d = lo.shape[1]
-    for b in numba.prange(lo.shape[0]):
-        q, status = _enclose(
-            lo[b], hi[b], d + 1, face[b, 0], face[b, 1], kind, coord, constv, alpha, nom, xbar, geom
-        )
-        out[b, 2] = status
-        for j in range(d):
-            grad[b, 0, j] = q[0, 1 + j]
-            grad[b, 1, j] = q[1, 1 + j]
-        if status == 0:
-            out[b, 0] = -np.inf
-            out[b, 1] = -np.inf
-            out[b, 3] = 0
-            where[b] = 0.5 * (lo[b] + hi[b])
-            continue
-        centre = _baumann_centre(q, lo[b], hi[b])
-        where[b] = centre
-        qc, centre_status = _enclose(
-            centre, centre, 1, face[b, 0], face[b, 1], kind, coord, constv, alpha, nom, xbar, geom
-        )
-        upper = min(q[1, 0], _mean_value(qc[1, 0], q, lo[b], hi[b], centre))
-        lower = qc[0, 0]
-        if kind == 2:  # |c| from |c|^2
-            root = np.sqrt(max(upper, 0.0))
-            upper = root if root == 0.0 else iv._up_u(root)  # sqrt(0) = 0 exactly
-            lower = iv._dn_u(np.sqrt(lower)) if lower > 0 else 0.0
-        out[b, 0] = upper if upper == upper else np.inf
-        out[b, 1] = lower if lower == lower else -np.inf
-        out[b, 3] = centre_status
-
-
-_evaluate_parallel = numba.njit(parallel=True, cache=True, error_model="numpy")(_evaluate_loop)
-# waking the thread pool costs milliseconds: small batches run serially
-_evaluate_serial = numba.njit(cache=True, error_model="numpy")(
-    types.FunctionType(_evaluate_loop.__code__, _evaluate_loop.__globals__, "_evaluate_serial")
-)
 
 
 # --- the problem --------------------------------------------------------------
@@ -698,6 +268,13 @@ class Problem:
         grad = np.zeros((len(lo), 2, self.dim))
         where = np.empty_like(lo)
         kernel = _evaluate_parallel if len(lo) >= 256 else _evaluate_serial
+        # boxes outside the region cost a fraction of the others: chunks of a few boxes,
+        # taken by whichever thread is free, keep both cores busy to the end of a batch
+        with numba.parallel_chunksize(CHUNK):
+            self._kernel(kernel, lo, hi, face, out, grad, where)
+        return (out, grad, where) if centres else (out, grad)
+
+    def _kernel(self, kernel, lo, hi, face, out, grad, where):
         kernel(
             lo,
             hi,
@@ -713,7 +290,6 @@ class Problem:
             grad,
             where,
         )
-        return (out, grad, where) if centres else (out, grad)
 
     def restrict(self, faces=None, **ranges) -> Problem:
         """A copy with some coordinates narrowed to ``(lo, hi)`` or fixed to a value (a slice),
@@ -835,6 +411,12 @@ class SupremumBound:
         The threshold the search was asked to prove the supremum under.
     below_target : bool or None
         Whether it did (upper < target); None without a target.
+    witness : dict or None
+        The point of the region whose value is ``lower`` where the branch and
+        bound found it (``face``, ``point``: coordinate -> value, ``value``); None
+        where ``lower`` is the given one.
+    stopped : str
+        Why the search stopped (:meth:`Search.run`).
     """
 
     kind: str
@@ -851,6 +433,8 @@ class SupremumBound:
     history: list = field(default_factory=list)
     target: float | None = None
     below_target: bool | None = None
+    witness: dict | None = None
+    stopped: str = ""
     method: str = (
         "branch and bound, interval and mean-value enclosures (outward-rounded, the "
         "mean-value form about Baumann's centre), monotonicity collapse"
@@ -871,6 +455,8 @@ class SupremumBound:
             "target_gap": self.target_gap,
             "target": self.target,
             "below_target": self.below_target,
+            "stopped": self.stopped,
+            "witness": self.witness,
             "method": self.method,
             "label": "upper: a proof (sound bound); lower: the best value found",
             "where": [w | {"upper": finite_or_none(w["upper"])} for w in self.where],
@@ -889,6 +475,236 @@ def relative_gap(lower: float, upper: float) -> float:
     if lower == 0:
         return float("inf")
     return (upper - lower) / abs(lower)
+
+
+class _Boxes:
+    """Boxes and their bounds, row-aligned: lo, hi (n, d), face (n, 2), out (n, 4) and
+    grad (n, 2, d), as :meth:`Problem.evaluate` returns them."""
+
+    FIELDS = ("lo", "hi", "face", "out", "grad")  # the order of __init__
+    __slots__ = ("face", "grad", "hi", "lo", "out")
+
+    def __init__(self, lo, hi, face, out, grad):
+        self.lo, self.hi, self.face, self.out, self.grad = lo, hi, face, out, grad
+
+    def __len__(self):
+        return len(self.lo)
+
+    def take(self, rows) -> _Boxes:
+        return _Boxes(*(getattr(self, k)[rows] for k in self.FIELDS))
+
+    @staticmethod
+    def join(parts) -> _Boxes:
+        parts = [p for p in parts if len(p)] or parts[:1]
+        return _Boxes(*(np.concatenate([getattr(p, k) for p in parts]) for k in _Boxes.FIELDS))
+
+    def largest(self) -> float:
+        return float(self.out[:, 0].max()) if len(self) else -np.inf
+
+
+class Search:
+    """A branch and bound in progress, resumable: :func:`bound_supremum` is one run of it.
+
+    Boxes are bounded best first, in batches. A box whose bound is at most the
+    best value found is dropped (it cannot hold the supremum); one whose bound is
+    below the ``threshold`` is parked, never split: it cannot change a decision
+    against that threshold ("is the supremum below it?"). Lowering the threshold
+    (or setting it to -inf for the gap) puts the parked boxes back, so a search
+    that decided can go on to tighten. The upper bound at any moment is the
+    largest bound of the boxes kept, parked or not (or the best value found).
+
+    Parameters
+    ----------
+    problem : Problem
+    lower : float
+        A known lower bound of the supremum (e.g. the worst-case search's value).
+    threshold : float
+        Boxes bounded below it are parked; default -inf (none: the gap mode).
+    batch : int
+        Boxes split per step, default 2048.
+    max_boxes : int
+        Most boxes kept at once (memory); the search stops there.
+    """
+
+    def __init__(self, problem: Problem, *, lower=-np.inf, threshold=-np.inf, batch=2048,
+                 max_boxes=4_000_000):  # fmt: skip
+        self.problem, self.batch, self.max_boxes = problem, int(batch), int(max_boxes)
+        self.best, self.witness, self.threshold = float(lower), None, float(threshold)
+        self.boxes, self.seconds, self.history, self.stopped = 0, 0.0, [], ""
+        self.scale = np.where(problem.upper > problem.lower, problem.upper - problem.lower, 1.0)
+        in_state = np.zeros(problem.dim, bool)
+        in_state[problem.state_axes] = True
+        self.in_state = in_state
+        start = time.perf_counter()
+        self.pool = self._bound(*problem.initial_boxes())
+        self.parked = self.pool.take(np.zeros(len(self.pool), bool))
+        self.seconds += time.perf_counter() - start
+
+    # -- state
+
+    @property
+    def upper(self) -> float:
+        """The sound upper bound now: the largest bound kept, or the best value found."""
+        return max(self.best, self.pool.largest(), self.parked.largest())
+
+    @property
+    def boxes_left(self) -> int:
+        return len(self.pool) + len(self.parked)
+
+    def set_threshold(self, threshold: float) -> None:
+        """Park below ``threshold`` from now on; a lower one puts parked boxes back first."""
+        threshold = float(threshold)
+        if threshold < self.threshold and len(self.parked):
+            self.pool = _Boxes.join([self.pool, self.parked])
+            self.parked = self.parked.take(np.zeros(len(self.parked), bool))
+        self.threshold = threshold
+
+    def _bound(self, lo, hi, face) -> _Boxes:
+        """Bound the boxes, raise the best value (and its point), keep those that may beat it."""
+        out, grad, centre = self.problem.evaluate(lo, hi, face, centres=True)
+        self.boxes += len(lo)
+        inside = np.flatnonzero(out[:, 3] == 2)  # a centre in the region: a point's value
+        if len(inside):
+            i = inside[np.argmax(out[inside, 1])]
+            if out[i, 1] > self.best:
+                self.best = float(out[i, 1])
+                self.witness = (centre[i].copy(), face[i].copy())
+        boxes = _Boxes(lo, hi, face, out, grad)
+        return boxes.take((out[:, 2] > 0) & (out[:, 0] > self.best))
+
+    def _tidy(self) -> None:
+        """Drop what the best value beats; park what is below the threshold."""
+        self.pool = self.pool.take(self.pool.out[:, 0] > self.best)
+        if len(self.parked) and self.parked.largest() <= self.best:
+            self.parked = self.parked.take(self.parked.out[:, 0] > self.best)
+        below = self.pool.out[:, 0] < self.threshold
+        if below.any():
+            self.parked = _Boxes.join([self.parked, self.pool.take(below)])
+            self.pool = self.pool.take(~below)
+
+    # -- the search
+
+    def run(self, *, time_limit=np.inf, evaluations=np.inf, gap=0.0, target=None,
+            progress=None) -> str:  # fmt: skip
+        """Go on until decided, the gap reached, or ``time_limit`` s or ``evaluations`` more
+        boxes spent; returns (and keeps in ``stopped``) why it stopped: 'decided', 'gap',
+        'threshold' (every box left is parked), 'time', 'boxes' or 'memory'."""
+        start = time.perf_counter()
+        budget = self.boxes + evaluations
+        while True:
+            self._tidy()
+            upper, best = self.upper, self.best
+            elapsed = time.perf_counter() - start
+            self.history.append((self.seconds + elapsed, best, upper))
+            if progress is not None:
+                progress(best, upper, self.boxes, self.boxes_left)
+            if target is not None and (upper < target or best >= target):
+                self.stopped = "decided"  # below the target (proved) or reached (refuted)
+            elif relative_gap(best, upper) <= gap:
+                self.stopped = "gap"
+            elif not len(self.pool):
+                self.stopped = "threshold"
+            elif elapsed >= time_limit:
+                self.stopped = "time"
+            elif self.boxes >= budget:
+                self.stopped = "boxes"
+            elif self.boxes_left >= self.max_boxes:
+                self.stopped = "memory"
+            else:
+                # at most half the budget left (each split makes two boxes); inf // 2 is nan
+                room = self.batch if budget == np.inf else max(1, int(budget - self.boxes) // 2)
+                self._step(min(self.batch, len(self.pool), room))
+                continue
+            self.seconds += time.perf_counter() - start
+            return self.stopped
+
+    def _step(self, size: int) -> None:
+        """Split (or collapse) the ``size`` boxes with the largest bounds, and bound the parts."""
+        problem, pool = self.problem, self.pool
+        take = np.argpartition(-pool.out[:, 0], size - 1)[:size]
+        rest = np.ones(len(pool), bool)
+        rest[take] = False
+        parts = pool.take(take)
+        plo, phi_, pface, pout, pgrad = parts.lo, parts.hi, parts.face, parts.out, parts.grad
+        # monotone in a coordinate the region allows whole: the face where it is largest
+        may = (pout[:, 2] == 2)[:, None] | problem.free_axes[None, :]
+        up = may & (pgrad[:, 0] > 0) & (phi_ > plo)
+        down = may & (pgrad[:, 1] < 0) & (phi_ > plo)
+        plo[up] = phi_[up]
+        phi_[down] = plo[down]
+        collapsed = (up | down).any(axis=1)
+        split = ~collapsed
+        s_axis = self._split_axes(plo, phi_, pout, pgrad)[split]
+        s_lo, s_hi, s_face = plo[split], phi_[split], pface[split]
+        rows = np.arange(len(s_lo))
+        middle = 0.5 * (s_lo[rows, s_axis] + s_hi[rows, s_axis])
+        left_hi = s_hi.copy()
+        left_hi[rows, s_axis] = middle
+        right_lo = s_lo.copy()
+        right_lo[rows, s_axis] = middle
+        new_lo = np.vstack([plo[collapsed], s_lo, right_lo])
+        new_hi = np.vstack([phi_[collapsed], left_hi, s_hi])
+        new_face = np.vstack([pface[collapsed], s_face, s_face])
+        self.pool = _Boxes.join([pool.take(rest), self._bound(new_lo, new_hi, new_face)])
+
+    def _split_axes(self, lo, hi, out, grad) -> np.ndarray:
+        """Per box, the coordinate whose gradient times width is largest (its overestimate)."""
+        width = hi - lo
+        smear = np.maximum(np.abs(grad[:, 0]), np.abs(grad[:, 1])) * width
+        smear = np.where(np.isfinite(smear), smear, np.inf)
+        relative = width / self.scale
+        # an unbounded smear: the widest of those coordinates; none at all: the widest
+        # (on a box partly outside the region, the widest state coordinate: the
+        # region's boundary runs through the states, and the unbounded values lie outside)
+        unbounded = np.isinf(smear).any(axis=1, keepdims=True)
+        flat = smear.max(axis=1, keepdims=True) <= 0
+        partly = (out[:, 2] == 1)[:, None]
+        fallback = np.where(partly & ~self.in_state, 0.0, relative)
+        fallback = np.where((fallback > 0).any(axis=1, keepdims=True), fallback, relative)
+        score = np.where(unbounded | flat, fallback, smear)
+        # (splitting along several axes at once when few boxes are alive measured worse:
+        # the bound tightens fastest one best axis at a time)
+        return np.argmax(np.where(width > 0, score, -np.inf), axis=1)
+
+    def result(self, *, time_limit=np.inf, gap=0.0, target=None) -> SupremumBound:
+        """The bracket now, as a :class:`SupremumBound`."""
+        kept = _Boxes.join([self.pool, self.parked])
+        order = np.argsort(-kept.out[:, 0])[:5] if len(kept) else []
+        names = self.problem.names
+        where = [
+            {
+                "upper": float(kept.out[i, 0]),
+                "face": kept.face[i].tolist(),
+                "box": {
+                    n: [float(kept.lo[i, j]), float(kept.hi[i, j])] for j, n in enumerate(names)
+                },
+            }
+            for i in order
+        ]
+        witness = None
+        if self.witness is not None:
+            z, face = self.witness
+            witness = {"value": self.best, "face": face.tolist(),
+                       "point": {n: float(z[j]) for j, n in enumerate(names)}}  # fmt: skip
+        upper = self.upper
+        return SupremumBound(
+            kind=self.problem.kind,
+            lower=self.best,
+            upper=upper,
+            gap=relative_gap(self.best, upper),
+            reached=bool(relative_gap(self.best, upper) <= gap),
+            boxes=int(self.boxes),
+            boxes_left=self.boxes_left,
+            seconds=self.seconds,
+            time_limit=float(time_limit),
+            target_gap=float(gap),
+            where=where,
+            history=list(self.history),
+            target=None if target is None else float(target),
+            below_target=None if target is None else bool(upper < target),
+            witness=witness,
+            stopped=self.stopped,
+        )
 
 
 def bound_supremum(
@@ -924,9 +740,10 @@ def bound_supremum(
     max_boxes : int
         Most boxes kept at once (memory); the search stops there.
     target : float, optional
-        A threshold to prove the supremum under: the search also stops as soon
-        as the upper bound is below it (then ``below_target``) or a point
-        reaches it (the best value found is at least the target).
+        A threshold to prove the supremum under: boxes bounded below it are
+        parked (never split: they cannot change the decision), and the search
+        stops as soon as the upper bound is below it (then ``below_target``)
+        or a point reaches it (the best value found is at least the target).
     progress : callable, optional
         Called as progress(lower, upper, boxes, boxes_left) after each step.
 
@@ -940,127 +757,21 @@ def bound_supremum(
         raise InputError(f"gap: must be >= 0, got {gap}")
     if evaluations is not None and evaluations < 1:
         raise InputError(f"evaluations: must be >= 1, got {evaluations}")
-    budget = np.inf if evaluations is None else evaluations
-    start = time.perf_counter()
-    d = problem.dim
-    scale = np.where(problem.upper > problem.lower, problem.upper - problem.lower, 1.0)
-    lo, hi, face = problem.initial_boxes()
-    out, grad = problem.evaluate(lo, hi, face)
-    boxes = len(lo)
-    best = float(lower)
-    history = []
-
-    def keep(lo, hi, face, out, grad):
-        nonlocal best
-        valid_mid = out[:, 3] == 2
-        if valid_mid.any():
-            best = max(best, float(out[valid_mid, 1].max()))
-        alive = (out[:, 2] > 0) & (out[:, 0] > best)
-        return lo[alive], hi[alive], face[alive], out[alive], grad[alive]
-
-    lo, hi, face, out, grad = keep(lo, hi, face, out, grad)
-    while True:
-        # prune what the improved lower bound now beats
-        alive = out[:, 0] > best
-        lo, hi, face, out, grad = lo[alive], hi[alive], face[alive], out[alive], grad[alive]
-        upper = max(best, float(out[:, 0].max())) if len(out) else best
-        elapsed = time.perf_counter() - start
-        history.append((elapsed, best, upper))
-        if progress is not None:
-            progress(best, upper, boxes, len(out))
-        reached = relative_gap(best, upper) <= gap
-        # a target decided either way: below it (proved) or reached by a point (refuted)
-        decided = target is not None and (upper < target or best >= target)
-        stop = decided or elapsed >= time_limit or boxes >= budget or len(out) >= max_boxes
-        if reached or not len(out) or stop:
-            break
-        # at most half the budget left (each split makes two boxes); inf // 2 is nan
-        room = batch if budget == np.inf else max(1, int(budget - boxes) // 2)
-        size = min(batch, len(out), room)
-        take = np.argpartition(-out[:, 0], size - 1)[:size]
-        rest = np.ones(len(out), bool)
-        rest[take] = False
-        plo, phi_, pface, pout, pgrad = lo[take], hi[take], face[take], out[take], grad[take]
-        plo, phi_ = plo.copy(), phi_.copy()
-        # monotone in a coordinate the region allows whole: the face where it is largest
-        may = (pout[:, 2] == 2)[:, None] | problem.free_axes[None, :]
-        up = may & (pgrad[:, 0] > 0) & (phi_ > plo)
-        down = may & (pgrad[:, 1] < 0) & (phi_ > plo)
-        plo[up] = phi_[up]
-        phi_[down] = plo[down]
-        collapsed = (up | down).any(axis=1)
-        # split the others where the gradient times the width is largest
-        split = ~collapsed
-        width = phi_ - plo
-        smear = np.maximum(np.abs(pgrad[:, 0]), np.abs(pgrad[:, 1])) * width
-        smear = np.where(np.isfinite(smear), smear, np.inf)
-        relative = width / scale
-        # an unbounded smear: the widest of those coordinates; none at all: the widest
-        # (on a box partly outside the region, the widest state coordinate: the
-        # region's boundary runs through the states, and the unbounded values lie outside)
-        unbounded = np.isinf(smear).any(axis=1, keepdims=True)
-        flat = smear.max(axis=1, keepdims=True) <= 0
-        partly = (pout[:, 2] == 1)[:, None]
-        in_state = np.zeros(d, bool)
-        in_state[problem.state_axes] = True
-        fallback = np.where(partly & ~in_state, 0.0, relative)
-        fallback = np.where((fallback > 0).any(axis=1, keepdims=True), fallback, relative)
-        score = np.where(unbounded | flat, fallback, smear)
-        # (splitting along several axes at once when few boxes are alive measured worse:
-        # the bound tightens fastest one best axis at a time)
-        s_axis = np.argmax(np.where(width > 0, score, -np.inf), axis=1)[split]
-        s_lo, s_hi, s_face = plo[split], phi_[split], pface[split]
-        rows = np.arange(len(s_lo))
-        middle = 0.5 * (s_lo[rows, s_axis] + s_hi[rows, s_axis])
-        left_hi = s_hi.copy()
-        left_hi[rows, s_axis] = middle
-        right_lo = s_lo.copy()
-        right_lo[rows, s_axis] = middle
-        s_lo, s_hi = np.vstack([s_lo, right_lo]), np.vstack([left_hi, s_hi])
-        s_face = np.vstack([s_face, s_face])
-        new_lo = np.vstack([plo[collapsed], s_lo])
-        new_hi = np.vstack([phi_[collapsed], s_hi])
-        new_face = np.vstack([pface[collapsed], s_face])
-        n_out, n_grad = problem.evaluate(new_lo, new_hi, new_face)
-        boxes += len(new_lo)
-        n_lo, n_hi, n_face, n_out, n_grad = keep(new_lo, new_hi, new_face, n_out, n_grad)
-        lo = np.vstack([lo[rest], n_lo])
-        hi = np.vstack([hi[rest], n_hi])
-        face = np.vstack([face[rest], n_face])
-        out = np.vstack([out[rest], n_out])
-        grad = np.concatenate([grad[rest], n_grad])
-    order = np.argsort(-out[:, 0])[:5] if len(out) else []
-    where = [
-        {
-            "upper": float(out[i, 0]),
-            "face": face[i].tolist(),
-            "box": {n: [float(lo[i, j]), float(hi[i, j])] for j, n in enumerate(problem.names)},
-        }
-        for i in order
-    ]
-    return SupremumBound(
-        kind=problem.kind,
-        lower=best,
-        upper=upper,
-        gap=relative_gap(best, upper),
-        reached=bool(reached),
-        boxes=int(boxes),
-        boxes_left=len(out),
-        seconds=time.perf_counter() - start,
-        time_limit=float(time_limit),
-        target_gap=float(gap),
-        where=where,
-        history=history,
-        target=None if target is None else float(target),
-        below_target=None if target is None else bool(upper < target),
-    )
+    threshold = -np.inf if target is None else target
+    search = Search(problem, lower=lower, threshold=threshold, batch=batch, max_boxes=max_boxes)
+    budget = np.inf if evaluations is None else evaluations - search.boxes
+    search.run(
+        time_limit=time_limit - search.seconds, evaluations=budget, gap=gap, target=target,
+        progress=progress,
+    )  # fmt: skip
+    return search.result(time_limit=time_limit, gap=gap, target=target)
 
 
 def prove(
     space: Space, alpha, lowers: dict, *, time_limit=np.inf, gap=0.02, evaluations=None,
-    progress=None,
+    progress=None, decide=False, radius=None,
 ):  # fmt: skip
-    """Sound upper bounds of the four suprema, sharing one time limit.
+    """Sound upper bounds of the four suprema, sharing one budget.
 
     Parameters
     ----------
@@ -1076,15 +787,29 @@ def prove(
         Target relative gap of each, default 0.02.
     evaluations : int, optional
         Most boxes bounded for each supremum (a budget that gives the same
-        result on any machine).
+        result on any machine); with ``decide``, four times it in all, spent
+        where the verdicts need it.
     progress : callable, optional
         Called as progress(kind, lower, upper, boxes, boxes_left).
+    decide : bool
+        Decide the verdicts first (:func:`decide`): each supremum a verdict needs
+        is searched against its threshold and stops once decided; what is left
+        of the budget then closes the gaps. Default False: close each gap in
+        turn, the budget shared evenly.
+    radius : float, optional
+        With ``decide``: the largest ball |Xe| <= radius inside the region, px,
+        which a proved ultimate bound must lie inside.
 
     Returns
     -------
     dict
         kind -> :class:`SupremumBound`.
     """
+    if decide:
+        return decide_verdicts(
+            space, alpha, lowers, time_limit=time_limit, gap=gap, evaluations=evaluations,
+            progress=progress, radius=radius,
+        )  # fmt: skip
     order = ("c_norm", "ratio", "excess", "sym")  # C_N is often 0 at once
     warm = Problem(space, alpha, "ratio")
     warm.evaluate(*warm.initial_boxes())  # compile (or load) the kernel outside the clock
@@ -1103,3 +828,115 @@ def prove(
             progress=tick,
         )
     return {kind: result[kind] for kind in KINDS}
+
+
+#: The verdicts' suprema, and the one that none needs (C_M^sym is reported, not decided).
+VERDICT_KINDS, SPARE_KIND = ("ratio", "excess", "c_norm"), "sym"
+
+
+def thresholds(searches: dict, alpha_min: float, radius: float | None) -> dict:
+    """The suprema a verdict still needs, each with the threshold that decides it.
+
+    - Theorem 1 (alpha_min > C_M): ``ratio`` below alpha_min, or a point at it (refuted).
+    - The direct decay condition: ``excess`` below 0, or a point at 0 or above.
+    - Once Theorem 1 is proved, with C_N > 0, the ultimate bound
+      C_N / (alpha_min - C_M) inside the ball of ``radius``: ``c_norm`` below
+      radius (alpha_min - C_M upper), and ``ratio`` below a planned T_M that leaves
+      both the same relative room, (1 + g) C_M and (1 + g) C_N with (1 + g) =
+      radius alpha_min / (C_N + radius C_M) (from the values found). Where the
+      values found already put the bound outside the ball, it is out of reach.
+    """
+    M, X, N = (searches[k] for k in VERDICT_KINDS)
+    need = {}
+    if X.best < 0 <= X.upper:
+        need["excess"] = 0.0
+    if M.best >= alpha_min:  # refuted: no ultimate bound to prove
+        return need
+    if M.upper >= alpha_min:
+        need["ratio"] = alpha_min
+        return need
+    if radius is None or N.upper == 0 or N.upper < radius * (alpha_min - M.upper):
+        return need  # no ultimate bound needed (C_N = 0: V' < 0), or proved
+    cm, cn = M.best, N.best
+    if cn >= radius * (alpha_min - cm):
+        return need  # the values found put it outside the ball: out of reach
+    if cm > 0 and cn > 0:
+        planned = cm * radius * alpha_min / (cn + radius * cm)
+    else:
+        planned = max(cm, 0.0) + 0.5 * (alpha_min - max(cm, 0.0))
+    if M.upper >= planned:
+        need["ratio"] = planned
+    need["c_norm"] = radius * (alpha_min - M.upper)
+    return need
+
+
+def decide_verdicts(
+    space: Space, alpha, lowers: dict, *, time_limit=np.inf, gap=0.02, evaluations=None,
+    progress=None, radius=None,
+):  # fmt: skip
+    """Decide the verdicts, then tighten: the budget goes where a verdict is still open.
+
+    Each turn, of the suprema :func:`thresholds` still needs, the one that has
+    spent least runs against its threshold for as long again as it has run
+    (at least 16 batches, at most an even share of what is left); a supremum
+    whose threshold falls has its parked boxes back. Once every verdict is
+    decided (or nothing is left), the rest of the budget closes the gaps in
+    turn, C_M^sym first (it had none), to ``gap`` each.
+
+    Parameters are those of :func:`prove`; ``evaluations`` per supremum makes a
+    pool of four times it.
+
+    Returns
+    -------
+    dict
+        kind -> :class:`SupremumBound`, its ``target`` the threshold it was last
+        searched against (None for one no verdict needs).
+    """
+    a = float(np.min(alpha))
+    warm = Problem(space, alpha, "ratio")
+    warm.evaluate(*warm.initial_boxes())  # compile (or load) the kernel outside the clock
+    start = time.perf_counter()
+    pool = np.inf if evaluations is None else 4 * int(evaluations)
+    searches = {
+        kind: Search(Problem(space, alpha, kind), lower=lowers.get(kind, -np.inf))
+        for kind in (*VERDICT_KINDS, SPARE_KIND)
+    }
+    targets = dict.fromkeys(searches)
+
+    def left():
+        spent = sum(s.boxes for s in searches.values())
+        return pool - spent, time_limit - (time.perf_counter() - start)
+
+    def tick(kind):
+        return None if progress is None else (lambda *a, k=kind: progress(k, *a))
+
+    while True:
+        need = thresholds(searches, a, radius)
+        boxes, seconds = left()
+        if not need or boxes <= 0 or seconds <= 0:
+            break
+        kind = min(need, key=lambda k: searches[k].boxes)
+        s = searches[kind]
+        s.set_threshold(need[kind])
+        targets[kind] = need[kind]
+        share = len(need)
+        s.run(
+            time_limit=min(seconds / share, max(1.0, s.seconds)),
+            evaluations=max(1, int(min(boxes / share, max(16 * s.batch, s.boxes)))),
+            target=need[kind], progress=tick(kind),
+        )  # fmt: skip
+    # then tighten: every gap in turn, each an even share of what is left
+    order = [SPARE_KIND, *VERDICT_KINDS]
+    for i, kind in enumerate(order):
+        boxes, seconds = left()
+        if boxes <= 0 or seconds <= 0:
+            break
+        s = searches[kind]
+        s.set_threshold(-np.inf)
+        share = len(order) - i
+        s.run(time_limit=seconds / share, evaluations=max(1, int(boxes / share)), gap=gap,
+              progress=tick(kind))  # fmt: skip
+    return {
+        kind: searches[kind].result(time_limit=time_limit, gap=gap, target=targets[kind])
+        for kind in KINDS
+    }

@@ -142,7 +142,11 @@ def analyse(
     time_limit : float, optional
         The proof's time limit, s, shared by the four suprema; default none.
     gap : float, optional
-        Target relative gap of each supremum; default ``analysis.prove_gap``.
+        Target relative gap of each supremum. Default: the verdicts are decided
+        first (each supremum a verdict needs searched against its threshold,
+        :func:`robustvt.analysis.bounds.decide_verdicts`), then what is left of the
+        budget closes the gaps to ``analysis.prove_gap``. Given: each gap is
+        closed in turn, the budget shared evenly (the gap mode).
     evaluations : int, optional
         Boxes bounded at most per supremum; default ``analysis.prove_boxes``
         without a time limit, none with one. A budget of boxes gives the same
@@ -234,8 +238,10 @@ def analyse(
     )
     found["worst_case"]["plant_check"] = plant_deficit(found["worst_case"], alpha, space)
     if prove_constants:
+        # a gap asked for closes each gap in turn; else the verdicts are decided first
+        decide = gap is None
         gap = a.prove_gap if gap is None else float(gap)
-        found |= _proved(space, alpha, found, time_limit, gap, evaluations, proof_progress)
+        found |= _proved(space, alpha, found, time_limit, gap, evaluations, proof_progress, decide)
     v = verdict(
         alpha,
         found["C_M"],
@@ -251,7 +257,9 @@ def analyse(
     return Constants(**found, verdict=v), est.values["ratio"]
 
 
-def _proved(space: Space, alpha, found: dict, time_limit, gap, evaluations, progress) -> dict:
+def _proved(
+    space: Space, alpha, found: dict, time_limit, gap, evaluations, progress, decide=False
+) -> dict:
     """The sound upper bounds of the four suprema, and the proof's lower bounds and record."""
     from robustvt.analysis.bounds import finite_or_none
     from robustvt.analysis.bounds import prove as prove_bounds
@@ -265,6 +273,8 @@ def _proved(space: Space, alpha, found: dict, time_limit, gap, evaluations, prog
         gap=gap,
         evaluations=evaluations,
         progress=progress,
+        decide=decide,
+        radius=inner_radius(space),
     )
     out = {}
     for kind, name in PROVED.items():
@@ -272,6 +282,9 @@ def _proved(space: Space, alpha, found: dict, time_limit, gap, evaluations, prog
         # an infinite upper bound is no bound: None, "not proved"
         out[name] = proof[kind].lower
         out[f"{name}_upper"] = finite_or_none(proof[kind].upper)
+    world = _witness_world(space, alpha, proof["ratio"])
+    if world is not None:  # the worst case is the point that reached C_M: a world to replay
+        out["worst_case"] = world
     return out | {
         "gap": finite_or_none(proof["ratio"].gap),
         "proof": {
@@ -281,12 +294,27 @@ def _proved(space: Space, alpha, found: dict, time_limit, gap, evaluations, prog
             "time_limit": time_limit,
             "evaluations": evaluations,
             "target_gap": proof["ratio"].target_gap,
+            "mode": "decide, then tighten" if decide else "close each gap",
             "reached": all(b.reached for b in proof.values()),
             "label": "deterministic: each upper bound is a proof (outward-rounded "
             "interval enclosures over the whole region)",
             "suprema": {kind: b.to_dict() for kind, b in proof.items()},
         },
     }
+
+
+def _witness_world(space: Space, alpha, bound) -> dict | None:
+    """The world of the point where the branch and bound found its C_M, None where none."""
+    from robustvt.analysis.bounds import Problem
+
+    if bound.witness is None:
+        return None
+    problem = Problem(space, alpha, "ratio")
+    z = np.array([[bound.witness["point"][n] for n in problem.names]])
+    world = worst_case(space, problem.cube(z, np.array([bound.witness["face"]])), alpha)
+    world["plant_check"] = plant_deficit(world, alpha, space)
+    world["found_by"] = "branch and bound"
+    return world
 
 
 #: The rate proof of a latency's delay box may bound this many times the boxes of a

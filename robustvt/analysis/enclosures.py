@@ -1,0 +1,466 @@
+"""The enclosure of one box: the compiled kernel of :mod:`robustvt.analysis.bounds`.
+
+Over a box of the uncertain quantities and the states, the functions of
+:mod:`robustvt.analysis.intervals` enclose the value of one kind (C_M's
+ratio, lambda_max(sym M), |c|^2, the Lyapunov excess, the image rates) and
+its gradient, operation by operation, rounded outward; the bound of a box is
+the tighter of the natural enclosure and the mean-value form about Baumann's
+centre. :func:`evaluate_boxes` bounds a batch of boxes on all cores.
+Everything here is compiled (numba): the branch and bound that drives it
+lives in :mod:`robustvt.analysis.bounds`, so editing the search does not
+recompile the kernel.
+"""
+
+from __future__ import annotations
+
+import types
+
+import numba
+import numpy as np
+
+from robustvt.analysis import intervals as iv
+from robustvt.model.quantities import REGISTRY
+
+KINDS = ("ratio", "sym", "c_norm", "excess")
+#: The image rate under the law: s X'_i + sum_j |B_ij| e_j, s = +-1, e the command error.
+RATE_KINDS = tuple(f"rate{s}[{i}]" for i in range(3) for s in "+-")
+#: The image rate of the robot standing (u = 0: before the first frame, at the guard): s X'_i.
+STANDING_KINDS = tuple(f"standing{s}[{i}]" for i in range(3) for s in "+-")
+ALL_KINDS = KINDS + RATE_KINDS + STANDING_KINDS
+_KIND_CODE = {kind: code for code, kind in enumerate(ALL_KINDS)}
+_RATE, _STANDING = _KIND_CODE["rate+[0]"], _KIND_CODE["standing+[0]"]
+
+
+def slot_names(name: str, rel_or_abs: str, width: int) -> list[str]:
+    """The slots of an uncertain quantity's error components (a study's name and kind)."""
+    if REGISTRY[name].kinds == ("abs",):  # abs only: the slot is the quantity
+        return [name] if width == 1 else [f"{name}[{j}]" for j in range(width)]
+    if width == 1:
+        return [f"{name}.{rel_or_abs}"]
+    return [f"{name}.{rel_or_abs}[{j}]" for j in range(width)]
+
+
+# Slots: every physical input of the enclosure, by name. Each is a constant
+# or one coordinate of the box (coord[slot] = its index, or -1). The
+# quantities' slots come from the registry; the enclosure acts on those below.
+SLOTS = (
+    *(
+        slot
+        for q in REGISTRY.values()
+        for kind in (("rel", "abs") if q.enters == "plant" else q.kinds)
+        for slot in slot_names(q.name, kind, q.components)
+    ),
+    "phi", "theta", "speed", "direction", "rho", "n[0]", "n[1]", "m[0]", "m[1]",
+)  # fmt: skip
+_S = {name: k for k, name in enumerate(SLOTS)}
+FX, FY, WW, DY, DD = _S["fx.rel"], _S["fy.rel"], _S["W.rel"], _S["dy.rel"], _S["D.rel"]
+TILT, HEAD, WIDTH = _S["tilt_bias"], _S["heading_bias"], _S["width.rel"]
+VREL, VABS, DA, DBR, DBA, DC = (
+    _S["velocity.rel[0]"], _S["velocity.abs[0]"], _S["dA[0]"], _S["dB.rel[0]"],
+    _S["dB.abs[0]"], _S["dC[0]"],
+)  # fmt: skip
+DELAY0 = _S["delay[0]"]
+PHI, THETA, SPEED, DIRECTION, RHO, N0, M0 = (
+    _S["phi"], _S["theta"], _S["speed"], _S["direction"], _S["rho"], _S["n[0]"], _S["m[0]"]
+)  # fmt: skip
+
+
+# --- the enclosure of one box -------------------------------------------------
+
+
+@iv.jit
+def _slot(k, zlo, zhi, coord, constv, m):
+    j = coord[k]
+    if j < 0:
+        return iv.const(constv[k], m)
+    return iv.var(zlo[j], zhi[j], j, m)
+
+
+@iv.jit
+def _absent(k, coord, constv):
+    """Whether slot k is the constant 0 (an error the study does not have)."""
+    return coord[k] < 0 and constv[k] == 0.0
+
+
+@iv.jit
+def _plus(x, k, zlo, zhi, coord, constv, m):
+    """x + slot k; x itself where the slot is the constant 0 (x + 0 = x exactly)."""
+    if _absent(k, coord, constv):
+        return x
+    return iv.add(x, _slot(k, zlo, zhi, coord, constv, m))
+
+
+@iv.jit
+def _scaled(x, k_rel, k_abs, zlo, zhi, coord, constv, m):
+    """x (1 + rel) + abs from the slots k_rel, k_abs, skipping those that are the constant 0."""
+    if not _absent(k_rel, coord, constv):
+        x = iv.mul(x, iv.add(iv.const(1.0, m), _slot(k_rel, zlo, zhi, coord, constv, m)))
+    return _plus(x, k_abs, zlo, zhi, coord, constv, m)
+
+
+@iv.jit
+def _param(k, nominal, zlo, zhi, coord, constv, m):
+    """nominal (1 + rel) + abs, from the slots k (rel) and k + 1 (abs)."""
+    rel = _slot(k, zlo, zhi, coord, constv, m)
+    ab = _slot(k + 1, zlo, zhi, coord, constv, m)
+    return iv.add(iv.mul(iv.const(nominal, m), iv.add(iv.const(1.0, m), rel)), ab)
+
+
+@iv.jit
+def _face(f, s1, s2, m):
+    """The direction on face f of the cube: axis f // 2 fixed at +1 (f even) or -1."""
+    axis = f // 2
+    fixed = iv.const(1.0 if f % 2 == 0 else -1.0, m)
+    if axis == 0:
+        return fixed, s1, s2
+    if axis == 1:
+        return s1, fixed, s2
+    return s1, s2, fixed
+
+
+@iv.jit
+def _entries(xi, yi, dx, phi, theta, vx, vy, vz, fx, fy, W, dy):
+    """The interval extension of model.interaction_entries, operation by operation."""
+    c = iv.cos(phi)
+    s = iv.sin(phi)
+    kx = iv.div(dx, W)
+    ky = iv.div(iv.mul(kx, fy), fx)
+    Y = iv.add(yi, iv.mul(ky, dy))
+    b11 = iv.div(iv.mul(iv.mul(kx, xi), c), fx)
+    b12 = iv.sub(
+        iv.div(iv.mul(iv.add(iv.sqr(xi), iv.sqr(fx)), c), fx), iv.div(iv.mul(iv.mul(fx, Y), s), fy)
+    )
+    b13 = iv.neg(iv.div(iv.mul(xi, Y), fy))
+    t = iv.add(s, iv.div(iv.mul(yi, c), fy))
+    b21 = iv.mul(ky, t)
+    b22 = iv.div(iv.mul(iv.mul(fy, xi), t), fx)
+    b23 = iv.neg(iv.div(iv.add(iv.add(iv.sqr(yi), iv.sqr(fy)), iv.mul(iv.mul(ky, yi), dy)), fy))
+    b31 = iv.div(iv.mul(iv.mul(kx, dx), c), fx)
+    b32 = iv.div(iv.mul(iv.mul(xi, dx), c), fx)
+    b33 = iv.neg(iv.div(iv.mul(dx, Y), fy))
+    b = (b11, b12, b13, b21, b22, b23, b31, b32, b33)
+    if iv.is_zero(vx) and iv.is_zero(vy) and iv.is_zero(vz):
+        # a target at rest (V the exact 0): A and C are exact zeros, theta plays no part
+        zero = iv.const(0.0, dx.shape[1])
+        return zero, zero, b, zero, zero
+    st = iv.sin(theta)
+    ct = iv.cos(theta)
+    along = iv.add(iv.add(iv.mul(iv.mul(vx, c), st), iv.mul(vy, s)), iv.mul(iv.mul(vz, c), ct))
+    A1 = iv.neg(iv.mul(iv.div(kx, fx), along))
+    A2 = iv.neg(iv.mul(iv.div(ky, fy), along))
+    C1 = iv.mul(kx, iv.sub(iv.mul(vz, st), iv.mul(vx, ct)))
+    C2 = iv.mul(
+        ky, iv.sub(iv.sub(iv.mul(vy, c), iv.mul(iv.mul(vx, s), st)), iv.mul(iv.mul(vz, s), ct))
+    )
+    return A1, A2, b, C1, C2
+
+
+@iv.jit
+def _quadratic(M, n0, n1, n2, m):
+    """n' M n / |n|^2 for a 3 x 3 matrix M given as a tuple of 9 entries (row-major).
+
+    As sum_i M_ii n_i^2 + sum_{i<j} (M_ij + M_ji) n_i n_j: each product of directions
+    once, the squares never negative, and (a + b) c inside a c + b c (fewer
+    operations, a tighter enclosure of the same value).
+    """
+    n = (n0, n1, n2)
+    sq = (iv.sqr(n0), iv.sqr(n1), iv.sqr(n2))
+    q = iv.add(iv.add(iv.mul(M[0], sq[0]), iv.mul(M[4], sq[1])), iv.mul(M[8], sq[2]))
+    for i in range(3):
+        for j in range(i + 1, 3):
+            q = iv.add(q, iv.mul(iv.add(M[3 * i + j], M[3 * j + i]), iv.mul(n[i], n[j])))
+    norm2 = iv.add(iv.add(sq[0], sq[1]), sq[2])
+    return iv.div(q, norm2)
+
+
+@iv.jit
+def _status(lo, hi, outside_if_below, inside_if_at_least):
+    """2 if [lo, hi] >= inside_if_at_least, 0 if hi < outside_if_below, else 1."""
+    if hi < outside_if_below:
+        return 0
+    return 2 if lo >= inside_if_at_least else 1
+
+
+@iv.jit
+def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar, geom):
+    """The value of one kind on the box [zlo, zhi], and whether the box is in the region.
+
+    ``nom`` = (fx, fy, W, dy, D) of the controller; ``geom`` = (radius^2 or
+    -1, box lower corner (3), box upper corner (3), sigma_min, the command
+    error e (3), which only the rate kinds read).
+    Returns ``(q, status)``: q of shape (2, m); status 0 (wholly outside the
+    region), 1 (partly) or 2 (wholly inside).
+    """
+    one = iv.const(1.0, m)
+    fx = _param(FX, nom[0], zlo, zhi, coord, constv, m)
+    fy = _param(FY, nom[1], zlo, zhi, coord, constv, m)
+    W = _param(WW, nom[2], zlo, zhi, coord, constv, m)
+    dy = _param(DY, nom[3], zlo, zhi, coord, constv, m)
+    D = _param(DD, nom[4], zlo, zhi, coord, constv, m)
+    phi = _slot(PHI, zlo, zhi, coord, constv, m)
+    theta = _slot(THETA, zlo, zhi, coord, constv, m)
+    speed = _slot(SPEED, zlo, zhi, coord, constv, m)
+    psi = iv.add(theta, _slot(DIRECTION, zlo, zhi, coord, constv, m))
+    V = (iv.mul(speed, iv.sin(psi)), iv.const(0.0, m), iv.mul(speed, iv.cos(psi)))
+    rho = _slot(RHO, zlo, zhi, coord, constv, m)
+    n0, n1, n2 = _face(
+        face_n,
+        _slot(N0, zlo, zhi, coord, constv, m),
+        _slot(N0 + 1, zlo, zhi, coord, constv, m),
+        m,
+    )
+    n = (n0, n1, n2)
+    X = (
+        iv.sub(iv.const(xbar[0], m), iv.mul(rho, n0)),
+        iv.sub(iv.const(xbar[1], m), iv.mul(rho, n1)),
+        iv.sub(iv.const(xbar[2], m), iv.mul(rho, n2)),
+    )
+    # what the controller measures and estimates: the latency's delay, then the width error
+    # (docs/model.md §11), X^ = (x + dx, y + dy, (d + dd)(1 + e_rel) + e_abs); the
+    # measurement error dX = X^ - X apart from X (no dependency)
+    w_rel = _slot(WIDTH, zlo, zhi, coord, constv, m)
+    dX2 = iv.const(0.0, m)
+    if not _absent(WIDTH, coord, constv):
+        dX2 = iv.mul(X[2], w_rel)
+    dX2 = _plus(dX2, WIDTH + 1, zlo, zhi, coord, constv, m)
+    delayed = False
+    for k in range(DELAY0, DELAY0 + 3):
+        delayed = delayed or coord[k] >= 0 or constv[k] != 0.0
+    if delayed:  # (without a delay, not a single operation more: today's bounds, bit for bit)
+        dX0 = _slot(DELAY0, zlo, zhi, coord, constv, m)
+        dX1 = _slot(DELAY0 + 1, zlo, zhi, coord, constv, m)
+        # dX_2 = dd (1 + e_rel) + d e_rel + e_abs
+        dX2 = iv.add(dX2, iv.mul(_slot(DELAY0 + 2, zlo, zhi, coord, constv, m), iv.add(one, w_rel)))
+        xm, ym = iv.add(X[0], dX0), iv.add(X[1], dX1)
+    else:
+        dX0 = dX1 = iv.const(0.0, m)
+        xm, ym = X[0], X[1]
+    dX = (dX0, dX1, dX2)
+    dm = X[2] if iv.is_zero(dX2) else iv.add(X[2], dX2)
+    phi_h = iv.add(phi, _slot(TILT, zlo, zhi, coord, constv, m))
+    theta_h = iv.add(theta, _slot(HEAD, zlo, zhi, coord, constv, m))
+    Vh = (
+        _scaled(V[0], VREL, VABS, zlo, zhi, coord, constv, m),
+        _scaled(V[1], VREL + 1, VABS + 1, zlo, zhi, coord, constv, m),
+        _scaled(V[2], VREL + 2, VABS + 2, zlo, zhi, coord, constv, m),
+    )
+    fxn, fyn = iv.const(nom[0], m), iv.const(nom[1], m)
+    Wn, dyn = iv.const(nom[2], m), iv.const(nom[3], m)
+
+    # is the box in the region? (values only)
+    status = 2
+    if geom[0] >= 0.0:
+        r2 = iv.mul(iv.sqr(rho), iv.add(iv.add(iv.sqr(n0), iv.sqr(n1)), iv.sqr(n2)))
+        status = min(status, _status(-r2[1, 0], -r2[0, 0], -geom[0], -geom[0]))
+    for j in range(3):
+        status = min(status, _status(X[j][0, 0], X[j][1, 0], geom[1 + j], geom[1 + j]))
+        status = min(status, _status(-X[j][1, 0], -X[j][0, 0], -geom[4 + j], -geom[4 + j]))
+    x_status = status  # the true state alone: where the robot standing may be
+    status = min(status, _status(dm[0, 0], dm[1, 0], 0.0, 5e-324))
+    Yh = iv.add(ym, iv.div(iv.mul(iv.mul(dm, fyn), dyn), iv.mul(fxn, Wn)))
+    sig = iv.sub(iv.cos(phi_h), iv.div(iv.mul(Yh, iv.sin(phi_h)), fyn))
+    smin = geom[7]
+    if sig[0, 0] >= smin or sig[1, 0] <= -smin:
+        s_status = 2
+    elif sig[0, 0] > -smin and sig[1, 0] < smin:
+        s_status = 0
+    else:
+        s_status = 1
+    status = min(status, s_status)
+    # the value is computed even outside the region: the mean-value form needs it at the midpoint
+
+    # the true model, with the direct perturbations; the robot turns at w D^ / D
+    A1, A2, b, C1, C2 = _entries(X[0], X[1], X[2], phi, theta, V[0], V[1], V[2], fx, fy, W, dy)
+    a0 = _plus(A1, DA, zlo, zhi, coord, constv, m)
+    a = (a0, _plus(A2, DA + 1, zlo, zhi, coord, constv, m), a0)
+    C = (
+        _plus(C1, DC, zlo, zhi, coord, constv, m),
+        _plus(C2, DC + 1, zlo, zhi, coord, constv, m),
+        _slot(DC + 2, zlo, zhi, coord, constv, m),
+    )
+    if kind >= _STANDING:  # X'_i = A_i X_i + C_i with u = 0; the controller plays no part
+        i = (kind - _STANDING) // 2
+        rate = iv.add(iv.mul(a[i], X[i]), C[i])
+        return (rate if (kind - _STANDING) % 2 == 0 else iv.neg(rate)), x_status
+    turn = iv.div(iv.const(nom[4], m), D)
+    Bt = []
+    for k in range(9):
+        e = _scaled(b[k], DBR + k, DBA + k, zlo, zhi, coord, constv, m)
+        Bt.append(iv.mul(e, turn) if k % 3 == 1 else e)
+    # the controller's model
+    Ah1, Ah2, h, Ch1, Ch2 = _entries(
+        xm, ym, dm, phi_h, theta_h, Vh[0], Vh[1], Vh[2], fxn, fyn, Wn, dyn
+    )
+    ah = (Ah1, Ah2, Ah1)
+    Ch = (Ch1, Ch2, iv.const(0.0, m))
+    h11, h12, h13, h21, h22, h23, h31, h32, h33 = h
+    adj = (
+        iv.sub(iv.mul(h22, h33), iv.mul(h23, h32)),
+        iv.sub(iv.mul(h13, h32), iv.mul(h12, h33)),
+        iv.sub(iv.mul(h12, h23), iv.mul(h13, h22)),
+        iv.sub(iv.mul(h23, h31), iv.mul(h21, h33)),
+        iv.sub(iv.mul(h11, h33), iv.mul(h13, h31)),
+        iv.sub(iv.mul(h13, h21), iv.mul(h11, h23)),
+        iv.sub(iv.mul(h21, h32), iv.mul(h22, h31)),
+        iv.sub(iv.mul(h12, h31), iv.mul(h11, h32)),
+        iv.sub(iv.mul(h11, h22), iv.mul(h12, h21)),
+    )
+    # det B^ in closed form, -(d^2 / (W f_y)) (f_y sigma)^2: far tighter than the cofactors
+    inv_det = iv.recip(
+        iv.neg(iv.mul(iv.div(iv.sqr(dm), iv.mul(Wn, fyn)), iv.sqr(iv.mul(fyn, sig))))
+    )
+    # E = I - B B^^-1 = (B^ - B) B^^-1: no cancellation against I, so a far tighter enclosure
+    E = []
+    for i in range(3):
+        dB0 = iv.sub(h[3 * i], Bt[3 * i])
+        dB1 = iv.sub(h[3 * i + 1], Bt[3 * i + 1])
+        dB2 = iv.sub(h[3 * i + 2], Bt[3 * i + 2])
+        for j in range(3):
+            p = iv.add(
+                iv.add(iv.mul(dB0, adj[j]), iv.mul(dB1, adj[3 + j])), iv.mul(dB2, adj[6 + j])
+            )
+            E.append(iv.mul(p, inv_det))
+
+    if kind >= _RATE:  # s X'_i + sum_j |B_ij| e_j, X' = A X + B u + C under the law
+        # B u = (I - E) w, w = K (Xe - dX) - A^ Xbar - C^ (u = B^^-1 w), so X'_i =
+        # (A - A^)_i Xbar_i + C_i - C^_i + (K_i - A_i) Xe_i - K_i dX_i - sum_j E_ij w_j:
+        # X' = diag(alpha) Xe - M Xe - c, each E_ij met once
+        i = (kind - _RATE) // 2
+        Xe = (iv.mul(rho, n0), iv.mul(rho, n1), iv.mul(rho, n2))
+        ki = iv.add(ah[i], iv.const(alpha[i], m))
+        rate = iv.add(iv.mul(iv.sub(a[i], ah[i]), iv.const(xbar[i], m)), iv.sub(C[i], Ch[i]))
+        rate = iv.add(rate, iv.mul(iv.sub(ki, a[i]), Xe[i]))
+        rate = iv.sub(rate, iv.mul(ki, dX[i]))
+        for j in range(3):
+            kj = iv.add(ah[j], iv.const(alpha[j], m))
+            drift = iv.add(iv.mul(ah[j], iv.const(xbar[j], m)), Ch[j])
+            wj = iv.sub(iv.mul(kj, iv.sub(Xe[j], dX[j])), drift)
+            rate = iv.sub(rate, iv.mul(E[3 * i + j], wj))
+        if (kind - _RATE) % 2 == 1:
+            rate = iv.neg(rate)
+        for j in range(3):  # what the quantizer's and deadband's command error can add
+            if geom[8 + j] > 0.0:
+                share = iv.mul(iv.absolute(Bt[3 * i + j]), iv.const(geom[8 + j], m))
+                rate = iv.add(rate, share)
+        return rate, status
+
+    if kind == 2:  # |c|^2, c = -[(A - A^) Xbar + C - C^ + E (A^ Xbar + C^)] + (I - E) K dX
+        q = iv.const(0.0, m)
+        for i in range(3):
+            ci = iv.neg(
+                iv.add(iv.mul(iv.sub(a[i], ah[i]), iv.const(xbar[i], m)), iv.sub(C[i], Ch[i]))
+            )
+            for j in range(3):
+                drift = iv.add(iv.mul(ah[j], iv.const(xbar[j], m)), Ch[j])
+                ci = iv.sub(ci, iv.mul(E[3 * i + j], drift))
+            # (I - E) K dX, K = diag(A^ + alpha); without a delay only column 2 (the width)
+            for j in range(0 if delayed else 2, 3):
+                kj = iv.add(ah[j], iv.const(alpha[j], m))
+                if i == j:
+                    ci = iv.add(ci, iv.mul(kj, dX[j]))
+                ci = iv.sub(ci, iv.mul(iv.mul(E[3 * i + j], kj), dX[j]))
+            q = iv.add(q, iv.sqr(ci))
+        return q, status
+
+    # M = (A - A^) + E K, K = diag(A^ + alpha); the excess subtracts diag(alpha)
+    M = []
+    for i in range(3):
+        for j in range(3):
+            mij = iv.mul(E[3 * i + j], iv.add(ah[j], iv.const(alpha[j], m)))
+            if i == j:
+                mij = iv.add(mij, iv.sub(a[i], ah[i]))
+                if kind == 3:
+                    mij = iv.sub(mij, iv.const(alpha[i], m))
+            M.append(mij)
+    M = (M[0], M[1], M[2], M[3], M[4], M[5], M[6], M[7], M[8])
+    if kind == 1:
+        m0, m1, m2 = _face(
+            face_m,
+            _slot(M0, zlo, zhi, coord, constv, m),
+            _slot(M0 + 1, zlo, zhi, coord, constv, m),
+            m,
+        )
+        return _quadratic(M, m0, m1, m2, m), status
+    return _quadratic(M, n[0], n[1], n[2], m), status
+
+
+@iv.jit
+def _mean_value(upper, q, lo, hi, centre):
+    """upper + sup grad(box) . (box - centre): the mean-value form's bound about a point
+    of the box at which the value is at most ``upper``."""
+    for j in range(lo.shape[0]):
+        if hi[j] > lo[j]:
+            w_lo = iv._dn(lo[j] - centre[j])
+            w_hi = iv._up(hi[j] - centre[j])
+            upper = iv._up(upper + iv._mul_iv(q[0, 1 + j], q[1, 1 + j], w_lo, w_hi)[1])
+    return upper
+
+
+@iv.jit
+def _baumann_centre(q, lo, hi):
+    """The point of the box about which the mean-value form's upper bound is least.
+
+    Per coordinate, sup over g in [g_lo, g_hi], z in [lo, hi] of g (z - c) is
+    max(g_hi (hi - c), g_lo (lo - c)) where g_lo < 0 < g_hi, least at
+    c = (g_hi hi - g_lo lo) / (g_hi - g_lo) (Baumann's centre, a point of [lo, hi]);
+    at hi where g_lo >= 0, at lo where g_hi <= 0; the midpoint where the gradient is
+    unbounded. Any point of the box is sound: the choice only makes the bound tighter.
+    """
+    d = lo.shape[0]
+    c = 0.5 * (lo + hi)
+    for j in range(d):
+        g_lo, g_hi = q[0, 1 + j], q[1, 1 + j]
+        if not (np.isfinite(g_lo) and np.isfinite(g_hi)) or not hi[j] > lo[j]:
+            continue
+        if g_lo >= 0.0:
+            c[j] = hi[j]
+        elif g_hi <= 0.0:
+            c[j] = lo[j]
+        else:
+            c[j] = min(max((g_hi * hi[j] - g_lo * lo[j]) / (g_hi - g_lo), lo[j]), hi[j])
+    return c
+
+
+def _evaluate_loop(lo, hi, face, kind, coord, constv, alpha, nom, xbar, geom, out, grad, where):
+    """Bound every box: out[:, 0] upper bound, 1 lower bound at the box's centre
+    (:func:`_baumann_centre`, written to ``where``; valid only where out[:, 3] is 2),
+    2 status of the box, 3 status of the centre; grad[:, 0] and grad[:, 1] enclose
+    the gradient over the box."""
+    d = lo.shape[1]
+    for b in numba.prange(lo.shape[0]):
+        q, status = _enclose(
+            lo[b], hi[b], d + 1, face[b, 0], face[b, 1], kind, coord, constv, alpha, nom, xbar, geom
+        )
+        out[b, 2] = status
+        for j in range(d):
+            grad[b, 0, j] = q[0, 1 + j]
+            grad[b, 1, j] = q[1, 1 + j]
+        if status == 0:
+            out[b, 0] = -np.inf
+            out[b, 1] = -np.inf
+            out[b, 3] = 0
+            where[b] = 0.5 * (lo[b] + hi[b])
+            continue
+        centre = _baumann_centre(q, lo[b], hi[b])
+        where[b] = centre
+        qc, centre_status = _enclose(
+            centre, centre, 1, face[b, 0], face[b, 1], kind, coord, constv, alpha, nom, xbar, geom
+        )
+        upper = min(q[1, 0], _mean_value(qc[1, 0], q, lo[b], hi[b], centre))
+        lower = qc[0, 0]
+        if kind == 2:  # |c| from |c|^2
+            root = np.sqrt(max(upper, 0.0))
+            upper = root if root == 0.0 else iv._up_u(root)  # sqrt(0) = 0 exactly
+            lower = iv._dn_u(np.sqrt(lower)) if lower > 0 else 0.0
+        out[b, 0] = upper if upper == upper else np.inf
+        out[b, 1] = lower if lower == lower else -np.inf
+        out[b, 3] = centre_status
+
+
+_evaluate_parallel = numba.njit(parallel=True, cache=True, error_model="numpy")(_evaluate_loop)
+#: Boxes per chunk of the parallel kernel's loop, handed to whichever thread is free.
+CHUNK = 16
+# waking the thread pool costs milliseconds: small batches run serially
+_evaluate_serial = numba.njit(cache=True, error_model="numpy")(
+    types.FunctionType(_evaluate_loop.__code__, _evaluate_loop.__globals__, "_evaluate_serial")
+)
