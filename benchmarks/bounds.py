@@ -10,10 +10,23 @@ natural extension, no gradient) against robustvt's compiled interval kernel
 (value and gradient), the measurement behind the choice of enclosure.
 
     python benchmarks/bounds.py [--seconds S] [--boxes N] [--cases NAME,...] [--json]
+    python benchmarks/bounds.py --cores [--boxes N]
+    python benchmarks/bounds.py --family [--seconds S] [--boxes N] [--only NAME,...]
 
 --boxes N bounds N boxes per case instead (no time limit): the gap reached for
 a given number of boxes does not depend on the machine or its load, so it
 compares two versions of the enclosure on a shared machine.
+
+--cores: the branch and bound's rate (boxes/s) on paper_static with one thread
+and with two, the same boxes each (a budget), and their ratio; with the load.
+
+--family: the generated family (benchmarks/family.py, benchmarks/family/): per
+study and gain set, the verdicts of `robustvt cm --prove` in decision mode (the
+default: each supremum a verdict needs searched against its threshold) within
+S seconds of proof (or a pool of N boxes), whether Theorem 1's verdict (and the
+decay condition's, and for a moving target the ultimate bound's) was decided,
+and the C_M gap of a gap-closing search of C_M alone within S seconds (or N
+boxes); then the fraction decided and the median gap, static and moving apart.
 """
 
 from __future__ import annotations
@@ -152,13 +165,175 @@ def kernel_box_cost(repeat=20_000):
     return statistics.median(times)
 
 
+def rates(boxes=200_000):
+    """Boxes/s of one branch and bound on paper_static (the same boxes) on 1 and on 2 threads."""
+    import os
+
+    import numba
+
+    study = load_study(STUDIES / "paper_static.toml")
+    report, _ = analyse(study, samples=5000)
+    problem = Problem(Space(study), report.gains, "ratio")
+    problem.evaluate(*problem.initial_boxes())  # compiled outside the clock
+    figures = {"boxes": boxes, "load_before": os.getloadavg()[0]}
+    kernel = [0.0]  # CPU seconds inside the kernel (on one thread: all of its work)
+    evaluate = problem.evaluate
+
+    def timed(*args, **kwargs):
+        t0 = time.process_time()
+        try:
+            return evaluate(*args, **kwargs)
+        finally:
+            kernel[0] += time.process_time() - t0
+
+    object.__setattr__(problem, "evaluate", timed)
+    for threads in (1, 2):
+        numba.set_num_threads(threads)
+        kernel[0] = 0.0
+        cpu, wall = time.process_time(), time.perf_counter()
+        result = bound_supremum(
+            problem, lower=report.C_M, time_limit=np.inf, gap=0.0, evaluations=boxes
+        )
+        wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+        figures[f"{threads}_core"] = {
+            "boxes_per_s": result.boxes / wall,
+            "boxes_per_cpu_s": result.boxes / cpu,
+            "cpu_share": cpu / wall,
+            "serial_share": 1 - kernel[0] / cpu,
+            "upper": result.upper,
+        }
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    figures["ratio"] = figures["2_core"]["boxes_per_s"] / figures["1_core"]["boxes_per_s"]
+    # Amdahl: the share of one thread's CPU outside the kernel stays serial on two cores
+    f = figures["1_core"]["serial_share"]
+    figures["amdahl_2_core_bound"] = 1 / (f + (1 - f) / 2)
+    figures["load_after"] = os.getloadavg()[0]
+    return figures
+
+
+FAMILY = Path(__file__).parent / "family"
+
+
+def family_row(path, gains, seconds, boxes):
+    """The verdicts decided within the budget, and C_M's gap, for one study and gain set."""
+    study = load_study(path)
+    budget = {"evaluations": boxes // 4} if boxes else {"time_limit": seconds}
+    report, _ = analyse(study, alpha=gains, prove=True, **budget)
+    v = report.verdict
+    moving = study.target.motion != "static"
+    problem = Problem(Space(study), report.gains, "ratio")
+    gap = bound_supremum(
+        problem, lower=report.C_M, gap=0.0, time_limit=np.inf if boxes else seconds,
+        evaluations=boxes,
+    )  # fmt: skip
+    ultimate = None
+    if moving and v.status == "proved" and (report.C_N_upper or 0) > 0:
+        ultimate = "proved" if v.ultimate_bound_proved is not None else "undecided"
+    return {
+        "moving": moving,
+        "ball": study.region.radius is not None,
+        "dimension": problem.dim,
+        "gains": list(report.gains),
+        "margin_found": v.margin - 1 if v.margin is not None else None,
+        "theorem1": v.status,
+        "decay": v.decay_status,
+        "ultimate": ultimate,
+        "decided": v.status != "undecided",
+        "proof_seconds": report.proof["seconds"],
+        "proof_boxes": report.proof["boxes"],
+        "C_M": report.C_M,
+        "C_M_gap": gap.gap,
+        "C_M_upper": gap.upper,
+        "gap_boxes": gap.boxes,
+        "gap_seconds": gap.seconds,
+    }
+
+
+def run_family(seconds, boxes, only=None):
+    import os
+
+    manifest = json.loads((FAMILY / "family.json").read_text())
+    rows = {"load_before": os.getloadavg()[0], "seconds": None if boxes else seconds,
+            "boxes": boxes, "rows": []}  # fmt: skip
+    for name, entry in manifest["studies"].items():
+        if only and name not in only:
+            continue
+        for label, gains in entry["gains"].items():
+            row = family_row(FAMILY / entry["file"], gains, seconds, boxes)
+            row |= {"study": name, "gain_set": label, "aimed_margin": entry["aimed_margin"]}
+            rows["rows"].append(row)
+            print(_family_line(row), flush=True)
+    rows["load_after"] = os.getloadavg()[0]
+    rows["summary"] = family_summary(rows["rows"])
+    return rows
+
+
+def _family_line(r):
+    margin = "-" if r["margin_found"] is None else f"{r['margin_found']:+.0%}"
+    return (
+        f"  {r['study']:<10} {r['gain_set']:<8} {'moving' if r['moving'] else 'static'} "
+        f"{'ball' if r['ball'] else 'box '} {r['dimension']:>2}  margin {margin:>5}  "
+        f"T1 {r['theorem1']:<9} decay {r['decay']:<9} ult {r['ultimate'] or '-':<9} "
+        f"{r['proof_seconds']:6.1f} s {r['proof_boxes']:>7} boxes  C_M gap {r['C_M_gap']:.3g}"
+    )
+
+
+def family_summary(rows):
+    out = {}
+    for kind, moving in (("static", False), ("moving", True)):
+        part = [r for r in rows if r["moving"] == moving]
+        if not part:
+            continue
+        gaps = [r["C_M_gap"] for r in part]
+        out[kind] = {
+            "runs": len(part),
+            "theorem1_decided": sum(r["decided"] for r in part) / len(part),
+            "decay_decided": sum(r["decay"] != "undecided" for r in part) / len(part),
+            "median_C_M_gap": float(np.median(gaps)),
+        }
+        if moving:
+            ult = [r for r in part if r["ultimate"] is not None]
+            proved = sum(r["ultimate"] == "proved" for r in ult)
+            out[kind]["ultimate_proved"] = f"{proved}/{len(ult)}"
+    return out
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="per case (default 60)")
     parser.add_argument("--boxes", type=int, help="bound this many boxes per case, no time limit")
     parser.add_argument("--cases", default=",".join(CASES), help="comma-separated")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--cores", action="store_true", help="the 1- and 2-thread rates")
+    parser.add_argument("--family", action="store_true", help="the generated family")
+    parser.add_argument("--only", help="with --family: these studies (comma-separated)")
     args = parser.parse_args()
+    if args.cores:
+        figures = rates(args.boxes or 200_000)
+        if args.json:
+            print(json.dumps(figures))
+            return
+        one, two = figures["1_core"], figures["2_core"]
+        print(f"branch and bound, paper_static, {figures['boxes']} boxes, load "
+              f"{figures['load_before']:.1f} -> {figures['load_after']:.1f}")  # fmt: skip
+        print(f"  1 thread:  {one['boxes_per_s']:8.0f} boxes/s (CPU {one['cpu_share']:.0%})")
+        print(f"  2 threads: {two['boxes_per_s']:8.0f} boxes/s (CPU {two['cpu_share']:.0%})")
+        print(f"  ratio {figures['ratio']:.2f} (wall clock: the load's share of the cores too)")
+        bound = figures["amdahl_2_core_bound"]
+        print(f"  1 thread: {one['serial_share']:.1%} of its CPU outside the kernel, so at most "
+              f"{bound:.2f}x on two idle cores (Amdahl; load-free)")  # fmt: skip
+        return
+    if args.family:
+        only = None if args.only is None else set(args.only.split(","))
+        figures = run_family(args.seconds, args.boxes, only)
+        if args.json:
+            print(json.dumps(figures))
+        budget = f"{args.boxes} boxes" if args.boxes else f"{args.seconds:g} s"
+        print(f"family, {budget} per proof and per C_M gap, load "
+              f"{figures['load_before']:.1f} -> {figures['load_after']:.1f}")  # fmt: skip
+        for kind, s in figures["summary"].items():
+            print(f"  {kind}: {s}")
+        return
     figures = {"seconds": None if args.boxes else args.seconds, "boxes": args.boxes, "cases": {}}
     arb, kernel = arb_box_cost(), kernel_box_cost()
     figures["enclosure_s_per_box"] = {"arb_natural": arb, "robustvt_kernel_with_gradient": kernel}

@@ -356,6 +356,63 @@ MUTANTS = [
             "test_the_rate_is_proved_self_consistent_and_bounds_what_sampling_finds"
         ],
     ),
+    (
+        "parks_boxes_above_the_threshold",
+        "robustvt/analysis/bounds.py",
+        "        below = self.pool.out[:, 0] < self.threshold",
+        "        below = self.pool.out[:, 0] < self.threshold * 1.2",
+        [
+            "tests/test_bounds.py::test_a_search_parked_at_a_threshold_decides_and_then_tightens_soundly",
+            "tests/test_bounds.py::test_decision_mode_and_gap_mode_agree_wherever_both_finish",
+        ],
+    ),
+    (
+        "decided_at_the_target_itself",
+        "robustvt/analysis/bounds.py",
+        "            if target is not None and (upper < target or best >= target):",
+        "            if target is not None and (upper < target * 1.2 or best >= target):",
+        [
+            "tests/test_bounds.py::test_a_search_parked_at_a_threshold_decides_and_then_tightens_soundly",
+            "tests/test_bounds.py::test_decision_mode_and_gap_mode_agree_wherever_both_finish",
+        ],
+    ),
+    (
+        "witness_from_a_centre_partly_outside",
+        "robustvt/analysis/bounds.py",
+        "        inside = np.flatnonzero(out[:, 3] == 2)",
+        "        inside = np.flatnonzero(out[:, 3] >= 0)",
+        [
+            "tests/test_bounds.py::test_the_witness_is_a_point_of_the_region_whose_exact_value_is_the_lower_bound"
+        ],
+    ),
+    (
+        "ultimate_threshold_without_the_radius",
+        "robustvt/analysis/bounds.py",
+        '    need["c_norm"] = radius * (alpha_min - M.upper)',
+        '    need["c_norm"] = alpha_min - M.upper',
+        ["tests/test_bounds.py::test_thresholds_follow_the_verdicts"],
+    ),
+    (
+        "ultimate_split_without_equal_room",
+        "robustvt/analysis/bounds.py",
+        "        planned = cm * radius * alpha_min / (cn + radius * cm)",
+        "        planned = cm * alpha_min / (cn + cm)",
+        ["tests/test_bounds.py::test_thresholds_follow_the_verdicts"],
+    ),
+    (
+        "design_margin_scales_w_too",
+        "robustvt/design/synthesis.py",
+        "self.u, self.w - k * (self.w - self.a), k * self.b, self.w)",
+        "self.u, self.a, k * self.b, self.w)",
+        ["tests/test_synthesis.py::test_a_design_margin_scales_the_ratio_and_nothing_else"],
+    ),
+    (
+        "next_margin_ignores_the_shortfall",
+        "robustvt/design/synthesis.py",
+        "    grown = (1 + margin) * min(short * 1.05, MARGIN_GROWTH) - 1",
+        "    grown = (1 + margin) * MARGIN_GROWTH - 1",
+        ["tests/test_synthesis.py::test_next_margin_grows_by_the_shortfall_within_bounds"],
+    ),
 ]
 
 

@@ -640,3 +640,87 @@ def test_the_image_rate_is_alpha_xe_less_m_xe_less_c(delayed):
     # to 1e-14 of the largest rate (the rate is a sum of terms that cancel)
     np.testing.assert_allclose(rate, split, rtol=0, atol=1e-14 * np.abs(rate).max())
     assert np.abs(samples.delay).max() > 0.5  # the delay is in it
+
+
+# --- decision mode: thresholds, parking, the witness ---------------------------------------
+
+from robustvt.analysis.bounds import Search, prove, thresholds  # noqa: E402
+
+
+def test_a_search_parked_at_a_threshold_decides_and_then_tightens_soundly(small):
+    """Boxes below the threshold are never split; the decision and the later gap both
+    bracket the dense grid's maximum (a planted park above the threshold decides wrongly)."""
+    problem = Problem(small, ALPHA, "ratio")
+    face = np.array([4, 0])
+    sliced = problem.restrict(faces=face, **{"fy.rel": 0.05, "tilt_bias": 0.02, "phi": 0.05})
+    axes = [sliced.names.index(n) for n in ("rho", "n[0]", "n[1]")]
+    grid = _grid_max(sliced, face, axes, points=25)
+    above = Search(sliced, threshold=grid * 0.9)  # the maximum above it: never decided below
+    above.run(evaluations=20_000, target=grid * 0.9)
+    assert above.stopped == "decided" and above.best >= grid * 0.9 and above.upper >= grid
+    below = Search(sliced, threshold=grid * 1.5)
+    below.run(evaluations=200_000, target=grid * 1.5)
+    assert below.stopped == "decided" and grid <= below.upper < grid * 1.5
+    assert below.boxes_left > 0 and len(below.pool) == 0  # every box left is parked
+    below.set_threshold(-np.inf)
+    below.run(evaluations=200_000, gap=0.01)
+    assert below.stopped == "gap" and grid <= below.upper <= grid * 1.02
+
+
+def test_the_witness_is_a_point_of_the_region_whose_exact_value_is_the_lower_bound(small):
+    problem = Problem(small, ALPHA, "ratio")
+    result = bound_supremum(problem, time_limit=np.inf, gap=0.0, evaluations=4000)
+    w = result.witness
+    assert w is not None and w["value"] == result.lower
+    z = np.array([w["point"][n] for n in problem.names])
+    assert np.all(problem.lower <= z) and np.all(z <= problem.upper)
+    samples = problem.samples(z[None, :], np.array([w["face"]]))
+    assert problem.space.valid(samples).all()  # inside the region (the guard included)
+    assert float(exact(problem, z, w["face"])) >= result.lower - 1e-12 * abs(result.lower)
+
+
+class _Stub:
+    def __init__(self, best, upper):
+        self.best, self.upper = best, upper
+
+
+def test_thresholds_follow_the_verdicts():
+    """Theorem 1 first (alpha_min), the excess at 0; once proved, the ultimate bound's pair."""
+
+    def need(m, x, n, radius=10.0):
+        s = {"ratio": _Stub(*m), "excess": _Stub(*x), "c_norm": _Stub(*n)}
+        return thresholds(s, 0.2, radius)
+
+    assert need((0.1, 0.3), (-0.1, 0.05), (0.0, 0.0)) == {"ratio": 0.2, "excess": 0.0}
+    assert need((0.25, 0.3), (-0.1, -0.01), (1.0, 5.0)) == {}  # refuted; decay proved
+    assert need((0.1, 0.15), (0.01, 0.2), (0.0, 0.0)) == {}  # C_N = 0: nothing more
+    # C_M in [0.1, 0.15], C_N in [0.2, 0.6]: 1 + g = 10 * 0.2 / (0.2 + 10 * 0.1) = 5/3
+    got = need((0.1, 0.15), (-0.1, -0.01), (0.2, 0.6))
+    assert got["ratio"] == pytest.approx(0.1 * 5 / 3) and got["c_norm"] == pytest.approx(0.5)
+    assert need((0.1, 0.12), (-0.1, -0.01), (0.2, 0.6)) == {"c_norm": pytest.approx(0.8)}
+    assert need((0.1, 0.15), (-0.1, -0.01), (0.2, 0.4)) == {}  # 0.4 < 10 (0.2 - 0.15): proved
+    assert need((0.1, 0.15), (-0.1, -0.01), (1.0, 2.0)) == {}  # found outside: out of reach
+    assert need((0.1, 0.15), (-0.1, -0.01), (0.2, 0.6), radius=None) == {}
+
+
+@pytest.mark.parametrize("alpha", [[0.3, 0.5, 0.2], [0.2, 0.2, 0.2], [0.05, 0.5, 0.5]])
+def test_decision_mode_and_gap_mode_agree_wherever_both_finish(small, alpha):
+    """The same verdicts from both modes, and each bracket holds the other's best value."""
+    lowers = {"ratio": -np.inf, "sym": -np.inf, "c_norm": -np.inf, "excess": -np.inf}
+    radius = 5.0
+    decided = prove(small, alpha, lowers, evaluations=20_000, decide=True, radius=radius)
+    gapped = prove(small, alpha, lowers, evaluations=20_000, gap=0.001)
+
+    def verdicts(b):
+        v = verdict(alpha, b["ratio"].lower, b["c_norm"].lower, C_M_upper=b["ratio"].upper,
+                    C_N_upper=b["c_norm"].upper, excess=b["excess"].lower,
+                    excess_upper=b["excess"].upper, radius=radius, proof_run=True)  # fmt: skip
+        return {"theorem1": v.status, "decay": v.decay_status}
+
+    one, two = verdicts(decided), verdicts(gapped)
+    both = [k for k in one if "undecided" not in (one[k], two[k])]
+    assert both, (one, two)  # something to compare
+    assert all(one[k] == two[k] for k in both), (one, two)
+    for kind in ("ratio", "excess", "c_norm"):
+        a, b = decided[kind], gapped[kind]
+        assert a.lower <= b.upper and b.lower <= a.upper

@@ -205,3 +205,74 @@ def test_generation_stopped_at_max_rounds_says_so():
     assert capped.violated == int((slack < -1e-7).sum())
     cert = _certificate(400, 3, 1e-6, "lp", "decay", met=capped.converged)
     assert cert["eps"] is None and cert["statement"].startswith("none")
+
+
+# --- the design margin, and gains designed until proved -----------------------------------
+
+
+def test_a_design_margin_scales_the_ratio_and_nothing_else():
+    data = small_data()
+    alpha = np.array([0.4, 0.6, 0.5])
+    wide = data.with_margin(0.3)
+    np.testing.assert_allclose(wide.ratio(alpha), 1.3 * data.ratio(alpha), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(wide.decay("lp", alpha, "theorem1"),
+                               alpha.min() - 1.3 * data.ratio(alpha), atol=1e-12)  # fmt: skip
+    np.testing.assert_array_equal(wide.c_norm(alpha), data.c_norm(alpha))
+    assert data.with_margin(0.0) is data
+    gen = generate(data.with_margin(0.3), objective="min-gain", form="lp", condition="theorem1",
+                   lower=LOWER, upper=UPPER, eta=0.02, working_set=40, add=40)  # fmt: skip
+    a = gen.solution.alpha
+    assert a.min() >= 1.3 * data.ratio(a).max() + 0.02 - 1e-6  # the margin met on every sample
+
+
+def test_next_margin_grows_by_the_shortfall_within_bounds():
+    from robustvt.design.synthesis import MARGIN_GROWTH, next_margin
+
+    # a bound 10% above alpha_min: 1 + m grows by 1.1 * 1.05
+    assert next_margin(0.2, 0.1, 0.11) == pytest.approx(1.2 * 1.1 * 1.05 - 1)
+    assert next_margin(0.2, 0.1, 10.0) == pytest.approx(1.2 * MARGIN_GROWTH - 1)  # capped
+    assert next_margin(0.2, 0.1, 0.1001) == pytest.approx(1.2 * 1.001 * 1.05 - 1)
+    assert next_margin(0.0, 0.1, 0.09) == pytest.approx(0.05)  # at least 5 points
+    assert next_margin(0.0, 0.1, None) == pytest.approx(MARGIN_GROWTH - 1)
+
+
+def test_a_margin_is_refused_outside_theorem1_lp():
+    from robustvt.errors import InputError
+
+    study = load_study(STUDIES / "theorem1.toml", **FAST)
+    with pytest.raises(InputError, match="margin"):
+        design(study, condition="decay", margin=0.2)
+
+
+def test_prove_design_says_proved_only_where_theorem1_is_proved():
+    from robustvt.design.synthesis import prove_design
+
+    study = load_study(SMALL_STUDY, analysis={"samples": 3000, "starts": 2},
+                       design={"samples": 3000, "eta": 0.02})  # fmt: skip
+    result = prove_design(study, rounds=3, evaluations=5000)
+    proof = result.design.proof
+    assert proof["status"] == ("proved" if proof["theorem1"] == "proved" else "not proved")
+    assert proof["verdict"]["status"] == proof["theorem1"]
+    margins = [r["margin"] for r in proof["history"]]
+    assert margins == sorted(margins) and proof["rounds"] == len(margins)
+    if proof["status"] == "proved":
+        assert proof["C_M_upper"] < min(result.design.gains)
+
+
+SMALL_STUDY = """
+name = "small_design"
+seed = 5
+[gains]
+alpha = [0.3, 0.3, 0.3]
+[uncertainty]
+fy = { rel = 0.1 }
+tilt_bias = { abs = 0.03 }
+[region]
+radius = 10.0
+d_x = [30.0, 40.0]
+phi = [-0.1, 0.1]
+[design]
+objective = "min-gain"
+form = "lp"
+condition = "theorem1"
+"""

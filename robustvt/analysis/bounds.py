@@ -919,12 +919,14 @@ def decide_verdicts(
         s = searches[kind]
         s.set_threshold(need[kind])
         targets[kind] = need[kind]
-        share = len(need)
+        share, before = len(need), s.boxes
         s.run(
             time_limit=min(seconds / share, max(1.0, s.seconds)),
             evaluations=max(1, int(min(boxes / share, max(16 * s.batch, s.boxes)))),
             target=need[kind], progress=tick(kind),
         )  # fmt: skip
+        if s.boxes == before and s.stopped != "decided":
+            break  # nothing left to split (or no time for a step): no progress to make
     # then tighten: every gap in turn, each an even share of what is left
     order = [SPARE_KIND, *VERDICT_KINDS]
     for i, kind in enumerate(order):

@@ -102,6 +102,18 @@ class DesignData:
             return alpha.min() - worst
         return self.a @ alpha - self.b if form == "lp" else -self.terms.sym_excess(alpha)
 
+    def with_margin(self, margin: float) -> DesignData:
+        """The same samples, Theorem 1's LP rows asking alpha_min >= (1 + margin) ratio + eta.
+
+        ratio(alpha) = b + (w - a) . alpha becomes (1 + margin) ratio(alpha): b and
+        w - a scaled, w (and the deficit terms) kept. Only for the LP form of
+        Theorem 1's condition (the rows of the decay condition change too).
+        """
+        if margin == 0:
+            return self
+        k = 1.0 + float(margin)
+        return DesignData(self.terms, self.u, self.w - k * (self.w - self.a), k * self.b, self.w)
+
     def c_norm(self, alpha) -> np.ndarray:
         """|c_k(alpha)| per sample."""
         return self.terms.c_norm(alpha)
@@ -331,6 +343,7 @@ def design(
     seed=None,
     progress=None,
     extra=None,
+    margin=0.0,
 ) -> DesignResult:
     """Design gains for a study; see :class:`robustvt.studies.Design` for the settings.
 
@@ -351,6 +364,10 @@ def design(
         Cube points (k, d) added to the design samples as constraints (the
         proof's worst boxes, :func:`prove_design`); not i.i.d., so the scenario
         certificate does not cover them.
+    margin : float
+        Theorem 1's design margin (LP form only): the samples must meet
+        alpha_min >= (1 + margin) ratio + eta, room for a proof's overestimate;
+        default 0 (alpha_min >= ratio + eta).
 
     Raises
     ------
@@ -369,6 +386,10 @@ def design(
         if value not in known:
             raise InputError(f"{name}: expected one of {', '.join(known)}, got {value!r}")
     seed = study.seed if seed is None else int(seed)
+    if margin and (condition, form) != ("theorem1", "lp"):
+        raise InputError(f"margin: only for condition theorem1, form lp; got {condition}, {form}")
+    if not margin >= 0:
+        raise InputError(f"margin: must be >= 0, got {margin}")
     if study.robot.latency_max > 0:  # the delay box depends on the gains: see _design_latency
         options = dict(objective=objective, form=form, condition=condition, seed=seed)
         return _design_latency(study, progress=progress, extra=extra, **options)
@@ -380,6 +401,7 @@ def design(
     if extra is not None and len(extra):
         ok, terms = terms_at(space, extra)
         data = data.extend(DesignData.from_terms(terms, np.asarray(extra)[ok]))
+    data = data.with_margin(margin)
     say(f"{len(data)} design samples")
     if objective == "paper":
         return _design_paper(study, space, data, seed, say)
@@ -415,6 +437,7 @@ def design(
         say(f"round {search_round}: gains {np.round(alpha, 4).tolist()}, eta {eta:.4g}")
         top = data.u[np.argsort(data.decay(form, alpha, condition))[:starts]]
         found = worst_decay(space, top, alpha, form, condition, child_seed(seed, 3, search_round))
+        found = found.with_margin(margin)
         new = found.take(found.decay(form, alpha, condition) - eta < -TOL)
         if len(new) == 0:
             search_converged = True
@@ -437,6 +460,7 @@ def design(
     details = {
         "form": form,
         "condition": condition,
+        "margin": float(margin),
         "eta": eta,
         "C_N": C_N,
         "ultimate_bound": bound,
@@ -703,14 +727,37 @@ def _front_row(data, alpha, eta):
     }
 
 
-def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **options):
-    """Design, prove, and while the proof fails add its worst boxes and design again.
+#: The design margin's growth per round at most, and the largest margin tried.
+MARGIN_GROWTH, MARGIN_MAX = 1.5, 4.0
 
-    The proof is :func:`robustvt.robustness.analyse` with ``prove=True`` on the
-    designed gains: Theorem 1's condition (``condition='theorem1'``) or the
-    direct decay condition (``'decay'``) must come out ``proved``. After a
-    failed proof the centres of the boxes with the largest bounds join the
-    design's constraints.
+
+def next_margin(margin: float, alpha_min: float, upper: float | None) -> float:
+    """The design margin that would put alpha_min above the proof's bound ``upper``.
+
+    The proof's overestimate scales with the gains (C_M does, for a static target),
+    so the margin grows by the factor it fell short, upper / alpha_min, and 5% more;
+    at most ``MARGIN_GROWTH`` times 1 + margin a round (a bound far off is a budget
+    too small, not a margin), at least 5 points.
+    """
+    short = 2.0 if upper is None else max(upper / alpha_min, 1.0)
+    grown = (1 + margin) * min(short * 1.05, MARGIN_GROWTH) - 1
+    return float(max(grown, margin + 0.05))
+
+
+def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **options):
+    """Design, prove, and while the proof does not close design again: the margin it needs.
+
+    The proof is :func:`robustvt.analysis.constants.analyse` with ``prove=True``
+    on the designed gains, in decision mode (each supremum searched against its
+    verdict's threshold). Theorem 1's condition (``condition='theorem1'``) or the
+    direct decay condition (``'decay'``) must come out ``proved``. After a round:
+
+    - refuted (a point of the region breaks the designed gains): the point, and the
+      centres of the boxes with the largest bounds, join the design's constraints;
+    - undecided (the bound above alpha_min): for Theorem 1 (LP form) the design
+      margin grows (:func:`next_margin`), alpha_min >= (1 + margin) ratio + eta on
+      the samples, so that the gains leave the proof the room it needs; for the
+      decay condition, the worst boxes join the constraints.
 
     Parameters
     ----------
@@ -727,11 +774,12 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
     Returns
     -------
     DesignResult
-        Its report gains ``proof``: ``status`` ('proved' or 'not proved'),
-        ``rounds``, ``points_added`` and the last analysis' bounds and verdict.
+        Its report gains ``proof``: ``status`` ('proved' only where Theorem 1's
+        verdict on the designed gains is proved; else 'not proved'),
+        ``condition_status`` (the design condition's verdict), ``rounds`` (each
+        round's margin, gains and verdicts), ``margin``, ``points_added`` and the
+        last analysis' bounds and verdict.
     """
-    from robustvt.analysis.bounds import Problem
-
     if study.robot.latency_max > 0:  # the box would follow the gains of every round
         raise InputError(
             "robot.latency: the proof-driven design does not cover latency yet; design "
@@ -739,29 +787,72 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
         )
     say = progress or (lambda text: None)
     condition = options.get("condition") or study.design.condition
-    kind = "ratio" if condition == "theorem1" else "excess"
+    form = options.get("form") or study.design.form
+    grows = (condition, form) == ("theorem1", "lp")
     space = Space(study)
-    extra = np.empty((0, space.dim))
+    extra, margin, record = np.empty((0, space.dim)), 0.0, []
     for round_ in range(1, rounds + 1):
-        result = design(study, extra=extra, **options)
+        try:
+            result = design(study, extra=extra, margin=margin, **options)
+        except Infeasible:
+            if round_ == 1 or not record:
+                raise
+            say(f"proof round {round_}: margin {margin:.3g} infeasible; the last design stands")
+            break
+        last = result
         alpha = list(result.design.gains)
         proved, _ = analyse(study, alpha=alpha, prove=True, evaluations=evaluations)
         v = proved.verdict
         status = v.status if condition == "theorem1" else v.decay_status
-        say(f"proof round {round_}: gains {np.round(alpha, 4).tolist()}, {condition} {status}")
+        record.append({"round": round_, "margin": margin, "gains": alpha, "theorem1": v.status,
+                       "decay": v.decay_status, "C_M": proved.C_M,
+                       "C_M_upper": proved.C_M_upper})  # fmt: skip
+        say(f"proof round {round_}: margin {margin:.3g}, gains {np.round(alpha, 4).tolist()}, "
+            f"{condition} {status}")  # fmt: skip
         if status == "proved" or round_ == rounds:
             break
-        where = proved.proof["suprema"][kind]["where"]
-        problem = Problem(space, alpha, kind)
-        z = np.array([[np.mean(w["box"][n]) for n in problem.names] for w in where])
-        if not len(z):
-            break
-        faces = np.array([w["face"] for w in where])
-        extra = np.vstack([extra, problem.cube(z, faces)])
-    proof = {
-        "status": "proved" if status == "proved" else "not proved",
+        if grows and status == "undecided":
+            margin = next_margin(margin, v.alpha_min, proved.C_M_upper)
+            if margin > MARGIN_MAX:
+                break
+            continue
+        extra = np.vstack([extra, _proof_points(space, alpha, proved, condition)])
+    result = last
+    result.design = dataclasses.replace(result.design, proof=_proof_record(
+        condition, record, extra, proved, v))  # fmt: skip
+    return result
+
+
+def _proof_points(space: Space, alpha, proved, condition) -> np.ndarray:
+    """Cube points of the proof: its witness (a point that reached the bound's lower
+    value) and the centres of its boxes with the largest bounds."""
+    from robustvt.analysis.bounds import Problem
+
+    kind = "ratio" if condition == "theorem1" else "excess"
+    bound = proved.proof["suprema"][kind]
+    problem = Problem(space, alpha, kind)
+    z = [[np.mean(w["box"][n]) for n in problem.names] for w in bound["where"]]
+    faces = [w["face"] for w in bound["where"]]
+    if bound.get("witness"):
+        z.append([bound["witness"]["point"][n] for n in problem.names])
+        faces.append(bound["witness"]["face"])
+    if not z:
+        return np.empty((0, space.dim))
+    return problem.cube(np.array(z), np.array(faces))
+
+
+def _proof_record(condition, record, extra, proved, v) -> dict:
+    """gains.json's ``proof``: 'proved' only where Theorem 1's verdict is proved."""
+    last = record[-1]
+    condition_status = last["theorem1"] if condition == "theorem1" else last["decay"]
+    return {
+        "status": "proved" if v.status == "proved" else "not proved",
+        "theorem1": v.status,
         "condition": condition,
-        "rounds": round_,
+        "condition_status": condition_status,
+        "margin": last["margin"],
+        "rounds": len(record),
+        "history": record,
         "points_added": len(extra),
         "label": "deterministic where proved: sound upper bounds over the whole region",
         "C_M": proved.C_M,
@@ -771,8 +862,6 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
         "verdict": v.to_dict(),
         "boxes": proved.proof["boxes"],
     }
-    result.design = dataclasses.replace(result.design, proof=proof)
-    return result
 
 
 #: Rounds of the latency design: each sizes the delay box at the gains of the round before.
