@@ -214,9 +214,9 @@ def rates(boxes=200_000):
 FAMILY = Path(__file__).parent / "family"
 
 
-def family_row(path, gains, seconds, boxes):
+def family_row(path, gains, seconds, boxes, samples=None):
     """The verdicts decided within the budget, and C_M's gap, for one study and gain set."""
-    study = load_study(path)
+    study = load_study(path, **({} if samples is None else {"analysis": {"samples": samples}}))
     budget = {"evaluations": boxes // 4} if boxes else {"time_limit": seconds}
     report, _ = analyse(study, alpha=gains, prove=True, **budget)
     v = report.verdict
@@ -249,7 +249,7 @@ def family_row(path, gains, seconds, boxes):
     }
 
 
-def run_family(seconds, boxes, only=None):
+def run_family(seconds, boxes, only=None, samples=None):
     import os
 
     manifest = json.loads((FAMILY / "family.json").read_text())
@@ -259,7 +259,7 @@ def run_family(seconds, boxes, only=None):
         if only and name not in only:
             continue
         for label, gains in entry["gains"].items():
-            row = family_row(FAMILY / entry["file"], gains, seconds, boxes)
+            row = family_row(FAMILY / entry["file"], gains, seconds, boxes, samples)
             row |= {"study": name, "gain_set": label, "aimed_margin": entry["aimed_margin"]}
             rows["rows"].append(row)
             print(_family_line(row), flush=True)
@@ -307,6 +307,7 @@ def main():
     parser.add_argument("--cores", action="store_true", help="the 1- and 2-thread rates")
     parser.add_argument("--family", action="store_true", help="the generated family")
     parser.add_argument("--only", help="with --family: these studies (comma-separated)")
+    parser.add_argument("--samples", type=int, help="with --family: the search's samples")
     args = parser.parse_args()
     if args.cores:
         figures = rates(args.boxes or 200_000)
@@ -325,7 +326,7 @@ def main():
         return
     if args.family:
         only = None if args.only is None else set(args.only.split(","))
-        figures = run_family(args.seconds, args.boxes, only)
+        figures = run_family(args.seconds, args.boxes, only, args.samples)
         if args.json:
             print(json.dumps(figures))
         budget = f"{args.boxes} boxes" if args.boxes else f"{args.seconds:g} s"

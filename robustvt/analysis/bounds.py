@@ -936,8 +936,8 @@ def decide_verdicts(
         s = searches[kind]
         s.set_threshold(-np.inf)
         share = len(order) - i
-        s.run(time_limit=seconds / share, evaluations=max(1, int(boxes / share)), gap=gap,
-              progress=tick(kind))  # fmt: skip
+        spend = boxes / share if boxes == np.inf else max(1, int(boxes / share))
+        s.run(time_limit=seconds / share, evaluations=spend, gap=gap, progress=tick(kind))
     return {
         kind: searches[kind].result(time_limit=time_limit, gap=gap, target=targets[kind])
         for kind in KINDS
