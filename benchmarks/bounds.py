@@ -239,6 +239,8 @@ def family_row(path, gains, seconds, boxes, samples=None):
         "decay": v.decay_status,
         "ultimate": ultimate,
         "decided": v.status != "undecided",
+        "decision_seconds": report.proof["suprema"]["ratio"]["decision"]["seconds"],
+        "decision_boxes": report.proof["suprema"]["ratio"]["decision"]["boxes"],
         "proof_seconds": report.proof["seconds"],
         "proof_boxes": report.proof["boxes"],
         "C_M": report.C_M,
@@ -249,7 +251,7 @@ def family_row(path, gains, seconds, boxes, samples=None):
     }
 
 
-def run_family(seconds, boxes, only=None, samples=None):
+def run_family(seconds, boxes, only=None, samples=None, gain_sets=None):
     import os
 
     manifest = json.loads((FAMILY / "family.json").read_text())
@@ -259,6 +261,8 @@ def run_family(seconds, boxes, only=None, samples=None):
         if only and name not in only:
             continue
         for label, gains in entry["gains"].items():
+            if gain_sets and label not in gain_sets:
+                continue
             row = family_row(FAMILY / entry["file"], gains, seconds, boxes, samples)
             row |= {"study": name, "gain_set": label, "aimed_margin": entry["aimed_margin"]}
             rows["rows"].append(row)
@@ -274,7 +278,8 @@ def _family_line(r):
         f"  {r['study']:<10} {r['gain_set']:<8} {'moving' if r['moving'] else 'static'} "
         f"{'ball' if r['ball'] else 'box '} {r['dimension']:>2}  margin {margin:>5}  "
         f"T1 {r['theorem1']:<9} decay {r['decay']:<9} ult {r['ultimate'] or '-':<9} "
-        f"{r['proof_seconds']:6.1f} s {r['proof_boxes']:>7} boxes  C_M gap {r['C_M_gap']:.3g}"
+        f"decided at {r['decision_seconds']:6.1f} s {r['decision_boxes']:>7} boxes  "
+        f"C_M gap {r['C_M_gap']:.3g}"
     )
 
 
@@ -308,6 +313,7 @@ def main():
     parser.add_argument("--family", action="store_true", help="the generated family")
     parser.add_argument("--only", help="with --family: these studies (comma-separated)")
     parser.add_argument("--samples", type=int, help="with --family: the search's samples")
+    parser.add_argument("--gain-sets", help="with --family: equal, weighted, drawn (default all)")
     args = parser.parse_args()
     if args.cores:
         figures = rates(args.boxes or 200_000)
@@ -326,7 +332,8 @@ def main():
         return
     if args.family:
         only = None if args.only is None else set(args.only.split(","))
-        figures = run_family(args.seconds, args.boxes, only, args.samples)
+        sets = None if args.gain_sets is None else set(args.gain_sets.split(","))
+        figures = run_family(args.seconds, args.boxes, only, args.samples, sets)
         if args.json:
             print(json.dumps(figures))
         budget = f"{args.boxes} boxes" if args.boxes else f"{args.seconds:g} s"

@@ -65,8 +65,9 @@ def draw_study(seed: int, index: int, count: int) -> dict:
         region = {"x_i": [-round(hx, 1), round(hx, 1)], "y_i": [-round(hy, 1), round(hy, 1)]}
         region["d_x"] = d_x
     region["phi"] = [-round(r.uniform(0.1, 0.35), 3), round(r.uniform(0.1, 0.35), 3)]
-    weighted = [1.0, round(r.uniform(1.2, 2.0), 3), round(r.uniform(0.8, 1.5), 3)]
-    drawn = [round(x, 3) for x in r.uniform(0.7, 1.6, size=3)]
+    # near the equal set, so that their margins stay near its aimed one
+    weighted = [1.0, round(r.uniform(1.05, 1.3), 3), round(r.uniform(0.95, 1.15), 3)]
+    drawn = [round(x, 3) for x in r.uniform(0.92, 1.15, size=3)]
     size = 0.15 if not moving else round(r.uniform(0.6, 1.2), 3)
     gains = {
         "equal": [size] * 3,
@@ -143,14 +144,25 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--count", type=int, default=24)
     parser.add_argument("--seed", type=int, default=20)
+    parser.add_argument(
+        "--keep-scales",
+        action="store_true",
+        help="reuse the scales of family.json (only the equal set is calibrated)",
+    )
     args = parser.parse_args()
     HERE.mkdir(exist_ok=True)
+    kept = {}
+    if args.keep_scales:
+        kept = {
+            k: v["scale"]
+            for k, v in json.loads((HERE / "family.json").read_text())["studies"].items()
+        }
     manifest = {"seed": args.seed, "margin_range": MARGIN_RANGE, "studies": {}}
     for i in range(args.count):
         parts = draw_study(args.seed, i, args.count)
         name = f"family_{i:02d}"
         seed = int(_rng(args.seed, f"study{i:03d}", "seed").integers(2**31))
-        scale = calibrate(parts, name, seed)
+        scale = kept[name] if name in kept else calibrate(parts, name, seed)
         (HERE / f"{name}.toml").write_text(to_toml(name, parts, scale, seed))
         manifest["studies"][name] = {
             "file": f"{name}.toml", "moving": parts["moving"], "ball": parts["ball"],

@@ -45,6 +45,7 @@ its model at X^; the region is the true X's. A delay box from a rate found
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -417,6 +418,10 @@ class SupremumBound:
         where ``lower`` is the given one.
     stopped : str
         Why the search stopped (:meth:`Search.run`).
+    decision : dict or None
+        In decision mode (:func:`decide_verdicts`): ``seconds`` and ``boxes`` (all
+        suprema together) spent when every verdict was decided or the budget ran
+        out, before the tightening.
     """
 
     kind: str
@@ -435,6 +440,7 @@ class SupremumBound:
     below_target: bool | None = None
     witness: dict | None = None
     stopped: str = ""
+    decision: dict | None = None
     method: str = (
         "branch and bound, interval and mean-value enclosures (outward-rounded, the "
         "mean-value form about Baumann's centre), monotonicity collapse"
@@ -457,6 +463,7 @@ class SupremumBound:
             "below_target": self.below_target,
             "stopped": self.stopped,
             "witness": self.witness,
+            "decision": self.decision,
             "method": self.method,
             "label": "upper: a proof (sound bound); lower: the best value found",
             "where": [w | {"upper": finite_or_none(w["upper"])} for w in self.where],
@@ -927,6 +934,7 @@ def decide_verdicts(
         )  # fmt: skip
         if s.boxes == before and s.stopped != "decided":
             break  # nothing left to split (or no time for a step): no progress to make
+    decision = {"seconds": time.perf_counter() - start, "boxes": pool - left()[0]}
     # then tighten: every gap in turn, each an even share of what is left
     order = [SPARE_KIND, *VERDICT_KINDS]
     for i, kind in enumerate(order):
@@ -939,6 +947,9 @@ def decide_verdicts(
         spend = boxes / share if boxes == np.inf else max(1, int(boxes / share))
         s.run(time_limit=seconds / share, evaluations=spend, gap=gap, progress=tick(kind))
     return {
-        kind: searches[kind].result(time_limit=time_limit, gap=gap, target=targets[kind])
+        kind: dataclasses.replace(
+            searches[kind].result(time_limit=time_limit, gap=gap, target=targets[kind]),
+            decision=decision,
+        )
         for kind in KINDS
     }
