@@ -509,7 +509,9 @@ def test_upper_bounds_of_the_shipped_studies_are_above_what_search_finds(name):
     from robustvt.analysis.constants import analyse
 
     study = load_study(name, analysis={"samples": 5000, "starts": 2})
-    report, _ = analyse(study, prove=True, evaluations=20_000)  # the default budget
+    # the default budget, each gap closed in turn (decision mode spends nothing on a
+    # supremum whose verdict is refuted at once: no upper bound to compare)
+    report, _ = analyse(study, prove=True, evaluations=20_000, gap=0.02)
     assert report.C_M_upper is not None and report.excess_upper is not None
     for key in ("C_M", "C_M_sym", "C_N", "excess"):
         upper = getattr(report, f"{key}_upper")  # None: no finite bound within the budget, no claim
@@ -694,10 +696,11 @@ def test_thresholds_follow_the_verdicts():
     assert need((0.1, 0.3), (-0.1, 0.05), (0.0, 0.0)) == {"ratio": 0.2, "excess": 0.0}
     assert need((0.25, 0.3), (-0.1, -0.01), (1.0, 5.0)) == {}  # refuted; decay proved
     assert need((0.1, 0.15), (0.01, 0.2), (0.0, 0.0)) == {}  # C_N = 0: nothing more
-    # C_M in [0.1, 0.15], C_N in [0.2, 0.6]: 1 + g = 10 * 0.2 / (0.2 + 10 * 0.1) = 5/3
-    got = need((0.1, 0.15), (-0.1, -0.01), (0.2, 0.6))
-    assert got["ratio"] == pytest.approx(0.1 * 5 / 3) and got["c_norm"] == pytest.approx(0.5)
-    assert need((0.1, 0.12), (-0.1, -0.01), (0.2, 0.6)) == {"c_norm": pytest.approx(0.8)}
+    # C_M in [0.1, 0.18], C_N in [0.2, 0.6]: 1 + g = 10 * 0.2 / (0.2 + 10 * 0.1) = 5/3, so
+    # C_M below 0.1 * 5/3; C_N below 10 (0.2 - 0.18) for now
+    got = need((0.1, 0.18), (-0.1, -0.01), (0.2, 0.6))
+    assert got["ratio"] == pytest.approx(0.1 * 5 / 3) and got["c_norm"] == pytest.approx(0.2)
+    assert need((0.1, 0.15), (-0.1, -0.01), (0.2, 0.9)) == {"c_norm": pytest.approx(0.5)}
     assert need((0.1, 0.15), (-0.1, -0.01), (0.2, 0.4)) == {}  # 0.4 < 10 (0.2 - 0.15): proved
     assert need((0.1, 0.15), (-0.1, -0.01), (1.0, 2.0)) == {}  # found outside: out of reach
     assert need((0.1, 0.15), (-0.1, -0.01), (0.2, 0.6), radius=None) == {}
