@@ -377,10 +377,10 @@ MUTANTS = [
         ],
     ),
     (
-        "witness_from_a_centre_partly_outside",
+        "witness_at_the_midpoint_not_the_centre",
         "robustvt/analysis/bounds.py",
-        "        inside = np.flatnonzero(out[:, 3] == 2)",
-        "        inside = np.flatnonzero(out[:, 3] >= 0)",
+        "self.witness = (centre[i].copy(), face[i].copy())",
+        "self.witness = (0.5 * (lo[i] + hi[i]), face[i].copy())",
         [
             "tests/test_bounds.py::test_the_witness_is_a_point_of_the_region_whose_exact_value_is_the_lower_bound"
         ],

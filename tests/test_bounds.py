@@ -660,9 +660,10 @@ def test_a_search_parked_at_a_threshold_decides_and_then_tightens_soundly(small)
     above = Search(sliced, threshold=grid * 0.9)  # the maximum above it: never decided below
     above.run(evaluations=20_000, target=grid * 0.9)
     assert above.stopped == "decided" and above.best >= grid * 0.9 and above.upper >= grid
-    below = Search(sliced, threshold=grid * 1.5)
-    below.run(evaluations=200_000, target=grid * 1.5)
-    assert below.stopped == "decided" and grid <= below.upper < grid * 1.5
+    # a threshold just above the maximum: decided only once every box is below it
+    below = Search(sliced, threshold=grid * 1.05)
+    below.run(evaluations=200_000, target=grid * 1.05)
+    assert below.stopped == "decided" and grid <= below.upper < grid * 1.05
     assert below.boxes_left > 0 and len(below.pool) == 0  # every box left is parked
     below.set_threshold(-np.inf)
     below.run(evaluations=200_000, gap=0.01)
