@@ -1,23 +1,11 @@
-"""The deficit Delta, the robustness constants C_M and C_N, and their certificates.
+"""A study's robustness constants and their verdict: :func:`analyse`.
 
-For a sample s (true parameters, true state, what the controller measured),
-
-    Delta = Xe' diag(alpha) Xe - Xe' (A X + B u + C)       (true A, B, C)
-
-so that V' = -Xe' diag(alpha) Xe + Delta (docs/model.md §5). It splits
-exactly into Xe' M Xe + c' Xe with, for E = I - B B^^-1 and the measurement
-error dX = X^ - X,
-
-    M = (A - A^) + E K,
-    c = -[(A - A^) Xbar + (C - C^) + E (A^ Xbar + C^) - (I - E) K dX].
-
-(The paper states the split for model errors alone, dX = 0; the last term
-extends it to the width-measurement error.) Both are affine in alpha:
-M = M0 + E diag(alpha), c = c0 + (I - E) diag(alpha) dX.
-
-C_M is the supremum of Xe' M Xe / |Xe|^2, which is Delta / |Xe|^2 wherever
-c = 0; C_M^sym of lambda_max(sym M); C_N of |c|. Sampled maxima are lower
-bounds of the suprema; the local search from the worst samples raises them.
+C_M, C_M^sym and C_N of a study for its gains: sampled (:mod:`.statistics`'s
+certificate), raised by worst-case search (:mod:`.search`, lower bounds), the
+worst case re-evaluated through the truth plant (:mod:`.worst_case`), and with
+``prove`` bounded from above soundly (:mod:`.bounds`), over the latency's delay
+box where there is one (:mod:`robustvt.analysis.latency`). The verdict then reads proved,
+refuted or undecided (:class:`robustvt.results.Verdict`).
 """
 
 from __future__ import annotations
@@ -31,7 +19,8 @@ from robustvt.analysis.worst_case import plant_deficit, worst_case
 from robustvt.errors import InputError
 from robustvt.model import parameters
 from robustvt.results import Constants, Verdict
-from robustvt.study.space import Space, child_seed
+from robustvt.seeds import Key, child_seed
+from robustvt.study.space import Space
 
 __all__ = [
     "analyse",
@@ -74,7 +63,7 @@ def verdict(
     C_M, C_N : float
         Best values found (lower bounds of the suprema).
     C_M_upper, C_N_upper : float, optional
-        Sound upper bounds (from :mod:`robustvt.bounds`); without them nothing is proved.
+        Sound upper bounds (from :mod:`robustvt.analysis.bounds`); without them nothing is proved.
     excess, excess_upper : float, optional
         Best value found and sound upper bound of the Lyapunov excess
         sup Xe' (M - diag(alpha)) Xe / |Xe|^2.
@@ -132,10 +121,10 @@ def analyse(
     progress : tqdm-like, optional
         Anything with ``update(n)`` and a writable ``total``.
     prove : bool
-        Also bound every supremum from above, soundly (:mod:`robustvt.bounds`),
+        Also bound every supremum from above, soundly (:mod:`robustvt.analysis.bounds`),
         and search the Lyapunov excess too; default False. With
         ``robot.latency`` > 0 the delay box is first proved self-consistent
-        (:func:`robustvt.latency.prove_rate`, up to 10 times ``evaluations``
+        (:func:`robustvt.analysis.latency.prove_rate`, up to 10 times ``evaluations``
         boxes per supremum, each search stopping at its trial rate); where that
         fails the box is found and the constants are not proved (no proof over
         a found box).
@@ -190,13 +179,13 @@ def analyse(
     if progress is not None:
         progress.total = n + local_searches(a.starts, kinds)
     tick = None if progress is None else progress.update
-    drawn = space.draw(n, child_seed(seed, 0), progress=tick)
+    drawn = space.draw(n, child_seed(seed, Key.ANALYSIS_SAMPLES), progress=tick)
     est = estimate(
         space,
         drawn,
         alpha,
         starts=a.starts,
-        seed=child_seed(seed, 1),
+        seed=child_seed(seed, Key.ANALYSIS_SEARCH),
         progress=None if tick is None else lambda: tick(1),
         kinds=kinds,
     )
@@ -321,7 +310,7 @@ def _witness_world(space: Space, alpha, bound) -> dict | None:
 #: constant's proof per supremum: each of its searches stops at its trial rate.
 RATE_BOXES_PER_BOX = 10
 
-#: The suprema a proof bounds, by kind of :mod:`robustvt.bounds`, and their names.
+#: The suprema a proof bounds, by kind of :mod:`robustvt.analysis.bounds`, and their names.
 PROVED = {"ratio": "C_M", "sym": "C_M_sym", "c_norm": "C_N", "excess": "excess"}
 
 
