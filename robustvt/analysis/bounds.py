@@ -536,8 +536,10 @@ class Search:
     def __init__(self, problem: Problem, *, lower=-np.inf, threshold=-np.inf, batch=2048,
                  max_boxes=4_000_000):  # fmt: skip
         self.problem, self.batch, self.max_boxes = problem, int(batch), int(max_boxes)
-        self.best, self.witness, self.threshold = float(lower), None, float(threshold)
-        self.boxes, self.seconds, self.history, self.stopped = 0, 0.0, [], ""
+        self.best, self.threshold = float(lower), float(threshold)
+        self.witness: tuple[np.ndarray, np.ndarray] | None = None  # (point, face) of ``best``
+        self.history: list[tuple[float, float, float]] = []  # (seconds, lower, upper)
+        self.boxes, self.seconds, self.stopped = 0, 0.0, ""
         self.scale = np.where(problem.upper > problem.lower, problem.upper - problem.lower, 1.0)
         in_state = np.zeros(problem.dim, bool)
         in_state[problem.state_axes] = True
@@ -676,7 +678,7 @@ class Search:
     def result(self, *, time_limit=np.inf, gap=0.0, target=None) -> SupremumBound:
         """The bracket now, as a :class:`SupremumBound`."""
         kept = _Boxes.join([self.pool, self.parked])
-        order = np.argsort(-kept.out[:, 0])[:5] if len(kept) else []
+        order: np.ndarray | list = np.argsort(-kept.out[:, 0])[:5] if len(kept) else []
         names = self.problem.names
         where = [
             {

@@ -5,7 +5,7 @@ Over a box of the uncertain quantities and the states, the functions of
 ratio, lambda_max(sym M), |c|^2, the Lyapunov excess, the image rates) and
 its gradient, operation by operation, rounded outward; the bound of a box is
 the tighter of the natural enclosure and the mean-value form about Baumann's
-centre. :func:`evaluate_boxes` bounds a batch of boxes on all cores.
+centre. ``_evaluate_parallel`` bounds a batch of boxes on all cores.
 Everything here is compiled (numba): the branch and bound that drives it
 lives in :mod:`robustvt.analysis.bounds`, so editing the search does not
 recompile the kernel.

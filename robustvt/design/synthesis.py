@@ -797,7 +797,8 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
     form = options.get("form") or study.design.form
     grows = (condition, form) == ("theorem1", "lp")
     space = Space(study)
-    extra, margin, record = np.empty((0, space.dim)), 0.0, []
+    extra, margin = np.empty((0, space.dim)), 0.0
+    record: list[dict] = []
     for round_ in range(1, rounds + 1):
         try:
             result = design(study, extra=extra, margin=margin, **options)
