@@ -70,9 +70,9 @@ def test_noise_dropout_and_latency_do_not_depend_on_chunks_or_workers(tmp_path, 
     seed alone, its noise, lost frames and latency included."""
     real, analysed = montecarlo._prediction, {}
 
-    def once(study, values, cache):  # the summary's analysis, once a cell for all six runs
+    def once(study, values, cache, *args, **kwargs):  # the analysis, once a cell for all runs
         key = json.dumps(values, sort_keys=True)
-        analysed[key] = analysed.get(key) or real(study, values, cache)
+        analysed[key] = analysed.get(key) or real(study, values, cache, *args, **kwargs)
         return analysed[key]
 
     monkeypatch.setattr(montecarlo, "_prediction", once)
