@@ -8,11 +8,10 @@ stays a lower bound.
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import differential_evolution, minimize
+from scipy.optimize import _lbfgsb
 
 from robustvt.analysis.deficit import DeficitTerms, deficit_terms
 from robustvt.study.space import Samples, Space, child_seed
@@ -42,28 +41,81 @@ def _values(space: Space, U, alpha, kind):
     return values
 
 
-def _local_max(space: Space, u0, alpha, kind, h=1e-6, maxiter=200):
-    """Maximise one kind of value over the cube from u0 (L-BFGS-B, batched FD gradient).
+#: L-BFGS-B's settings for every local search (scipy's defaults where unnamed).
+H, MAXITER, FTOL, GTOL, MAXCOR, MAXLS = 1e-6, 200, 1e-13, 1e-10, 10, 20
 
-    The objective is scaled by its start value, so that the search does not
-    depend on the scale of the gains; the best valid point seen is returned.
+
+class _Climb:
+    """One L-BFGS-B maximisation from u0, driven by reverse communication.
+
+    The iterates are those of ``scipy.optimize.minimize(method='L-BFGS-B')``
+    with a batched central-difference gradient (the same ``setulb`` calls),
+    but the objective is not called from inside: :meth:`ask` says where f and
+    g are wanted, :meth:`tell` gives them, so that many climbs can share one
+    batched evaluation. The objective is scaled by its start value, so that
+    the search does not depend on the scale of the gains; the best valid
+    point seen is kept.
     """
-    d = space.dim
-    eye = np.eye(d)
-    f_start = _values(space, np.atleast_2d(u0), alpha, kind)[0]
-    scale = abs(f_start) if np.isfinite(f_start) and f_start != 0 else 1.0
-    best = [f_start, np.asarray(u0, dtype=float)]
 
-    def fun(u):
-        U = np.vstack([u, np.clip(u + h * eye, 0, 1), np.clip(u - h * eye, 0, 1)])
-        v = _values(space, U, alpha, kind) / scale
+    def __init__(self, u0, kind: str, f_start: float):
+        d = len(u0)
+        self.kind, self.d = kind, d
+        self.scale = abs(f_start) if np.isfinite(f_start) and f_start != 0 else 1.0
+        self.best_f, self.best_u = f_start, np.asarray(u0, dtype=float)
+        self.x = np.clip(np.array(u0, dtype=float), 0.0, 1.0)
+        self.f, self.g = np.float64(0.0), np.zeros(d)
+        self._state = dict(
+            wa=np.zeros(2 * MAXCOR * d + 5 * d + 11 * MAXCOR**2 + 8 * MAXCOR),
+            iwa=np.zeros(3 * d, dtype=np.int32),
+            task=np.zeros(2, dtype=np.int32),
+            lsave=np.zeros(4, dtype=np.int32),
+            isave=np.zeros(44, dtype=np.int32),
+            dsave=np.zeros(29),
+            ln_task=np.zeros(2, dtype=np.int32),
+        )
+        self.iterations = 0
+        self.done = False
+        self.asked = None  # the point f and g are wanted at
+
+    def ask(self):
+        """Run the solver until it wants f and g (their point) or stops (None)."""
+        st, d = self._state, self.d
+        while True:
+            self.g = self.g.astype(np.float64)
+            _lbfgsb.setulb(
+                MAXCOR, self.x, np.zeros(d), np.ones(d), np.full(d, 2, dtype=np.int32),
+                self.f, self.g, FTOL / np.finfo(float).eps, GTOL, st["wa"], st["iwa"],
+                st["task"], st["lsave"], st["isave"], st["dsave"], MAXLS, st["ln_task"],
+            )  # fmt: skip
+            task = st["task"]
+            if task[0] == 3:  # f and g wanted at x
+                self.asked = self.x.copy()
+                return self.asked
+            if task[0] == 1:  # a new iterate
+                self.iterations += 1
+                if self.iterations >= MAXITER:
+                    task[0], task[1] = 5, 504
+                continue
+            self.done, self.asked = True, None
+            return None
+
+    def rows(self) -> np.ndarray:
+        """The cube points of one evaluation at the asked point u: u, u + h e_i, u - h e_i."""
+        u, eye = self.asked, np.eye(self.d)
+        return np.vstack([u, np.clip(u + H * eye, 0, 1), np.clip(u - H * eye, 0, 1)])
+
+    def tell(self, v: np.ndarray) -> None:
+        """The values at :meth:`rows` (unscaled, -inf where invalid): f and g for the solver."""
+        u, d = self.asked, self.d
+        v = v / self.scale
         f0, fp, fm = v[0], v[1 : d + 1], v[d + 1 :]
         if not np.isfinite(f0):
-            return 1e6, np.zeros(d)
-        if f0 * scale > best[0]:
-            best[:] = [f0 * scale, u.copy()]
-        step_p = np.clip(u + h, 0, 1) - u
-        step_m = u - np.clip(u - h, 0, 1)
+            self.f, self.g = 1e6, np.zeros(d)
+            return
+        if f0 * self.scale > self.best_f:
+            self.best_f, self.best_u = f0 * self.scale, u.copy()
+        step_p = np.clip(u + H, 0, 1) - u
+        step_m = u - np.clip(u - H, 0, 1)
         both = np.isfinite(fp) & np.isfinite(fm) & (step_p + step_m > 0)
         grad = np.zeros(d)
         grad[both] = (fp[both] - fm[both]) / (step_p + step_m)[both]
@@ -71,45 +123,175 @@ def _local_max(space: Space, u0, alpha, kind, h=1e-6, maxiter=200):
         grad[one] = (fp[one] - f0) / step_p[one]
         other = np.isfinite(fm) & ~both & ~one & (step_m > 0)
         grad[other] = (f0 - fm[other]) / step_m[other]
-        return -f0, -grad
-
-    minimize(
-        fun,
-        u0,
-        jac=True,
-        method="L-BFGS-B",
-        bounds=[(0, 1)] * d,
-        options={"maxiter": maxiter, "ftol": 1e-13, "gtol": 1e-10},
-    )
-    return best[1], best[0]
+        self.f, self.g = -f0, -grad
 
 
-def _global_max(space: Space, starts, alpha, kind, seed, maxiter=150):
-    """Differential evolution over the cube, its population seeded with the worst samples."""
-    d = space.dim
-    rng = np.random.default_rng(seed)
-    size = max(15 * d, len(starts))
-    population = np.vstack([starts, rng.random((size - len(starts), d))])
-    f_scale = np.abs(_values(space, starts[:1], alpha, kind)[0]) or 1.0
+def _values_by_kind(space: Space, U, kinds, alpha) -> np.ndarray:
+    """Each row's value of its own kind (``kinds`` a list, one per row of U): one batch of terms."""
+    ok, terms = terms_at(space, U)
+    values = np.full(len(ok), -np.inf)
+    rows = np.flatnonzero(ok)
+    kinds = np.asarray(kinds)[rows]
+    norm2 = np.einsum("ni,ni->n", terms.Xe, terms.Xe)
+    for kind in dict.fromkeys(kinds.tolist()):
+        mine = np.flatnonzero(kinds == kind)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            found = getattr(terms.take(mine), kind)(alpha)
+        good = np.isfinite(found) & (norm2[mine] > 1e-12)
+        values[rows[mine[good]]] = found[good]
+    return values
 
-    def energies(U):
-        v = _values(space, U.T, alpha, kind)
-        return np.where(np.isfinite(v), -v / f_scale, 1e6)
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # DE warns when it stops at maxiter
-        res = differential_evolution(
-            energies,
-            [(0, 1)] * d,
-            init=population,
-            maxiter=maxiter,
-            tol=1e-9,
-            polish=False,
-            vectorized=True,
-            updating="deferred",
-            rng=rng,
-        )
-    return res.x
+def local_maxima(space: Space, starts, kinds, alpha, progress=None):
+    """Maximise each start's kind of value over the cube (L-BFGS-B), all in lockstep.
+
+    Every round evaluates, in one batch of terms, the value and gradient that
+    each unfinished climb asks for: the climbs cost a batch per round rather
+    than a call per evaluation, and each climb's iterates are those of
+    :func:`scipy.optimize.minimize` alone (the values of a row do not depend
+    on the batch).
+
+    Parameters
+    ----------
+    space : Space
+    starts : array_like, shape (k, d)
+        Cube points to climb from.
+    kinds : sequence of str, length k
+        The kind of value each climb maximises ('ratio', 'sym', 'c_norm', 'excess', ...).
+    alpha : ndarray, shape (3,)
+        Gains, 1/s.
+    progress : callable, optional
+        Called once as each climb ends.
+
+    Returns
+    -------
+    list of (ndarray (d,), float)
+        Per start, the best valid point seen and its value (-inf if none).
+    """
+    starts = np.atleast_2d(np.asarray(starts, dtype=float))
+    kinds = list(kinds)
+    f_start = _values_by_kind(space, starts, kinds, alpha)
+    climbs = [_Climb(u, k, f) for u, k, f in zip(starts, kinds, f_start, strict=True)]
+    live = [c for c in climbs if c.ask() is not None or _ended(progress)]
+    while live:
+        rows = [c.rows() for c in live]
+        row_kinds = [c.kind for c, r in zip(live, rows, strict=True) for _ in r]
+        v = _values_by_kind(space, np.vstack(rows), row_kinds, alpha)
+        at = 0
+        for c, r in zip(live, rows, strict=True):
+            c.tell(v[at : at + len(r)])
+            at += len(r)
+        live = [c for c in live if c.ask() is not None or _ended(progress)]
+    return [(c.best_u, c.best_f) for c in climbs]
+
+
+def _ended(progress) -> bool:
+    """Tell ``progress`` that a climb ended; False (it leaves the round)."""
+    if progress is not None:
+        progress()
+    return False
+
+
+def _local_max(space: Space, u0, alpha, kind):
+    """Maximise one kind of value over the cube from u0: :func:`local_maxima` of one start."""
+    return local_maxima(space, [u0], [kind], alpha)[0]
+
+
+#: Differential evolution's settings: generations, population per coordinate,
+#: crossover probability, the dithered mutation's range, the energies' spread to stop.
+GENERATIONS, POPULATION, CROSSOVER, MUTATION, TOL = 150, 15, 0.7, (0.5, 1.0), 1e-9
+
+
+class _Evolution:
+    """Differential evolution ('best1bin', dithered, deferred updating) for one kind.
+
+    scipy's ``differential_evolution`` with these settings, vectorised over
+    the population (its member-by-member choice of donors was most of the
+    search's time) and driven from outside: :meth:`ask` gives the points of
+    one generation, :meth:`tell` their values, so that the kinds evolve
+    together, a batch of terms per generation. The population is the worst
+    samples, then uniform points of the seed's stream.
+    """
+
+    def __init__(self, starts, kind: str, seed, d: int):
+        self.rng = np.random.default_rng(seed)
+        size = max(POPULATION * d, len(starts))
+        self.population = np.vstack([starts, self.rng.random((size - len(starts), d))])
+        self.kind, self.energy, self.scale = kind, None, 1.0
+        self.generation, self.done = 0, False
+        self._trial = self.population
+
+    def ask(self) -> np.ndarray:
+        """The points to evaluate: the population first, then each generation's trials."""
+        if self.energy is None:
+            return self.population
+        rng, (p, d) = self.rng, self.population.shape
+        best = self.population[int(np.argmin(self.energy))]
+        # two donors per member, distinct from each other and from the member
+        members = np.arange(p)
+        r0 = rng.integers(0, p - 1, p)
+        r0 += r0 >= members
+        r1 = rng.integers(0, p - 2, p)
+        low, high = np.minimum(members, r0), np.maximum(members, r0)
+        r1 += r1 >= low
+        r1 += r1 >= high
+        mutant = best + rng.uniform(*MUTATION) * (self.population[r0] - self.population[r1])
+        cross = rng.random((p, d)) < CROSSOVER
+        cross[members, rng.integers(0, d, p)] = True
+        trial = np.where(cross, mutant, self.population)
+        outside = (trial < 0) | (trial > 1)
+        trial[outside] = rng.random(int(outside.sum()))
+        self._trial = trial
+        return trial
+
+    def tell(self, v: np.ndarray) -> None:
+        """The values at :meth:`ask`'s points (-inf where invalid)."""
+        if self.energy is None:
+            self.scale = abs(v[0]) if np.isfinite(v[0]) and v[0] != 0 else 1.0
+            self.energy = np.where(np.isfinite(v), -v / self.scale, 1e6)
+            return
+        energy = np.where(np.isfinite(v), -v / self.scale, 1e6)
+        better = energy < self.energy
+        self.population[better], self.energy[better] = self._trial[better], energy[better]
+        self.generation += 1
+        spread = np.std(self.energy) <= TOL * np.abs(np.mean(self.energy))
+        self.done = self.generation >= GENERATIONS or bool(spread)
+
+    @property
+    def best(self) -> np.ndarray:
+        return self.population[int(np.argmin(self.energy))].copy()
+
+
+def global_maxima(space: Space, starts: dict, alpha, seeds: dict) -> dict:
+    """Differential evolution of each kind over the cube, every kind a generation a batch.
+
+    Parameters
+    ----------
+    space : Space
+    starts : dict
+        Kind -> cube points (k, d) the population starts with (the worst samples).
+    alpha : ndarray, shape (3,)
+        Gains, 1/s.
+    seeds : dict
+        Kind -> int or SeedSequence of its evolution.
+
+    Returns
+    -------
+    dict
+        Kind -> the best point of its last generation, shape (d,).
+    """
+    runs = [_Evolution(starts[k], k, seeds[k], space.dim) for k in starts]
+    live = runs
+    while live:
+        points = [r.ask() for r in live]
+        kinds = [r.kind for r, p in zip(live, points, strict=True) for _ in p]
+        v = _values_by_kind(space, np.vstack(points), kinds, alpha)
+        at = 0
+        for r, p in zip(live, points, strict=True):
+            r.tell(v[at : at + len(p)])
+            at += len(p)
+        live = [r for r in live if not r.done]
+    return {r.kind: r.best for r in runs}
 
 
 def search(space: Space, starts, alpha, kind: str, seed, progress=None) -> list[np.ndarray]:
@@ -117,15 +299,26 @@ def search(space: Space, starts, alpha, kind: str, seed, progress=None) -> list[
 
     Differential evolution over the cube, its population seeded with the
     starts, then local maximisation (L-BFGS-B) from its result and from every
-    start. Returns the points the searches end at (the best is among them).
+    start, in lockstep. Returns the points the searches end at (the best is
+    among them).
     """
-    found = _global_max(space, starts, alpha, kind, seed)
-    points = []
-    for u0 in [found, *starts]:
-        points.append(_local_max(space, u0, alpha, kind)[0])
-        if progress is not None:
-            progress()
-    return points
+    return searches(space, {kind: starts}, alpha, {kind: seed}, progress)
+
+
+def searches(space: Space, starts: dict, alpha, seeds: dict, progress=None) -> list[np.ndarray]:
+    """:func:`search` for several kinds at once: ``starts`` and ``seeds`` by kind.
+
+    The global searches of every kind evolve together, a batch of terms per
+    generation; then the local searches of every kind climb together, a batch
+    per round. Returns the end points, kind by kind, the global
+    search's first.
+    """
+    found = global_maxima(space, starts, alpha, seeds)
+    points, kinds = [], []
+    for kind, top in starts.items():
+        points += [found[kind], *top]
+        kinds += [kind] * (len(top) + 1)
+    return [u for u, _ in local_maxima(space, points, kinds, alpha, progress)]
 
 
 @dataclass
@@ -168,12 +361,13 @@ def estimate(
     alpha = np.asarray(alpha, dtype=float)
     terms = deficit_terms(samples, space.nominal, space.xbar)
     values = {kind: getattr(terms, kind)(alpha) for kind in kinds}
-    candidates = []
+    tops, seeds = {}, {}
     for i, kind in enumerate(kinds):
         if kind == "c_norm" and values[kind].max() == 0.0:
             continue  # c vanishes identically (no velocity or width error)
-        top = samples.u[np.argsort(values[kind])[::-1][: max(starts, 1)]]
-        candidates += search(space, top, alpha, kind, child_seed(seed, i), progress=progress)
+        tops[kind] = samples.u[np.argsort(values[kind])[::-1][: max(starts, 1)]]
+        seeds[kind] = child_seed(seed, i)
+    candidates = searches(space, tops, alpha, seeds, progress=progress) if tops else []
     candidates = np.array(candidates).reshape(-1, space.dim)
     sampled, refined, worst_u = {}, {}, {}
     for kind in kinds:
