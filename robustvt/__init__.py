@@ -47,14 +47,6 @@ def _kernel_cache_dir() -> str | None:
     return None
 
 
-# One BLAS thread unless asked otherwise (before numpy is imported: OpenBLAS reads it
-# once). The heavy loops are numba's own, in parallel; BLAS here only sees tiny
-# matrices (the L-BFGS-B steps of the worst-case search), where waking its threads
-# cost 2-10 ms a call on a busy machine, against 25 us on one thread.
-if "numpy" not in _sys.modules:
-    for _name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        _os.environ.setdefault(_name, "1")
-
 # before numba is imported: its configuration reads the environment once
 if "NUMBA_CACHE_DIR" not in _os.environ:
     _cache = _kernel_cache_dir()

@@ -8,6 +8,9 @@ stays a lower bound.
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,6 +20,54 @@ from robustvt.analysis.deficit import DeficitTerms, deficit_terms
 from robustvt.study.space import Samples, Space, child_seed
 
 KINDS = ("ratio", "sym", "c_norm")
+
+
+@functools.cache
+def _openblas_libraries() -> tuple:
+    """(set, get) thread-count functions of every OpenBLAS this process loaded (Linux; else ())."""
+    try:
+        with open("/proc/self/maps") as maps:
+            paths = {line.split()[-1] for line in maps if "openblas" in line.lower()}
+    except OSError:
+        return ()
+    found = []
+    for path in sorted(p for p in paths if p.startswith("/")):
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for prefix in ("scipy_openblas", "openblas"):
+            for suffix in ("64_", ""):
+                try:
+                    get = getattr(lib, f"{prefix}_get_num_threads{suffix}")
+                    set_ = getattr(lib, f"{prefix}_set_num_threads{suffix}")
+                except AttributeError:
+                    continue
+                found.append((set_, get))
+                break
+            else:
+                continue
+            break
+    return tuple(found)
+
+
+@contextlib.contextmanager
+def one_blas_thread():
+    """OpenBLAS on one thread inside the block (the search's L-BFGS-B steps), then as before.
+
+    The search's BLAS calls are on 14 x 10 matrices; waking OpenBLAS's
+    threads for each costs 2-10 ms on a busy machine, against 25 us on one
+    thread (measured in the same run: issue 22). The results do not change.
+    """
+    libs = _openblas_libraries()
+    before = [get() for _, get in libs]
+    for set_, _ in libs:
+        set_(1)
+    try:
+        yield
+    finally:
+        for (set_, _), n in zip(libs, before, strict=True):
+            set_(n)
 
 
 # --- the constants ----------------------------------------------------------
@@ -313,12 +364,13 @@ def searches(space: Space, starts: dict, alpha, seeds: dict, progress=None) -> l
     per round. Returns the end points, kind by kind, the global
     search's first.
     """
-    found = global_maxima(space, starts, alpha, seeds)
-    points, kinds = [], []
-    for kind, top in starts.items():
-        points += [found[kind], *top]
-        kinds += [kind] * (len(top) + 1)
-    return [u for u, _ in local_maxima(space, points, kinds, alpha, progress)]
+    with one_blas_thread():
+        found = global_maxima(space, starts, alpha, seeds)
+        points, kinds = [], []
+        for kind, top in starts.items():
+            points += [found[kind], *top]
+            kinds += [kind] * (len(top) + 1)
+        return [u for u, _ in local_maxima(space, points, kinds, alpha, progress)]
 
 
 @dataclass
