@@ -113,9 +113,13 @@ def timed_command(args: list[str], tree: Path) -> dict:
     }
 
 
-def command_figures(names, repeat: int, ref: str) -> dict:
-    """Median seconds and longest silence of each command, this tree and the baseline."""
-    trees = {"this": ROOT, "baseline": baseline_tree(ref)}
+def command_figures(names, repeat: int, ref: str, this: str | None = None) -> dict:
+    """Median seconds and longest silence of each command, this tree and the baseline.
+
+    ``this``: a commit to time instead of the working tree (so that editing
+    the tree while the benchmark runs changes nothing).
+    """
+    trees = {"this": ROOT if this is None else baseline_tree(this), "baseline": baseline_tree(ref)}
     out = {}
     for name in names:
         runs = {"this": [], "baseline": []}
@@ -243,6 +247,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--baseline", default="main", help="commit of the baseline tree")
+    parser.add_argument("--this", help="commit to time instead of the working tree")
     parser.add_argument("--only", nargs="*", help="command names (see COMMANDS) or 'simulator'")
     parser.add_argument("--trials", type=int, default=10_000)
     parser.add_argument("--steps", type=int, default=300)
@@ -264,7 +269,7 @@ def main():
             flush=True,
         )
     names = [n for n in only if n in COMMANDS]
-    figures["commands"] = command_figures(names, args.repeat, args.baseline)
+    figures["commands"] = command_figures(names, args.repeat, args.baseline, args.this)
     if args.json:
         print(json.dumps(figures))
 
