@@ -255,11 +255,14 @@ def _progress(label: str):
     return tqdm(total=0, desc=label, unit="", file=sys.stderr, leave=False)
 
 
-def _advise(spec, cm_report, *, infeasible=None, settings=None):
-    """What to do next (robustvt.advice), measured."""
+def _advise(spec, cm_report, *, infeasible=None, settings=None, bar=None):
+    """What to do next (robustvt.advice), measured; each step it tries shown on ``bar``."""
     from robustvt.design.advice import advise
 
-    return advise(spec, cm_report, infeasible=infeasible, design_settings=settings)
+    progress = None if bar is None else bar.set_description_str
+    return advise(
+        spec, cm_report, infeasible=infeasible, design_settings=settings, progress=progress
+    )
 
 
 def _write_advice(spec, advice, out):
@@ -277,6 +280,11 @@ def _echo_advice(advice):
     )
     for i, text in enumerate(advice["next"], 1):
         typer.echo(f"  {i}. {text}")
+    from robustvt.output.text.advice import budget_line
+
+    line = budget_line(advice.get("budget"))
+    if line:
+        typer.echo(f"  {line}")
 
 
 def _proof_progress(bar):
@@ -363,7 +371,9 @@ def cm(
         )
         data = found.to_dict() | {"provenance": provenance(study_text=spec.text)}
         advised = (
-            _advise(spec, found) if advice and not found.verdict.holds and gains is None else None
+            _advise(spec, found, bar=bar)
+            if advice and not found.verdict.holds and gains is None
+            else None
         )
         if advised is not None:
             data["advice"] = advised
@@ -481,7 +491,7 @@ def gains(
             print(f"robustvt: infeasible: {exc}", file=sys.stderr)
             if advice:
                 settings = dict(objective=objective, form=form, condition=condition)
-                found = _advise(spec, None, infeasible=str(exc), settings=settings)
+                found = _advise(spec, None, infeasible=str(exc), settings=settings, bar=bar)
                 if json_:
                     typer.echo(json.dumps({"infeasible": str(exc), "advice": found}))
                 else:

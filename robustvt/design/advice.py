@@ -39,6 +39,69 @@ LIGHT_STARTS = 2
 BISECTION_STEPS = 6
 
 
+class OutOfTime(Exception):
+    """The advice's time budget (``analysis.advice_seconds``) is spent."""
+
+
+class Budget:
+    """The advice's budget: its light samples, its seconds, and its progress.
+
+    Every analysis or design the advice runs goes through :meth:`step`,
+    which reports what is being tried (``progress(text)``, so that a command
+    is never silent for long) and raises :class:`OutOfTime` once the seconds
+    are spent; the parts of the advice catch it and record what they skipped.
+
+    Parameters
+    ----------
+    samples : int
+        I.i.d. samples of each light evaluation.
+    seconds : float
+        Wall-clock budget, s (a budget of time: another machine may do more).
+    progress : callable, optional
+        Called with a short description before each step.
+    """
+
+    def __init__(self, samples: int, seconds: float, progress=None):
+        import time
+
+        self.samples, self.seconds, self.progress = int(samples), float(seconds), progress
+        self._clock = time.monotonic
+        self.start = self._clock()
+        self.steps = 0
+        self.skipped: list[str] = []
+
+    @classmethod
+    def of(cls, study: Study, progress=None) -> Budget:
+        """The study's budget: ``analysis.advice_samples`` (at most ``samples``) and seconds."""
+        a = study.analysis
+        return cls(min(a.advice_samples, a.samples), a.advice_seconds, progress)
+
+    @property
+    def spent(self) -> float:
+        return self._clock() - self.start
+
+    def step(self, what: str) -> None:
+        """Before a step: report it, or raise OutOfTime when the budget is spent."""
+        if self.spent > self.seconds:
+            raise OutOfTime(what)
+        self.steps += 1
+        if self.progress is not None:
+            self.progress(f"advice: {what}")
+
+    def skip(self, part: str) -> None:
+        self.skipped.append(part)
+
+    def to_dict(self) -> dict:
+        return {
+            "samples": self.samples,
+            "seconds_limit": self.seconds,
+            "seconds": round(self.spent, 3),  # when, not what: the golden files skip it
+            "steps": self.steps,
+            "complete": not self.skipped,
+            "skipped": list(self.skipped),
+        }
+
+
 def relaxed(study: Study, changes: dict) -> Study:
     """The study with ``changes`` ({section: {key: value}}) applied, validated.
 
@@ -72,7 +135,13 @@ def _round_down(x: float, digits: int = 2) -> float:
     return float(f"{math.floor(x / 10**e + 1e-9) * 10**e:.{digits}g}")
 
 
-def _passes(study: Study, alpha) -> tuple[bool, Constants]:
+def _step(budget: Budget | None, what: str) -> None:
+    if budget is not None:
+        budget.step(what)
+
+
+def _passes(study: Study, alpha, budget: Budget | None = None, what="") -> tuple[bool, Constants]:
+    _step(budget, what or f"C_M at uncertainty.scale {study.uncertainty.scale:.3g}")
     found, _ = analyse(study, alpha=alpha)
     return found.verdict.holds, found
 
@@ -102,7 +171,9 @@ def _confirm(factor: float, works):
     return None, None
 
 
-def sensitivity(study: Study, alpha=None, *, samples: int = LIGHT_SAMPLES) -> dict:
+def sensitivity(
+    study: Study, alpha=None, *, samples: int = LIGHT_SAMPLES, budget: Budget | None = None
+) -> dict:
     """C_M of the gains with each uncertain quantity removed in turn.
 
     Parameters
@@ -114,6 +185,8 @@ def sensitivity(study: Study, alpha=None, *, samples: int = LIGHT_SAMPLES) -> di
         I.i.d. samples of each evaluation, refined by LIGHT_STARTS local
         searches per kind: a quicker estimate than the study's, the same for
         every row; :func:`advise` confirms the first with the full call.
+    budget : Budget, optional
+        Reports each evaluation and stops the rows when spent (OutOfTime).
 
     Returns
     -------
@@ -123,9 +196,11 @@ def sensitivity(study: Study, alpha=None, *, samples: int = LIGHT_SAMPLES) -> di
         then pass, least C_M first. Empty rows without uncertain quantities.
     """
     light = _light(study, samples)
+    _step(budget, "sensitivity, every quantity")
     base, _ = analyse(light, alpha=alpha)
     rows = []
     for name in study.uncertainty.quantities():
+        _step(budget, f"sensitivity, without {name}")
         found, _ = analyse(relaxed(light, {"uncertainty": {name: None}}), alpha=alpha)
         rows.append(
             {
@@ -145,29 +220,34 @@ def sensitivity(study: Study, alpha=None, *, samples: int = LIGHT_SAMPLES) -> di
     }
 
 
-def certified_scale(study: Study, alpha=None, *, fails: bool | None = None) -> dict | None:
+def certified_scale(
+    study: Study, alpha=None, *, fails: bool | None = None, budget: Budget | None = None
+) -> dict | None:
     """The largest shrink of the whole uncertainty box at which the gains pass Theorem 1's test.
 
     Bisection on the factor f of ``uncertainty.scale`` with light
     evaluations, then confirmed by ``robustvt cm``'s own call at the study's
     sample count (backing off, BACK_OFF, when it fails). Returns None when the
     gains pass already or no factor down to 1/64 is confirmed. ``fails``:
-    whether the gains fail at the study's box, when already known.
+    whether the gains fail at the study's box, when already known. ``budget``:
+    its light samples, progress and seconds (OutOfTime when spent).
     """
     if not study.uncertainty.quantities():
         return None
     scale = study.uncertainty.scale
-    light = _light(study)
+    light = _light(study, LIGHT_SAMPLES if budget is None else budget.samples)
 
     def ok(f):
-        return _passes(relaxed(light, {"uncertainty": {"scale": scale * f}}), alpha)[0]
+        changed = relaxed(light, {"uncertainty": {"scale": scale * f}})
+        return _passes(changed, alpha, budget, f"bisection, uncertainty.scale x {f:.3g}")[0]
 
     passes = ok(1.0) if fails is None else not fails
     if passes:
         return None
 
     def works(f):
-        holds, report = _passes(relaxed(study, {"uncertainty": {"scale": scale * f}}), alpha)
+        changed = relaxed(study, {"uncertainty": {"scale": scale * f}})
+        holds, report = _passes(changed, alpha, budget, f"confirming uncertainty.scale x {f:.3g}")
         return report if holds else None
 
     factor, report = _confirm(_bisect(ok), works)
@@ -233,7 +313,9 @@ def _relaxation(change: str, apply: dict, designed: Design) -> dict:
     }
 
 
-def design_relaxations(study: Study, *, objective=None, form=None, condition=None) -> list[dict]:
+def design_relaxations(
+    study: Study, *, objective=None, form=None, condition=None, budget: Budget | None = None
+) -> list[dict]:
     """Relaxations of an infeasible design, each confirmed by a design that succeeds.
 
     Tried: the decay rate the samples allow (min-gain), the other condition,
@@ -242,7 +324,8 @@ def design_relaxations(study: Study, *, objective=None, form=None, condition=Non
     own call at the study's sample count). Returns those that designed, in
     that order; each with ``change`` (in words), ``apply`` (the study
     sections to change, for :func:`relaxed` or the study file), the gains
-    and the independent check's margin.
+    and the independent check's margin. ``budget``: its light samples,
+    progress and seconds (OutOfTime when spent).
     """
     cfg = study.design
     objective = objective or cfg.objective
@@ -252,12 +335,14 @@ def design_relaxations(study: Study, *, objective=None, form=None, condition=Non
         return []  # its only knob is the direction; nothing to bisect
     need = cfg.eta if objective == "min-gain" else 0.0
     out = []
-    light = _light(study)
+    light = _light(study, LIGHT_SAMPLES if budget is None else budget.samples)
+    _step(budget, "the decay rate the design samples reach")
     reach = _reach(light, form, condition)
     if objective == "min-gain" and reach > 0:
 
         def with_eta(f):
             eta = _round_down(f * reach)
+            _step(budget, f"design with design.eta = {eta:.3g}")
             return _try_design(relaxed(study, {"design": {"eta": eta}}), objective, form, condition)
 
         f, report = _confirm(0.9, with_eta)
@@ -272,6 +357,7 @@ def design_relaxations(study: Study, *, objective=None, form=None, condition=Non
                 )
             )
     other = "decay" if condition == "theorem1" else "theorem1"
+    _step(budget, f"design with design.condition = {other}")
     report = _try_design(study, objective, form, other)
     if report is not None:
         out.append(
@@ -285,10 +371,12 @@ def design_relaxations(study: Study, *, objective=None, form=None, condition=Non
         scale = study.uncertainty.scale
 
         def ok(f):
+            _step(budget, f"design bisection, uncertainty.scale x {f:.3g}")
             return _reach(relaxed(light, {"uncertainty": {"scale": scale * f}}), form, condition)
 
         def works(f):
             new = _round_down(scale * f, 3)
+            _step(budget, f"design at uncertainty.scale = {new:.3g}")
             changed = relaxed(study, {"uncertainty": {"scale": new}})
             return _try_design(changed, objective, form, condition)
 
@@ -325,6 +413,7 @@ def advise(
     designed: Design | None = None,
     infeasible: str | None = None,
     design_settings: dict | None = None,
+    progress=None,
 ) -> dict | None:
     """What to do next, measured: None when the study's gains pass and a design exists.
 
@@ -340,22 +429,56 @@ def advise(
         The message of an infeasible design.
     design_settings : dict, optional
         ``objective``, ``form``, ``condition`` the design ran with.
+    progress : callable, optional
+        Called with a short description before each evaluation.
+
+    The budget is the study's (:meth:`Budget.of`): ``analysis.advice_samples``
+    i.i.d. samples per light evaluation (at most ``analysis.samples``, which
+    ``--samples`` sets), each change confirmed at ``analysis.samples``; past
+    ``analysis.advice_seconds`` no further part starts and the part under
+    way stops: what was skipped is listed in ``budget``. The constants ``cm``
+    are reused, not recomputed.
 
     Returns
     -------
     dict or None
         ``next`` (sentences, the most helpful first), ``sensitivity``,
-        ``certified_scale``, ``relaxations``.
+        ``certified_scale``, ``relaxations``, ``budget``.
     """
     fails = cm is not None and not cm.verdict.holds
     if not fails and infeasible is None:
         return None
     alpha = study.gains.values().tolist() if cm is None else list(cm.gains)
     lines = []
-    sens = sensitivity(study, alpha) if study.uncertainty.quantities() else None  # one for both
-    scale = certified_scale(study, alpha, fails=True) if fails else None
+    budget = Budget.of(study, progress)
+
+    def within(part, run, default=None):
+        try:
+            return run()
+        except OutOfTime:
+            budget.skip(part)
+            return default
+
+    sens = (
+        within(
+            "sensitivity", lambda: sensitivity(study, alpha, samples=budget.samples, budget=budget)
+        )
+        if study.uncertainty.quantities()
+        else None
+    )  # one for both
+    scale = (
+        within("certified_scale", lambda: certified_scale(study, alpha, fails=True, budget=budget))
+        if fails
+        else None
+    )
     relaxations = (
-        design_relaxations(study, **(design_settings or {})) if infeasible is not None else []
+        within(
+            "relaxations",
+            lambda: design_relaxations(study, **(design_settings or {}), budget=budget),
+            [],
+        )
+        if infeasible is not None
+        else []
     )
     if fails and designed is not None:
         check = designed.check
@@ -380,13 +503,24 @@ def advise(
             f"({toml_change(scale['apply'])}): C_M = {scale['C_M']:.4g}, margin "
             f"{scale['margin']:.3g}."
         )
+    top_full = None
     if sens is not None and sens["rows"]:
         top = sens["rows"][0]
+
+        def confirm_top():
+            # confirmed by robustvt cm's own call: the light estimate only ranks the quantities
+            budget.step(f"confirming the sensitivity to {top['quantity']}")
+            full, _ = analyse(relaxed(study, {"uncertainty": {top["quantity"]: None}}), alpha=alpha)
+            if cm is not None:
+                return full, cm.C_M  # the constants given: reused
+            budget.step("C_M of the study's gains")
+            return full, analyse(study, alpha=alpha)[0].C_M
+
+        top_full = within("sensitivity_confirmation", confirm_top)
+    if top_full is not None:
+        full, C_M_all = top_full
         tied = [r["quantity"] for r in sens["rows"][1:] if r["C_M"] <= top["C_M"] * (1 + 1e-6)]
         also = f" (or {', '.join(tied)}: the same C_M without it)" if tied else ""
-        # confirmed by robustvt cm's own call: the light estimate only ranks the quantities
-        full, _ = analyse(relaxed(study, {"uncertainty": {top["quantity"]: None}}), alpha=alpha)
-        C_M_all = (analyse(study, alpha=alpha)[0] if cm is None else cm).C_M
         top = {**top, "C_M": full.C_M, "passes": full.verdict.holds}
         verdict = "and the gains then pass" if top["passes"] else "not yet enough to pass"
         lines.append(
@@ -395,7 +529,7 @@ def advise(
             f"alpha_min = {sens['alpha_min']:.4g}). Measure or calibrate it "
             "better first."
         )
-    if infeasible is not None and not relaxations:
+    if infeasible is not None and not relaxations and "relaxations" not in budget.skipped:
         lines.append(
             "No single relaxation tried (the decay rate, the other condition, the box down to "
             "1/64 of its size) makes the design succeed: widen design.alpha_upper, "
@@ -406,6 +540,7 @@ def advise(
         "sensitivity": sens,
         "certified_scale": scale,
         "relaxations": relaxations,
+        "budget": budget.to_dict(),
     }
 
 

@@ -452,7 +452,13 @@ class Analysis(_Model):
     adds (``robustvt cm --prove``): ``prove_boxes`` (boxes bounded at most
     per supremum, 20000; 0 for no proof in ``run``) and ``prove_gap`` (target
     relative gap, 0.02). A budget of boxes, unlike a time limit, gives the
-    same result on every machine.
+    same result on every machine. The advice of ``robustvt cm`` and
+    ``robustvt gains`` (what to do when the gains fail): ``advice_samples``
+    i.i.d. samples of each of its quick evaluations (10000; at most
+    ``samples``, so that ``--samples`` governs them too; each change it offers
+    is confirmed at ``samples``), and ``advice_seconds`` (120), its time
+    budget: past it no further change is tried, and the advice says which
+    were not.
     """
 
     samples: Annotated[int, Field(ge=10)] = 100_000
@@ -462,8 +468,10 @@ class Analysis(_Model):
     blocks: Annotated[int, Field(ge=10)] = 200
     prove_boxes: Annotated[int, Field(ge=0, le=100_000_000)] = 20_000
     prove_gap: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = 0.02
+    advice_samples: Annotated[int, Field(ge=10)] = 10_000
+    advice_seconds: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 120.0
 
-    @field_validator("samples")
+    @field_validator("samples", "advice_samples")
     @classmethod
     def _memory(cls, value):
         check_memory(None, value, BYTES_PER_ANALYSIS_SAMPLE)

@@ -675,10 +675,42 @@ def _execute(study, out, pending, meta, workers, scheduler, progress):
 # --- summary ---------------------------------------------------------------------
 
 
+#: Study sections and fields the analysis of a cell does not read: cells that differ
+#: only there (law, quantizer, dropout, the trials' settings) share one.
+NOT_ANALYSED = {
+    "quantizer": None,
+    "sweep": None,
+    "description": None,
+    "robot": ("dropout", "hold", "deadband"),
+    "simulation": ("duration", "noise", "rounding", "band_fraction", "tol", "width"),
+}
+
+
+def analysis_key(cstudy: Study) -> str:
+    """What a cell's analysis depends on, as JSON: equal keys, equal predictions.
+
+    The study less :data:`NOT_ANALYSED`, its latency as the largest one (the
+    analysis covers the largest latency of a range). With a latency the
+    quantizer and the deadband stay: their command error enters the delay box.
+    """
+    data = cstudy.model_dump(mode="json")
+    ignored = dict(NOT_ANALYSED)
+    if cstudy.robot.latency_max > 0:
+        ignored |= {"quantizer": (), "robot": ("dropout", "hold")}
+    for section, names in ignored.items():
+        if names is None:
+            data.pop(section, None)
+        else:
+            for name in names:
+                data.get(section, {}).pop(name, None)
+    data["robot"]["latency"] = cstudy.robot.latency_max
+    return json.dumps(data, sort_keys=True)
+
+
 def _prediction(study: Study, values: dict, cache: dict) -> Prediction:
+    """A cell's prediction; cells with the same :func:`analysis_key` share one analysis."""
     cstudy, quantized = cell_study(study, values)
-    key = (tuple(cstudy.gains.values()), cstudy.uncertainty.scale, cstudy.target.motion)
-    key += (cstudy.robot.latency_max,)  # the analysis covers the largest latency
+    key = analysis_key(cstudy)
     if key not in cache:
         # a proof per cell, where the study asks for one (with latency: over its delay box,
         # proved first; a cell whose box is not proved stays unproved)
