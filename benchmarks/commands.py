@@ -113,16 +113,21 @@ def timed_command(args: list[str], tree: Path) -> dict:
     }
 
 
-def command_figures(names, repeat: int, ref: str, this: str | None = None) -> dict:
+def command_figures(names, repeat: int, ref: str, this: str | None = None, warmup=1) -> dict:
     """Median seconds and longest silence of each command, this tree and the baseline.
 
     ``this``: a commit to time instead of the working tree (so that editing
-    the tree while the benchmark runs changes nothing).
+    the tree while the benchmark runs changes nothing). ``warmup`` untimed
+    runs of each command and tree first: the first run in a new folder
+    compiles the kernels.
     """
     trees = {"this": ROOT if this is None else baseline_tree(this), "baseline": baseline_tree(ref)}
     out = {}
     for name in names:
         runs = {"this": [], "baseline": []}
+        for which in ("this", "baseline"):  # untimed: numba's cache is keyed on the file paths
+            for _ in range(warmup):
+                timed_command(COMMANDS[name], trees[which])
         for i in range(repeat):
             for which in ("this", "baseline") if i % 2 == 0 else ("baseline", "this"):
                 runs[which].append(timed_command(COMMANDS[name], trees[which]))
@@ -248,6 +253,7 @@ def main():
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--baseline", default="main", help="commit of the baseline tree")
     parser.add_argument("--this", help="commit to time instead of the working tree")
+    parser.add_argument("--warmup", type=int, default=1, help="untimed runs of each first")
     parser.add_argument("--only", nargs="*", help="command names (see COMMANDS) or 'simulator'")
     parser.add_argument("--trials", type=int, default=10_000)
     parser.add_argument("--steps", type=int, default=300)
@@ -269,7 +275,7 @@ def main():
             flush=True,
         )
     names = [n for n in only if n in COMMANDS]
-    figures["commands"] = command_figures(names, args.repeat, args.baseline, args.this)
+    figures["commands"] = command_figures(names, args.repeat, args.baseline, args.this, args.warmup)
     if args.json:
         print(json.dumps(figures))
 
