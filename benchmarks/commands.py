@@ -275,7 +275,10 @@ def main():
             flush=True,
         )
     names = [n for n in only if n in COMMANDS]
-    figures["commands"] = command_figures(names, args.repeat, args.baseline, args.this, args.warmup)
+    if names:
+        figures["commands"] = command_figures(
+            names, args.repeat, args.baseline, args.this, args.warmup
+        )
     if args.json:
         print(json.dumps(figures))
 

@@ -456,7 +456,7 @@ class Analysis(_Model):
     ``robustvt gains`` (what to do when the gains fail): ``advice_samples``
     i.i.d. samples of each of its quick evaluations (10000; at most
     ``samples``, so that ``--samples`` governs them too; each change it offers
-    is confirmed at ``samples``), and ``advice_seconds`` (120), its time
+    is confirmed at ``samples``), and ``advice_seconds`` (600), its time
     budget: past it no further change is tried, and the advice says which
     were not.
     """
@@ -469,7 +469,7 @@ class Analysis(_Model):
     prove_boxes: Annotated[int, Field(ge=0, le=100_000_000)] = 20_000
     prove_gap: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = 0.02
     advice_samples: Annotated[int, Field(ge=10)] = 10_000
-    advice_seconds: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 120.0
+    advice_seconds: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 600.0
 
     @field_validator("samples", "advice_samples")
     @classmethod
