@@ -19,7 +19,6 @@ result does not depend on which other trials share the call.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
-from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -140,191 +139,80 @@ def _dead(command, width):
     return 0.0 if abs(command) < width else command
 
 
-@register_jitable
-def _measure(i, k, xi, yi, dx, width_rel, width_abs, noise, has_noise, rounding):
-    """What the camera gives the controller at step k: width error, noise, rounding, px."""
-    mx, my, md = xi, yi, dx * (1.0 + width_rel) + width_abs
-    if has_noise:
-        mx += noise[i, k, 0]
-        my += noise[i, k, 1]
-        md += noise[i, k, 2]
-    if rounding:
-        mx, my, md = np.round(mx), np.round(my), np.round(md)
-    return mx, my, md
-
-
-@register_jitable
-def _arrive(i, k, d, m, frames, dropped, has_dropout, n_dropped):
-    """Whether a frame reaches the controller at step k, through the delay line, and which.
-
-    The measurement m of step k enters trial i's line; the one of step k - d
-    leaves it, unless it was lost (counted in ``n_dropped``). Returns (fresh,
-    cx, cy, cd); not fresh: nothing arrived (the values are then unused).
-    """
-    slot = k % (d + 1)
-    frames[i, slot, 0], frames[i, slot, 1], frames[i, slot, 2] = m[0], m[1], m[2]
-    fresh = k >= d
-    if fresh and has_dropout and dropped[i, k - d]:
-        fresh = False
-        n_dropped[i] += 1
-    if not fresh:
-        return False, 0.0, 0.0, 0.0
-    slot = (k - d) % (d + 1)
-    return True, frames[i, slot, 0], frames[i, slot, 1], frames[i, slot, 2]
-
-
-@register_jitable
-def _applied(v, w, wt, g1, g2, g3, D, Dn, real_cfg, int_cfg, has_deadband):
-    """The (v, w, w_t) the robot applies for the command: quantizer, law (17), limits, deadband.
-
-    The wheel speeds are made with the controller's wheel base Dn; the robot
-    turns with its true one D (docs/model.md §4).
-    """
-    if int_cfg[0]:
-        ql, qr, qt = robust_quantize_entries(
-            v, w, wt, g1, g2, g3, Dn, real_cfg[2], real_cfg[3], int_cfg[1], int_cfg[2]
-        )
-        ql = min(max(ql, -real_cfg[4]), real_cfg[4])
-        qr = min(max(qr, -real_cfg[4]), real_cfg[4])
-        if has_deadband:  # after the quantizer and law (17): the motors' own
-            ql = _dead(ql, real_cfg[11])
-            qr = _dead(qr, real_cfg[12])
-            qt = _dead(qt, real_cfg[13])
-        return 0.5 * (ql + qr), (qr - ql) / D, qt
-    if has_deadband:
-        vl, vr = _dead(v - 0.5 * w * Dn, real_cfg[11]), _dead(v + 0.5 * w * Dn, real_cfg[12])
-        return 0.5 * (vl + vr), (vr - vl) / D, _dead(wt, real_cfg[13])
-    # ideal wheel speeds v -+ w D^/2 from the controller's wheel base: the robot turns
-    # at (v_r - v_l) / D = w D^ / D with its true one
-    return v, w * Dn / D, wt
-
-
-@register_jitable
-def _command(c, phi, th, vx, vy, vz, truth, alpha, i, xbar, nominal, sigma_min):
-    """Controller (2) of trial i on the measurement c with its estimates, and the guard.
-
-    Returns (v, w, wt, g1, g2, g3, stopped): the command (0 where the guard
-    stops the robot: |sigma| small, or det B gone with d_x, a target
-    infinitely far, or a command that is not a number) and gamma for law (17).
-    """
-    v, w, wt, sig, g1, g2, g3 = control_entries(
-        c[0],
-        c[1],
-        c[2],
-        phi + truth[i, TILT_BIAS],
-        th + truth[i, HEADING_BIAS],
-        vx * (1.0 + truth[i, VELOCITY_REL]) + truth[i, VELOCITY_ABS],
-        vy * (1.0 + truth[i, VELOCITY_REL + 1]) + truth[i, VELOCITY_ABS + 1],
-        vz * (1.0 + truth[i, VELOCITY_REL + 2]) + truth[i, VELOCITY_ABS + 2],
-        alpha[i, 0],
-        alpha[i, 1],
-        alpha[i, 2],
-        xbar[0],
-        xbar[1],
-        xbar[2],
-        nominal[0],
-        nominal[1],
-        nominal[2],
-        nominal[3],
-    )
-    finite = np.isfinite(v) and np.isfinite(w) and np.isfinite(wt)
-    if not (abs(sig) >= sigma_min and c[2] > 0.0 and finite):
-        return 0.0, 0.0, 0.0, g1, g2, g3, True
-    return v, w, wt, g1, g2, g3, False
-
-
-@register_jitable
-def _record_lost(i, lost_step, decimate, n_steps, T, pose, target0, circle, table, rec, full):
-    """The records of trial i after its loss: nothing seen, the robot stands, the target moves."""
-    rec_error, rec_measured, rec_pose, rec_target, _, rec_command, rec_applied = rec
-    x, z, th, phi = pose
-    for r in range((lost_step + decimate - 1) // decimate, rec_error.shape[1]):
-        for j in range(3):
-            rec_error[i, r, j] = np.nan
-        if not full:
-            continue
-        for j in range(3):
-            rec_measured[i, r, j] = np.nan
-            if r * decimate < n_steps:
-                rec_command[i, r, j] = 0.0
-                rec_applied[i, r, j] = 0.0
-        rec_pose[i, r, 0], rec_pose[i, r, 1] = x, z
-        rec_pose[i, r, 2], rec_pose[i, r, 3] = th, phi
-        tr = r * decimate * T
-        dxc, dzc, _, _ = circle_entries(tr, circle[i, 0], circle[i, 1], circle[i, 2])
-        kr = r * decimate
-        rec_target[i, r, 0] = target0[i, 0] + dxc + table[kr, 0]
-        rec_target[i, r, 1] = target0[i, 1] + table[kr, 1]
-        rec_target[i, r, 2] = target0[i, 2] + dzc + table[kr, 2]
-
-
-@register_jitable
-def _record_step(i, r, full, e, m, c, seen, pose, p, rec):
-    """Step records of trial i at record r: errors; with ``full`` the rest before the command."""
-    rec_error, rec_measured, rec_pose, rec_target, rec_input, _, _ = rec
-    rec_error[i, r, 0], rec_error[i, r, 1], rec_error[i, r, 2] = e[0], e[1], e[2]
-    if not full:
-        return
-    rec_measured[i, r, 0], rec_measured[i, r, 1], rec_measured[i, r, 2] = m[0], m[1], m[2]
-    if seen:
-        rec_input[i, r, 0], rec_input[i, r, 1], rec_input[i, r, 2] = c[0], c[1], c[2]
-    rec_pose[i, r, 0], rec_pose[i, r, 1] = pose[0], pose[1]
-    rec_pose[i, r, 2], rec_pose[i, r, 3] = pose[2], pose[3]
-    rec_target[i, r, 0], rec_target[i, r, 1], rec_target[i, r, 2] = p[0], p[1], p[2]
-
-
-@register_jitable
-def _observe(i, k, xi, yi, dx, xbar, real_cfg, k_band, band, last_out, reach):
-    """The true image error at step k, and the outcomes it feeds (reach, tolerance, band)."""
-    reach[i, 0], reach[i, 1] = max(reach[i, 0], abs(xi)), max(reach[i, 1], abs(yi))
-    e1, e2, e3 = xbar[0] - xi, xbar[1] - yi, xbar[2] - dx
-    if abs(e1) > real_cfg[8] or abs(e2) > real_cfg[9] or abs(e3) > real_cfg[10]:
-        last_out[i] = k
-    if k >= k_band:
-        band[i, 0] = max(band[i, 0], abs(e1))
-        band[i, 1] = max(band[i, 1], abs(e2))
-        band[i, 2] = max(band[i, 2], abs(e3))
-    return e1, e2, e3
-
-
 @numba.njit(parallel=True, cache=True, error_model="numpy")
-def _closed_loop(n_steps, T, world, cfg, robot, rec, out):
-    """The closed loop of every trial, in parallel.
-
-    ``world`` (:class:`World`), ``cfg`` (:class:`Settings`), ``robot``
-    (:class:`Robot`); the loop writes ``rec`` (:class:`Records`) and ``out``
-    (:class:`Outputs`). A step: the plant's image (lost: the trial ends), the
-    outcomes it feeds, the measurement, the delay line, the records, the
-    command and what the robot applies of it, the motion over the period.
-    """
-    pose0, target0, circle, table, truth, alpha = world
-    nominal, xbar, real_cfg, int_cfg, k_band, decimate = cfg
-    noise, delay, dropped, frames = robot.noise, robot.delay, robot.dropped, robot.frames
-    final_error, band, last_out, lost_step, singular, peak, n_dropped, reach = out
+def _closed_loop(
+    n_steps,
+    T,
+    pose0,
+    target0,
+    circle,
+    table,
+    truth,
+    nominal,
+    alpha,
+    xbar,
+    real_cfg,
+    int_cfg,
+    noise,
+    delay,
+    dropped,
+    frames,
+    k_band,
+    decimate,
+    rec_error,
+    rec_measured,
+    rec_pose,
+    rec_target,
+    rec_input,
+    rec_command,
+    rec_applied,
+    final_error,
+    band,
+    last_out,
+    lost_step,
+    singular,
+    peak,
+    n_dropped,
+    reach,
+):
+    # real_cfg: image w, h, wheel step, tilt step, wheel max, tilt lo, tilt hi,
+    #           sigma_min, tol x, tol y, tol d, deadband left, right, tilt
+    # int_cfg: quantize, mode, law, width model, rounding, hold the command on a lost frame
+    # delay (N,): latency per trial, steps; dropped (N, n_steps + 1) or (N, 0): frame lost;
+    # frames (N, max delay + 1, 3): each trial's delay line of measurements
+    fxn, fyn, Wn, dyn, Dn = nominal[0], nominal[1], nominal[2], nominal[3], nominal[4]
     half_w, half_h = 0.5 * real_cfg[0], 0.5 * real_cfg[1]
-    rec_command, rec_applied = rec.command, rec.applied
-    n_rec = rec.error.shape[1]
-    full = rec.pose.shape[1] == n_rec  # every series, or the errors alone
+    n_rec = rec_error.shape[1]
+    full = rec_pose.shape[1] == n_rec  # every series, or the errors alone
     has_noise = noise.shape[1] > 0
     has_dropout = dropped.shape[1] > 0
-    has_deadband = real_cfg[11] > 0.0 or real_cfg[12] > 0.0 or real_cfg[13] > 0.0
+    db_l, db_r, db_t = real_cfg[11], real_cfg[12], real_cfg[13]
+    has_deadband = db_l > 0.0 or db_r > 0.0 or db_t > 0.0
     for i in numba.prange(pose0.shape[0]):
         x, z, th, phi = pose0[i, 0], pose0[i, 1], pose0[i, 2], pose0[i, 3]
         fx, fy, W, dy, D = truth[i, FX], truth[i, FY], truth[i, W_], truth[i, DY], truth[i, D_]
+        tilt_bias, heading_bias = truth[i, TILT_BIAS], truth[i, HEADING_BIAS]
+        width_rel, width_abs = truth[i, WIDTH_REL], truth[i, WIDTH_ABS]
+        a1, a2, a3 = alpha[i, 0], alpha[i, 1], alpha[i, 2]
+        moving = circle[i, 0] != 0.0
         d = delay[i]
         direct = d == 0 and not has_dropout  # the paper's loop: no delay line, no loss
         seen = False  # has a frame reached the controller yet
         cx, cy, cd = 0.0, 0.0, 0.0  # the measurement it uses (the last one that arrived)
         v, w, wt, va, wa, wta = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0  # last commands
-        last_out[i], lost_step[i], singular[i], n_dropped[i] = -1, -1, 0, 0
+        last_out[i] = -1
+        lost_step[i] = -1
+        singular[i] = 0
+        n_dropped[i] = 0
         for j in range(3):
             band[i, j] = 0.0
             peak[i, j] = 0.0
         reach[i, 0], reach[i, 1] = 0.0, 0.0
         for k in range(n_steps + 1):
+            t = k * T
             dxc, dzc, vxc, vzc = 0.0, 0.0, 0.0, 0.0
-            if circle[i, 0] != 0.0:
-                dxc, dzc, vxc, vzc = circle_entries(k * T, circle[i, 0], circle[i, 1], circle[i, 2])
+            if moving:
+                dxc, dzc, vxc, vzc = circle_entries(t, circle[i, 0], circle[i, 1], circle[i, 2])
             px = target0[i, 0] + dxc + table[k, 0]
             py = target0[i, 1] + table[k, 1]
             pz = target0[i, 2] + dzc + table[k, 2]
@@ -333,42 +221,99 @@ def _closed_loop(n_steps, T, world, cfg, robot, rec, out):
             if not (Zc > 0.0 and abs(xi) <= half_w and abs(yi) <= half_h):
                 lost_step[i] = k
                 break
-            e = _observe(i, k, xi, yi, dx, xbar, real_cfg, k_band, band, last_out, reach)
-            m = _measure(
-                i, k, xi, yi, dx, truth[i, WIDTH_REL], truth[i, WIDTH_ABS], noise, has_noise,
-                int_cfg[4],
-            )  # fmt: skip
+            reach[i, 0], reach[i, 1] = max(reach[i, 0], abs(xi)), max(reach[i, 1], abs(yi))
+            e1, e2, e3 = xbar[0] - xi, xbar[1] - yi, xbar[2] - dx
+            if abs(e1) > real_cfg[8] or abs(e2) > real_cfg[9] or abs(e3) > real_cfg[10]:
+                last_out[i] = k
+            if k >= k_band:
+                band[i, 0] = max(band[i, 0], abs(e1))
+                band[i, 1] = max(band[i, 1], abs(e2))
+                band[i, 2] = max(band[i, 2], abs(e3))
+            # what the controller measures and estimates
+            mx, my, md = xi, yi, dx * (1.0 + width_rel) + width_abs
+            if has_noise:
+                mx += noise[i, k, 0]
+                my += noise[i, k, 1]
+                md += noise[i, k, 2]
+            if int_cfg[4]:
+                mx, my, md = np.round(mx), np.round(my), np.round(md)
             # what reaches the controller: this frame, or through the delay line that of
             # step k - d; a lost frame leaves the last one that arrived (or none)
             fresh = True
             if direct:
-                cx, cy, cd = m
+                cx, cy, cd = mx, my, md
                 seen = True
             else:
-                fresh, fx_, fy_, fd_ = _arrive(i, k, d, m, frames, dropped, has_dropout, n_dropped)
+                slot = k % (d + 1)
+                frames[i, slot, 0], frames[i, slot, 1], frames[i, slot, 2] = mx, my, md
+                fresh = k >= d
+                if fresh and has_dropout and dropped[i, k - d]:
+                    fresh = False
+                    n_dropped[i] += 1
                 if fresh:
-                    cx, cy, cd = fx_, fy_, fd_
+                    slot = (k - d) % (d + 1)
+                    cx, cy, cd = frames[i, slot, 0], frames[i, slot, 1], frames[i, slot, 2]
                     seen = True
             record = k % decimate == 0 and k // decimate < n_rec
             r = k // decimate
             if record:
-                c, pose, p = (cx, cy, cd), (x, z, th, phi), (px, py, pz)
-                _record_step(i, r, full, e, m, c, seen, pose, p, rec)
+                rec_error[i, r, 0], rec_error[i, r, 1], rec_error[i, r, 2] = e1, e2, e3
+            if record and full:
+                rec_measured[i, r, 0], rec_measured[i, r, 1], rec_measured[i, r, 2] = mx, my, md
+                if seen:
+                    rec_input[i, r, 0], rec_input[i, r, 1], rec_input[i, r, 2] = cx, cy, cd
+                rec_pose[i, r, 0], rec_pose[i, r, 1] = x, z
+                rec_pose[i, r, 2], rec_pose[i, r, 3] = th, phi
+                rec_target[i, r, 0], rec_target[i, r, 1], rec_target[i, r, 2] = px, py, pz
             if k == n_steps:
-                final_error[i, 0], final_error[i, 1], final_error[i, 2] = e
+                final_error[i, 0], final_error[i, 1], final_error[i, 2] = e1, e2, e3
                 break
             if not seen:  # no frame yet: the robot stands
                 v, w, wt, va, wa, wta = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
             elif fresh or not int_cfg[5]:  # a frame arrived, or hold the last measurement
-                v, w, wt, g1, g2, g3, stopped = _command(
-                    (cx, cy, cd), phi, th, vx, vy, vz, truth, alpha, i, xbar, nominal,
-                    real_cfg[7],
-                )  # fmt: skip
-                if stopped:
-                    singular[i] += 1
-                va, wa, wta = _applied(
-                    v, w, wt, g1, g2, g3, D, nominal[4], real_cfg, int_cfg, has_deadband
+                v, w, wt, sig, g1, g2, g3 = control_entries(
+                    cx,
+                    cy,
+                    cd,
+                    phi + tilt_bias,
+                    th + heading_bias,
+                    vx * (1.0 + truth[i, VELOCITY_REL]) + truth[i, VELOCITY_ABS],
+                    vy * (1.0 + truth[i, VELOCITY_REL + 1]) + truth[i, VELOCITY_ABS + 1],
+                    vz * (1.0 + truth[i, VELOCITY_REL + 2]) + truth[i, VELOCITY_ABS + 2],
+                    a1,
+                    a2,
+                    a3,
+                    xbar[0],
+                    xbar[1],
+                    xbar[2],
+                    fxn,
+                    fyn,
+                    Wn,
+                    dyn,
                 )
+                # the guard: |sigma| small, or det B = -(d_x^2/(W f_y)) (f_y sigma)^2 gone with
+                # d_x (a target infinitely far), or a command that is not a number
+                finite = np.isfinite(v) and np.isfinite(w) and np.isfinite(wt)
+                if not (abs(sig) >= real_cfg[7] and cd > 0.0 and finite):
+                    v, w, wt = 0.0, 0.0, 0.0
+                    singular[i] += 1
+                if int_cfg[0]:
+                    ql, qr, qt = robust_quantize_entries(
+                        v, w, wt, g1, g2, g3, Dn, real_cfg[2], real_cfg[3], int_cfg[1], int_cfg[2]
+                    )
+                    ql = min(max(ql, -real_cfg[4]), real_cfg[4])
+                    qr = min(max(qr, -real_cfg[4]), real_cfg[4])
+                    if has_deadband:  # after the quantizer and law (17): the motors' own
+                        ql, qr, qt = _dead(ql, db_l), _dead(qr, db_r), _dead(qt, db_t)
+                    va, wa, wta = 0.5 * (ql + qr), (qr - ql) / D, qt
+                elif has_deadband:
+                    vl, vr = _dead(v - 0.5 * w * Dn, db_l), _dead(v + 0.5 * w * Dn, db_r)
+                    va, wa, wta = 0.5 * (vl + vr), (vr - vl) / D, _dead(wt, db_t)
+                else:
+                    # ideal wheel speeds v -+ w D^/2 from the controller's wheel base: the
+                    # robot turns at (v_r - v_l) / D = w D^ / D with its true one
+                    # (docs/model.md §4)
+                    va, wa, wta = v, w * Dn / D, wt
             if record and full:
                 rec_command[i, r, 0], rec_command[i, r, 1], rec_command[i, r, 2] = v, w, wt
                 rec_applied[i, r, 0], rec_applied[i, r, 1], rec_applied[i, r, 2] = va, wa, wta
@@ -380,10 +325,26 @@ def _closed_loop(n_steps, T, world, cfg, robot, rec, out):
         if lost_step[i] >= 0:
             for j in range(3):
                 final_error[i, j] = np.nan
-            _record_lost(
-                i, lost_step[i], decimate, n_steps, T, (x, z, th, phi), target0, circle, table,
-                rec, full,
-            )  # fmt: skip
+            # records after the loss: the robot stands, nothing is seen
+            for r in range((lost_step[i] + decimate - 1) // decimate, n_rec):
+                for j in range(3):
+                    rec_error[i, r, j] = np.nan
+                if not full:
+                    continue
+                for j in range(3):
+                    rec_measured[i, r, j] = np.nan
+                    if r * decimate < n_steps:
+                        rec_command[i, r, j] = 0.0
+                        rec_applied[i, r, j] = 0.0
+                rec_pose[i, r, 0], rec_pose[i, r, 1] = x, z
+                rec_pose[i, r, 2], rec_pose[i, r, 3] = th, phi
+                # the target keeps moving, unseen
+                tr = r * decimate * T
+                dxc, dzc, _, _ = circle_entries(tr, circle[i, 0], circle[i, 1], circle[i, 2])
+                kr = r * decimate
+                rec_target[i, r, 0] = target0[i, 0] + dxc + table[kr, 0]
+                rec_target[i, r, 1] = target0[i, 1] + table[kr, 1]
+                rec_target[i, r, 2] = target0[i, 2] + dzc + table[kr, 2]
 
 
 def simulate(
@@ -475,85 +436,8 @@ def simulate(
     -------
     SimulationResult
     """
-    _check_steps(n_steps, decimate, band_fraction, width, record)
-    world, t_grid = _world(truth, alpha, target_start, motion, pose0, nominal, n_steps, n_trials)
-    n = len(world.pose0)
-    robot = _robot(n, n_steps, latency, dropout, hold, deadband, seeds)
-    settings = _settings(nominal, quantizer, width, rounding, sigma_min, tol, Xbar, robot)
-    settings = settings._replace(k_band=int(np.ceil((1.0 - band_fraction) * n_steps)))
-    settings = settings._replace(decimate=int(decimate))
-    robot = robot._replace(noise=_noise(noise, seeds, n, n_steps))
-    rec, out = _records(record, n, n_steps, decimate), _outputs(n)
-    _closed_loop(n_steps, nominal.T, world, settings, robot, rec, out)
-    n_rec = rec.error.shape[1]
-    outcomes = _outcomes(out, n_steps, nominal.T)
-    return SimulationResult(t=t_grid[::decimate][:n_rec], outcomes=outcomes, **rec._asdict())
-
-
-class World(NamedTuple):
-    """What each trial is: pose, target and motion, true parameters, gains (rows: trials)."""
-
-    pose0: np.ndarray  # (N, 4) x, z, theta, phi
-    target0: np.ndarray  # (N, 3) target centre at t = 0, world, cm
-    circle: np.ndarray  # (N, 3) the circle's parameters (0: none)
-    table: np.ndarray  # (n_steps + 1, 6) the motion's offsets and velocities, shared
-    truth: np.ndarray  # (N, columns) TrueParameters.table
-    alpha: np.ndarray  # (N, 3) gains, 1/s
-
-
-class Settings(NamedTuple):
-    """How the loop runs: the controller's model, the set point, the quantizer and the rest.
-
-    real: image w, h, wheel step, tilt step, wheel max, tilt lo, tilt hi,
-    sigma_min, tol x, tol y, tol d, deadband left, right, tilt; flags:
-    quantize, mode, law, width model, rounding, hold the command on a lost frame.
-    """
-
-    nominal: np.ndarray  # fx, fy, W, dy, D of the controller
-    xbar: np.ndarray  # (3,) px
-    real: np.ndarray  # (14,)
-    flags: np.ndarray  # (6,) int64
-    k_band: int  # the band's first step
-    decimate: int
-
-
-class Robot(NamedTuple):
-    """The robot as it is: measurement noise, the delay line, lost frames."""
-
-    noise: np.ndarray  # (N, n_steps + 1, 3) px, or (N, 0, 3) without noise
-    delay: np.ndarray  # (N,) latency per trial, steps
-    dropped: np.ndarray  # (N, n_steps + 1) frame lost, or (N, 0)
-    frames: np.ndarray  # (N, max delay + 1, 3) each trial's delay line
-    deadband: np.ndarray  # (3,) left, right wheel, cm/s, tilt, rad/s
-    hold_command: int  # on a lost frame, reapply the last command
-
-
-class Records(NamedTuple):
-    """The time series the loop writes, (N, K, .), K = 0 for those not recorded."""
-
-    error: np.ndarray
-    measured: np.ndarray
-    pose: np.ndarray
-    target: np.ndarray
-    controller_input: np.ndarray
-    command: np.ndarray
-    applied: np.ndarray
-
-
-class Outputs(NamedTuple):
-    """The per-trial outcomes the loop writes (see :class:`Outcomes`)."""
-
-    final_error: np.ndarray
-    band: np.ndarray
-    last_out: np.ndarray  # last step out of tolerance, -1 if none
-    lost_step: np.ndarray  # -1 if never lost
-    singular: np.ndarray
-    peak: np.ndarray
-    n_dropped: np.ndarray
-    reach: np.ndarray
-
-
-def _check_steps(n_steps, decimate, band_fraction, width, record) -> None:
+    truth = TrueParameters() if truth is None else truth
+    motion = Static() if motion is None else motion
     if not isinstance(n_steps, int | np.integer) or n_steps < 1:
         raise InputError(f"n_steps: must be a positive integer, got {n_steps}")
     if not isinstance(decimate, int | np.integer) or decimate < 1:
@@ -562,14 +446,6 @@ def _check_steps(n_steps, decimate, band_fraction, width, record) -> None:
         raise InputError(f"band_fraction: must be in (0, 1], got {band_fraction}")
     if width not in WIDTHS:
         raise InputError(f"width: expected 'ideal' or 'cylinder', got {width!r}")
-    if record not in (True, False, "error"):
-        raise InputError(f"record: expected True, False or 'error', got {record!r}")
-
-
-def _world(truth, alpha, target_start, motion, pose0, nominal, n_steps, n_trials):
-    """The trials' World, checked by name, and the time grid, s."""
-    truth = TrueParameters() if truth is None else truth
-    motion = Static() if motion is None else motion
     alpha = np.atleast_2d(gains(alpha))
     target_start = np.atleast_2d(np.asarray(target_start, dtype=float))
     pose0 = np.zeros((1, 4)) if pose0 is None else np.atleast_2d(np.asarray(pose0, float))
@@ -594,17 +470,13 @@ def _world(truth, alpha, target_start, motion, pose0, nominal, n_steps, n_trials
     t_grid = np.arange(n_steps + 1) * nominal.T
     table = motion.table(t_grid)
     table = np.zeros((n_steps + 1, 6)) if table is None else np.ascontiguousarray(table, float)
-    return World(pose0, target_start, circle, table, params, alpha), t_grid
 
-
-def _settings(nominal, quantizer, width, rounding, sigma_min, tol, Xbar, robot) -> Settings:
-    """The loop's Settings (k_band and decimate left 0 and 1), checked by name."""
     q = quantizer
     tilt_lo, tilt_hi = (-np.inf, np.inf) if q is None or q.tilt_range is None else q.tilt_range
     tol = np.broadcast_to(np.asarray(tol, dtype=float), (3,))
     if not np.all(tol > 0):
         raise InputError(f"tol: must be > 0, got {tol.tolist()}")
-    real = np.array(
+    real_cfg = np.array(
         [
             *nominal.image,
             q.wheel_step if q else 1.0,
@@ -614,82 +486,106 @@ def _settings(nominal, quantizer, width, rounding, sigma_min, tol, Xbar, robot) 
             tilt_hi,
             sigma_min,
             *tol,
-            *robot.deadband,
         ]
     )
-    flags = np.array(
-        [
-            q is not None,
-            MODES[q.mode] if q else 0,
-            bool(q and q.law),
-            WIDTHS[width],
-            rounding,
-            robot.hold_command,
-        ],
+    int_cfg = np.array(
+        [q is not None, MODES[q.mode] if q else 0, bool(q and q.law), WIDTHS[width], rounding],
         dtype=np.int64,
     )
-    nom = np.array([nominal.fx, nominal.fy, nominal.W, nominal.dy, nominal.D])
-    return Settings(nom, np.asarray(Xbar, dtype=float), real, flags, 0, 1)
 
+    delay, dropped, frames, real_cfg, hold_command = _robot(
+        n, n_steps, latency, dropout, hold, deadband, seeds, real_cfg
+    )
+    int_cfg = np.append(int_cfg, hold_command)
 
-def _noise(noise, seeds, n, n_steps) -> np.ndarray:
-    """The measurement noise of every step, px, from each trial's seed; (n, 0, 3) without."""
     noise = np.broadcast_to(np.asarray(noise, dtype=float), (3,))
     if np.any(noise < 0) or not np.all(np.isfinite(noise)):
         raise InputError(f"noise: must be finite and >= 0, got {noise.tolist()}")
-    if not np.any(noise > 0):
-        return np.zeros((n, 0, 3))
-    if seeds is None or len(seeds) != n:
-        raise InputError(f"seeds: {n} SeedSequences needed for measurement noise")
-    return (
-        np.stack([np.random.default_rng(s).standard_normal((n_steps + 1, 3)) for s in seeds])
-        * noise
-    )
+    if np.any(noise > 0):
+        if seeds is None or len(seeds) != n:
+            raise InputError(f"seeds: {n} SeedSequences needed for measurement noise")
+        draws = (
+            np.stack([np.random.default_rng(s).standard_normal((n_steps + 1, 3)) for s in seeds])
+            * noise
+        )
+    else:
+        draws = np.zeros((n, 0, 3))
 
-
-def _records(record, n, n_steps, decimate) -> Records:
-    """The time series to fill (NaN), every ``decimate``-th step; empty where not recorded."""
+    if record not in (True, False, "error"):
+        raise InputError(f"record: expected True, False or 'error', got {record!r}")
     n_rec = (n_steps // decimate + 1) if record else 0
-    widths = {f: 4 if f == "pose" else 3 for f in Records._fields}
-    return Records(
-        **{
-            name: np.full((n, n_rec if record is True or name == "error" else 0, d), np.nan)
-            for name, d in widths.items()
-        }
+    rec = {
+        name: np.full((n, n_rec if record is True or name == "error" else 0, d), np.nan)
+        for name, d in (
+            ("error", 3),
+            ("measured", 3),
+            ("pose", 4),
+            ("target", 3),
+            ("controller_input", 3),
+            ("command", 3),
+            ("applied", 3),
+        )
+    }
+    final_error = np.empty((n, 3))
+    band = np.empty((n, 3))
+    last_out = np.empty(n, dtype=np.int64)
+    lost_step = np.empty(n, dtype=np.int64)
+    singular = np.empty(n, dtype=np.int64)
+    peak = np.empty((n, 3))
+    n_dropped = np.empty(n, dtype=np.int64)
+    reach = np.empty((n, 2))
+    k_band = int(np.ceil((1.0 - band_fraction) * n_steps))
+    _closed_loop(
+        n_steps,
+        nominal.T,
+        pose0,
+        target_start,
+        circle,
+        table,
+        params,
+        np.array([nominal.fx, nominal.fy, nominal.W, nominal.dy, nominal.D]),
+        alpha,
+        np.asarray(Xbar, dtype=float),
+        real_cfg,
+        int_cfg,
+        draws,
+        delay,
+        dropped,
+        frames,
+        k_band,
+        decimate,
+        rec["error"],
+        rec["measured"],
+        rec["pose"],
+        rec["target"],
+        rec["controller_input"],
+        rec["command"],
+        rec["applied"],
+        final_error,
+        band,
+        last_out,
+        lost_step,
+        singular,
+        peak,
+        n_dropped,
+        reach,
     )
-
-
-def _outputs(n) -> Outputs:
-    return Outputs(
-        final_error=np.empty((n, 3)),
-        band=np.empty((n, 3)),
-        last_out=np.empty(n, dtype=np.int64),
-        lost_step=np.empty(n, dtype=np.int64),
-        singular=np.empty(n, dtype=np.int64),
-        peak=np.empty((n, 3)),
-        n_dropped=np.empty(n, dtype=np.int64),
-        reach=np.empty((n, 2)),
-    )
-
-
-def _outcomes(out: Outputs, n_steps: int, T: float) -> Outcomes:
-    """The loop's Outputs as Outcomes: times in s, NaN where they do not apply."""
-    lost = out.lost_step >= 0
-    converged = ~lost & (out.last_out < n_steps)
-    band = out.band
+    lost = lost_step >= 0
+    converged = ~lost & (last_out < n_steps)
     band[lost] = np.nan
-    return Outcomes(
-        final_error=out.final_error,
+    outcomes = Outcomes(
+        final_error=final_error,
         band=band,
         converged=converged,
-        t_converge=np.where(converged, (out.last_out + 1) * T, np.nan),
+        t_converge=np.where(converged, (last_out + 1) * nominal.T, np.nan),
         lost=lost,
-        t_lost=np.where(lost, out.lost_step * T, np.nan),
-        singular_stops=out.singular,
-        peak_command=out.peak,
-        dropped_frames=out.n_dropped,
-        reach=out.reach,
+        t_lost=np.where(lost, lost_step * nominal.T, np.nan),
+        singular_stops=singular,
+        peak_command=peak,
+        dropped_frames=n_dropped,
+        reach=reach,
     )
+    return SimulationResult(t=t_grid[::decimate][:n_rec], outcomes=outcomes, **rec)
 
 
 #: Largest latency, sampling periods (a second or more of frames at any usual rate).
@@ -714,8 +610,8 @@ def dropped_frames(seeds, n_frames: int, dropout: float) -> np.ndarray:
     )
 
 
-def _robot(n, n_steps, latency, dropout, hold, deadband, seeds) -> Robot:
-    """The Robot of latency, dropout and deadband (noise still empty), checked by name."""
+def _robot(n, n_steps, latency, dropout, hold, deadband, seeds, real_cfg):
+    """The kernel's arrays for latency, dropout and deadband, checked by name."""
     latency = np.asarray(latency)
     if latency.dtype == bool or not np.issubdtype(latency.dtype, np.integer):
         raise InputError(f"latency: expected whole sampling periods, got {latency.tolist()}")
@@ -740,5 +636,5 @@ def _robot(n, n_steps, latency, dropout, hold, deadband, seeds) -> Robot:
         dropped = np.zeros((n, 0), dtype=bool)
     frames = np.zeros((n, int(delay.max(initial=0)) + 1, 3))
     wheel, tilt = deadband
-    dead = np.array([wheel, wheel, tilt])
-    return Robot(np.zeros((n, 0, 3)), delay, dropped, frames, dead, int(hold == "command"))
+    real_cfg = np.append(real_cfg, [wheel, wheel, tilt])
+    return delay, dropped, frames, real_cfg, int(hold == "command")
