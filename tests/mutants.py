@@ -28,6 +28,27 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "search_climb_keeps_the_worst",
+        "robustvt/analysis/search.py",
+        "if f0 * self.scale > self.best_f:",
+        "if f0 * self.scale < self.best_f:",
+        ["tests/test_search.py::test_a_climb_alone_is_scipys_l_bfgs_b"],
+    ),
+    (
+        "search_evolution_keeps_worse_trials",
+        "robustvt/analysis/search.py",
+        "better = energy < self.energy",
+        "better = energy > self.energy",
+        ["tests/test_search.py::test_the_evolution_keeps_its_best_and_beats_its_starts"],
+    ),
+    (
+        "sweep_key_forgets_the_quantizer_with_latency",
+        "robustvt/validation/montecarlo.py",
+        'ignored |= {"quantizer": (), "robot": ("dropout", "hold")}',
+        "pass",
+        ["tests/test_search.py::test_with_latency_the_quantizer_is_part_of_the_analysis"],
+    ),
+    (
         "rate_proof_forgets_the_falling_side",
         "robustvt/analysis/latency.py",
         'for k in ("rate", "standing") for s in "+-"]',
