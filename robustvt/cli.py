@@ -256,7 +256,7 @@ def _progress(label: str):
 
 
 def _advise(spec, cm_report, *, infeasible=None, settings=None, bar=None):
-    """What to do next (robustvt.advice), measured; each step it tries shown on ``bar``."""
+    """What to do next (robustvt.design.advice), measured; each step it tries shown on ``bar``."""
     from robustvt.design.advice import advise
 
     progress = None if bar is None else bar.set_description_str

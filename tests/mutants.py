@@ -220,7 +220,7 @@ MUTANTS = [
     (
         "kernel_cache_ignores_sources",
         "robustvt/__init__.py",
-        'digest.update(path.name.encode() + b"\\0" + path.read_bytes())',
+        'digest.update(path.relative_to(package).as_posix().encode() + b"\\0" + path.read_bytes())',
         "pass",
         ["tests/test_install.py::test_an_edit_of_an_inlined_helper_recompiles_the_kernel"],
     ),
@@ -377,6 +377,335 @@ MUTANTS = [
             "test_the_rate_is_proved_self_consistent_and_bounds_what_sampling_finds"
         ],
     ),
+    (
+        "interval_sum_lower_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r[0, k] = _dn(a[0, k] + b[0, k])",
+        "r[0, k] = a[0, k] + b[0, k]",
+        ["tests/test_intervals.py::test_a_sum_contains_the_exact_sum"],
+    ),
+    (
+        "interval_sum_upper_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r[1, k] = _up(a[1, k] + b[1, k])",
+        "r[1, k] = a[1, k] + b[1, k]",
+        ["tests/test_intervals.py::test_a_sum_contains_the_exact_sum"],
+    ),
+    (
+        "interval_difference_lower_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r[0, k] = _dn(a[0, k] - b[1, k])",
+        "r[0, k] = a[0, k] - b[1, k]",
+        ["tests/test_intervals.py::test_a_difference_contains_the_exact_difference"],
+    ),
+    (
+        "interval_difference_upper_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r[1, k] = _up(a[1, k] - b[0, k])",
+        "r[1, k] = a[1, k] - b[0, k]",
+        ["tests/test_intervals.py::test_a_difference_contains_the_exact_difference"],
+    ),
+    (
+        "interval_product_lower_not_outward",
+        "robustvt/analysis/intervals.py",
+        "return 0.0 if a == 0.0 or b == 0.0 else _dn_u(a * b)",
+        "return 0.0 if a == 0.0 or b == 0.0 else a * b",
+        ["tests/test_intervals.py::test_a_product_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_product_upper_not_outward",
+        "robustvt/analysis/intervals.py",
+        "return 0.0 if a == 0.0 or b == 0.0 else _up_u(a * b)",
+        "return 0.0 if a == 0.0 or b == 0.0 else a * b",
+        ["tests/test_intervals.py::test_a_product_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_product_gradient_lower_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r[0, k] = _dn(lo1 + lo2)",
+        "r[0, k] = lo1 + lo2",
+        ["tests/test_intervals.py::test_a_product_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_product_gradient_upper_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r[1, k] = _up(hi1 + hi2)",
+        "r[1, k] = hi1 + hi2",
+        ["tests/test_intervals.py::test_a_product_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_underflow_lower_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r = x - (abs(x) * _EPS + _TINY)",
+        "r = x - abs(x) * _EPS",
+        ["tests/test_intervals.py::test_a_product_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_underflow_upper_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r = x + (abs(x) * _EPS + _TINY)",
+        "r = x + abs(x) * _EPS",
+        ["tests/test_intervals.py::test_a_product_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_square_lower_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r[0, 0] = max(_prod_dn(small, small), 0.0)",
+        "r[0, 0] = max(small * small, 0.0)",
+        ["tests/test_intervals.py::test_a_square_contains_the_exact_square"],
+    ),
+    (
+        "interval_square_upper_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r[1, 0] = _prod_up(large, large)",
+        "r[1, 0] = large * large",
+        ["tests/test_intervals.py::test_a_square_contains_the_exact_square"],
+    ),
+    (
+        "interval_square_of_a_straddle_from_hi",
+        "robustvt/analysis/intervals.py",
+        "small, large = 0.0, max(-lo, hi)",
+        "small, large = 0.0, hi",
+        ["tests/test_intervals.py::test_a_square_contains_the_exact_square"],
+    ),
+    (
+        "interval_reciprocal_lower_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r[0, 0], r[1, 0] = _dn_u(1.0 / hi), _up_u(1.0 / lo)",
+        "r[0, 0], r[1, 0] = 1.0 / hi, _up_u(1.0 / lo)",
+        ["tests/test_intervals.py::test_a_reciprocal_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_reciprocal_upper_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r[0, 0], r[1, 0] = _dn_u(1.0 / hi), _up_u(1.0 / lo)",
+        "r[0, 0], r[1, 0] = _dn_u(1.0 / hi), 1.0 / lo",
+        ["tests/test_intervals.py::test_a_reciprocal_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_reciprocal_gradient_sign",
+        "robustvt/analysis/intervals.py",
+        "glo, ghi = _mul_iv(-a[1, k], -a[0, k], s_lo, s_hi)",
+        "glo, ghi = _mul_iv(a[0, k], a[1, k], s_lo, s_hi)",
+        ["tests/test_intervals.py::test_a_reciprocal_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_abs_of_a_straddle_from_hi",
+        "robustvt/analysis/intervals.py",
+        "r[0, 0], r[1, 0] = 0.0, max(-lo, hi)",
+        "r[0, 0], r[1, 0] = 0.0, hi",
+        [
+            "tests/test_intervals.py::test_an_absolute_value_and_its_generalized_gradient_contain_the_exact_ones"
+        ],
+    ),
+    (
+        "interval_sine_lower_not_padded",
+        "robustvt/analysis/intervals.py",
+        "slo = min(s1, s2) - _TRIG_PAD",
+        "slo = min(s1, s2)",
+        ["tests/test_intervals.py::test_a_sine_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_sine_upper_not_padded",
+        "robustvt/analysis/intervals.py",
+        "shi = max(s1, s2) + _TRIG_PAD",
+        "shi = max(s1, s2)",
+        ["tests/test_intervals.py::test_a_sine_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_cosine_lower_not_padded",
+        "robustvt/analysis/intervals.py",
+        "clo = min(c1, c2) - _TRIG_PAD",
+        "clo = min(c1, c2)",
+        ["tests/test_intervals.py::test_a_cosine_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_cosine_upper_not_padded",
+        "robustvt/analysis/intervals.py",
+        "chi = max(c1, c2) + _TRIG_PAD",
+        "chi = max(c1, c2)",
+        ["tests/test_intervals.py::test_a_cosine_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_cosine_misses_its_minimum",
+        "robustvt/analysis/intervals.py",
+        "if _contains(lo, hi, np.pi):",
+        "if _contains(lo, hi, 2.0 * np.pi):",
+        ["tests/test_intervals.py::test_a_cosine_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "noise_seed_relative_to_the_chunk",
+        "robustvt/validation/montecarlo.py",
+        "child_seed(seed, key, first + j, TrialKey.NOISE)",
+        "child_seed(seed, key, j, TrialKey.NOISE)",
+        [
+            "tests/test_montecarlo.py::test_noise_dropout_and_latency_do_not_depend_on_chunks_or_workers"
+        ],
+    ),
+    (
+        "world_seed_relative_to_the_chunk",
+        "robustvt/validation/montecarlo.py",
+        "rngs = [np.random.default_rng(child_seed(seed, key, first + j)) for j in range(count)]",
+        "rngs = [np.random.default_rng(child_seed(seed, key, j)) for j in range(count)]",
+        [
+            "tests/test_montecarlo.py::test_noise_dropout_and_latency_do_not_depend_on_chunks_or_workers"
+        ],
+    ),
+    (
+        "latency_seed_relative_to_the_chunk",
+        "robustvt/validation/montecarlo.py",
+        "child_seed(seed, key, first + j, TrialKey.LATENCY)",
+        "child_seed(seed, key, j, TrialKey.LATENCY)",
+        [
+            "tests/test_montecarlo.py::test_noise_dropout_and_latency_do_not_depend_on_chunks_or_workers"
+        ],
+    ),
+    (
+        "counterexample_without_the_turn_rate",
+        "robustvt/validation/falsify.py",
+        'target |= {"speed": w["speed"], "turn_rate": w["turn_rate"]}',
+        'target |= {"speed": w["speed"]}',
+        [
+            "tests/test_falsify.py::test_a_counterexample_re_read_from_its_toml_is_the_failing_world_whole[moving]"
+        ],
+    ),
+    (
+        "counterexample_without_the_speed",
+        "robustvt/validation/falsify.py",
+        'target |= {"speed": w["speed"], "turn_rate": w["turn_rate"]}',
+        'target |= {"turn_rate": w["turn_rate"]}',
+        [
+            "tests/test_falsify.py::test_a_counterexample_re_read_from_its_toml_is_the_failing_world_whole[moving]"
+        ],
+    ),
+    (
+        "counterexample_at_the_lowest_latency",
+        "robustvt/validation/falsify.py",
+        '{"latency": study.robot.latency_max}',
+        '{"latency": study.robot.latency_range[0]}',
+        [
+            "tests/test_falsify.py::test_a_counterexample_re_read_from_its_toml_is_the_failing_world_whole[static]"
+        ],
+    ),
+    (
+        "counterexample_heading_from_the_tilt",
+        "robustvt/validation/falsify.py",
+        '"theta": [theta, theta],',
+        '"theta": [phi, phi],',
+        [
+            "tests/test_falsify.py::test_a_counterexample_re_read_from_its_toml_is_the_failing_world_whole[static]"
+        ],
+    ),
+    (
+        "counterexample_without_its_seed",
+        "robustvt/validation/falsify.py",
+        'f"seed = {study.seed}",',
+        '"seed = 1",',
+        [
+            "tests/test_falsify.py::test_a_counterexample_re_read_from_its_toml_is_the_failing_world_whole[static]"
+        ],
+    ),
+    (
+        "delay_line_reads_the_frame_just_written",
+        "robustvt/model/simulation.py",
+        "slot = (k - d) % (d + 1)",
+        "slot = k % (d + 1)",
+        [
+            "tests/test_simulation.py::test_the_delay_line_hands_the_controller_the_frame_of_latency_steps_ago"
+        ],
+    ),
+    (
+        "delay_line_one_step_late",
+        "robustvt/model/simulation.py",
+        "fresh = k >= d",
+        "fresh = k > d",
+        [
+            "tests/test_simulation.py::test_the_delay_line_hands_the_controller_the_frame_of_latency_steps_ago"
+        ],
+    ),
+    (
+        "lost_frame_judged_when_taken_not_when_due",
+        "robustvt/model/simulation.py",
+        "dropped[i, k - d]",
+        "dropped[i, k]",
+        [
+            "tests/test_simulation.py::test_a_lost_frame_leaves_the_controller_the_last_one_that_arrived"
+        ],
+    ),
+    (
+        "inner_radius_to_the_farther_face",
+        "robustvt/analysis/constants.py",
+        "np.minimum(xbar - lo, hi - xbar)",
+        "np.maximum(xbar - lo, hi - xbar)",
+        ["tests/test_constants.py"],
+    ),
+    (
+        "inner_radius_of_the_roomiest_coordinate",
+        "robustvt/analysis/constants.py",
+        "room = float(np.min(np.minimum(",
+        "room = float(np.max(np.minimum(",
+        ["tests/test_constants.py"],
+    ),
+    (
+        "inner_radius_ball_over_the_box",
+        "robustvt/analysis/constants.py",
+        "min(radius, room)",
+        "max(radius, room)",
+        ["tests/test_constants.py"],
+    ),
+    (
+        "order_statistic_one_sample_more",
+        "robustvt/analysis/statistics.py",
+        "-math.expm1(math.log(beta) / n)",
+        "-math.expm1(math.log(beta) / (n + 1))",
+        [
+            "tests/test_robustness.py::test_the_order_statistic_eps_solves_one_minus_eps_to_the_n_equals_beta"
+        ],
+    ),
+    (
+        "samples_needed_rounds_down",
+        "robustvt/analysis/statistics.py",
+        "return math.ceil(math.log(beta) / math.log1p(-eps) - 1e-12)",
+        "return math.floor(math.log(beta) / math.log1p(-eps) - 1e-12)",
+        ["tests/test_robustness.py::test_order_statistic_certificate_against_simulation"],
+    ),
+    (
+        "scenario_counts_d_support_constraints",
+        "robustvt/analysis/statistics.py",
+        "binom.cdf(d - 1, n, e)",
+        "binom.cdf(d, n, e)",
+        [
+            "tests/test_robustness.py::test_scenario_bound_reduces_to_the_order_statistic_for_one_variable"
+        ],
+    ),
+    (
+        "evt_endpoint_below_the_location",
+        "robustvt/analysis/statistics.py",
+        "endpoint = loc + scale / c if c > 0 else None",
+        "endpoint = loc - scale / c if c > 0 else None",
+        ["tests/test_robustness.py::test_evt_estimate_of_a_bounded_distribution"],
+    ),
+    (
+        "law_17_left_wheel_gamma_sign",
+        "robustvt/model/quantization.py",
+        "ql = law_entry(ql, vl, 0.5 * g1 - g2 / D, wheel_step)",
+        "ql = law_entry(ql, vl, 0.5 * g1 + g2 / D, wheel_step)",
+        ["tests/test_quantization.py::test_law_17"],
+    ),
+    (
+        "law_17_moves_where_the_snc_holds",
+        "robustvt/model/quantization.py",
+        "(gamma * (q - x) < 0.0)",
+        "(gamma * (q - x) <= 0.0)",
+        ["tests/test_quantization.py::test_law_17"],
+    ),
+    (
+        "floor_mode_ceils",
+        "robustvt/model/quantization.py",
+        "return step * np.floor(x / step)",
+        "return step * np.ceil(x / step)",
+        ["tests/test_quantization.py::test_modes_on_known_values"],
+    ),
 ]
 
 
@@ -389,8 +718,9 @@ def _copy(dest: Path) -> None:
         shutil.copy2(ROOT / name, dest / name)
 
 
-def run(mutant, verbose=False) -> str:
-    """'caught', 'missed' or 'stale' (the original text is not there exactly once)."""
+def run(mutant, verbose=False) -> tuple[str, str]:
+    """(outcome, the test that caught it): 'caught', 'missed', 'stale' (the original text
+    is not there exactly once) or an error of pytest's."""
     name, file, old, new, tests = mutant
     with tempfile.TemporaryDirectory(prefix=f"mutant-{name}-") as tmp:
         tmp = Path(tmp)
@@ -398,7 +728,7 @@ def run(mutant, verbose=False) -> str:
         path = tmp / file
         text = path.read_text()
         if text.count(old) != 1:
-            return "stale"
+            return "stale", ""
         path.write_text(text.replace(old, new))
         env = {**os.environ, "PYTHONPATH": str(tmp), "MPLBACKEND": "Agg"}
         env.pop("NUMBA_CACHE_DIR", None)  # the copy's own, keyed on its sources
@@ -409,6 +739,7 @@ def run(mutant, verbose=False) -> str:
             "pytest",
             "-x",
             "-q",
+            "-rf",  # the summary names the failing test: the one that caught the mutant
             "-n",
             "0",
             "-p",
@@ -418,11 +749,12 @@ def run(mutant, verbose=False) -> str:
         result = subprocess.run(command, cwd=tmp, env=env, capture_output=True, text=True)
         if verbose:
             print(result.stdout[-2000:])
+        failed = [ln.split()[1] for ln in result.stdout.splitlines() if ln.startswith("FAILED ")]
         if result.returncode == 0:
-            return "missed"
+            return "missed", ""
         if result.returncode in (1,):  # tests failed: caught
-            return "caught"
-        return f"error (pytest exit {result.returncode})"
+            return "caught", failed[0] if failed else "?"
+        return f"error (pytest exit {result.returncode})", ""
 
 
 def main(argv=None) -> int:
@@ -434,14 +766,15 @@ def main(argv=None) -> int:
     chosen = [m for m in MUTANTS if args.k in m[0]]
     if args.list:
         for m in chosen:
-            print(f"{m[0]:32s} {m[1]}")
+            print(f"{m[0]:44s} {m[1]}")
         return 0
     caught = 0
     for mutant in chosen:
         start = time.perf_counter()
-        outcome = run(mutant, args.verbose)
+        outcome, by = run(mutant, args.verbose)
         caught += outcome == "caught"
-        print(f"{mutant[0]:32s} {outcome:8s} {time.perf_counter() - start:6.1f} s", flush=True)
+        seconds = time.perf_counter() - start
+        print(f"{mutant[0]:44s} {outcome:8s} {seconds:6.1f} s  {by}", flush=True)
     print(f"caught {caught}/{len(chosen)} planted")
     return 0 if caught == len(chosen) else 1
 

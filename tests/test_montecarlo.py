@@ -56,6 +56,43 @@ def test_same_results_in_process_on_dask_and_with_another_chunk(tmp_path):
     pd.testing.assert_frame_equal(d[d["trial"] < 12].reset_index(drop=True), a, check_exact=True)
 
 
+NOISY = (
+    SMALL.replace("duration = 12.0", "duration = 3.0")
+    .replace("[simulation]", "[simulation]\nnoise = 0.7")
+    .replace("[sweep]\n", "[robot]\nlatency = [0, 2]\ndropout = 0.3\n\n[sweep]\n", 1)
+)
+
+
+@pytest.mark.slow  # six sweeps, two of them on a Dask cluster
+def test_noise_dropout_and_latency_do_not_depend_on_chunks_or_workers(tmp_path, monkeypatch):
+    """Chunks of 1, 7 and the default (100: one chunk a cell), in process and on 2
+    workers: the same trials.parquet row for row, every world drawn from its trial's
+    seed alone, its noise, lost frames and latency included."""
+    real, analysed = montecarlo._prediction, {}
+
+    def once(study, values, cache):  # the summary's analysis, once a cell for all six runs
+        key = json.dumps(values, sort_keys=True)
+        analysed[key] = analysed.get(key) or real(study, values, cache)
+        return analysed[key]
+
+    monkeypatch.setattr(montecarlo, "_prediction", once)
+    study = load_study(small_study(tmp_path, NOISY))
+    assert study.simulation.noise > 0 and study.robot.dropout > 0 and study.sweep.chunk == 100
+    first = None
+    for workers in (None, 2):
+        for chunk in (1, 7, None):
+            out = tmp_path / f"c{chunk}-w{workers}"
+            run_sweep(study, out, trials=9, chunk=chunk, workers=workers)
+            table = trials_of(out)
+            if first is None:
+                first = table
+                assert len(first) == 18 and first["cell"].nunique() == 2
+                # what could depend on the chunk is really drawn, and differs across trials
+                assert first["dropped_frames"].gt(0).any() and first["latency"].nunique() > 1
+                assert first["band_x"].nunique() == len(first)
+            pd.testing.assert_frame_equal(table, first, check_exact=True, obj=f"{chunk}, {workers}")
+
+
 def test_killed_sweep_resumes_to_the_same_results(tmp_path):
     path = small_study(tmp_path)
     cmd = [sys.executable, "-m", "robustvt", "sweep", str(path), "--trials", "60", "--chunk", "1"]

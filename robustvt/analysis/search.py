@@ -17,7 +17,8 @@ import numpy as np
 from scipy.optimize import _lbfgsb
 
 from robustvt.analysis.deficit import DeficitTerms, deficit_terms
-from robustvt.study.space import Samples, Space, child_seed
+from robustvt.seeds import child_seed
+from robustvt.study.space import Samples, Space
 
 KINDS = ("ratio", "sym", "c_norm")
 
@@ -418,7 +419,7 @@ def estimate(
         if kind == "c_norm" and values[kind].max() == 0.0:
             continue  # c vanishes identically (no velocity or width error)
         tops[kind] = samples.u[np.argsort(values[kind])[::-1][: max(starts, 1)]]
-        seeds[kind] = child_seed(seed, i)
+        seeds[kind] = child_seed(seed, i)  # child i: the kind's search
     candidates = searches(space, tops, alpha, seeds, progress=progress) if tops else []
     candidates = np.array(candidates).reshape(-1, space.dim)
     sampled, refined, worst_u = {}, {}, {}
