@@ -13,8 +13,8 @@ from scipy.optimize import minimize
 
 from robustvt.analysis import search
 from robustvt.design import advice
-from robustvt.study.schema import load_study
 from robustvt.seeds import child_seed
+from robustvt.study.schema import load_study
 from robustvt.study.space import Space
 from robustvt.validation import montecarlo
 
