@@ -546,7 +546,7 @@ def _run_sweep(study, out, trials, chunk, workers, scheduler, resume, progress) 
     table = pa.concat_tables([pq.read_table(p) for p in paths if p.exists()])
     _write_parquet(table, out / "trials.parquet", meta)
     trials_frame = table.to_pandas()
-    summary = summarize(study, grid, trials_frame)
+    summary = summarize(study, grid, trials_frame, progress=progress)
     summary = dataclasses.replace(
         summary,
         failures=tuple(failures),
@@ -712,10 +712,15 @@ def analysis_key(cstudy: Study) -> str:
     return json.dumps(data, sort_keys=True)
 
 
-def _prediction(study: Study, values: dict, cache: dict) -> Prediction:
-    """A cell's prediction; cells with the same :func:`analysis_key` share one analysis."""
+def _prediction(study: Study, values: dict, cache: dict, progress=None) -> Prediction:
+    """A cell's prediction; cells with the same :func:`analysis_key` share one analysis.
+
+    ``progress`` (tqdm-like): each new analysis is named on it as it starts.
+    """
     cstudy, quantized = cell_study(study, values)
     key = analysis_key(cstudy)
+    if key not in cache and hasattr(progress, "set_description_str"):
+        progress.set_description_str(f"prediction {len(cache) + 1} ({cell_label(values)})")
     if key not in cache:
         # a proof per cell, where the study asks for one (with latency: over its delay box,
         # proved first; a cell whose box is not proved stays unproved)
@@ -726,12 +731,15 @@ def _prediction(study: Study, values: dict, cache: dict) -> Prediction:
     return Prediction.of(cache[key], applies=(not quantized) or cstudy.quantizer.law)
 
 
-def summarize(study: Study, grid, trials: pd.DataFrame) -> SweepSummary:
-    """Per cell: success rate with its Clopper-Pearson interval, bands, prediction."""
+def summarize(study: Study, grid, trials: pd.DataFrame, progress=None) -> SweepSummary:
+    """Per cell: success rate with its Clopper-Pearson interval, bands, prediction.
+
+    ``progress`` (tqdm-like, optional) names each analysis of a prediction as it starts.
+    """
     cache, rows = {}, []
     for cell in grid:
         t = trials[trials["cell"] == cell.index]
-        pred = _prediction(study, cell.values, cache)
+        pred = _prediction(study, cell.values, cache, progress)
         band = band_norm(t[["band_x", "band_y", "band_d"]].to_numpy())
         allowed = allowed_band(study, pred.bound)
         success = trial_success(t["lost"].to_numpy(), t["converged"].to_numpy(), band, allowed)
