@@ -49,6 +49,71 @@ MUTANTS = [
         ["tests/test_search.py::test_with_latency_the_quantizer_is_part_of_the_analysis"],
     ),
     (
+        "checks_gains_take_zero",
+        "robustvt/checks.py",
+        "if not np.all((alpha > 0) & (alpha <= MAX_GAIN)):",
+        "if not np.all((alpha >= 0) & (alpha <= MAX_GAIN)):",
+        ["tests/test_checks.py::test_gains_are_three_finite_positive_numbers"],
+    ),
+    (
+        "checks_counts_take_fractions",
+        "robustvt/checks.py",
+        "ok = float(value).is_integer()",
+        "ok = True",
+        ["tests/test_checks.py::test_a_count_is_a_whole_number_in_range"],
+    ),
+    (
+        "checks_lowers_take_any_key",
+        "robustvt/checks.py",
+        "        if key not in known:",
+        "        if False:",
+        [
+            "tests/test_checks.py::test_named_values_refuse_unknown_keys_and_nan_and_keep_minus_infinity"
+        ],
+    ),
+    (
+        "simulate_reads_two_set_point_entries",
+        "robustvt/model/simulation.py",
+        'checks.array(args["Xbar"], "Xbar", shape=(3,))',
+        'checks.array(args["Xbar"], "Xbar")',
+        ["tests/test_checks.py::test_the_two_reads_past_an_array_are_refused"],
+    ),
+    (
+        "simulate_guard_takes_negative",
+        "robustvt/model/simulation.py",
+        'checks.finite(args["sigma_min"], "sigma_min", low=0, high=1, open_high=True)',
+        'checks.finite(args["sigma_min"], "sigma_min", low=-1e300, high=1, open_high=True)',
+        ["tests/test_checks.py::test_the_two_reads_past_an_array_are_refused"],
+    ),
+    (
+        "ranking_ties_kept_by_value",
+        "robustvt/design/advice.py",
+        "> rtol * max(abs(group[0][key]), 1e-300)",
+        "> 0.0 * max(abs(group[0][key]), 1e-300)",
+        ["tests/test_golden.py::test_rankings_break_ties_by_name"],
+    ),
+    (
+        "resume_ignores_the_code",
+        "robustvt/validation/montecarlo.py",
+        "    if recorded == code() and not stale:",
+        "    if True:",
+        ["tests/test_sweep_folder.py::test_a_folder_left_half_rerun_is_still_refused"],
+    ),
+    (
+        "temporaries_left_in_the_folder",
+        "robustvt/files.py",
+        "        remove_temporaries(folder)\n",
+        "        pass\n",
+        ["tests/test_sweep_folder.py::test_temporaries_a_kill_left_are_gone_after_the_resume"],
+    ),
+    (
+        "full_disk_names_the_temporary",
+        "robustvt/files.py",
+        "raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc",
+        "raise",
+        ["tests/test_sweep_folder.py::test_a_full_disk_names_the_file"],
+    ),
+    (
         "rate_proof_forgets_the_falling_side",
         "robustvt/analysis/latency.py",
         'for k in ("rate", "standing") for s in "+-"]',
@@ -288,7 +353,7 @@ MUTANTS = [
     ),
     (
         "enclosure_c_forgets_the_delay_columns",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "            for j in range(0 if delayed else 2, 3):",
         "            for j in range(2, 3):",
         [
@@ -298,7 +363,7 @@ MUTANTS = [
     ),
     (
         "enclosure_controller_at_the_undelayed_y",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "        xm, ym = iv.add(X[0], dX0), iv.add(X[1], dX1)",
         "        xm, ym = iv.add(X[0], dX0), X[1]",
         [
@@ -308,21 +373,21 @@ MUTANTS = [
     ),
     (
         "rate_delay_term_sign",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "        rate = iv.sub(rate, iv.mul(ki, dX[i]))",
         "        rate = iv.add(rate, iv.mul(ki, dX[i]))",
         ["tests/test_bounds.py::test_the_rate_enclosures_contain_the_image_rate_hypothesis"],
     ),
     (
         "rate_share_with_the_controllers_B",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "share = iv.mul(iv.absolute(Bt[3 * i + j]), iv.const(geom[8 + j], m))",
         "share = iv.mul(iv.absolute(h[3 * i + j]), iv.const(geom[8 + j], m))",
         ["tests/test_bounds.py::test_the_rate_enclosures_contain_the_image_rate_hypothesis"],
     ),
     (
         "mean_value_skips_the_last_coordinate",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "        if hi[j] > lo[j]:\n            w_lo = iv._dn(",
         "        if hi[j] > lo[j] and j < lo.shape[0] - 1:\n            w_lo = iv._dn(",
         [
@@ -331,7 +396,7 @@ MUTANTS = [
     ),
     (
         "baumann_centre_off_the_box",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "            c[j] = min(max((g_hi * hi[j] - g_lo * lo[j]) / (g_hi - g_lo), lo[j]), hi[j])",
         "            c[j] = (g_hi * hi[j] - g_lo * lo[j]) / (g_hi - g_lo) + 0.5 * (hi[j] - lo[j])",
         [
@@ -348,21 +413,21 @@ MUTANTS = [
     ),
     (
         "scaled_drops_the_absolute_error",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "    return _plus(x, k_abs, zlo, zhi, coord, constv, m)",
         "    return x",
         ["tests/test_bounds.py::test_enclosures_contain_the_exact_values"],
     ),
     (
         "a_moving_target_taken_at_rest",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "    if iv.is_zero(vx) and iv.is_zero(vy) and iv.is_zero(vz):",
         "    if iv.is_zero(vy):",
         ["tests/test_bounds.py::test_enclosures_contain_the_exact_values"],
     ),
     (
         "quadratic_form_takes_m_symmetric",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "iv.mul(iv.add(M[3 * i + j], M[3 * j + i]), iv.mul(n[i], n[j]))",
         "iv.mul(iv.add(M[3 * i + j], M[3 * i + j]), iv.mul(n[i], n[j]))",
         ["tests/test_bounds.py::test_enclosures_contain_the_exact_values"],
@@ -376,6 +441,63 @@ MUTANTS = [
             "tests/test_latency.py::"
             "test_the_rate_is_proved_self_consistent_and_bounds_what_sampling_finds"
         ],
+    ),
+    (
+        "parks_boxes_above_the_threshold",
+        "robustvt/analysis/bounds.py",
+        "        below = self.pool.out[:, 0] < self.threshold",
+        "        below = self.pool.out[:, 0] < self.threshold * 1.2",
+        [
+            "tests/test_bounds.py::test_a_search_parked_at_a_threshold_decides_and_then_tightens_soundly",
+            "tests/test_bounds.py::test_decision_mode_and_gap_mode_agree_wherever_both_finish",
+        ],
+    ),
+    (
+        "decided_at_the_target_itself",
+        "robustvt/analysis/bounds.py",
+        "            if target is not None and (upper < target or best >= target):",
+        "            if target is not None and (upper < target * 1.2 or best >= target):",
+        [
+            "tests/test_bounds.py::test_a_search_parked_at_a_threshold_decides_and_then_tightens_soundly",
+            "tests/test_bounds.py::test_decision_mode_and_gap_mode_agree_wherever_both_finish",
+        ],
+    ),
+    (
+        "witness_at_the_midpoint_not_the_centre",
+        "robustvt/analysis/bounds.py",
+        "self.witness = (centre[i].copy(), face[i].copy())",
+        "self.witness = (0.5 * (lo[i] + hi[i]), face[i].copy())",
+        [
+            "tests/test_bounds.py::test_the_witness_is_a_point_of_the_region_whose_exact_value_is_the_lower_bound"
+        ],
+    ),
+    (
+        "ultimate_threshold_without_the_radius",
+        "robustvt/analysis/bounds.py",
+        '    need["c_norm"] = radius * (alpha_min - M.upper)',
+        '    need["c_norm"] = alpha_min - M.upper',
+        ["tests/test_bounds.py::test_thresholds_follow_the_verdicts"],
+    ),
+    (
+        "ultimate_split_without_equal_room",
+        "robustvt/analysis/bounds.py",
+        "        planned = cm * radius * alpha_min / (cn + radius * cm)",
+        "        planned = cm * alpha_min / (cn + cm)",
+        ["tests/test_bounds.py::test_thresholds_follow_the_verdicts"],
+    ),
+    (
+        "design_margin_scales_w_too",
+        "robustvt/design/synthesis.py",
+        "self.u, self.w - k * (self.w - self.a), k * self.b, self.w)",
+        "self.u, self.a, k * self.b, self.w)",
+        ["tests/test_synthesis.py::test_a_design_margin_scales_the_ratio_and_nothing_else"],
+    ),
+    (
+        "next_margin_ignores_the_shortfall",
+        "robustvt/design/synthesis.py",
+        "    grown = (1 + margin) * min(short * 1.05, MARGIN_GROWTH) - 1",
+        "    grown = (1 + margin) * MARGIN_GROWTH - 1",
+        ["tests/test_synthesis.py::test_next_margin_grows_by_the_shortfall_within_bounds"],
     ),
     (
         "interval_sum_lower_not_outward",
