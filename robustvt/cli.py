@@ -279,6 +279,28 @@ def _echo_advice(advice):
         typer.echo(f"  {i}. {text}")
 
 
+def _observed_band(spec, found) -> tuple[float | None, int]:
+    """The sampled loop's band as the simulator shows it: the worst case's world and the
+    study's own start, with the study's quantizer and law (17); max |Xe| over the last
+    ``simulation.band_fraction`` of each run, px (an observation, not a bound)."""
+    import numpy as np
+
+    from robustvt.pipeline import simulate_worst_case
+
+    worlds = [found.worst_case.to_dict()]
+    if found.worst_case_C_N is not None:
+        worlds.append(found.worst_case_C_N.to_dict())
+    bands = []
+    for world in worlds:
+        for result in simulate_worst_case(spec, world, {"gains": found.gains}).values():
+            e = result.error[0]
+            tail = e[int(len(e) * (1 - spec.simulation.band_fraction)) :]
+            norms = np.linalg.norm(tail, axis=1)
+            if np.all(np.isfinite(norms)):
+                bands.append(float(norms.max()))
+    return (max(bands) if bands else None), len(worlds)
+
+
 def _proof_progress(bar):
     """Show the proof's bracket on the progress bar as it shrinks."""
 
@@ -333,6 +355,7 @@ def cm(
     from robustvt.analysis.constants import analyse
     from robustvt.files import check_finite, provenance
     from robustvt.output.report import write_cm
+    from robustvt.output.text.scope import cm_json, model_words, observed_words, sampled_words
     from robustvt.study.schema import load_study
 
     if time_limit is not None and not time_limit > 0:
@@ -360,8 +383,12 @@ def cm(
             gap=gap,
             evaluations=boxes,
             proof_progress=_proof_progress(bar) if prove else None,
+            sampled=prove,
         )
-        data = found.to_dict() | {"provenance": provenance(study_text=spec.text)}
+        data = cm_json(found) | {"provenance": provenance(study_text=spec.text)}
+        observed = _observed_band(spec, found) if found.sampled is not None else None
+        if observed is not None:
+            data["sampled"]["observed_band"] = observed[0]
         advised = (
             _advise(spec, found) if advice and not found.verdict.holds and gains is None else None
         )
@@ -401,8 +428,13 @@ def cm(
     typer.echo(f"  extreme-value estimate {'none' if evt is None else f'{evt:.6g}'} (not a bound)")
     typer.echo(f"  certificate: {found.certificate['statement']}")
     typer.echo(f"  verdict: {found.verdict.statement}")
+    typer.echo(f"    ({model_words(found.verdict.scope)})")
     if found.latency is not None:
         typer.echo(f"  latency: {found.latency['statement']}")
+    if found.sampled is not None:
+        typer.echo(f"  {sampled_words(found.sampled)}")
+        typer.echo(f"    ({model_words(found.sampled.scope)})")
+        typer.echo(f"  {observed_words(*observed)}")
     _echo_advice(advised)
     if out is not None:
         typer.echo(f"written: {out / 'cm.json'}, {out / 'cm.png'}")

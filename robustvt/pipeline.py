@@ -30,6 +30,7 @@ from robustvt.output.report import (
     write_cm,
     write_design,
 )
+from robustvt.output.text.scope import cm_json
 from robustvt.results import RunReport, SweepSummary
 from robustvt.study.schema import Study
 from robustvt.validation import falsify
@@ -124,7 +125,7 @@ def _run_study(
     say("robustness constants")
     # a study the analysis refuses leaves the folder as it was
     cm, values = analyse(study, prove=study.analysis.prove_boxes > 0)
-    cm_data = cm.to_dict() | {"provenance": provenance(study_text=study.text)}  # folder check
+    cm_data = cm_json(cm) | {"provenance": provenance(study_text=study.text)}  # folder check
     with atomic_path(out / "study.toml") as tmp:
         tmp.write_text(study.text)
     write_cm(cm, values, cm_data, out)

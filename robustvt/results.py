@@ -13,21 +13,409 @@ value is a lower bound of a supremum (the best point found), an estimate
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Literal
 
 __all__ = [
     "Bound",
     "CellSummary",
+    "Certificate",
     "Check",
     "Constants",
     "Design",
+    "EvtEstimate",
+    "LatencyBox",
     "Prediction",
+    "ProofRecord",
+    "SampledVerdict",
+    "Scope",
     "SweepSummary",
     "Verdict",
+    "WorstCase",
 ]
 
 STATUSES = ("proved", "refuted", "undecided")
+
+
+class _Record(Mapping):
+    """Read access by key to a result's JSON (``r['statement']``), as the dicts it replaced.
+
+    The fields are the typed truth; ``to_dict()`` the JSON; the mapping reads
+    that JSON, so code written against the dicts keeps working.
+    """
+
+    def to_dict(self) -> dict:  # pragma: no cover - every subclass defines it
+        raise NotImplementedError
+
+    def __getitem__(self, key):
+        return self.to_dict()[key]
+
+    def __iter__(self):
+        return iter(self.to_dict())
+
+    def __len__(self):
+        return len(self.to_dict())
+
+
+@dataclass(frozen=True, eq=False)
+class Scope(_Record):
+    """What a proof covers: the model it speaks of and the states it assumes.
+
+    The one record of a proof's reach; :mod:`robustvt.output.text.scope`
+    puts it in words for the CLI, the report and ``cm.json``.
+
+    Attributes
+    ----------
+    time : {'continuous', 'sampled'}
+        The loop read as continuous in time, or sampled with a held command.
+    period : float or None
+        The sampling period T, s (sampled only).
+    quantizer : str or None
+        None: the ideal (unquantized) command; else the quantizer's mode.
+    law17 : bool
+        Whether law (17)'s sign property is part of the model.
+    latency : int
+        Sampling periods of camera delay the delay box covers.
+    hold : bool
+        Whether the zero-order hold's extra period is in the delay box.
+    delay_box : {'proved', 'found'} or None
+        What the delay box rests on; None without a delay box.
+    tilt : tuple of float
+        The tilt range the states assume along the way, rad (not shown by the proof).
+    sigma_min : float
+        The singularity guard: states with |sigma^| < sigma_min are outside the region.
+    invariant_radius : float or None
+        The largest ball |Xe| <= r clear of the region's edges and of the guard's
+        states at every tilt of the range, px.
+    outside : tuple of str
+        Parts of the loop as the simulator runs it that the model leaves out.
+    """
+
+    time: Literal["continuous", "sampled"]
+    period: float | None
+    quantizer: str | None
+    law17: bool
+    latency: int
+    hold: bool
+    delay_box: str | None
+    tilt: tuple[float, float]
+    sigma_min: float
+    invariant_radius: float | None
+    outside: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict:
+        return {
+            "time": self.time,
+            "period": self.period,
+            "quantizer": self.quantizer,
+            "law17": self.law17,
+            "latency": self.latency,
+            "hold": self.hold,
+            "delay_box": self.delay_box,
+            "tilt": list(self.tilt),
+            "sigma_min": self.sigma_min,
+            "invariant_radius": self.invariant_radius,
+            "outside": list(self.outside),
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class Certificate(_Record):
+    """The order-statistic statement about a study's i.i.d. samples (probabilistic).
+
+    Attributes
+    ----------
+    eps, beta : float
+        A fresh sample exceeds the sampled maximum with probability at most eps,
+        with confidence 1 - beta.
+    requested_eps : float
+    samples_needed : int
+        Samples that give ``requested_eps`` at ``beta``.
+    samples : int
+        Samples drawn.
+    """
+
+    eps: float
+    beta: float
+    requested_eps: float
+    samples_needed: int
+    samples: int
+
+    @property
+    def statement(self) -> str:
+        return (
+            f"with confidence {1 - self.beta:g}, a fresh sample's ratio exceeds C_M_sampled with "
+            f"probability at most {self.eps:.3g} (order statistic of {self.samples} i.i.d. "
+            "samples); C_M (refined) is the best value found, a lower bound of the true supremum"
+        )
+
+    def to_dict(self) -> dict:
+        return {
+            "eps": self.eps,
+            "beta": self.beta,
+            "requested_eps": self.requested_eps,
+            "samples_needed": self.samples_needed,
+            "statement": self.statement,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class EvtEstimate(_Record):
+    """The extreme-value estimate of a supremum (a GEV of block maxima): never a bound.
+
+    Attributes
+    ----------
+    estimate : float or None
+        The fitted upper endpoint; None where the fit has none or too few samples.
+    shape_c, blocks, block_size : float, int, int or None
+        The fit's shape (scipy's c) and its blocks; None with too few samples.
+    label, note : str or None
+    """
+
+    estimate: float | None
+    shape_c: float | None = None
+    blocks: int | None = None
+    block_size: int | None = None
+    label: str | None = None
+    note: str | None = None
+
+    @classmethod
+    def of(cls, data: dict) -> EvtEstimate:
+        return cls(**data)
+
+    def to_dict(self) -> dict:
+        if self.note is not None:
+            return {"estimate": self.estimate, "note": self.note}
+        return {
+            "estimate": self.estimate,
+            "shape_c": self.shape_c,
+            "blocks": self.blocks,
+            "block_size": self.block_size,
+            "label": self.label,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class WorstCase(_Record):
+    """A point reaching a constant, as a replayable world, with the truth plant's check.
+
+    Attributes
+    ----------
+    parameters : dict
+        The true parameters and the controller's errors at the point.
+    state : dict
+        X, phi, theta, V, Xe, delta and ratio at the point.
+    simulation : dict
+        ``pose0`` and ``target_start``: the 3-D world to simulate it from.
+    plant_check : dict or None
+        Delta re-evaluated through the 3-D plant
+        (:func:`robustvt.analysis.worst_case.plant_deficit`).
+    """
+
+    parameters: dict
+    state: dict
+    simulation: dict
+    plant_check: dict | None = None
+
+    def to_dict(self) -> dict:
+        out = {"parameters": self.parameters, "state": self.state, "simulation": self.simulation}
+        return out if self.plant_check is None else out | {"plant_check": self.plant_check}
+
+
+@dataclass(frozen=True, eq=False)
+class ProofRecord(_Record):
+    """How a proof of the constants ran: its method, budget, time and per-supremum bounds.
+
+    Attributes
+    ----------
+    method : str
+    boxes : int
+    seconds : float
+    time_limit : float or None
+    evaluations : int or None
+    target_gap : float
+    reached : bool
+        Whether every supremum reached the target gap.
+    suprema : dict
+        kind -> :meth:`robustvt.analysis.bounds.SupremumBound.to_dict`.
+    """
+
+    method: str
+    boxes: int
+    seconds: float
+    time_limit: float | None
+    evaluations: int | None
+    target_gap: float
+    reached: bool
+    suprema: dict
+
+    LABEL = (
+        "deterministic: each upper bound is a proof (outward-rounded interval enclosures over "
+        "the whole region)"
+    )
+
+    def to_dict(self) -> dict:
+        return {
+            "method": self.method,
+            "boxes": self.boxes,
+            "seconds": self.seconds,
+            "time_limit": self.time_limit,
+            "evaluations": self.evaluations,
+            "target_gap": self.target_gap,
+            "reached": self.reached,
+            "label": self.LABEL,
+            "suprema": self.suprema,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class LatencyBox(_Record):
+    """A latency's delay box and what it rests on (docs/model.md §11).
+
+    Attributes
+    ----------
+    steps : int
+        The latency, sampling periods.
+    tau : float
+        Its delay, s.
+    rate_found, rate : tuple of float
+        R found (a lower bound) and R the box is sized with, px/s.
+    delay_bound : tuple of float
+        The box |dX_i| <= r_i, px.
+    box : {'found', 'proved'}
+    statement : str
+    proof : dict or None
+        The rate proof (:func:`robustvt.analysis.latency.prove_rate`), where one ran.
+    """
+
+    steps: int
+    tau: float
+    rate_found: tuple[float, ...]
+    rate: tuple[float, ...]
+    delay_bound: tuple[float, ...]
+    box: str
+    statement: str
+    proof: dict | None = None
+
+    @classmethod
+    def of(cls, data: dict) -> LatencyBox:
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+
+    def to_dict(self) -> dict:
+        out = {
+            "steps": self.steps,
+            "tau": self.tau,
+            "rate_found": list(self.rate_found),
+            "rate": list(self.rate),
+            "delay_bound": list(self.delay_bound),
+            "box": self.box,
+            "statement": self.statement,
+        }
+        return out if self.proof is None else out | {"proof": self.proof}
+
+
+@dataclass(frozen=True)
+class SampledVerdict:
+    """The sampled, quantized loop's verdict: a band outside which V decreases (docs/model.md §12).
+
+    Along the loop as the simulator runs it (period T, the held command, the
+    quantizer and law (17), the delay line), at every instant
+
+        V' <= -(alpha_min - C_M) |Xe|^2 + C_N |Xe| + Q,
+
+    with C_M, C_N sound bounds over the delay box of latency + 1 periods (the
+    hold's period in it) and Q a sound bound of what the quantization error
+    can add against law (17)'s sign property. V decreases wherever |Xe| > band.
+
+    Attributes
+    ----------
+    scope : Scope
+    status : {'proved', 'undecided', 'not covered'}
+        'proved': the band is proved and lies inside the invariant ball.
+    reason : str or None
+        Why the study is not covered, or what is missing.
+    alpha_min : float
+        1/s.
+    C_M_upper, C_N_upper : float or None
+        Sound bounds over the hold's delay box, 1/s and px/s.
+    Q_upper : float or None
+        Sound bound of the quantization term, px^2/s.
+    rate : tuple of float or None
+        The rate bound R the delay box is sized with, px/s.
+    delay_bound : tuple of float or None
+        The delay box (latency + 1) T R, px.
+    boxes, seconds : int, float
+        The sampled proof's boxes (C_M, C_N and Q over the hold's box) and its time,
+        the rate proof included.
+    C_M_found, C_N_found, Q_found : float or None
+        The branch and bound's best points (lower bounds of the same suprema).
+    """
+
+    scope: Scope
+    status: str
+    reason: str | None
+    alpha_min: float
+    C_M_upper: float | None = None
+    C_N_upper: float | None = None
+    Q_upper: float | None = None
+    rate: tuple[float, ...] | None = None
+    delay_bound: tuple[float, ...] | None = None
+    boxes: int = 0
+    seconds: float = 0.0
+    C_M_found: float | None = None
+    C_N_found: float | None = None
+    Q_found: float | None = None
+
+    def _root(self, cm, cn, q) -> float | None:
+        """The positive root of (alpha_min - cm) b^2 - cn b - q = 0, px; None if none."""
+        if None in (cm, cn, q):
+            return None
+        a = self.alpha_min - cm
+        if not a > 0:
+            return None
+        cn, q = max(cn, 0.0), max(q, 0.0)
+        return (cn + (cn * cn + 4.0 * a * q) ** 0.5) / (2.0 * a)
+
+    @property
+    def band(self) -> float | None:
+        """The radius outside which V' < 0 is proved, px; None where nothing is proved.
+
+        The positive root of (alpha_min - C_M) b^2 - C_N b - Q = 0 (sound bounds).
+        """
+        return self._root(self.C_M_upper, self.C_N_upper, self.Q_upper)
+
+    @property
+    def band_reach(self) -> float | None:
+        """The same root from the values found, px: no budget makes this method's band smaller
+        (each found value is reached at a point), though the loop's own band may be."""
+        return self._root(self.C_M_found, self.C_N_found, self.Q_found)
+
+    @property
+    def inside(self) -> bool:
+        """Whether the band lies strictly inside the invariant ball (the claim's condition)."""
+        r = self.scope.invariant_radius
+        return self.band is not None and r is not None and self.band < r
+
+    def to_dict(self) -> dict:
+        return {
+            "status": self.status,
+            "reason": self.reason,
+            "band": self.band,
+            "alpha_min": self.alpha_min,
+            "C_M_upper": self.C_M_upper,
+            "C_N_upper": self.C_N_upper,
+            "Q_upper": self.Q_upper,
+            "rate": None if self.rate is None else list(self.rate),
+            "delay_bound": None if self.delay_bound is None else list(self.delay_bound),
+            "boxes": self.boxes,
+            "seconds": self.seconds,
+            "C_M_found": self.C_M_found,
+            "C_N_found": self.C_N_found,
+            "Q_found": self.Q_found,
+            "band_reach": self.band_reach,
+            "scope": self.scope.to_dict(),
+        }
 
 
 @dataclass(frozen=True)
@@ -84,6 +472,9 @@ class Verdict:
     delay_box : {'proved', 'found'} or None
         With camera latency: what the delay box the constants cover rests on
         (docs/model.md §11); None without latency.
+    scope : Scope or None
+        What the proof covers: the continuous-time, unquantized model and the
+        states it assumes (:class:`Scope`).
     """
 
     alpha_min: float
@@ -96,6 +487,7 @@ class Verdict:
     invariant_radius: float | None = None
     proof_run: bool = False
     delay_box: str | None = None
+    scope: Scope | None = None
 
     @property
     def holds(self) -> bool:
@@ -149,6 +541,8 @@ class Verdict:
         """The verdict in words; every claim labelled as proved, found or estimated."""
         a, cm, cn, up, r = self.alpha_min, self.C_M, self.C_N, self.C_M_upper, self.invariant_radius
         where = "" if r is None else f" |Xe| <= {r:.4g} px"
+        # a region that holds no ball about Xbar keeps nothing invariant: no ball to name
+        no_ball = r is not None and not r > 0
         if self.status == "refuted":
             text = (
                 f"not certified: Theorem 1's sufficient condition fails, alpha_min = {a:.4g} <= "
@@ -160,7 +554,12 @@ class Verdict:
                 f"Theorem 1's condition proved: alpha_min = {a:.4g} > C_M <= {up:.4g} (sound upper "
                 f"bound; found {cm:.4g})"
             )
-            if self.C_N_upper == 0:
+            if self.C_N_upper == 0 and no_ball:
+                text += (
+                    ", C_N = 0: V' < 0 on the region, but the region holds no ball about Xbar "
+                    "(radius 0): no invariance claim"
+                )
+            elif self.C_N_upper == 0:
                 text += f", C_N = 0: V' < 0 on the region, the ball{where} is invariant"
             elif self.ultimate_bound_proved is not None:
                 text += (
@@ -211,24 +610,28 @@ class Verdict:
         return f"{text}. Direct decay condition: {decay}{latency}"
 
     def to_dict(self) -> dict:
-        return {
-            "holds": self.holds,
-            "status": self.status,
-            "decay_status": self.decay_status,
-            "alpha_min": self.alpha_min,
-            "margin": self.margin,
-            "ultimate_bound": self.ultimate_bound,
-            "ultimate_bound_proved": self.ultimate_bound_proved,
-            "invariant_radius": self.invariant_radius,
-            "C_M": self.C_M,
-            "C_M_upper": self.C_M_upper,
-            "C_N": self.C_N,
-            "C_N_upper": self.C_N_upper,
-            "excess": self.excess,
-            "excess_upper": self.excess_upper,
-            "proof_run": bool(self.proof_run or self.C_M_upper is not None),
-            "statement": self.statement,
-        } | ({} if self.delay_box is None else {"delay_box": self.delay_box})
+        return (
+            {
+                "holds": self.holds,
+                "status": self.status,
+                "decay_status": self.decay_status,
+                "alpha_min": self.alpha_min,
+                "margin": self.margin,
+                "ultimate_bound": self.ultimate_bound,
+                "ultimate_bound_proved": self.ultimate_bound_proved,
+                "invariant_radius": self.invariant_radius,
+                "C_M": self.C_M,
+                "C_M_upper": self.C_M_upper,
+                "C_N": self.C_N,
+                "C_N_upper": self.C_N_upper,
+                "excess": self.excess,
+                "excess_upper": self.excess_upper,
+                "proof_run": bool(self.proof_run or self.C_M_upper is not None),
+                "statement": self.statement,
+            }
+            | ({} if self.delay_box is None else {"delay_box": self.delay_box})
+            | ({} if self.scope is None else {"scope": self.scope.to_dict()})
+        )
 
 
 #: How the analysis finds its lower bounds, and how it proves its upper ones.
@@ -255,20 +658,23 @@ class Constants:
         Maxima over the i.i.d. samples alone.
     refinement_gain : float or None
         C_M / C_M_sampled - 1: what the search added.
-    certificate : dict
+    certificate : Certificate
         The order-statistic statement about the i.i.d. samples (probabilistic).
-    worst_case, worst_case_C_N : dict or None
+    worst_case, worst_case_C_N : WorstCase or None
         The points reaching C_M and C_N, with their 3-D worlds and the truth plant's check.
-    evt_estimate : dict
+    evt_estimate : EvtEstimate
         Extreme-value estimate of the supremum of the ratio (an estimate, not a bound).
     verdict : Verdict
     C_M_upper, C_M_sym_upper, C_N_upper, excess_upper, gap : float or None
         Sound upper bounds and the relative gap of C_M; None without a proof.
-    proof : dict or None
+    proof : ProofRecord or None
         The proof's method, budget, time and per-supremum results.
-    latency : dict or None
+    latency : LatencyBox or None
         With ``robot.latency`` > 0: the delay box the constants cover and what
         it rests on (:func:`robustvt.latency.with_latency`); None without latency.
+    sampled : SampledVerdict or None
+        The sampled, quantized loop's band (``robustvt cm --prove``); None where
+        it was not asked.
     """
 
     study: str
@@ -284,10 +690,10 @@ class Constants:
     C_N: float
     C_N_sampled: float
     refinement_gain: float | None
-    certificate: dict
-    worst_case: dict
-    worst_case_C_N: dict | None
-    evt_estimate: dict
+    certificate: Certificate
+    worst_case: WorstCase
+    worst_case_C_N: WorstCase | None
+    evt_estimate: EvtEstimate
     excess: float
     verdict: Verdict
     C_M_upper: float | None = None
@@ -295,8 +701,9 @@ class Constants:
     C_N_upper: float | None = None
     excess_upper: float | None = None
     gap: float | None = None
-    proof: dict | None = field(default=None, repr=False)
-    latency: dict | None = None
+    proof: ProofRecord | None = field(default=None, repr=False)
+    latency: LatencyBox | None = None
+    sampled: SampledVerdict | None = None
 
     @property
     def margin(self) -> float | None:
@@ -322,7 +729,11 @@ class Constants:
             "C_M_sym": Bound(self.C_M_sym, "lower", lower),
             "C_N": Bound(self.C_N, "lower", lower),
             "excess": Bound(self.excess, "lower", lower),
-            "C_M_evt": Bound(self.evt_estimate["estimate"], "estimate", self.evt_estimate["label"]),
+            "C_M_evt": Bound(
+                self.evt_estimate.estimate,
+                "estimate",
+                self.evt_estimate.label or self.evt_estimate.note or "",
+            ),
         }
         if self.proved:
             for name in ("C_M", "C_M_sym", "C_N", "excess"):
@@ -345,10 +756,12 @@ class Constants:
             "C_N": self.C_N,
             "C_N_sampled": self.C_N_sampled,
             "refinement_gain": self.refinement_gain,
-            "certificate": self.certificate,
-            "worst_case": self.worst_case,
-            "worst_case_C_N": self.worst_case_C_N,
-            "evt_estimate": self.evt_estimate,
+            "certificate": self.certificate.to_dict(),
+            "worst_case": self.worst_case.to_dict(),
+            "worst_case_C_N": None
+            if self.worst_case_C_N is None
+            else self.worst_case_C_N.to_dict(),
+            "evt_estimate": self.evt_estimate.to_dict(),
             "excess": self.excess,
         }
         if self.proved:
@@ -358,10 +771,12 @@ class Constants:
                 "C_N_upper": self.C_N_upper,
                 "excess_upper": self.excess_upper,
                 "gap": self.gap,
-                "proof": self.proof,
+                "proof": self.proof.to_dict(),
             }
         if self.latency is not None:
-            out["latency"] = self.latency
+            out["latency"] = self.latency.to_dict()
+        if self.sampled is not None:
+            out["sampled"] = self.sampled.to_dict()
         return out | {
             "margin": self.margin,
             "verdict": self.verdict.to_dict(),

@@ -22,34 +22,36 @@ bounds of the suprema; the local search from the worst samples raises them.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from robustvt.analysis.deficit import deficit_terms
+from robustvt.analysis.region import continuous_scope, guard_distance, inner_radius
 from robustvt.analysis.search import KINDS, estimate, local_searches
 from robustvt.analysis.statistics import evt_estimate, order_statistic_eps, samples_needed
 from robustvt.analysis.worst_case import plant_deficit, worst_case
 from robustvt.errors import InputError
 from robustvt.model import parameters
-from robustvt.results import Constants, Verdict
+from robustvt.results import (
+    Certificate,
+    Constants,
+    EvtEstimate,
+    LatencyBox,
+    ProofRecord,
+    Scope,
+    Verdict,
+    WorstCase,
+)
 from robustvt.study.space import Space, child_seed
 
 __all__ = [
     "analyse",
+    "continuous_scope",
+    "guard_distance",
+    "inner_radius",
     "verdict",
 ]
-
-
-def inner_radius(space: Space) -> float:
-    """Radius of the largest ball |Xe| <= r inside the region's states, px.
-
-    The sublevel sets of V = |Xe|^2 / 2 are these balls: the largest one
-    inside the region is the set that V' < 0 on the region keeps invariant.
-    """
-    lo, hi = space._box()
-    xbar = np.asarray(space.xbar, dtype=float)
-    room = float(np.min(np.minimum(xbar - lo, hi - xbar)))
-    radius = space.study.region.radius
-    return max(0.0, room if radius is None else min(radius, room))
 
 
 def verdict(
@@ -64,6 +66,7 @@ def verdict(
     radius: float | None = None,
     proof_run: bool = False,
     delay_box: str | None = None,
+    scope: Scope | None = None,
 ) -> Verdict:
     """Theorem 1's condition and the direct decay condition: proved, refuted or undecided.
 
@@ -84,6 +87,8 @@ def verdict(
         Whether a proof was attempted (an upper bound of None then means none was found).
     delay_box : {'proved', 'found'} or None
         With latency, what the delay box rests on.
+    scope : Scope, optional
+        What the proof covers (:func:`continuous_scope`).
 
     Returns
     -------
@@ -100,6 +105,45 @@ def verdict(
         invariant_radius=radius,
         proof_run=bool(proof_run),
         delay_box=delay_box,
+        scope=scope,
+    )
+
+
+@dataclass(frozen=True)
+class _Settings:
+    """One analysis' settings, checked: samples, seed, certificate and proof budget."""
+
+    samples: int
+    seed: int
+    eps: float
+    beta: float
+    prove: bool
+    time_limit: float | None
+    gap: float
+    evaluations: int | None
+
+
+def _settings(study, samples, seed, eps, beta, prove, time_limit, gap, evaluations) -> _Settings:
+    a = study.analysis
+    n = a.samples if samples is None else int(samples)
+    eps = a.eps if eps is None else float(eps)
+    beta = a.beta if beta is None else float(beta)
+    if n < 10:
+        raise InputError(f"samples: need at least 10, got {n}")
+    for name, value in (("eps", eps), ("beta", beta)):
+        if not 0 < value < 1:
+            raise InputError(f"{name}: must be in (0, 1), got {value}")
+    if prove and evaluations is None and time_limit is None:
+        evaluations = a.prove_boxes
+    return _Settings(
+        samples=n,
+        seed=study.seed if seed is None else int(seed),
+        eps=eps,
+        beta=beta,
+        prove=bool(prove),
+        time_limit=time_limit,
+        gap=a.prove_gap if gap is None else float(gap),
+        evaluations=evaluations,
     )
 
 
@@ -117,6 +161,7 @@ def analyse(
     gap=None,
     evaluations=None,
     proof_progress=None,
+    sampled=False,
 ):
     """C_M, C_M^sym and C_N of a study for its gains, with certificate and worst case.
 
@@ -149,6 +194,10 @@ def analyse(
         result on any machine; a time limit does not.
     proof_progress : callable, optional
         Called as proof_progress(kind, lower, upper, boxes, boxes_left).
+    sampled : bool
+        With ``prove``, also prove the sampled, quantized loop's band
+        (:func:`robustvt.analysis.sampled.prove_sampled`, the same budget per
+        supremum); default False.
 
     Returns
     -------
@@ -158,41 +207,68 @@ def analyse(
     values : ndarray
         The sampled ratios Xe' M Xe / |Xe|^2.
     """
-    a = study.analysis
+    given = study
     alpha = study.gains.values() if alpha is None else parameters.gains(alpha)
-    n = a.samples if samples is None else int(samples)
-    seed = study.seed if seed is None else int(seed)
-    eps = a.eps if eps is None else float(eps)
-    beta = a.beta if beta is None else float(beta)
-    if n < 10:
-        raise InputError(f"samples: need at least 10, got {n}")
-    for name, value in (("eps", eps), ("beta", beta)):
-        if not 0 < value < 1:
-            raise InputError(f"{name}: must be in (0, 1), got {value}")
+    cfg = _settings(study, samples, seed, eps, beta, prove, time_limit, gap, evaluations)
+    study, latency = _latency(study, alpha, cfg, proof_progress)
+    # a box that rests on a rate found admits no proof of the constants: the values found
+    prove_constants = cfg.prove and (latency is None or latency.box == "proved")
+    space = Space(study)
+    found, values = _found(space, alpha, cfg, latency, progress)
+    if prove_constants:
+        found |= _proved(space, alpha, found, cfg, proof_progress)
+    radius = inner_radius(space)
+    v = verdict(
+        alpha,
+        found["C_M"],
+        found["C_N"],
+        C_M_upper=found.get("C_M_upper"),
+        C_N_upper=found.get("C_N_upper"),
+        excess=found["excess"],
+        excess_upper=found.get("excess_upper"),
+        radius=radius,
+        proof_run=prove_constants,
+        delay_box=None if latency is None else latency.box,
+        scope=continuous_scope(study, latency, radius),
+    )
+    if sampled and cfg.prove:
+        from robustvt.analysis.sampled import SampledSettings, prove_sampled
+
+        budget = SampledSettings(cfg.evaluations, cfg.time_limit, cfg.gap)
+        found["sampled"] = prove_sampled(
+            given, alpha, budget, seed=cfg.seed, progress=proof_progress
+        )
+    return Constants(**found, verdict=v), values
+
+
+def _latency(study, alpha, cfg: _Settings, progress):
+    """The study with its latency as a delay box (proved where a proof is asked), and the box."""
     from robustvt.analysis.latency import with_latency
 
-    if prove and evaluations is None and time_limit is None:
-        evaluations = a.prove_boxes
     # the camera latency as a bounded measurement error: the study's delay box, proved
     # self-consistent where a proof is asked (the constants, found and proved, over it)
-    study, latency = with_latency(
-        study, alpha, seed=seed, prove=prove, time_limit=time_limit, progress=proof_progress,
-        evaluations=None if evaluations is None else RATE_BOXES_PER_BOX * evaluations,
+    boxes = None if cfg.evaluations is None else RATE_BOXES_PER_BOX * cfg.evaluations
+    study, info = with_latency(
+        study, alpha, seed=cfg.seed, prove=cfg.prove, time_limit=cfg.time_limit,
+        progress=progress, evaluations=boxes,
     )  # fmt: skip
-    # a box that rests on a rate found admits no proof of the constants: the values found
-    prove_constants = prove and (latency is None or latency["box"] == "proved")
-    space = Space(study)
-    kinds = (*KINDS, "excess") if prove else KINDS
+    return study, None if info is None else LatencyBox.of(info)
+
+
+def _found(space: Space, alpha, cfg: _Settings, latency, progress) -> tuple[dict, np.ndarray]:
+    """The constants found: samples, the search from the worst, and what they rest on."""
+    a = space.study.analysis
+    kinds = (*KINDS, "excess") if cfg.prove else KINDS
     if progress is not None:
-        progress.total = n + local_searches(a.starts, kinds)
+        progress.total = cfg.samples + local_searches(a.starts, kinds)
     tick = None if progress is None else progress.update
-    drawn = space.draw(n, child_seed(seed, 0), progress=tick)
+    drawn = space.draw(cfg.samples, child_seed(cfg.seed, 0), progress=tick)
     est = estimate(
         space,
         drawn,
         alpha,
         starts=a.starts,
-        seed=child_seed(seed, 1),
+        seed=child_seed(cfg.seed, 1),
         progress=None if tick is None else lambda: tick(1),
         kinds=kinds,
     )
@@ -200,11 +276,13 @@ def analyse(
     if excess is None:
         excess = float(deficit_terms(drawn, space.nominal, space.xbar).excess(alpha).max())
     C_M, C_N = est.refined["ratio"], est.refined["c_norm"]
+    worst = worst_case(space, est.worst_u["ratio"], alpha)
+    worst["plant_check"] = plant_deficit(worst, alpha, space)
     found = dict(
-        study=study.name,
+        study=space.study.name,
         gains=tuple(float(x) for x in alpha),
-        samples=n,
-        seed=seed,
+        samples=cfg.samples,
+        seed=cfg.seed,
         dimension=space.dim,
         coordinates=tuple(space.names),
         C_M=C_M,
@@ -214,44 +292,25 @@ def analyse(
         C_N=C_N,
         C_N_sampled=est.sampled["c_norm"],
         refinement_gain=C_M / est.sampled["ratio"] - 1 if est.sampled["ratio"] > 0 else None,
-        certificate={
-            "eps": order_statistic_eps(n, beta),
-            "beta": beta,
-            "requested_eps": eps,
-            "samples_needed": samples_needed(eps, beta),
-            "statement": (
-                f"with confidence {1 - beta:g}, a fresh sample's ratio exceeds C_M_sampled with "
-                f"probability at most {order_statistic_eps(n, beta):.3g} (order statistic of "
-                f"{n} i.i.d. samples); C_M (refined) is the best value found, a lower bound "
-                "of the true supremum"
-            ),
-        },
-        worst_case=worst_case(space, est.worst_u["ratio"], alpha),
-        worst_case_C_N=worst_case(space, est.worst_u["c_norm"], alpha) if C_N > 0 else None,
-        evt_estimate=evt_estimate(est.values["ratio"], a.blocks),
+        certificate=Certificate(
+            eps=order_statistic_eps(cfg.samples, cfg.beta),
+            beta=cfg.beta,
+            requested_eps=cfg.eps,
+            samples_needed=samples_needed(cfg.eps, cfg.beta),
+            samples=cfg.samples,
+        ),
+        worst_case=WorstCase(**worst),
+        worst_case_C_N=(
+            WorstCase(**worst_case(space, est.worst_u["c_norm"], alpha)) if C_N > 0 else None
+        ),
+        evt_estimate=EvtEstimate.of(evt_estimate(est.values["ratio"], a.blocks)),
         excess=excess,
         latency=latency,
     )
-    found["worst_case"]["plant_check"] = plant_deficit(found["worst_case"], alpha, space)
-    if prove_constants:
-        gap = a.prove_gap if gap is None else float(gap)
-        found |= _proved(space, alpha, found, time_limit, gap, evaluations, proof_progress)
-    v = verdict(
-        alpha,
-        found["C_M"],
-        found["C_N"],
-        C_M_upper=found.get("C_M_upper"),
-        C_N_upper=found.get("C_N_upper"),
-        excess=found["excess"],
-        excess_upper=found.get("excess_upper"),
-        radius=inner_radius(space),
-        proof_run=prove_constants,
-        delay_box=None if latency is None else latency["box"],
-    )
-    return Constants(**found, verdict=v), est.values["ratio"]
+    return found, est.values["ratio"]
 
 
-def _proved(space: Space, alpha, found: dict, time_limit, gap, evaluations, progress) -> dict:
+def _proved(space: Space, alpha, found: dict, cfg: _Settings, progress) -> dict:
     """The sound upper bounds of the four suprema, and the proof's lower bounds and record."""
     from robustvt.analysis.bounds import finite_or_none
     from robustvt.analysis.bounds import prove as prove_bounds
@@ -261,9 +320,9 @@ def _proved(space: Space, alpha, found: dict, time_limit, gap, evaluations, prog
         space,
         alpha,
         lowers,
-        time_limit=np.inf if time_limit is None else float(time_limit),
-        gap=gap,
-        evaluations=evaluations,
+        time_limit=np.inf if cfg.time_limit is None else float(cfg.time_limit),
+        gap=cfg.gap,
+        evaluations=cfg.evaluations,
         progress=progress,
     )
     out = {}
@@ -274,18 +333,16 @@ def _proved(space: Space, alpha, found: dict, time_limit, gap, evaluations, prog
         out[f"{name}_upper"] = finite_or_none(proof[kind].upper)
     return out | {
         "gap": finite_or_none(proof["ratio"].gap),
-        "proof": {
-            "method": proof["ratio"].method,
-            "boxes": sum(b.boxes for b in proof.values()),
-            "seconds": sum(b.seconds for b in proof.values()),
-            "time_limit": time_limit,
-            "evaluations": evaluations,
-            "target_gap": proof["ratio"].target_gap,
-            "reached": all(b.reached for b in proof.values()),
-            "label": "deterministic: each upper bound is a proof (outward-rounded "
-            "interval enclosures over the whole region)",
-            "suprema": {kind: b.to_dict() for kind, b in proof.items()},
-        },
+        "proof": ProofRecord(
+            method=proof["ratio"].method,
+            boxes=sum(b.boxes for b in proof.values()),
+            seconds=sum(b.seconds for b in proof.values()),
+            time_limit=cfg.time_limit,
+            evaluations=cfg.evaluations,
+            target_gap=proof["ratio"].target_gap,
+            reached=all(b.reached for b in proof.values()),
+            suprema={kind: b.to_dict() for kind, b in proof.items()},
+        ),
     }
 
 

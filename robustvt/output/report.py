@@ -246,6 +246,8 @@ def _fmt_value(v, own, designed):
 
 def _proved_lines(cm: Constants) -> list[str]:
     """Each constant as [found, proved upper bound], and what the proof covered."""
+    from robustvt.output.text.scope import model_words, sampled_words
+
     if not cm.proved:
         return ["- No proof was run: every constant above is a lower bound only."]
     p = cm.proof
@@ -273,6 +275,13 @@ def _proved_lines(cm: Constants) -> list[str]:
         f"per constant; target gap {_fmt(p['target_gap'], 3)} "
         f"{'reached' if p['reached'] else 'not reached'}).",
     ]
+    if cm.verdict.scope is not None:
+        rows.append(f"- What the verdict covers: {model_words(cm.verdict.scope)}.")
+    if cm.sampled is not None:
+        rows += [
+            f"- {sampled_words(cm.sampled)}.",
+            f"- What the sampled verdict covers: {model_words(cm.sampled.scope)}.",
+        ]
     return rows
 
 

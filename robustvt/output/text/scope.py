@@ -1,0 +1,114 @@
+"""What each proof covers, in words: its model, the delay it covers, the states it assumes.
+
+One record (:class:`robustvt.results.Scope`) says what a proof is about; this
+module is the one place that words it, for the CLI, the report and
+``cm.json`` alike, so that no proved sentence is read without its model.
+"""
+
+from __future__ import annotations
+
+#: The short names of :func:`robustvt.analysis.region.outside_of`, in words.
+OUTSIDE = {
+    "quantizer": "the quantizer",
+    "law17": "law (17)",
+    "sampling": "the sampling period",
+    "hold": "the hold of each command over a period",
+    "rounding": "pixel rounding",
+    "noise": "measurement noise",
+    "cylinder": "the cylinder width model",
+    "dropout": "lost frames",
+    "deadband": "the deadband",
+    "saturation": "the command's saturation",
+}
+
+
+def _fmt(x) -> str:
+    return f"{x:.4g}"
+
+
+def model_words(scope) -> str:
+    """The model a proof speaks of and the states it assumes, in one sentence."""
+    if scope.time == "continuous":
+        model = "the continuous-time, unquantized model (the ideal command, applied exactly)"
+    else:
+        law = " with law (17)" if scope.law17 else " without law (17)"
+        model = (
+            f"the sampled loop (period T = {_fmt(scope.period)} s, each command held over it), "
+            f"the {scope.quantizer} quantizer{law}"
+        )
+    if scope.latency == 0 and not scope.hold:
+        delay = "no camera delay"
+    else:
+        periods = scope.latency + (1 if scope.hold else 0)
+        parts = f"latency {scope.latency}" + (" + the hold's period" if scope.hold else "")
+        delay = f"a delay box of {periods} period(s) ({parts}), {scope.delay_box or 'not sized'}"
+        if not scope.hold and scope.latency > 0:
+            delay += "; the hold's extra period is not in it"
+    lo, hi = scope.tilt
+    r = scope.invariant_radius
+    ball = (
+        "no ball about Xbar (radius 0)"
+        if r is not None and not r > 0
+        else ("the region" if r is None else f"the ball |Xe| <= {_fmt(r)} px")
+    )
+    states = (
+        f"the tilt assumed within [{_fmt(lo)}, {_fmt(hi)}] rad along the way, states where the "
+        f"guard stops the robot (|sigma^| < {_fmt(scope.sigma_min)}) excluded, {ball}"
+    )
+    out = ", ".join(OUTSIDE.get(x, x) for x in scope.outside)
+    outside = f"; outside it: {out}" if out else ""
+    return f"model: {model}; delay: {delay}; states: {states}{outside}"
+
+
+def sampled_words(sampled) -> str:
+    """The sampled loop's verdict in words (docs/model.md §12)."""
+    if sampled.status == "not covered":
+        return f"sampled loop: {sampled.reason}"
+    if sampled.band is None:
+        why = sampled.reason or "no band proved"
+        found = ""
+        if sampled.Q_found is not None:
+            found = (
+                f"; found C_M >= {_fmt(sampled.C_M_found)}, C_N >= {_fmt(sampled.C_N_found)}, "
+                f"Q >= {_fmt(sampled.Q_found)} px^2/s over the box (lower bounds)"
+            )
+        return f"sampled loop: undecided ({why}){found}"
+    parts = (
+        f"V' <= -({_fmt(sampled.alpha_min)} - {_fmt(sampled.C_M_upper)}) |Xe|^2 + "
+        f"{_fmt(sampled.C_N_upper)} |Xe| + {_fmt(sampled.Q_upper)} proved (sound bounds over "
+        "the delay box with the hold's period, the quantization error against law (17)'s sign)"
+    )
+    if sampled.status == "proved":
+        r = sampled.scope.invariant_radius
+        return (
+            f"sampled loop: {parts}: V decreases wherever |Xe| > {_fmt(sampled.band)} px, so "
+            f"the ball |Xe| <= {_fmt(sampled.band)} px is invariant and attracts every "
+            f"trajectory that starts in |Xe| <= {_fmt(r)} px (proved)"
+        )
+    return (
+        f"sampled loop: undecided: {parts}: V decreases only where |Xe| > "
+        f"{_fmt(sampled.band)} px, {sampled.reason or ''}"
+    ).rstrip(", ")
+
+
+def observed_words(band: float | None, runs: int) -> str:
+    """The simulator's band beside the proof's: observed, not proved."""
+    if band is None:
+        return "simulator: no run kept the target (no band observed)"
+    return (
+        f"simulator (observed, not proved): |Xe| <= {_fmt(band)} px over the last quarter of "
+        f"{runs} run(s) of the truth plant with the study's quantizer and law (17)"
+    )
+
+
+def cm_json(found) -> dict:
+    """``cm.json``: the constants' JSON with each verdict's model in words beside its record."""
+    data = found.to_dict()
+    if found.verdict.scope is not None:
+        data["verdict"]["model"] = model_words(found.verdict.scope)
+    if found.sampled is not None:
+        data["sampled"] |= {
+            "model": model_words(found.sampled.scope),
+            "statement": sampled_words(found.sampled),
+        }
+    return data

@@ -1,0 +1,257 @@
+"""The sampled loop's proof (docs/model.md §12) and the invariant ball's guard (issue 26)."""
+
+import types
+
+import mpmath
+import numpy as np
+import pytest
+
+from robustvt.analysis.bounds import SLOTS
+from robustvt.analysis.region import _guard_band, guard_distance, inner_radius
+from robustvt.analysis.sampled import QuantizationProblem, quantization_term
+from robustvt.model import interaction
+from robustvt.model.controller import control_entries
+from robustvt.model.interaction import sigma_entry
+from robustvt.model.quantization import robust_quantize
+from robustvt.results import SampledVerdict, Scope, Verdict
+from robustvt.study.schema import load_study
+from robustvt.study.space import Space, child_seed
+
+# every error that reaches Q: the model's, the tilt's, the width's, a delay box (asymmetric)
+EVERYTHING = """
+seed = 5
+[uncertainty]
+fx = { rel = 0.1 }
+fy = { rel = 0.1 }
+W = { rel = 0.1, abs = 0.5 }
+dy = { abs = 2.0 }
+D = { rel = 0.05 }
+tilt_bias = { abs = 0.03 }
+width = { rel = 0.05, abs = 0.5 }
+dB = { rel = 0.05, abs = 0.01 }
+delay = { abs = [[-1.5, 2.0], [-1.0, 1.0], [-3.0, 2.5]] }
+[region]
+radius = 40.0
+d_x = [20.0, 60.0]
+"""
+
+ALPHA = np.array([0.3, 0.5, 0.2])
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return QuantizationProblem(Space(load_study(EVERYTHING)), ALPHA)
+
+
+class _MP:
+    sin = staticmethod(mpmath.sin)
+    cos = staticmethod(mpmath.cos)
+
+
+_entries_mp = types.FunctionType(
+    interaction.interaction_entries.__code__,
+    {**interaction.interaction_entries.__globals__, "np": _MP},
+)
+
+
+def exact_q(problem, z, face) -> mpmath.mpf:
+    """Q at the point z on face, from the model's formulas in 40 digits (independent of
+    the enclosure: matrices, B' Xe, the wheel map written out)."""
+    mpmath.mp.dps = 40
+    f = mpmath.mpf
+    value = {name: f(float(c)) for name, c in zip(SLOTS, problem.constv, strict=True)}
+    value |= {name: f(float(x)) for name, x in zip(problem.names, z, strict=True)}
+    nom = problem.space.nominal
+
+    def physical(name):
+        return f(getattr(nom, name)) * (1 + value[f"{name}.rel"]) + value[f"{name}.abs"]
+
+    d = [value["n[0]"], value["n[1]"]]
+    d.insert(face[0] // 2, f(1) if face[0] % 2 == 0 else f(-1))
+    xbar = [f(x) for x in problem.space.xbar]
+    Xe = [value["rho"] * d[k] for k in range(3)]
+    X = [xbar[k] - Xe[k] for k in range(3)]
+    fx, fy, W, dy, D = (physical(k) for k in ("fx", "fy", "W", "dy", "D"))
+    zero = f(0)
+    e = _entries_mp(X[0], X[1], X[2], value["phi"], zero, zero, zero, zero, fx, fy, W, dy)
+    measured = [
+        X[0] + value["delay[0]"],
+        X[1] + value["delay[1]"],
+        (X[2] + value["delay[2]"]) * (1 + value["width.rel"]) + value["width.abs"],
+    ]
+    hat = [f(getattr(nom, k)) for k in ("fx", "fy", "W", "dy")]
+    h = _entries_mp(*measured, value["phi"] + value["tilt_bias"], zero, zero, zero, zero, *hat)
+    Xe_h = [xbar[k] - measured[k] for k in range(3)]
+    gamma, gamma_h = [], []
+    for j in range(3):
+        col = [e[2 + 3 * i + j] * (1 + value[f"dB.rel[{3 * i + j}]"]) for i in range(3)]
+        col = [col[i] + value[f"dB.abs[{3 * i + j}]"] for i in range(3)]
+        gamma.append(sum(col[i] * Xe[i] for i in range(3)) * (f(nom.D) / D if j == 1 else 1))
+        gamma_h.append(sum(h[2 + 3 * i + j] * Xe_h[i] for i in range(3)))
+    Dn = f(nom.D)
+    G = [gamma[0] / 2 + gamma[1] / Dn, gamma[0] / 2 - gamma[1] / Dn, gamma[2]]
+    g = [gamma_h[0] / 2 + gamma_h[1] / Dn, gamma_h[0] / 2 - gamma_h[1] / Dn, gamma_h[2]]
+    q = problem.space.study.quantizer
+    steps = [f(q.wheel_step), f(q.wheel_step), f(q.tilt_step)]
+    return sum(steps[j] * max(f(0), abs(G[j] - g[j]) - abs(g[j])) for j in range(3))
+
+
+def _points(problem, rng, count):
+    z = problem.lower + (problem.upper - problem.lower) * rng.random((count, problem.dim))
+    faces = problem.faces[rng.integers(len(problem.faces), size=count)]
+    return z, faces
+
+
+def test_q_enclosure_contains_the_40_digit_value(problem):
+    rng = np.random.default_rng(child_seed(26, 1))
+    z, faces = _points(problem, rng, 300)
+    # a point as a box: its enclosure must contain the exact value
+    out, _ = problem.evaluate(z, z, faces)
+    # and boxes about the points: their upper bound at least the value at the point
+    half = 0.02 * (problem.upper - problem.lower)
+    lo = np.maximum(z - half, problem.lower)
+    hi = np.minimum(z + half, problem.upper)
+    box, _ = problem.evaluate(lo, hi, faces)
+    checked = 0
+    for b in range(len(z)):
+        if out[b, 2] == 0:
+            continue  # outside the region: no claim
+        exact = exact_q(problem, z[b], faces[b])
+        assert out[b, 1] <= exact <= out[b, 0], (b, out[b], exact)
+        assert exact <= box[b, 0], (b, box[b], exact)
+        checked += 1
+    assert checked > 100
+    assert max(out[:, 0]) > 0  # Q is not the trivial 0 on this box
+
+
+def test_q_float_reference_agrees_with_40_digits(problem):
+    rng = np.random.default_rng(child_seed(26, 2))
+    z, faces = _points(problem, rng, 60)
+    samples = problem.samples(z, faces)
+    q = quantization_term(problem.space.study, samples, samples.values["delay"])
+    for b in range(len(z)):
+        exact = float(exact_q(problem, z[b], faces[b]))
+        assert q[b] == pytest.approx(exact, rel=1e-9, abs=1e-9)
+
+
+def test_quantization_error_against_law17_is_at_most_q():
+    """-Xe' B delta <= Q with the simulator's own quantizer and law (17), every mode."""
+    study = load_study(EVERYTHING)
+    space = Space(study)
+    drawn = space.draw(4000, child_seed(26, 3))
+    nom = space.nominal
+    val = drawn.values
+    Xm = drawn.measured
+    worst = -np.inf
+    for mode in ("truncate", "round", "floor"):
+        v, w, wt, _, g1, g2, g3 = control_entries(
+            Xm[:, 0], Xm[:, 1], Xm[:, 2], drawn.phi + val["tilt_bias"], drawn.theta,
+            0.0, 0.0, 0.0, *ALPHA, *space.xbar, nom.fx, nom.fy, nom.W, nom.dy,
+        )  # fmt: skip
+        u = np.column_stack([v, w, wt])
+        gamma = np.column_stack([g1, g2, g3])
+        q = robust_quantize(u, gamma, D=nom.D, mode=mode)
+        wheels = np.column_stack([v - 0.5 * nom.D * w, v + 0.5 * nom.D * w, wt])
+        delta = q - wheels  # (left, right, tilt)
+        applied = np.column_stack(
+            [0.5 * (delta[:, 0] + delta[:, 1]), (delta[:, 1] - delta[:, 0]) / val["D"], delta[:, 2]]
+        )
+        true = {k: val[k] for k in ("fx", "fy", "W", "dy")}
+        _, B, _ = interaction.interaction(drawn.X, drawn.phi, drawn.theta, 0 * drawn.X, **true)
+        B = B * (1 + val["dB_rel"]) + val["dB_abs"]
+        Xe = space.xbar - drawn.X
+        push = -np.einsum("ni,nij,nj->n", Xe, B, applied)  # what delta adds to V'
+        bound = quantization_term(study, drawn, val["delay"])
+        assert np.all(push <= bound + 1e-9 * (1 + np.abs(bound))), mode
+        worst = max(worst, float(np.max(push)))
+    # law (17)'s sign is the controller's: with model errors the true push can be positive,
+    # which is why Q is there at all
+    assert worst > 0
+
+
+def test_band_is_the_root_of_the_decrease():
+    scope = Scope("sampled", 0.05, "truncate", True, 0, True, "proved", (-0.3, 0.3), 0.05, 20.0)
+    s = SampledVerdict(scope, "proved", None, 0.3, C_M_upper=0.1, C_N_upper=0.5, Q_upper=2.0)
+    b = s.band
+    assert 0.2 * b * b == pytest.approx(0.5 * b + 2.0)
+    assert s.inside
+    assert (
+        SampledVerdict(scope, "undecided", None, 0.1, C_M_upper=0.1, C_N_upper=0, Q_upper=1).band
+        is None
+    )
+
+
+# --- the invariant ball and the guard ---------------------------------------------------
+
+NEAR_GUARD = """
+seed = 7
+[region]
+radius = 40.0
+d_x = [20.0, 60.0]
+phi = [1.40, 1.45]
+"""
+
+
+def test_the_issue_counterexample_lies_outside_the_ball():
+    space = Space(load_study(NEAR_GUARD))
+    nom = space.nominal
+    # the issue's state: X = (0, 10, 35) at phi = 1.45 is stopped by the guard
+    assert abs(sigma_entry(10.0, 35.0, 1.45, nom.fx, nom.fy, nom.W, nom.dy)) < 0.05
+    before, after = inner_radius(space, guard=False), inner_radius(space)
+    assert before == 15.0
+    assert after < 10.0  # |Xe| = 10 there: it must lie outside the invariant ball
+    assert after == pytest.approx(6.1, abs=0.1)
+
+
+def test_no_state_of_the_ball_is_stopped_and_just_outside_one_is():
+    study = load_study(
+        NEAR_GUARD.replace(
+            "seed = 7",
+            "seed = 7\n[uncertainty]\ntilt_bias = { abs = 0.01 }\nwidth = { rel = 0.02 }",
+        )
+    )
+    space = Space(study)
+    nom = space.nominal
+    r = inner_radius(space)
+    rng = np.random.default_rng(child_seed(26, 4))
+    n = 200_000
+    direction = rng.normal(size=(n, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    phi = rng.uniform(1.40, 1.45, n) + rng.uniform(-0.01, 0.01, n)
+    rel = rng.uniform(-0.02, 0.02, n)
+
+    def stopped(radius):
+        X = np.asarray(space.xbar) - radius * direction
+        d = X[:, 2] * (1 + rel)
+        return np.abs(sigma_entry(X[:, 1], d, phi, nom.fx, nom.fy, nom.W, nom.dy)) < 0.05
+
+    assert not stopped(r).any()
+    # the bound is tight: toward the guard, at the top tilt and width error, 1% further
+    # out the guard stops the robot
+    kappa = nom.fy * nom.dy / (nom.fx * nom.W) * 1.02
+    toward = np.array([0.0, -1.0, -kappa]) / np.hypot(1.0, kappa)
+    X = np.asarray(space.xbar) - 1.01 * r * toward
+    assert abs(sigma_entry(X[1], X[2] * 1.02, 1.46, nom.fx, nom.fy, nom.W, nom.dy)) < 0.05
+
+
+def test_guard_band_is_the_union_of_the_slabs():
+    phis = np.linspace(1.40, 1.45, 2001)
+    lo = 312 * (np.cos(phis) - 0.05) / np.sin(phis)
+    hi = 312 * (np.cos(phis) + 0.05) / np.sin(phis)
+    ((p, q),) = _guard_band(1.40, 1.45, 312.0, 0.05)
+    assert p == pytest.approx(lo.min()) and q == pytest.approx(hi.max())
+    # a range across 0 reaches to infinity on both sides
+    assert [b for b in _guard_band(-0.3, 0.3, 312.0, 0.05) if np.isinf(b).any()]
+
+
+def test_paper_static_ball_is_unchanged():
+    space = Space(load_study("paper_static"))
+    assert inner_radius(space) == inner_radius(space, guard=False) == 15.0
+    assert guard_distance(space) > 100
+
+
+def test_a_region_without_a_ball_claims_no_invariance():
+    v = Verdict(0.2, 0.1, 0.0, C_M_upper=0.15, C_N_upper=0.0, invariant_radius=0.0)
+    assert v.status == "proved"
+    assert "is invariant" not in v.statement
+    assert "no invariance claim" in v.statement
