@@ -28,6 +28,41 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "sampled_q_forgets_the_law_sign",
+        "robustvt/analysis/sampled.py",
+        "term = _positive(iv.sub(iv.absolute(iv.sub(Gj, gj)), iv.absolute(gj)))",
+        "term = _positive(iv.absolute(iv.sub(Gj, gj)))",
+        ["tests/test_sampled.py::test_q_enclosure_contains_the_40_digit_value"],
+    ),
+    (
+        "sampled_q_turns_the_wrong_column",
+        "robustvt/analysis/sampled.py",
+        "Bt.append(iv.mul(e, turn) if k % 3 == 1 else e)",
+        "Bt.append(iv.mul(e, turn) if k % 3 == 0 else e)",
+        ["tests/test_sampled.py::test_q_enclosure_contains_the_40_digit_value"],
+    ),
+    (
+        "guard_band_lower_end_at_the_bottom_tilt",
+        "robustvt/analysis/region.py",
+        "lower = fy * (np.cos(b) - smin) / np.sin(b)",
+        "lower = fy * (np.cos(a) - smin) / np.sin(a)",
+        ["tests/test_sampled.py::test_guard_band_is_the_union_of_the_slabs"],
+    ),
+    (
+        "guard_distance_without_the_slope",
+        "robustvt/analysis/region.py",
+        "return float(dist / slope * (1.0 - 1e-9))",
+        "return float(dist * (1.0 - 1e-9))",
+        ["tests/test_sampled.py::test_no_state_of_the_ball_is_stopped_and_just_outside_one_is"],
+    ),
+    (
+        "inner_radius_ignores_the_guard",
+        "robustvt/analysis/region.py",
+        "return min(room, guard_distance(space)) if guard else room",
+        "return room",
+        ["tests/test_sampled.py::test_the_issue_counterexample_lies_outside_the_ball"],
+    ),
+    (
         "rate_proof_forgets_the_falling_side",
         "robustvt/analysis/latency.py",
         'for k in ("rate", "standing") for s in "+-"]',

@@ -230,8 +230,12 @@ def test_no_state_of_the_ball_is_stopped_and_just_outside_one_is():
     # out the guard stops the robot
     kappa = nom.fy * nom.dy / (nom.fx * nom.W) * 1.02
     toward = np.array([0.0, -1.0, -kappa]) / np.hypot(1.0, kappa)
-    X = np.asarray(space.xbar) - 1.01 * r * toward
-    assert abs(sigma_entry(X[1], X[2] * 1.02, 1.46, nom.fx, nom.fy, nom.W, nom.dy)) < 0.05
+
+    def sigma_at(radius):
+        X = np.asarray(space.xbar) - radius * toward
+        return abs(sigma_entry(X[1], X[2] * 1.02, 1.46, nom.fx, nom.fy, nom.W, nom.dy))
+
+    assert sigma_at(0.9999 * r) >= 0.05 > sigma_at(1.01 * r)
 
 
 def test_guard_band_is_the_union_of_the_slabs():
