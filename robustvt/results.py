@@ -217,10 +217,12 @@ class WorstCase(_Record):
     state: dict
     simulation: dict
     plant_check: dict | None = None
+    found_by: str | None = None
 
     def to_dict(self) -> dict:
         out = {"parameters": self.parameters, "state": self.state, "simulation": self.simulation}
-        return out if self.plant_check is None else out | {"plant_check": self.plant_check}
+        out |= {} if self.plant_check is None else {"plant_check": self.plant_check}
+        return out | ({} if self.found_by is None else {"found_by": self.found_by})
 
 
 @dataclass(frozen=True, eq=False)
@@ -239,6 +241,8 @@ class ProofRecord(_Record):
         Whether every supremum reached the target gap.
     suprema : dict
         kind -> :meth:`robustvt.analysis.bounds.SupremumBound.to_dict`.
+    mode : str or None
+        'decide, then tighten' or 'close each gap'.
     """
 
     method: str
@@ -249,6 +253,7 @@ class ProofRecord(_Record):
     target_gap: float
     reached: bool
     suprema: dict
+    mode: str | None = None
 
     LABEL = (
         "deterministic: each upper bound is a proof (outward-rounded interval enclosures over "
@@ -263,6 +268,7 @@ class ProofRecord(_Record):
             "time_limit": self.time_limit,
             "evaluations": self.evaluations,
             "target_gap": self.target_gap,
+            **({} if self.mode is None else {"mode": self.mode}),
             "reached": self.reached,
             "label": self.LABEL,
             "suprema": self.suprema,
@@ -671,7 +677,7 @@ class Constants:
         The proof's method, budget, time and per-supremum results.
     latency : LatencyBox or None
         With ``robot.latency`` > 0: the delay box the constants cover and what
-        it rests on (:func:`robustvt.latency.with_latency`); None without latency.
+        it rests on (:func:`robustvt.analysis.latency.with_latency`); None without latency.
     sampled : SampledVerdict or None
         The sampled, quantized loop's band (``robustvt cm --prove``); None where
         it was not asked.

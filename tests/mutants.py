@@ -63,6 +63,71 @@ MUTANTS = [
         ["tests/test_sampled.py::test_the_issue_counterexample_lies_outside_the_ball"],
     ),
     (
+        "checks_gains_take_zero",
+        "robustvt/checks.py",
+        "if not np.all((alpha > 0) & (alpha <= MAX_GAIN)):",
+        "if not np.all((alpha >= 0) & (alpha <= MAX_GAIN)):",
+        ["tests/test_checks.py::test_gains_are_three_finite_positive_numbers"],
+    ),
+    (
+        "checks_counts_take_fractions",
+        "robustvt/checks.py",
+        "ok = float(value).is_integer()",
+        "ok = True",
+        ["tests/test_checks.py::test_a_count_is_a_whole_number_in_range"],
+    ),
+    (
+        "checks_lowers_take_any_key",
+        "robustvt/checks.py",
+        "        if key not in known:",
+        "        if False:",
+        [
+            "tests/test_checks.py::test_named_values_refuse_unknown_keys_and_nan_and_keep_minus_infinity"
+        ],
+    ),
+    (
+        "simulate_reads_two_set_point_entries",
+        "robustvt/model/simulation.py",
+        'checks.array(args["Xbar"], "Xbar", shape=(3,))',
+        'checks.array(args["Xbar"], "Xbar")',
+        ["tests/test_checks.py::test_the_two_reads_past_an_array_are_refused"],
+    ),
+    (
+        "simulate_guard_takes_negative",
+        "robustvt/model/simulation.py",
+        'checks.finite(args["sigma_min"], "sigma_min", low=0, high=1, open_high=True)',
+        'checks.finite(args["sigma_min"], "sigma_min", low=-1e300, high=1, open_high=True)',
+        ["tests/test_checks.py::test_the_two_reads_past_an_array_are_refused"],
+    ),
+    (
+        "ranking_ties_kept_by_value",
+        "robustvt/design/advice.py",
+        "> rtol * max(abs(group[0][key]), 1e-300)",
+        "> 0.0 * max(abs(group[0][key]), 1e-300)",
+        ["tests/test_golden.py::test_rankings_break_ties_by_name"],
+    ),
+    (
+        "resume_ignores_the_code",
+        "robustvt/validation/montecarlo.py",
+        "    if recorded == code() and not stale:",
+        "    if True:",
+        ["tests/test_sweep_folder.py::test_a_folder_left_half_rerun_is_still_refused"],
+    ),
+    (
+        "temporaries_left_in_the_folder",
+        "robustvt/files.py",
+        "        remove_temporaries(folder)\n",
+        "        pass\n",
+        ["tests/test_sweep_folder.py::test_temporaries_a_kill_left_are_gone_after_the_resume"],
+    ),
+    (
+        "full_disk_names_the_temporary",
+        "robustvt/files.py",
+        "raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc",
+        "raise",
+        ["tests/test_sweep_folder.py::test_a_full_disk_names_the_file"],
+    ),
+    (
         "rate_proof_forgets_the_falling_side",
         "robustvt/analysis/latency.py",
         'for k in ("rate", "standing") for s in "+-"]',
@@ -234,7 +299,7 @@ MUTANTS = [
     (
         "kernel_cache_ignores_sources",
         "robustvt/__init__.py",
-        'digest.update(path.name.encode() + b"\\0" + path.read_bytes())',
+        'digest.update(path.relative_to(package).as_posix().encode() + b"\\0" + path.read_bytes())',
         "pass",
         ["tests/test_install.py::test_an_edit_of_an_inlined_helper_recompiles_the_kernel"],
     ),
@@ -302,7 +367,7 @@ MUTANTS = [
     ),
     (
         "enclosure_c_forgets_the_delay_columns",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "            for j in range(0 if delayed else 2, 3):",
         "            for j in range(2, 3):",
         [
@@ -312,7 +377,7 @@ MUTANTS = [
     ),
     (
         "enclosure_controller_at_the_undelayed_y",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "        xm, ym = iv.add(X[0], dX0), iv.add(X[1], dX1)",
         "        xm, ym = iv.add(X[0], dX0), X[1]",
         [
@@ -322,21 +387,21 @@ MUTANTS = [
     ),
     (
         "rate_delay_term_sign",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "        rate = iv.sub(rate, iv.mul(ki, dX[i]))",
         "        rate = iv.add(rate, iv.mul(ki, dX[i]))",
         ["tests/test_bounds.py::test_the_rate_enclosures_contain_the_image_rate_hypothesis"],
     ),
     (
         "rate_share_with_the_controllers_B",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "share = iv.mul(iv.absolute(Bt[3 * i + j]), iv.const(geom[8 + j], m))",
         "share = iv.mul(iv.absolute(h[3 * i + j]), iv.const(geom[8 + j], m))",
         ["tests/test_bounds.py::test_the_rate_enclosures_contain_the_image_rate_hypothesis"],
     ),
     (
         "mean_value_skips_the_last_coordinate",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "        if hi[j] > lo[j]:\n            w_lo = iv._dn(",
         "        if hi[j] > lo[j] and j < lo.shape[0] - 1:\n            w_lo = iv._dn(",
         [
@@ -345,7 +410,7 @@ MUTANTS = [
     ),
     (
         "baumann_centre_off_the_box",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "            c[j] = min(max((g_hi * hi[j] - g_lo * lo[j]) / (g_hi - g_lo), lo[j]), hi[j])",
         "            c[j] = (g_hi * hi[j] - g_lo * lo[j]) / (g_hi - g_lo) + 0.5 * (hi[j] - lo[j])",
         [
@@ -362,21 +427,21 @@ MUTANTS = [
     ),
     (
         "scaled_drops_the_absolute_error",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "    return _plus(x, k_abs, zlo, zhi, coord, constv, m)",
         "    return x",
         ["tests/test_bounds.py::test_enclosures_contain_the_exact_values"],
     ),
     (
         "a_moving_target_taken_at_rest",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "    if iv.is_zero(vx) and iv.is_zero(vy) and iv.is_zero(vz):",
         "    if iv.is_zero(vy):",
         ["tests/test_bounds.py::test_enclosures_contain_the_exact_values"],
     ),
     (
         "quadratic_form_takes_m_symmetric",
-        "robustvt/analysis/bounds.py",
+        "robustvt/analysis/enclosures.py",
         "iv.mul(iv.add(M[3 * i + j], M[3 * j + i]), iv.mul(n[i], n[j]))",
         "iv.mul(iv.add(M[3 * i + j], M[3 * i + j]), iv.mul(n[i], n[j]))",
         ["tests/test_bounds.py::test_enclosures_contain_the_exact_values"],
@@ -391,6 +456,392 @@ MUTANTS = [
             "test_the_rate_is_proved_self_consistent_and_bounds_what_sampling_finds"
         ],
     ),
+    (
+        "parks_boxes_above_the_threshold",
+        "robustvt/analysis/bounds.py",
+        "        below = self.pool.out[:, 0] < self.threshold",
+        "        below = self.pool.out[:, 0] < self.threshold * 1.2",
+        [
+            "tests/test_bounds.py::test_a_search_parked_at_a_threshold_decides_and_then_tightens_soundly",
+            "tests/test_bounds.py::test_decision_mode_and_gap_mode_agree_wherever_both_finish",
+        ],
+    ),
+    (
+        "decided_at_the_target_itself",
+        "robustvt/analysis/bounds.py",
+        "            if target is not None and (upper < target or best >= target):",
+        "            if target is not None and (upper < target * 1.2 or best >= target):",
+        [
+            "tests/test_bounds.py::test_a_search_parked_at_a_threshold_decides_and_then_tightens_soundly",
+            "tests/test_bounds.py::test_decision_mode_and_gap_mode_agree_wherever_both_finish",
+        ],
+    ),
+    (
+        "witness_at_the_midpoint_not_the_centre",
+        "robustvt/analysis/bounds.py",
+        "self.witness = (centre[i].copy(), face[i].copy())",
+        "self.witness = (0.5 * (lo[i] + hi[i]), face[i].copy())",
+        [
+            "tests/test_bounds.py::test_the_witness_is_a_point_of_the_region_whose_exact_value_is_the_lower_bound"
+        ],
+    ),
+    (
+        "ultimate_threshold_without_the_radius",
+        "robustvt/analysis/bounds.py",
+        '    need["c_norm"] = radius * (alpha_min - M.upper)',
+        '    need["c_norm"] = alpha_min - M.upper',
+        ["tests/test_bounds.py::test_thresholds_follow_the_verdicts"],
+    ),
+    (
+        "ultimate_split_without_equal_room",
+        "robustvt/analysis/bounds.py",
+        "        planned = cm * radius * alpha_min / (cn + radius * cm)",
+        "        planned = cm * alpha_min / (cn + cm)",
+        ["tests/test_bounds.py::test_thresholds_follow_the_verdicts"],
+    ),
+    (
+        "design_margin_scales_w_too",
+        "robustvt/design/synthesis.py",
+        "self.u, self.w - k * (self.w - self.a), k * self.b, self.w)",
+        "self.u, self.a, k * self.b, self.w)",
+        ["tests/test_synthesis.py::test_a_design_margin_scales_the_ratio_and_nothing_else"],
+    ),
+    (
+        "next_margin_ignores_the_shortfall",
+        "robustvt/design/synthesis.py",
+        "    grown = (1 + margin) * min(short * 1.05, MARGIN_GROWTH) - 1",
+        "    grown = (1 + margin) * MARGIN_GROWTH - 1",
+        ["tests/test_synthesis.py::test_next_margin_grows_by_the_shortfall_within_bounds"],
+    ),
+    (
+        "interval_sum_lower_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r[0, k] = _dn(a[0, k] + b[0, k])",
+        "r[0, k] = a[0, k] + b[0, k]",
+        ["tests/test_intervals.py::test_a_sum_contains_the_exact_sum"],
+    ),
+    (
+        "interval_sum_upper_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r[1, k] = _up(a[1, k] + b[1, k])",
+        "r[1, k] = a[1, k] + b[1, k]",
+        ["tests/test_intervals.py::test_a_sum_contains_the_exact_sum"],
+    ),
+    (
+        "interval_difference_lower_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r[0, k] = _dn(a[0, k] - b[1, k])",
+        "r[0, k] = a[0, k] - b[1, k]",
+        ["tests/test_intervals.py::test_a_difference_contains_the_exact_difference"],
+    ),
+    (
+        "interval_difference_upper_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r[1, k] = _up(a[1, k] - b[0, k])",
+        "r[1, k] = a[1, k] - b[0, k]",
+        ["tests/test_intervals.py::test_a_difference_contains_the_exact_difference"],
+    ),
+    (
+        "interval_product_lower_not_outward",
+        "robustvt/analysis/intervals.py",
+        "return 0.0 if a == 0.0 or b == 0.0 else _dn_u(a * b)",
+        "return 0.0 if a == 0.0 or b == 0.0 else a * b",
+        ["tests/test_intervals.py::test_a_product_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_product_upper_not_outward",
+        "robustvt/analysis/intervals.py",
+        "return 0.0 if a == 0.0 or b == 0.0 else _up_u(a * b)",
+        "return 0.0 if a == 0.0 or b == 0.0 else a * b",
+        ["tests/test_intervals.py::test_a_product_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_product_gradient_lower_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r[0, k] = _dn(lo1 + lo2)",
+        "r[0, k] = lo1 + lo2",
+        ["tests/test_intervals.py::test_a_product_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_product_gradient_upper_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r[1, k] = _up(hi1 + hi2)",
+        "r[1, k] = hi1 + hi2",
+        ["tests/test_intervals.py::test_a_product_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_underflow_lower_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r = x - (abs(x) * _EPS + _TINY)",
+        "r = x - abs(x) * _EPS",
+        ["tests/test_intervals.py::test_a_product_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_underflow_upper_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r = x + (abs(x) * _EPS + _TINY)",
+        "r = x + abs(x) * _EPS",
+        ["tests/test_intervals.py::test_a_product_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_square_lower_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r[0, 0] = max(_prod_dn(small, small), 0.0)",
+        "r[0, 0] = max(small * small, 0.0)",
+        ["tests/test_intervals.py::test_a_square_contains_the_exact_square"],
+    ),
+    (
+        "interval_square_upper_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r[1, 0] = _prod_up(large, large)",
+        "r[1, 0] = large * large",
+        ["tests/test_intervals.py::test_a_square_contains_the_exact_square"],
+    ),
+    (
+        "interval_square_of_a_straddle_from_hi",
+        "robustvt/analysis/intervals.py",
+        "small, large = 0.0, max(-lo, hi)",
+        "small, large = 0.0, hi",
+        ["tests/test_intervals.py::test_a_square_contains_the_exact_square"],
+    ),
+    (
+        "interval_reciprocal_lower_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r[0, 0], r[1, 0] = _dn_u(1.0 / hi), _up_u(1.0 / lo)",
+        "r[0, 0], r[1, 0] = 1.0 / hi, _up_u(1.0 / lo)",
+        ["tests/test_intervals.py::test_a_reciprocal_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_reciprocal_upper_not_outward",
+        "robustvt/analysis/intervals.py",
+        "r[0, 0], r[1, 0] = _dn_u(1.0 / hi), _up_u(1.0 / lo)",
+        "r[0, 0], r[1, 0] = _dn_u(1.0 / hi), 1.0 / lo",
+        ["tests/test_intervals.py::test_a_reciprocal_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_reciprocal_gradient_sign",
+        "robustvt/analysis/intervals.py",
+        "glo, ghi = _mul_iv(-a[1, k], -a[0, k], s_lo, s_hi)",
+        "glo, ghi = _mul_iv(a[0, k], a[1, k], s_lo, s_hi)",
+        ["tests/test_intervals.py::test_a_reciprocal_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_abs_of_a_straddle_from_hi",
+        "robustvt/analysis/intervals.py",
+        "r[0, 0], r[1, 0] = 0.0, max(-lo, hi)",
+        "r[0, 0], r[1, 0] = 0.0, hi",
+        [
+            "tests/test_intervals.py::test_an_absolute_value_and_its_generalized_gradient_contain_the_exact_ones"
+        ],
+    ),
+    (
+        "interval_sine_lower_not_padded",
+        "robustvt/analysis/intervals.py",
+        "slo = min(s1, s2) - _TRIG_PAD",
+        "slo = min(s1, s2)",
+        ["tests/test_intervals.py::test_a_sine_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_sine_upper_not_padded",
+        "robustvt/analysis/intervals.py",
+        "shi = max(s1, s2) + _TRIG_PAD",
+        "shi = max(s1, s2)",
+        ["tests/test_intervals.py::test_a_sine_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_cosine_lower_not_padded",
+        "robustvt/analysis/intervals.py",
+        "clo = min(c1, c2) - _TRIG_PAD",
+        "clo = min(c1, c2)",
+        ["tests/test_intervals.py::test_a_cosine_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_cosine_upper_not_padded",
+        "robustvt/analysis/intervals.py",
+        "chi = max(c1, c2) + _TRIG_PAD",
+        "chi = max(c1, c2)",
+        ["tests/test_intervals.py::test_a_cosine_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "interval_cosine_misses_its_minimum",
+        "robustvt/analysis/intervals.py",
+        "if _contains(lo, hi, np.pi):",
+        "if _contains(lo, hi, 2.0 * np.pi):",
+        ["tests/test_intervals.py::test_a_cosine_and_its_gradient_contain_the_exact_ones"],
+    ),
+    (
+        "noise_seed_relative_to_the_chunk",
+        "robustvt/validation/montecarlo.py",
+        "child_seed(seed, key, first + j, TrialKey.NOISE)",
+        "child_seed(seed, key, j, TrialKey.NOISE)",
+        [
+            "tests/test_montecarlo.py::test_noise_dropout_and_latency_do_not_depend_on_chunks_or_workers"
+        ],
+    ),
+    (
+        "world_seed_relative_to_the_chunk",
+        "robustvt/validation/montecarlo.py",
+        "rngs = [np.random.default_rng(child_seed(seed, key, first + j)) for j in range(count)]",
+        "rngs = [np.random.default_rng(child_seed(seed, key, j)) for j in range(count)]",
+        [
+            "tests/test_montecarlo.py::test_noise_dropout_and_latency_do_not_depend_on_chunks_or_workers"
+        ],
+    ),
+    (
+        "latency_seed_relative_to_the_chunk",
+        "robustvt/validation/montecarlo.py",
+        "child_seed(seed, key, first + j, TrialKey.LATENCY)",
+        "child_seed(seed, key, j, TrialKey.LATENCY)",
+        [
+            "tests/test_montecarlo.py::test_noise_dropout_and_latency_do_not_depend_on_chunks_or_workers"
+        ],
+    ),
+    (
+        "counterexample_without_the_turn_rate",
+        "robustvt/validation/falsify.py",
+        'target |= {"speed": w["speed"], "turn_rate": w["turn_rate"]}',
+        'target |= {"speed": w["speed"]}',
+        [
+            "tests/test_falsify.py::test_a_counterexample_re_read_from_its_toml_is_the_failing_world_whole[moving]"
+        ],
+    ),
+    (
+        "counterexample_without_the_speed",
+        "robustvt/validation/falsify.py",
+        'target |= {"speed": w["speed"], "turn_rate": w["turn_rate"]}',
+        'target |= {"turn_rate": w["turn_rate"]}',
+        [
+            "tests/test_falsify.py::test_a_counterexample_re_read_from_its_toml_is_the_failing_world_whole[moving]"
+        ],
+    ),
+    (
+        "counterexample_at_the_lowest_latency",
+        "robustvt/validation/falsify.py",
+        '{"latency": study.robot.latency_max}',
+        '{"latency": study.robot.latency_range[0]}',
+        [
+            "tests/test_falsify.py::test_a_counterexample_re_read_from_its_toml_is_the_failing_world_whole[static]"
+        ],
+    ),
+    (
+        "counterexample_heading_from_the_tilt",
+        "robustvt/validation/falsify.py",
+        '"theta": [theta, theta],',
+        '"theta": [phi, phi],',
+        [
+            "tests/test_falsify.py::test_a_counterexample_re_read_from_its_toml_is_the_failing_world_whole[static]"
+        ],
+    ),
+    (
+        "counterexample_without_its_seed",
+        "robustvt/validation/falsify.py",
+        'f"seed = {study.seed}",',
+        '"seed = 1",',
+        [
+            "tests/test_falsify.py::test_a_counterexample_re_read_from_its_toml_is_the_failing_world_whole[static]"
+        ],
+    ),
+    (
+        "delay_line_reads_the_frame_just_written",
+        "robustvt/model/simulation.py",
+        "slot = (k - d) % (d + 1)",
+        "slot = k % (d + 1)",
+        [
+            "tests/test_simulation.py::test_the_delay_line_hands_the_controller_the_frame_of_latency_steps_ago"
+        ],
+    ),
+    (
+        "delay_line_one_step_late",
+        "robustvt/model/simulation.py",
+        "fresh = k >= d",
+        "fresh = k > d",
+        [
+            "tests/test_simulation.py::test_the_delay_line_hands_the_controller_the_frame_of_latency_steps_ago"
+        ],
+    ),
+    (
+        "lost_frame_judged_when_taken_not_when_due",
+        "robustvt/model/simulation.py",
+        "dropped[i, k - d]",
+        "dropped[i, k]",
+        [
+            "tests/test_simulation.py::test_a_lost_frame_leaves_the_controller_the_last_one_that_arrived"
+        ],
+    ),
+    (
+        "inner_radius_to_the_farther_face",
+        "robustvt/analysis/region.py",
+        "np.minimum(xbar - lo, hi - xbar)",
+        "np.maximum(xbar - lo, hi - xbar)",
+        ["tests/test_constants.py"],
+    ),
+    (
+        "inner_radius_of_the_roomiest_coordinate",
+        "robustvt/analysis/region.py",
+        "room = float(np.min(np.minimum(",
+        "room = float(np.max(np.minimum(",
+        ["tests/test_constants.py"],
+    ),
+    (
+        "inner_radius_ball_over_the_box",
+        "robustvt/analysis/region.py",
+        "min(radius, room)",
+        "max(radius, room)",
+        ["tests/test_constants.py"],
+    ),
+    (
+        "order_statistic_one_sample_more",
+        "robustvt/analysis/statistics.py",
+        "-math.expm1(math.log(beta) / n)",
+        "-math.expm1(math.log(beta) / (n + 1))",
+        [
+            "tests/test_robustness.py::test_the_order_statistic_eps_solves_one_minus_eps_to_the_n_equals_beta"
+        ],
+    ),
+    (
+        "samples_needed_rounds_down",
+        "robustvt/analysis/statistics.py",
+        "return math.ceil(math.log(beta) / math.log1p(-eps) - 1e-12)",
+        "return math.floor(math.log(beta) / math.log1p(-eps) - 1e-12)",
+        ["tests/test_robustness.py::test_order_statistic_certificate_against_simulation"],
+    ),
+    (
+        "scenario_counts_d_support_constraints",
+        "robustvt/analysis/statistics.py",
+        "binom.cdf(d - 1, n, e)",
+        "binom.cdf(d, n, e)",
+        [
+            "tests/test_robustness.py::test_scenario_bound_reduces_to_the_order_statistic_for_one_variable"
+        ],
+    ),
+    (
+        "evt_endpoint_below_the_location",
+        "robustvt/analysis/statistics.py",
+        "endpoint = loc + scale / c if c > 0 else None",
+        "endpoint = loc - scale / c if c > 0 else None",
+        ["tests/test_robustness.py::test_evt_estimate_of_a_bounded_distribution"],
+    ),
+    (
+        "law_17_left_wheel_gamma_sign",
+        "robustvt/model/quantization.py",
+        "ql = law_entry(ql, vl, 0.5 * g1 - g2 / D, wheel_step)",
+        "ql = law_entry(ql, vl, 0.5 * g1 + g2 / D, wheel_step)",
+        ["tests/test_quantization.py::test_law_17"],
+    ),
+    (
+        "law_17_moves_where_the_snc_holds",
+        "robustvt/model/quantization.py",
+        "(gamma * (q - x) < 0.0)",
+        "(gamma * (q - x) <= 0.0)",
+        ["tests/test_quantization.py::test_law_17"],
+    ),
+    (
+        "floor_mode_ceils",
+        "robustvt/model/quantization.py",
+        "return step * np.floor(x / step)",
+        "return step * np.ceil(x / step)",
+        ["tests/test_quantization.py::test_modes_on_known_values"],
+    ),
 ]
 
 
@@ -403,8 +854,9 @@ def _copy(dest: Path) -> None:
         shutil.copy2(ROOT / name, dest / name)
 
 
-def run(mutant, verbose=False) -> str:
-    """'caught', 'missed' or 'stale' (the original text is not there exactly once)."""
+def run(mutant, verbose=False) -> tuple[str, str]:
+    """(outcome, the test that caught it): 'caught', 'missed', 'stale' (the original text
+    is not there exactly once) or an error of pytest's."""
     name, file, old, new, tests = mutant
     with tempfile.TemporaryDirectory(prefix=f"mutant-{name}-") as tmp:
         tmp = Path(tmp)
@@ -412,7 +864,7 @@ def run(mutant, verbose=False) -> str:
         path = tmp / file
         text = path.read_text()
         if text.count(old) != 1:
-            return "stale"
+            return "stale", ""
         path.write_text(text.replace(old, new))
         env = {**os.environ, "PYTHONPATH": str(tmp), "MPLBACKEND": "Agg"}
         env.pop("NUMBA_CACHE_DIR", None)  # the copy's own, keyed on its sources
@@ -423,6 +875,7 @@ def run(mutant, verbose=False) -> str:
             "pytest",
             "-x",
             "-q",
+            "-rf",  # the summary names the failing test: the one that caught the mutant
             "-n",
             "0",
             "-p",
@@ -432,11 +885,12 @@ def run(mutant, verbose=False) -> str:
         result = subprocess.run(command, cwd=tmp, env=env, capture_output=True, text=True)
         if verbose:
             print(result.stdout[-2000:])
+        failed = [ln.split()[1] for ln in result.stdout.splitlines() if ln.startswith("FAILED ")]
         if result.returncode == 0:
-            return "missed"
+            return "missed", ""
         if result.returncode in (1,):  # tests failed: caught
-            return "caught"
-        return f"error (pytest exit {result.returncode})"
+            return "caught", failed[0] if failed else "?"
+        return f"error (pytest exit {result.returncode})", ""
 
 
 def main(argv=None) -> int:
@@ -448,14 +902,15 @@ def main(argv=None) -> int:
     chosen = [m for m in MUTANTS if args.k in m[0]]
     if args.list:
         for m in chosen:
-            print(f"{m[0]:32s} {m[1]}")
+            print(f"{m[0]:44s} {m[1]}")
         return 0
     caught = 0
     for mutant in chosen:
         start = time.perf_counter()
-        outcome = run(mutant, args.verbose)
+        outcome, by = run(mutant, args.verbose)
         caught += outcome == "caught"
-        print(f"{mutant[0]:32s} {outcome:8s} {time.perf_counter() - start:6.1f} s", flush=True)
+        seconds = time.perf_counter() - start
+        print(f"{mutant[0]:44s} {outcome:8s} {seconds:6.1f} s  {by}", flush=True)
     print(f"caught {caught}/{len(chosen)} planted")
     return 0 if caught == len(chosen) else 1
 

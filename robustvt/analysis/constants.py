@@ -1,23 +1,11 @@
-"""The deficit Delta, the robustness constants C_M and C_N, and their certificates.
+"""A study's robustness constants and their verdict: :func:`analyse`.
 
-For a sample s (true parameters, true state, what the controller measured),
-
-    Delta = Xe' diag(alpha) Xe - Xe' (A X + B u + C)       (true A, B, C)
-
-so that V' = -Xe' diag(alpha) Xe + Delta (docs/model.md §5). It splits
-exactly into Xe' M Xe + c' Xe with, for E = I - B B^^-1 and the measurement
-error dX = X^ - X,
-
-    M = (A - A^) + E K,
-    c = -[(A - A^) Xbar + (C - C^) + E (A^ Xbar + C^) - (I - E) K dX].
-
-(The paper states the split for model errors alone, dX = 0; the last term
-extends it to the width-measurement error.) Both are affine in alpha:
-M = M0 + E diag(alpha), c = c0 + (I - E) diag(alpha) dX.
-
-C_M is the supremum of Xe' M Xe / |Xe|^2, which is Delta / |Xe|^2 wherever
-c = 0; C_M^sym of lambda_max(sym M); C_N of |c|. Sampled maxima are lower
-bounds of the suprema; the local search from the worst samples raises them.
+C_M, C_M^sym and C_N of a study for its gains: sampled (:mod:`.statistics`'s
+certificate), raised by worst-case search (:mod:`.search`, lower bounds), the
+worst case re-evaluated through the truth plant (:mod:`.worst_case`), and with
+``prove`` bounded from above soundly (:mod:`.bounds`), over the latency's delay
+box where there is one (:mod:`robustvt.analysis.latency`). The verdict then reads proved,
+refuted or undecided (:class:`robustvt.results.Verdict`).
 """
 
 from __future__ import annotations
@@ -26,12 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robustvt import checks
 from robustvt.analysis.deficit import deficit_terms
 from robustvt.analysis.region import continuous_scope, guard_distance, inner_radius
 from robustvt.analysis.search import KINDS, estimate, local_searches
 from robustvt.analysis.statistics import evt_estimate, order_statistic_eps, samples_needed
 from robustvt.analysis.worst_case import plant_deficit, worst_case
-from robustvt.errors import InputError
 from robustvt.model import parameters
 from robustvt.results import (
     Certificate,
@@ -43,7 +31,9 @@ from robustvt.results import (
     Verdict,
     WorstCase,
 )
-from robustvt.study.space import Space, child_seed
+from robustvt.seeds import Key, child_seed
+from robustvt.study.schema import BYTES_PER_ANALYSIS_SAMPLE, Study
+from robustvt.study.space import Space
 
 __all__ = [
     "analyse",
@@ -121,29 +111,37 @@ class _Settings:
     time_limit: float | None
     gap: float
     evaluations: int | None
+    decide: bool = False
 
 
 def _settings(study, samples, seed, eps, beta, prove, time_limit, gap, evaluations) -> _Settings:
     a = study.analysis
-    n = a.samples if samples is None else int(samples)
-    eps = a.eps if eps is None else float(eps)
-    beta = a.beta if beta is None else float(beta)
-    if n < 10:
-        raise InputError(f"samples: need at least 10, got {n}")
-    for name, value in (("eps", eps), ("beta", beta)):
-        if not 0 < value < 1:
-            raise InputError(f"{name}: must be in (0, 1), got {value}")
+    # as the command line and a study's [analysis] check them: one line naming the argument
+    n = a.samples
+    if samples is not None:
+        n = checks.count(samples, "samples", low=10, bytes_each=BYTES_PER_ANALYSIS_SAMPLE)
+    seed = study.seed if seed is None else checks.seed(seed)
+    eps = a.eps if eps is None else checks.probability(eps, "eps")
+    beta = a.beta if beta is None else checks.probability(beta, "beta")
+    if time_limit is not None:
+        time_limit = checks.time_limit(time_limit)
+    # a gap asked for closes each gap in turn; else the verdicts are decided first
+    decide = gap is None
+    gap = a.prove_gap if gap is None else float(checks.gap(gap))
+    if evaluations is not None:
+        evaluations = checks.count(evaluations, "evaluations", high=checks.MAX_BOXES)
     if prove and evaluations is None and time_limit is None:
         evaluations = a.prove_boxes
     return _Settings(
         samples=n,
-        seed=study.seed if seed is None else int(seed),
+        seed=seed,
         eps=eps,
         beta=beta,
         prove=bool(prove),
         time_limit=time_limit,
-        gap=a.prove_gap if gap is None else float(gap),
+        gap=gap,
         evaluations=evaluations,
+        decide=decide,
     )
 
 
@@ -207,8 +205,12 @@ def analyse(
     values : ndarray
         The sampled ratios Xe' M Xe / |Xe|^2.
     """
+    checks.instance(study, "study", Study, "Study (robustvt.study.schema.load_study)")
     given = study
-    alpha = study.gains.values() if alpha is None else parameters.gains(alpha)
+    if alpha is None:
+        alpha = study.gains.values()
+    else:
+        alpha = parameters.gains(alpha) if isinstance(alpha, str) else checks.gains(alpha)
     cfg = _settings(study, samples, seed, eps, beta, prove, time_limit, gap, evaluations)
     study, latency = _latency(study, alpha, cfg, proof_progress)
     # a box that rests on a rate found admits no proof of the constants: the values found
@@ -262,13 +264,13 @@ def _found(space: Space, alpha, cfg: _Settings, latency, progress) -> tuple[dict
     if progress is not None:
         progress.total = cfg.samples + local_searches(a.starts, kinds)
     tick = None if progress is None else progress.update
-    drawn = space.draw(cfg.samples, child_seed(cfg.seed, 0), progress=tick)
+    drawn = space.draw(cfg.samples, child_seed(cfg.seed, Key.ANALYSIS_SAMPLES), progress=tick)
     est = estimate(
         space,
         drawn,
         alpha,
         starts=a.starts,
-        seed=child_seed(cfg.seed, 1),
+        seed=child_seed(cfg.seed, Key.ANALYSIS_SEARCH),
         progress=None if tick is None else lambda: tick(1),
         kinds=kinds,
     )
@@ -324,6 +326,8 @@ def _proved(space: Space, alpha, found: dict, cfg: _Settings, progress) -> dict:
         gap=cfg.gap,
         evaluations=cfg.evaluations,
         progress=progress,
+        decide=cfg.decide,
+        radius=inner_radius(space),
     )
     out = {}
     for kind, name in PROVED.items():
@@ -331,6 +335,9 @@ def _proved(space: Space, alpha, found: dict, cfg: _Settings, progress) -> dict:
         # an infinite upper bound is no bound: None, "not proved"
         out[name] = proof[kind].lower
         out[f"{name}_upper"] = finite_or_none(proof[kind].upper)
+    world = _witness_world(space, alpha, proof["ratio"])
+    if world is not None:  # the worst case is the point that reached C_M: a world to replay
+        out["worst_case"] = WorstCase(**world)
     return out | {
         "gap": finite_or_none(proof["ratio"].gap),
         "proof": ProofRecord(
@@ -342,8 +349,23 @@ def _proved(space: Space, alpha, found: dict, cfg: _Settings, progress) -> dict:
             target_gap=proof["ratio"].target_gap,
             reached=all(b.reached for b in proof.values()),
             suprema={kind: b.to_dict() for kind, b in proof.items()},
+            mode="decide, then tighten" if cfg.decide else "close each gap",
         ),
     }
+
+
+def _witness_world(space: Space, alpha, bound) -> dict | None:
+    """The world of the point where the branch and bound found its C_M, None where none."""
+    from robustvt.analysis.bounds import Problem
+
+    if bound.witness is None:
+        return None
+    problem = Problem(space, alpha, "ratio")
+    z = np.array([[bound.witness["point"][n] for n in problem.names]])
+    world = worst_case(space, problem.cube(z, np.array([bound.witness["face"]])), alpha)
+    world["plant_check"] = plant_deficit(world, alpha, space)
+    world["found_by"] = "branch and bound"
+    return world
 
 
 #: The rate proof of a latency's delay box may bound this many times the boxes of a

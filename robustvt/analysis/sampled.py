@@ -42,6 +42,7 @@ import numba
 import numpy as np
 
 from robustvt.analysis import bounds as bb
+from robustvt.analysis import enclosures as en
 from robustvt.analysis import intervals as iv
 from robustvt.analysis.latency import with_latency
 from robustvt.analysis.region import inner_radius, sampled_scope
@@ -76,7 +77,7 @@ def _enclose_q(zlo, zhi, m, face_n, coord, constv, nom, xbar, geom):
     ball, the clipping box and the image, a positive measured width, the guard at the
     controller's measurement.
     """
-    S = bb
+    S = en
     fx = S._param(S.FX, nom[0], zlo, zhi, coord, constv, m)
     fy = S._param(S.FY, nom[1], zlo, zhi, coord, constv, m)
     W = S._param(S.WW, nom[2], zlo, zhi, coord, constv, m)
@@ -177,12 +178,12 @@ def _evaluate_loop(lo, hi, face, coord, constv, nom, xbar, geom, out, grad, wher
             out[b, 3] = 0
             where[b] = 0.5 * (lo[b] + hi[b])
             continue
-        centre = bb._baumann_centre(q, lo[b], hi[b])
+        centre = en._baumann_centre(q, lo[b], hi[b])
         where[b] = centre
         qc, centre_status = _enclose_q(
             centre, centre, 1, face[b, 0], coord, constv, nom, xbar, geom
         )
-        upper = min(q[1, 0], bb._mean_value(qc[1, 0], q, lo[b], hi[b], centre))
+        upper = min(q[1, 0], en._mean_value(qc[1, 0], q, lo[b], hi[b], centre))
         out[b, 0] = upper if upper == upper else np.inf
         out[b, 1] = qc[0, 0] if qc[0, 0] == qc[0, 0] else -np.inf
         out[b, 3] = centre_status
@@ -209,18 +210,13 @@ class QuantizationProblem(bb.Problem):
         object.__setattr__(self, "geom", geom)
         object.__setattr__(self, "kind", "quantization")
 
-    def evaluate(self, lo, hi, face, *, centres=False):
-        lo, hi = np.ascontiguousarray(lo, float), np.ascontiguousarray(hi, float)
-        out = np.empty((len(lo), 4))
-        grad = np.zeros((len(lo), 2, self.dim))
-        where = np.empty_like(lo)
-        kernel = _evaluate_parallel if len(lo) >= 256 else _evaluate_serial
-        kernel(
-            lo, hi, np.ascontiguousarray(face, dtype=np.int64), self.coord, self.constv,
-            self.nominal_vector(), np.asarray(self.space.xbar, dtype=float), self.geom, out,
-            grad, where,
+    def _kernel(self, kernel, lo, hi, face, out, grad, where):
+        # bounds.Problem.evaluate checks the boxes and calls this: Q's kernel, not the kind's
+        mine = _evaluate_parallel if len(lo) >= 256 else _evaluate_serial
+        mine(
+            lo, hi, face, self.coord, self.constv, self.nominal_vector(),
+            np.asarray(self.space.xbar, dtype=float), self.geom, out, grad, where,
         )  # fmt: skip
-        return (out, grad, where) if centres else (out, grad)
 
 
 def quantization_term(study, samples, delay=None) -> np.ndarray:

@@ -21,6 +21,7 @@ import numpy as np
 
 from robustvt.analysis.constants import analyse
 from robustvt.results import Constants, Design
+from robustvt.seeds import Key, child_seed
 from robustvt.study.schema import Study
 
 __all__ = [
@@ -102,6 +103,25 @@ def _confirm(factor: float, works):
     return None, None
 
 
+#: Relative difference under which two values found by the worst-case search are a tie: the
+#: search's maxima agree to about 1e-8 across processors (7e-9 seen between two), so their
+#: order within 1e-6 of each other says nothing about the quantities.
+TIE_RTOL = 1e-6
+
+
+def ranked(rows: list[dict], key: str, *, name: str = "quantity", rtol: float = TIE_RTOL):
+    """``rows`` by ``key``, least first; values within ``rtol`` of each other (relative) are a
+    tie, ordered by ``name`` (case-folded), so that the order is the same on every machine."""
+    rows = sorted(rows, key=lambda r: (r[key], r[name].casefold()))
+    out, group = [], []
+    for row in rows:
+        if group and abs(row[key] - group[0][key]) > rtol * max(abs(group[0][key]), 1e-300):
+            out += sorted(group, key=lambda r: r[name].casefold())
+            group = []
+        group.append(row)
+    return out + sorted(group, key=lambda r: r[name].casefold())
+
+
 def sensitivity(study: Study, alpha=None, *, samples: int = LIGHT_SAMPLES) -> dict:
     """C_M of the gains with each uncertain quantity removed in turn.
 
@@ -120,7 +140,8 @@ def sensitivity(study: Study, alpha=None, *, samples: int = LIGHT_SAMPLES) -> di
     dict
         ``C_M_all`` (every quantity, the same sample count), ``alpha_min``,
         and ``rows``: per quantity its ``C_M`` without it and whether the gains
-        then pass, least C_M first. Empty rows without uncertain quantities.
+        then pass, least C_M first (ties within TIE_RTOL by name, :func:`ranked`). Empty
+        rows without uncertain quantities.
     """
     light = _light(study, samples)
     base, _ = analyse(light, alpha=alpha)
@@ -135,7 +156,7 @@ def sensitivity(study: Study, alpha=None, *, samples: int = LIGHT_SAMPLES) -> di
                 "margin": found.margin,
             }
         )
-    rows.sort(key=lambda r: r["C_M"])
+    rows = ranked(rows, "C_M")
     return {
         "gains": list(base.gains),
         "samples": light.analysis.samples,
@@ -191,11 +212,11 @@ def _reach(study: Study, form: str, condition: str) -> float:
     """
     from robustvt.analysis.deficit import deficit_terms
     from robustvt.design.synthesis import DesignData, gain_bounds, generate
-    from robustvt.study.space import Space, child_seed
+    from robustvt.study.space import Space
 
     space = Space(study)
     lower, upper = gain_bounds(study)
-    samples = space.draw(study.design.samples, child_seed(study.seed, 2))
+    samples = space.draw(study.design.samples, child_seed(study.seed, Key.DESIGN_SAMPLES))
     data = DesignData.from_terms(deficit_terms(samples, space.nominal, space.xbar), samples.u)
     cfg = study.design
     gen = generate(
@@ -332,7 +353,7 @@ def advise(
     ----------
     study : Study
     cm : Constants or None
-        The constants of :func:`robustvt.robustness.analyse` for the study's gains
+        The constants of :func:`robustvt.analysis.constants.analyse` for the study's gains
         (None: the design alone is advised on).
     designed : Design, optional
         The report of a successful design.

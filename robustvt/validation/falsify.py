@@ -1,14 +1,14 @@
 """Falsification: search a study's box on purpose for a world where the loop fails.
 
 Random Monte Carlo finds the rare failing world only by luck. Here CMA-ES
-(:mod:`robustvt.cmaes`) searches the study's uncertainty box, its initial
+(:mod:`robustvt.validation.cmaes`) searches the study's uncertainty box, its initial
 states (pose, and the target's start through the state X in the region) and,
 for a moving target, its speed and turn rate, for a world where the closed
 loop (truth plant, quantization, law (17) as the study sets them) fails the
-sweep's own test (:func:`robustvt.montecarlo.trial_success`): the target is
+sweep's own test (:func:`robustvt.validation.montecarlo.trial_success`): the target is
 lost, or the run neither converges nor keeps its steady-state band within
 the predicted ultimate bound plus the quantization band. Every generation is
-one batched :func:`robustvt.simulation.simulate` call.
+one batched :func:`robustvt.model.simulation.simulate` call.
 
 The search follows a graded robustness (dimensionless, negative exactly on
 a failure) so that near misses point the way:
@@ -46,12 +46,14 @@ from pathlib import Path
 
 import numpy as np
 
+from robustvt import checks
 from robustvt.analysis.constants import analyse
 from robustvt.errors import InputError
 from robustvt.files import atomic_path
 from robustvt.results import Constants, Prediction
+from robustvt.seeds import Key, child_seed
 from robustvt.study.schema import Study, load_study
-from robustvt.study.space import Space, child_seed
+from robustvt.study.space import Space
 from robustvt.validation.cmaes import CMAES
 from robustvt.validation.montecarlo import (
     _draw_trials,
@@ -84,8 +86,6 @@ OBJECTIVES = ("combined", "band", "edge")
 #: Axes of the bracket, and whether a larger value is more severe.
 AXES = {"uncertainty_scale": True, "gain_scale": False}
 
-#: Spawn keys under the seed: the CMA-ES restarts draw from (FALSIFY_KEY, restart).
-FALSIFY_KEY = 0xFA15
 
 #: Cube coordinates of a Space that do not change a simulated world.
 _ANALYSIS_ONLY = ("direction", "speed", "dA", "dB", "dC")
@@ -117,7 +117,7 @@ class Falsification:
         scoring and telling), s: the prediction and the optimiser's construction,
         once per search, are in ``seconds`` only.
     failure : str or None
-        The failure's kind (see :data:`robustvt.montecarlo.TRIAL_FAILURES`).
+        The failure's kind (see :data:`robustvt.validation.montecarlo.TRIAL_FAILURES`).
     robustness : float
         The lowest robustness seen: the counterexample's, or the nearest miss's.
     allowed_band : float
@@ -194,7 +194,7 @@ class _Worlds:
             if moving and r[1] > r[0]
         ]
         self.dim = len(self.active) + len(self.ranges)
-        self.space.draw(1, child_seed(study.seed, FALSIFY_KEY))  # raises on an empty box
+        self.space.draw(1, child_seed(study.seed, Key.FALSIFY))  # raises on an empty box
         self.names = [self.space.names[j] for j in self.active] + [n for n, _ in self.ranges]
 
     def decode(self, z):
@@ -304,9 +304,29 @@ def _outcome(o, i) -> dict:
     }
 
 
+#: Bytes one simulated world of a search holds at once (its outcomes and arrays, with margin).
+BYTES_PER_WORLD = 4096
+
+
+def _check_search(study, budget, seed, prediction, **batches) -> tuple[int, int | None]:
+    """A search's arguments checked by name (robustvt.checks): (budget, seed).
+
+    ``batches``: the worlds simulated together (popsize, runs, batch), each
+    bounded by memory as a sweep's chunk is.
+    """
+    checks.instance(study, "study", Study, "Study (robustvt.study.schema.load_study)")
+    budget = checks.count(budget, "budget")
+    if prediction is not None:
+        checks.instance(prediction, "prediction", Prediction | Constants, "Prediction or Constants")
+    for name, value in batches.items():
+        # CMA-ES needs two positive weights (mu_eff > 1, else c_mu = 0 divides): 4 worlds
+        low = 4 if name == "popsize" else 1
+        checks.count(value, name, low=low, bytes_each=BYTES_PER_WORLD, what="worlds at once")
+    return budget, None if seed is None else checks.seed(seed)
+
+
 def _check_budget(budget):
-    if not isinstance(budget, int | np.integer) or isinstance(budget, bool) or budget < 1:
-        raise InputError(f"budget: must be an integer >= 1, got {budget!r}")
+    checks.count(budget, "budget")
 
 
 class _Tracker:
@@ -396,7 +416,7 @@ class _Strategy:
     def _start(self, x0):
         self.restarts += 1
         self.rng = np.random.default_rng(
-            child_seed(self.seed, FALSIFY_KEY, self.index, self.restarts)
+            child_seed(self.seed, Key.FALSIFY, self.index, self.restarts)
         )
         self.es = CMAES(x0, 0.3, self.popsize * 2**self.restarts, self.rng, tolfun=1e-6)
 
@@ -426,7 +446,7 @@ def falsify(
     ----------
     study : Study
         The loop and its box as the study sets them (its sweep axes are not
-        used; pass a cell of them, :func:`robustvt.montecarlo.cell_study`).
+        used; pass a cell of them, :func:`robustvt.validation.montecarlo.cell_study`).
     budget : int
         Most simulations to spend. Default 2000.
     seed : int, optional
@@ -434,7 +454,7 @@ def falsify(
     objective : {'combined', 'band', 'edge'}
         The graded robustness to minimise (module docstring).
     popsize : int
-        Population of each CMA-ES run (doubled at each of its restarts). Default
+        Population of each CMA-ES run, >= 4 (doubled at each of its restarts). Default
         256: one generation is a batch that keeps most of the simulator's
         speed, and 2000 simulations are 8 generations. On ``paper_static`` one
         run of 256 broke 4, 13 and 15 of the seeds 0-15 at uncertainty scales
@@ -444,7 +464,7 @@ def falsify(
         Independent CMA-ES runs stepped together: every generation of all of
         them is one simulate call. Default 1.
     prediction : Prediction or Constants, optional
-        The study's analysis (:func:`robustvt.robustness.analyse`) if made
+        The study's analysis (:func:`robustvt.analysis.constants.analyse`) if made
         already; its ``ultimate_bound`` sets the allowed band. Default: made
         here with ``sweep.analysis_samples`` samples, as a sweep makes it.
     progress : callable, optional
@@ -456,11 +476,9 @@ def falsify(
         Stops at the first failure (the generation it is in is finished, but
         only simulations until it count).
     """
-    _check_budget(budget)
-    for name, value in (("popsize", popsize), ("runs", runs)):
-        if not isinstance(value, int) or value < (2 if name == "popsize" else 1):
-            raise InputError(f"{name}: must be an integer >= {2 if name == 'popsize' else 1}")
-    seed = study.seed if seed is None else int(seed)
+    budget, seed = _check_search(study, budget, seed, prediction, popsize=popsize, runs=runs)
+    checks.count(popsize * runs, "popsize", bytes_each=BYTES_PER_WORLD, what="worlds at once")
+    seed = study.seed if seed is None else seed
     start = time.perf_counter()
     worlds = _Worlds(study)
     judge = _Judge(study, objective, prediction)
@@ -506,8 +524,8 @@ def random_search(
     sweep`` of the study (without axes) would simulate. Parameters as
     :func:`falsify`; ``batch`` trials per simulate call.
     """
-    _check_budget(budget)
-    seed = study.seed if seed is None else int(seed)
+    budget, seed = _check_search(study, budget, seed, prediction, batch=batch)
+    seed = study.seed if seed is None else seed
     start = time.perf_counter()
     worlds = _Worlds(study)
     judge = _Judge(study, objective, prediction)
