@@ -164,7 +164,7 @@ def test_noise_needs_seeds_and_is_reproducible():
     "kwargs, field",
     [
         (dict(n_steps=0), "n_steps"),
-        (dict(alpha=(0.1, -1, 0.1)), "gains"),
+        (dict(alpha=(0.1, -1, 0.1)), "alpha"),  # the argument by its name (issue 27)
         (dict(truth=TrueParameters(fx=-3.0)), "fx"),
         (dict(truth=TrueParameters(W=np.nan)), "W"),
         (dict(width="square"), "width"),
