@@ -18,6 +18,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
@@ -61,6 +62,16 @@ def _codes(folder):
     return [montecarlo._chunk_code(p) for p in _chunks(folder)]
 
 
+def same_trials(a: Path, b: Path) -> bool:
+    """Two trials.parquet hold the same rows, value for value (NaN where NaN)."""
+    a, b = pq.read_table(a), pq.read_table(b)
+    assert a.column_names == b.column_names
+    for name in a.column_names:
+        x, y = (np.stack(t[name].to_numpy(zero_copy_only=False)) for t in (a, b))
+        np.testing.assert_array_equal(x, y, err_msg=name)
+    return True
+
+
 def _other_code(monkeypatch):
     """The sweep made by another robustvt: its code() says so, in manifest and chunks."""
     monkeypatch.setattr(montecarlo, "code", lambda: dict(OTHER))
@@ -100,7 +111,7 @@ def test_a_resume_with_other_code_is_refused_naming_both_and_the_flag_reruns_it(
     assert main([*args, "--json"]) == 0
     capsys.readouterr()
     assert _codes(out) == [montecarlo.code()] * 6  # the old chunks rerun, the rest run
-    assert pq.read_table(out / "trials.parquet").equals(pq.read_table(straight / "trials.parquet"))
+    assert same_trials(out / "trials.parquet", straight / "trials.parquet")
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["code"] == montecarlo.code()
 
@@ -197,7 +208,7 @@ def test_a_sweep_killed_at_random_points_resumes_whole_and_clean(tmp_path):
     assert kills >= 1
     assert _sweep_process(study, out, "--resume").wait(timeout=600) == 0
     assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]
-    assert pq.read_table(out / "trials.parquet").equals(pq.read_table(straight / "trials.parquet"))
+    assert same_trials(out / "trials.parquet", straight / "trials.parquet")
 
 
 def test_a_full_disk_names_the_file(tmp_path, study, monkeypatch, capsys):
