@@ -237,8 +237,8 @@ MUTANTS = [
     (
         "lawless_cells_certified",
         "robustvt/validation/montecarlo.py",
-        "applies=(not quantized) or cstudy.quantizer.law",
-        "applies=True",
+        "applies = bool((not quantized) or cstudy.quantizer.law)",
+        "applies = True",
         ["tests/test_planted.py::test_a_cell_without_law_17_is_never_certified"],
     ),
     (
