@@ -620,7 +620,7 @@ def _run_sweep(study, out, options, workers, scheduler, progress) -> SweepSummar
     table = pa.concat_tables([pq.read_table(p) for p in paths if p.exists()])
     _write_parquet(table, out / "trials.parquet", meta)
     trials_frame = table.to_pandas()
-    summary = summarize(study, grid, trials_frame, folder=out)
+    summary = summarize(study, grid, trials_frame, folder=out, progress=progress)
     summary = dataclasses.replace(
         summary,
         failures=tuple(failures),
@@ -754,13 +754,49 @@ def _execute(study, out, pending, meta, workers, scheduler, progress):
 # --- summary ---------------------------------------------------------------------
 
 
-def _prediction(study: Study, values: dict, cache: dict, folder=None) -> Prediction:
-    """A cell's prediction: its analysis, made once per (gains, uncertainty, motion,
-    latency), kept in ``cache`` and, with a ``folder``, in its ``predictions/`` (so that
-    a resumed sweep's summary does not analyse again what an interrupted one did)."""
+#: Study sections and fields the analysis of a cell does not read: cells that differ
+#: only there (law, quantizer, dropout, the trials' settings) share one.
+NOT_ANALYSED = {
+    "quantizer": None,
+    "sweep": None,
+    "description": None,
+    "robot": ("dropout", "hold", "deadband"),
+    "simulation": ("duration", "noise", "rounding", "band_fraction", "tol", "width"),
+}
+
+
+def analysis_key(cstudy: Study) -> str:
+    """What a cell's analysis depends on, as JSON: equal keys, equal predictions.
+
+    The study less :data:`NOT_ANALYSED`, its latency as the largest one (the
+    analysis covers the largest latency of a range). With a latency the
+    quantizer and the deadband stay: their command error enters the delay box.
+    """
+    data = cstudy.model_dump(mode="json")
+    ignored = dict(NOT_ANALYSED)
+    if cstudy.robot.latency_max > 0:
+        ignored |= {"quantizer": (), "robot": ("dropout", "hold")}
+    for section, names in ignored.items():
+        if names is None:
+            data.pop(section, None)
+        else:
+            for name in names:
+                data.get(section, {}).pop(name, None)
+    data["robot"]["latency"] = cstudy.robot.latency_max
+    return json.dumps(data, sort_keys=True)
+
+
+def _prediction(study: Study, values: dict, cache: dict, folder=None, progress=None) -> Prediction:
+    """A cell's prediction; cells with the same :func:`analysis_key` share one analysis.
+
+    Kept in ``cache`` and, with a ``folder``, in its ``predictions/`` (so that a
+    resumed sweep's summary does not analyse again what an interrupted one did);
+    ``progress`` (tqdm-like): each new analysis is named on it as it starts.
+    """
     cstudy, quantized = cell_study(study, values)
-    key = (tuple(cstudy.gains.values()), cstudy.uncertainty.scale, cstudy.target.motion)
-    key += (cstudy.robot.latency_max,)  # the analysis covers the largest latency
+    key = analysis_key(cstudy)
+    if key not in cache and hasattr(progress, "set_description_str"):
+        progress.set_description_str(f"prediction {len(cache) + 1} ({cell_label(values)})")
     if key not in cache:
         cache[key] = _stored_prediction(study, key, folder)
     if cache[key] is None:
@@ -777,15 +813,15 @@ def _prediction(study: Study, values: dict, cache: dict, folder=None) -> Predict
     return Prediction.of(cache[key], applies=applies)
 
 
-def _prediction_path(study: Study, key: tuple, folder) -> Path:
+def _prediction_path(study: Study, key: str, folder) -> Path:
     """Where a cell's analysis is kept: a hash of what it depends on, this code included."""
-    what = [list(key[0]), *key[1:], study.sweep.analysis_samples, study.sweep.prove_boxes]
+    what = [key, study.sweep.analysis_samples, study.sweep.prove_boxes]
     what += [hashlib.sha256(study.text.encode()).hexdigest(), code()]
     digest = hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:24]
     return Path(folder) / "predictions" / f"{digest}.json"
 
 
-def _stored_prediction(study: Study, key: tuple, folder) -> dict | None:
+def _stored_prediction(study: Study, key: str, folder) -> dict | None:
     """{applies: Prediction} of a cell's analysis kept in the folder, or None."""
     if folder is None:
         return None
@@ -796,7 +832,7 @@ def _stored_prediction(study: Study, key: tuple, folder) -> dict | None:
         return None
 
 
-def _store_prediction(study: Study, key: tuple, folder, found) -> None:
+def _store_prediction(study: Study, key: str, folder, found) -> None:
     if folder is None:
         return
     data = {str(a).lower(): dataclasses.asdict(Prediction.of(found, a)) for a in (True, False)}
@@ -806,16 +842,19 @@ def _store_prediction(study: Study, key: tuple, folder, found) -> None:
         pass
 
 
-def summarize(study: Study, grid, trials: pd.DataFrame, *, folder=None) -> SweepSummary:
+def summarize(
+    study: Study, grid, trials: pd.DataFrame, *, folder=None, progress=None
+) -> SweepSummary:
     """Per cell: success rate with its Clopper-Pearson interval, bands, prediction.
 
     With ``folder``, each cell's analysis is kept in its ``predictions/`` and
-    read from there when the summary is made again (a resumed sweep).
+    read from there when the summary is made again (a resumed sweep);
+    ``progress`` (tqdm-like, optional) names each analysis as it starts.
     """
     cache, rows = {}, []
     for cell in grid:
         t = trials[trials["cell"] == cell.index]
-        pred = _prediction(study, cell.values, cache, folder)
+        pred = _prediction(study, cell.values, cache, folder, progress)
         band = band_norm(t[["band_x", "band_y", "band_d"]].to_numpy())
         allowed = allowed_band(study, pred.bound)
         success = trial_success(t["lost"].to_numpy(), t["converged"].to_numpy(), band, allowed)
