@@ -46,7 +46,7 @@ PROPERTY = settings(
 def _step(x: float, k: int) -> float:
     """x moved k ulps (toward +inf for k > 0)."""
     for _ in range(abs(k)):
-        x = float(np.nextafter(x, math.inf if k > 0 else -math.inf))
+        x = math.nextafter(x, math.inf if k > 0 else -math.inf)  # no overflow warning
     return x
 
 
