@@ -58,6 +58,17 @@ def _locked(out):
     return contextlib.nullcontext() if out is None else folder_lock(out)
 
 
+def _load(source, **overrides):
+    """The study, and on stderr a warning with its unit for each implausible value
+    (a sampling period or a latency beyond a second)."""
+    from robustvt.study.schema import load_study
+
+    study = load_study(source, **overrides)
+    for text in study.plausibility():
+        print(f"robustvt: warning: {text}", file=sys.stderr)
+    return study
+
+
 def _parse_params(items: list[str]) -> tuple[dict, dict]:
     """Split NAME=VALUE overrides between Nominal and Quantizer fields."""
     from robustvt.model.parameters import Nominal, Quantizer
@@ -301,7 +312,10 @@ def cm(
     ] = False,
     time_limit: Annotated[
         float | None,
-        typer.Option(help="Seconds for the proof of all four suprema (default: no limit)."),
+        typer.Option(
+            help="Seconds for the whole proof: the latency's delay box (at most half) and the "
+            "four suprema (default: no limit)."
+        ),
     ] = None,
     boxes: Annotated[
         int | None,
@@ -333,7 +347,7 @@ def cm(
     from robustvt.analysis.constants import analyse
     from robustvt.files import check_finite, provenance
     from robustvt.output.report import write_cm
-    from robustvt.study.schema import load_study
+    from robustvt.output.text.tolerance import ultimate_line
 
     if time_limit is not None and not time_limit > 0:
         raise OptionError(f"--time-limit: must be > 0, got {time_limit}")
@@ -344,7 +358,7 @@ def cm(
     asked = {"samples": samples, "eps": eps, "beta": beta}
     asked = {k: v for k, v in asked.items() if v is not None}
     # the options pass the study's checks too (ranges, memory), so --samples is named
-    spec = load_study(study, **({"analysis": asked} if asked else {}))
+    spec = _load(study, **({"analysis": asked} if asked else {}))
     _INTERRUPT["hint"] = "nothing partial is written; run the command again"
     with _locked(out), _progress("cm") as bar:
         found, values = analyse(
@@ -362,9 +376,9 @@ def cm(
             proof_progress=_proof_progress(bar) if prove else None,
         )
         data = found.to_dict() | {"provenance": provenance(study_text=spec.text)}
-        advised = (
-            _advise(spec, found) if advice and not found.verdict.holds and gains is None else None
-        )
+        # gains that fail, or a bound outside the region (C_N's drivers): what to do next
+        needed = not found.verdict.holds or found.verdict.ultimate["inside"] is False
+        advised = _advise(spec, found) if advice and needed and gains is None else None
         if advised is not None:
             data["advice"] = advised
         check_finite(data)  # an overflow fails here, by name, before any output
@@ -401,8 +415,12 @@ def cm(
     typer.echo(f"  extreme-value estimate {'none' if evt is None else f'{evt:.6g}'} (not a bound)")
     typer.echo(f"  certificate: {found.certificate['statement']}")
     typer.echo(f"  verdict: {found.verdict.statement}")
+    typer.echo(f"  {ultimate_line(found.verdict.ultimate)}")
     if found.latency is not None:
+        from robustvt.output.text.latency import box_line
+
         typer.echo(f"  latency: {found.latency['statement']}")
+        typer.echo(f"  delay box: {box_line(found.latency)}")
     _echo_advice(advised)
     if out is not None:
         typer.echo(f"written: {out / 'cm.json'}, {out / 'cm.png'}")
@@ -454,7 +472,6 @@ def gains(
     from robustvt.design.synthesis import Infeasible, design, pareto_of, prove_design
     from robustvt.files import check_finite, provenance
     from robustvt.output.report import write_design
-    from robustvt.study.schema import load_study
 
     if proof_rounds < 1:
         raise OptionError(f"--proof-rounds: must be >= 1, got {proof_rounds}")
@@ -465,7 +482,7 @@ def gains(
     if not valid_node(node):
         raise OptionError(f"--node: expected a ROS 2 node name (letters, digits, _), got {node!r}")
     overrides = {} if eta is None else {"design": {"eta": eta}}
-    spec = load_study(study, **overrides)
+    spec = _load(study, **overrides)
     _INTERRUPT["hint"] = "nothing partial is written; run the command again"
     with _locked(out), _progress("gains") as bar:
         try:
@@ -507,7 +524,13 @@ def gains(
         typer.echo(f"  {d.statement}")
     else:
         typer.echo(f"  eta      {d.eta:.5g} 1/s ({d.form}, {d.condition})")
-        typer.echo(f"  bound    C_N / eta = {d.ultimate_bound:.5g} px")
+        from robustvt.analysis.constants import inner_radius
+        from robustvt.output.text.tolerance import design_ultimate, ultimate_line
+        from robustvt.study.space import Space
+
+        radius = inner_radius(Space(spec))
+        for u in design_ultimate(d.details, d.check, min(d.gains), radius):
+            typer.echo(f"  {ultimate_line(u, u['label'])}")
         typer.echo(
             f"  solver   {d.solver} {d.status}, {d.solve_time_s:.2f} s, {d.rounds} rounds, "
             f"working set {d.working_set}, {d.adversarial_added} added by search"
@@ -557,20 +580,21 @@ def sweep(
     import json
 
     from robustvt import pipeline
-    from robustvt.study.schema import load_study
+    from robustvt.output.text.tolerance import allowance_phrase, vacuous_hint
     from robustvt.validation.montecarlo import cell_label, describe_failures
 
     if workers is not None and scheduler is not None:
         raise OptionError("--workers and --scheduler: give one of them")
     if workers is not None and workers < 1:
         raise OptionError(f"--workers: must be >= 1, got {workers}")
-    spec = load_study(study)
+    spec = _load(study)
     out = out or DEFAULT_OUT / "sweep" / spec.folder_name
     _INTERRUPT["hint"] = (
         f"the chunks written in {out / 'chunks'} are whole; the same command with --resume "
         "finishes the sweep"
     )
-    with _progress("sweep") as bar, _options("scheduler"):
+    # the whole command holds the folder, its figures included (run_sweep's lock nests)
+    with _locked(out), _progress("sweep") as bar, _options("scheduler"):
         summary = pipeline.run_sweep_stage(
             spec,
             out,
@@ -588,11 +612,15 @@ def sweep(
         for row in summary.cells:
             p = row.prediction
             why = f" (failed: {describe_failures(row.failure_kinds)})" if row.failed else ""
+            margin = "none" if p.margin is None else f"{p.margin:.3g}"  # C_M = 0: no margin
             typer.echo(
                 f"  {cell_label(row.values)}: success {row.successes}/{row.trials} "
                 f"[{row.ci_low:.3f}, {row.ci_high:.3f}]{why}, claim {p.claim} "
-                f"(margin {p.margin:.3g}); {row.agreement}"
+                f"(margin {margin}); {row.agreement}"
             )
+            typer.echo(f"    judged by {allowance_phrase(row.allowance)}")
+            if row.vacuous:
+                typer.echo(f"    VACUOUS: {vacuous_hint(row.allowance)}")
             for warning in row.warnings:
                 typer.echo(f"    warning: {warning}")
         typer.echo(f"results: {out}")
@@ -641,7 +669,7 @@ def falsify(
 
     from robustvt import pipeline
     from robustvt.files import provenance, write_json
-    from robustvt.study.schema import load_study
+    from robustvt.output.text.tolerance import falsify_judged, vacuous_hint
     from robustvt.validation import falsify as fal
 
     if budget < 1:
@@ -650,7 +678,7 @@ def falsify(
         raise OptionError(
             f"--objective: expected one of {', '.join(fal.OBJECTIVES)}, got {objective!r}"
         )
-    spec = load_study(study)
+    spec = _load(study)
     low = high = None
     if scales is not None:
         try:
@@ -660,62 +688,66 @@ def falsify(
     if bracket is not None:
         fal.check_axis(spec, bracket)
     out = out or DEFAULT_OUT / "falsify" / spec.name
-    if bracket is not None:
-        from robustvt.analysis.constants import prover
+    with _locked(out):  # before any search: a second falsify into the folder is refused
+        if bracket is not None:
+            from robustvt.analysis.constants import prover
 
-        with _progress("bracket") as bar:
-            result = fal.bracket(
-                spec,
-                axis=bracket,
-                low=low,
-                high=high,
-                steps=steps,
-                budget=budget,
-                seed=seed,
-                objective=objective,
-                progress=bar.set_description_str,
-                prove=prover(evaluations=max(500, spec.analysis.prove_boxes // 10)),
-            )
-        report = pipeline.write_bracket(spec, result, out)
+            with _progress("bracket") as bar:
+                result = fal.bracket(
+                    spec,
+                    axis=bracket,
+                    low=low,
+                    high=high,
+                    steps=steps,
+                    budget=budget,
+                    seed=seed,
+                    objective=objective,
+                    progress=bar.set_description_str,
+                    prove=prover(evaluations=max(500, spec.analysis.prove_boxes // 10)),
+                )
+            report = pipeline.write_bracket(spec, result, out)
+            if json_:
+                typer.echo(json.dumps(report))
+                return
+            typer.echo(bracket_text(report))
+            if report["counterexample_path"]:
+                typer.echo(f"counterexample: {report['counterexample_path']}")
+            typer.echo(f"written: {out / 'bracket.json'}, {out / 'bracket.png'}")
+            return
+        search = fal.random_search if random else fal.falsify
+        with _progress("falsify") as bar:
+            bar.total = budget
+
+            def tick(n, lowest):
+                bar.update(n)
+                bar.set_postfix_str(f"lowest robustness {lowest:.3g}")
+
+            result = search(spec, budget=budget, seed=seed, objective=objective, progress=tick)
+        result = pipeline.write_counterexample(spec, result, out)
+        report = result.to_dict() | {"provenance": provenance(study_text=spec.text)}
+        write_json(out / "falsify.json", report)
         if json_:
             typer.echo(json.dumps(report))
             return
-        typer.echo(bracket_text(report))
-        if report["counterexample_path"]:
-            typer.echo(f"counterexample: {report['counterexample_path']}")
-        typer.echo(f"written: {out / 'bracket.json'}, {out / 'bracket.png'}")
-        return
-    search = fal.random_search if random else fal.falsify
-    with _progress("falsify") as bar:
-        bar.total = budget
-
-        def tick(n, lowest):
-            bar.update(n)
-            bar.set_postfix_str(f"lowest robustness {lowest:.3g}")
-
-        result = search(spec, budget=budget, seed=seed, objective=objective, progress=tick)
-    result = pipeline.write_counterexample(spec, result, out)
-    report = result.to_dict() | {"provenance": provenance(study_text=spec.text)}
-    write_json(out / "falsify.json", report)
-    if json_:
-        typer.echo(json.dumps(report))
-        return
-    if result.found:
-        typer.echo(
-            f"study {spec.name}: {result.failure} failure after {result.simulations} of "
-            f"{budget} simulations ({result.method}, {result.seconds:.1f} s); robustness "
-            f"{result.robustness:.3g}"
-        )
-        typer.echo(
-            f"counterexample: {result.counterexample} (replay: robustvt sweep FILE --trials 1)"
-        )
-    else:
-        typer.echo(
-            f"study {spec.name}: not broken within {budget} simulations ({result.method}, "
-            f"{result.seconds:.1f} s); nearest miss robustness {result.robustness:.3g} "
-            "(a searched lower bound of the margin, no proof)"
-        )
-    typer.echo(f"written: {out / 'falsify.json'}")
+        if result.found:
+            typer.echo(
+                f"study {spec.name}: {result.failure} failure after {result.simulations} of "
+                f"{budget} simulations ({result.method}, {result.seconds:.1f} s); robustness "
+                f"{result.robustness:.3g}"
+            )
+            typer.echo(
+                f"counterexample: {result.counterexample} (replay: robustvt sweep FILE --trials 1)"
+            )
+        else:
+            typer.echo(
+                f"study {spec.name}: not broken within {budget} simulations ({result.method}, "
+                f"{result.seconds:.1f} s); nearest miss robustness {result.robustness:.3g} "
+                "(a searched lower bound of the margin, no proof)"
+            )
+        typer.echo(f"  {falsify_judged(report)}")
+        if result.vacuous:
+            typer.echo(f"  VACUOUS: {vacuous_hint(result.allowance)}")
+        typer.echo(f"written: {out / 'falsify.json'}")
 
 
 def bracket_text(report: dict) -> str:
@@ -745,6 +777,9 @@ def bracket_text(report: dict) -> str:
         f"  falsify ({report['budget']} simulations each): "
         + pair(report["broken"], "not broken", "broken")
     )
+    from robustvt.output.text.tolerance import bracket_judged
+
+    lines += [f"  {f}" for f in bracket_judged(report)]
     lines += [f"  {f}" for f in report["findings"]]
     return "\n".join(lines)
 
@@ -803,13 +838,17 @@ def studies_copy(
     if name.removesuffix(".toml") not in shipped:
         raise OptionError(f"name: no shipped study {name!r} (known: {', '.join(shipped)})")
     source = shipped[name.removesuffix(".toml")]
+    from robustvt.files import folder_lock
+
     dest = Path(f"{source.stem}.toml") if dest is None else dest
     if dest.is_dir():
         dest = dest / source.name
-    if dest.exists() and not force:
-        raise OptionError(f"dest: {dest} exists; choose another file or add --force")
-    with atomic_path(dest) as tmp:
-        tmp.write_text(source.read_text())
+    # the folder of the copy is held: two copies to one file never both write
+    with folder_lock(dest.parent, field="dest"):
+        if dest.exists() and not force:
+            raise OptionError(f"dest: {dest} exists; choose another file or add --force")
+        with atomic_path(dest) as tmp:
+            tmp.write_text(source.read_text())
     typer.echo(f"copied {source.stem} to {dest}; edit it, then: robustvt run {dest}")
 
 
@@ -827,9 +866,8 @@ def run(
     rewrites the report; a folder of another study is refused.
     """
     from robustvt.pipeline import run_study
-    from robustvt.study.schema import load_study
 
-    spec = load_study(study or default_study())
+    spec = _load(study or default_study())
     out = out or DEFAULT_OUT / "run" / spec.folder_name
     _INTERRUPT["hint"] = (
         f"the files written in {out} are whole; the same command again finishes the study "
@@ -837,7 +875,10 @@ def run(
     )
     with _progress("run") as bar:
         report = run_study(spec, out, progress=bar.set_description_str, sweep_progress=bar)
+    from robustvt.output.text.tolerance import ultimate_line
+
     typer.echo(f"study {spec.name}: {report.cm.verdict.statement}")
+    typer.echo(f"  {ultimate_line(report.cm.verdict.ultimate)}")
     if report.design is not None:
         g = report.design
         typer.echo(

@@ -99,6 +99,10 @@ def provenance(**extra) -> dict:
 
 LOCK_NAME = ".robustvt.lock"
 
+#: Folders this process holds (real path -> depth): a stage that locks the folder its
+#: command holds already nests (flock would refuse a second descriptor of the same process).
+_HELD: dict[str, int] = {}
+
 
 class FolderLocked(InputError):
     """Another live robustvt command holds the output folder."""
@@ -112,7 +116,8 @@ def folder_lock(folder, *, field: str = "out"):
     field and the holder's pid) before it writes anything. The lock is the
     kernel's (``flock``): it dies with its process, so a lock file left by a
     killed command is stale by construction and simply taken over. A folder
-    the lock had to create and that stays empty is removed on release.
+    the lock had to create and that stays empty is removed on release. Within
+    one process the lock nests: a stage may lock the folder its command holds.
 
     Parameters
     ----------
@@ -122,6 +127,14 @@ def folder_lock(folder, *, field: str = "out"):
         The option named in the refusal; default 'out'.
     """
     folder = Path(folder)
+    key = os.path.realpath(folder)
+    if _HELD.get(key):  # this process holds it already (a command's stage): nested, not a rival
+        _HELD[key] += 1
+        try:
+            yield folder
+        finally:
+            _HELD[key] -= 1
+        return
     created = not folder.exists()
     folder.mkdir(parents=True, exist_ok=True)
     lock = folder / LOCK_NAME
@@ -146,9 +159,11 @@ def folder_lock(folder, *, field: str = "out"):
         os.close(fd)
     os.ftruncate(fd, 0)
     os.pwrite(fd, f"{os.getpid()} on {socket.gethostname()}\n".encode(), 0)
+    _HELD[key] = 1
     try:
         yield folder
     finally:
+        _HELD.pop(key, None)
         with contextlib.suppress(FileNotFoundError):
             lock.unlink()  # still ours: we hold the lock
         os.close(fd)

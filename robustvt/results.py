@@ -135,6 +135,29 @@ class Verdict:
         return self.C_N / (self.alpha_min - self.C_M) if self.C_N > 0 else 0.0
 
     @property
+    def ultimate(self) -> dict:
+        """Theorem 1's ultimate bound C_N / (alpha_min - C_M) in plain sight.
+
+        ``value`` (px, None where there is none), ``status``: 'proved' (from the
+        sound upper bounds: an upper bound of it), 'found' (from the values
+        found, lower bounds of C_M and C_N: the bound itself is at least this)
+        or 'none' (Theorem 1's condition fails at a point found);
+        ``region_radius`` (px, the largest ball |Xe| <= r in the region) and
+        ``inside`` (value < region_radius; a found value outside the region
+        shows that the bound itself lies outside it).
+        """
+        r = self.invariant_radius
+        value, status = None, "none"
+        if self._proved_m and self.C_N_upper is not None:
+            a, up = self.alpha_min, self.C_M_upper
+            value = self.C_N_upper / (a - up) if self.C_N_upper > 0 else 0.0
+            status = "proved"
+        elif self.holds:
+            value, status = self.ultimate_bound, "found"
+        inside = None if value is None or r is None else bool(value < r)
+        return {"value": value, "status": status, "region_radius": r, "inside": inside}
+
+    @property
     def ultimate_bound_proved(self) -> float | None:
         """The ultimate bound from the sound bounds, px, where it lies inside the region."""
         if not self._proved_m or self.C_N_upper is None:
@@ -219,6 +242,7 @@ class Verdict:
             "margin": self.margin,
             "ultimate_bound": self.ultimate_bound,
             "ultimate_bound_proved": self.ultimate_bound_proved,
+            "ultimate": self.ultimate,
             "invariant_radius": self.invariant_radius,
             "C_M": self.C_M,
             "C_M_upper": self.C_M_upper,
@@ -392,6 +416,8 @@ class Prediction:
         Theorem 1's condition is proved by sound upper bounds, and so is an
         ultimate bound inside the region (``ultimate_bound_proved``, px).
     ultimate_bound_proved : float or None
+    region_radius : float or None
+        The largest ball |Xe| <= r inside the region, px.
     """
 
     applies: bool
@@ -403,6 +429,7 @@ class Prediction:
     ultimate_bound: float | None
     proved: bool | None = None
     ultimate_bound_proved: float | None = None
+    region_radius: float | None = None
 
     BASIS = "the values found (lower bounds of C_M and C_N): a prediction, not a proof"
     PROVED = "sound upper bounds of C_M and C_N over the whole region: a proof"
@@ -437,6 +464,7 @@ class Prediction:
             ultimate_bound=bound,
             proved=proved,
             ultimate_bound_proved=v.ultimate_bound_proved if proved else None,
+            region_radius=v.invariant_radius,
         )
 
     def to_dict(self) -> dict:
@@ -449,6 +477,7 @@ class Prediction:
             "C_N": self.C_N,
             "margin": self.margin,
             "ultimate_bound": self.ultimate_bound,
+            "region_radius": self.region_radius,
         }
         if self.proved is not None:  # a proof ran
             out |= {"proved": self.proved, "ultimate_bound_proved": self.ultimate_bound_proved}
@@ -478,6 +507,13 @@ class CellSummary:
     allowed_band : float
         The band a trial must stay within, px.
     prediction : Prediction
+    allowance : dict
+        Where ``allowed_band`` comes from (``source``: 'stated', the study's
+        ``sweep.tolerance``; 'pinned', ``sweep.ultimate_bound``; 'proved';
+        'found', the ultimate bound from the values found; 'quantization', the
+        quantization band alone), the region's radius (px) and ``vacuous``:
+        the band is not below the region's radius, so a trial that is not
+        lost meets it whatever it does and its success says nothing.
     failure_kinds : dict
         Failed trials by kind (they add up to the failures).
     warnings : tuple of str
@@ -501,14 +537,33 @@ class CellSummary:
     prediction: Prediction
     failure_kinds: dict
     warnings: tuple[str, ...] = ()
+    allowance: dict = field(default_factory=dict)
 
     @property
     def failed(self) -> int:
         return self.trials - self.successes
 
     @property
+    def vacuous(self) -> bool:
+        """The allowed band is not below the region's radius: the successes say nothing."""
+        return bool(self.allowance.get("vacuous", False))
+
+    @property
     def agreement(self) -> str:
         """The observation against the claim (proved, or predicted), in words."""
+        if self.vacuous:
+            return (
+                f"vacuous: the allowed band {self.allowed_band:.4g} px is not below the region's "
+                f"radius {self.allowance.get('region_radius', float('nan')):.4g} px, so the "
+                "successes say nothing (state [sweep] tolerance, px)"
+            )
+        if self.allowance.get("source") == "stated":
+            if self.failed == 0:
+                return f"every trial within the stated tolerance {self.allowed_band:.4g} px"
+            return (
+                f"{self.failed} of {self.trials} trials outside the stated tolerance "
+                f"{self.allowed_band:.4g} px"
+            )
         claim = self.prediction.claim
         if claim == "none":
             return "no claim (not certified)"
@@ -534,6 +589,8 @@ class CellSummary:
             "band_max": self.band_max,
             "t_converge_median": self.t_converge_median,
             "allowed_band": self.allowed_band,
+            "allowance": self.allowance,
+            "vacuous": self.vacuous,
             "prediction": self.prediction.to_dict(),
             "agreement": self.agreement,
             "failure_kinds": self.failure_kinds,

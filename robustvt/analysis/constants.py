@@ -22,6 +22,8 @@ bounds of the suprema; the local search from the worst samples raises them.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from robustvt.analysis.deficit import deficit_terms
@@ -140,7 +142,9 @@ def analyse(
         fails the box is found and the constants are not proved (no proof over
         a found box).
     time_limit : float, optional
-        The proof's time limit, s, shared by the four suprema; default none.
+        The whole proof's time limit, s: with latency the rate proof of the
+        delay box takes at most half of it, the four suprema share what is
+        left; default none.
     gap : float, optional
         Target relative gap of each supremum; default ``analysis.prove_gap``.
     evaluations : int, optional
@@ -173,12 +177,15 @@ def analyse(
 
     if prove and evaluations is None and time_limit is None:
         evaluations = a.prove_boxes
+    started = time.perf_counter()  # --time-limit covers the whole proof, the box's included
     # the camera latency as a bounded measurement error: the study's delay box, proved
     # self-consistent where a proof is asked (the constants, found and proved, over it)
     study, latency = with_latency(
-        study, alpha, seed=seed, prove=prove, time_limit=time_limit, progress=proof_progress,
+        study, alpha, seed=seed, prove=prove, progress=proof_progress,
+        time_limit=None if time_limit is None else 0.5 * time_limit,
         evaluations=None if evaluations is None else RATE_BOXES_PER_BOX * evaluations,
     )  # fmt: skip
+    box_seconds = time.perf_counter() - started
     # a box that rests on a rate found admits no proof of the constants: the values found
     prove_constants = prove and (latency is None or latency["box"] == "proved")
     space = Space(study)
@@ -235,7 +242,13 @@ def analyse(
     found["worst_case"]["plant_check"] = plant_deficit(found["worst_case"], alpha, space)
     if prove_constants:
         gap = a.prove_gap if gap is None else float(gap)
-        found |= _proved(space, alpha, found, time_limit, gap, evaluations, proof_progress)
+        left = None
+        if time_limit is not None:  # what the box's proof left of it
+            left = max(float(time_limit) - box_seconds, 1e-3)
+        found |= _proved(space, alpha, found, left, gap, evaluations, proof_progress)
+        if time_limit is not None:
+            found["proof"]["time_limit"] = float(time_limit)
+            found["proof"]["time_limit_constants"] = left
     v = verdict(
         alpha,
         found["C_M"],

@@ -147,6 +147,8 @@ def _info(study, found, rate, derived, proof) -> dict:
         "rate_found": found.tolist(),
         "rate": rate.tolist(),
         "delay_bound": r.tolist(),
+        "delay_bound_found": (tau * np.asarray(found)).tolist(),
+        "proof_asked": proof is not None,
         "box": derived._delay_box,
         "statement": (
             f"latency {steps} periods (tau = {tau:.4g} s) enters as a measurement error "
@@ -220,7 +222,9 @@ def prove_rate(
         budget, machine-independent; each search stops at its trial rate, so
         this is a cap).
     time_limit : float, optional
-        Seconds per round, shared by its suprema; default none.
+        Seconds for the whole rate proof, every round (what is left shared
+        by the rounds still to come, and within a round by its suprema);
+        default none.
     gap : float
         Target relative gap of a supremum that is not below its trial rate.
     progress : callable, optional
@@ -266,17 +270,21 @@ def prove_rate(
             "time_limit": time_limit,
             "study": delayed_study(study, tau * trial),
         }
-    for _ in range(rounds):
+    for round_no in range(rounds):
         derived = delayed_study(study, tau * trial)
         space = Space(derived)
         upper, lower = np.full(3, -np.inf), np.full(3, -np.inf)
         round_start = time.perf_counter()
+        # the whole proof's time limit: what is left, shared by the rounds to come
+        budget = (
+            np.inf
+            if time_limit is None
+            else max(time_limit - (round_start - start), 0.0) / (rounds - round_no)
+        )
         # per component i: +-X_i' under the law, and with the robot standing
         kinds = [(i, f"{k}{s}[{i}]") for i in range(3) for k in ("rate", "standing") for s in "+-"]
         for n, (i, kind) in enumerate(kinds):
-            left = (
-                np.inf if time_limit is None else time_limit - (time.perf_counter() - round_start)
-            )
+            left = budget - (time.perf_counter() - round_start)
             tick = None if progress is None else (lambda *a, k=kind: progress(k, *a))
             result = bound_supremum(
                 Problem(space, alpha, kind),

@@ -25,6 +25,7 @@ from robustvt.study.schema import Study
 
 __all__ = [
     "advise",
+    "c_n_sensitivity",
     "certified_scale",
     "design_relaxations",
     "relaxed",
@@ -143,6 +144,84 @@ def sensitivity(study: Study, alpha=None, *, samples: int = LIGHT_SAMPLES) -> di
         "alpha_min": base.verdict.alpha_min,
         "rows": rows,
     }
+
+
+#: C_N's drivers: what makes the term that does not vanish with the error, and the change
+#: that removes each ({section: {key: value}}, None: the quantity made exact).
+C_N_DRIVERS = {
+    "velocity": ("the target's velocity estimate", {"uncertainty": {"velocity": None}}),
+    "latency": ("the camera latency", {"robot": {"latency": 0}}),
+    "heading_bias": ("the heading estimate", {"uncertainty": {"heading_bias": None}}),
+}
+
+
+def c_n_sensitivity(study: Study, alpha=None, *, samples: int = LIGHT_SAMPLES) -> dict | None:
+    """C_N and Theorem 1's ultimate bound with each of C_N's drivers removed in turn.
+
+    As :func:`sensitivity` does for C_M: light evaluations (``samples``
+    i.i.d. samples, LIGHT_STARTS local searches per kind) of the study with
+    the target's velocity error, the camera latency or the heading error
+    removed (those the study has). Returns None without any; else ``C_N_all``,
+    ``bound_all`` (px, found), ``region_radius`` (px) and ``rows`` per driver:
+    ``C_N`` (px/s), ``bound`` (px, found; None where Theorem 1's condition
+    fails), ``inside`` and ``apply`` (the study change), least bound first.
+    """
+    present = {
+        "velocity": "velocity" in study.uncertainty.quantities(),
+        "latency": study.robot.latency_max > 0,
+        "heading_bias": "heading_bias" in study.uncertainty.quantities(),
+    }
+    if not any(present.values()):
+        return None
+    light = _light(study, samples)
+    base, _ = analyse(light, alpha=alpha)
+    rows = []
+    for name, (what, change) in C_N_DRIVERS.items():
+        if not present[name]:
+            continue
+        found, _ = analyse(relaxed(light, change), alpha=alpha)
+        u = found.verdict.ultimate
+        rows.append(
+            {"driver": name, "what": what, "C_N": found.C_N, "bound": u["value"],
+             "inside": u["inside"], "apply": change}
+        )  # fmt: skip
+    rows.sort(key=lambda r: math.inf if r["bound"] is None else r["bound"])
+    u = base.verdict.ultimate
+    return {
+        "gains": list(base.gains),
+        "samples": light.analysis.samples,
+        "C_N_all": base.C_N,
+        "bound_all": u["value"],
+        "region_radius": u["region_radius"],
+        "rows": rows,
+    }
+
+
+def _c_n_lines(cn: dict) -> list[str]:
+    """What to do next about C_N, the driver that lowers the bound most first."""
+    lines = []
+    r = cn["region_radius"]
+    for row in cn["rows"]:
+        change = "; ".join(
+            f"[{section}] " + ", ".join(
+                f"remove {k}" if v is None else f"{k} = {v}" for k, v in values.items()
+            )
+            for section, values in row["apply"].items()
+        )  # fmt: skip
+        bound = "none" if row["bound"] is None else f"{row['bound']:.4g} px"
+        where = {True: "inside", False: "still outside", None: "n/a"}[row["inside"]]
+        lines.append(
+            f"C_N = {cn['C_N_all']:.4g} px/s keeps the ultimate bound (found "
+            f"{_bound(cn['bound_all'])}) against the region |Xe| <= {r:.4g} px; without "
+            f"{row['what']} ({change}) C_N falls to {row['C_N']:.4g} px/s and the bound to "
+            f"{bound} ({where} the region). Measure or shorten it first, or state the band "
+            "the robot needs: [sweep] tolerance (px)."
+        )
+    return lines
+
+
+def _bound(value) -> str:
+    return "none" if value is None else f"{value:.4g} px"
 
 
 def certified_scale(study: Study, alpha=None, *, fails: bool | None = None) -> dict | None:
@@ -348,11 +427,16 @@ def advise(
         ``certified_scale``, ``relaxations``.
     """
     fails = cm is not None and not cm.verdict.holds
-    if not fails and infeasible is None:
+    # a bound outside the region claims nothing: C_N's drivers are advised as C_M's are
+    outside = cm is not None and cm.verdict.ultimate["inside"] is False
+    if not fails and infeasible is None and not outside:
         return None
     alpha = study.gains.values().tolist() if cm is None else list(cm.gains)
     lines = []
-    sens = sensitivity(study, alpha) if study.uncertainty.quantities() else None  # one for both
+    sens = None
+    if (fails or infeasible is not None) and study.uncertainty.quantities():
+        sens = sensitivity(study, alpha)  # one for both
+    cn = c_n_sensitivity(study, alpha) if outside or (fails and cm.C_N > 0) else None
     scale = certified_scale(study, alpha, fails=True) if fails else None
     relaxations = (
         design_relaxations(study, **(design_settings or {})) if infeasible is not None else []
@@ -395,6 +479,8 @@ def advise(
             f"alpha_min = {sens['alpha_min']:.4g}). Measure or calibrate it "
             "better first."
         )
+    if cn is not None:
+        lines += _c_n_lines(cn)
     if infeasible is not None and not relaxations:
         lines.append(
             "No single relaxation tried (the decay rate, the other condition, the box down to "
@@ -404,6 +490,7 @@ def advise(
     return {
         "next": lines,
         "sensitivity": sens,
+        "c_n_sensitivity": cn,
         "certified_scale": scale,
         "relaxations": relaxations,
     }

@@ -400,6 +400,8 @@ def design(
         kwargs["eta"] = cfg.eta
     elif objective == "min-bound" and data.c_depends_on_gains:
         kwargs["bound"] = _bisect_bound(data, kwargs)
+        if not np.isfinite(kwargs["bound"]):  # no gains decay at all: say by how much
+            _raise_infeasible(objective, None, data, kwargs, cfg)
     elif objective == "min-bound":
         kwargs["objective"] = "max-decay"  # c does not depend on the gains: max eta
 
@@ -533,7 +535,20 @@ def _raise_infeasible(objective, solution, data, kwargs, cfg):
             f"the largest reachable on the design samples is {reach:.4g} 1/s (short by "
             f"{cfg.eta - reach:.4g}; a worst-case search can only lower it)"
         )
-    raise Infeasible(f"{objective}: the problem has no solution ({solution.status})")
+    # every other objective needs V to decrease on every design sample (eta > 0): by how much
+    best = generate(data, **{**kwargs, "objective": "max-decay"})
+    reach = best.solution.eta
+    status = best.solution.status if solution is None else solution.status
+    if reach is None:
+        raise Infeasible(
+            f"{objective}: no gains within design.alpha_lower, alpha_upper and alpha_T_max "
+            f"solve the design problem ({status}); widen the gain bounds"
+        )
+    raise Infeasible(
+        f"{objective}: no gains within the gain bounds make V decrease on every design sample: "
+        f"the largest decay rate reachable is {reach:.4g} 1/s (short of > 0 by "
+        f"{max(-reach, 0.0):.4g} 1/s; a worst-case search can only lower it)"
+    )
 
 
 def check(study: Study, alpha, form, condition, *, seed) -> Check:

@@ -63,14 +63,19 @@ def write_design(study: Study, gains_report: dict, out, *, node: str | None = No
     and ``pareto.png``."""
     import pandas as pd
 
-    from robustvt.output.interop import ROS_NODE, write_ros2_parameters
+    from robustvt.output.interop import ROS_NODE, proof_status, write_ros2_parameters
 
     out = Path(out)
     write_json(out / "gains.json", gains_report)
     if "gains" in gains_report:  # a design, not {'infeasible': why}
         quantizer = study.quantizer.to_quantizer()
         write_ros2_parameters(
-            out / "gains.yaml", gains_report["gains"], quantizer, node=node or ROS_NODE
+            out / "gains.yaml",
+            gains_report["gains"],
+            quantizer,
+            node=node or ROS_NODE,
+            study=study,
+            proof=proof_status(gains_report),
         )
     front = gains_report.get("pareto")
     if front is None:
@@ -194,6 +199,15 @@ def findings(cm: Constants, gains_report, sweep: SweepSummary, own, designed) ->
         who = _fmt_value(values.pop("gains", own), own, designed)
         where = ", ".join(f"{k} = {_fmt(v)}" for k, v in values.items()) or "every cell"
         pred, n, k = row.prediction, row.trials, row.successes
+        if row.vacuous:
+            continue  # its successes say nothing (the table flags it)
+        if row.allowance.get("source") == "stated":
+            if k < n:
+                out.append(
+                    f"Tolerance: {who} at {where}: {n - k} of {n} trials keep a band above the "
+                    f"stated tolerance {_fmt(row.allowed_band)} px."
+                )
+            continue
         if pred.certified and k < n:
             out.append(
                 f"Disagreement: {who} at {where} are certified, yet {n - k} of {n} trials "
@@ -242,6 +256,13 @@ def _fmt_value(v, own, designed):
     if isinstance(v, str):
         return v
     return _fmt(v)
+
+
+def _ultimate(ultimate: dict) -> str:
+    from robustvt.output.text.tolerance import ultimate_line
+
+    text = ultimate_line(ultimate)
+    return "**U" + text[1:].replace("ultimate bound", "ltimate bound**", 1)
 
 
 def _proved_lines(cm: Constants) -> list[str]:
@@ -303,6 +324,7 @@ def uncertainty_text(study: Study) -> str:
 
 def render_markdown(report: RunReport, study: Study) -> str:
     """The report as Markdown, in plain words."""
+    from robustvt.output.text.tolerance import vacuous_hint
     from robustvt.validation.montecarlo import FAILURE_KINDS, cell_label, describe_failures
 
     cm, g, sweep = report.cm, report.design, report.sweep
@@ -331,6 +353,7 @@ def render_markdown(report: RunReport, study: Study) -> str:
         f"- C_M^sym = {_fmt(cm.C_M_sym)} 1/s (every direction), C_N = {_fmt(cm.C_N)} px/s "
         "(the term that does not vanish with the error; zero means asymptotic convergence is "
         "possible).",
+        f"- {_ultimate(v.ultimate)}.",
         *_proved_lines(cm),
         f"- Confidence: {cm.certificate['statement']}.",
         f"- Extreme-value estimate of the supremum: "
@@ -367,6 +390,10 @@ def render_markdown(report: RunReport, study: Study) -> str:
             ),
             "",
         ]
+        from robustvt.output.text.tolerance import design_ultimate, ultimate_line
+
+        bounds = design_ultimate(more, check, min(designed), v.invariant_radius)
+        lines[-1:-1] = [f"- {ultimate_line(u, u['label'])}." for u in bounds]
         if g.pareto is not None:
             lines += ["![Pareto front](pareto.png)", ""]
     lines += [
@@ -374,25 +401,33 @@ def render_markdown(report: RunReport, study: Study) -> str:
         "",
         "Each cell ran its trials against the 3-D truth plant with quantized commands. A trial "
         "succeeds when it converges, or, not lost, its steady-state band stays within the "
-        "predicted ultimate bound plus the quantization band. Intervals are Clopper-Pearson, "
+        "allowed band: the study's stated tolerance (`sweep.tolerance`, px) where it states "
+        "one, else the predicted ultimate bound plus the quantization band. A band not below "
+        "the region's radius is **vacuous**: every trial that keeps the target meets it, and "
+        "its successes say nothing. Intervals are Clopper-Pearson, "
         "95%. The claim of a cell is 'proved' where sound upper bounds prove Theorem 1's "
         "condition and an ultimate bound inside the region (the trials are then held to the "
         "proved bound; `sweep.prove_boxes` asks for the proofs), 'certified' where the values "
         "found predict it (a prediction, not a proof), else none.",
         "",
-        "| cell | trials | success | 95% interval | failures by kind | claim | agreement |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "| cell | trials | success | 95% interval | failures by kind | allowed band | claim "
+        "| agreement |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     warnings = []
     for row in sweep.cells:
         values = cell_label(row.values, lambda x: _fmt_value(x, own, designed))
         kinds = describe_failures(row.failure_kinds) if row.failed else "-"
+        band = f"{_fmt(row.allowed_band)} px ({row.allowance.get('source', 'n/a')})"
+        band = f"**VACUOUS** {band}" if row.vacuous else band
         lines.append(
             f"| {values} | {row.trials} | {row.successes} | "
-            f"[{row.ci_low:.3f}, {row.ci_high:.3f}] | {kinds} | "
+            f"[{row.ci_low:.3f}, {row.ci_high:.3f}] | {kinds} | {band} | "
             f"{row.prediction.claim} | {row.agreement} |"
         )
         warnings += [f"- Warning, {values}: {w}." for w in row.warnings]
+        if row.vacuous:
+            warnings.append(f"- Vacuous, {values}: {vacuous_hint(row.allowance)}.")
     lines += [
         "",
         "Failure kinds, each failed trial counted once in this order: "
@@ -469,6 +504,9 @@ def bracket_lines(b: dict) -> list[str]:
             f"{c['simulations']} simulations, `{b['counterexample_path']}` "
             "(`robustvt sweep FILE --trials 1` replays it)."
         )
+    from robustvt.output.text.tolerance import bracket_judged
+
+    lines += [f"- {f}" for f in bracket_judged(b)]
     lines += [f"- {f}" for f in b["findings"]]
     return lines
 

@@ -561,6 +561,11 @@ class Sweep(_Model):
     ``prove_boxes``: boxes per supremum of a proof of each cell's analysis
     (0, the default: none); a cell whose Theorem 1 condition and ultimate
     bound are proved is "proved", and its trials are held to the proved bound.
+    ``tolerance`` (px, optional): the band the user allows, |band| <= tolerance
+    for every cell, in place of the predicted bound (which for a moving
+    target is often many times the region: a "vacuous" allowance); falsify
+    and the bracket judge by it too. At most one of ``tolerance`` and
+    ``ultimate_bound``.
     """
 
     trials: Annotated[int, Field(ge=1)] = 100
@@ -570,7 +575,17 @@ class Sweep(_Model):
     analysis_samples: Annotated[int, Field(ge=10)] = 20_000
     record_every: Annotated[int, Field(ge=1)] = 10
     ultimate_bound: NonNegativeFloat | None = None
+    tolerance: PositiveFloat | None = None
     prove_boxes: Annotated[int, Field(ge=0, le=10_000_000)] = 0
+
+    @model_validator(mode="after")
+    def _one_allowance(self):
+        if self.tolerance is not None and self.ultimate_bound is not None:
+            raise StudyError(
+                "tolerance: give tolerance (the band allowed, px) or ultimate_bound (a bound "
+                "the quantization band is added to), not both"
+            )
+        return self
 
     @field_validator("analysis_samples")
     @classmethod
@@ -677,6 +692,25 @@ class Study(_Model):
         """The study file's text, for provenance."""
         return self._text
 
+    def plausibility(self) -> list[str]:
+        """Values that are valid but unlikely for a robot, each with its unit: a sampling
+        period or a latency beyond a second (a value in ms written where s or periods are
+        meant). Warnings, not errors: the command line prints them and goes on."""
+        T, out = self.nominal.T, []
+        if T > 1.0:
+            out.append(
+                f"nominal.T = {T:g} s: a sampling period beyond a second (T is in seconds: "
+                "33 ms is T = 0.033)"
+            )
+        steps = self.robot.latency_max
+        if steps * T > 1.0:
+            out.append(
+                f"robot.latency = {steps} sampling periods = {steps * T:.3g} s at T = {T:g} s: "
+                f"a latency beyond a second (latency counts sampling periods, not ms: "
+                f"67 ms is latency = {max(1, round(0.067 / T))} at this T)"
+            )
+        return out
+
     @property
     def xbar(self) -> np.ndarray:
         return np.array(self.nominal.xbar)
@@ -698,6 +732,49 @@ def folder_name(name: str) -> str:
     return safe or "study"
 
 
+#: The unit of each field a number out of range is reported with (README's study table).
+UNITS = {
+    "nominal.fx": "px", "nominal.fy": "px", "nominal.W": "cm", "nominal.dy": "cm",
+    "nominal.D": "cm", "nominal.T": "s", "nominal.image": "px", "nominal.xbar": "px",
+    "gains.alpha": "1/s", "region.radius": "px", "region.x_i": "px", "region.y_i": "px",
+    "region.d_x": "px", "region.phi": "rad", "region.theta": "rad", "target.speed": "cm/s",
+    "target.turn_rate": "rad/s", "target.heading": "rad", "target.direction": "rad",
+    "target.start": "cm", "quantizer.wheel_step": "cm/s", "quantizer.tilt_step": "rad/s",
+    "quantizer.wheel_max": "cm/s", "quantizer.tilt_range": "rad", "simulation.duration": "s",
+    "simulation.tol": "px", "simulation.noise": "px", "robot.latency": "sampling periods",
+    "robot.deadband": "cm/s, rad/s", "design.eta": "1/s", "design.alpha_lower": "1/s",
+    "design.alpha_upper": "1/s", "sweep.tolerance": "px", "sweep.quantization_band": "px",
+    "sweep.ultimate_bound": "px",
+}  # fmt: skip
+
+#: What a number out of range may have meant, by field.
+UNIT_HINTS = {
+    "nominal.T": "the sampling period in seconds: 33 ms is T = 0.033",
+    "robot.latency": "whole sampling periods of T, not milliseconds",
+    "simulation.duration": "seconds",
+}
+
+_LIMITS = {
+    "less_than_equal": ("le", "at most"),
+    "less_than": ("lt", "below"),
+    "greater_than_equal": ("ge", "at least"),
+    "greater_than": ("gt", "above"),
+}
+
+
+def _with_unit(where: str, first: dict) -> str | None:
+    """'33 s is out of range: at most 10 s (the sampling period ...)' for a number with a
+    unit out of its range; None for any other error."""
+    field = re.sub(r"\[\d+\]", "", where)
+    unit, limit = UNITS.get(field), _LIMITS.get(first["type"])
+    if unit is None or limit is None or not isinstance(first.get("input"), int | float):
+        return None
+    key, words = limit
+    text = f"{first['input']:g} {unit} is out of range: {words} {first['ctx'][key]:g} {unit}"
+    hint = UNIT_HINTS.get(field)
+    return text + (f" ({hint})" if hint else "")
+
+
 def validation_message(error: ValidationError, source: str) -> str:
     """One line: the file, the field's dotted path and the first real problem."""
     errors = error.errors()
@@ -709,7 +786,7 @@ def validation_message(error: ValidationError, source: str) -> str:
             where += f"[{part}]"
         elif part.isidentifier() and part not in _TYPE_NAMES | _model_names():
             where += f".{part}" if where else part
-    text = first["msg"].removeprefix("Value error, ")
+    text = _with_unit(where, first) or first["msg"].removeprefix("Value error, ")
     if first["type"] == "extra_forbidden":
         text = "unknown key"
     return f"{source}: {where or 'study'}: {text}"

@@ -55,7 +55,7 @@ from robustvt.study.space import Space, child_seed
 from robustvt.validation.cmaes import CMAES
 from robustvt.validation.montecarlo import (
     _draw_trials,
-    allowed_band,
+    allowance,
     band_norm,
     cell_study,
     draw_key,
@@ -156,10 +156,16 @@ class Falsification:
     restarts: int = 0
     seed: int = 0
     counterexample: str | None = None
+    allowance: dict = field(default_factory=dict)
+
+    @property
+    def vacuous(self) -> bool:
+        """Judged against a band not below the region's radius: 'not broken' says nothing."""
+        return bool(self.allowance.get("vacuous", False))
 
     def to_dict(self) -> dict:
         """JSON-ready (a robustness never measured is None)."""
-        out = asdict(self)
+        out = asdict(self) | {"vacuous": self.vacuous}
         if not math.isfinite(out["robustness"]):
             out["robustness"] = None
         return out
@@ -225,11 +231,13 @@ class _Judge:
             )
         self.study = study
         self.objective = objective
-        fixed = study.sweep.ultimate_bound
-        if fixed is None:
-            fixed = (prediction or _prediction(study)).ultimate_bound
-        self.bound = fixed
-        self.allowed = allowed_band(study, fixed)
+        # the sweep's own test (montecarlo.allowance): a stated tolerance needs no analysis
+        if study.sweep.tolerance is None and study.sweep.ultimate_bound is None:
+            if not isinstance(prediction, Prediction):
+                prediction = Prediction.of(prediction or _prediction(study))
+        self.allowance = allowance(study, prediction)
+        self.bound = self.allowance.bound
+        self.allowed = self.allowance.band
         self.scale = self.allowed if self.allowed > 0 else study.simulation.tol
         self.half = 0.5 * np.asarray(study.nominal.image, dtype=float)
 
@@ -250,7 +258,7 @@ class _Judge:
         lost_score = _LOST_FLOOR - (1.0 - np.nan_to_num(o.t_lost) / duration)
         rob = np.where(o.lost, lost_score, rob)
         kinds = failure_kind(
-            o.lost, o.converged, o.band, o.singular_stops, self.allowed, self.bound
+            o.lost, o.converged, o.band, o.singular_stops, self.allowed, self.allowance.limit
         )
         # a failure by the sweep's test is negative whatever the objective
         rob = np.where(kinds != None, np.minimum(rob, -1e-12), np.maximum(rob, 0.0))  # noqa: E711
@@ -374,6 +382,7 @@ class _Tracker:
             generations=generations,
             restarts=restarts,
             seed=int(seed),
+            allowance=judge.allowance.to_dict(),
         )
 
 
@@ -589,8 +598,11 @@ def counterexample_text(study: Study, result: Falsification) -> str:
         "quantization_band": study.sweep.quantization_band,
         "analysis_samples": study.sweep.analysis_samples,
         "record_every": study.sweep.record_every,
-        "ultimate_bound": 0.0 if result.bound is None else float(result.bound),
     }
+    if study.sweep.tolerance is not None:  # the same test replays: the stated band
+        sections["sweep"]["tolerance"] = float(study.sweep.tolerance)
+    else:
+        sections["sweep"]["ultimate_bound"] = 0.0 if result.bound is None else float(result.bound)
     lines = list(head)
     for section, values in sections.items():
         lines.append(f"[{section}]")
@@ -612,11 +624,12 @@ def replay(path_or_text, *, record=True):
     result = simulate_worlds(
         study, samples, speed, turn, seeds=world_seeds(study, 1), record=record
     )
-    bound = study.sweep.ultimate_bound
-    bound = bound if bound is not None else _prediction(study).ultimate_bound
-    allowed = allowed_band(study, bound)
+    pred = None
+    if study.sweep.tolerance is None and study.sweep.ultimate_bound is None:
+        pred = Prediction.of(_prediction(study))
+    allow = allowance(study, pred)
     o = result.outcomes
-    kind = failure_kind(o.lost, o.converged, o.band, o.singular_stops, allowed, bound)[0]
+    kind = failure_kind(o.lost, o.converged, o.band, o.singular_stops, allow.band, allow.limit)[0]
     return result, kind
 
 
@@ -684,6 +697,11 @@ class Bracket:
     findings : list of str
     counterexample : dict or None
         The falsification at the least severe broken scale.
+    allowance : dict
+        The band each scale was judged by (:func:`_allowance_summary`): one band
+        at every scale (a stated ``sweep.tolerance``) makes the bracket a
+        measurement of the loop; a band that changes along the axis moves the
+        boundary to where the band changes.
     """
 
     axis: str
@@ -697,6 +715,7 @@ class Bracket:
     trials: list = field(repr=False)
     findings: list
     counterexample: dict | None = field(default=None, repr=False)
+    allowance: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         """JSON-ready."""
@@ -796,20 +815,7 @@ def bracket(
     axis = axis or ("gain_scale" if study.target.motion == "circle" else "uncertainty_scale")
     check_axis(study, axis)
     severe_up = AXES[axis]
-    default = (0.25, 4.0) if axis == "uncertainty_scale" else (0.25, 8.0)
-    if grid is not None:
-        grid = sorted(float(g) for g in grid)
-        if not grid:
-            raise InputError("grid: no scale to try")
-        low, high = grid[0], grid[-1]
-    low = default[0] if low is None else float(low)
-    high = default[1] if high is None else float(high)
-    if not (math.isfinite(low) and math.isfinite(high)) or not 0 <= low <= high:
-        raise InputError(f"range: expected 0 <= low < high, got [{low}, {high}]")
-    if axis == "gain_scale" and low <= 0:
-        raise InputError(f"range: a gain scale must be > 0, got low = {low}")
-    if not isinstance(steps, int) or steps < 0:
-        raise InputError(f"steps: must be an integer >= 0, got {steps!r}")
+    grid, low, high = _bracket_range(axis, low, high, grid, steps)
     _check_budget(budget)
     say = progress or (lambda text: None)
     trials: dict[float, dict] = {}
@@ -833,9 +839,11 @@ def bracket(
         if "falsify" not in e:
             say(f"falsify at {axis} {scale:.4g}")
             cs = at(scale)
-            pred = predicted(scale) if cs.sweep.ultimate_bound is None else None
+            judged = cs.sweep.ultimate_bound is not None or cs.sweep.tolerance is not None
+            pred = None if judged else predicted(scale)
             r = falsify(cs, budget=budget, seed=seed, objective=objective, prediction=pred)
             e["falsify"] = r.to_dict()
+            e["allowance"] = r.allowance
         return not e["falsify"]["found"]
 
     def certified(scale):
@@ -869,28 +877,7 @@ def bracket(
     first_broken = broken[1]
     findings = []
     if first_broken is not None:
-        for e in trials.values():
-            if e.get("falsify", {}).get("found") and e.get("certified"):
-                findings.append(
-                    f"Finding: at {axis} {e['scale']:.4g} the sampled analysis certifies "
-                    f"Theorem 1's condition, yet falsify found a {e['falsify']['failure']} "
-                    "failure: the certificate is about the continuous-time model on the "
-                    "region, the counterexample about the sampled, quantized loop."
-                )
-            for condition, status in (e.get("proved") or {}).items():
-                if status == "proved" and e.get("falsify", {}).get("found"):
-                    findings.append(
-                        f"Finding: at {axis} {e['scale']:.4g} the {condition} condition is "
-                        f"PROVED, yet falsify broke the loop ({e['falsify']['failure']}): the "
-                        "proof's model (continuous time, unquantized) is not the loop simulated."
-                    )
-        if proofs:
-            for condition, (good, _) in proofs.items():
-                if good is not None and _more_severe(good, first_broken, severe_up):
-                    findings.append(
-                        f"Finding: {condition} is proved up to {axis} {good:.4g}, beyond the "
-                        f"least severe broken scale {first_broken:.4g}."
-                    )
+        findings = _bracket_findings(axis, trials, proofs, first_broken, severe_up)
     counter = trials[first_broken]["falsify"] if first_broken is not None else None
     return Bracket(
         axis=axis,
@@ -904,12 +891,77 @@ def bracket(
         trials=sorted(trials.values(), key=lambda e: e["scale"]),
         findings=list(dict.fromkeys(findings)),
         counterexample=counter,
+        allowance=_allowance_summary(trials),
     )
+
+
+def _bracket_range(axis, low, high, grid, steps):
+    """The bracket's scales checked: (sorted grid or None, low, high)."""
+    default = (0.25, 4.0) if axis == "uncertainty_scale" else (0.25, 8.0)
+    if grid is not None:
+        grid = sorted(float(g) for g in grid)
+        if not grid:
+            raise InputError("grid: no scale to try")
+        low, high = grid[0], grid[-1]
+    low = default[0] if low is None else float(low)
+    high = default[1] if high is None else float(high)
+    if not (math.isfinite(low) and math.isfinite(high)) or not 0 <= low <= high:
+        raise InputError(f"range: expected 0 <= low < high, got [{low}, {high}]")
+    if axis == "gain_scale" and low <= 0:
+        raise InputError(f"range: a gain scale must be > 0, got low = {low}")
+    if not isinstance(steps, int) or steps < 0:
+        raise InputError(f"steps: must be an integer >= 0, got {steps!r}")
+    return grid, low, high
+
+
+def _allowance_summary(trials) -> dict:
+    """The bands falsify judged each scale by: ``scales`` (scale -> band px, source,
+    vacuous), ``same`` (one band at every scale: the bracket measures the loop),
+    ``vacuous`` (the scales whose band is not below the region's radius)."""
+    scales = {
+        e["scale"]: {k: e["allowance"][k] for k in ("band", "source", "vacuous")}
+        for e in trials.values()
+        if e.get("allowance")
+    }
+    bands = {(a["band"], a["source"]) for a in scales.values()}
+    return {
+        "scales": [{"scale": k, **v} for k, v in sorted(scales.items())],
+        "same": len(bands) <= 1,
+        "vacuous": [k for k, v in sorted(scales.items()) if v["vacuous"]],
+    }
+
+
+def _bracket_findings(axis, trials, proofs, first_broken, severe_up) -> list[str]:
+    """A certified or proved scale that falsify breaks, and a proof beyond the break."""
+    findings = []
+    for e in trials.values():
+        if e.get("falsify", {}).get("found") and e.get("certified"):
+            findings.append(
+                f"Finding: at {axis} {e['scale']:.4g} the sampled analysis certifies "
+                f"Theorem 1's condition, yet falsify found a {e['falsify']['failure']} "
+                "failure: the certificate is about the continuous-time model on the "
+                "region, the counterexample about the sampled, quantized loop."
+            )
+        for condition, status in (e.get("proved") or {}).items():
+            if status == "proved" and e.get("falsify", {}).get("found"):
+                findings.append(
+                    f"Finding: at {axis} {e['scale']:.4g} the {condition} condition is "
+                    f"PROVED, yet falsify broke the loop ({e['falsify']['failure']}): the "
+                    "proof's model (continuous time, unquantized) is not the loop simulated."
+                )
+    for condition, (good, _) in (proofs or {}).items():
+        if good is not None and _more_severe(good, first_broken, severe_up):
+            findings.append(
+                f"Finding: {condition} is proved up to {axis} {good:.4g}, beyond the "
+                f"least severe broken scale {first_broken:.4g}."
+            )
+    return findings
 
 
 def _falsification(data: dict) -> Falsification:
     """A Falsification back from its dict."""
     data = dict(data)
+    data.pop("vacuous", None)  # a property
     if data.get("robustness") is None:
         data["robustness"] = float("nan")
     return Falsification(**data)

@@ -46,9 +46,12 @@ from robustvt.study.schema import Study, load_study, validation_message
 from robustvt.study.space import Space, child_seed
 
 __all__ = [
+    "ALLOWANCE_SOURCES",
     "FAILURE_KINDS",
     "TRIAL_FAILURES",
+    "Allowance",
     "Cell",
+    "allowance",
     "allowed_band",
     "cell_label",
     "cells",
@@ -270,6 +273,94 @@ def failure_kind(lost, converged, band, singular_stops, allowed, bound):
     kinds = np.where(lost, "lost", np.where(singular, "singular_stop", rest)).astype(object)
     kinds[np.atleast_1d(ok)] = None
     return kinds
+
+
+#: Where a trial's allowed band comes from, in the order :func:`allowance` tries them.
+ALLOWANCE_SOURCES = {
+    "stated": "the study's stated tolerance (sweep.tolerance)",
+    "pinned": "a pinned bound (sweep.ultimate_bound) plus the quantization band",
+    "proved": "the proved ultimate bound plus the quantization band",
+    "found": "the ultimate bound from the values found plus the quantization band",
+    "quantization": "the quantization band alone (no ultimate bound applies)",
+}
+
+
+@dataclass(frozen=True)
+class Allowance:
+    """The band a trial may keep, px, what it rests on, and whether it says anything.
+
+    Attributes
+    ----------
+    band : float
+        |band| <= this is a success (px).
+    source : str
+        A key of :data:`ALLOWANCE_SOURCES`.
+    bound : float or None
+        The ultimate bound the band includes (px); None for a stated tolerance.
+    region_radius : float
+        The largest ball |Xe| <= r inside the region (px).
+    """
+
+    band: float
+    source: str
+    bound: float | None
+    region_radius: float
+
+    @property
+    def vacuous(self) -> bool:
+        """The band is not below the region's radius: any trial that is not lost meets it."""
+        return bool(self.band >= self.region_radius)
+
+    @property
+    def limit(self) -> float | None:
+        """What a band failure is above (:func:`failure_kind`'s ``bound``): the stated
+        tolerance, else the ultimate bound (None or 0: convergence was due)."""
+        return self.band if self.source == "stated" else self.bound
+
+    def to_dict(self) -> dict:
+        return {
+            "band": self.band,
+            "source": self.source,
+            "basis": ALLOWANCE_SOURCES[self.source],
+            "bound": self.bound,
+            "region_radius": self.region_radius,
+            "vacuous": self.vacuous,
+        }
+
+
+def region_radius(study: Study) -> float:
+    """The largest ball |Xe| <= r inside the study's region, px."""
+    from robustvt.analysis.constants import inner_radius
+
+    return float(inner_radius(Space(study)))
+
+
+def allowance(study: Study, prediction: Prediction | None = None) -> Allowance:
+    """The sweep's (and falsify's) test of one cell: the band a trial may keep.
+
+    In this order: the study's ``sweep.tolerance`` (the user's band, px, the
+    same at every cell and scale); a pinned ``sweep.ultimate_bound`` plus the
+    quantization band (a counterexample's); the proved ultimate bound plus the
+    quantization band where the cell's prediction proves one; the ultimate
+    bound from the values found plus the quantization band; the quantization
+    band alone. An allowance not below the region's radius is vacuous.
+    ``prediction`` may be None where the study states or pins its band.
+    """
+    sweep, q = study.sweep, study.sweep.quantization_band
+    radius = region_radius(study)
+    if sweep.tolerance is not None:
+        return Allowance(float(sweep.tolerance), "stated", None, radius)
+    if sweep.ultimate_bound is not None:
+        return Allowance(sweep.ultimate_bound + q, "pinned", sweep.ultimate_bound, radius)
+    if prediction is None:
+        raise ValueError("allowance: a prediction is needed without sweep.tolerance")
+    if prediction.proved and prediction.ultimate_bound_proved is not None:
+        bound = prediction.ultimate_bound_proved
+        return Allowance(bound + q, "proved", bound, radius)
+    bound = prediction.ultimate_bound
+    if bound:
+        return Allowance(bound + q, "found", bound, radius)
+    return Allowance(q, "quantization", bound, radius)
 
 
 def allowed_band(study: Study, prediction_bound) -> float:
@@ -696,7 +787,8 @@ def summarize(study: Study, grid, trials: pd.DataFrame) -> SweepSummary:
         t = trials[trials["cell"] == cell.index]
         pred = _prediction(study, cell.values, cache)
         band = band_norm(t[["band_x", "band_y", "band_d"]].to_numpy())
-        allowed = allowed_band(study, pred.bound)
+        allow = allowance(cell_study(study, cell.values)[0], pred)
+        allowed = allow.band
         success = trial_success(t["lost"].to_numpy(), t["converged"].to_numpy(), band, allowed)
         n, k = len(t), int(success.sum())
         lo, hi = clopper_pearson(k, n) if n else (0.0, 1.0)
@@ -719,6 +811,7 @@ def summarize(study: Study, grid, trials: pd.DataFrame) -> SweepSummary:
                 band_max=float(finite.max()) if finite.size else None,
                 t_converge_median=float(t["t_converge"].median()) if t["converged"].any() else None,
                 allowed_band=allowed,
+                allowance=allow.to_dict(),
                 prediction=pred,
                 failure_kinds=failure_kinds(t, np.asarray(success), study.simulation.band_fraction),
                 warnings=tuple(slow_convergence(t, study.simulation.duration)),
@@ -811,13 +904,14 @@ def describe_failures(kinds: dict) -> str:
 def _write_csv(summary: dict, path: Path):
     flat = []
     for row in summary["cells"]:
-        skip = ("values", "prediction", "failure_kinds", "warnings")
+        skip = ("values", "prediction", "failure_kinds", "warnings", "allowance")
         r = {k: v for k, v in row.items() if k not in skip}
         r |= {
             f"axis_{k}": json.dumps(v) if isinstance(v, list) else v
             for k, v in row["values"].items()
         }
         r |= {f"predicted_{k}": v for k, v in row["prediction"].items()}
+        r |= {f"allowance_{k}": v for k, v in row["allowance"].items() if k != "basis"}
         r |= {f"failed_{k}": v for k, v in row.get("failure_kinds", {}).items()}
         r["warnings"] = "; ".join(row.get("warnings", []))
         flat.append(r)

@@ -34,3 +34,25 @@ def reach_lines(summary, label=str) -> list[str]:
             f"of latencies {r['latencies']} (sampling periods)"
         )
     return lines
+
+
+def box_line(info: dict) -> str:
+    """One line: the delay box this analysis used, and why ``cm`` with and without
+    ``--prove`` use different boxes (a proof cannot rest on a rate found)."""
+
+    def px(r):
+        return "(" + ", ".join(f"{x:.3g}" for x in r) + ") px"
+
+    found = info.get("delay_bound_found", info["delay_bound"])
+    if not info.get("proof_asked"):
+        return (
+            f"{px(info['delay_bound'])} from the largest image rate found (a lower bound); "
+            "with --prove cm proves a box instead, starting 25% wider, since a proof cannot "
+            "rest on a rate found: the two verdicts may differ"
+        )
+    what = "proved" if info["box"] == "proved" else "tried (not proved)"
+    return (
+        f"{px(info['delay_bound'])} {what}, against {px(found)} from the rate found that cm "
+        "without --prove uses: a proof needs a rate proved self-consistent, never a rate "
+        "found, so the boxes differ"
+    )
