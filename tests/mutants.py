@@ -356,6 +356,64 @@ MUTANTS = [
             "test_the_rate_is_proved_self_consistent_and_bounds_what_sampling_finds"
         ],
     ),
+    # issue 25: the stated tolerance, the vacuous flag, the bound in plain sight, exports
+    (
+        "i25_vacuous_only_beyond_the_radius",
+        "robustvt/validation/montecarlo.py",
+        "return bool(self.band >= self.region_radius)",
+        "return bool(self.band > self.region_radius)",
+        [
+            "tests/test_tolerance.py::test_the_allowance_is_the_stated_tolerance_else_proved_else_found_and_flags_vacuous"
+        ],
+    ),
+    (
+        "i25_stated_tolerance_ignored",
+        "robustvt/validation/montecarlo.py",
+        "    if sweep.tolerance is not None:\n",
+        "    if False:\n",
+        [
+            "tests/test_tolerance.py::test_the_allowance_is_the_stated_tolerance_else_proved_else_found_and_flags_vacuous"
+        ],
+    ),
+    (
+        "i25_proved_bound_not_preferred",
+        "robustvt/validation/montecarlo.py",
+        "if prediction.proved and prediction.ultimate_bound_proved is not None:",
+        "if False:",
+        [
+            "tests/test_tolerance.py::test_the_allowance_is_the_stated_tolerance_else_proved_else_found_and_flags_vacuous"
+        ],
+    ),
+    (
+        "i25_bound_inside_a_wider_region",
+        "robustvt/results.py",
+        "else bool(value < r)",
+        "else bool(value < 10 * r)",
+        ["tests/test_tolerance.py::test_the_ultimate_bound_says_its_status_and_the_region"],
+    ),
+    (
+        "i25_gains_yaml_in_cm",
+        "robustvt/output/interop.py",
+        '"wheel_step": float(quantizer.wheel_step) * CM,',
+        '"wheel_step": float(quantizer.wheel_step),',
+        [
+            "tests/test_tolerance.py::test_gains_yaml_is_in_si_units_with_the_loop_and_the_proof_status"
+        ],
+    ),
+    (
+        "i25_rate_proof_takes_the_whole_limit",
+        "robustvt/analysis/constants.py",
+        "time_limit=None if time_limit is None else 0.5 * time_limit,",
+        "time_limit=time_limit,",
+        ["tests/test_tolerance.py::test_the_time_limit_covers_the_rate_proof_too"],
+    ),
+    (
+        "i25_falsify_without_its_lock",
+        "robustvt/cli.py",
+        "with _locked(out):  # before any search",
+        "with contextlib.nullcontext():  # before any search",
+        ["tests/test_locks.py::test_every_writing_command_is_refused_by_a_held_folder"],
+    ),
 ]
 
 

@@ -436,8 +436,8 @@ def test_gains_out_writes_a_ros2_parameter_file(tmp_path):
     assert list(params) == ["tracker"]
     p = params["tracker"]["ros__parameters"]
     assert [p["alpha_x"], p["alpha_y"], p["alpha_d"]] == gains
-    assert p["quantizer"] == {
-        "wheel_step": 1.0, "tilt_step": 0.028, "mode": "truncate", "law": True, "wheel_max": 40.0,
+    assert p["quantizer"] == {  # SI units (issue 25): cm/s written as m/s
+        "wheel_step": 0.01, "tilt_step": 0.028, "mode": "truncate", "law": True, "wheel_max": 0.4,
     }  # fmt: skip
     assert not list(out.glob(".*.tmp"))  # written whole
     bad = subprocess.run(

@@ -72,8 +72,18 @@ def _commands(study, out):
         "gains": ["gains", s, "--out", o, "--no-pareto", "--no-advice"],
         "sweep": ["sweep", s, "--out", o],
         "falsify": ["falsify", s, "--budget", "8", "--out", o],
-        "falsify --bracket": ["falsify", s, "--bracket", "uncertainty_scale", "--budget", "8",
-                              "--steps", "0", "--out", o],  # fmt: skip
+        "falsify --bracket": [
+            "falsify",
+            s,
+            "--bracket",
+            "uncertainty_scale",
+            "--budget",
+            "8",
+            "--steps",
+            "0",
+            "--out",
+            o,
+        ],
         "run": ["run", s, "--out", o],
         "studies copy": ["studies", "copy", "paper_static", str(out / "copy.toml")],
     }
@@ -98,8 +108,9 @@ def test_two_falsify_into_one_folder_never_both_write(tmp_path):
                "--out", str(out)]  # fmt: skip
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     procs = [
-        subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         env=env)  # fmt: skip
+        subprocess.Popen(
+            command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+        )
         for _ in range(2)
     ]
     results = [(p.wait(timeout=600), p.communicate()[1]) for p in procs]
