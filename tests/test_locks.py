@@ -89,7 +89,7 @@ def _commands(study, out):
     }
 
 
-@pytest.mark.parametrize("name", list(_commands("s", "o")))
+@pytest.mark.parametrize("name", list(_commands(Path("s"), Path("o"))))
 def test_every_writing_command_is_refused_by_a_held_folder(name, held, tmp_path, capsys):
     study = tmp_path / "tiny.toml"
     study.write_text(TINY)
@@ -100,6 +100,7 @@ def test_every_writing_command_is_refused_by_a_held_folder(name, held, tmp_path,
     assert sorted(p.name for p in held.iterdir()) == [".robustvt.lock", "keep.txt"]
 
 
+@pytest.mark.slow
 def test_two_falsify_into_one_folder_never_both_write(tmp_path):
     study = tmp_path / "tiny.toml"
     study.write_text(TINY)
