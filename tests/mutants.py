@@ -360,8 +360,8 @@ MUTANTS = [
     (
         "i25_vacuous_only_beyond_the_radius",
         "robustvt/validation/montecarlo.py",
-        "return bool(self.band >= self.region_radius)",
-        "return bool(self.band > self.region_radius)",
+        "self.band >= self.region_radius)",
+        "self.band > self.region_radius)",
         [
             "tests/test_tolerance.py::test_the_allowance_is_the_stated_tolerance_else_proved_else_found_and_flags_vacuous"
         ],

@@ -247,7 +247,9 @@ def test_a_sweep_whose_margin_is_none_prints_and_exits_0(tmp_path, capsys):
     study = tmp_path / "one.toml"
     study.write_text(ONE_WORLD)
     assert main(["sweep", str(study), "--out", str(tmp_path / "o")]) == 0
-    assert "(margin none)" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "(margin none)" in out
+    assert "VACUOUS" not in out  # a one-point region (a replay) has no ball to compare with
 
 
 def test_min_bound_infeasible_says_by_how_much():

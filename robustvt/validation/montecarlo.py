@@ -309,8 +309,11 @@ class Allowance:
 
     @property
     def vacuous(self) -> bool:
-        """The band is not below the region's radius: any trial that is not lost meets it."""
-        return bool(self.band >= self.region_radius)
+        """The band is not below the region's radius: any trial that is not lost meets it.
+
+        A region of one state (a counterexample's replay, radius 0) has no ball to compare
+        with: never vacuous (its band is the one of the study it came from)."""
+        return bool(self.region_radius > 0 and self.band >= self.region_radius)
 
     @property
     def limit(self) -> float | None:
