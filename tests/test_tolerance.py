@@ -167,6 +167,10 @@ def test_the_ultimate_bound_says_its_status_and_the_region():
                      invariant_radius=20.0)  # fmt: skip
     assert proved.ultimate["status"] == "proved" and proved.ultimate["value"] == pytest.approx(10)
     assert proved.ultimate["inside"] and "inside the region" in ultimate_line(proved.ultimate)
+    near = Verdict(alpha_min=0.3, C_M=0.1, C_N=4.0, invariant_radius=20.0).ultimate
+    assert near["value"] == pytest.approx(20.0) and near["inside"] is False  # 20 px: not inside
+    far = Verdict(alpha_min=0.3, C_M=0.1, C_N=20.0, invariant_radius=20.0).ultimate
+    assert far["value"] == pytest.approx(100.0) and far["inside"] is False
     refuted = Verdict(alpha_min=0.1, C_M=0.2, C_N=1.0, invariant_radius=20.0).ultimate
     assert refuted["status"] == "none" and refuted["value"] is None
     assert "ultimate" in found.to_dict()
