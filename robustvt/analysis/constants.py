@@ -10,7 +10,8 @@ refuted or undecided (:class:`robustvt.results.Verdict`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -183,9 +184,15 @@ def analyse(
         fails the box is found and the constants are not proved (no proof over
         a found box).
     time_limit : float, optional
-        The proof's time limit, s, shared by the four suprema; default none.
+        The whole proof's time limit, s: with latency the rate proof of the
+        delay box takes at most half of it, the four suprema share what is
+        left; default none.
     gap : float, optional
-        Target relative gap of each supremum; default ``analysis.prove_gap``.
+        Target relative gap of each supremum. Default: the verdicts are decided
+        first (each supremum a verdict needs searched against its threshold,
+        :func:`robustvt.analysis.bounds.decide_verdicts`), then what is left of the
+        budget closes the gaps to ``analysis.prove_gap``. Given: each gap is
+        closed in turn, the budget shared evenly (the gap mode).
     evaluations : int, optional
         Boxes bounded at most per supremum; default ``analysis.prove_boxes``
         without a time limit, none with one. A budget of boxes gives the same
@@ -212,13 +219,19 @@ def analyse(
     else:
         alpha = parameters.gains(alpha) if isinstance(alpha, str) else checks.gains(alpha)
     cfg = _settings(study, samples, seed, eps, beta, prove, time_limit, gap, evaluations)
+    started = time.perf_counter()  # --time-limit covers the whole proof, the box's included
     study, latency = _latency(study, alpha, cfg, proof_progress)
     # a box that rests on a rate found admits no proof of the constants: the values found
     prove_constants = cfg.prove and (latency is None or latency.box == "proved")
     space = Space(study)
     found, values = _found(space, alpha, cfg, latency, progress)
     if prove_constants:
-        found |= _proved(space, alpha, found, cfg, proof_progress)
+        found |= _proved(space, alpha, found, _left(cfg, started), proof_progress)
+        if cfg.time_limit is not None:
+            left = found["proof"].time_limit
+            found["proof"] = replace(
+                found["proof"], time_limit=cfg.time_limit, time_limit_constants=left
+            )
     radius = inner_radius(space)
     v = verdict(
         alpha,
@@ -243,6 +256,13 @@ def analyse(
     return Constants(**found, verdict=v), values
 
 
+def _left(cfg: _Settings, started: float) -> _Settings:
+    """The settings with what the delay box's proof left of the time limit."""
+    if cfg.time_limit is None:
+        return cfg
+    return replace(cfg, time_limit=max(cfg.time_limit - (time.perf_counter() - started), 1e-3))
+
+
 def _latency(study, alpha, cfg: _Settings, progress):
     """The study with its latency as a delay box (proved where a proof is asked), and the box."""
     from robustvt.analysis.latency import with_latency
@@ -251,7 +271,8 @@ def _latency(study, alpha, cfg: _Settings, progress):
     # self-consistent where a proof is asked (the constants, found and proved, over it)
     boxes = None if cfg.evaluations is None else RATE_BOXES_PER_BOX * cfg.evaluations
     study, info = with_latency(
-        study, alpha, seed=cfg.seed, prove=cfg.prove, time_limit=cfg.time_limit,
+        study, alpha, seed=cfg.seed, prove=cfg.prove,
+        time_limit=None if cfg.time_limit is None else 0.5 * cfg.time_limit,
         progress=progress, evaluations=boxes,
     )  # fmt: skip
     return study, None if info is None else LatencyBox.of(info)
