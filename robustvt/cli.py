@@ -255,13 +255,6 @@ def _progress(label: str):
     return tqdm(total=0, desc=label, unit="", file=sys.stderr, leave=False)
 
 
-def _advise(spec, cm_report, *, infeasible=None, settings=None):
-    """What to do next (robustvt.advice), measured."""
-    from robustvt.design.advice import advise
-
-    return advise(spec, cm_report, infeasible=infeasible, design_settings=settings)
-
-
 def _write_advice(spec, advice, out):
     from robustvt.output.report import write_advice
 
@@ -269,14 +262,25 @@ def _write_advice(spec, advice, out):
 
 
 def _echo_advice(advice):
-    if not advice:
+    if advice is None:
         return
     typer.echo(
-        "what to do next (each change tried and measured, the most helpful first; 'passes' "
-        "is at the C_M found, a lower bound, not a proof):"
+        "what to do next (each change tried and measured, the most helpful first; each says "
+        "whether it is proved, refuted or found: 'found' is at the C_M found, a lower bound, "
+        "not a proof):"
     )
-    for i, text in enumerate(advice["next"], 1):
+    for i, text in enumerate(advice.next, 1):
         typer.echo(f"  {i}. {text}")
+
+
+def _check_budget(budget):
+    if budget is not None and not budget > 0:
+        raise OptionError(f"--budget: must be > 0 s, got {budget}")
+
+
+def _echo_stages(records):
+    for record in records:
+        typer.echo(f"  stage {record.statement}")
 
 
 def _proof_progress(bar):
@@ -322,6 +326,13 @@ def cm(
             help="When the gains fail Theorem 1's test, measure what to do next.",
         ),
     ] = True,
+    budget: Annotated[
+        float,
+        typer.Option(
+            help="Wall-clock seconds shared by the verdict (and its proof, without "
+            "--time-limit or --boxes) and the advice."
+        ),
+    ] = 300.0,
 ):
     """Robustness constants C_M, C_M^sym and C_N of a study, with certificate and worst case.
 
@@ -330,11 +341,12 @@ def cm(
     """
     import json
 
-    from robustvt.analysis.constants import analyse
+    from robustvt import pipeline
     from robustvt.files import check_finite, provenance
     from robustvt.output.report import write_cm
     from robustvt.study.schema import load_study
 
+    _check_budget(budget)
     if time_limit is not None and not time_limit > 0:
         raise OptionError(f"--time-limit: must be > 0, got {time_limit}")
     if boxes is not None and boxes < 1:
@@ -347,26 +359,29 @@ def cm(
     spec = load_study(study, **({"analysis": asked} if asked else {}))
     _INTERRUPT["hint"] = "nothing partial is written; run the command again"
     with _locked(out), _progress("cm") as bar:
-        found, values = analyse(
-            spec,
-            alpha=_gains(gains),
-            samples=samples,
-            seed=seed,
-            eps=eps,
-            beta=beta,
-            progress=bar,
-            prove=prove,
-            time_limit=time_limit,
-            gap=gap,
-            evaluations=boxes,
-            proof_progress=_proof_progress(bar) if prove else None,
-        )
+        shared = pipeline.Budget(budget, ["verdict", "advice"], say=bar.set_description_str)
+        with shared.stage("verdict") as st:
+            found, values = pipeline.verdict_stage(
+                spec,
+                st,
+                alpha=_gains(gains),
+                samples=samples,
+                seed=seed,
+                eps=eps,
+                beta=beta,
+                progress=bar,
+                prove=prove,
+                time_limit=time_limit,
+                gap=gap,
+                evaluations=boxes,
+                proof_progress=_proof_progress(bar) if prove else None,
+            )
         data = found.to_dict() | {"provenance": provenance(study_text=spec.text)}
-        advised = (
-            _advise(spec, found) if advice and not found.verdict.holds and gains is None else None
-        )
-        if advised is not None:
-            data["advice"] = advised
+        advised = None
+        if advice and not found.verdict.holds and gains is None:
+            with shared.stage("advice") as st:
+                advised = pipeline.advice_stage(spec, found)
+            data["advice"] = advised.to_dict()
         check_finite(data)  # an overflow fails here, by name, before any output
         if out is not None:
             write_cm(found, values, data, out)
@@ -404,6 +419,8 @@ def cm(
     if found.latency is not None:
         typer.echo(f"  latency: {found.latency['statement']}")
     _echo_advice(advised)
+    typer.echo(f"budget {budget:g} s:")
+    _echo_stages(shared.records)
     if out is not None:
         typer.echo(f"written: {out / 'cm.json'}, {out / 'cm.png'}")
 
@@ -451,7 +468,8 @@ def gains(
     """Design gains by convex optimisation (cvxpy, Clarabel), certified and checked."""
     import json
 
-    from robustvt.design.synthesis import Infeasible, design, pareto_of, prove_design
+    from robustvt import pipeline
+    from robustvt.design.synthesis import Infeasible, pareto_of, prove_design
     from robustvt.files import check_finite, provenance
     from robustvt.output.report import write_design
     from robustvt.study.schema import load_study
@@ -475,24 +493,26 @@ def gains(
                 result = prove_design(
                     spec, rounds=proof_rounds, evaluations=boxes, progress=say, **options
                 )
+                front = pareto_of(spec, result) if pareto_front else None
+                designed = result.design
+                if front is not None:
+                    designed = dataclasses.replace(designed, pareto=front)
             else:
-                result = design(spec, progress=say, **options)
+                _, designed = pipeline.design_step(
+                    spec, pareto_front=pareto_front, progress=say, **options
+                )
         except Infeasible as exc:
             print(f"robustvt: infeasible: {exc}", file=sys.stderr)
             if advice:
-                settings = dict(objective=objective, form=form, condition=condition)
-                found = _advise(spec, None, infeasible=str(exc), settings=settings)
+                found = pipeline.advice_stage(spec, None, infeasible=str(exc), **options)
                 if json_:
-                    typer.echo(json.dumps({"infeasible": str(exc), "advice": found}))
+                    payload = {"infeasible": str(exc), "advice": found.to_dict()}
+                    typer.echo(json.dumps(payload))
                 else:
                     _echo_advice(found)
                 if out is not None:
                     _write_advice(spec, found, out)
             raise typer.Exit(1) from None
-        designed = result.design
-        front = pareto_of(spec, result) if pareto_front else None
-        if front is not None:
-            designed = dataclasses.replace(designed, pareto=front)
         report = designed.to_dict() | {"provenance": provenance(study_text=spec.text)}
         check_finite(report)  # an overflow fails here, by name, before any output
         if out is not None:
@@ -500,17 +520,18 @@ def gains(
     if json_:
         typer.echo(json.dumps(report))
         return
-    d = designed
+    d, more = designed, designed.details
     typer.echo(f"study {spec.name}: objective {d.objective}")
     typer.echo(f"  gains    {', '.join(f'{a:.5g}' for a in d.gains)} (1/s)")
     if d.objective == "paper":
-        typer.echo(f"  {d.statement}")
+        typer.echo(f"  {more.statement}")
     else:
-        typer.echo(f"  eta      {d.eta:.5g} 1/s ({d.form}, {d.condition})")
-        typer.echo(f"  bound    C_N / eta = {d.ultimate_bound:.5g} px")
+        typer.echo(f"  eta      {more.eta:.5g} 1/s ({more.form}, {more.condition})")
+        typer.echo(f"  bound    C_N / eta = {more.ultimate_bound:.5g} px")
         typer.echo(
-            f"  solver   {d.solver} {d.status}, {d.solve_time_s:.2f} s, {d.rounds} rounds, "
-            f"working set {d.working_set}, {d.adversarial_added} added by search"
+            f"  solver   {more.solver} {more.status}, {more.solve_time_s:.2f} s, "
+            f"{more.rounds} rounds, working set {more.working_set}, "
+            f"{more.adversarial_added} added by search"
         )
     typer.echo(f"  certificate: {d.certificate['statement']}")
     c = d.check
@@ -518,7 +539,7 @@ def gains(
         f"  check (seed {c.seed}): C_M = {c.C_M:.5g}, margin alpha_min / C_M = "
         f"{c.margin:.4g}, alpha_min > C_M: {c.alpha_min_above_C_M}"
     )
-    if not c.alpha_min_above_C_M and d.details.get("condition") == "decay":
+    if not c.alpha_min_above_C_M and more.condition == "decay":
         typer.echo(
             "  note: the decay condition does not imply alpha_min > C_M; these gains make V "
             "decrease on the samples without passing Theorem 1's test (--condition theorem1 "
@@ -820,6 +841,13 @@ def run(
         typer.Argument(help="Study file (TOML) or a shipped study's name; default theorem1."),
     ] = None,
     out: Annotated[Path | None, typer.Option(help="Result folder.")] = None,
+    budget: Annotated[
+        float,
+        typer.Option(
+            help="Wall-clock seconds shared among the stages: the verdict of the study's "
+            "gains first, the design and its proof next, the sweep and the bracket after."
+        ),
+    ] = 300.0,
 ):
     """One study end to end: C_M and C_N, gain design, Monte-Carlo validation, report.
 
@@ -829,6 +857,7 @@ def run(
     from robustvt.pipeline import run_study
     from robustvt.study.schema import load_study
 
+    _check_budget(budget)
     spec = load_study(study or default_study())
     out = out or DEFAULT_OUT / "run" / spec.folder_name
     _INTERRUPT["hint"] = (
@@ -836,18 +865,22 @@ def run(
         "(its sweep resumes)"
     )
     with _progress("run") as bar:
-        report = run_study(spec, out, progress=bar.set_description_str, sweep_progress=bar)
+        report = run_study(
+            spec, out, progress=bar.set_description_str, sweep_progress=bar, budget=budget
+        )
     typer.echo(f"study {spec.name}: {report.cm.verdict.statement}")
     if report.design is not None:
-        g = report.design
+        g, v = report.design, report.designed_verdict
         typer.echo(
-            f"designed gains {', '.join(f'{a:.4g}' for a in g.gains)} 1/s "
-            f"(check: margin {g.check.margin:.3g})"
+            f"designed gains {', '.join(f'{a:.4g}' for a in g.gains)} 1/s: {v.evidence} "
+            f"({v.stage}: {v.statement})"
         )
     typer.echo(bracket_text(report.bracket))
     for finding in report.findings:
         typer.echo(f"- {finding}")
     _echo_advice(report.advice)
+    typer.echo(f"budget {budget:g} s, {report.worlds} worlds found fed to the design:")
+    _echo_stages(report.stages)
     typer.echo(f"report: {out / 'report.html'} (and report.md, report.json)")
 
 

@@ -10,8 +10,12 @@ and seed, so the numbers agree.
 from __future__ import annotations
 
 import json
-from dataclasses import replace
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, replace
 from pathlib import Path
+
+import numpy as np
 
 from robustvt.errors import InputError
 from robustvt.files import atomic_path, provenance, write_json
@@ -30,7 +34,7 @@ from robustvt.output.report import (
     write_cm,
     write_design,
 )
-from robustvt.results import RunReport, SweepSummary
+from robustvt.results import Design, GainsVerdict, RunReport, StageRecord, SweepSummary
 from robustvt.study.schema import Study
 from robustvt.validation import falsify
 from robustvt.validation.falsify import Bracket, Falsification
@@ -38,6 +42,97 @@ from robustvt.validation.falsify import Bracket, Falsification
 #: Simulations of each falsification of the bracket in ``robustvt run`` (kept modest:
 #: ``robustvt falsify --bracket`` searches harder).
 RUN_BRACKET_BUDGET = 200
+
+
+#: The default wall-clock budget of ``robustvt run`` and ``robustvt cm``, s: about five minutes.
+DEFAULT_BUDGET = 300.0
+
+#: What each stage buys, as weights of the budget left when it starts: the verdict of the
+#: study's gains first, the design and its proof next, the sweep and the bracket after.
+#: A stage that ends early leaves its time to those after it.
+SHARES = {
+    "verdict": 3.0,
+    "design": 3.0,
+    "advice": 1.5,
+    "worst case": 0.2,
+    "sweep": 1.5,
+    "bracket": 1.0,
+}
+
+
+class Stage:
+    """One stage's part of a :class:`Budget`: its seconds, its deadline, whether it was cut."""
+
+    def __init__(self, name: str, share: float, allotted: float, clock):
+        self.name, self.share, self.allotted, self._clock = name, share, allotted, clock
+        self.start = clock()
+        self.cut, self.notes = False, []
+
+    def left(self) -> float:
+        """Seconds of its share left (0 when spent)."""
+        return max(0.0, self.allotted - (self._clock() - self.start))
+
+    def elapsed(self) -> float:
+        return self._clock() - self.start
+
+    def note(self, text: str, *, cut: bool = False) -> None:
+        self.notes.append(text)
+        self.cut |= cut
+
+    def record(self) -> StageRecord:
+        return StageRecord(
+            self.name, self.share, self.allotted, self.elapsed(), self.cut, "; ".join(self.notes)
+        )
+
+
+class Budget:
+    """A wall-clock budget shared among stages by weight (:data:`SHARES`).
+
+    Each stage gets ``weight / (sum of the weights of the stages not yet run)``
+    of the seconds left when it starts, so that what one stage leaves goes to
+    those after it.
+
+    Parameters
+    ----------
+    seconds : float
+        The whole budget, s.
+    stages : sequence of str
+        The stages to come, in order (keys of ``weights``).
+    weights : dict, optional
+        Default :data:`SHARES`.
+    say : callable, optional
+        Told each stage with its share.
+    """
+
+    def __init__(self, seconds: float, stages, weights=None, say=None, clock=time.monotonic):
+        self.seconds, self._clock, self._say = float(seconds), clock, say or (lambda text: None)
+        self.weights = dict(weights or SHARES)
+        self.pending = list(stages)
+        self.start = clock()
+        self.records: list[StageRecord] = []
+
+    def left(self) -> float:
+        return max(0.0, self.seconds - (self._clock() - self.start))
+
+    @contextmanager
+    def stage(self, name: str):
+        """The context of stage ``name``: yields its :class:`Stage`; records it on exit."""
+        weight = self.weights[name]
+        total = sum(self.weights[n] for n in self.pending) or weight
+        if name in self.pending:
+            self.pending.remove(name)
+        share = weight / total
+        st = Stage(name, share, share * self.left(), self._clock)
+        self._say(stage_progress(st))
+        try:
+            yield st
+        finally:
+            self.records.append(st.record())
+
+
+def stage_progress(st: Stage) -> str:
+    """A stage's line of progress: its name and its share of the budget."""
+    return f"{st.name} ({100 * st.share:.0f}% of the budget left: {st.allotted:.0f} s)"
 
 
 def run_study(
@@ -48,11 +143,11 @@ def run_study(
     sweep_progress=None,
     prove=None,
     bracket_budget=RUN_BRACKET_BUDGET,
+    budget: float = DEFAULT_BUDGET,
+    feed: bool = True,
+    proof=None,
 ) -> RunReport:
-    """Run the whole gain-sizing study into ``out``; returns the report as a dict.
-
-    ``progress`` (callable) is told each stage; ``sweep_progress`` (tqdm-like)
-    counts the sweep's trials.
+    """Run the whole gain-sizing study into ``out`` within ``budget`` seconds.
 
     Writes ``cm.json``, ``cm.png``, ``gains.json``, ``pareto.csv``, ``pareto.png``, the sweep
     in ``sweep/``, the bracket (``bracket/bracket.json``, ``bracket.png`` and
@@ -66,12 +161,24 @@ def run_study(
     study : Study
     out : path
     progress : callable, optional
-        Called with the name of each stage.
+        Called with the name of each stage and its share of the budget.
+    sweep_progress : tqdm-like, optional
+        Counts the sweep's trials.
     prove : callable, optional
         ``prove(study) -> {'theorem1': status, 'decay': status}`` for the
-        bracket's proved column; without it that column is "not computed".
+        bracket's proved column; default :func:`robustvt.analysis.constants.prover`
+        where the study asks for proofs (``analysis.prove_boxes`` > 0).
     bracket_budget : int
-        Simulations of each falsification of the bracket. Default 200.
+        Simulations of each falsification of the bracket at most. Default 200.
+    budget : float
+        Wall-clock seconds shared among the stages (:data:`SHARES`); default
+        :data:`DEFAULT_BUDGET`. A stage cut short by its share says so in the report.
+    feed : bool
+        Whether the worlds the stages find join the design's constraints
+        (default True; False only to show what they change).
+    proof : callable, optional
+        ``proof(study, alpha, seconds) -> Constants``, the proof of designed gains;
+        default :func:`prove_gains` (the call of ``robustvt cm --gains G --prove``).
     """
     from robustvt.files import folder_lock
 
@@ -79,7 +186,23 @@ def run_study(
     _check_folder(study, out)  # before the lock: a refused folder is left as it was
     with folder_lock(out):
         _check_folder(study, out)  # and again under it: nobody wrote in between
-        return _run_study(study, out, progress, sweep_progress, prove, bracket_budget)
+        settings = RunSettings(
+            progress, sweep_progress, prove, bracket_budget, budget, feed, proof or prove_gains
+        )
+        return _run_study(study, out, settings)
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """The options of :func:`run_study`, as one object."""
+
+    progress: object
+    sweep_progress: object
+    prove: object
+    bracket_budget: int
+    budget: float
+    feed: bool
+    proof: object
 
 
 def _folder_studies(out: Path) -> dict[str, str]:
@@ -114,88 +237,219 @@ def _check_folder(study: Study, out: Path) -> None:
 _GAIN_AXIS_NOTE = "\n# robustvt run adds the gain axis: "
 
 
-def _run_study(
-    study: Study, out: Path, progress, sweep_progress, prove, bracket_budget
-) -> RunReport:
+# --- the stages: each the same call as its own command ----------------------------------
+
+
+def verdict_stage(study: Study, stage: Stage | None = None, *, prove: bool, **options):
+    """The constants of the study's gains (``robustvt cm``): found, and proved within the
+    stage's share where ``prove``.
+
+    ``options`` go to :func:`robustvt.analysis.constants.analyse` (alpha, samples, seed,
+    eps, beta, progress, gap, evaluations, proof_progress, time_limit). Without a
+    time limit or box budget of its own, the proof gets half the stage's seconds left
+    (the sampled analysis comes first). Returns ``(Constants, values)``.
+    """
     from robustvt.analysis.constants import analyse
-    from robustvt.design.synthesis import Infeasible, design, pareto_of
 
-    say = progress or (lambda text: None)
-    say("robustness constants")
-    # a study the analysis refuses leaves the folder as it was
-    cm, values = analyse(study, prove=study.analysis.prove_boxes > 0)
-    cm_data = cm.to_dict() | {"provenance": provenance(study_text=study.text)}  # folder check
-    with atomic_path(out / "study.toml") as tmp:
-        tmp.write_text(study.text)
-    write_cm(cm, values, cm_data, out)
+    if prove and stage is not None and options.get("time_limit") is None:
+        if options.get("evaluations") is None:
+            # the study's boxes where it gives some (the same result on any machine),
+            # cut by the share where they do not fit in it
+            options["time_limit"] = max(5.0, 0.5 * stage.left())
+            options["evaluations"] = study.analysis.prove_boxes or None
+    found, values = analyse(study, prove=prove, **options)
+    if stage is not None:
+        _note_proof(stage, found, prove)
+    return found, values
 
-    say("gain design")
-    try:
-        result = design(study)
-        front = pareto_of(study, result)
-        made = result.design if front is None else replace(result.design, pareto=front)
-        gains_report, designed = made.to_dict(), list(made.gains)
-    except Infeasible as exc:
-        made, gains_report, designed = None, {"infeasible": str(exc)}, None
-    gains_report["provenance"] = provenance(study_text=study.text)
-    write_design(study, gains_report, out)
 
-    say("what to do next")
+def _note_proof(stage: Stage, found, prove: bool) -> None:
+    v = found.verdict
+    stage.note(f"Theorem 1's condition {v.status} at gains {_gains(found.gains)}")
+    if prove and found.proof is not None and not found.proof["reached"]:
+        stage.note(
+            f"the proof stopped at its time limit ({found.proof['seconds']:.0f} s) "
+            "before its target gap",
+            cut=v.status == "undecided",
+        )
+    elif prove and found.proof is None:
+        stage.note("no proof of the constants (the latency's delay box is not proved)")
+
+
+def design_step(study: Study, *, pareto_front: bool = True, worlds=(), **options):
+    """The design (``robustvt gains``) and its Pareto front: ``(DesignResult, Design)``.
+
+    ``options`` go to :func:`robustvt.design.synthesis.design`; ``worlds`` join its
+    constraints. Raises Infeasible.
+    """
+    from robustvt.design.synthesis import design, pareto_of
+
+    result = design(study, worlds=worlds, **options)
+    front = pareto_of(study, result) if pareto_front else None
+    made = result.design if front is None else replace(result.design, pareto=front)
+    return result, made
+
+
+def prove_gains(study: Study, alpha, seconds: float):
+    """The proof of gains, as ``robustvt cm --gains G --prove --time-limit S`` makes it
+    (at most the study's ``analysis.prove_boxes`` boxes per supremum, where it gives some)."""
+    from robustvt.analysis.constants import analyse
+
+    boxes = study.analysis.prove_boxes or None
+    return analyse(
+        study, alpha=list(alpha), prove=True, time_limit=max(5.0, seconds), evaluations=boxes
+    )[0]
+
+
+def worlds_of(study: Study, found) -> list:
+    """The worlds an analysis (and its proof) found: C_M's worst case, and the centres
+    of the proof's boxes of largest bound of the ratio."""
+    from robustvt.analysis.bounds import Problem
+    from robustvt.analysis.latency import with_latency
+    from robustvt.design.worlds import from_point, from_worst_case
+    from robustvt.study.space import Space
+
+    out = [from_worst_case(found.worst_case, "search", "C_M's worst case")]
+    if found.proof is None:
+        return out
+    where = found.proof["suprema"]["ratio"]["where"]
+    if not where:
+        return out
+    derived = study
+    if found.latency is not None:  # the proof's box: the delay it proved or tried
+        from robustvt.analysis.latency import delayed_study
+
+        derived = delayed_study(study, found.latency["delay_bound"], box=found.latency["box"])
+    else:
+        derived, _ = with_latency(study)
+    space = Space(derived)
+    problem = Problem(space, list(found.gains), "ratio")
+    z = np.array([[np.mean(w["box"][n]) for n in problem.names] for w in where])
+    faces = np.array([w["face"] for w in where])
+    boxes = problem.cube(z, faces)
+    return out + from_point(space, boxes, "proof", "a proof's box of largest bound")
+
+
+def gains_verdict(found, stage: str) -> GainsVerdict:
+    """What an analysis of gains says of them: proved, refuted or found."""
+    v = found.verdict
+    evidence = {"proved": "proved", "refuted": "refuted"}.get(v.status, "found")
+    return GainsVerdict(tuple(found.gains), evidence, stage, found.C_M, v.margin, v.statement)
+
+
+def design_stage(study: Study, stage: Stage, worlds: list, settings: RunSettings):
+    """Design, prove the gains, and while a proof (or search) refutes them, feed what it
+    found to the design and design again, within the stage's share.
+
+    Returns ``(made, infeasible, verdict, worlds)``: the design (None when infeasible),
+    the reason, the best information on its gains (:class:`GainsVerdict`) and the worlds
+    found, those given included.
+    """
+    from robustvt.design.synthesis import Infeasible
+
+    made, verdict, rounds = None, None, 0
+    while True:
+        rounds += 1
+        t0 = time.monotonic()
+        try:
+            _, made = design_step(study, worlds=worlds if settings.feed else ())
+        except Infeasible as exc:
+            stage.note(f"infeasible: {exc}")
+            return None, str(exc), None, worlds
+        seconds = stage.left() - (time.monotonic() - t0)  # leave time for one more design
+        if stage.left() < 5:
+            stage.note(f"round {rounds}: no time left to prove the gains", cut=True)
+            verdict = _check_verdict(made)
+            break
+        found = settings.proof(study, made.gains, max(5.0, 0.5 * seconds))
+        verdict = gains_verdict(found, "the design's proof")
+        new = worlds_of(study, found)
+        worlds = [*worlds, *new]
+        stage.note(f"round {rounds}: gains {_gains(made.gains)} {verdict.evidence}")
+        if not verdict.refuted:
+            break
+        if stage.left() < 2 * (time.monotonic() - t0):
+            stage.note("the last gains are refuted and no time is left to design again", cut=True)
+            break
+    return made, None, verdict, worlds
+
+
+def _check_verdict(made: Design) -> GainsVerdict:
+    c = made.check
+    evidence = "found" if c.alpha_min_above_C_M else "refuted"
+    return GainsVerdict(
+        made.gains, evidence, "the design's independent check", c.C_M, c.margin,
+        f"independent check (seed {c.seed}): C_M found {c.C_M:.4g}, margin {c.margin:.3g}",
+    )  # fmt: skip
+
+
+def advice_stage(study: Study, cm, *, designed=None, infeasible=None, verdict=None, **settings):
+    """What to do next (:func:`robustvt.design.advice.advise`), told the run's findings."""
     from robustvt.design.advice import advise
 
-    advice = advise(
-        study,
-        cm,
-        designed=made,
-        infeasible=gains_report.get("infeasible"),
-    )
-    write_advice(study, advice, out)
+    return advise(
+        study, cm, designed=designed, infeasible=infeasible, design_settings=settings or None,
+        designed_verdict=verdict,
+    )  # fmt: skip
 
-    say("the worst case, simulated")
-    gain_sets = {"the study's gains": own_gains(study)}
-    if designed is not None:
-        gain_sets["the designed gains"] = designed
-    runs = simulate_worst_case(study, cm.worst_case, gain_sets)
-    save(plot_worst_case(runs, f"{study.name}: the worst case found"), out / "worst_case.png")
-    from robustvt.validation.experiments import run_summary
 
-    worst_runs = {label: run_summary(r) for label, r in runs.items()}
+def _gains(alpha) -> str:
+    return "(" + ", ".join(f"{a:.4g}" for a in alpha) + ") 1/s"
 
-    say("Monte-Carlo sweep")
+
+def _run_study(study: Study, out: Path, settings: RunSettings) -> RunReport:
+    say = settings.progress or (lambda text: None)
+    order = ["verdict", "design", "worst case", "sweep", "bracket", "advice"]
+    budget = Budget(settings.budget, order, say=say)
+    with budget.stage("verdict") as st:
+        # a study the analysis refuses leaves the folder as it was
+        cm, values = verdict_stage(study, st, prove=True)
+        data = cm.to_dict() | {"provenance": provenance(study_text=study.text)}
+        with atomic_path(out / "study.toml") as tmp:
+            tmp.write_text(study.text)
+        write_cm(cm, values, data, out)
+    worlds = worlds_of(study, cm)
+
+    with budget.stage("design") as st:
+        made, infeasible, verdict, worlds = design_stage(study, st, worlds, settings)
+        gains_report = {"infeasible": infeasible} if made is None else made.to_dict()
+        write_design(study, gains_report | {"provenance": provenance(study_text=study.text)}, out)
+
     own = own_gains(study)
-    gain_sets = [own] + ([designed] if designed is not None else [])
-    axes = {"gains": gain_sets} | {k: v for k, v in study.sweep.axes.items() if k != "gains"}
-    swept = study.model_copy(update={"sweep": study.sweep.model_copy(update={"axes": axes})})
-    swept._text = study.text + (f"{_GAIN_AXIS_NOTE}sweep.axes.gains = {json.dumps(gain_sets)}\n")
-    # the same study makes the same sweep: a second run resumes (finishes) it
-    sweep = run_sweep_stage(swept, out / "sweep", resume=True, progress=sweep_progress)
+    designed = None if made is None else list(made.gains)
+    runs, sweep, bracket = _validate(study, out, budget, settings, cm, own, designed)
+    late = _late_worlds(study, out, sweep, bracket, designed)
+    if designed is not None and late:
+        verdict = _reconcile(study, made, verdict, late, worlds, settings)
+    worlds = [*worlds, *late]
 
-    say("bracket")
-    if prove is None and study.analysis.prove_boxes > 0:
-        from robustvt.analysis.constants import prover
-
-        prove = prover(evaluations=max(500, study.analysis.prove_boxes // 10))
-    bracket = run_bracket(study, sweep, own, out / "bracket", bracket_budget, prove)
+    with budget.stage("advice") as st:
+        if st.allotted < 10 and (infeasible is not None or not cm.verdict.holds):
+            advice = None
+            st.note("not measured: the budget is spent (robustvt cm measures it)", cut=True)
+        else:
+            advice = advice_stage(study, cm, designed=made, infeasible=infeasible, verdict=verdict)
+        write_advice(study, advice, out)
 
     report = RunReport(
         study=study.name,
         description=study.description,
         seed=study.seed,
         cm=cm,
-        cm_data=cm_data,
         design=made,
-        infeasible=gains_report.get("infeasible"),
-        gains_data=gains_report,
+        infeasible=infeasible,
         sweep=sweep,
         own_gains=own,
-        designed_gains=designed,
         bracket=bracket,
         findings=(*findings(cm, gains_report, sweep, own, designed), *bracket["findings"]),
         advice=advice,
-        worst_case_runs=worst_runs,
+        worst_case_runs=runs,
         provenance=provenance(study_text=study.text, seed_entropy=study.seed),
+        designed_verdict=verdict,
+        stages=tuple(budget.records),
+        budget=settings.budget,
+        worlds=len(worlds) if settings.feed else 0,
     )
-
     text = render_markdown(report, study)
     with atomic_path(out / "report.md") as tmp:
         tmp.write_text(text)
@@ -203,6 +457,125 @@ def _run_study(
         tmp.write_text(render_html(text, out))
     write_json(out / "report.json", report.to_dict())
     return report
+
+
+def _validate(study, out, budget: Budget, settings: RunSettings, cm, own, designed):
+    """The worst case simulated, the sweep and the bracket, each within its share."""
+    from robustvt.validation.experiments import run_summary
+
+    with budget.stage("worst case") as st:
+        gain_sets = {"the study's gains": own}
+        if designed is not None:
+            gain_sets["the designed gains"] = designed
+        t0 = time.monotonic()
+        runs = simulate_worst_case(study, cm.worst_case, gain_sets)
+        per_trial = (time.monotonic() - t0) / len(gain_sets)
+        save(plot_worst_case(runs, f"{study.name}: the worst case found"), out / "worst_case.png")
+        st.note(f"{len(gain_sets)} simulations, {per_trial:.2f} s each")
+    worst_runs = {label: run_summary(r) for label, r in runs.items()}
+
+    with budget.stage("sweep") as st:
+        sweep = _sweep_within(study, out, st, own, designed, per_trial, settings)
+
+    with budget.stage("bracket") as st:
+        prove = settings.prove
+        if prove is None and study.analysis.prove_boxes > 0:
+            from robustvt.analysis.constants import prover
+
+            prove = prover(evaluations=max(500, study.analysis.prove_boxes // 10))
+        # each falsification's simulations, the scales' analyses aside: ~8 falsifications
+        fits = int(st.left() / (8 * 1.5 * max(per_trial, 1e-3)))
+        sims = max(16, min(settings.bracket_budget, fits))
+        if sims < settings.bracket_budget:
+            st.note(f"{sims} simulations per falsification of {settings.bracket_budget}", cut=True)
+        bracket = run_bracket(study, sweep, own, out / "bracket", sims, prove)
+        st.note(f"broken at {bracket['broken'][1]}" if bracket["broken"][1] else "not broken")
+    return worst_runs, sweep, bracket
+
+
+def _sweep_within(study, out, st: Stage, own, designed, per_trial, settings) -> SweepSummary:
+    """The sweep of both gain sets, its trials per cell cut to fit the stage's share."""
+    from robustvt.validation.montecarlo import cells as grid
+
+    gain_sets = [own] + ([designed] if designed is not None else [])
+    axes = {"gains": gain_sets} | {k: v for k, v in study.sweep.axes.items() if k != "gains"}
+    probe = study.model_copy(update={"sweep": study.sweep.model_copy(update={"axes": axes})})
+    cells = len(grid(probe))
+    # each cell: its analysis (~ the sampled verdict at the sweep's samples) and its trials
+    fits = int(0.8 * st.left() / (cells * max(per_trial, 1e-3))) - 4
+    trials = study.sweep.trials
+    if fits < trials:
+        trials = max(4, fits)
+        st.note(f"{trials} trials per cell of the study's {study.sweep.trials}", cut=True)
+    sweep_cfg = {"axes": axes, "trials": trials, "chunk": min(study.sweep.chunk, trials)}
+    swept = study.model_copy(update={"sweep": study.sweep.model_copy(update=sweep_cfg)})
+    swept._text = study.text + (f"{_GAIN_AXIS_NOTE}sweep.axes.gains = {json.dumps(gain_sets)}\n")
+    if trials != study.sweep.trials:
+        swept._text += f"# robustvt run's budget: sweep.trials = {trials}\n"
+    # the same study makes the same sweep: a second run resumes (finishes) it
+    sweep = run_sweep_stage(swept, out / "sweep", resume=True, progress=settings.sweep_progress)
+    failed = sum(c.failed for c in sweep.cells)
+    st.note(f"{len(sweep.cells)} cells, {failed} failed trials")
+    return sweep
+
+
+#: Worlds the sweep's failures give the design at most (the first failed trials).
+SWEEP_WORLDS = 16
+
+
+def _late_worlds(study, out, sweep: SweepSummary, bracket: dict, designed) -> list:
+    """The worlds the sweep's failed trials and the bracket's counterexample ran in."""
+    from robustvt.design.worlds import World, from_falsification, truth_parameters
+
+    worlds = []
+    path = out / "sweep" / "trials.parquet"
+    failing = {c.cell: c.allowed_band for c in sweep.cells if c.failed}
+    if failing and path.is_file():
+        import pandas as pd
+
+        from robustvt.validation.montecarlo import band_norm, trial_success
+
+        trials = pd.read_parquet(path)
+        for cell, allowed in failing.items():
+            t = trials[trials["cell"] == cell]
+            band = band_norm(t[["band_x", "band_y", "band_d"]].to_numpy())
+            ok = trial_success(t["lost"].to_numpy(), t["converged"].to_numpy(), band, allowed)
+            for _, row in t[~ok].head(SWEEP_WORLDS - len(worlds)).iterrows():
+                row = row.to_dict()
+                X = (row["x_i0"], row["y_i0"], row["d_x0"])
+                V = (0.0, 0.0, float(row["speed"])) if row.get("speed") else None
+                params = truth_parameters(row)
+                worlds.append(
+                    World("sweep", params, X, row["phi0"], row["theta0"], V, "a failed trial")
+                )
+    found = bracket.get("counterexample_world")
+    if found is not None:
+        worlds.append(from_falsification(study, found, "falsify", "the bracket's counterexample"))
+    return worlds
+
+
+def _reconcile(study, made: Design, verdict, late, worlds, settings: RunSettings):
+    """The designed gains against the worlds the sweep and the bracket found afterwards:
+    a world where alpha_min <= the ratio refutes them (the advice then says so)."""
+    from robustvt.analysis.latency import with_latency
+    from robustvt.analysis.search import terms_at
+    from robustvt.design.worlds import encode
+    from robustvt.study.space import Space
+
+    derived, _ = with_latency(study, list(made.gains))
+    space = Space(derived)
+    ok, terms = terms_at(space, encode(space, late))
+    if not ok.any():
+        return verdict
+    ratio = terms.ratio(np.asarray(made.gains))
+    worst = float(ratio.max())
+    if worst < min(made.gains):
+        return verdict
+    return GainsVerdict(
+        made.gains, "refuted", "a world the sweep or the bracket found", worst,
+        min(made.gains) / worst if worst > 0 else None,
+        f"a world found by the sweep or the bracket reaches C_M >= {worst:.4g} >= alpha_min",
+    )  # fmt: skip
 
 
 def run_bracket(study: Study, sweep: SweepSummary, own, out, budget, prove=None) -> dict:
@@ -322,6 +695,7 @@ def write_bracket(study: Study, result: Bracket, out) -> dict:
         "counterexample_path": None
         if found is None
         else write_counterexample(*found, out).counterexample,
+        "counterexample_world": None if found is None else found[1].world,
         "provenance": provenance(study_text=study.text),
     }
     save(plot_bracket(report, f"{study.name}: bracket along {result.axis}"), out / "bracket.png")

@@ -17,12 +17,18 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 __all__ = [
+    "Advice",
     "Bound",
     "CellSummary",
     "Check",
     "Constants",
     "Design",
+    "GainsVerdict",
+    "LinearDetails",
+    "PaperDetails",
     "Prediction",
+    "RunReport",
+    "StageRecord",
     "SweepSummary",
     "Verdict",
 ]
@@ -614,6 +620,107 @@ class Check:
 
 
 @dataclass(frozen=True)
+class LinearDetails:
+    """What a convex design (min-gain, max-decay, min-bound) made, beside its gains.
+
+    Attributes
+    ----------
+    form, condition : str
+        'lp' or 'lmi'; 'theorem1' or 'decay'.
+    eta : float
+        The decay rate met on the design samples, 1/s.
+    C_N, ultimate_bound : float
+        The largest |c| found at the gains (px/s) and C_N / eta (px).
+    bound_inside_region : bool or None
+    status : str
+        The solver's status (and where constraint generation stopped).
+    generation_converged, search_converged : bool
+    violated_at_stop : int
+    solver : str
+    solve_time_s : float
+    rounds, working_set, samples, adversarial_added : int
+    paper_gains : dict
+        The paper's gain sets and the decay rate each meets on the samples.
+    worlds_added : int
+        Worlds found by other stages (search, proof, falsify, sweep) that joined the
+        constraints; 0 adds no key to ``gains.json``.
+    latency : dict or None
+        The delay box the design was sized for (docs/model.md §11).
+    """
+
+    form: str
+    condition: str
+    eta: float
+    C_N: float
+    ultimate_bound: float
+    bound_inside_region: bool | None
+    status: str
+    generation_converged: bool
+    violated_at_stop: int
+    search_converged: bool
+    solver: str
+    solve_time_s: float
+    rounds: int
+    working_set: int
+    samples: int
+    adversarial_added: int
+    paper_gains: dict
+    worlds_added: int = 0
+    latency: dict | None = None
+
+    def to_dict(self) -> dict:
+        return _details_dict(self)
+
+
+@dataclass(frozen=True)
+class PaperDetails:
+    """What the paper's form (a scale along a gain direction) made, beside its gains.
+
+    Attributes
+    ----------
+    direction : list of float
+    scale : float
+    scale_free : bool
+        C_M scales with the gains (static target): every scale passes.
+    scale_max : float or None
+    statement : str
+    rounds, samples, adversarial_added, worlds_added : int
+    latency : dict or None
+    """
+
+    direction: list
+    scale: float
+    scale_free: bool
+    scale_max: float | None
+    statement: str
+    rounds: int
+    samples: int
+    adversarial_added: int
+    worlds_added: int = 0
+    latency: dict | None = None
+
+    #: The paper's form is Theorem 1's condition on the exact directions.
+    form = "lp"
+    condition = "theorem1"
+    eta = None
+    search_converged = True
+
+    def to_dict(self) -> dict:
+        return _details_dict(self)
+
+
+def _details_dict(details) -> dict:
+    from dataclasses import fields
+
+    out = {f.name: getattr(details, f.name) for f in fields(details)}
+    if not out["worlds_added"]:
+        del out["worlds_added"]
+    if out["latency"] is None:
+        del out["latency"]
+    return out
+
+
+@dataclass(frozen=True)
 class Design:
     """Designed gains with their certificate, independent check, Pareto front and proof.
 
@@ -626,10 +733,10 @@ class Design:
         The scenario statement about the design's samples (probabilistic), and
         what it covers.
     check : Check
-    details : dict
-        The rest of ``gains.json``, as the objective makes it (the form and
-        condition, eta, C_N and the ultimate bound, the solver's status and
-        rounds; or the paper form's direction and scale).
+    details : LinearDetails or PaperDetails
+        What the objective made beside the gains (the form and condition, eta,
+        C_N and the ultimate bound, the solver's status and rounds; or the
+        paper form's direction and scale).
     pareto : dict or None
         The Pareto front of decay rate against gain size, where computed.
     proof : dict or None
@@ -640,20 +747,13 @@ class Design:
     gains: tuple[float, ...]
     certificate: dict
     check: Check
-    details: dict = field(default_factory=dict)
+    details: LinearDetails | PaperDetails
     pareto: dict | None = None
     proof: dict | None = None
 
-    def __getattr__(self, name):
-        # the objective's own numbers (eta, form, condition, ...) read as fields too
-        details = self.__dict__.get("details")
-        if details is not None and name in details:
-            return details[name]
-        raise AttributeError(f"Design has no field {name!r}")
-
     def to_dict(self) -> dict:
         """``gains.json`` (without provenance)."""
-        out = {"objective": self.objective, **self.details, "gains": list(self.gains)}
+        out = {"objective": self.objective, **self.details.to_dict(), "gains": list(self.gains)}
         out |= {"certificate": self.certificate, "check": self.check.to_dict()}
         if self.pareto is not None:
             out["pareto"] = self.pareto
@@ -662,65 +762,214 @@ class Design:
         return out
 
 
+#: What a stage's conclusion rests on: a proof, a refutation (a point reached), or values found.
+EVIDENCE = ("proved", "refuted", "found")
+
+
+@dataclass(frozen=True)
+class GainsVerdict:
+    """The best a run knows of one gain set: proved, refuted or found, and by which stage.
+
+    Attributes
+    ----------
+    gains : tuple of float
+        alpha, 1/s.
+    evidence : {'proved', 'refuted', 'found'}
+        'proved': a sound upper bound of C_M below alpha_min; 'refuted': a point
+        (a world) reaches C_M >= alpha_min, or a claimed loop failed; 'found':
+        alpha_min above every C_M found, a lower bound only.
+    stage : str
+        The stage whose result this is (the deepest that spoke).
+    C_M : float
+        The largest C_M found at the gains, 1/s.
+    margin : float or None
+        alpha_min / C_M found.
+    statement : str
+        The stage's own words.
+    """
+
+    gains: tuple[float, ...]
+    evidence: Literal["proved", "refuted", "found"]
+    stage: str
+    C_M: float
+    margin: float | None
+    statement: str
+
+    @property
+    def refuted(self) -> bool:
+        return self.evidence == "refuted"
+
+    def to_dict(self) -> dict:
+        return {
+            "gains": list(self.gains),
+            "evidence": self.evidence,
+            "stage": self.stage,
+            "C_M": self.C_M,
+            "margin": self.margin,
+            "statement": self.statement,
+        }
+
+
+@dataclass(frozen=True)
+class Advice:
+    """What to do next, measured (:func:`robustvt.design.advice.advise`).
+
+    Attributes
+    ----------
+    next : tuple of str
+        Sentences, the most helpful first; each says whether it rests on a proof,
+        a refutation or values found.
+    sensitivity, certified_scale : dict or None
+    relaxations : tuple of dict
+    designed : GainsVerdict or None
+        The run's best information on the designed gains the advice speaks of.
+    """
+
+    next: tuple[str, ...]
+    sensitivity: dict | None = None
+    certified_scale: dict | None = None
+    relaxations: tuple[dict, ...] = ()
+    designed: GainsVerdict | None = None
+
+    def to_dict(self) -> dict:
+        out = {
+            "next": list(self.next),
+            "sensitivity": self.sensitivity,
+            "certified_scale": self.certified_scale,
+            "relaxations": list(self.relaxations),
+        }
+        if self.designed is not None:
+            out["designed"] = self.designed.to_dict()
+        return out
+
+
+@dataclass(frozen=True)
+class StageRecord:
+    """What one stage of ``robustvt run`` or ``cm`` got of the budget and did with it.
+
+    Attributes
+    ----------
+    name : str
+    share : float
+        Its fraction of the budget left when it started (0 to 1).
+    allotted : float
+        Its seconds of the budget.
+    seconds : float
+        Wall time it took.
+    cut : bool
+        Whether it stopped short of what the study asks because its share ran out.
+    note : str
+        What it did or, cut, what it left undone.
+    """
+
+    name: str
+    share: float
+    allotted: float
+    seconds: float
+    cut: bool
+    note: str = ""
+
+    @property
+    def statement(self) -> str:
+        cut = "; cut short by its share" if self.cut else ""
+        note = f": {self.note}" if self.note else ""
+        return (
+            f"{self.name}: {self.seconds:.0f} s of {self.allotted:.0f} s "
+            f"({100 * self.share:.0f}% of what was left){cut}{note}"
+        )
+
+    def to_dict(self) -> dict:
+        return {
+            "name": self.name,
+            "share": self.share,
+            "allotted": self.allotted,
+            "seconds": self.seconds,
+            "cut": self.cut,
+            "note": self.note,
+        }
+
+
 @dataclass(frozen=True)
 class RunReport:
-    """What ``robustvt run`` found for a study: its stages' results, side by side.
+    """What ``robustvt run`` found for a study: its stages' results, side by side, each once.
 
     Attributes
     ----------
     study, description : str
     seed : int
     cm : Constants
-        The study's gains analysed (and proved, as the study sets ``analysis.prove_boxes``).
-    cm_data : dict
-        ``cm.json`` as written (the constants' dict and its provenance).
+        The study's gains analysed (and proved within the verdict's share of the budget).
     design : Design or None
         The designed gains; None where the design is infeasible (``infeasible`` says why).
-    gains_data : dict
-        ``gains.json`` as written: the design, or ``{'infeasible': why}``, and provenance.
+    infeasible : str or None
     sweep : SweepSummary
-    own_gains, designed_gains : list of float
-        The study's gains and the designed ones (None without a design), 1/s.
+    own_gains : list of float
+        The study's gains, 1/s.
     bracket : dict
         ``bracket.json``: proved, certified, not broken, broken along the axis.
     findings : tuple of str
-    advice : dict or None
+    advice : Advice or None
     worst_case_runs : dict
         Gain set -> the worst case simulated (its outcomes).
     provenance : dict
+    designed_verdict : GainsVerdict or None
+        The run's best information on the designed gains (after every stage).
+    stages : tuple of StageRecord
+        What each stage got of the budget, took, and whether it was cut.
+    budget : float or None
+        The run's wall-clock budget, s.
+    worlds : int
+        Worlds found by the stages that joined the design's constraints.
     """
 
     study: str
     description: str
     seed: int
     cm: Constants
-    cm_data: dict
     design: Design | None
     infeasible: str | None
-    gains_data: dict
     sweep: SweepSummary
     own_gains: list
-    designed_gains: list | None
     bracket: dict
     findings: tuple[str, ...]
-    advice: dict | None
+    advice: Advice | None
     worst_case_runs: dict
     provenance: dict
+    designed_verdict: GainsVerdict | None = None
+    stages: tuple[StageRecord, ...] = ()
+    budget: float | None = None
+    worlds: int = 0
+
+    @property
+    def designed_gains(self) -> list | None:
+        """The designed gains, 1/s (None without a design)."""
+        return None if self.design is None else list(self.design.gains)
+
+    def gains_dict(self) -> dict:
+        """``gains.json`` without provenance: the design, or ``{'infeasible': why}``."""
+        return {"infeasible": self.infeasible} if self.design is None else self.design.to_dict()
 
     def to_dict(self) -> dict:
         """``report.json``."""
+        prov = {"provenance": self.provenance}
         return {
             "study": self.study,
             "description": self.description,
             "seed": self.seed,
-            "cm": self.cm_data,
-            "gains": self.gains_data,
+            "cm": self.cm.to_dict() | prov,
+            "gains": self.gains_dict() | prov,
             "sweep": self.sweep.to_dict(),
             "own_gains": self.own_gains,
             "designed_gains": self.designed_gains,
+            "designed_verdict": None
+            if self.designed_verdict is None
+            else self.designed_verdict.to_dict(),
             "bracket": self.bracket,
             "findings": list(self.findings),
-            "advice": self.advice,
+            "advice": None if self.advice is None else self.advice.to_dict(),
+            "budget": self.budget,
+            "stages": [st.to_dict() for st in self.stages],
+            "worlds_fed": self.worlds,
             "worst_case_runs": self.worst_case_runs,
             "provenance": self.provenance,
         }

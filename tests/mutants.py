@@ -28,6 +28,41 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "run_design_not_fed_the_found_worlds",
+        "robustvt/pipeline.py",
+        "design_step(study, worlds=worlds if settings.feed else ())",
+        "design_step(study, worlds=())",
+        ["tests/test_budget.py::test_the_design_avoids_a_world_only_the_proof_finds"],
+    ),
+    (
+        "world_encoding_off_centre",
+        "robustvt/design/worlds.py",
+        "u = 0.5 * (y + 1)",
+        "u = 0.5 * (y + 0.9)",
+        ["tests/test_budget.py::test_a_world_is_the_same_point_in_the_cube_it_came_from"],
+    ),
+    (
+        "world_encoding_forgets_the_ball_map",
+        "robustvt/design/worlds.py",
+        "return 0.5 * (y * two / max(inf, 1e-300) + 1)",
+        "return 0.5 * (y + 1)",
+        ["tests/test_budget.py::test_a_world_is_the_same_point_in_the_cube_it_came_from"],
+    ),
+    (
+        "budget_share_of_the_whole_not_of_what_is_left",
+        "robustvt/pipeline.py",
+        "st = Stage(name, share, share * self.left(), self._clock)",
+        "st = Stage(name, share, share * self.seconds, self._clock)",
+        ["tests/test_budget.py::test_the_budget_shares_by_weight_and_passes_on_what_a_stage_leaves"],
+    ),
+    (
+        "advice_calls_refuted_gains_found",
+        "robustvt/design/advice.py",
+        'if v.evidence == "refuted":\n        return (',
+        'if v.evidence == "refuted!":\n        return (',
+        ["tests/test_budget.py::test_the_advice_never_says_passes_of_gains_a_stage_refuted"],
+    ),
+    (
         "rate_proof_forgets_the_falling_side",
         "robustvt/analysis/latency.py",
         'for k in ("rate", "standing") for s in "+-"]',

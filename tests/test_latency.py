@@ -412,7 +412,7 @@ def test_gains_are_sized_for_the_latency():
     # needs larger gains; the check's C_N is that of the delay box
     assert min(late.gains) > min(plain.gains)
     assert plain.check.C_N == 0 and late.check.C_N > 0
-    info = late.details["latency"]
+    info = late.details.latency
     assert info["steps"] == 2 and info["rounds"] == 2 and len(info["sized_at"]) == 3
     assert "latency" in late.to_dict() and "latency" not in plain.to_dict()
 

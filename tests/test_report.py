@@ -44,14 +44,24 @@ def untimed(value):
 
 def test_report_matches_the_individual_commands(tmp_path):
     study = small_theorem1(tmp_path)
-    robustvt("run", str(study), "--out", str(tmp_path / "run"))
+    # a budget that cuts nothing: every stage as its own command makes it
+    robustvt("run", str(study), "--out", str(tmp_path / "run"), "--budget", "5000")
     report = json.loads((tmp_path / "run" / "report.json").read_text())
-    cm = json.loads(robustvt("cm", str(study), "--json", "--prove"))
+    cm = json.loads(robustvt("cm", str(study), "--json", "--prove", "--budget", "5000"))
     for key in ("C_M", "C_M_sampled", "C_M_sym", "C_N", "margin", "C_M_upper", "excess_upper"):
         assert report["cm"][key] == cm[key], key
     gains = json.loads(robustvt("gains", str(study), "--json", "--no-pareto"))
-    assert report["gains"]["gains"] == gains["gains"] and report["gains"]["eta"] == gains["eta"]
-    assert report["gains"]["check"]["C_M"] == gains["check"]["C_M"]
+    # run's design holds its gains to the worlds its stages found too (issue 23): the
+    # same design as the command's where none joined, else one that meets more points
+    if not report["gains"].get("worlds_added"):
+        assert report["gains"]["gains"] == gains["gains"]
+        assert report["gains"]["check"]["C_M"] == gains["check"]["C_M"]
+    else:
+        assert report["gains"]["eta"] == gains["eta"]  # min-gain: the required rate
+        assert sum(report["gains"]["gains"]) >= sum(gains["gains"]) * (1 - 1e-9)
+    assert report["designed_verdict"]["evidence"] in ("proved", "refuted", "found")
+    assert [s["name"] for s in report["stages"]][:2] == ["verdict", "design"]
+    assert not any(s["cut"] for s in report["stages"])
     sweep = json.loads(robustvt("sweep", str(study), "--json", "--out", str(tmp_path / "sweep")))
     own = report["own_gains"]
     mine = [r for r in report["sweep"]["cells"] if r["values"]["gains"] == own]
@@ -91,7 +101,7 @@ def test_report_matches_the_individual_commands(tmp_path):
     assert certified and all(r["successes"] == r["trials"] for r in certified)
     assert not any(f.startswith("Disagreement") for f in report["findings"])
     # a second run into the folder is the same report; another study's run is refused
-    robustvt("run", str(study), "--out", str(tmp_path / "run"))
+    robustvt("run", str(study), "--out", str(tmp_path / "run"), "--budget", "5000")
     again = json.loads((tmp_path / "run" / "report.json").read_text())
     assert untimed(again["cm"]) == untimed(report["cm"])  # wall time is not a result
     assert again["sweep"]["cells"] == report["sweep"]["cells"]

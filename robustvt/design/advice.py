@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from robustvt.analysis.constants import analyse
-from robustvt.results import Constants, Design
+from robustvt.results import Advice, Constants, Design, GainsVerdict
 from robustvt.study.schema import Study
 
 __all__ = [
@@ -227,7 +227,7 @@ def _relaxation(change: str, apply: dict, designed: Design) -> dict:
         "change": change,
         "apply": apply,
         "gains": list(designed.gains),
-        "eta": designed.details.get("eta"),
+        "eta": designed.details.eta,
         "check_margin": designed.check.margin,
         "check_passes": designed.check.alpha_min_above_C_M,
     }
@@ -325,7 +325,8 @@ def advise(
     designed: Design | None = None,
     infeasible: str | None = None,
     design_settings: dict | None = None,
-) -> dict | None:
+    designed_verdict: GainsVerdict | None = None,
+) -> Advice | None:
     """What to do next, measured: None when the study's gains pass and a design exists.
 
     Parameters
@@ -340,16 +341,25 @@ def advise(
         The message of an infeasible design.
     design_settings : dict, optional
         ``objective``, ``form``, ``condition`` the design ran with.
+    designed_verdict : GainsVerdict, optional
+        The run's best information on the designed gains (a proof, a refutation, or
+        values found, and the stage that gave it); without it, the design's
+        independent check (values found).
 
     Returns
     -------
-    dict or None
-        ``next`` (sentences, the most helpful first), ``sensitivity``,
-        ``certified_scale``, ``relaxations``.
+    Advice or None
+        ``next`` (sentences, the most helpful first, each labelled proved, refuted
+        or found), ``sensitivity``, ``certified_scale``, ``relaxations``.
     """
     fails = cm is not None and not cm.verdict.holds
-    if not fails and infeasible is None:
+    if designed is not None and designed_verdict is None:
+        designed_verdict = _check_verdict(designed)
+    refuted = designed_verdict is not None and designed_verdict.refuted
+    if not fails and infeasible is None and not refuted:
         return None
+    if not fails and infeasible is None:  # the study's gains pass; the designed ones do not
+        return Advice(next=(designed_line(designed_verdict),), designed=designed_verdict)
     alpha = study.gains.values().tolist() if cm is None else list(cm.gains)
     lines = []
     sens = sensitivity(study, alpha) if study.uncertainty.quantities() else None  # one for both
@@ -357,25 +367,24 @@ def advise(
     relaxations = (
         design_relaxations(study, **(design_settings or {})) if infeasible is not None else []
     )
-    if fails and designed is not None:
-        check = designed.check
-        passes = "passes" if check.alpha_min_above_C_M else "does NOT pass"
-        lines.append(
-            f"Use the designed gains {_gains(designed.gains)}: their independent check "
-            f"(fresh seed) {passes} Theorem 1's test, margin alpha_min / C_M = "
-            f"{check.margin:.3g}."
-        )
+    if fails and designed_verdict is not None:
+        lines.append(designed_line(designed_verdict))
     relaxations.sort(key=lambda r: not r["check_passes"])  # those that pass Theorem 1's test first
     for r in relaxations:
-        passes = "passes" if r["check_passes"] else "does not pass"
+        passes = (
+            "found: alpha_min above the C_M its independent check found (a lower bound, "
+            "not a proof)"
+            if r["check_passes"]
+            else "refuted: its independent check found C_M >= alpha_min"
+        )
         lines.append(
             f"The design succeeds if you {r['change']} ({toml_change(r['apply'])}): gains "
-            f"{_gains(r['gains'])}; its independent check {passes} Theorem 1's test "
-            f"(margin {r['check_margin']:.3g})."
+            f"{_gains(r['gains'])}; {passes} (margin {r['check_margin']:.3g})."
         )
     if scale is not None:
         lines.append(
-            f"The study's gains {_gains(alpha)} pass Theorem 1's test when the whole "
+            f"Found: the study's gains {_gains(alpha)} pass Theorem 1's test at the C_M found "
+            "(a lower bound, not a proof) when the whole "
             f"uncertainty box shrinks to uncertainty.scale = {scale['scale']:.3g} "
             f"({toml_change(scale['apply'])}): C_M = {scale['C_M']:.4g}, margin "
             f"{scale['margin']:.3g}."
@@ -401,12 +410,45 @@ def advise(
             "1/64 of its size) makes the design succeed: widen design.alpha_upper, "
             "design.alpha_T_max, or shrink the region."
         )
-    return {
-        "next": lines,
-        "sensitivity": sens,
-        "certified_scale": scale,
-        "relaxations": relaxations,
-    }
+    return Advice(
+        next=tuple(lines),
+        sensitivity=sens,
+        certified_scale=scale,
+        relaxations=tuple(relaxations),
+        designed=designed_verdict,
+    )
+
+
+def _check_verdict(designed: Design) -> GainsVerdict:
+    """The design's independent check as the run's information on its gains: found or refuted."""
+    c = designed.check
+    return GainsVerdict(
+        tuple(designed.gains),
+        "found" if c.alpha_min_above_C_M else "refuted",
+        "the design's independent check (fresh seed)",
+        c.C_M,
+        c.margin,
+        f"C_M found {c.C_M:.4g}",
+    )
+
+
+def designed_line(v: GainsVerdict) -> str:
+    """What to do with the designed gains, from the best information of the run."""
+    # (design sits below output in the layers: its sentences stay here, as the rest of it)
+    gains = _gains(v.gains)
+    margin = "" if v.margin is None else f", margin alpha_min / C_M = {v.margin:.3g}"
+    if v.evidence == "refuted":
+        return (
+            f"Refuted: do not use the designed gains {gains}: {v.stage} found C_M >= "
+            f"{v.C_M:.4g} >= alpha_min{margin}. Shrink the box or measure the quantity "
+            "below, and run again."
+        )
+    if v.evidence == "proved":
+        return f"Proved: use the designed gains {gains}: {v.stage} proves Theorem 1's condition."
+    return (
+        f"Found: the designed gains {gains} pass Theorem 1's test at every C_M found "
+        f"({v.stage}{margin}): a lower bound, not a proof."
+    )
 
 
 def _gains(alpha) -> str:

@@ -32,7 +32,7 @@ from robustvt.analysis.statistics import scenario_eps
 from robustvt.errors import Infeasible, InputError
 from robustvt.model import parameters
 from robustvt.options import CONDITIONS, FORMS, OBJECTIVES
-from robustvt.results import Check, Design
+from robustvt.results import Check, Design, LinearDetails, PaperDetails
 from robustvt.study.schema import Study
 from robustvt.study.space import Space, child_seed
 
@@ -40,6 +40,7 @@ __all__ = [
     "DesignData",
     "DesignResult",
     "Infeasible",
+    "Settings",
     "declare",
     "design",
     "gain_bounds",
@@ -322,6 +323,31 @@ def gain_bounds(study: Study) -> tuple[np.ndarray, np.ndarray]:
     return lower, upper
 
 
+@dataclass(frozen=True)
+class Settings:
+    """The design's choices, the study's unless overridden: objective, form, condition, seed."""
+
+    objective: str
+    form: str
+    condition: str
+    seed: int
+
+    @classmethod
+    def of(cls, study: Study, objective=None, form=None, condition=None, seed=None) -> Settings:
+        cfg = study.design
+        out = cls(
+            cfg.objective if objective is None else objective,
+            cfg.form if form is None else form,
+            cfg.condition if condition is None else condition,
+            study.seed if seed is None else int(seed),
+        )
+        for name, known in (("form", FORMS), ("condition", CONDITIONS), ("objective", OBJECTIVES)):
+            if getattr(out, name) not in known:
+                value = getattr(out, name)
+                raise InputError(f"{name}: expected one of {', '.join(known)}, got {value!r}")
+        return out
+
+
 def design(
     study: Study,
     *,
@@ -331,6 +357,7 @@ def design(
     seed=None,
     progress=None,
     extra=None,
+    worlds=(),
 ) -> DesignResult:
     """Design gains for a study; see :class:`robustvt.studies.Design` for the settings.
 
@@ -351,43 +378,58 @@ def design(
         Cube points (k, d) added to the design samples as constraints (the
         proof's worst boxes, :func:`prove_design`); not i.i.d., so the scenario
         certificate does not cover them.
+    worlds : sequence of robustvt.design.worlds.World
+        Worlds other stages found (the search's worst cases, the proof's boxes,
+        falsify's and the sweep's failures): they join the constraints as
+        ``extra`` does, placed in this study's cube (and in the delay box of a
+        latency's design) by :func:`robustvt.design.worlds.encode`.
 
     Raises
     ------
     Infeasible
         With the requirement that cannot be met and by how much.
     """
-    cfg = study.design
-    objective = cfg.objective if objective is None else objective
-    form = cfg.form if form is None else form
-    condition = cfg.condition if condition is None else condition
-    for name, value, known in (
-        ("form", form, FORMS),
-        ("condition", condition, CONDITIONS),
-        ("objective", objective, OBJECTIVES),
-    ):
-        if value not in known:
-            raise InputError(f"{name}: expected one of {', '.join(known)}, got {value!r}")
-    seed = study.seed if seed is None else int(seed)
+    settings = Settings.of(study, objective, form, condition, seed)
     if study.robot.latency_max > 0:  # the delay box depends on the gains: see _design_latency
-        options = dict(objective=objective, form=form, condition=condition, seed=seed)
-        return _design_latency(study, progress=progress, extra=extra, **options)
+        return _design_latency(study, settings, progress=progress, extra=extra, worlds=worlds)
     say = progress or (lambda text: None)
     space = Space(study)
-    lower, upper = gain_bounds(study)
-    samples = space.draw(cfg.samples, child_seed(seed, 2))
-    data = DesignData.from_terms(deficit_terms(samples, space.nominal, space.xbar), samples.u)
-    if extra is not None and len(extra):
-        ok, terms = terms_at(space, extra)
-        data = data.extend(DesignData.from_terms(terms, np.asarray(extra)[ok]))
-    say(f"{len(data)} design samples")
-    if objective == "paper":
-        return _design_paper(study, space, data, seed, say)
+    data, fed = _design_data(study, space, settings.seed, extra, worlds)
+    say(f"{len(data)} design samples" + (f", {fed} worlds found by other stages" if fed else ""))
+    if settings.objective == "paper":
+        return _design_paper(study, space, data, settings.seed, say, fed)
+    kwargs = _generation_options(study, data, settings)
+    solved = _solve_and_search(study, space, data, kwargs, settings, say)
+    return _linear_result(study, space, solved, settings, fed)
 
+
+def _design_data(study: Study, space: Space, seed: int, extra, worlds) -> tuple[DesignData, int]:
+    """The design samples, then ``extra`` cube points and the worlds found; and how many
+    worlds joined."""
+    from robustvt.design.worlds import encode
+
+    samples = space.draw(study.design.samples, child_seed(seed, 2))
+    data = DesignData.from_terms(deficit_terms(samples, space.nominal, space.xbar), samples.u)
+    fed = 0
+    found_points = encode(space, list(worlds)) if len(worlds) else None
+    for part, found in ((extra, False), (found_points, True)):
+        if part is None or not len(part):
+            continue
+        part = np.asarray(part, dtype=float).reshape(-1, space.dim)
+        ok, terms = terms_at(space, part)
+        data = data.extend(DesignData.from_terms(terms, part[ok]))
+        fed += int(ok.sum()) if found else 0
+    return data, fed
+
+
+def _generation_options(study: Study, data: DesignData, settings: Settings) -> dict:
+    """The options of :func:`generate` for the study (and the bisected bound of min-bound)."""
+    cfg = study.design
+    lower, upper = gain_bounds(study)
     kwargs = dict(
-        objective=objective,
-        form=form,
-        condition=condition,
+        objective=settings.objective,
+        form=settings.form,
+        condition=settings.condition,
         lower=lower,
         upper=upper,
         norm=cfg.norm,
@@ -396,13 +438,34 @@ def design(
         max_rounds=cfg.max_rounds,
         start=study.gains.values(),
     )
-    if objective == "min-gain":
+    if settings.objective == "min-gain":
         kwargs["eta"] = cfg.eta
-    elif objective == "min-bound" and data.c_depends_on_gains:
+    elif settings.objective == "min-bound" and data.c_depends_on_gains:
         kwargs["bound"] = _bisect_bound(data, kwargs)
-    elif objective == "min-bound":
+    elif settings.objective == "min-bound":
         kwargs["objective"] = "max-decay"  # c does not depend on the gains: max eta
+    return kwargs
 
+
+@dataclass
+class _Solved:
+    """Constraint generation and the worst-case search it alternated with."""
+
+    gen: Generation
+    data: DesignData
+    index: np.ndarray
+    alpha: np.ndarray
+    eta: float
+    rounds: int
+    solve_time: float
+    adversarial: int
+    search_converged: bool
+
+
+def _solve_and_search(study, space, data, kwargs, settings, say) -> _Solved:
+    """Constraint generation, then a worst-case search at the gains adding what it finds,
+    until it finds nothing (at most 10 searches)."""
+    form, condition, seed = settings.form, settings.condition, settings.seed
     rounds, adversarial, solve_time, index = 0, 0, 0.0, None
     starts = max(study.analysis.starts, 1)
     search_converged = False
@@ -410,7 +473,7 @@ def design(
         gen = generate(data, index=index, **kwargs)
         rounds, solve_time, index = rounds + gen.rounds, solve_time + gen.solve_time, gen.index
         if gen.solution.alpha is None:
-            _raise_infeasible(objective, gen.solution, data, kwargs, cfg)
+            _raise_infeasible(settings.objective, gen.solution, data, kwargs, study.design)
         alpha, eta = gen.solution.alpha, gen.solution.eta
         say(f"round {search_round}: gains {np.round(alpha, 4).tolist()}, eta {eta:.4g}")
         top = data.u[np.argsort(data.decay(form, alpha, condition))[:starts]]
@@ -422,54 +485,69 @@ def design(
         adversarial += len(new)
         index = np.concatenate([index, len(data) + np.arange(len(new))])
         data = data.extend(new)
-    if objective in ("max-decay", "min-bound") and eta <= 0:
+    if settings.objective in ("max-decay", "min-bound") and eta <= 0:
         raise Infeasible(
             f"eta: no gains within the bounds make V decrease on every sample "
             f"(largest decay rate {eta:.4g} 1/s <= 0)"
         )
+    return _Solved(gen, data, index, alpha, eta, rounds, solve_time, adversarial, search_converged)
+
+
+def _searched_c_n(study, space, data: DesignData, alpha, seed) -> float:
+    """The largest |c| at the gains: over the samples, then searched (as hard to find as
+    the worst ratio)."""
     C_N = float(data.c_norm(alpha).max())
-    if C_N > 0:  # the worst |c| is as hard to find as the worst ratio
-        top = data.u[np.argsort(data.c_norm(alpha))[::-1][:starts]]
+    if C_N > 0:
+        top = data.u[np.argsort(data.c_norm(alpha))[::-1][: max(study.analysis.starts, 1)]]
         _, terms = terms_at(space, search(space, top, alpha, "c_norm", child_seed(seed, 7)))
         C_N = max(C_N, float(terms.c_norm(alpha).max(initial=0.0)))
+    return C_N
+
+
+def _linear_result(study, space, solved: _Solved, settings: Settings, fed: int) -> DesignResult:
+    """The design's record: its details, the scenario certificate, the independent check."""
+    cfg, gen, alpha, eta = study.design, solved.gen, solved.alpha, solved.eta
+    form, condition, seed = settings.form, settings.condition, settings.seed
+    C_N = _searched_c_n(study, space, solved.data, alpha, seed)
     bound = C_N / eta if C_N > 0 else 0.0
     radius = study.region.radius
-    details = {
-        "form": form,
-        "condition": condition,
-        "eta": eta,
-        "C_N": C_N,
-        "ultimate_bound": bound,
-        "bound_inside_region": None if radius is None else bool(bound < radius),
-        "status": gen.solution.status
+    details = LinearDetails(
+        form=form,
+        condition=condition,
+        eta=eta,
+        C_N=C_N,
+        ultimate_bound=bound,
+        bound_inside_region=None if radius is None else bool(bound < radius),
+        status=gen.solution.status
         + ("" if gen.converged else f"; stopped at max_rounds, {gen.violated} samples violated"),
-        "generation_converged": gen.converged,
-        "violated_at_stop": gen.violated,
+        generation_converged=gen.converged,
+        violated_at_stop=gen.violated,
         # the search's last points are met only if the loop ended by finding none
-        "search_converged": search_converged,
-        "solver": "CLARABEL",
-        "solve_time_s": solve_time,
-        "rounds": rounds,
-        "working_set": len(index),
-        "samples": cfg.samples,
-        "adversarial_added": adversarial,
-        "paper_gains": {
-            name: {"gains": list(g), "eta": float(data.decay(form, g, condition).min())}
+        search_converged=solved.search_converged,
+        solver="CLARABEL",
+        solve_time_s=solved.solve_time,
+        rounds=solved.rounds,
+        working_set=len(solved.index),
+        samples=cfg.samples,
+        adversarial_added=solved.adversarial,
+        paper_gains={
+            name: {"gains": list(g), "eta": float(solved.data.decay(form, g, condition).min())}
             for name, g in parameters.GAIN_SETS.items()
         },
-    }
+        worlds_added=fed,
+    )
     certificate = _certificate(
         cfg.samples,
-        decision_variables(objective, condition),
+        decision_variables(settings.objective, condition),
         cfg.beta,
         form,
         condition,
         met=gen.converged,
-        adversarial=adversarial,
+        adversarial=solved.adversarial + fed,
     )
     checked = check(study, alpha, form, condition, seed=seed + 1)
-    designed = Design(objective, tuple(alpha.tolist()), certificate, checked, details)
-    return DesignResult(designed, data, index)
+    designed = Design(settings.objective, tuple(alpha.tolist()), certificate, checked, details)
+    return DesignResult(designed, solved.data, solved.index)
 
 
 def decision_variables(objective: str, condition: str) -> int:
@@ -583,7 +661,7 @@ def _paper_scale(data: DesignData, d):
     return (s_min, s_max, False) if s_min < s_max else (None, None, False)
 
 
-def _design_paper(study, space, data, seed, say):
+def _design_paper(study, space, data, seed, say, fed=0):
     """The paper's form along the direction d, then a worst-case search at the result."""
     cfg = study.design
     d = parameters.gains(cfg.direction)
@@ -614,16 +692,17 @@ def _design_paper(study, space, data, seed, say):
         if scale_free
         else f"least scale {s_min:.6g}" + ("" if s_max == np.inf else f", at most {s_max:.6g}")
     )
-    details = {
-        "direction": d.tolist(),
-        "scale": s,
-        "scale_free": scale_free,
-        "scale_max": None if s_max == np.inf else s_max,
-        "statement": statement,
-        "rounds": rounds,
-        "samples": cfg.samples,
-        "adversarial_added": adversarial,
-    }
+    details = PaperDetails(
+        direction=d.tolist(),
+        scale=s,
+        scale_free=scale_free,
+        scale_max=None if s_max == np.inf else s_max,
+        statement=statement,
+        rounds=rounds,
+        samples=cfg.samples,
+        adversarial_added=adversarial,
+        worlds_added=fed,
+    )
     independent = Check(
         seed=seed + 1,
         C_M=checked.C_M,
@@ -645,8 +724,8 @@ def pareto_of(study: Study, result: DesignResult) -> dict | None:
     lower, upper = gain_bounds(study)
     return pareto(
         result.data,
-        form=designed.form,
-        condition=designed.condition,
+        form=designed.details.form,
+        condition=designed.details.condition,
         lower=lower,
         upper=upper,
         norm=study.design.norm,
@@ -779,7 +858,7 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
 LATENCY_ROUNDS = 2
 
 
-def _design_latency(study: Study, **options) -> DesignResult:
+def _design_latency(study: Study, settings: Settings, **options) -> DesignResult:
     """Gains for a study with camera latency (docs/model.md §11).
 
     The delay box |dX_i| <= tau R_i grows with the gains (R is the largest
@@ -789,16 +868,18 @@ def _design_latency(study: Study, **options) -> DesignResult:
     LATENCY_ROUNDS rounds. ``gains.json`` says at which gains the last box
     was sized (``latency.sized_at``).
     """
-    import dataclasses
-
     from robustvt.analysis.latency import with_latency
 
     lower, upper = gain_bounds(study)
     at = np.clip(study.gains.values(), lower, upper)
+    chosen = dict(
+        objective=settings.objective, form=settings.form, condition=settings.condition,
+        seed=settings.seed,
+    )  # fmt: skip
     for _ in range(LATENCY_ROUNDS):
-        derived, info = with_latency(study, at, seed=options["seed"])
-        result = design(derived, **options)
+        derived, info = with_latency(study, at, seed=settings.seed)
+        result = design(derived, **chosen, **options)
         sized_at, at = at, np.asarray(result.design.gains, dtype=float)
     info = info | {"sized_at": [float(x) for x in sized_at], "rounds": LATENCY_ROUNDS}
-    details = {**result.design.details, "latency": info}
+    details = dataclasses.replace(result.design.details, latency=info)
     return dataclasses.replace(result, design=dataclasses.replace(result.design, details=details))

@@ -22,7 +22,7 @@ from robustvt.output.plots import (
     plot_sensitivity,
     save,
 )
-from robustvt.results import Constants, RunReport, SweepSummary
+from robustvt.results import Advice, Constants, RunReport, SweepSummary
 from robustvt.study.schema import Study
 
 # cvxpy, Dask, pandas and markdown are imported where they are used: `robustvt cm`
@@ -89,13 +89,13 @@ def write_design(study: Study, gains_report: dict, out, *, node: str | None = No
     save(plot_pareto(front, title, designed=gains_report), out / "pareto.png")
 
 
-def write_advice(study: Study, advice: dict | None, out) -> None:
+def write_advice(study: Study, advice: Advice | None, out) -> None:
     """``sensitivity.png``: C_M with each uncertain quantity removed (when advice was needed)."""
-    if advice is None or not (advice.get("sensitivity") or {}).get("rows"):
+    if advice is None or not (advice.sensitivity or {}).get("rows"):
         return
-    gains = ", ".join(f"{a:.4g}" for a in advice["sensitivity"]["gains"])
+    gains = ", ".join(f"{a:.4g}" for a in advice.sensitivity["gains"])
     title = f"{study.name}: which uncertain quantity drives C_M (gains {gains} 1/s)"
-    save(plot_sensitivity(advice["sensitivity"], title), Path(out) / "sensitivity.png")
+    save(plot_sensitivity(advice.sensitivity, title), Path(out) / "sensitivity.png")
 
 
 #: The report's own words on what its results mean (rendered under "How to read this report").
@@ -163,7 +163,36 @@ def _render_worst_case(report: RunReport, study: Study) -> list[str]:
     return [*lines, "", "![the worst case, simulated](worst_case.png)", ""]
 
 
-def _render_advice(advice: dict | None) -> list[str]:
+def _render_stages(report: RunReport) -> list[str]:
+    """What each stage got of the budget, took, and whether it was cut short."""
+    if not report.stages:
+        return []
+    cut = [r.name for r in report.stages if r.cut]
+    lines = [
+        "## The budget",
+        "",
+        f"The run had {_fmt(report.budget)} s of wall clock, shared among its stages (the "
+        "verdict of the study's gains first, the design and its proof next, the sweep and the "
+        "bracket after); what a stage left went to those after it. "
+        + (
+            f"Cut short by its share: {', '.join(cut)} (a longer --budget gives them more)."
+            if cut
+            else "No stage was cut short."
+        )
+        + f" Worlds found by the stages and fed to the design: {report.worlds}.",
+        "",
+        "| stage | share | seconds allotted | seconds taken | cut | what it did |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in report.stages:
+        lines.append(
+            f"| {r.name} | {100 * r.share:.0f}% | {r.allotted:.0f} | {r.seconds:.0f} | "
+            f"{'yes' if r.cut else 'no'} | {r.note or '-'} |"
+        )
+    return [*lines, ""]
+
+
+def _render_advice(advice: Advice | None) -> list[str]:
     lines = ["## What to do next", ""]
     if advice is None:
         return [
@@ -174,14 +203,15 @@ def _render_advice(advice: dict | None) -> list[str]:
         ]
     lines += [
         "Each suggestion below was tried on a changed copy of the study and measured, the "
-        'most helpful first; change the study file as shown and run again. "Passes Theorem '
-        "1's test\" means alpha_min > C_M found by sampling and search (a lower bound of C_M): "
-        "a prediction, not a proof.",
+        "most helpful first; change the study file as shown and run again. Each says what it "
+        "rests on, from the best information of the run: proved (a sound upper bound), "
+        "refuted (a point reaches C_M >= alpha_min) or found (alpha_min > C_M found by "
+        "sampling and search, a lower bound of C_M: a prediction, not a proof).",
         "",
-        *[f"{i}. {text}" for i, text in enumerate(advice["next"], 1)],
+        *[f"{i}. {text}" for i, text in enumerate(advice.next, 1)],
         "",
     ]
-    if (advice.get("sensitivity") or {}).get("rows"):
+    if (advice.sensitivity or {}).get("rows"):
         lines += ["![which uncertain quantity drives C_M](sensitivity.png)", ""]
     return lines
 
@@ -347,14 +377,15 @@ def render_markdown(report: RunReport, study: Study) -> str:
     else:
         check, more = g.check, g.details
         lines += [
-            f"- Objective {g.objective}, form {more.get('form', 'n/a')}, condition "
-            f"{more.get('condition', 'theorem1')}: gains **{_gains(designed)}** against the "
+            f"- Objective {g.objective}, form {more.form}, condition "
+            f"{more.condition}: gains **{_gains(designed)}** against the "
             f"study's {_gains(own)} and Table I's large set (0.3125, 0.75, 0.25).",
-            f"- Decay rate eta = {_fmt(more.get('eta'))} 1/s met on the design samples "
-            f"and the points the worst-case search added ({more.get('adversarial_added', 0)})"
+            f"- Decay rate eta = {_fmt(more.eta)} 1/s met on the design samples, "
+            f"the points the worst-case search added ({more.adversarial_added}) and the "
+            f"worlds the run's other stages found ({more.worlds_added})"
             + (
                 "."
-                if more.get("search_converged", True)
+                if more.search_converged
                 else ": the search still found violating points when its rounds ran out."
             ),
             f"- Certificate: {g.certificate['statement']}.",
@@ -365,8 +396,14 @@ def render_markdown(report: RunReport, study: Study) -> str:
                 if check.alpha_min_above_C_M
                 else "Theorem 1's condition fails at a point found."
             ),
-            "",
         ]
+        if report.designed_verdict is not None:
+            v = report.designed_verdict
+            lines.append(
+                f"- **Best information of the run on the designed gains: {v.evidence}** "
+                f"({v.stage}): {v.statement}."
+            )
+        lines.append("")
         if g.pareto is not None:
             lines += ["![Pareto front](pareto.png)", ""]
     lines += [
@@ -420,6 +457,7 @@ def render_markdown(report: RunReport, study: Study) -> str:
         *([f"- {f}" for f in report.findings] or ["- They agree on every cell."]),
         "",
         *_render_advice(report.advice),
+        *_render_stages(report),
         "## How to read this report",
         "",
         *[line for text in READING for line in (text, "")],

@@ -1,0 +1,154 @@
+"""One budget for ``robustvt run`` and ``cm``, and every world found feeding the design (issue 23)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from robustvt import pipeline
+from robustvt.analysis.constants import analyse
+from robustvt.analysis.search import terms_at
+from robustvt.design import synthesis
+from robustvt.design.worlds import encode, from_point, from_worst_case
+from robustvt.results import GainsVerdict
+from robustvt.study.schema import load_study
+from robustvt.study.space import Space
+
+STUDIES = Path(__file__).parent.parent / "studies"
+
+
+class Clock:
+    """A clock the test moves by hand."""
+
+    def __init__(self):
+        self.t = 0.0
+
+    def __call__(self):
+        return self.t
+
+
+def test_the_budget_shares_by_weight_and_passes_on_what_a_stage_leaves():
+    clock = Clock()
+    budget = pipeline.Budget(100.0, ["a", "b", "c"], weights={"a": 2, "b": 1, "c": 1}, clock=clock)
+    with budget.stage("a") as st:
+        assert st.allotted == pytest.approx(50.0)  # 2 of 4 weights of 100 s
+        clock.t = 10.0  # a ends early: 40 s left to the others
+    with budget.stage("b") as st:
+        assert st.allotted == pytest.approx(45.0)  # 1 of 2 weights of the 90 s left
+        clock.t = 70.0  # b overruns by 15 s
+        st.note("overran", cut=True)
+    with budget.stage("c") as st:
+        assert st.allotted == pytest.approx(30.0)  # all that is left
+    a, b, c = budget.records
+    assert (a.seconds, b.seconds, c.seconds) == (10.0, 60.0, 0.0)
+    assert not a.cut and b.cut and "cut short" in b.statement and b.note == "overran"
+    assert a.share == pytest.approx(0.5) and c.share == pytest.approx(1.0)
+
+
+@pytest.fixture(scope="module")
+def circle():
+    small = {"analysis": {"samples": 1000, "starts": 1}, "design": {"samples": 60, "eta": 0.001}}
+    return load_study(STUDIES / "paper_circle.toml", **small)
+
+
+def test_a_world_is_the_same_point_in_the_cube_it_came_from(circle, rng):
+    """Encoding a world gives back a point with the same deficit terms (an independent
+    evaluation: the terms of the original cube point)."""
+    space = Space(circle)
+    u = rng.random((200, space.dim))
+    ok, want = terms_at(space, u)
+    got_ok, got = terms_at(space, encode(space, from_point(space, u[ok][:20], "search")))
+    assert got_ok.all()
+    alpha = np.array([0.3, 0.7, 0.25])
+    np.testing.assert_allclose(got.ratio(alpha), want.ratio(alpha)[:20], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(got.c_norm(alpha), want.c_norm(alpha)[:20], rtol=1e-9, atol=1e-9)
+
+
+_SEARCH = synthesis.worst_decay
+
+
+def _blind(space, starts, alpha, form, condition, seed):
+    """The design's worst-case search, blinded: it finds nothing beyond the samples."""
+    return _SEARCH(space, starts[:1], alpha, form, condition, seed).take(np.zeros(0, int))
+
+
+def _deep_proof(study, alpha, seconds):
+    """The stand-in for the proof: a deeper search (20 times the study's samples, another
+    seed), the only stage that sees beyond the design's samples here."""
+    return analyse(study, alpha=list(alpha), samples=20_000, seed=99)[0]
+
+
+def _ratio_at(study, world, alpha) -> float:
+    space = Space(study)
+    ok, terms = terms_at(space, encode(space, [world]))
+    assert ok.all()
+    return float(terms.ratio(np.asarray(alpha))[0])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("feed", [True, False])
+def test_the_design_avoids_a_world_only_the_proof_finds(circle, monkeypatch, feed):
+    """A world where the first designed gains fail Theorem 1's test, found only by the
+    proof (the design's own search blinded): fed to the design, the gains it recommends
+    pass there; not fed, the same refuted gains come back."""
+    monkeypatch.setattr(synthesis, "worst_decay", _blind)
+    first = synthesis.design(circle).design
+    planted = _deep_proof(circle, first.gains, 0)
+    world = from_worst_case(planted.worst_case, "proof")
+    # the plant: alpha_min <= the ratio at the world (the design's samples missed it)
+    assert _ratio_at(circle, world, first.gains) >= min(first.gains)
+    settings = pipeline.RunSettings(None, None, None, 16, 600.0, feed, _deep_proof)
+    budget = pipeline.Budget(600.0, ["design"])
+    with budget.stage("design") as st:
+        made, infeasible, verdict, worlds = pipeline.design_stage(circle, st, [], settings)
+    assert infeasible is None and len(worlds) >= 1
+    if not feed:
+        assert made.gains == first.gains and verdict.refuted  # what feeding must change
+        return
+    assert made.details.worlds_added >= 1
+    assert _ratio_at(circle, world, made.gains) < min(made.gains)
+    assert not verdict.refuted, verdict
+
+
+def test_the_advice_never_says_passes_of_gains_a_stage_refuted():
+    from robustvt.design.advice import designed_line
+
+    refuted = GainsVerdict((0.3, 0.3, 0.3), "refuted", "the design's proof", 0.38, 0.79, "")
+    line = designed_line(refuted)
+    assert line.startswith("Refuted: do not use") and "pass" not in line
+    found = GainsVerdict((0.3, 0.3, 0.3), "found", "the design's proof", 0.25, 1.2, "")
+    assert designed_line(found).startswith("Found:") and "not a proof" in designed_line(found)
+    proved = GainsVerdict((0.3, 0.3, 0.3), "proved", "the design's proof", 0.25, 1.2, "")
+    assert designed_line(proved).startswith("Proved:")
+
+
+@pytest.mark.slow
+def test_pioneer_runs_end_to_end_within_its_budget(tmp_path):
+    """The user's robot study, reduced, through every stage of ``run`` within the budget;
+    the gains it recommends are not refuted by any of its stages."""
+    import time
+
+    reduced = {
+        "analysis": {"samples": 1000, "starts": 1},
+        "design": {"samples": 1000},
+        "simulation": {"duration": 4.0},
+        "sweep": {"trials": 4, "chunk": 4, "analysis_samples": 500},
+    }
+    study = load_study(STUDIES / "pioneer.toml", **reduced)
+    budget = 90.0
+    t0 = time.monotonic()
+    report = pipeline.run_study(study, tmp_path / "run", budget=budget, bracket_budget=8)
+    took = time.monotonic() - t0
+    names = [r.name for r in report.stages]
+    assert names == ["verdict", "design", "worst case", "sweep", "bracket", "advice"]
+    # the stages' shares add up to the budget left at each start; the run ends near it
+    # (a stage is cut at its own pace, not killed: 50% over at most on a loaded machine)
+    assert took < 1.5 * budget + 30, (took, [r.statement for r in report.stages])
+    text = (tmp_path / "run" / "report.md").read_text()
+    assert "## The budget" in text
+    if report.design is not None:
+        v = report.designed_verdict
+        assert v is not None and v.evidence in ("proved", "refuted", "found")
+        for line in report.advice.next if report.advice is not None else ():
+            if "designed gains" in line and v.refuted:
+                assert line.startswith("Refuted")
