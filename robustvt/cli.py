@@ -29,6 +29,9 @@ app = typer.Typer(
 
 DEFAULT_OUT = Path("robustvt-results")
 
+#: Seconds of its share below which the advice (several analyses) is not measured.
+ADVICE_SECONDS = 10.0
+
 
 @contextlib.contextmanager
 def _options(*names):
@@ -380,8 +383,12 @@ def cm(
         advised = None
         if advice and not found.verdict.holds and gains is None:
             with shared.stage("advice") as st:
-                advised = pipeline.advice_stage(spec, found)
-            data["advice"] = advised.to_dict()
+                if st.allotted < ADVICE_SECONDS:
+                    st.note("not measured: the budget is spent (a longer --budget)", cut=True)
+                else:
+                    advised = pipeline.advice_stage(spec, found)
+            if advised is not None:
+                data["advice"] = advised.to_dict()
         check_finite(data)  # an overflow fails here, by name, before any output
         if out is not None:
             write_cm(found, values, data, out)

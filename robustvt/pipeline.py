@@ -60,6 +60,10 @@ SHARES = {
 }
 
 
+#: Seconds of its share below which the advice (several analyses) is not measured.
+ADVICE_SECONDS = 10.0
+
+
 class Stage:
     """One stage's part of a :class:`Budget`: its seconds, its deadline, whether it was cut."""
 
@@ -424,7 +428,7 @@ def _run_study(study: Study, out: Path, settings: RunSettings) -> RunReport:
     worlds = [*worlds, *late]
 
     with budget.stage("advice") as st:
-        if st.allotted < 10 and (infeasible is not None or not cm.verdict.holds):
+        if st.allotted < ADVICE_SECONDS and (infeasible is not None or not cm.verdict.holds):
             advice = None
             st.note("not measured: the budget is spent (robustvt cm measures it)", cut=True)
         else:

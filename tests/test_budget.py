@@ -1,4 +1,4 @@
-"""One budget for ``robustvt run`` and ``cm``, and every world found feeding the design (issue 23)."""
+"""One budget for `robustvt run` and `cm`; every world found feeds the design (issue 23)."""
 
 from pathlib import Path
 
