@@ -29,9 +29,6 @@ app = typer.Typer(
 
 DEFAULT_OUT = Path("robustvt-results")
 
-#: Seconds of its share below which the advice (several analyses) is not measured.
-ADVICE_SECONDS = 10.0
-
 
 @contextlib.contextmanager
 def _options(*names):
@@ -383,7 +380,7 @@ def cm(
         advised = None
         if advice and not found.verdict.holds and gains is None:
             with shared.stage("advice") as st:
-                if st.allotted < ADVICE_SECONDS:
+                if st.allotted < pipeline.ADVICE_SECONDS:
                     st.note("not measured: the budget is spent (a longer --budget)", cut=True)
                 else:
                     advised = pipeline.advice_stage(spec, found)
