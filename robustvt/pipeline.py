@@ -349,14 +349,16 @@ def design_stage(study: Study, stage: Stage, worlds: list, settings: RunSettings
     the reason, the best information on its gains (:class:`GainsVerdict`) and the worlds
     found, those given included.
     """
-    from robustvt.design.synthesis import Infeasible
+    from robustvt.design.synthesis import Infeasible, pareto_of
 
     made, verdict, rounds = None, None, 0
     while True:
         rounds += 1
         t0 = time.monotonic()
         try:
-            _, made = design_step(study, worlds=worlds if settings.feed else ())
+            result, made = design_step(
+                study, pareto_front=False, worlds=worlds if settings.feed else ()
+            )
         except Infeasible as exc:
             stage.note(f"infeasible: {exc}")
             return None, str(exc), None, worlds
@@ -375,7 +377,8 @@ def design_stage(study: Study, stage: Stage, worlds: list, settings: RunSettings
         if stage.left() < 2 * (time.monotonic() - t0):
             stage.note("the last gains are refuted and no time is left to design again", cut=True)
             break
-    return made, None, verdict, worlds
+    front = pareto_of(study, result)  # of the last design only: the one the run reports
+    return (made if front is None else replace(made, pareto=front)), None, verdict, worlds
 
 
 def _check_verdict(made: Design) -> GainsVerdict:
@@ -484,9 +487,8 @@ def _validate(study, out, budget: Budget, settings: RunSettings, cm, own, design
     with budget.stage("bracket") as st:
         prove = settings.prove
         if prove is None and study.analysis.prove_boxes > 0:
-            from robustvt.analysis.constants import prover
-
-            prove = prover(evaluations=max(500, study.analysis.prove_boxes // 10))
+            # a proof per scale tried (the sweep's and the bisection's): half the share
+            prove = bracket_prover(study, 0.5 * st.left() / (len(study.sweep.axes) + 6))
         # each falsification's simulations, the scales' analyses aside: ~8 falsifications
         fits = int(st.left() / (8 * 1.5 * max(per_trial, 1e-3)))
         sims = max(16, min(settings.bracket_budget, fits))
@@ -495,6 +497,22 @@ def _validate(study, out, budget: Budget, settings: RunSettings, cm, own, design
         bracket = run_bracket(study, sweep, own, out / "bracket", sims, prove)
         st.note(f"broken at {bracket['broken'][1]}" if bracket["broken"][1] else "not broken")
     return worst_runs, sweep, bracket
+
+
+def bracket_prover(study: Study, seconds: float):
+    """:func:`robustvt.analysis.constants.prover`'s proof for the bracket, each scale's
+    proof also cut at ``seconds`` (a budget's share)."""
+    from robustvt.analysis.constants import analyse
+
+    boxes = max(500, study.analysis.prove_boxes // 10)
+
+    def prove(scaled) -> dict:
+        found, _ = analyse(
+            scaled, samples=5000, prove=True, evaluations=boxes, time_limit=max(2.0, seconds)
+        )
+        return {"theorem1": found.verdict.status, "decay": found.verdict.decay_status}
+
+    return prove
 
 
 def _sweep_within(study, out, st: Stage, own, designed, per_trial, settings) -> SweepSummary:
