@@ -30,8 +30,8 @@ MUTANTS = [
     (
         "run_design_not_fed_the_found_worlds",
         "robustvt/pipeline.py",
-        "design_step(study, worlds=worlds if settings.feed else ())",
-        "design_step(study, worlds=())",
+        "worlds=worlds if settings.feed else ()",
+        "worlds=()",
         ["tests/test_budget.py::test_the_design_avoids_a_world_only_the_proof_finds"],
     ),
     (
