@@ -33,8 +33,9 @@ from robustvt.errors import Infeasible, InputError
 from robustvt.model import parameters
 from robustvt.options import CONDITIONS, FORMS, OBJECTIVES
 from robustvt.results import Check, Design, LinearDetails, PaperDetails
+from robustvt.seeds import Key, child_seed
 from robustvt.study.schema import Study
-from robustvt.study.space import Space, child_seed
+from robustvt.study.space import Space
 
 __all__ = [
     "DesignData",
@@ -359,7 +360,7 @@ def design(
     extra=None,
     worlds=(),
 ) -> DesignResult:
-    """Design gains for a study; see :class:`robustvt.studies.Design` for the settings.
+    """Design gains for a study; see :class:`robustvt.study.schema.Design` for the settings.
 
     Parameters
     ----------
@@ -408,7 +409,7 @@ def _design_data(study: Study, space: Space, seed: int, extra, worlds) -> tuple[
     worlds joined."""
     from robustvt.design.worlds import encode
 
-    samples = space.draw(study.design.samples, child_seed(seed, 2))
+    samples = space.draw(study.design.samples, child_seed(seed, Key.DESIGN_SAMPLES))
     data = DesignData.from_terms(deficit_terms(samples, space.nominal, space.xbar), samples.u)
     fed = 0
     found_points = encode(space, list(worlds)) if len(worlds) else None
@@ -477,7 +478,9 @@ def _solve_and_search(study, space, data, kwargs, settings, say) -> _Solved:
         alpha, eta = gen.solution.alpha, gen.solution.eta
         say(f"round {search_round}: gains {np.round(alpha, 4).tolist()}, eta {eta:.4g}")
         top = data.u[np.argsort(data.decay(form, alpha, condition))[:starts]]
-        found = worst_decay(space, top, alpha, form, condition, child_seed(seed, 3, search_round))
+        found = worst_decay(
+            space, top, alpha, form, condition, child_seed(seed, Key.DESIGN_SEARCH, search_round)
+        )
         new = found.take(found.decay(form, alpha, condition) - eta < -TOL)
         if len(new) == 0:
             search_converged = True
@@ -499,7 +502,9 @@ def _searched_c_n(study, space, data: DesignData, alpha, seed) -> float:
     C_N = float(data.c_norm(alpha).max())
     if C_N > 0:
         top = data.u[np.argsort(data.c_norm(alpha))[::-1][: max(study.analysis.starts, 1)]]
-        _, terms = terms_at(space, search(space, top, alpha, "c_norm", child_seed(seed, 7)))
+        _, terms = terms_at(
+            space, search(space, top, alpha, "c_norm", child_seed(seed, Key.DESIGN_C_N))
+        )
         C_N = max(C_N, float(terms.c_norm(alpha).max(initial=0.0)))
     return C_N
 
@@ -623,11 +628,11 @@ def check(study: Study, alpha, form, condition, *, seed) -> Check:
     """
     analysed, _ = analyse(study, alpha=alpha, seed=seed)
     space = Space(study)
-    fresh = space.draw(study.analysis.samples, child_seed(seed, 5))
+    fresh = space.draw(study.analysis.samples, child_seed(seed, Key.CHECK_SAMPLES))
     data = DesignData.from_terms(deficit_terms(fresh, space.nominal, space.xbar))
     decay = data.decay(form, alpha, condition)
     top = fresh.u[np.argsort(decay)[: max(study.analysis.starts, 1)]]
-    found = worst_decay(space, top, alpha, form, condition, child_seed(seed, 6))
+    found = worst_decay(space, top, alpha, form, condition, child_seed(seed, Key.CHECK_SEARCH))
     least = float(min(decay.min(), found.decay(form, alpha, condition).min(initial=np.inf)))
     return Check(
         seed=seed,
@@ -678,7 +683,9 @@ def _design_paper(study, space, data, seed, say, fed=0):
         s = 1.0 if scale_free else s_min * (1 + 1e-9)
         alpha = s * d
         top = data.u[np.argsort(data.ratio(alpha))[::-1][:4]]
-        found = worst_decay(space, top, alpha, "lp", "theorem1", child_seed(seed, 4, rounds))
+        found = worst_decay(
+            space, top, alpha, "lp", "theorem1", child_seed(seed, Key.DESIGN_PROOF, rounds)
+        )
         bad = found.take(found.ratio(alpha) >= alpha.min())
         if not len(bad):
             break
@@ -785,7 +792,7 @@ def _front_row(data, alpha, eta):
 def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **options):
     """Design, prove, and while the proof fails add its worst boxes and design again.
 
-    The proof is :func:`robustvt.robustness.analyse` with ``prove=True`` on the
+    The proof is :func:`robustvt.analysis.constants.analyse` with ``prove=True`` on the
     designed gains: Theorem 1's condition (``condition='theorem1'``) or the
     direct decay condition (``'decay'``) must come out ``proved``. After a
     failed proof the centres of the boxes with the largest bounds join the
