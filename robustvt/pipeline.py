@@ -482,7 +482,10 @@ def _validate(study, out, budget: Budget, settings: RunSettings, cm, own, design
     worst_runs = {label: run_summary(r) for label, r in runs.items()}
 
     with budget.stage("sweep") as st:
-        sweep = _sweep_within(study, out, st, own, designed, per_trial, settings)
+        # the verdict's seconds per sample: its stage less its proof, over its samples
+        verdict = budget.records[0].seconds - (cm.proof or {}).get("seconds", 0.0)
+        per_sample = max(verdict, 0.0) / max(cm.samples, 1)
+        sweep = _sweep_within(study, out, st, own, designed, (per_trial, per_sample), settings)
 
     with budget.stage("bracket") as st:
         prove = settings.prove
@@ -515,25 +518,41 @@ def bracket_prover(study: Study, seconds: float):
     return prove
 
 
-def _sweep_within(study, out, st: Stage, own, designed, per_trial, settings) -> SweepSummary:
-    """The sweep of both gain sets, its trials per cell cut to fit the stage's share."""
+def _sweep_within(study, out, st: Stage, own, designed, cost, settings) -> SweepSummary:
+    """The sweep of both gain sets, its trials and analysis samples per cell cut to fit the
+    stage's share; ``cost``: seconds per simulation and per analysed sample."""
     from robustvt.validation.montecarlo import cells as grid
 
+    per_trial, per_sample = cost
     gain_sets = [own] + ([designed] if designed is not None else [])
     axes = {"gains": gain_sets} | {k: v for k, v in study.sweep.axes.items() if k != "gains"}
     probe = study.model_copy(update={"sweep": study.sweep.model_copy(update={"axes": axes})})
     cells = len(grid(probe))
-    # each cell: its analysis (~ the sampled verdict at the sweep's samples) and its trials
-    fits = int(0.8 * st.left() / (cells * max(per_trial, 1e-3))) - 4
+    # each cell: its analysis (the verdict's seconds per sample, at the sweep's samples),
+    # given half the share at most, and its trials
+    samples = study.sweep.analysis_samples
+    if cells * samples * per_sample > 0.5 * st.left():
+        samples = max(min(1000, samples), int(0.5 * st.left() / (cells * per_sample)))
+        st.note(f"{samples} analysis samples per cell of the study's", cut=True)
+    left = 0.8 * st.left() - cells * samples * per_sample
+    fits = int(left / (cells * max(per_trial, 1e-3)))
     trials = study.sweep.trials
     if fits < trials:
         trials = max(4, fits)
         st.note(f"{trials} trials per cell of the study's {study.sweep.trials}", cut=True)
-    sweep_cfg = {"axes": axes, "trials": trials, "chunk": min(study.sweep.chunk, trials)}
+    sweep_cfg = {
+        "axes": axes,
+        "trials": trials,
+        "chunk": min(study.sweep.chunk, trials),
+        "analysis_samples": samples,
+    }
     swept = study.model_copy(update={"sweep": study.sweep.model_copy(update=sweep_cfg)})
     swept._text = study.text + (f"{_GAIN_AXIS_NOTE}sweep.axes.gains = {json.dumps(gain_sets)}\n")
-    if trials != study.sweep.trials:
-        swept._text += f"# robustvt run's budget: sweep.trials = {trials}\n"
+    if (trials, samples) != (study.sweep.trials, study.sweep.analysis_samples):
+        swept._text += (
+            f"# robustvt run's budget: sweep.trials = {trials}, "
+            f"sweep.analysis_samples = {samples}\n"
+        )
     # the same study makes the same sweep: a second run resumes (finishes) it
     sweep = run_sweep_stage(swept, out / "sweep", resume=True, progress=settings.sweep_progress)
     failed = sum(c.failed for c in sweep.cells)
