@@ -150,6 +150,7 @@ def run_study(
     budget: float = DEFAULT_BUDGET,
     feed: bool = True,
     proof=None,
+    allow_code_change=False,
 ) -> RunReport:
     """Run the whole gain-sizing study into ``out`` within ``budget`` seconds.
 
@@ -183,6 +184,9 @@ def run_study(
     proof : callable, optional
         ``proof(study, alpha, seconds) -> Constants``, the proof of designed gains;
         default :func:`prove_gains` (the call of ``robustvt cm --gains G --prove``).
+    allow_code_change : bool
+        Rerun the chunks of the folder's sweep that another version or edit of robustvt
+        made, instead of refusing the folder; default False.
     """
     from robustvt.files import folder_lock
 
@@ -191,7 +195,14 @@ def run_study(
     with folder_lock(out):
         _check_folder(study, out)  # and again under it: nobody wrote in between
         settings = RunSettings(
-            progress, sweep_progress, prove, bracket_budget, budget, feed, proof or prove_gains
+            progress,
+            sweep_progress,
+            prove,
+            bracket_budget,
+            budget,
+            feed,
+            proof or prove_gains,
+            allow_code_change,
         )
         return _run_study(study, out, settings)
 
@@ -207,6 +218,7 @@ class RunSettings:
     budget: float
     feed: bool
     proof: object
+    allow_code_change: bool = False
 
 
 def _folder_studies(out: Path) -> dict[str, str]:
@@ -554,7 +566,13 @@ def _sweep_within(study, out, st: Stage, own, designed, cost, settings) -> Sweep
             f"sweep.analysis_samples = {samples}\n"
         )
     # the same study makes the same sweep: a second run resumes (finishes) it
-    sweep = run_sweep_stage(swept, out / "sweep", resume=True, progress=settings.sweep_progress)
+    sweep = run_sweep_stage(
+        swept,
+        out / "sweep",
+        resume=True,
+        allow_code_change=settings.allow_code_change,
+        progress=settings.sweep_progress,
+    )
     failed = sum(c.failed for c in sweep.cells)
     st.note(f"{len(sweep.cells)} cells, {failed} failed trials")
     return sweep

@@ -627,6 +627,8 @@ class LinearDetails:
     ----------
     form, condition : str
         'lp' or 'lmi'; 'theorem1' or 'decay'.
+    margin : float
+        Theorem 1's design margin: alpha_min >= (1 + margin) ratio + eta on the samples.
     eta : float
         The decay rate met on the design samples, 1/s.
     C_N, ultimate_bound : float
@@ -650,6 +652,7 @@ class LinearDetails:
 
     form: str
     condition: str
+    margin: float
     eta: float
     C_N: float
     ultimate_bound: float

@@ -12,14 +12,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from robustvt import checks
 from robustvt.analysis.deficit import deficit_terms
 from robustvt.analysis.search import KINDS, estimate, local_searches
 from robustvt.analysis.statistics import evt_estimate, order_statistic_eps, samples_needed
 from robustvt.analysis.worst_case import plant_deficit, worst_case
-from robustvt.errors import InputError
 from robustvt.model import parameters
 from robustvt.results import Constants, Verdict
 from robustvt.seeds import Key, child_seed
+from robustvt.study.schema import BYTES_PER_ANALYSIS_SAMPLE, Study
 from robustvt.study.space import Space
 
 __all__ = [
@@ -131,7 +132,11 @@ def analyse(
     time_limit : float, optional
         The proof's time limit, s, shared by the four suprema; default none.
     gap : float, optional
-        Target relative gap of each supremum; default ``analysis.prove_gap``.
+        Target relative gap of each supremum. Default: the verdicts are decided
+        first (each supremum a verdict needs searched against its threshold,
+        :func:`robustvt.analysis.bounds.decide_verdicts`), then what is left of the
+        budget closes the gaps to ``analysis.prove_gap``. Given: each gap is
+        closed in turn, the budget shared evenly (the gap mode).
     evaluations : int, optional
         Boxes bounded at most per supremum; default ``analysis.prove_boxes``
         without a time limit, none with one. A budget of boxes gives the same
@@ -147,17 +152,25 @@ def analyse(
     values : ndarray
         The sampled ratios Xe' M Xe / |Xe|^2.
     """
+    checks.instance(study, "study", Study, "Study (robustvt.study.schema.load_study)")
     a = study.analysis
-    alpha = study.gains.values() if alpha is None else parameters.gains(alpha)
-    n = a.samples if samples is None else int(samples)
-    seed = study.seed if seed is None else int(seed)
-    eps = a.eps if eps is None else float(eps)
-    beta = a.beta if beta is None else float(beta)
-    if n < 10:
-        raise InputError(f"samples: need at least 10, got {n}")
-    for name, value in (("eps", eps), ("beta", beta)):
-        if not 0 < value < 1:
-            raise InputError(f"{name}: must be in (0, 1), got {value}")
+    # as the command line and a study's [analysis] check them: one line naming the argument
+    if alpha is None:
+        alpha = study.gains.values()
+    else:
+        alpha = parameters.gains(alpha) if isinstance(alpha, str) else checks.gains(alpha)
+    n = a.samples
+    if samples is not None:
+        n = checks.count(samples, "samples", low=10, bytes_each=BYTES_PER_ANALYSIS_SAMPLE)
+    seed = study.seed if seed is None else checks.seed(seed)
+    eps = a.eps if eps is None else checks.probability(eps, "eps")
+    beta = a.beta if beta is None else checks.probability(beta, "beta")
+    if time_limit is not None:
+        time_limit = checks.time_limit(time_limit)
+    if gap is not None:
+        gap = checks.gap(gap)
+    if evaluations is not None:
+        evaluations = checks.count(evaluations, "evaluations", high=checks.MAX_BOXES)
     from robustvt.analysis.latency import with_latency
 
     if prove and evaluations is None and time_limit is None:
@@ -223,8 +236,10 @@ def analyse(
     )
     found["worst_case"]["plant_check"] = plant_deficit(found["worst_case"], alpha, space)
     if prove_constants:
+        # a gap asked for closes each gap in turn; else the verdicts are decided first
+        decide = gap is None
         gap = a.prove_gap if gap is None else float(gap)
-        found |= _proved(space, alpha, found, time_limit, gap, evaluations, proof_progress)
+        found |= _proved(space, alpha, found, time_limit, gap, evaluations, proof_progress, decide)
     v = verdict(
         alpha,
         found["C_M"],
@@ -240,7 +255,9 @@ def analyse(
     return Constants(**found, verdict=v), est.values["ratio"]
 
 
-def _proved(space: Space, alpha, found: dict, time_limit, gap, evaluations, progress) -> dict:
+def _proved(
+    space: Space, alpha, found: dict, time_limit, gap, evaluations, progress, decide=False
+) -> dict:
     """The sound upper bounds of the four suprema, and the proof's lower bounds and record."""
     from robustvt.analysis.bounds import finite_or_none
     from robustvt.analysis.bounds import prove as prove_bounds
@@ -254,6 +271,8 @@ def _proved(space: Space, alpha, found: dict, time_limit, gap, evaluations, prog
         gap=gap,
         evaluations=evaluations,
         progress=progress,
+        decide=decide,
+        radius=inner_radius(space),
     )
     out = {}
     for kind, name in PROVED.items():
@@ -261,6 +280,9 @@ def _proved(space: Space, alpha, found: dict, time_limit, gap, evaluations, prog
         # an infinite upper bound is no bound: None, "not proved"
         out[name] = proof[kind].lower
         out[f"{name}_upper"] = finite_or_none(proof[kind].upper)
+    world = _witness_world(space, alpha, proof["ratio"])
+    if world is not None:  # the worst case is the point that reached C_M: a world to replay
+        out["worst_case"] = world
     return out | {
         "gap": finite_or_none(proof["ratio"].gap),
         "proof": {
@@ -270,12 +292,27 @@ def _proved(space: Space, alpha, found: dict, time_limit, gap, evaluations, prog
             "time_limit": time_limit,
             "evaluations": evaluations,
             "target_gap": proof["ratio"].target_gap,
+            "mode": "decide, then tighten" if decide else "close each gap",
             "reached": all(b.reached for b in proof.values()),
             "label": "deterministic: each upper bound is a proof (outward-rounded "
             "interval enclosures over the whole region)",
             "suprema": {kind: b.to_dict() for kind, b in proof.items()},
         },
     }
+
+
+def _witness_world(space: Space, alpha, bound) -> dict | None:
+    """The world of the point where the branch and bound found its C_M, None where none."""
+    from robustvt.analysis.bounds import Problem
+
+    if bound.witness is None:
+        return None
+    problem = Problem(space, alpha, "ratio")
+    z = np.array([[bound.witness["point"][n] for n in problem.names]])
+    world = worst_case(space, problem.cube(z, np.array([bound.witness["face"]])), alpha)
+    world["plant_check"] = plant_deficit(world, alpha, space)
+    world["found_by"] = "branch and bound"
+    return world
 
 
 #: The rate proof of a latency's delay box may bound this many times the boxes of a
