@@ -283,7 +283,7 @@ def design_relaxations(study: Study, *, objective=None, form=None, condition=Non
 
         f, report = _confirm(0.9, with_eta)
         if report is not None:
-            eta = report.eta
+            eta = report.details.eta
             out.append(
                 _relaxation(
                     f"lower the required decay rate to design.eta = {eta:.3g} 1/s "
