@@ -84,6 +84,43 @@ MUTANTS = [
         ["tests/test_sampled.py::test_the_issue_counterexample_lies_outside_the_ball"],
     ),
     (
+        "run_design_not_fed_the_found_worlds",
+        "robustvt/pipeline.py",
+        "worlds=worlds if settings.feed else ()",
+        "worlds=()",
+        ["tests/test_budget.py::test_the_design_avoids_a_world_only_the_proof_finds"],
+    ),
+    (
+        "world_encoding_off_centre",
+        "robustvt/design/worlds.py",
+        "u = 0.5 * (y + 1)",
+        "u = 0.5 * (y + 0.9)",
+        ["tests/test_budget.py::test_a_world_is_the_same_point_in_the_cube_it_came_from"],
+    ),
+    (
+        "world_encoding_forgets_the_ball_map",
+        "robustvt/design/worlds.py",
+        "return 0.5 * (y * two / max(inf, 1e-300) + 1)",
+        "return 0.5 * (y + 1)",
+        ["tests/test_budget.py::test_a_world_is_the_same_point_in_the_cube_it_came_from"],
+    ),
+    (
+        "budget_share_of_the_whole_not_of_what_is_left",
+        "robustvt/pipeline.py",
+        "st = Stage(name, share, share * self.left(), self._clock)",
+        "st = Stage(name, share, share * self.seconds, self._clock)",
+        [
+            "tests/test_budget.py::test_the_budget_shares_by_weight_and_passes_on_what_a_stage_leaves"
+        ],
+    ),
+    (
+        "advice_calls_refuted_gains_found",
+        "robustvt/design/advice.py",
+        'if v.evidence == "refuted":\n        return (',
+        'if v.evidence == "refuted!":\n        return (',
+        ["tests/test_budget.py::test_the_advice_never_says_passes_of_gains_a_stage_refuted"],
+    ),
+    (
         "checks_gains_take_zero",
         "robustvt/checks.py",
         "if not np.all((alpha > 0) & (alpha <= MAX_GAIN)):",
@@ -223,8 +260,8 @@ MUTANTS = [
     (
         "design_skips_c_n_search",
         "robustvt/design/synthesis.py",
-        "    if C_N > 0:  # the worst |c| is as hard to find as the worst ratio",
-        "    if False:",
+        "    if C_N > 0:\n",
+        "    if False:\n",
         ["tests/test_planted.py::test_the_design_searches_its_c_n_beyond_the_samples"],
     ),
     (
@@ -524,8 +561,8 @@ MUTANTS = [
     (
         "i25_rate_proof_takes_the_whole_limit",
         "robustvt/analysis/constants.py",
-        "time_limit=None if time_limit is None else 0.5 * time_limit,",
-        "time_limit=time_limit,",
+        "time_limit=None if cfg.time_limit is None else 0.5 * cfg.time_limit,",
+        "time_limit=cfg.time_limit,",
         ["tests/test_tolerance.py::test_the_time_limit_covers_the_rate_proof_too"],
     ),
     (

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from robustvt.analysis.constants import analyse
-from robustvt.results import Constants, Design
+from robustvt.results import Advice, Constants, Design, GainsVerdict
 from robustvt.seeds import Key, child_seed
 from robustvt.study.schema import Study
 
@@ -407,7 +407,7 @@ def _relaxation(change: str, apply: dict, designed: Design) -> dict:
         "change": change,
         "apply": apply,
         "gains": list(designed.gains),
-        "eta": designed.details.get("eta"),
+        "eta": designed.details.eta,
         "check_margin": designed.check.margin,
         "check_passes": designed.check.alpha_min_above_C_M,
     }
@@ -447,7 +447,7 @@ def design_relaxations(
 
         f, report = _confirm(0.9, with_eta)
         if report is not None:
-            eta = report.eta
+            eta = report.details.eta
             out.append(
                 _relaxation(
                     f"lower the required decay rate to design.eta = {eta:.3g} 1/s "
@@ -514,7 +514,8 @@ def advise(
     infeasible: str | None = None,
     design_settings: dict | None = None,
     progress=None,
-) -> dict | None:
+    designed_verdict: GainsVerdict | None = None,
+) -> Advice | None:
     """What to do next, measured: None when the study's gains pass and a design exists.
 
     Parameters
@@ -539,17 +540,28 @@ def advise(
     way stops: what was skipped is listed in ``budget``. The constants ``cm``
     are reused, not recomputed.
 
+    designed_verdict : GainsVerdict, optional
+        The run's best information on the designed gains (a proof, a refutation, or
+        values found, and the stage that gave it); without it, the design's
+        independent check (values found).
+
     Returns
     -------
-    dict or None
-        ``next`` (sentences, the most helpful first), ``sensitivity``,
-        ``certified_scale``, ``relaxations``, ``budget``.
+    Advice or None
+        ``next`` (sentences, the most helpful first, each labelled proved, refuted
+        or found), ``sensitivity``, ``c_n_sensitivity``, ``certified_scale``,
+        ``relaxations``, ``budget``.
     """
     fails = cm is not None and not cm.verdict.holds
     # a bound outside the region claims nothing: C_N's drivers are advised as C_M's are
     outside = cm is not None and cm.verdict.ultimate["inside"] is False
-    if not fails and infeasible is None and not outside:
+    if designed is not None and designed_verdict is None:
+        designed_verdict = _check_verdict(designed)
+    refuted = designed_verdict is not None and designed_verdict.refuted
+    if not fails and infeasible is None and not refuted and not outside:
         return None
+    if not fails and infeasible is None:  # the study's gains pass; the designed ones do not
+        return Advice(next=(designed_line(designed_verdict),), designed=designed_verdict)
     alpha = study.gains.values().tolist() if cm is None else list(cm.gains)
     lines = []
     budget = Budget.of(study, progress)
@@ -588,25 +600,24 @@ def advise(
         if infeasible is not None
         else []
     )
-    if fails and designed is not None:
-        check = designed.check
-        passes = "passes" if check.alpha_min_above_C_M else "does NOT pass"
-        lines.append(
-            f"Use the designed gains {_gains(designed.gains)}: their independent check "
-            f"(fresh seed) {passes} Theorem 1's test, margin alpha_min / C_M = "
-            f"{check.margin:.3g}."
-        )
+    if fails and designed_verdict is not None:
+        lines.append(designed_line(designed_verdict))
     relaxations.sort(key=lambda r: not r["check_passes"])  # those that pass Theorem 1's test first
     for r in relaxations:
-        passes = "passes" if r["check_passes"] else "does not pass"
+        passes = (
+            "found: alpha_min above the C_M its independent check found (a lower bound, "
+            "not a proof)"
+            if r["check_passes"]
+            else "refuted: its independent check found C_M >= alpha_min"
+        )
         lines.append(
             f"The design succeeds if you {r['change']} ({toml_change(r['apply'])}): gains "
-            f"{_gains(r['gains'])}; its independent check {passes} Theorem 1's test "
-            f"(margin {r['check_margin']:.3g})."
+            f"{_gains(r['gains'])}; {passes} (margin {r['check_margin']:.3g})."
         )
     if scale is not None:
         lines.append(
-            f"The study's gains {_gains(alpha)} pass Theorem 1's test when the whole "
+            f"Found: the study's gains {_gains(alpha)} pass Theorem 1's test at the C_M found "
+            "(a lower bound, not a proof) when the whole "
             f"uncertainty box shrinks to uncertainty.scale = {scale['scale']:.3g} "
             f"({toml_change(scale['apply'])}): C_M = {scale['C_M']:.4g}, margin "
             f"{scale['margin']:.3g}."
@@ -645,14 +656,47 @@ def advise(
             "1/64 of its size) makes the design succeed: widen design.alpha_upper, "
             "design.alpha_T_max, or shrink the region."
         )
-    return {
-        "next": lines,
-        "sensitivity": sens,
-        "c_n_sensitivity": cn,
-        "certified_scale": scale,
-        "relaxations": relaxations,
-        "budget": budget.to_dict(),
-    }
+    return Advice(
+        next=tuple(lines),
+        sensitivity=sens,
+        certified_scale=scale,
+        relaxations=tuple(relaxations),
+        designed=designed_verdict,
+        c_n_sensitivity=cn,
+        budget=budget.to_dict(),
+    )
+
+
+def _check_verdict(designed: Design) -> GainsVerdict:
+    """The design's independent check as the run's information on its gains: found or refuted."""
+    c = designed.check
+    return GainsVerdict(
+        tuple(designed.gains),
+        "found" if c.alpha_min_above_C_M else "refuted",
+        "the design's independent check (fresh seed)",
+        c.C_M,
+        c.margin,
+        f"C_M found {c.C_M:.4g}",
+    )
+
+
+def designed_line(v: GainsVerdict) -> str:
+    """What to do with the designed gains, from the best information of the run."""
+    # (design sits below output in the layers: its sentences stay here, as the rest of it)
+    gains = _gains(v.gains)
+    margin = "" if v.margin is None else f", margin alpha_min / C_M = {v.margin:.3g}"
+    if v.evidence == "refuted":
+        return (
+            f"Refuted: do not use the designed gains {gains}: {v.stage} found C_M >= "
+            f"{v.C_M:.4g} >= alpha_min{margin}. Shrink the box or measure the quantity "
+            "below, and run again."
+        )
+    if v.evidence == "proved":
+        return f"Proved: use the designed gains {gains}: {v.stage} proves Theorem 1's condition."
+    return (
+        f"Found: the designed gains {gains} pass Theorem 1's test at every C_M found "
+        f"({v.stage}{margin}): a lower bound, not a proof."
+    )
 
 
 def _gains(alpha) -> str:
