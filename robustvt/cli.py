@@ -400,13 +400,14 @@ def cm(
     # the options pass the study's checks too (ranges, memory), so --samples is named
     spec = _load(study, **({"analysis": asked} if asked else {}))
     _INTERRUPT["hint"] = "nothing partial is written; run the command again"
+    alpha = _gains(gains)  # bad gains: one line, before any progress
     with _locked(out), _progress("cm") as bar:
         shared = pipeline.Budget(budget, ["verdict", "advice"], say=bar.set_description_str)
         with shared.stage("verdict") as st:
             found, values = pipeline.verdict_stage(
                 spec,
                 st,
-                alpha=_gains(gains),
+                alpha=alpha,
                 samples=samples,
                 seed=seed,
                 eps=eps,

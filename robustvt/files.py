@@ -113,7 +113,7 @@ def write_json(path, obj) -> Path:
 
 def provenance(**extra) -> dict:
     """Versions of Python, the platform and robustvt's dependencies, plus ``extra``."""
-    versions = {}
+    versions: dict[str, str | None] = {}
     for name in _PACKAGES:
         try:
             versions[name] = version(name)

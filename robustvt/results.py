@@ -318,6 +318,10 @@ class LatencyBox(_Record):
     box: str
     statement: str
     proof: dict | None = None
+    #: the box from the rate found (what the analysis without a proof uses), px
+    delay_bound_found: tuple[float, ...] | None = None
+    #: whether a proof of the box was asked (``cm --prove``): the box is then the proved one
+    proof_asked: bool | None = None
 
     @classmethod
     def of(cls, data: dict) -> LatencyBox:
@@ -333,6 +337,10 @@ class LatencyBox(_Record):
             "box": self.box,
             "statement": self.statement,
         }
+        if self.delay_bound_found is not None:
+            out["delay_bound_found"] = list(self.delay_bound_found)
+        if self.proof_asked is not None:
+            out["proof_asked"] = self.proof_asked
         return out if self.proof is None else out | {"proof": self.proof}
 
 
@@ -1300,8 +1308,8 @@ class GainsVerdict:
         }
 
 
-@dataclass(frozen=True)
-class Advice:
+@dataclass(frozen=True, eq=False)
+class Advice(_Record):
     """What to do next, measured (:func:`robustvt.design.advice.advise`).
 
     Attributes

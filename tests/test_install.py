@@ -80,7 +80,7 @@ def test_an_edit_of_an_inlined_helper_recompiles_the_kernel(tmp_path):
     pkg = _copy_package(tmp_path / "site")
     cache = tmp_path / "cache"
     before = _probe(pkg, cache)
-    control = pkg / "robustvt" / "control.py"
+    control = pkg / "robustvt" / "model" / "controller.py"
     text = control.read_text()
     # controller (2) on half the error: a helper the kernel inlines, in another file
     assert "    e1 = xb1 - xi\n" in text

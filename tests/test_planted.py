@@ -124,7 +124,10 @@ def test_a_cell_without_law_17_is_never_certified(summary_by_hand):
 
 def _sweep_row(values, certified, applies, trials, successes):
     prediction = SimpleNamespace(certified=certified, applies=applies, margin=0.5)
-    return SimpleNamespace(values=values, trials=trials, successes=successes, prediction=prediction)
+    return SimpleNamespace(
+        values=values, trials=trials, successes=successes, prediction=prediction,
+        vacuous=False, allowance={"source": "quantization"}, allowed_band=1.5,
+    )  # fmt: skip
 
 
 def test_the_report_says_when_a_certified_cell_misses():

@@ -281,7 +281,7 @@ def test_gains_yaml_is_in_si_units_with_the_loop_and_the_proof_status(tmp_path):
     p = yaml.safe_load((tmp_path / "gains.yaml").read_text())["pioneer"]["ros__parameters"]
     assert p["quantizer"]["wheel_step"] == pytest.approx(0.01)  # 1 cm/s
     assert p["sampling_period"] == pytest.approx(1 / 30)
-    assert p["set_point"] == [0.0, 0.0, 50.0] and p["latency_steps"] == 2
+    assert p["set_point"] == list(study.xbar) and p["latency_steps"] == 2
     assert p["nominal"]["D"] == pytest.approx(0.33) and p["nominal"]["W"] == pytest.approx(0.15)
     assert p["nominal"]["fx"] == 525.0 and p["nominal"]["image"] == [640.0, 480.0]
     assert p["proof"]["status"] == "not proved" and "1.3" in p["proof"]["basis"]

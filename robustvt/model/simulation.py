@@ -88,7 +88,9 @@ class Outcomes:
             if value is None:
                 continue
             if value.ndim == 2:
-                names = ("v", "w", "wt") if f.name == "peak_command" else ("x", "y", "d")
+                names: tuple[str, ...] = (
+                    ("v", "w", "wt") if f.name == "peak_command" else ("x", "y", "d")
+                )
                 names = names[: value.shape[1]]
                 out.update({f"{f.name}_{s}": value[:, j] for j, s in enumerate(names)})
             else:

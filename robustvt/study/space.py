@@ -147,7 +147,7 @@ class Space:
         self.nominal = study.nominal.to_nominal()
         self.xbar = study.xbar
         self.names: list[str] = []
-        self._decoders = []
+        self._decoders: list = []
         u = study.uncertainty
         for name, kinds in u.intervals().items():
             bound = u.quantities()[name]

@@ -587,7 +587,7 @@ def counterexample_text(study: Study, result: Falsification) -> str:
         "",
     ]
     sections = {"nominal": data["nominal"], "gains": {"alpha": list(study.gains.values())}}
-    quantities = {}
+    quantities: dict[str, object] = {}
     for key, values in w["errors"].items():
         name, kind = key.split(".")
         values = [float(v) for v in values]

@@ -26,7 +26,7 @@ def latency_reach(summary) -> dict:
     """
     import json
 
-    groups = {}
+    groups: dict[str, list] = {}
     for row in summary.cells:
         if "latency" not in row.values:
             continue

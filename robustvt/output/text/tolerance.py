@@ -110,12 +110,14 @@ def ultimate_line(ultimate: dict, label: str = "C_N / (alpha_min - C_M)") -> str
     return f"ultimate bound {label} = {_g(ultimate['value'])} px ({STATUSES[status]}){where}"
 
 
-def design_ultimate(details: dict, check, alpha_min: float, radius: float) -> list[dict]:
+def design_ultimate(details, check, alpha_min: float, radius: float) -> list[dict]:
     """The ultimate bounds of designed gains: the design's C_N / eta (an estimate: eta is
     met on the design's own samples) and the independent check's C_N / (alpha_min - C_M)
     (found, a fresh seed), each with the region's radius (px)."""
     out = []
-    bound = details.get("ultimate_bound")
+    # the design's details: a typed record (LinearDetails) or, read back, its dict
+    get = details.get if isinstance(details, dict) else (lambda k: getattr(details, k, None))
+    bound = get("ultimate_bound")
     if bound is not None:
         inside = None if radius is None else bool(bound < radius)
         out.append(
