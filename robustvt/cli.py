@@ -563,7 +563,6 @@ def gains(
                     spec, pareto_front=pareto_front, progress=say, **options
                 )
         except Infeasible as exc:
-            print(f"robustvt: infeasible: {exc}", file=sys.stderr)
             if advice:
                 found = pipeline.advice_stage(
                     spec, None, infeasible=str(exc), progress=bar.set_description_str, **options
@@ -575,6 +574,8 @@ def gains(
                     _echo_advice(found)
                 if out is not None:
                     _write_advice(spec, found, out)
+            # the last word: after the advice's progress lines
+            print(f"robustvt: infeasible: {exc}", file=sys.stderr)
             raise typer.Exit(1) from None
         report = designed.to_dict() | {"provenance": provenance(study_text=spec.text)}
         check_finite(report)  # an overflow fails here, by name, before any output

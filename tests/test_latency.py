@@ -278,7 +278,8 @@ def test_prove_with_latency_proves_the_box_and_the_constants_over_it():
     from robustvt.study.schema import load_study
 
     study = load_study(EXACT, robot={"latency": 1})
-    c, _ = analyse(study, samples=2000, prove=True, evaluations=20_000)
+    # the gap mode: every supremum bounded (decision mode bounds only what a verdict needs)
+    c, _ = analyse(study, samples=2000, prove=True, evaluations=20_000, gap=0.02)
     info = c.latency
     assert info["box"] == "proved" and info["proof"]["proved"]
     rate = np.array(info["rate"])

@@ -1,3 +1,3 @@
-"""The design: gains by convex optimisation (:mod:`.synthesis`), and what to do next
-(:mod:`.advice`) when a design fails.
+"""The design: gains by convex optimisation (:mod:`robustvt.design.synthesis`), and what to
+do next (:mod:`robustvt.design.advice`) when a design fails.
 """
