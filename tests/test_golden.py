@@ -59,9 +59,6 @@ def test_the_golden_one_holds_with_another_machines_rounding(name, tmp_path):
     assert differences(got, want) == []
 
 
-@pytest.mark.xfail(
-    strict=False, reason="issue 28, open: not yet seen passing after this stop's merges"
-)
 @pytest.mark.slow
 def test_the_golden_ones_hold_with_bounds_checked_kernels(tmp_path):
     """Every command again with NUMBA_BOUNDSCHECK=1 (kernels compiled afresh into a
