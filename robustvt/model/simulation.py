@@ -19,6 +19,7 @@ result does not depend on which other trials share the call.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -142,212 +143,319 @@ def _dead(command, width):
     return 0.0 if abs(command) < width else command
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy")
-def _closed_loop(
-    n_steps,
-    T,
-    pose0,
-    target0,
-    circle,
-    table,
-    truth,
-    nominal,
-    alpha,
-    xbar,
-    real_cfg,
-    int_cfg,
-    noise,
-    delay,
-    dropped,
-    frames,
-    k_band,
-    decimate,
-    rec_error,
-    rec_measured,
-    rec_pose,
-    rec_target,
-    rec_input,
-    rec_command,
-    rec_applied,
-    final_error,
-    band,
-    last_out,
-    lost_step,
-    singular,
-    peak,
-    n_dropped,
-    reach,
-):
-    # real_cfg: image w, h, wheel step, tilt step, wheel max, tilt lo, tilt hi,
-    #           sigma_min, tol x, tol y, tol d, deadband left, right, tilt
-    # int_cfg: quantize, mode, law, width model, rounding, hold the command on a lost frame
-    # delay (N,): latency per trial, steps; dropped (N, n_steps + 1) or (N, 0): frame lost;
-    # frames (N, max delay + 1, 3): each trial's delay line of measurements
-    fxn, fyn, Wn, dyn, Dn = nominal[0], nominal[1], nominal[2], nominal[3], nominal[4]
-    half_w, half_h = 0.5 * real_cfg[0], 0.5 * real_cfg[1]
-    n_rec = rec_error.shape[1]
-    full = rec_pose.shape[1] == n_rec  # every series, or the errors alone
-    has_noise = noise.shape[1] > 0
+class _Settings(NamedTuple):
+    """The loop's scalars, one typed object (numba reads a NamedTuple as a struct)."""
+
+    n_steps: int
+    T: float  # sampling period, s
+    k_band: int  # first step of the steady-state band
+    decimate: int
+    half_w: float  # half the image, px
+    half_h: float
+    wheel_step: float
+    tilt_step: float
+    wheel_max: float
+    tilt_lo: float
+    tilt_hi: float
+    sigma_min: float
+    tol_x: float  # px
+    tol_y: float
+    tol_d: float
+    deadband_left: float  # cm/s
+    deadband_right: float
+    deadband_tilt: float  # rad/s
+    has_deadband: bool
+    quantize: bool
+    mode: int  # MODES
+    law: int
+    width: int  # WIDTHS
+    rounding: int
+    hold_command: bool  # on a lost frame reapply the last command
+    fx: float  # the controller's model
+    fy: float
+    W: float
+    dy: float
+    D: float
+    xbar_x: float  # px
+    xbar_y: float
+    xbar_d: float
+
+
+class _World(NamedTuple):
+    """The trials' inputs, trial first; ``frames`` is each trial's delay line (scratch)."""
+
+    pose0: np.ndarray  # (N, 4)
+    target0: np.ndarray  # (N, 3)
+    circle: np.ndarray  # (N, 3)
+    table: np.ndarray  # (n_steps + 1, 6)
+    truth: np.ndarray  # (N, parameters)
+    alpha: np.ndarray  # (N, 3)
+    noise: np.ndarray  # (N, n_steps + 1, 3) or (N, 0, 3)
+    delay: np.ndarray  # (N,) latency, steps
+    dropped: np.ndarray  # (N, n_steps + 1) or (N, 0): frame lost
+    frames: np.ndarray  # (N, max delay + 1, 3)
+
+
+class _Records(NamedTuple):
+    """The recorded series, (N, K, width); K is 0 for those not recorded."""
+
+    error: np.ndarray
+    measured: np.ndarray
+    pose: np.ndarray
+    target: np.ndarray
+    controller_input: np.ndarray
+    command: np.ndarray
+    applied: np.ndarray
+
+
+class _Tallies(NamedTuple):
+    """The per-trial outcomes the loop writes."""
+
+    final_error: np.ndarray  # (N, 3)
+    band: np.ndarray  # (N, 3)
+    last_out: np.ndarray  # (N,) last step out of tolerance
+    lost_step: np.ndarray  # (N,)
+    singular: np.ndarray  # (N,)
+    peak: np.ndarray  # (N, 3)
+    n_dropped: np.ndarray  # (N,)
+    reach: np.ndarray  # (N, 2)
+
+
+# the loop's seams, inlined into it (numba IR): the kernel compiles to the one loop it was
+_inline = register_jitable(inline="always")
+
+
+@_inline
+def _target_at(world, i, k, t):
+    """The target's centre and velocity at step k (time t), world, cm and cm/s."""
+    table = world.table
+    dxc, dzc, vxc, vzc = 0.0, 0.0, 0.0, 0.0
+    if world.circle[i, 0] != 0.0:
+        dxc, dzc, vxc, vzc = circle_entries(
+            t, world.circle[i, 0], world.circle[i, 1], world.circle[i, 2]
+        )
+    px = world.target0[i, 0] + dxc + table[k, 0]
+    py = world.target0[i, 1] + table[k, 1]
+    pz = world.target0[i, 2] + dzc + table[k, 2]
+    return px, py, pz, vxc + table[k, 3], table[k, 4], vzc + table[k, 5]
+
+
+@_inline
+def _score(cfg, out, i, k, xi, yi, dx):
+    """The image error at step k, tallied into reach, tolerance and band."""
+    reach, band = out.reach, out.band
+    reach[i, 0], reach[i, 1] = max(reach[i, 0], abs(xi)), max(reach[i, 1], abs(yi))
+    e1, e2, e3 = cfg.xbar_x - xi, cfg.xbar_y - yi, cfg.xbar_d - dx
+    if abs(e1) > cfg.tol_x or abs(e2) > cfg.tol_y or abs(e3) > cfg.tol_d:
+        out.last_out[i] = k
+    if k >= cfg.k_band:
+        band[i, 0] = max(band[i, 0], abs(e1))
+        band[i, 1] = max(band[i, 1], abs(e2))
+        band[i, 2] = max(band[i, 2], abs(e3))
+    return e1, e2, e3
+
+
+@_inline
+def _measure(cfg, world, i, k, xi, yi, dx):
+    """What the controller measures and estimates: width error, noise, rounding."""
+    truth, noise = world.truth, world.noise
+    mx, my, md = xi, yi, dx * (1.0 + truth[i, WIDTH_REL]) + truth[i, WIDTH_ABS]
+    if noise.shape[1] > 0:
+        mx += noise[i, k, 0]
+        my += noise[i, k, 1]
+        md += noise[i, k, 2]
+    if cfg.rounding:
+        mx, my, md = np.round(mx), np.round(my), np.round(md)
+    return mx, my, md
+
+
+@_inline
+def _delay_line(world, out, i, k, mx, my, md, seen, cx, cy, cd):
+    """What reaches the controller at step k: (fresh, seen, cx, cy, cd).
+
+    This frame, or through the delay line that of step k - d; a lost frame
+    leaves the last one that arrived (or none).
+    """
+    d, dropped, frames = world.delay[i], world.dropped, world.frames
     has_dropout = dropped.shape[1] > 0
-    db_l, db_r, db_t = real_cfg[11], real_cfg[12], real_cfg[13]
-    has_deadband = db_l > 0.0 or db_r > 0.0 or db_t > 0.0
-    for i in numba.prange(pose0.shape[0]):
-        x, z, th, phi = pose0[i, 0], pose0[i, 1], pose0[i, 2], pose0[i, 3]
-        fx, fy, W, dy, D = truth[i, FX], truth[i, FY], truth[i, W_], truth[i, DY], truth[i, D_]
-        tilt_bias, heading_bias = truth[i, TILT_BIAS], truth[i, HEADING_BIAS]
-        width_rel, width_abs = truth[i, WIDTH_REL], truth[i, WIDTH_ABS]
-        a1, a2, a3 = alpha[i, 0], alpha[i, 1], alpha[i, 2]
-        moving = circle[i, 0] != 0.0
-        d = delay[i]
-        direct = d == 0 and not has_dropout  # the paper's loop: no delay line, no loss
-        seen = False  # has a frame reached the controller yet
-        cx, cy, cd = 0.0, 0.0, 0.0  # the measurement it uses (the last one that arrived)
-        v, w, wt, va, wa, wta = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0  # last commands
-        last_out[i] = -1
-        lost_step[i] = -1
-        singular[i] = 0
-        n_dropped[i] = 0
+    if d == 0 and not has_dropout:  # the paper's loop: no delay line, no loss
+        return True, True, mx, my, md
+    slot = k % (d + 1)
+    frames[i, slot, 0], frames[i, slot, 1], frames[i, slot, 2] = mx, my, md
+    fresh = k >= d
+    if fresh and has_dropout and dropped[i, k - d]:
+        fresh = False
+        out.n_dropped[i] += 1
+    if fresh:
+        slot = (k - d) % (d + 1)
+        cx, cy, cd = frames[i, slot, 0], frames[i, slot, 1], frames[i, slot, 2]
+        seen = True
+    return fresh, seen, cx, cy, cd
+
+
+@_inline
+def _record_state(rec, i, r, m, seen, c, pose, p):
+    """Record step r's error, measurement, controller input, pose and target."""
+    rec.measured[i, r, 0], rec.measured[i, r, 1], rec.measured[i, r, 2] = m[0], m[1], m[2]
+    if seen:
+        rec_input = rec.controller_input
+        rec_input[i, r, 0], rec_input[i, r, 1], rec_input[i, r, 2] = c[0], c[1], c[2]
+    rec.pose[i, r, 0], rec.pose[i, r, 1] = pose[0], pose[1]
+    rec.pose[i, r, 2], rec.pose[i, r, 3] = pose[2], pose[3]
+    rec.target[i, r, 0], rec.target[i, r, 1], rec.target[i, r, 2] = p[0], p[1], p[2]
+
+
+@_inline
+def _control(cfg, world, out, i, c, phi, th, vel):
+    """Controller (2) on the input c, with the estimates, and the guard: (v, w, wt, g)."""
+    truth, alpha = world.truth, world.alpha
+    v, w, wt, sig, g1, g2, g3 = control_entries(
+        c[0],
+        c[1],
+        c[2],
+        phi + truth[i, TILT_BIAS],
+        th + truth[i, HEADING_BIAS],
+        vel[0] * (1.0 + truth[i, VELOCITY_REL]) + truth[i, VELOCITY_ABS],
+        vel[1] * (1.0 + truth[i, VELOCITY_REL + 1]) + truth[i, VELOCITY_ABS + 1],
+        vel[2] * (1.0 + truth[i, VELOCITY_REL + 2]) + truth[i, VELOCITY_ABS + 2],
+        alpha[i, 0],
+        alpha[i, 1],
+        alpha[i, 2],
+        cfg.xbar_x,
+        cfg.xbar_y,
+        cfg.xbar_d,
+        cfg.fx,
+        cfg.fy,
+        cfg.W,
+        cfg.dy,
+    )
+    # the guard: |sigma| small, or det B = -(d_x^2/(W f_y)) (f_y sigma)^2 gone with
+    # d_x (a target infinitely far), or a command that is not a number
+    finite = np.isfinite(v) and np.isfinite(w) and np.isfinite(wt)
+    if not (abs(sig) >= cfg.sigma_min and c[2] > 0.0 and finite):
+        v, w, wt = 0.0, 0.0, 0.0
+        out.singular[i] += 1
+    return v, w, wt, g1, g2, g3
+
+
+@_inline
+def _apply(cfg, v, w, wt, g1, g2, g3, D):
+    """The applied (v, w, w_t): quantizer and law (17), wheel limit, deadband."""
+    Dn, db_l, db_r, db_t = cfg.D, cfg.deadband_left, cfg.deadband_right, cfg.deadband_tilt
+    if cfg.quantize:
+        ql, qr, qt = robust_quantize_entries(
+            v, w, wt, g1, g2, g3, Dn, cfg.wheel_step, cfg.tilt_step, cfg.mode, cfg.law
+        )
+        ql = min(max(ql, -cfg.wheel_max), cfg.wheel_max)
+        qr = min(max(qr, -cfg.wheel_max), cfg.wheel_max)
+        if cfg.has_deadband:  # after the quantizer and law (17): the motors' own
+            ql, qr, qt = _dead(ql, db_l), _dead(qr, db_r), _dead(qt, db_t)
+        return 0.5 * (ql + qr), (qr - ql) / D, qt
+    if cfg.has_deadband:
+        vl, vr = _dead(v - 0.5 * w * Dn, db_l), _dead(v + 0.5 * w * Dn, db_r)
+        return 0.5 * (vl + vr), (vr - vl) / D, _dead(wt, db_t)
+    # ideal wheel speeds v -+ w D^/2 from the controller's wheel base: the
+    # robot turns at (v_r - v_l) / D = w D^ / D with its true one
+    # (docs/model.md §4)
+    va, wa, wta = v, w * Dn / D, wt
+    return va, wa, wta
+
+
+@_inline
+def _reset(out, i):
+    """A trial's tallies before its first step."""
+    out.last_out[i] = -1
+    out.lost_step[i] = -1
+    out.singular[i] = 0
+    out.n_dropped[i] = 0
+    for j in range(3):
+        out.band[i, j] = 0.0
+        out.peak[i, j] = 0.0
+    out.reach[i, 0], out.reach[i, 1] = 0.0, 0.0
+
+
+@_inline
+def _after_loss(cfg, world, rec, out, i, pose):
+    """A lost trial's final error, and its records after the loss: the robot stands,
+    nothing is seen."""
+    decimate, n_rec, n_steps = cfg.decimate, rec.error.shape[1], cfg.n_steps
+    full = rec.pose.shape[1] == n_rec
+    for j in range(3):
+        out.final_error[i, j] = np.nan
+    for r in range((out.lost_step[i] + decimate - 1) // decimate, n_rec):
         for j in range(3):
-            band[i, j] = 0.0
-            peak[i, j] = 0.0
-        reach[i, 0], reach[i, 1] = 0.0, 0.0
-        for k in range(n_steps + 1):
-            t = k * T
-            dxc, dzc, vxc, vzc = 0.0, 0.0, 0.0, 0.0
-            if moving:
-                dxc, dzc, vxc, vzc = circle_entries(t, circle[i, 0], circle[i, 1], circle[i, 2])
-            px = target0[i, 0] + dxc + table[k, 0]
-            py = target0[i, 1] + table[k, 1]
-            pz = target0[i, 2] + dzc + table[k, 2]
-            vx, vy, vz = vxc + table[k, 3], table[k, 4], vzc + table[k, 5]
-            xi, yi, dx, Zc = project_entries(px, py, pz, x, z, th, phi, fx, fy, W, dy, int_cfg[3])
-            if not (Zc > 0.0 and abs(xi) <= half_w and abs(yi) <= half_h):
-                lost_step[i] = k
-                break
-            reach[i, 0], reach[i, 1] = max(reach[i, 0], abs(xi)), max(reach[i, 1], abs(yi))
-            e1, e2, e3 = xbar[0] - xi, xbar[1] - yi, xbar[2] - dx
-            if abs(e1) > real_cfg[8] or abs(e2) > real_cfg[9] or abs(e3) > real_cfg[10]:
-                last_out[i] = k
-            if k >= k_band:
-                band[i, 0] = max(band[i, 0], abs(e1))
-                band[i, 1] = max(band[i, 1], abs(e2))
-                band[i, 2] = max(band[i, 2], abs(e3))
-            # what the controller measures and estimates
-            mx, my, md = xi, yi, dx * (1.0 + width_rel) + width_abs
-            if has_noise:
-                mx += noise[i, k, 0]
-                my += noise[i, k, 1]
-                md += noise[i, k, 2]
-            if int_cfg[4]:
-                mx, my, md = np.round(mx), np.round(my), np.round(md)
-            # what reaches the controller: this frame, or through the delay line that of
-            # step k - d; a lost frame leaves the last one that arrived (or none)
-            fresh = True
-            if direct:
-                cx, cy, cd = mx, my, md
-                seen = True
-            else:
-                slot = k % (d + 1)
-                frames[i, slot, 0], frames[i, slot, 1], frames[i, slot, 2] = mx, my, md
-                fresh = k >= d
-                if fresh and has_dropout and dropped[i, k - d]:
-                    fresh = False
-                    n_dropped[i] += 1
-                if fresh:
-                    slot = (k - d) % (d + 1)
-                    cx, cy, cd = frames[i, slot, 0], frames[i, slot, 1], frames[i, slot, 2]
-                    seen = True
-            record = k % decimate == 0 and k // decimate < n_rec
-            r = k // decimate
-            if record:
-                rec_error[i, r, 0], rec_error[i, r, 1], rec_error[i, r, 2] = e1, e2, e3
-            if record and full:
-                rec_measured[i, r, 0], rec_measured[i, r, 1], rec_measured[i, r, 2] = mx, my, md
-                if seen:
-                    rec_input[i, r, 0], rec_input[i, r, 1], rec_input[i, r, 2] = cx, cy, cd
-                rec_pose[i, r, 0], rec_pose[i, r, 1] = x, z
-                rec_pose[i, r, 2], rec_pose[i, r, 3] = th, phi
-                rec_target[i, r, 0], rec_target[i, r, 1], rec_target[i, r, 2] = px, py, pz
-            if k == n_steps:
-                final_error[i, 0], final_error[i, 1], final_error[i, 2] = e1, e2, e3
-                break
-            if not seen:  # no frame yet: the robot stands
-                v, w, wt, va, wa, wta = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-            elif fresh or not int_cfg[5]:  # a frame arrived, or hold the last measurement
-                v, w, wt, sig, g1, g2, g3 = control_entries(
-                    cx,
-                    cy,
-                    cd,
-                    phi + tilt_bias,
-                    th + heading_bias,
-                    vx * (1.0 + truth[i, VELOCITY_REL]) + truth[i, VELOCITY_ABS],
-                    vy * (1.0 + truth[i, VELOCITY_REL + 1]) + truth[i, VELOCITY_ABS + 1],
-                    vz * (1.0 + truth[i, VELOCITY_REL + 2]) + truth[i, VELOCITY_ABS + 2],
-                    a1,
-                    a2,
-                    a3,
-                    xbar[0],
-                    xbar[1],
-                    xbar[2],
-                    fxn,
-                    fyn,
-                    Wn,
-                    dyn,
-                )
-                # the guard: |sigma| small, or det B = -(d_x^2/(W f_y)) (f_y sigma)^2 gone with
-                # d_x (a target infinitely far), or a command that is not a number
-                finite = np.isfinite(v) and np.isfinite(w) and np.isfinite(wt)
-                if not (abs(sig) >= real_cfg[7] and cd > 0.0 and finite):
-                    v, w, wt = 0.0, 0.0, 0.0
-                    singular[i] += 1
-                if int_cfg[0]:
-                    ql, qr, qt = robust_quantize_entries(
-                        v, w, wt, g1, g2, g3, Dn, real_cfg[2], real_cfg[3], int_cfg[1], int_cfg[2]
-                    )
-                    ql = min(max(ql, -real_cfg[4]), real_cfg[4])
-                    qr = min(max(qr, -real_cfg[4]), real_cfg[4])
-                    if has_deadband:  # after the quantizer and law (17): the motors' own
-                        ql, qr, qt = _dead(ql, db_l), _dead(qr, db_r), _dead(qt, db_t)
-                    va, wa, wta = 0.5 * (ql + qr), (qr - ql) / D, qt
-                elif has_deadband:
-                    vl, vr = _dead(v - 0.5 * w * Dn, db_l), _dead(v + 0.5 * w * Dn, db_r)
-                    va, wa, wta = 0.5 * (vl + vr), (vr - vl) / D, _dead(wt, db_t)
-                else:
-                    # ideal wheel speeds v -+ w D^/2 from the controller's wheel base: the
-                    # robot turns at (v_r - v_l) / D = w D^ / D with its true one
-                    # (docs/model.md §4)
-                    va, wa, wta = v, w * Dn / D, wt
-            if record and full:
-                rec_command[i, r, 0], rec_command[i, r, 1], rec_command[i, r, 2] = v, w, wt
-                rec_applied[i, r, 0], rec_applied[i, r, 1], rec_applied[i, r, 2] = va, wa, wta
-            peak[i, 0] = _peak(peak[i, 0], abs(va))
-            peak[i, 1] = _peak(peak[i, 1], abs(wa))
-            peak[i, 2] = _peak(peak[i, 2], abs(wta))
-            x, z, th = advance_entries(x, z, th, va, wa, T)
-            phi = min(max(phi + wta * T, real_cfg[5]), real_cfg[6])
-        if lost_step[i] >= 0:
-            for j in range(3):
-                final_error[i, j] = np.nan
-            # records after the loss: the robot stands, nothing is seen
-            for r in range((lost_step[i] + decimate - 1) // decimate, n_rec):
-                for j in range(3):
-                    rec_error[i, r, j] = np.nan
-                if not full:
-                    continue
-                for j in range(3):
-                    rec_measured[i, r, j] = np.nan
-                    if r * decimate < n_steps:
-                        rec_command[i, r, j] = 0.0
-                        rec_applied[i, r, j] = 0.0
-                rec_pose[i, r, 0], rec_pose[i, r, 1] = x, z
-                rec_pose[i, r, 2], rec_pose[i, r, 3] = th, phi
-                # the target keeps moving, unseen
-                tr = r * decimate * T
-                dxc, dzc, _, _ = circle_entries(tr, circle[i, 0], circle[i, 1], circle[i, 2])
-                kr = r * decimate
-                rec_target[i, r, 0] = target0[i, 0] + dxc + table[kr, 0]
-                rec_target[i, r, 1] = target0[i, 1] + table[kr, 1]
-                rec_target[i, r, 2] = target0[i, 2] + dzc + table[kr, 2]
+            rec.error[i, r, j] = np.nan
+        if not full:
+            continue
+        for j in range(3):
+            rec.measured[i, r, j] = np.nan
+            if r * decimate < n_steps:
+                rec.command[i, r, j] = 0.0
+                rec.applied[i, r, j] = 0.0
+        rec.pose[i, r, 0], rec.pose[i, r, 1] = pose[0], pose[1]
+        rec.pose[i, r, 2], rec.pose[i, r, 3] = pose[2], pose[3]
+        # the target keeps moving, unseen
+        tr, kr, circle, table = r * decimate * cfg.T, r * decimate, world.circle, world.table
+        dxc, dzc, _, _ = circle_entries(tr, circle[i, 0], circle[i, 1], circle[i, 2])
+        rec.target[i, r, 0] = world.target0[i, 0] + dxc + table[kr, 0]
+        rec.target[i, r, 1] = world.target0[i, 1] + table[kr, 1]
+        rec.target[i, r, 2] = world.target0[i, 2] + dzc + table[kr, 2]
+
+
+@_inline
+def _trial(cfg, world, rec, out, i):
+    """Trial i, step by step until the end or the loss of the target."""
+    x, z, th, phi = world.pose0[i, 0], world.pose0[i, 1], world.pose0[i, 2], world.pose0[i, 3]
+    truth, T, n_steps, decimate = world.truth, cfg.T, cfg.n_steps, cfg.decimate
+    fx, fy, W, dy, D = truth[i, FX], truth[i, FY], truth[i, W_], truth[i, DY], truth[i, D_]
+    n_rec = rec.error.shape[1]
+    full = rec.pose.shape[1] == n_rec  # every series, or the errors alone
+    seen = False  # has a frame reached the controller yet
+    cx, cy, cd = 0.0, 0.0, 0.0  # the measurement it uses (the last one that arrived)
+    v, w, wt, va, wa, wta = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0  # last commands
+    _reset(out, i)
+    for k in range(n_steps + 1):
+        px, py, pz, vx, vy, vz = _target_at(world, i, k, k * T)
+        xi, yi, dx, Zc = project_entries(px, py, pz, x, z, th, phi, fx, fy, W, dy, cfg.width)
+        if not (Zc > 0.0 and abs(xi) <= cfg.half_w and abs(yi) <= cfg.half_h):
+            out.lost_step[i] = k
+            break
+        e1, e2, e3 = _score(cfg, out, i, k, xi, yi, dx)
+        mx, my, md = _measure(cfg, world, i, k, xi, yi, dx)
+        fresh, seen, cx, cy, cd = _delay_line(world, out, i, k, mx, my, md, seen, cx, cy, cd)
+        record = k % decimate == 0 and k // decimate < n_rec
+        r = k // decimate
+        if record:
+            rec.error[i, r, 0], rec.error[i, r, 1], rec.error[i, r, 2] = e1, e2, e3
+        if record and full:
+            c, m, pose = (cx, cy, cd), (mx, my, md), (x, z, th, phi)
+            _record_state(rec, i, r, m, seen, c, pose, (px, py, pz))
+        if k == n_steps:
+            out.final_error[i, 0], out.final_error[i, 1], out.final_error[i, 2] = e1, e2, e3
+            break
+        if not seen:  # no frame yet: the robot stands
+            v, w, wt, va, wa, wta = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        elif fresh or not cfg.hold_command:  # a frame arrived, or hold the last measurement
+            v, w, wt, g1, g2, g3 = _control(cfg, world, out, i, (cx, cy, cd), phi, th, (vx, vy, vz))
+            va, wa, wta = _apply(cfg, v, w, wt, g1, g2, g3, D)
+        if record and full:
+            rec.command[i, r, 0], rec.command[i, r, 1], rec.command[i, r, 2] = v, w, wt
+            rec.applied[i, r, 0], rec.applied[i, r, 1], rec.applied[i, r, 2] = va, wa, wta
+        peak = out.peak
+        peak[i, 0] = _peak(peak[i, 0], abs(va))
+        peak[i, 1] = _peak(peak[i, 1], abs(wa))
+        peak[i, 2] = _peak(peak[i, 2], abs(wta))
+        x, z, th = advance_entries(x, z, th, va, wa, T)
+        phi = min(max(phi + wta * T, cfg.tilt_lo), cfg.tilt_hi)
+    if out.lost_step[i] >= 0:
+        _after_loss(cfg, world, rec, out, i, (x, z, th, phi))
+
+
+@numba.njit(parallel=True, cache=True, error_model="numpy")
+def _closed_loop(cfg, world, rec, out):
+    """Run every trial (in parallel): settings, inputs, records, tallies (module NamedTuples)."""
+    for i in numba.prange(world.pose0.shape[0]):
+        _trial(cfg, world, rec, out, i)
 
 
 def _checked(args: dict) -> dict:
@@ -516,19 +624,40 @@ def simulate(
     truth = TrueParameters() if truth is None else truth
     motion = Static() if motion is None else motion
     # the compiled loop reads what it is given: every argument checked first, by name
-    checked = _checked(locals())
-    n_steps, decimate, band_fraction, sigma_min = checked["scalars"]
-    alpha, target_start, pose0, Xbar, tol, noise = checked["arrays"]
+    args = dict(locals())
+    checked = _checked(args)
     if width not in WIDTHS:
         raise InputError(f"width: expected 'ideal' or 'cylinder', got {width!r}")
+    n_steps, decimate = checked["scalars"][:2]
+    n, n_rec, inputs, t_grid = _inputs(args, checked)
+    delay, dropped, frames, wheel_tilt, hold_command = _robot(
+        n, n_steps, latency, dropout, hold, deadband, seeds
+    )
+    noise = _noise_draws(checked["arrays"][5], seeds, n, n_steps)
+    world = _World(**inputs, noise=noise, delay=delay, dropped=dropped, frames=frames)
+    cfg = _settings(args, checked, wheel_tilt, hold_command)
+    rec, out = _records(n, n_rec, record), _tallies(n)
+    _closed_loop(cfg, world, rec, out)
+    outcomes = _outcomes(out, n_steps, nominal.T)
+    return SimulationResult(t=t_grid[::decimate][:n_rec], outcomes=outcomes, **rec._asdict())
+
+
+def _inputs(args: dict, checked: dict) -> tuple[int, int, dict, np.ndarray]:
+    """The trials' count, records' length, per-trial inputs (fields of _World) and time grid."""
+    truth, motion, nominal = args["truth"], args["motion"], args["nominal"]
+    n_steps, decimate = checked["scalars"][:2]
+    alpha, target_start, pose0, _, tol, noise = checked["arrays"]
     alpha = np.atleast_2d(alpha)
     target_start = np.atleast_2d(target_start)
     pose0 = np.zeros((1, 4)) if pose0 is None else np.atleast_2d(pose0)
     circle = np.stack(np.broadcast_arrays(*map(np.asarray, motion.circle())), axis=-1)
     circle = np.atleast_2d(circle.astype(float))
-    n = n_trials or max(truth.n_trials(), len(alpha), len(target_start), len(pose0), len(circle))
-    n_rec = (n_steps // decimate + 1) if record else 0
-    checks.memory("n_trials", n, _bytes_per_trial(n_steps, n_rec, noise, dropout), "trials")
+    n = args["n_trials"] or max(
+        truth.n_trials(), len(alpha), len(target_start), len(pose0), len(circle)
+    )
+    n_rec = (n_steps // decimate + 1) if args["record"] else 0
+    per = _bytes_per_trial(n_steps, n_rec, noise, args["dropout"])
+    checks.memory("n_trials", n, per, "trials")
     params = truth.table(n, nominal)
 
     def per_trial(name, value, width_):
@@ -537,127 +666,111 @@ def simulate(
         except ValueError:
             raise InputError(f"{name}: expected shape ({width_},) or ({n}, {width_})") from None
 
-    alpha = per_trial("alpha", alpha, 3)
-    target_start = per_trial("target_start", target_start, 3)
-    pose0 = per_trial("pose0", pose0, 4)
-    circle = per_trial("motion", circle, 3)
-    for name, value in (("target_start", target_start), ("pose0", pose0), ("motion", circle)):
-        if not np.all(np.isfinite(value)):
+    inputs = {
+        "alpha": per_trial("alpha", alpha, 3),
+        "target0": per_trial("target_start", target_start, 3),
+        "pose0": per_trial("pose0", pose0, 4),
+        "circle": per_trial("motion", circle, 3),
+        "truth": params,
+    }
+    for name, key in (("target_start", "target0"), ("pose0", "pose0"), ("motion", "circle")):
+        if not np.all(np.isfinite(inputs[key])):
             raise InputError(f"{name}: must be finite")
     t_grid = np.arange(n_steps + 1) * nominal.T
     table = motion.table(t_grid)
     table = np.zeros((n_steps + 1, 6)) if table is None else np.ascontiguousarray(table, float)
-
-    q = quantizer
-    tilt_lo, tilt_hi = (-np.inf, np.inf) if q is None or q.tilt_range is None else q.tilt_range
     if not np.all(tol > 0):
         raise InputError(f"tol: must be > 0, got {tol.tolist()}")
-    real_cfg = np.array(
-        [
-            *nominal.image,
-            q.wheel_step if q else 1.0,
-            q.tilt_step if q else 1.0,
-            q.wheel_max if q and q.wheel_max is not None else np.inf,
-            tilt_lo,
-            tilt_hi,
-            sigma_min,
-            *tol,
-        ]
-    )
-    int_cfg = np.array(
-        [q is not None, MODES[q.mode] if q else 0, bool(q and q.law), WIDTHS[width], rounding],
-        dtype=np.int64,
+    return n, n_rec, {**inputs, "table": table}, t_grid
+
+
+def _settings(args: dict, checked: dict, wheel_tilt, hold_command: int) -> _Settings:
+    """The loop's settings from simulate's checked arguments and the robot's deadband."""
+    q, nominal = args["quantizer"], args["nominal"]
+    n_steps, decimate, band_fraction, sigma_min = checked["scalars"]
+    Xbar, tol = checked["arrays"][3], checked["arrays"][4]
+    tilt_lo, tilt_hi = (-np.inf, np.inf) if q is None or q.tilt_range is None else q.tilt_range
+    image = np.asarray(nominal.image, dtype=float)
+    deadband = [float(b) for b in wheel_tilt]
+    return _Settings(
+        n_steps=int(n_steps),
+        T=float(nominal.T),
+        k_band=int(np.ceil((1.0 - band_fraction) * n_steps)),
+        decimate=int(decimate),
+        half_w=float(0.5 * image[0]),
+        half_h=float(0.5 * image[1]),
+        wheel_step=float(q.wheel_step if q else 1.0),
+        tilt_step=float(q.tilt_step if q else 1.0),
+        wheel_max=float(q.wheel_max if q and q.wheel_max is not None else np.inf),
+        tilt_lo=float(tilt_lo),
+        tilt_hi=float(tilt_hi),
+        sigma_min=float(sigma_min),
+        **dict(zip(("tol_x", "tol_y", "tol_d"), map(float, tol), strict=True)),
+        **dict(zip(("deadband_left", "deadband_right", "deadband_tilt"), deadband, strict=True)),
+        has_deadband=any(b > 0.0 for b in deadband),
+        quantize=q is not None,
+        mode=int(MODES[q.mode] if q else 0),
+        law=int(bool(q and q.law)),
+        width=int(WIDTHS[args["width"]]),
+        rounding=int(args["rounding"]),
+        hold_command=bool(hold_command),
+        **{k: float(getattr(nominal, k)) for k in ("fx", "fy", "W", "dy", "D")},
+        **dict(zip(("xbar_x", "xbar_y", "xbar_d"), map(float, Xbar), strict=True)),
     )
 
-    delay, dropped, frames, real_cfg, hold_command = _robot(
-        n, n_steps, latency, dropout, hold, deadband, seeds, real_cfg
-    )
-    int_cfg = np.append(int_cfg, hold_command)
 
+def _noise_draws(noise: np.ndarray, seeds, n: int, n_steps: int) -> np.ndarray:
+    """Measurement noise per trial and step, px: (n, n_steps + 1, 3), or (n, 0, 3) without."""
     if np.any(noise < 0) or not np.all(np.isfinite(noise)):
         raise InputError(f"noise: must be finite and >= 0, got {noise.tolist()}")
-    if np.any(noise > 0):
-        if seeds is None or len(seeds) != n:
-            raise InputError(f"seeds: {n} SeedSequences needed for measurement noise")
-        draws = (
-            np.stack([np.random.default_rng(s).standard_normal((n_steps + 1, 3)) for s in seeds])
-            * noise
-        )
-    else:
-        draws = np.zeros((n, 0, 3))
+    if not np.any(noise > 0):
+        return np.zeros((n, 0, 3))
+    if seeds is None or len(seeds) != n:
+        raise InputError(f"seeds: {n} SeedSequences needed for measurement noise")
+    return (
+        np.stack([np.random.default_rng(s).standard_normal((n_steps + 1, 3)) for s in seeds])
+        * noise
+    )
 
-    rec = {
-        name: np.full((n, n_rec if record is True or name == "error" else 0, d), np.nan)
-        for name, d in (
-            ("error", 3),
-            ("measured", 3),
-            ("pose", 4),
-            ("target", 3),
-            ("controller_input", 3),
-            ("command", 3),
-            ("applied", 3),
-        )
-    }
-    final_error = np.empty((n, 3))
-    band = np.empty((n, 3))
-    last_out = np.empty(n, dtype=np.int64)
-    lost_step = np.empty(n, dtype=np.int64)
-    singular = np.empty(n, dtype=np.int64)
-    peak = np.empty((n, 3))
-    n_dropped = np.empty(n, dtype=np.int64)
-    reach = np.empty((n, 2))
-    k_band = int(np.ceil((1.0 - band_fraction) * n_steps))
-    _closed_loop(
-        n_steps,
-        nominal.T,
-        pose0,
-        target_start,
-        circle,
-        table,
-        params,
-        np.array([nominal.fx, nominal.fy, nominal.W, nominal.dy, nominal.D]),
-        alpha,
-        Xbar,
-        real_cfg,
-        int_cfg,
-        draws,
-        delay,
-        dropped,
-        frames,
-        k_band,
-        decimate,
-        rec["error"],
-        rec["measured"],
-        rec["pose"],
-        rec["target"],
-        rec["controller_input"],
-        rec["command"],
-        rec["applied"],
-        final_error,
-        band,
-        last_out,
-        lost_step,
-        singular,
-        peak,
-        n_dropped,
-        reach,
+
+def _records(n: int, n_rec: int, record) -> _Records:
+    """The series to record, NaN until written: the errors alone where ``record`` is 'error'."""
+    widths = {name: 4 if name == "pose" else 3 for name in _Records._fields}
+    return _Records(
+        **{
+            name: np.full((n, n_rec if record is True or name == "error" else 0, d), np.nan)
+            for name, d in widths.items()
+        }
     )
-    lost = lost_step >= 0
-    converged = ~lost & (last_out < n_steps)
-    band[lost] = np.nan
-    outcomes = Outcomes(
-        final_error=final_error,
-        band=band,
+
+
+def _tallies(n: int) -> _Tallies:
+    """The loop's per-trial outcomes, before it writes them."""
+    counts = ("last_out", "lost_step", "singular", "n_dropped")
+    widths = {"final_error": 3, "band": 3, "peak": 3, "reach": 2}
+    return _Tallies(
+        **{name: np.empty(n, dtype=np.int64) for name in counts},
+        **{name: np.empty((n, d)) for name, d in widths.items()},
+    )
+
+
+def _outcomes(out: _Tallies, n_steps: int, T: float) -> Outcomes:
+    """The outcomes from the loop's tallies (times in s; a lost trial has no band)."""
+    lost = out.lost_step >= 0
+    converged = ~lost & (out.last_out < n_steps)
+    out.band[lost] = np.nan
+    return Outcomes(
+        final_error=out.final_error,
+        band=out.band,
         converged=converged,
-        t_converge=np.where(converged, (last_out + 1) * nominal.T, np.nan),
+        t_converge=np.where(converged, (out.last_out + 1) * T, np.nan),
         lost=lost,
-        t_lost=np.where(lost, lost_step * nominal.T, np.nan),
-        singular_stops=singular,
-        peak_command=peak,
-        dropped_frames=n_dropped,
-        reach=reach,
+        t_lost=np.where(lost, out.lost_step * T, np.nan),
+        singular_stops=out.singular,
+        peak_command=out.peak,
+        dropped_frames=out.n_dropped,
+        reach=out.reach,
     )
-    return SimulationResult(t=t_grid[::decimate][:n_rec], outcomes=outcomes, **rec)
 
 
 #: Largest latency, sampling periods (a second or more of frames at any usual rate).
@@ -682,8 +795,9 @@ def dropped_frames(seeds, n_frames: int, dropout: float) -> np.ndarray:
     )
 
 
-def _robot(n, n_steps, latency, dropout, hold, deadband, seeds, real_cfg):
-    """The kernel's arrays for latency, dropout and deadband, checked by name."""
+def _robot(n, n_steps, latency, dropout, hold, deadband, seeds):
+    """The kernel's arrays for latency and dropout, its deadband (left, right, tilt) and
+    whether it holds the command on a lost frame, checked by name."""
     latency = np.asarray(latency)
     if latency.dtype == bool or not np.issubdtype(latency.dtype, np.integer):
         raise InputError(f"latency: expected whole sampling periods, got {latency.tolist()}")
@@ -708,5 +822,4 @@ def _robot(n, n_steps, latency, dropout, hold, deadband, seeds, real_cfg):
         dropped = np.zeros((n, 0), dtype=bool)
     frames = np.zeros((n, int(delay.max(initial=0)) + 1, 3))
     wheel, tilt = deadband
-    real_cfg = np.append(real_cfg, [wheel, wheel, tilt])
-    return delay, dropped, frames, real_cfg, int(hold == "command")
+    return delay, dropped, frames, (wheel, wheel, tilt), int(hold == "command")
