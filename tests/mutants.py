@@ -426,8 +426,8 @@ MUTANTS = [
     (
         "enclosure_c_forgets_the_delay_columns",
         "robustvt/analysis/enclosures.py",
-        "            for j in range(0 if delayed else 2, 3):",
-        "            for j in range(2, 3):",
+        "        for j in range(0 if delayed else 2, 3):",
+        "        for j in range(2, 3):",
         [
             "tests/test_bounds.py::"
             "test_the_enclosure_contains_the_float_values_at_random_points_of_random_boxes"
@@ -446,8 +446,8 @@ MUTANTS = [
     (
         "rate_delay_term_sign",
         "robustvt/analysis/enclosures.py",
-        "        rate = iv.sub(rate, iv.mul(ki, dX[i]))",
-        "        rate = iv.add(rate, iv.mul(ki, dX[i]))",
+        "    rate = iv.sub(rate, iv.mul(ki, dX[i]))",
+        "    rate = iv.add(rate, iv.mul(ki, dX[i]))",
         ["tests/test_bounds.py::test_the_rate_enclosures_contain_the_image_rate_hypothesis"],
     ),
     (

@@ -182,21 +182,20 @@ def _status(lo, hi, outside_if_below, inside_if_at_least):
 
 
 @iv.jit
-def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar, geom):
-    """The value of one kind on the box [zlo, zhi], and whether the box is in the region.
+def _true_parameters(nom, zlo, zhi, coord, constv, m):
+    """The true (fx, fy, W, dy, D) of the box."""
+    return (
+        _param(FX, nom[0], zlo, zhi, coord, constv, m),
+        _param(FY, nom[1], zlo, zhi, coord, constv, m),
+        _param(WW, nom[2], zlo, zhi, coord, constv, m),
+        _param(DY, nom[3], zlo, zhi, coord, constv, m),
+        _param(DD, nom[4], zlo, zhi, coord, constv, m),
+    )
 
-    ``nom`` = (fx, fy, W, dy, D) of the controller; ``geom`` = (radius^2 or
-    -1, box lower corner (3), box upper corner (3), sigma_min, the command
-    error e (3), which only the rate kinds read).
-    Returns ``(q, status)``: q of shape (2, m); status 0 (wholly outside the
-    region), 1 (partly) or 2 (wholly inside).
-    """
-    one = iv.const(1.0, m)
-    fx = _param(FX, nom[0], zlo, zhi, coord, constv, m)
-    fy = _param(FY, nom[1], zlo, zhi, coord, constv, m)
-    W = _param(WW, nom[2], zlo, zhi, coord, constv, m)
-    dy = _param(DY, nom[3], zlo, zhi, coord, constv, m)
-    D = _param(DD, nom[4], zlo, zhi, coord, constv, m)
+
+@iv.jit
+def _true_state(face_n, xbar, zlo, zhi, coord, constv, m):
+    """The box's tilt, heading, target velocity V, radius rho, direction n and state X."""
     phi = _slot(PHI, zlo, zhi, coord, constv, m)
     theta = _slot(THETA, zlo, zhi, coord, constv, m)
     speed = _slot(SPEED, zlo, zhi, coord, constv, m)
@@ -215,17 +214,30 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
         iv.sub(iv.const(xbar[1], m), iv.mul(rho, n1)),
         iv.sub(iv.const(xbar[2], m), iv.mul(rho, n2)),
     )
+    return phi, theta, V, rho, n, X
+
+
+@iv.jit
+def _delayed(coord, constv):
+    """Whether the study has a latency's delay (a slot of it a coordinate or not 0)."""
+    delayed = False
+    for k in range(DELAY0, DELAY0 + 3):
+        delayed = delayed or coord[k] >= 0 or constv[k] != 0.0
+    return delayed
+
+
+@iv.jit
+def _measurement(X, delayed, zlo, zhi, coord, constv, m):
+    """The measurement error dX and what the controller measures (xm, ym, dm)."""
     # what the controller measures and estimates: the latency's delay, then the width error
     # (docs/model.md §11), X^ = (x + dx, y + dy, (d + dd)(1 + e_rel) + e_abs); the
     # measurement error dX = X^ - X apart from X (no dependency)
+    one = iv.const(1.0, m)
     w_rel = _slot(WIDTH, zlo, zhi, coord, constv, m)
     dX2 = iv.const(0.0, m)
     if not _absent(WIDTH, coord, constv):
         dX2 = iv.mul(X[2], w_rel)
     dX2 = _plus(dX2, WIDTH + 1, zlo, zhi, coord, constv, m)
-    delayed = False
-    for k in range(DELAY0, DELAY0 + 3):
-        delayed = delayed or coord[k] >= 0 or constv[k] != 0.0
     if delayed:  # (without a delay, not a single operation more: today's bounds, bit for bit)
         dX0 = _slot(DELAY0, zlo, zhi, coord, constv, m)
         dX1 = _slot(DELAY0 + 1, zlo, zhi, coord, constv, m)
@@ -237,6 +249,12 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
         xm, ym = X[0], X[1]
     dX = (dX0, dX1, dX2)
     dm = X[2] if iv.is_zero(dX2) else iv.add(X[2], dX2)
+    return dX, xm, ym, dm
+
+
+@iv.jit
+def _estimates(phi, theta, V, zlo, zhi, coord, constv, m):
+    """The controller's tilt, heading and target velocity: with their errors."""
     phi_h = iv.add(phi, _slot(TILT, zlo, zhi, coord, constv, m))
     theta_h = iv.add(theta, _slot(HEAD, zlo, zhi, coord, constv, m))
     Vh = (
@@ -244,32 +262,36 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
         _scaled(V[1], VREL + 1, VABS + 1, zlo, zhi, coord, constv, m),
         _scaled(V[2], VREL + 2, VABS + 2, zlo, zhi, coord, constv, m),
     )
-    fxn, fyn = iv.const(nom[0], m), iv.const(nom[1], m)
-    Wn, dyn = iv.const(nom[2], m), iv.const(nom[3], m)
+    return phi_h, theta_h, Vh
 
-    # is the box in the region? (values only)
+
+@iv.jit
+def _region(rho, n, X, geom):
+    """Whether the true state is in the region (the ball, the box): 0, 1 or 2 (values only)."""
     status = 2
     if geom[0] >= 0.0:
-        r2 = iv.mul(iv.sqr(rho), iv.add(iv.add(iv.sqr(n0), iv.sqr(n1)), iv.sqr(n2)))
+        r2 = iv.mul(iv.sqr(rho), iv.add(iv.add(iv.sqr(n[0]), iv.sqr(n[1])), iv.sqr(n[2])))
         status = min(status, _status(-r2[1, 0], -r2[0, 0], -geom[0], -geom[0]))
     for j in range(3):
         status = min(status, _status(X[j][0, 0], X[j][1, 0], geom[1 + j], geom[1 + j]))
         status = min(status, _status(-X[j][1, 0], -X[j][0, 0], -geom[4 + j], -geom[4 + j]))
-    x_status = status  # the true state alone: where the robot standing may be
-    status = min(status, _status(dm[0, 0], dm[1, 0], 0.0, 5e-324))
-    Yh = iv.add(ym, iv.div(iv.mul(iv.mul(dm, fyn), dyn), iv.mul(fxn, Wn)))
-    sig = iv.sub(iv.cos(phi_h), iv.div(iv.mul(Yh, iv.sin(phi_h)), fyn))
-    smin = geom[7]
-    if sig[0, 0] >= smin or sig[1, 0] <= -smin:
-        s_status = 2
-    elif sig[0, 0] > -smin and sig[1, 0] < smin:
-        s_status = 0
-    else:
-        s_status = 1
-    status = min(status, s_status)
-    # the value is computed even outside the region: the mean-value form needs it at the midpoint
+    return status
 
-    # the true model, with the direct perturbations; the robot turns at w D^ / D
+
+@iv.jit
+def _sigma_status(sig, smin):
+    """2 where |sigma| >= sigma_min over the box, 0 where |sigma| < sigma_min, else 1."""
+    if sig[0, 0] >= smin or sig[1, 0] <= -smin:
+        return 2
+    if sig[0, 0] > -smin and sig[1, 0] < smin:
+        return 0
+    return 1
+
+
+@iv.jit
+def _true_drift(X, phi, theta, V, params, zlo, zhi, coord, constv, m):
+    """The true model's (A_1, A_2, A_1), C and unperturbed B (9 entries), with their errors."""
+    fx, fy, W, dy = params[0], params[1], params[2], params[3]
     A1, A2, b, C1, C2 = _entries(X[0], X[1], X[2], phi, theta, V[0], V[1], V[2], fx, fy, W, dy)
     a0 = _plus(A1, DA, zlo, zhi, coord, constv, m)
     a = (a0, _plus(A2, DA + 1, zlo, zhi, coord, constv, m), a0)
@@ -278,21 +300,23 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
         _plus(C2, DC + 1, zlo, zhi, coord, constv, m),
         _slot(DC + 2, zlo, zhi, coord, constv, m),
     )
-    if kind >= _STANDING:  # X'_i = A_i X_i + C_i with u = 0; the controller plays no part
-        i = (kind - _STANDING) // 2
-        rate = iv.add(iv.mul(a[i], X[i]), C[i])
-        return (rate if (kind - _STANDING) % 2 == 0 else iv.neg(rate)), x_status
-    turn = iv.div(iv.const(nom[4], m), D)
+    return a, C, b
+
+
+@iv.jit
+def _true_input(b, D, D_nom, zlo, zhi, coord, constv, m):
+    """The true B with its errors; the robot turns at w D^ / D (the turn's column)."""
+    turn = iv.div(iv.const(D_nom, m), D)
     Bt = []
     for k in range(9):
         e = _scaled(b[k], DBR + k, DBA + k, zlo, zhi, coord, constv, m)
         Bt.append(iv.mul(e, turn) if k % 3 == 1 else e)
-    # the controller's model
-    Ah1, Ah2, h, Ch1, Ch2 = _entries(
-        xm, ym, dm, phi_h, theta_h, Vh[0], Vh[1], Vh[2], fxn, fyn, Wn, dyn
-    )
-    ah = (Ah1, Ah2, Ah1)
-    Ch = (Ch1, Ch2, iv.const(0.0, m))
+    return Bt
+
+
+@iv.jit
+def _mismatch(h, Bt, dm, sig, Wn, fyn):
+    """E = I - B B^^-1 = (B^ - B) B^^-1, row-major, from the controller's B^ = h."""
     h11, h12, h13, h21, h22, h23, h31, h32, h33 = h
     adj = (
         iv.sub(iv.mul(h22, h33), iv.mul(h23, h32)),
@@ -320,49 +344,57 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
                 iv.add(iv.mul(dB0, adj[j]), iv.mul(dB1, adj[3 + j])), iv.mul(dB2, adj[6 + j])
             )
             E.append(iv.mul(p, inv_det))
+    return E
 
-    if kind >= _RATE:  # s X'_i + sum_j |B_ij| e_j, X' = A X + B u + C under the law
-        # B u = (I - E) w, w = K (Xe - dX) - A^ Xbar - C^ (u = B^^-1 w), so X'_i =
-        # (A - A^)_i Xbar_i + C_i - C^_i + (K_i - A_i) Xe_i - K_i dX_i - sum_j E_ij w_j:
-        # X' = diag(alpha) Xe - M Xe - c, each E_ij met once
-        i = (kind - _RATE) // 2
-        Xe = (iv.mul(rho, n0), iv.mul(rho, n1), iv.mul(rho, n2))
-        ki = iv.add(ah[i], iv.const(alpha[i], m))
-        rate = iv.add(iv.mul(iv.sub(a[i], ah[i]), iv.const(xbar[i], m)), iv.sub(C[i], Ch[i]))
-        rate = iv.add(rate, iv.mul(iv.sub(ki, a[i]), Xe[i]))
-        rate = iv.sub(rate, iv.mul(ki, dX[i]))
+
+@iv.jit
+def _rate(kind, rho, n, a, C, ah, Ch, E, Bt, dX, alpha, xbar, geom, m):
+    """s X'_i + sum_j |B_ij| e_j, X' = A X + B u + C under the law (the rate kinds)."""
+    # B u = (I - E) w, w = K (Xe - dX) - A^ Xbar - C^ (u = B^^-1 w), so X'_i =
+    # (A - A^)_i Xbar_i + C_i - C^_i + (K_i - A_i) Xe_i - K_i dX_i - sum_j E_ij w_j:
+    # X' = diag(alpha) Xe - M Xe - c, each E_ij met once
+    i = (kind - _RATE) // 2
+    Xe = (iv.mul(rho, n[0]), iv.mul(rho, n[1]), iv.mul(rho, n[2]))
+    ki = iv.add(ah[i], iv.const(alpha[i], m))
+    rate = iv.add(iv.mul(iv.sub(a[i], ah[i]), iv.const(xbar[i], m)), iv.sub(C[i], Ch[i]))
+    rate = iv.add(rate, iv.mul(iv.sub(ki, a[i]), Xe[i]))
+    rate = iv.sub(rate, iv.mul(ki, dX[i]))
+    for j in range(3):
+        kj = iv.add(ah[j], iv.const(alpha[j], m))
+        drift = iv.add(iv.mul(ah[j], iv.const(xbar[j], m)), Ch[j])
+        wj = iv.sub(iv.mul(kj, iv.sub(Xe[j], dX[j])), drift)
+        rate = iv.sub(rate, iv.mul(E[3 * i + j], wj))
+    if (kind - _RATE) % 2 == 1:
+        rate = iv.neg(rate)
+    for j in range(3):  # what the quantizer's and deadband's command error can add
+        if geom[8 + j] > 0.0:
+            share = iv.mul(iv.absolute(Bt[3 * i + j]), iv.const(geom[8 + j], m))
+            rate = iv.add(rate, share)
+    return rate
+
+
+@iv.jit
+def _c_squared(a, C, ah, Ch, E, dX, delayed, alpha, xbar, m):
+    """|c|^2, c = -[(A - A^) Xbar + C - C^ + E (A^ Xbar + C^)] + (I - E) K dX."""
+    q = iv.const(0.0, m)
+    for i in range(3):
+        ci = iv.neg(iv.add(iv.mul(iv.sub(a[i], ah[i]), iv.const(xbar[i], m)), iv.sub(C[i], Ch[i])))
         for j in range(3):
-            kj = iv.add(ah[j], iv.const(alpha[j], m))
             drift = iv.add(iv.mul(ah[j], iv.const(xbar[j], m)), Ch[j])
-            wj = iv.sub(iv.mul(kj, iv.sub(Xe[j], dX[j])), drift)
-            rate = iv.sub(rate, iv.mul(E[3 * i + j], wj))
-        if (kind - _RATE) % 2 == 1:
-            rate = iv.neg(rate)
-        for j in range(3):  # what the quantizer's and deadband's command error can add
-            if geom[8 + j] > 0.0:
-                share = iv.mul(iv.absolute(Bt[3 * i + j]), iv.const(geom[8 + j], m))
-                rate = iv.add(rate, share)
-        return rate, status
+            ci = iv.sub(ci, iv.mul(E[3 * i + j], drift))
+        # (I - E) K dX, K = diag(A^ + alpha); without a delay only column 2 (the width)
+        for j in range(0 if delayed else 2, 3):
+            kj = iv.add(ah[j], iv.const(alpha[j], m))
+            if i == j:
+                ci = iv.add(ci, iv.mul(kj, dX[j]))
+            ci = iv.sub(ci, iv.mul(iv.mul(E[3 * i + j], kj), dX[j]))
+        q = iv.add(q, iv.sqr(ci))
+    return q
 
-    if kind == 2:  # |c|^2, c = -[(A - A^) Xbar + C - C^ + E (A^ Xbar + C^)] + (I - E) K dX
-        q = iv.const(0.0, m)
-        for i in range(3):
-            ci = iv.neg(
-                iv.add(iv.mul(iv.sub(a[i], ah[i]), iv.const(xbar[i], m)), iv.sub(C[i], Ch[i]))
-            )
-            for j in range(3):
-                drift = iv.add(iv.mul(ah[j], iv.const(xbar[j], m)), Ch[j])
-                ci = iv.sub(ci, iv.mul(E[3 * i + j], drift))
-            # (I - E) K dX, K = diag(A^ + alpha); without a delay only column 2 (the width)
-            for j in range(0 if delayed else 2, 3):
-                kj = iv.add(ah[j], iv.const(alpha[j], m))
-                if i == j:
-                    ci = iv.add(ci, iv.mul(kj, dX[j]))
-                ci = iv.sub(ci, iv.mul(iv.mul(E[3 * i + j], kj), dX[j]))
-            q = iv.add(q, iv.sqr(ci))
-        return q, status
 
-    # M = (A - A^) + E K, K = diag(A^ + alpha); the excess subtracts diag(alpha)
+@iv.jit
+def _loop_matrix(kind, a, ah, E, alpha, m):
+    """M = (A - A^) + E K, K = diag(A^ + alpha); the excess (kind 3) subtracts diag(alpha)."""
     M = []
     for i in range(3):
         for j in range(3):
@@ -372,7 +404,51 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
                 if kind == 3:
                     mij = iv.sub(mij, iv.const(alpha[i], m))
             M.append(mij)
-    M = (M[0], M[1], M[2], M[3], M[4], M[5], M[6], M[7], M[8])
+    return (M[0], M[1], M[2], M[3], M[4], M[5], M[6], M[7], M[8])
+
+
+@iv.jit
+def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar, geom):
+    """The value of one kind on the box [zlo, zhi], and whether the box is in the region.
+
+    ``nom`` = (fx, fy, W, dy, D) of the controller; ``geom`` = (radius^2 or
+    -1, box lower corner (3), box upper corner (3), sigma_min, the command
+    error e (3), which only the rate kinds read).
+    Returns ``(q, status)``: q of shape (2, m); status 0 (wholly outside the
+    region), 1 (partly) or 2 (wholly inside).
+    """
+    params = _true_parameters(nom, zlo, zhi, coord, constv, m)
+    phi, theta, V, rho, n, X = _true_state(face_n, xbar, zlo, zhi, coord, constv, m)
+    delayed = _delayed(coord, constv)
+    dX, xm, ym, dm = _measurement(X, delayed, zlo, zhi, coord, constv, m)
+    phi_h, theta_h, Vh = _estimates(phi, theta, V, zlo, zhi, coord, constv, m)
+    fxn, fyn = iv.const(nom[0], m), iv.const(nom[1], m)
+    Wn, dyn = iv.const(nom[2], m), iv.const(nom[3], m)
+    x_status = _region(rho, n, X, geom)  # the true state alone: where the robot standing may be
+    status = min(x_status, _status(dm[0, 0], dm[1, 0], 0.0, 5e-324))
+    Yh = iv.add(ym, iv.div(iv.mul(iv.mul(dm, fyn), dyn), iv.mul(fxn, Wn)))
+    sig = iv.sub(iv.cos(phi_h), iv.div(iv.mul(Yh, iv.sin(phi_h)), fyn))
+    status = min(status, _sigma_status(sig, geom[7]))
+    # the value is computed even outside the region: the mean-value form needs it at the midpoint
+    # the true model, with the direct perturbations
+    a, C, b = _true_drift(X, phi, theta, V, params, zlo, zhi, coord, constv, m)
+    if kind >= _STANDING:  # X'_i = A_i X_i + C_i with u = 0; the controller plays no part
+        i = (kind - _STANDING) // 2
+        rate = iv.add(iv.mul(a[i], X[i]), C[i])
+        return (rate if (kind - _STANDING) % 2 == 0 else iv.neg(rate)), x_status
+    Bt = _true_input(b, params[4], nom[4], zlo, zhi, coord, constv, m)
+    # the controller's model
+    Ah1, Ah2, h, Ch1, Ch2 = _entries(
+        xm, ym, dm, phi_h, theta_h, Vh[0], Vh[1], Vh[2], fxn, fyn, Wn, dyn
+    )
+    ah = (Ah1, Ah2, Ah1)
+    Ch = (Ch1, Ch2, iv.const(0.0, m))
+    E = _mismatch(h, Bt, dm, sig, Wn, fyn)
+    if kind >= _RATE:
+        return _rate(kind, rho, n, a, C, ah, Ch, E, Bt, dX, alpha, xbar, geom, m), status
+    if kind == 2:
+        return _c_squared(a, C, ah, Ch, E, dX, delayed, alpha, xbar, m), status
+    M = _loop_matrix(kind, a, ah, E, alpha, m)
     if kind == 1:
         m0, m1, m2 = _face(
             face_m,
