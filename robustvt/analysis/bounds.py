@@ -80,6 +80,27 @@ __all__ = [
 # --- the problem --------------------------------------------------------------
 
 
+@dataclass
+class _Slots:
+    """A problem's slots as they are filled: each a coordinate of the box or a constant."""
+
+    coord: np.ndarray  # per slot, its coordinate's index or -1
+    constv: np.ndarray  # per slot, its constant value
+    names: list
+    lo: list
+    hi: list
+
+    def add(self, slot, a, b):
+        """Slot ``slot`` a coordinate over [a, b], or the constant a where b <= a."""
+        if b > a:
+            self.coord[_S[slot]] = len(self.names)
+            self.names.append(slot)
+            self.lo.append(float(a))
+            self.hi.append(float(b))
+        else:
+            self.constv[_S[slot]] = a
+
+
 @dataclass(frozen=True)
 class Problem:
     """One supremum over a study's region, as a box of named coordinates.
@@ -126,10 +147,47 @@ class Problem:
     free_axes: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
+        self._refuse()
+        space, study = self.space, self.space.study
+        slots = _Slots(np.full(len(SLOTS), -1, dtype=np.int64), np.zeros(len(SLOTS)), [], [], [])
+        for name, kinds in study.uncertainty.intervals().items():
+            for rel_or_abs, (err_lo, err_hi) in kinds.items():
+                for slot, lo_j, hi_j in zip(
+                    slot_names(name, rel_or_abs, len(err_lo)), err_lo, err_hi, strict=True
+                ):
+                    slots.add(slot, lo_j, hi_j)  # an interval of zero width: a constant
+        box_lo, box_hi = space._box()
+        xbar = np.asarray(space.xbar, dtype=float)
+        radius2, rho_max = self._reach(box_lo, box_hi, xbar)
+        faces_m = self._add_state(slots, rho_max)
+        # the kernel reads three gains: fewer would read past the array
+        object.__setattr__(self, "alpha", checks.gains(self.alpha))
+        object.__setattr__(self, "names", tuple(slots.names))
+        object.__setattr__(self, "lower", np.array(slots.lo))
+        object.__setattr__(self, "upper", np.array(slots.hi))
+        faces = np.array([(f, g) for f in range(6) for g in faces_m], dtype=np.int64)
+        # on face f, X_k = xbar_k - rho n_k with n_k = +-1 fixed: the clipping box caps rho
+        rho_cap = np.empty(6)
+        for f in range(6):
+            k = f // 2
+            room = xbar[k] - box_lo[k] if f % 2 == 0 else box_hi[k] - xbar[k]
+            rho_cap[f] = min(rho_max, max(room, 0.0))
+        object.__setattr__(self, "faces", faces)
+        object.__setattr__(self, "coord", slots.coord)
+        object.__setattr__(self, "constv", slots.constv)
+        from robustvt.model.quantization import command_error
+
+        error = command_error(study) if self.kind in RATE_KINDS else np.zeros(3)
+        geom = np.array([radius2, *box_lo, *box_hi, study.simulation.sigma_min, *error])
+        object.__setattr__(self, "geom", geom)
+        object.__setattr__(self, "rho_cap", rho_cap)
+        self._axes()
+
+    def _refuse(self):
+        """Refuse a kind not known, and a study whose latency this problem cannot cover."""
         if self.kind not in ALL_KINDS:
             raise InputError(f"kind: expected one of {', '.join(ALL_KINDS)}, got {self.kind!r}")
-        space = self.space
-        study = space.study
+        study = self.space.study
         if study.robot.latency_max > 0:
             # the latency enters as a delay box sized by its rate (latency.with_latency)
             raise InputError(
@@ -144,37 +202,22 @@ class Problem:
                 "analysis.prove_boxes = 0 for robustvt run): the values found stand, as lower "
                 "bounds"
             )
-        coord = np.full(len(SLOTS), -1, dtype=np.int64)
-        constv = np.zeros(len(SLOTS))
-        names, lo, hi = [], [], []
 
-        def add(slot, a, b):
-            if b > a:
-                coord[_S[slot]] = len(names)
-                names.append(slot)
-                lo.append(float(a))
-                hi.append(float(b))
-            else:
-                constv[_S[slot]] = a
-
-        for name, kinds in study.uncertainty.intervals().items():
-            for rel_or_abs, (err_lo, err_hi) in kinds.items():
-                for slot, lo_j, hi_j in zip(
-                    slot_names(name, rel_or_abs, len(err_lo)), err_lo, err_hi, strict=True
-                ):
-                    add(slot, lo_j, hi_j)  # an interval of zero width: a constant
-        region = study.region
-        box_lo, box_hi = space._box()
-        xbar = np.asarray(space.xbar, dtype=float)
+    def _reach(self, box_lo, box_hi, xbar):
+        """The ball's radius^2 (-1 for the box alone) and the largest rho of the region."""
+        region = self.space.study.region
         if region.radius is not None:
-            radius2, rho_max = region.radius**2, region.radius
-        else:
-            if not np.all(np.isfinite(box_hi)):
-                raise InputError("region: unbounded; give d_x (and x_i, y_i) ranges for a proof")
-            radius2 = -1.0
-            rho_max = float(np.max(np.maximum(xbar - box_lo, box_hi - xbar)))
+            return region.radius**2, region.radius
+        if not np.all(np.isfinite(box_hi)):
+            raise InputError("region: unbounded; give d_x (and x_i, y_i) ranges for a proof")
+        return -1.0, float(np.max(np.maximum(xbar - box_lo, box_hi - xbar)))
+
+    def _add_state(self, slots, rho_max):
+        """The state's coordinates (phi, theta, the target's, rho, n, m); the faces of m."""
+        study = self.space.study
+        region, target = study.region, study.target
+        coord, constv, add = slots.coord, slots.constv, slots.add
         add("phi", *region.phi)
-        target = study.target
         # theta (and the heading bias) enter only through the target's velocity V and
         # the controller's V^ = V (1 + rel) + abs: with a static target and no absolute
         # velocity error both are exact zeros and theta no coordinate (a constant)
@@ -192,32 +235,15 @@ class Problem:
         add("rho", 0.0, rho_max)
         add("n[0]", -1.0, 1.0)
         add("n[1]", -1.0, 1.0)
-        faces_m = [0]
-        if self.kind == "sym":
-            add("m[0]", -1.0, 1.0)
-            add("m[1]", -1.0, 1.0)
-            faces_m = [0, 2, 4]  # n' M n is even in n: three faces suffice for m
-        # the kernel reads three gains: fewer would read past the array
-        object.__setattr__(self, "alpha", checks.gains(self.alpha))
-        object.__setattr__(self, "names", tuple(names))
-        object.__setattr__(self, "lower", np.array(lo))
-        object.__setattr__(self, "upper", np.array(hi))
-        faces = np.array([(f, g) for f in range(6) for g in faces_m], dtype=np.int64)
-        # on face f, X_k = xbar_k - rho n_k with n_k = +-1 fixed: the clipping box caps rho
-        rho_cap = np.empty(6)
-        for f in range(6):
-            k = f // 2
-            room = xbar[k] - box_lo[k] if f % 2 == 0 else box_hi[k] - xbar[k]
-            rho_cap[f] = min(rho_max, max(room, 0.0))
-        object.__setattr__(self, "faces", faces)
-        object.__setattr__(self, "coord", coord)
-        object.__setattr__(self, "constv", constv)
-        from robustvt.model.quantization import command_error
+        if self.kind != "sym":
+            return [0]
+        add("m[0]", -1.0, 1.0)
+        add("m[1]", -1.0, 1.0)
+        return [0, 2, 4]  # n' M n is even in n: three faces suffice for m
 
-        error = command_error(study) if self.kind in RATE_KINDS else np.zeros(3)
-        geom = np.array([radius2, *box_lo, *box_hi, study.simulation.sigma_min, *error])
-        object.__setattr__(self, "geom", geom)
-        object.__setattr__(self, "rho_cap", rho_cap)
+    def _axes(self):
+        """The state's axes, and those the region does not depend on (free to collapse)."""
+        names = self.names
         state = [j for j, n in enumerate(names) if n in ("rho", "n[0]", "n[1]", "phi")]
         object.__setattr__(self, "state_axes", np.array(state, dtype=np.int64))
         # the region does not depend on these: monotone in one, the box may collapse
