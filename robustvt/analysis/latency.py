@@ -25,6 +25,8 @@ proved box.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from robustvt.model import parameters
@@ -239,9 +241,7 @@ def prove_rate(
         'proved' or 'found'); with a saturating quantizer, not proved and a
         ``reason``.
     """
-    import time
-
-    from robustvt.analysis.bounds import Problem, bound_supremum, finite_or_none
+    from robustvt.analysis.bounds import finite_or_none
 
     alpha = study.gains.values() if alpha is None else parameters.gains(alpha)
     steps = study.robot.latency_max
@@ -256,23 +256,10 @@ def prove_rate(
     record, boxes = [], 0
     q = study.quantizer
     if q.wheel_max is not None or q.tilt_range is not None:
-        # a saturated command is outside the command error e: no bound of its rate here
-        return {
-            "proved": False,
-            "reason": "quantizer.wheel_max / tilt_range: a saturated command is not enclosed",
-            "rate_trial": trial.tolist(),
-            "rate_upper": [None] * 3,
-            "rounds": [],
-            "boxes": 0,
-            "seconds": time.perf_counter() - start,
-            "evaluations": evaluations,
-            "time_limit": time_limit,
-            "study": delayed_study(study, tau * trial),
-        }
+        return _saturated(study, tau, trial, start, evaluations, time_limit)
     for round_no in range(rounds):
         derived = delayed_study(study, tau * trial)
         space = Space(derived)
-        upper, lower = np.full(3, -np.inf), np.full(3, -np.inf)
         round_start = time.perf_counter()
         # the whole proof's time limit: what is left, shared by the rounds to come
         budget = (
@@ -280,22 +267,9 @@ def prove_rate(
             if time_limit is None
             else max(time_limit - (round_start - start), 0.0) / (rounds - round_no)
         )
-        # per component i: +-X_i' under the law, and with the robot standing
-        kinds = [(i, f"{k}{s}[{i}]") for i in range(3) for k in ("rate", "standing") for s in "+-"]
-        for n, (i, kind) in enumerate(kinds):
-            left = budget - (time.perf_counter() - round_start)
-            tick = None if progress is None else (lambda *a, k=kind: progress(k, *a))
-            result = bound_supremum(
-                Problem(space, alpha, kind),
-                time_limit=max(left / (len(kinds) - n), 1e-3),
-                gap=gap,
-                evaluations=evaluations,
-                target=trial[i],
-                progress=tick,
-            )
-            boxes += result.boxes
-            upper[i] = max(upper[i], result.upper)
-            lower[i] = max(lower[i], result.lower)
+        search = {"gap": gap, "evaluations": evaluations, "progress": progress}
+        upper, lower, used = _round_bounds(space, alpha, trial, (round_start, budget), search)
+        boxes += used
         proved = bool(np.all(upper < trial))
         record.append(
             {
@@ -307,11 +281,7 @@ def prove_rate(
         )
         if proved:
             break
-        # the next trial: above the bound where it is finite and close, else above the
-        # value found (a search stopped by a point beyond the trial bounds it loosely)
-        tight = np.isfinite(upper) & (upper <= lower * (1 + margin))
-        grown = np.where(tight, upper * (1 + growth), np.maximum(lower, trial) * (1 + margin))
-        trial = np.where(upper < trial, trial, grown)
+        trial = _next_trial(trial, upper, lower, margin, growth)
     derived._delay_box = "proved" if proved else "found"
     return {
         "proved": proved,
@@ -329,3 +299,56 @@ def prove_rate(
         ),
         "study": derived,
     }
+
+
+def _saturated(study, tau, trial, start, evaluations, time_limit) -> dict:
+    """prove_rate's record where the quantizer saturates: not proved, and why."""
+    # a saturated command is outside the command error e: no bound of its rate here
+    return {
+        "proved": False,
+        "reason": "quantizer.wheel_max / tilt_range: a saturated command is not enclosed",
+        "rate_trial": trial.tolist(),
+        "rate_upper": [None] * 3,
+        "rounds": [],
+        "boxes": 0,
+        "seconds": time.perf_counter() - start,
+        "evaluations": evaluations,
+        "time_limit": time_limit,
+        "study": delayed_study(study, tau * trial),
+    }
+
+
+def _round_bounds(space, alpha, trial, clock, search) -> tuple[np.ndarray, np.ndarray, int]:
+    """One round of prove_rate: per component, the largest upper and lower bounds of its
+    four suprema (``clock`` = (start, budget in s), each stopping at its trial rate), and
+    the boxes."""
+    from robustvt.analysis.bounds import Problem, bound_supremum
+
+    upper, lower = np.full(3, -np.inf), np.full(3, -np.inf)
+    (round_start, budget), boxes, progress = clock, 0, search["progress"]
+    # per component i: +-X_i' under the law, and with the robot standing
+    kinds = [(i, f"{k}{s}[{i}]") for i in range(3) for k in ("rate", "standing") for s in "+-"]
+    for n, (i, kind) in enumerate(kinds):
+        left = budget - (time.perf_counter() - round_start)
+        tick = None if progress is None else (lambda *a, k=kind: progress(k, *a))
+        result = bound_supremum(
+            Problem(space, alpha, kind),
+            time_limit=max(left / (len(kinds) - n), 1e-3),
+            gap=search["gap"],
+            evaluations=search["evaluations"],
+            target=trial[i],
+            progress=tick,
+        )
+        boxes += result.boxes
+        upper[i] = max(upper[i], result.upper)
+        lower[i] = max(lower[i], result.lower)
+    return upper, lower, boxes
+
+
+def _next_trial(trial, upper, lower, margin, growth) -> np.ndarray:
+    """The next round's trial rate, raised where its bound is not below it."""
+    # above the bound where it is finite and close, else above the value found (a
+    # search stopped by a point beyond the trial bounds it loosely)
+    tight = np.isfinite(upper) & (upper <= lower * (1 + margin))
+    grown = np.where(tight, upper * (1 + growth), np.maximum(lower, trial) * (1 + margin))
+    return np.where(upper < trial, trial, grown)

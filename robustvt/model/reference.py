@@ -9,6 +9,8 @@ discrete time. It checks the compiled simulator and is the baseline of
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import control as ct
 import numpy as np
 
@@ -51,58 +53,26 @@ def closed_loop_system(
     speed and the tilt rate under ``deadband`` (cm/s, rad/s) in magnitude
     is applied as 0. The true parameters are the nominal ones (ideal width).
     """
-    alpha = gains(alpha)
+    ref = _Reference(
+        gains(alpha),
+        np.asarray(Xbar, dtype=float),
+        nominal,
+        quantizer,
+        sigma_min,
+        np.array([deadband[0], deadband[0], deadband[1]], dtype=float),
+    )
     P = np.asarray(target_start, dtype=float)
-    Xbar = np.asarray(Xbar, dtype=float)
-    fx, fy, W, dy, D, T = (nominal.fx, nominal.fy, nominal.W, nominal.dy, nominal.D, nominal.T)
-
-    dead = np.array([deadband[0], deadband[0], deadband[1]], dtype=float)
-
-    def motors(q):
-        """Wheel speeds and tilt rate (left, right, tilt) through the deadband, as (v, w, w_t)."""
-        q = np.where(np.abs(q) < dead, 0.0, q)
-        return np.array([(q[0] + q[1]) / 2, (q[1] - q[0]) / D, q[2]])
-
-    def command(X, phi, theta):
-        if np.isnan(X).any():  # no frame has arrived yet
-            return np.zeros(3)
-        Xe = Xbar - X
-        _, B, _ = interaction(X, phi, theta, np.zeros(3), fx=fx, fy=fy, W=W, dy=dy)
-        # sigma: horizontal distance ahead of the pivot over Z_c
-        Y = X[1] + X[2] * fy * dy / (fx * W)
-        if abs(np.cos(phi) - Y * np.sin(phi) / fy) < sigma_min:
-            return np.zeros(3)
-        u = np.linalg.solve(B, alpha * Xe)  # static target: A = 0, C = 0
-        v, w, wt = u
-        ideal = np.array([v - D * w / 2, v + D * w / 2, wt])
-        if quantizer is None:
-            return motors(ideal) if dead.any() else u
-        steps = np.array([quantizer.wheel_step, quantizer.wheel_step, quantizer.tilt_step])
-        q = _quantize(ideal, steps, quantizer.mode)
-        if quantizer.law:
-            g = B.T @ Xe
-            gamma = np.array([g[0] / 2 - g[1] / D, g[0] / 2 + g[1] / D, g[2]])
-            q = q + steps * np.sign(gamma) * (gamma * (q - ideal) < 0)
-        return motors(q)
+    fx, fy, W, dy, T = nominal.fx, nominal.fy, nominal.W, nominal.dy, nominal.T
 
     def update(t, state, u, params):
         x, z, theta, phi = state[:4]
         X, _ = _image(P, x, z, theta, phi, fx, fy, W, dy)
         line = np.concatenate([state[4:], X])  # this frame joins the delay line
-        v, w, wt = command(line[:3], phi, theta)
-        if w == 0.0:
-            pose = [x + v * T * np.sin(theta), z + v * T * np.cos(theta), theta, phi + wt * T]
-        else:
-            pose = [
-                x + v / w * (np.cos(theta) - np.cos(theta + w * T)),
-                z + v / w * (np.sin(theta + w * T) - np.sin(theta)),
-                theta + w * T,
-                phi + wt * T,
-            ]
-        return np.concatenate([pose, line[3:]])
+        v, w, wt = ref.command(line[:3], phi, theta)
+        return np.concatenate([_advance(x, z, theta, phi, v, w, wt, T), line[3:]])
 
     def output(t, state, u, params):
-        return Xbar - _image(P, *state[:4], fx, fy, W, dy)[0]
+        return ref.Xbar - _image(P, *state[:4], fx, fy, W, dy)[0]
 
     return ct.NonlinearIOSystem(
         update,
@@ -113,6 +83,60 @@ def closed_loop_system(
         dt=T,
         name="robustvt_reference",
     )
+
+
+def _advance(x, z, theta, phi, v, w, wt, T):
+    """The pose after a period T under (v, w, w_t) held: an arc (a line where w = 0)."""
+    if w == 0.0:
+        return [x + v * T * np.sin(theta), z + v * T * np.cos(theta), theta, phi + wt * T]
+    return [
+        x + v / w * (np.cos(theta) - np.cos(theta + w * T)),
+        z + v / w * (np.sin(theta + w * T) - np.sin(theta)),
+        theta + w * T,
+        phi + wt * T,
+    ]
+
+
+@dataclass(frozen=True)
+class _Reference:
+    """The reference loop's controller: gains, set point, model, quantizer, guard, deadband."""
+
+    alpha: np.ndarray
+    Xbar: np.ndarray
+    nominal: Nominal
+    quantizer: Quantizer | None
+    sigma_min: float
+    dead: np.ndarray  # left wheel, right wheel, tilt
+
+    def motors(self, q):
+        """Wheel speeds and tilt rate (left, right, tilt) through the deadband, as (v, w, w_t)."""
+        q = np.where(np.abs(q) < self.dead, 0.0, q)
+        return np.array([(q[0] + q[1]) / 2, (q[1] - q[0]) / self.nominal.D, q[2]])
+
+    def command(self, X, phi, theta):
+        """The applied (v, w, w_t) on the measurement X: controller (2), guard, quantizer."""
+        if np.isnan(X).any():  # no frame has arrived yet
+            return np.zeros(3)
+        nom, quantizer, D = self.nominal, self.quantizer, self.nominal.D
+        fx, fy, W, dy = nom.fx, nom.fy, nom.W, nom.dy
+        Xe = self.Xbar - X
+        _, B, _ = interaction(X, phi, theta, np.zeros(3), fx=fx, fy=fy, W=W, dy=dy)
+        # sigma: horizontal distance ahead of the pivot over Z_c
+        Y = X[1] + X[2] * fy * dy / (fx * W)
+        if abs(np.cos(phi) - Y * np.sin(phi) / fy) < self.sigma_min:
+            return np.zeros(3)
+        u = np.linalg.solve(B, self.alpha * Xe)  # static target: A = 0, C = 0
+        v, w, wt = u
+        ideal = np.array([v - D * w / 2, v + D * w / 2, wt])
+        if quantizer is None:
+            return self.motors(ideal) if self.dead.any() else u
+        steps = np.array([quantizer.wheel_step, quantizer.wheel_step, quantizer.tilt_step])
+        q = _quantize(ideal, steps, quantizer.mode)
+        if quantizer.law:
+            g = B.T @ Xe
+            gamma = np.array([g[0] / 2 - g[1] / D, g[0] / 2 + g[1] / D, g[2]])
+            q = q + steps * np.sign(gamma) * (gamma * (q - ideal) < 0)
+        return self.motors(q)
 
 
 def run_reference(n_steps: int, pose0=(0.0, 0.0, 0.0, 0.0), **kwargs):
