@@ -108,25 +108,24 @@ def _enclose_q(zlo, zhi, m, face_n, coord, constv, nom, xbar, geom):
     fxn, fyn = iv.const(nom[0], m), iv.const(nom[1], m)
     Wn, dyn = iv.const(nom[2], m), iv.const(nom[3], m)
 
-    status = 2  # as bounds._enclose: the ball, the box, d^ > 0, the guard at X^
-    if geom[0] >= 0.0:
-        r2 = iv.mul(iv.sqr(rho), iv.add(iv.add(iv.sqr(n0), iv.sqr(n1)), iv.sqr(n2)))
-        status = min(status, S._status(-r2[1, 0], -r2[0, 0], -geom[0], -geom[0]))
-    for j in range(3):
-        status = min(status, S._status(X[j][0, 0], X[j][1, 0], geom[1 + j], geom[1 + j]))
-        status = min(status, S._status(-X[j][1, 0], -X[j][0, 0], -geom[4 + j], -geom[4 + j]))
+    # as bounds._enclose: the ball, the box, d^ > 0, the guard at X^
+    status = S._region(rho, (n0, n1, n2), X, geom)
     status = min(status, S._status(dm[0, 0], dm[1, 0], 0.0, 5e-324))
     Yh = iv.add(ym, iv.div(iv.mul(iv.mul(dm, fyn), dyn), iv.mul(fxn, Wn)))
     sig = iv.sub(iv.cos(phi_h), iv.div(iv.mul(Yh, iv.sin(phi_h)), fyn))
-    smin = geom[7]
-    if sig[0, 0] >= smin or sig[1, 0] <= -smin:
-        s_status = 2
-    elif sig[0, 0] > -smin and sig[1, 0] < smin:
-        s_status = 0
-    else:
-        s_status = 1
-    status = min(status, s_status)
+    status = min(status, S._sigma_status(sig, geom[7]))
+    Bt = _true_input(X, phi, (fx, fy, W, dy), nom, zlo, zhi, coord, constv, m)
+    zero = iv.const(0.0, m)
+    _, _, h, _, _ = S._entries(xm, ym, dm, phi_h, zero, zero, zero, zero, fxn, fyn, Wn, dyn)
+    Xh = (iv.sub(Xe[0], dX0), iv.sub(Xe[1], dX1), iv.sub(iv.const(xbar[2], m), dm))
+    return _q_sum(Bt, h, Xe, Xh, nom, geom, m), status
 
+
+@iv.jit
+def _true_input(X, phi, params, nom, zlo, zhi, coord, constv, m):
+    """The true B (with its direct perturbations) at the true image, row-major."""
+    S = en
+    fx, fy, W, dy = params
     zero = iv.const(0.0, m)
     # true B (with its direct perturbations) at the true image; its turn column made with
     # D^ / D, so that B' Xe in the nominal wheel map is the true channels' G
@@ -137,8 +136,12 @@ def _enclose_q(zlo, zhi, m, face_n, coord, constv, nom, xbar, geom):
     for k in range(9):
         e = S._scaled(b[k], S.DBR + k, S.DBA + k, zlo, zhi, coord, constv, m)
         Bt.append(iv.mul(e, turn) if k % 3 == 1 else e)
-    _, _, h, _, _ = S._entries(xm, ym, dm, phi_h, zero, zero, zero, zero, fxn, fyn, Wn, dyn)
-    Xh = (iv.sub(Xe[0], dX0), iv.sub(Xe[1], dX1), iv.sub(iv.const(xbar[2], m), dm))
+    return Bt
+
+
+@iv.jit
+def _q_sum(Bt, h, Xe, Xh, nom, geom, m):
+    """Q from the true B and Xe, and the controller's B^ = h and its Xe^ = Xh."""
     G = []
     g = []
     for j in range(3):  # gamma_j = sum_i B_ij Xe_i, true and the controller's
@@ -149,7 +152,7 @@ def _enclose_q(zlo, zhi, m, face_n, coord, constv, nom, xbar, geom):
             iv.add(iv.add(iv.mul(h[j], Xh[0]), iv.mul(h[3 + j], Xh[1])), iv.mul(h[6 + j], Xh[2]))
         )
     half, per_d = iv.const(0.5, m), iv.recip(iv.const(nom[4], m))
-    q = zero
+    q = iv.const(0.0, m)
     for j in range(3):  # the channels r, l, t: (1/2, 1/D^, 0), (1/2, -1/D^, 0), (0, 0, 1)
         if j == 2:
             Gj, gj, step = G[2], g[2], geom[9]
@@ -160,7 +163,7 @@ def _enclose_q(zlo, zhi, m, face_n, coord, constv, nom, xbar, geom):
             step = geom[8]
         term = _positive(iv.sub(iv.absolute(iv.sub(Gj, gj)), iv.absolute(gj)))
         q = iv.add(q, iv.mul(iv.const(step, m), term))
-    return q, status
+    return q
 
 
 def _evaluate_loop(lo, hi, face, coord, constv, nom, xbar, geom, out, grad, where):
@@ -300,11 +303,7 @@ def prove_sampled(study, alpha, settings: SampledSettings, *, seed=None, progres
     a_min = float(np.min(alpha))
     robot, q = study.robot, study.quantizer
     radius = inner_radius(Space(study))
-    why = []
-    why += ["a deadband (it breaks law (17)'s sign)"] if any(x > 0 for x in robot.deadband) else []
-    why += ["lost frames"] if robot.dropout > 0 else []
-    why += ["saturation"] if q.wheel_max is not None or q.tilt_range is not None else []
-    why += ["no law (17)"] if not q.law else []
+    why = _not_covering(robot, q)
     if why:
         return _not_covered(study, radius, "not covered: " + ", ".join(why), a_min)
     start = time.perf_counter()
@@ -321,18 +320,7 @@ def prove_sampled(study, alpha, settings: SampledSettings, *, seed=None, progres
     if info["box"] != "proved":
         why = "the delay box with the hold's period is not proved (its rate proof failed)"
         return SampledVerdict(scope, "undecided", why, a_min, rate=tuple(info["rate"]))
-    space = Space(derived)
-    limit = np.inf if settings.time_limit is None else float(settings.time_limit)
-    found = {}
-    for kind, problem in (
-        ("ratio", bb.Problem(space, alpha, "ratio")),
-        ("c_norm", bb.Problem(space, alpha, "c_norm")),
-        ("quantization", QuantizationProblem(space, alpha)),
-    ):
-        tick = None if progress is None else (lambda *a, k=kind: progress(f"sampled {k}", *a))
-        found[kind] = bb.bound_supremum(
-            problem, time_limit=limit, gap=settings.gap, evaluations=boxes, progress=tick
-        )
+    found = _suprema(Space(derived), alpha, settings, progress)
     upper = {k: bb.finite_or_none(b.upper) for k, b in found.items()}
     verdict = SampledVerdict(
         scope,
@@ -352,18 +340,51 @@ def prove_sampled(study, alpha, settings: SampledSettings, *, seed=None, progres
     )
     if verdict.inside:
         return _with(verdict, "proved", None)
+    return _with(verdict, "undecided", _undecided(verdict))
+
+
+def _not_covering(robot, q) -> list[str]:
+    """What of the robot and its quantizer the sampled proof does not cover."""
+    why = []
+    why += ["a deadband (it breaks law (17)'s sign)"] if any(x > 0 for x in robot.deadband) else []
+    why += ["lost frames"] if robot.dropout > 0 else []
+    why += ["saturation"] if q.wheel_max is not None or q.tilt_range is not None else []
+    why += ["no law (17)"] if not q.law else []
+    return why
+
+
+def _suprema(space, alpha, settings: SampledSettings, progress) -> dict:
+    """The SupremumBound of C_M's ratio, |c| and Q over the space, by kind."""
+    limit = np.inf if settings.time_limit is None else float(settings.time_limit)
+    found = {}
+    for kind, problem in (
+        ("ratio", bb.Problem(space, alpha, "ratio")),
+        ("c_norm", bb.Problem(space, alpha, "c_norm")),
+        ("quantization", QuantizationProblem(space, alpha)),
+    ):
+        tick = None if progress is None else (lambda *a, k=kind: progress(f"sampled {k}", *a))
+        found[kind] = bb.bound_supremum(
+            problem,
+            time_limit=limit,
+            gap=settings.gap,
+            evaluations=settings.evaluations,
+            progress=tick,
+        )
+    return found
+
+
+def _undecided(verdict: SampledVerdict) -> str:
+    """Why a band was not proved inside the invariant ball."""
     reach = verdict.band_reach
     r = verdict.scope.invariant_radius
     if reach is not None and r is not None and reach >= r:
-        why = (
+        return (
             f"even the values found give a band of {reach:.4g} px, not inside the invariant "
             f"ball ({r:.4g} px): no budget proves a band inside it by this method"
         )
-    elif verdict.band is None:
-        why = "alpha_min is not above the proved C_M over the box"
-    else:
-        why = "the band proved does not lie inside the invariant ball"
-    return _with(verdict, "undecided", why)
+    if verdict.band is None:
+        return "alpha_min is not above the proved C_M over the box"
+    return "the band proved does not lie inside the invariant ball"
 
 
 def _with(verdict: SampledVerdict, status: str, reason: str | None) -> SampledVerdict:
