@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
+from numba.extending import register_jitable
 
 from robustvt import checks
 from robustvt.errors import InputError
@@ -216,6 +217,29 @@ def _check_kernel_inputs(samples: Samples, xbar) -> np.ndarray:
     return np.ascontiguousarray(checks.array(xbar, "xbar", shape=(3,)))
 
 
+@register_jitable
+def _adjugate(h):
+    """det B^ and the adjugate of B^ (row-major), B^ the entries h[2:11] (row-major)."""
+    h11, h12, h13, h21, h22, h23, h31, h32, h33 = h[2:11]
+    det = (
+        h11 * (h22 * h33 - h23 * h32)
+        - h12 * (h21 * h33 - h23 * h31)
+        + h13 * (h21 * h32 - h22 * h31)
+    )
+    adj = (
+        h22 * h33 - h23 * h32,
+        h13 * h32 - h12 * h33,
+        h12 * h23 - h13 * h22,
+        h23 * h31 - h21 * h33,
+        h11 * h33 - h13 * h31,
+        h13 * h21 - h11 * h23,
+        h21 * h32 - h22 * h31,
+        h12 * h31 - h11 * h32,
+        h11 * h22 - h12 * h21,
+    )
+    return det, adj
+
+
 def _terms_loop(
     X, phi, theta, V, p, vrel, vabs, dA, dBr, dBa, dC, delay, nom, xbar, Xe, M0, E, c0, dX
 ):
@@ -253,27 +277,10 @@ def _terms_loop(
                 M0[k, i, j] = e[2 + 3 * i + j] * (1.0 + dBr[k, i, j]) + dBa[k, i, j]
             M0[k, i, 1] *= nom[4] / p[k, D_]  # wheel speeds made with the nominal D
         # B^^-1 by the adjugate
-        h11, h12, h13, h21, h22, h23, h31, h32, h33 = h[2:11]
-        det = (
-            h11 * (h22 * h33 - h23 * h32)
-            - h12 * (h21 * h33 - h23 * h31)
-            + h13 * (h21 * h32 - h22 * h31)
-        )
-        E[k, 0, 0], E[k, 0, 1], E[k, 0, 2] = (
-            h22 * h33 - h23 * h32,
-            h13 * h32 - h12 * h33,
-            h12 * h23 - h13 * h22,
-        )
-        E[k, 1, 0], E[k, 1, 1], E[k, 1, 2] = (
-            h23 * h31 - h21 * h33,
-            h11 * h33 - h13 * h31,
-            h13 * h21 - h11 * h23,
-        )
-        E[k, 2, 0], E[k, 2, 1], E[k, 2, 2] = (
-            h21 * h32 - h22 * h31,
-            h12 * h31 - h11 * h32,
-            h11 * h22 - h12 * h21,
-        )
+        det, adj = _adjugate(h)
+        E[k, 0, 0], E[k, 0, 1], E[k, 0, 2] = adj[0], adj[1], adj[2]
+        E[k, 1, 0], E[k, 1, 1], E[k, 1, 2] = adj[3], adj[4], adj[5]
+        E[k, 2, 0], E[k, 2, 1], E[k, 2, 2] = adj[6], adj[7], adj[8]
         # E = I - B B^^-1, row by row into M0[k] (row i of B is not needed afterwards)
         for i in range(3):
             r0 = (

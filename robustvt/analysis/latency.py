@@ -241,8 +241,6 @@ def prove_rate(
         'proved' or 'found'); with a saturating quantizer, not proved and a
         ``reason``.
     """
-    from robustvt.analysis.bounds import finite_or_none
-
     alpha = study.gains.values() if alpha is None else parameters.gains(alpha)
     steps = study.robot.latency_max
     if steps == 0:
@@ -253,35 +251,12 @@ def prove_rate(
         evaluations = RATE_BOXES
     start = time.perf_counter()
     trial = found * (1 + margin)
-    record, boxes = [], 0
     q = study.quantizer
     if q.wheel_max is not None or q.tilt_range is not None:
         return _saturated(study, tau, trial, start, evaluations, time_limit)
-    for round_no in range(rounds):
-        derived = delayed_study(study, tau * trial)
-        space = Space(derived)
-        round_start = time.perf_counter()
-        # the whole proof's time limit: what is left, shared by the rounds to come
-        budget = (
-            np.inf
-            if time_limit is None
-            else max(time_limit - (round_start - start), 0.0) / (rounds - round_no)
-        )
-        search = {"gap": gap, "evaluations": evaluations, "progress": progress}
-        upper, lower, used = _round_bounds(space, alpha, trial, (round_start, budget), search)
-        boxes += used
-        proved = bool(np.all(upper < trial))
-        record.append(
-            {
-                "rate_trial": trial.tolist(),
-                "rate_upper": [finite_or_none(x) for x in upper],
-                "rate_lower": [finite_or_none(x) for x in lower],
-                "proved": proved,
-            }
-        )
-        if proved:
-            break
-        trial = _next_trial(trial, upper, lower, margin, growth)
+    search = {"gap": gap, "evaluations": evaluations, "progress": progress}
+    search |= {"time_limit": time_limit, "rounds": rounds, "margin": margin, "growth": growth}
+    record, boxes, derived, proved = _rounds(study, alpha, tau, trial, start, search)
     derived._delay_box = "proved" if proved else "found"
     return {
         "proved": proved,
@@ -292,13 +267,54 @@ def prove_rate(
         "seconds": time.perf_counter() - start,
         "evaluations": evaluations,
         "time_limit": time_limit,
-        "method": (
-            "branch and bound of sup +-X_i' + sum_j |B_ij| e_j (law) and of +-X_i' (standing) "
-            "over the region with the trial delay box, interval and mean-value enclosures "
-            "(outward-rounded); proved where every bound is below the trial rate"
-        ),
+        "method": _RATE_METHOD,
         "study": derived,
     }
+
+
+#: How prove_rate bounds the rate (its record's ``method``).
+_RATE_METHOD = (
+    "branch and bound of sup +-X_i' + sum_j |B_ij| e_j (law) and of +-X_i' (standing) "
+    "over the region with the trial delay box, interval and mean-value enclosures "
+    "(outward-rounded); proved where every bound is below the trial rate"
+)
+
+
+def _round_record(trial, upper, lower, proved: bool) -> dict:
+    """One round of prove_rate as its record keeps it: R0, R1, the values found, proved."""
+    from robustvt.analysis.bounds import finite_or_none
+
+    return {
+        "rate_trial": trial.tolist(),
+        "rate_upper": [finite_or_none(x) for x in upper],
+        "rate_lower": [finite_or_none(x) for x in lower],
+        "proved": proved,
+    }
+
+
+def _rounds(study, alpha, tau, trial, start, search):
+    """prove_rate's rounds, until one proves its trial rate or none is left:
+    (the rounds' records, boxes, the last round's study, proved)."""
+    record, boxes, rounds, time_limit = [], 0, search["rounds"], search["time_limit"]
+    margin, growth = search["margin"], search["growth"]
+    for round_no in range(rounds):
+        derived = delayed_study(study, tau * trial)
+        space = Space(derived)
+        round_start = time.perf_counter()
+        # the whole proof's time limit: what is left, shared by the rounds to come
+        budget = (
+            np.inf
+            if time_limit is None
+            else max(time_limit - (round_start - start), 0.0) / (rounds - round_no)
+        )
+        upper, lower, used = _round_bounds(space, alpha, trial, (round_start, budget), search)
+        boxes += used
+        proved = bool(np.all(upper < trial))
+        record.append(_round_record(trial, upper, lower, proved))
+        if proved:
+            break
+        trial = _next_trial(trial, upper, lower, margin, growth)
+    return record, boxes, derived, proved
 
 
 def _saturated(study, tau, trial, start, evaluations, time_limit) -> dict:
