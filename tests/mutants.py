@@ -244,8 +244,8 @@ MUTANTS = [
     (
         "reach_signed_image",
         "robustvt/model/simulation.py",
-        "max(reach[i, 0], abs(xi)), max(reach[i, 1], abs(yi))",
-        "max(reach[i, 0], xi), max(reach[i, 1], abs(yi))",
+        "max(reach_x, abs(xi)), max(reach_y, abs(yi))",
+        "max(reach_x, xi), max(reach_y, abs(yi))",
         [
             "tests/test_falsify.py::test_reach_is_the_farthest_recorded_image_and_skips_the_run_after_a_loss"
         ],

@@ -221,81 +221,102 @@ class _Tallies(NamedTuple):
     reach: np.ndarray  # (N, 2)
 
 
-# the loop's seams, inlined into it (numba IR): the kernel compiles to the one loop it was
+# The loop's seams, inlined into it (numba IR): the kernel compiles to the one loop it was.
+# A step's helpers take and return numbers alone, and the arrays are bound once a trial:
+# an array handed on at every step costs its reference counts (a third of the loop's time).
 _inline = register_jitable(inline="always")
 
 
 @_inline
-def _target_at(world, i, k, t):
-    """The target's centre and velocity at step k (time t), world, cm and cm/s."""
-    table = world.table
-    dxc, dzc, vxc, vzc = 0.0, 0.0, 0.0, 0.0
-    if world.circle[i, 0] != 0.0:
-        dxc, dzc, vxc, vzc = circle_entries(
-            t, world.circle[i, 0], world.circle[i, 1], world.circle[i, 2]
-        )
-    px = world.target0[i, 0] + dxc + table[k, 0]
-    py = world.target0[i, 1] + table[k, 1]
-    pz = world.target0[i, 2] + dzc + table[k, 2]
-    return px, py, pz, vxc + table[k, 3], table[k, 4], vzc + table[k, 5]
+def _constants(world, i):
+    """Trial i's constants: the target's path (circle, start), the true plant's
+    (fx, fy, W, dy, D), the controller's estimate errors and gains, its latency."""
+    circle, start, truth, alpha = world.circle, world.target0, world.truth, world.alpha
+    path = (circle[i, 0], circle[i, 1], circle[i, 2], start[i, 0], start[i, 1], start[i, 2])
+    plant = (truth[i, FX], truth[i, FY], truth[i, W_], truth[i, DY], truth[i, D_])
+    estimate = (
+        truth[i, TILT_BIAS],
+        truth[i, HEADING_BIAS],
+        truth[i, VELOCITY_REL],
+        truth[i, VELOCITY_REL + 1],
+        truth[i, VELOCITY_REL + 2],
+        truth[i, VELOCITY_ABS],
+        truth[i, VELOCITY_ABS + 1],
+        truth[i, VELOCITY_ABS + 2],
+        truth[i, WIDTH_REL],
+        truth[i, WIDTH_ABS],
+        alpha[i, 0],
+        alpha[i, 1],
+        alpha[i, 2],
+    )
+    return path, plant, estimate, world.delay[i]
 
 
 @_inline
-def _score(cfg, out, i, k, xi, yi, dx):
-    """The image error at step k, tallied into reach, tolerance and band."""
-    reach, band = out.reach, out.band
-    reach[i, 0], reach[i, 1] = max(reach[i, 0], abs(xi)), max(reach[i, 1], abs(yi))
+def _target_at(t, path, row):
+    """The target's centre and velocity at time t (``row``: the motion table's), cm, cm/s."""
+    dxc, dzc, vxc, vzc = 0.0, 0.0, 0.0, 0.0
+    if path[0] != 0.0:  # moving on a circle
+        dxc, dzc, vxc, vzc = circle_entries(t, path[0], path[1], path[2])
+    px = path[3] + dxc + row[0]
+    py = path[4] + row[1]
+    pz = path[5] + dzc + row[2]
+    return px, py, pz, vxc + row[3], row[4], vzc + row[5]
+
+
+@_inline
+def _score(cfg, k, xi, yi, dx, tally):
+    """The image error at step k, and the tally (reach x, y; band x, y, d; last step out
+    of tolerance) with it."""
+    reach_x, reach_y, b1, b2, b3, last_out = tally
+    reach_x, reach_y = max(reach_x, abs(xi)), max(reach_y, abs(yi))
     e1, e2, e3 = cfg.xbar_x - xi, cfg.xbar_y - yi, cfg.xbar_d - dx
     if abs(e1) > cfg.tol_x or abs(e2) > cfg.tol_y or abs(e3) > cfg.tol_d:
-        out.last_out[i] = k
+        last_out = k
     if k >= cfg.k_band:
-        band[i, 0] = max(band[i, 0], abs(e1))
-        band[i, 1] = max(band[i, 1], abs(e2))
-        band[i, 2] = max(band[i, 2], abs(e3))
-    return e1, e2, e3
+        b1 = max(b1, abs(e1))
+        b2 = max(b2, abs(e2))
+        b3 = max(b3, abs(e3))
+    return (e1, e2, e3), (reach_x, reach_y, b1, b2, b3, last_out)
 
 
 @_inline
-def _measure(cfg, world, i, k, xi, yi, dx):
+def _measure(cfg, estimate, xi, yi, dx, has_noise, draw):
     """What the controller measures and estimates: width error, noise, rounding."""
-    truth, noise = world.truth, world.noise
-    mx, my, md = xi, yi, dx * (1.0 + truth[i, WIDTH_REL]) + truth[i, WIDTH_ABS]
-    if noise.shape[1] > 0:
-        mx += noise[i, k, 0]
-        my += noise[i, k, 1]
-        md += noise[i, k, 2]
+    mx, my, md = xi, yi, dx * (1.0 + estimate[8]) + estimate[9]
+    if has_noise:
+        mx += draw[0]
+        my += draw[1]
+        md += draw[2]
     if cfg.rounding:
         mx, my, md = np.round(mx), np.round(my), np.round(md)
     return mx, my, md
 
 
 @_inline
-def _delay_line(world, out, i, k, mx, my, md, seen, cx, cy, cd):
-    """What reaches the controller at step k: (fresh, seen, cx, cy, cd).
+def _delay_line(frames, dropped, i, k, d, m, seen, c):
+    """Through trial i's delay line: (fresh, seen, c, lost) at step k.
 
-    This frame, or through the delay line that of step k - d; a lost frame
-    leaves the last one that arrived (or none).
+    The frame of step k - d reaches the controller; a lost frame leaves the
+    last one that arrived (or none).
     """
-    d, dropped, frames = world.delay[i], world.dropped, world.frames
-    has_dropout = dropped.shape[1] > 0
-    if d == 0 and not has_dropout:  # the paper's loop: no delay line, no loss
-        return True, True, mx, my, md
     slot = k % (d + 1)
-    frames[i, slot, 0], frames[i, slot, 1], frames[i, slot, 2] = mx, my, md
+    frames[i, slot, 0], frames[i, slot, 1], frames[i, slot, 2] = m[0], m[1], m[2]
     fresh = k >= d
-    if fresh and has_dropout and dropped[i, k - d]:
+    lost = 0
+    if fresh and dropped.shape[1] > 0 and dropped[i, k - d]:
         fresh = False
-        out.n_dropped[i] += 1
+        lost = 1
     if fresh:
         slot = (k - d) % (d + 1)
-        cx, cy, cd = frames[i, slot, 0], frames[i, slot, 1], frames[i, slot, 2]
+        c = (frames[i, slot, 0], frames[i, slot, 1], frames[i, slot, 2])
         seen = True
-    return fresh, seen, cx, cy, cd
+    return fresh, seen, c, lost
 
 
 @_inline
 def _record_state(rec, i, r, m, seen, c, pose, p):
-    """Record step r's error, measurement, controller input, pose and target."""
+    """Record step r's measurement, controller input, pose and target."""
     rec.measured[i, r, 0], rec.measured[i, r, 1], rec.measured[i, r, 2] = m[0], m[1], m[2]
     if seen:
         rec_input = rec.controller_input
@@ -306,21 +327,29 @@ def _record_state(rec, i, r, m, seen, c, pose, p):
 
 
 @_inline
-def _control(cfg, world, out, i, c, phi, th, vel):
-    """Controller (2) on the input c, with the estimates, and the guard: (v, w, wt, g)."""
-    truth, alpha = world.truth, world.alpha
+def _record_command(rec, i, r, u, applied):
+    """Record step r's ideal and applied commands."""
+    rec.command[i, r, 0], rec.command[i, r, 1], rec.command[i, r, 2] = u[0], u[1], u[2]
+    a = applied
+    rec.applied[i, r, 0], rec.applied[i, r, 1], rec.applied[i, r, 2] = a[0], a[1], a[2]
+
+
+@_inline
+def _control(cfg, estimate, c, phi, th, vel):
+    """Controller (2) on the input c with the estimates, and the guard: (v, w, wt, g, stop)."""
+    e = estimate
     v, w, wt, sig, g1, g2, g3 = control_entries(
         c[0],
         c[1],
         c[2],
-        phi + truth[i, TILT_BIAS],
-        th + truth[i, HEADING_BIAS],
-        vel[0] * (1.0 + truth[i, VELOCITY_REL]) + truth[i, VELOCITY_ABS],
-        vel[1] * (1.0 + truth[i, VELOCITY_REL + 1]) + truth[i, VELOCITY_ABS + 1],
-        vel[2] * (1.0 + truth[i, VELOCITY_REL + 2]) + truth[i, VELOCITY_ABS + 2],
-        alpha[i, 0],
-        alpha[i, 1],
-        alpha[i, 2],
+        phi + e[0],
+        th + e[1],
+        vel[0] * (1.0 + e[2]) + e[5],
+        vel[1] * (1.0 + e[3]) + e[6],
+        vel[2] * (1.0 + e[4]) + e[7],
+        e[10],
+        e[11],
+        e[12],
         cfg.xbar_x,
         cfg.xbar_y,
         cfg.xbar_d,
@@ -333,18 +362,17 @@ def _control(cfg, world, out, i, c, phi, th, vel):
     # d_x (a target infinitely far), or a command that is not a number
     finite = np.isfinite(v) and np.isfinite(w) and np.isfinite(wt)
     if not (abs(sig) >= cfg.sigma_min and c[2] > 0.0 and finite):
-        v, w, wt = 0.0, 0.0, 0.0
-        out.singular[i] += 1
-    return v, w, wt, g1, g2, g3
+        return 0.0, 0.0, 0.0, (g1, g2, g3), 1
+    return v, w, wt, (g1, g2, g3), 0
 
 
 @_inline
-def _apply(cfg, v, w, wt, g1, g2, g3, D):
+def _apply(cfg, v, w, wt, g, D):
     """The applied (v, w, w_t): quantizer and law (17), wheel limit, deadband."""
     Dn, db_l, db_r, db_t = cfg.D, cfg.deadband_left, cfg.deadband_right, cfg.deadband_tilt
     if cfg.quantize:
         ql, qr, qt = robust_quantize_entries(
-            v, w, wt, g1, g2, g3, Dn, cfg.wheel_step, cfg.tilt_step, cfg.mode, cfg.law
+            v, w, wt, g[0], g[1], g[2], Dn, cfg.wheel_step, cfg.tilt_step, cfg.mode, cfg.law
         )
         ql = min(max(ql, -cfg.wheel_max), cfg.wheel_max)
         qr = min(max(qr, -cfg.wheel_max), cfg.wheel_max)
@@ -362,16 +390,19 @@ def _apply(cfg, v, w, wt, g1, g2, g3, D):
 
 
 @_inline
-def _reset(out, i):
-    """A trial's tallies before its first step."""
-    out.last_out[i] = -1
-    out.lost_step[i] = -1
-    out.singular[i] = 0
-    out.n_dropped[i] = 0
-    for j in range(3):
-        out.band[i, j] = 0.0
-        out.peak[i, j] = 0.0
-    out.reach[i, 0], out.reach[i, 1] = 0.0, 0.0
+def _peaks(peaks, a):
+    """The peaks of |applied (v, w, w_t)| with this step's."""
+    return _peak(peaks[0], abs(a[0])), _peak(peaks[1], abs(a[1])), _peak(peaks[2], abs(a[2]))
+
+
+@_inline
+def _write_tally(out, i, tally, peaks, counts):
+    """Trial i's tallies into the outcomes (counts: lost step, guard stops, dropped)."""
+    out.reach[i, 0], out.reach[i, 1] = tally[0], tally[1]
+    out.band[i, 0], out.band[i, 1], out.band[i, 2] = tally[2], tally[3], tally[4]
+    out.last_out[i] = tally[5]
+    out.peak[i, 0], out.peak[i, 1], out.peak[i, 2] = peaks[0], peaks[1], peaks[2]
+    out.lost_step[i], out.singular[i], out.n_dropped[i] = counts[0], counts[1], counts[2]
 
 
 @_inline
@@ -405,49 +436,62 @@ def _after_loss(cfg, world, rec, out, i, pose):
 @_inline
 def _trial(cfg, world, rec, out, i):
     """Trial i, step by step until the end or the loss of the target."""
+    table, noise, frames, dropped, rec_error = (
+        world.table, world.noise, world.frames, world.dropped, rec.error
+    )  # fmt: skip
+    path, (fx, fy, W, dy, D), estimate, d = _constants(world, i)
     x, z, th, phi = world.pose0[i, 0], world.pose0[i, 1], world.pose0[i, 2], world.pose0[i, 3]
-    truth, T, n_steps, decimate = world.truth, cfg.T, cfg.n_steps, cfg.decimate
-    fx, fy, W, dy, D = truth[i, FX], truth[i, FY], truth[i, W_], truth[i, DY], truth[i, D_]
-    n_rec = rec.error.shape[1]
+    T, n_steps, decimate, n_rec = cfg.T, cfg.n_steps, cfg.decimate, rec_error.shape[1]
     full = rec.pose.shape[1] == n_rec  # every series, or the errors alone
+    has_noise = noise.shape[1] > 0
+    direct = d == 0 and dropped.shape[1] == 0  # the paper's loop: no delay line, no loss
     seen = False  # has a frame reached the controller yet
-    cx, cy, cd = 0.0, 0.0, 0.0  # the measurement it uses (the last one that arrived)
+    c, draw = (
+        (0.0, 0.0, 0.0),
+        (0.0, 0.0, 0.0),
+    )  # the measurement it uses (the last one that arrived)
     v, w, wt, va, wa, wta = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0  # last commands
-    _reset(out, i)
+    tally, peaks = (0.0, 0.0, 0.0, 0.0, 0.0, -1), (0.0, 0.0, 0.0)
+    lost_step, singular, n_dropped = -1, 0, 0
     for k in range(n_steps + 1):
-        px, py, pz, vx, vy, vz = _target_at(world, i, k, k * T)
+        row = (table[k, 0], table[k, 1], table[k, 2], table[k, 3], table[k, 4], table[k, 5])
+        px, py, pz, vx, vy, vz = _target_at(k * T, path, row)
         xi, yi, dx, Zc = project_entries(px, py, pz, x, z, th, phi, fx, fy, W, dy, cfg.width)
         if not (Zc > 0.0 and abs(xi) <= cfg.half_w and abs(yi) <= cfg.half_h):
-            out.lost_step[i] = k
+            lost_step = k
             break
-        e1, e2, e3 = _score(cfg, out, i, k, xi, yi, dx)
-        mx, my, md = _measure(cfg, world, i, k, xi, yi, dx)
-        fresh, seen, cx, cy, cd = _delay_line(world, out, i, k, mx, my, md, seen, cx, cy, cd)
+        (e1, e2, e3), tally = _score(cfg, k, xi, yi, dx, tally)
+        if has_noise:
+            draw = (noise[i, k, 0], noise[i, k, 1], noise[i, k, 2])
+        m = _measure(cfg, estimate, xi, yi, dx, has_noise, draw)
+        fresh = True
+        if direct:
+            seen, c = True, m
+        else:
+            fresh, seen, c, lost = _delay_line(frames, dropped, i, k, d, m, seen, c)
+            n_dropped += lost
         record = k % decimate == 0 and k // decimate < n_rec
         r = k // decimate
         if record:
-            rec.error[i, r, 0], rec.error[i, r, 1], rec.error[i, r, 2] = e1, e2, e3
+            rec_error[i, r, 0], rec_error[i, r, 1], rec_error[i, r, 2] = e1, e2, e3
         if record and full:
-            c, m, pose = (cx, cy, cd), (mx, my, md), (x, z, th, phi)
-            _record_state(rec, i, r, m, seen, c, pose, (px, py, pz))
+            _record_state(rec, i, r, m, seen, c, (x, z, th, phi), (px, py, pz))
         if k == n_steps:
             out.final_error[i, 0], out.final_error[i, 1], out.final_error[i, 2] = e1, e2, e3
             break
         if not seen:  # no frame yet: the robot stands
             v, w, wt, va, wa, wta = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         elif fresh or not cfg.hold_command:  # a frame arrived, or hold the last measurement
-            v, w, wt, g1, g2, g3 = _control(cfg, world, out, i, (cx, cy, cd), phi, th, (vx, vy, vz))
-            va, wa, wta = _apply(cfg, v, w, wt, g1, g2, g3, D)
+            v, w, wt, g, stop = _control(cfg, estimate, c, phi, th, (vx, vy, vz))
+            singular += stop
+            va, wa, wta = _apply(cfg, v, w, wt, g, D)
         if record and full:
-            rec.command[i, r, 0], rec.command[i, r, 1], rec.command[i, r, 2] = v, w, wt
-            rec.applied[i, r, 0], rec.applied[i, r, 1], rec.applied[i, r, 2] = va, wa, wta
-        peak = out.peak
-        peak[i, 0] = _peak(peak[i, 0], abs(va))
-        peak[i, 1] = _peak(peak[i, 1], abs(wa))
-        peak[i, 2] = _peak(peak[i, 2], abs(wta))
+            _record_command(rec, i, r, (v, w, wt), (va, wa, wta))
+        peaks = _peaks(peaks, (va, wa, wta))
         x, z, th = advance_entries(x, z, th, va, wa, T)
         phi = min(max(phi + wta * T, cfg.tilt_lo), cfg.tilt_hi)
-    if out.lost_step[i] >= 0:
+    _write_tally(out, i, tally, peaks, (lost_step, singular, n_dropped))
+    if lost_step >= 0:
         _after_loss(cfg, world, rec, out, i, (x, z, th, phi))
 
 
