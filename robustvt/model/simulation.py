@@ -315,6 +315,26 @@ def _delay_line(frames, dropped, i, k, d, m, seen, c):
 
 
 @_inline
+def _record_state(rec, i, r, m, seen, c, pose, p):
+    """Record step r's measurement, controller input, pose and target."""
+    rec.measured[i, r, 0], rec.measured[i, r, 1], rec.measured[i, r, 2] = m[0], m[1], m[2]
+    if seen:
+        rec_input = rec.controller_input
+        rec_input[i, r, 0], rec_input[i, r, 1], rec_input[i, r, 2] = c[0], c[1], c[2]
+    rec.pose[i, r, 0], rec.pose[i, r, 1] = pose[0], pose[1]
+    rec.pose[i, r, 2], rec.pose[i, r, 3] = pose[2], pose[3]
+    rec.target[i, r, 0], rec.target[i, r, 1], rec.target[i, r, 2] = p[0], p[1], p[2]
+
+
+@_inline
+def _record_command(rec, i, r, u, applied):
+    """Record step r's ideal and applied commands."""
+    rec.command[i, r, 0], rec.command[i, r, 1], rec.command[i, r, 2] = u[0], u[1], u[2]
+    a = applied
+    rec.applied[i, r, 0], rec.applied[i, r, 1], rec.applied[i, r, 2] = a[0], a[1], a[2]
+
+
+@_inline
 def _control(cfg, estimate, c, phi, th, vel):
     """Controller (2) on the input c with the estimates, and the guard: (v, w, wt, g, stop)."""
     e = estimate
@@ -416,18 +436,20 @@ def _after_loss(cfg, world, rec, out, i, pose):
 @_inline
 def _trial(cfg, world, rec, out, i):
     """Trial i, step by step until the end or the loss of the target."""
-    table, noise, frames, dropped = world.table, world.noise, world.frames, world.dropped
-    rec_error, rec_measured, rec_input = rec.error, rec.measured, rec.controller_input
-    rec_pose, rec_target, rec_command, rec_applied = rec.pose, rec.target, rec.command, rec.applied
+    table, noise, frames, dropped, rec_error = (
+        world.table, world.noise, world.frames, world.dropped, rec.error
+    )  # fmt: skip
     path, (fx, fy, W, dy, D), estimate, d = _constants(world, i)
     x, z, th, phi = world.pose0[i, 0], world.pose0[i, 1], world.pose0[i, 2], world.pose0[i, 3]
     T, n_steps, decimate, n_rec = cfg.T, cfg.n_steps, cfg.decimate, rec_error.shape[1]
-    full = rec_pose.shape[1] == n_rec  # every series, or the errors alone
+    full = rec.pose.shape[1] == n_rec  # every series, or the errors alone
     has_noise = noise.shape[1] > 0
     direct = d == 0 and dropped.shape[1] == 0  # the paper's loop: no delay line, no loss
     seen = False  # has a frame reached the controller yet
-    c = (0.0, 0.0, 0.0)  # the measurement it uses (the last one that arrived)
-    draw = (0.0, 0.0, 0.0)  # this step's noise
+    c, draw = (
+        (0.0, 0.0, 0.0),
+        (0.0, 0.0, 0.0),
+    )  # the measurement it uses (the last one that arrived)
     v, w, wt, va, wa, wta = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0  # last commands
     tally, peaks = (0.0, 0.0, 0.0, 0.0, 0.0, -1), (0.0, 0.0, 0.0)
     lost_step, singular, n_dropped = -1, 0, 0
@@ -453,12 +475,7 @@ def _trial(cfg, world, rec, out, i):
         if record:
             rec_error[i, r, 0], rec_error[i, r, 1], rec_error[i, r, 2] = e1, e2, e3
         if record and full:
-            rec_measured[i, r, 0], rec_measured[i, r, 1], rec_measured[i, r, 2] = m
-            if seen:
-                rec_input[i, r, 0], rec_input[i, r, 1], rec_input[i, r, 2] = c
-            rec_pose[i, r, 0], rec_pose[i, r, 1] = x, z
-            rec_pose[i, r, 2], rec_pose[i, r, 3] = th, phi
-            rec_target[i, r, 0], rec_target[i, r, 1], rec_target[i, r, 2] = px, py, pz
+            _record_state(rec, i, r, m, seen, c, (x, z, th, phi), (px, py, pz))
         if k == n_steps:
             out.final_error[i, 0], out.final_error[i, 1], out.final_error[i, 2] = e1, e2, e3
             break
@@ -469,8 +486,7 @@ def _trial(cfg, world, rec, out, i):
             singular += stop
             va, wa, wta = _apply(cfg, v, w, wt, g, D)
         if record and full:
-            rec_command[i, r, 0], rec_command[i, r, 1], rec_command[i, r, 2] = v, w, wt
-            rec_applied[i, r, 0], rec_applied[i, r, 1], rec_applied[i, r, 2] = va, wa, wta
+            _record_command(rec, i, r, (v, w, wt), (va, wa, wta))
         peaks = _peaks(peaks, (va, wa, wta))
         x, z, th = advance_entries(x, z, th, va, wa, T)
         phi = min(max(phi + wta * T, cfg.tilt_lo), cfg.tilt_hi)
