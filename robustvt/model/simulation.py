@@ -433,7 +433,7 @@ def _after_loss(cfg, world, rec, out, i, pose):
         rec.target[i, r, 2] = world.target0[i, 2] + dzc + table[kr, 2]
 
 
-@_inline
+@numba.njit(error_model="numpy")  # compiled on its own, not inlined: it measured faster
 def _trial(cfg, world, rec, out, i):
     """Trial i, step by step until the end or the loss of the target."""
     table, noise, frames, dropped, rec_error = (
