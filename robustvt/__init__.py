@@ -7,6 +7,7 @@ analysis of its robustness constants.
 
 import hashlib as _hashlib
 import os as _os
+import re as _re
 import sys as _sys
 import tempfile as _tempfile
 from importlib.metadata import version as _version
@@ -15,21 +16,68 @@ from pathlib import Path as _Path
 __version__ = _version("robustvt")
 
 
-def _sources_digest() -> str:
-    """A hash of every source file of the package (its path and bytes), 16 hex digits.
-
-    The key of the compiled kernels' cache and the code a sweep's manifest
-    records: any edit of any module changes it.
-    """
+def _sources() -> dict[str, bytes]:
+    """Every source file of the package: its path (relative, posix) -> its bytes."""
     package = _Path(__file__).parent
+    return {p.relative_to(package).as_posix(): p.read_bytes() for p in package.rglob("*.py")}
+
+
+def _digest(sources: dict[str, bytes]) -> str:
+    """A hash of ``sources`` (each path and its bytes, in order of path), 16 hex digits."""
     digest = _hashlib.sha256()
-    for path in sorted(package.rglob("*.py")):
-        digest.update(path.relative_to(package).as_posix().encode() + b"\0" + path.read_bytes())
+    for path in sorted(sources):
+        digest.update(path.encode() + b"\0" + sources[path])
     return digest.hexdigest()[:16]
 
 
-#: The hash of the package's sources (:func:`_sources_digest`), computed once at import.
-SOURCES = _sources_digest()
+#: ``from robustvt.a.b import c, d`` / ``import robustvt.a.b``: the module and the names
+#: after ``import`` (a name may be a submodule; taking a word that is not one is harmless)
+_IMPORT = _re.compile(
+    rb"^[ \t]*(?:from[ \t]+robustvt((?:\.\w+)*)[ \t]+import[ \t]*(?:\(([^)]*)\)|([\w \t,]+))"
+    rb"|import[ \t]+robustvt((?:\.\w+)*))",
+    _re.M,
+)
+
+
+def _kernel_sources(sources: dict[str, bytes]) -> dict[str, bytes]:
+    """The files of ``sources`` that hold a compiled kernel or that such a file imports.
+
+    What a cached kernel was compiled from: the modules that use numba and every
+    robustvt module they import, transitively (a kernel freezes the globals it
+    reads, from whichever module they come). An edit elsewhere (the CLI, the
+    stages above the analysis) leaves the compiled kernels valid.
+    """
+
+    def path(module: str) -> str | None:
+        stem = module.strip(".").replace(".", "/")
+        for candidate in (f"{stem}.py", f"{stem}/__init__.py" if stem else "__init__.py"):
+            if candidate in sources:
+                return candidate
+        return None
+
+    todo = [p for p, text in sources.items() if b"numba" in text and p != "__init__.py"]
+    kept: set[str] = set()
+    while todo:
+        here = todo.pop()
+        if here in kept:
+            continue
+        kept.add(here)
+        for frm, grouped, names, plain in _IMPORT.findall(sources[here]):
+            base = (frm or plain).decode()
+            words = (grouped or names).decode().replace(",", " ").split()
+            found = [path(base)] + [path(f"{base}.{word}") for word in words]
+            todo += [p for p in found if p is not None and p != "__init__.py"]
+    return {p: sources[p] for p in kept}
+
+
+_SOURCE_FILES = _sources()
+#: The hash of the package's sources (every file), computed once at import: the code a
+#: sweep's manifest records.
+SOURCES = _digest(_SOURCE_FILES)
+#: The hash of the files the compiled kernels come from (:func:`_kernel_sources`): the key
+#: of their cache.
+KERNEL_SOURCES = _digest(_kernel_sources(_SOURCE_FILES))
+del _SOURCE_FILES
 
 
 def _kernel_cache_dir() -> str | None:
@@ -38,11 +86,12 @@ def _kernel_cache_dir() -> str | None:
     numba keys a cached kernel on the file of the jitted function alone, not on
     the ``register_jitable`` helpers it inlines from other modules (model/interaction.py,
     model/controller.py, ...): an edit there would run a stale kernel. A folder per hash
-    of every source file of the package makes any edit compile afresh. It lives
+    of the files the kernels come from (``KERNEL_SOURCES``) makes any edit of those
+    compile afresh. It lives
     in the user's cache directory, so an install nobody may write works too;
     None if no such folder can be made (numba then finds its own, or none).
     """
-    key = f"robustvt-{__version__}-{SOURCES}"
+    key = f"robustvt-{__version__}-{KERNEL_SOURCES}"
     if _sys.platform == "darwin":
         base = _Path.home() / "Library" / "Caches"
     else:

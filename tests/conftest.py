@@ -1,9 +1,16 @@
+import os
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from robustvt.model.plant import camera_axes
+
+# The commands the tests run in subprocesses (often from a temporary folder) import this
+# checkout's robustvt, not whichever copy is installed.
+ROOT = str(Path(__file__).resolve().parent.parent)
+os.environ["PYTHONPATH"] = os.pathsep.join([ROOT, *filter(None, [os.environ.get("PYTHONPATH")])])
 
 
 @pytest.fixture

@@ -6,10 +6,12 @@
 
 Each mutant replaces one exact piece of source text (it must occur exactly
 once, or the mutant is reported stale) and names the tests that should fail.
-A mutant is caught when those tests fail. The copy compiles its own kernels
-(robustvt keys its numba cache on a hash of its sources), so nothing of a
-mutant survives it. Not part of the test suite: it runs the chosen tests
-once per mutant, a few minutes in all.
+A mutant is caught when those tests fail. The copy is made at one place, with
+one kernel cache for all: robustvt keys its numba cache on a hash of the files
+its kernels come from, so a mutant of those compiles its own kernels and
+nothing of it survives it, while a mutant above them (the CLI, the stages)
+reuses the kernels compiled from the unchanged files. Not part of the test
+suite: it runs the chosen tests once per mutant.
 """
 
 from __future__ import annotations
@@ -357,9 +359,18 @@ MUTANTS = [
     (
         "kernel_cache_ignores_sources",
         "robustvt/__init__.py",
-        'digest.update(path.relative_to(package).as_posix().encode() + b"\\0" + path.read_bytes())',
+        'digest.update(path.encode() + b"\\0" + sources[path])',
         "pass",
         ["tests/test_install.py::test_an_edit_of_an_inlined_helper_recompiles_the_kernel"],
+    ),
+    (
+        "kernel_key_misses_imported_submodules",
+        "robustvt/__init__.py",
+        'words = (grouped or names).decode().replace(",", " ").split()',
+        "words = []",
+        [
+            "tests/test_install.py::test_the_kernels_cache_key_covers_what_they_import_and_nothing_above"
+        ],
     ),
     (
         "silent_ctrl_c",
@@ -973,9 +984,13 @@ def _copy(dest: Path) -> None:
 def run(mutant, verbose=False) -> tuple[str, str]:
     """(outcome, the test that caught it): 'caught', 'missed', 'stale' (the original text
     is not there exactly once) or an error of pytest's."""
-    name, file, old, new, tests = mutant
-    with tempfile.TemporaryDirectory(prefix=f"mutant-{name}-") as tmp:
-        tmp = Path(tmp)
+    _, file, old, new, tests = mutant
+    # numba finds a cached kernel by its file's path and time stamp: the same place for
+    # every copy (copy2 keeps the time stamps of the files not planted in)
+    tmp = Path(tempfile.gettempdir()) / "robustvt-mutant"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    try:
         _copy(tmp)
         path = tmp / file
         text = path.read_text()
@@ -984,7 +999,7 @@ def run(mutant, verbose=False) -> tuple[str, str]:
         path.write_text(text.replace(old, new))
         env = {**os.environ, "PYTHONPATH": str(tmp), "MPLBACKEND": "Agg"}
         env.pop("NUMBA_CACHE_DIR", None)  # the copy's own, keyed on its sources
-        env["XDG_CACHE_HOME"] = str(tmp / ".cache")
+        env["XDG_CACHE_HOME"] = str(_CACHE)
         command = [
             sys.executable,
             "-m",
@@ -1007,6 +1022,26 @@ def run(mutant, verbose=False) -> tuple[str, str]:
         if result.returncode in (1,):  # tests failed: caught
             return "caught", failed[0] if failed else "?"
         return f"error (pytest exit {result.returncode})", ""
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+        _forget_planted_kernels()
+
+
+#: The kernel cache the copies share (robustvt keeps a folder per key in it)
+_CACHE = Path(tempfile.gettempdir()) / "robustvt-mutant-cache"
+
+
+def _forget_planted_kernels() -> None:
+    """Remove the kernels compiled from a planted copy: only the unplanted key is reused."""
+    sys.path.insert(0, str(ROOT))
+    try:
+        import robustvt
+    finally:
+        sys.path.pop(0)
+    keep = f"robustvt-{robustvt.__version__}-{robustvt.KERNEL_SOURCES}"
+    for folder in (_CACHE / "robustvt" / "numba").glob("robustvt-*"):
+        if folder.name != keep:
+            shutil.rmtree(folder, ignore_errors=True)
 
 
 def main(argv=None) -> int:

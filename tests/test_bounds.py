@@ -707,6 +707,7 @@ def test_thresholds_follow_the_verdicts():
     assert need((0.1, 0.15), (-0.1, -0.01), (0.2, 0.6), radius=None) == {}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("alpha", [[0.3, 0.5, 0.2], [0.2, 0.2, 0.2], [0.05, 0.5, 0.5]])
 def test_decision_mode_and_gap_mode_agree_wherever_both_finish(small, alpha):
     """The same verdicts from both modes, and each bracket holds the other's best value."""

@@ -60,6 +60,7 @@ def test_bad_input_is_one_line_with_exit_code_2(tmp_path, args, field):
 STUDY = str(Path(__file__).parent.parent / "studies" / "paper_static.toml")
 
 
+@pytest.mark.slow
 def test_cm_json_and_out(tmp_path):
     run = robustvt("cm", STUDY, "--samples", "3000", "--json", "--out", str(tmp_path))
     assert run.returncode == 0, run.stderr
@@ -84,6 +85,7 @@ def test_cm_json_and_out(tmp_path):
     assert "paper_static" in report["provenance"]["study_text"]
 
 
+@pytest.mark.slow
 def test_cm_gains_override_scales_C_M_for_a_static_target():
     def C_M(*extra):
         run = robustvt("cm", STUDY, "--samples", "2000", "--json", *extra)

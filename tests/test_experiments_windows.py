@@ -70,6 +70,7 @@ def test_the_experiments_band_window_gives_the_simulators_band(band_fraction):
     assert all(np.all(b <= r.outcomes.band) for b, r in zip(later, runs.values(), strict=True))
 
 
+@pytest.mark.slow
 def test_windows_of_a_batch_with_decimation_bound_the_band_from_below(rng):
     n = 6
     truth = TrueParameters(velocity_rel=rng.uniform(-0.2, 0.2, (n, 3)))

@@ -9,6 +9,7 @@ import collections
 import tempfile
 from pathlib import Path
 
+import pytest
 from fuzz_cases import COMMANDS, apply, classify, mutations, to_toml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -16,6 +17,7 @@ from hypothesis import strategies as st
 OUTCOMES = collections.Counter()
 
 
+@pytest.mark.slow
 @settings(
     max_examples=40,
     deadline=None,

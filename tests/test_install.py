@@ -34,6 +34,7 @@ def _make_read_only(folder: Path):
         path.chmod(0o555 if path.is_dir() else 0o444)
 
 
+@pytest.mark.slow
 def test_the_cli_runs_from_a_package_directory_nobody_may_write(tmp_path):
     pkg = _copy_package(tmp_path / "site")
     _make_read_only(pkg / "robustvt")
@@ -76,6 +77,7 @@ def _probe(pkg, cache_home, **extra):
     return float(run.stdout)
 
 
+@pytest.mark.slow
 def test_an_edit_of_an_inlined_helper_recompiles_the_kernel(tmp_path):
     pkg = _copy_package(tmp_path / "site")
     cache = tmp_path / "cache"
@@ -88,3 +90,52 @@ def test_an_edit_of_an_inlined_helper_recompiles_the_kernel(tmp_path):
     after = _probe(pkg, cache)
     # a stale kernel would repeat the number; half the x error gives another one
     assert after != before and np.isfinite(after)
+
+
+def _imports_by_ast(sources):
+    """Each file's robustvt imports (as files), from its syntax tree: an independent reading."""
+    import ast
+
+    def path(module):
+        stem = module.removeprefix("robustvt").strip(".").replace(".", "/")
+        for candidate in (f"{stem}.py", f"{stem}/__init__.py"):
+            if candidate in sources:
+                return candidate
+        return None
+
+    found = {}
+    for name, text in sources.items():
+        found[name] = set()
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("robustvt"):
+                modules = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.Import):
+                modules = [a.name for a in node.names if a.name.startswith("robustvt")]
+            else:
+                continue
+            found[name] |= {path(m) for m in modules} - {None, "__init__.py"}
+    return found
+
+
+def test_the_kernels_cache_key_covers_what_they_import_and_nothing_above():
+    """The files of KERNEL_SOURCES are those using numba and all they import (by the
+    syntax tree); an edit of the CLI changes SOURCES, not the kernels' key."""
+    import robustvt
+
+    sources = robustvt._sources()
+    graph = _imports_by_ast(sources)
+    closure, todo = set(), [p for p, t in sources.items() if b"numba" in t and p != "__init__.py"]
+    while todo:
+        here = todo.pop()
+        if here not in closure:
+            closure.add(here)
+            todo += graph[here]
+    assert set(robustvt._kernel_sources(sources)) == closure
+    assert {"model/simulation.py", "model/interaction.py", "analysis/intervals.py"} <= closure
+    assert not closure & {"cli.py", "pipeline.py", "validation/montecarlo.py"}
+    edited = {**sources, "cli.py": sources["cli.py"] + b"\n# an edit\n"}
+    assert robustvt._digest(edited) != robustvt._digest(sources)
+    kernels = robustvt._kernel_sources
+    assert robustvt._digest(kernels(edited)) == robustvt._digest(kernels(sources))
+    inlined = {**sources, "model/controller.py": sources["model/controller.py"] + b"\n#\n"}
+    assert robustvt._digest(kernels(inlined)) != robustvt._digest(kernels(sources))

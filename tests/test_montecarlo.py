@@ -41,6 +41,7 @@ def trials_of(out):
     return pd.read_parquet(Path(out) / "trials.parquet")
 
 
+@pytest.mark.slow
 def test_same_results_in_process_on_dask_and_with_another_chunk(tmp_path):
     study = load_study(small_study(tmp_path))
     run_sweep(study, tmp_path / "a", trials=12, chunk=5)
@@ -93,6 +94,7 @@ def test_noise_dropout_and_latency_do_not_depend_on_chunks_or_workers(tmp_path, 
             pd.testing.assert_frame_equal(table, first, check_exact=True, obj=f"{chunk}, {workers}")
 
 
+@pytest.mark.slow
 def test_killed_sweep_resumes_to_the_same_results(tmp_path):
     path = small_study(tmp_path)
     cmd = [sys.executable, "-m", "robustvt", "sweep", str(path), "--trials", "60", "--chunk", "1"]
@@ -217,6 +219,7 @@ def test_theorem1_sweep_certified_cells_meet_the_prediction(tmp_path):
     assert meta["study_text"] == text and meta["seed_entropy"] == 20261214
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "change, args, field",
     [

@@ -32,7 +32,6 @@ def _images(cell) -> list:
     ]
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_notebook_runs_shows_and_labels_its_figures(path, monkeypatch):
     monkeypatch.setenv("ROBUSTVT_QUICK", "1")

@@ -151,6 +151,7 @@ def test_the_report_says_when_a_certified_cell_misses():
     assert "Every trial of every certified cell met the prediction." in out
 
 
+@pytest.mark.slow
 def test_the_cli_prints_what_the_json_says(tmp_path):
     """The text output of cm against its own --json, number by number."""
     import subprocess

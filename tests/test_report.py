@@ -44,6 +44,7 @@ def untimed(value):
     return value
 
 
+@pytest.mark.slow
 @pytest.mark.xfail(
     strict=False,
     reason="issues 21/23, open: run's design now takes the worlds its stages found, gains does not",

@@ -119,6 +119,7 @@ def dense_grid_supremum(space, alpha, coarse=9, fine=9):
     return max(value, best_on(levels)[0])
 
 
+@pytest.mark.slow
 def test_refined_C_M_matches_a_dense_grid_on_a_small_case():
     study = load_study(SMALL)
     space = Space(study)

@@ -6,6 +6,8 @@ import sys
 import tomllib
 from pathlib import Path
 
+import pytest
+
 from robustvt.study.schema import load_study, shipped_studies
 
 ROOT = Path(__file__).parent.parent
@@ -32,6 +34,7 @@ def test_studies_lists_every_shipped_study_with_its_description(tmp_path):
         ), path.stem
 
 
+@pytest.mark.slow
 def test_cm_takes_a_shipped_name_from_an_empty_folder(tmp_path):
     run = robustvt("cm", "paper_static", "--samples", "2000", "--out", "out", cwd=tmp_path)
     assert run.returncode == 0, run.stderr

@@ -179,16 +179,12 @@ def _sweep_process(study, out, *extra):
     return subprocess.Popen(
         [sys.executable, "-m", "robustvt", "sweep", str(study), "--out", str(out), *extra],
         stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,  # a pipe nobody reads would be left open (ResourceWarning)
         env=env,
     )
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=False,
-    reason="issue 27, open: not yet seen passing on main (the resumed folder is not yet whole)",
-)
 def test_a_sweep_killed_at_random_points_resumes_whole_and_clean(tmp_path):
     """SIGKILL a chunk-per-trial sweep at random moments while it writes, three times; the
     resumed folder has no temporary file and the trials of a straight run."""
@@ -215,10 +211,6 @@ def test_a_sweep_killed_at_random_points_resumes_whole_and_clean(tmp_path):
     assert same_trials(out / "trials.parquet", straight / "trials.parquet")
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="issue 28, open: an unclosed file on the disk-full path (ResourceWarning) still to find",
-)
 def test_a_full_disk_names_the_file(tmp_path, study, monkeypatch, capsys):
     """ENOSPC raised with no file name (as a full disk's writes often are): the line names
     the chunk being written, exit 2."""

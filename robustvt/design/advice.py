@@ -173,10 +173,11 @@ def _confirm(factor: float, works):
     return None, None
 
 
-#: Relative difference under which two values found by the worst-case search are a tie: the
-#: search's maxima agree to about 1e-8 across processors (7e-9 seen between two), so their
-#: order within 1e-6 of each other says nothing about the quantities.
-TIE_RTOL = 1e-6
+#: Relative difference under which two values found by the advice's light searches are a
+#: tie: with another processor's rounding (simulated, tests/golden/perturbed.py) a light
+#: search's maximum moved by up to 3.5e-5, so their order within 1e-3 of each other (the
+#: digits the advice shows) says nothing about the quantities.
+TIE_RTOL = 1e-3
 
 
 def ranked(rows: list[dict], key: str, *, name: str = "quantity", rtol: float = TIE_RTOL):

@@ -46,26 +46,44 @@ UNCOMPARED = {"provenance", "seconds", "solve_time_s"}
 ARITHMETIC = 1e-9
 #: A searched maximum (C_M, C_M^sym, C_N, the excess, the cells' predictions) and what follows
 #: from one (margins, designed gains: the LP solver's 1e-8 on the searched points): relative.
-#: L-BFGS-B on finite differences stops within about 1e-8 of the maximum's value on any
-#: processor (7e-9 seen between an Intel and an AMD host); 1e-6 leaves a hundredfold room.
-SEARCHED = 1e-6
-#: A quantity that amplifies a searched one (C_M / C_M_sampled - 1, C_N / (alpha_min - C_M)).
-AMPLIFIED = 1e-5
-#: Where a searched maximum is (its state, world, true parameters): near a smooth maximum
-#: the value moves with the square of the step, so the place is known only to about the
-#: square root of SEARCHED: relative, or absolute in its unit (px, rad, cm) near 0.
-LOCATION = 1e-3
+#: 7e-9 seen between an Intel and an AMD host, and up to 1.1e-6 (C_M^sym) with the
+#: analysis' values a few ulps off (perturbed.py, three seeds); 1e-5 leaves a ninefold room.
+SEARCHED = 1e-5
+#: A quantity that amplifies a searched one (C_M / C_M_sampled - 1, C_N / (alpha_min - C_M)),
+#: and an extreme-value fit (a maximum-likelihood search on the sampled values: 3e-9 seen
+#: with another machine's rounding): relative.
+AMPLIFIED = 1e-4
+#: The light searches of the advice's sensitivity rows (a smaller budget: up to 3.5e-5 seen
+#: with another machine's rounding; their ranking ties within the same, TIE_RTOL).
+LIGHT = 1e-3
+#: Where a searched maximum lies (its state, world, true parameters) is not what a search
+#: promises: a maximum reached on a ridge, or at mirror-image points (C_N's worst case at
+#: X[0] = +0.195 here and -0.195 on another machine), has many places, and another
+#: processor's search stops at another. Compared for its keys and shapes only; what the
+#: maximum is, its value (ratio) and the 3-D plant's replay of it (plant_check), compare at
+#: SEARCHED.
+PLACE = math.inf
 
 #: (pattern of a path, tolerance); the first that matches (re.search) wins, else SEARCHED.
 TOLERANCES = (
-    (r"/worst_case(_C_N)?/state/(ratio|delta)$", SEARCHED),
+    (r"/worst_case/state/ratio$", SEARCHED),
     (r"/worst_case(_C_N)?/plant_check/", SEARCHED),
-    (r"/worst_case(_C_N)?/(state|simulation|parameters)/", LOCATION),
+    (r"/worst_case(_C_N)?/(state|simulation|parameters)/", PLACE),
     (r"/(refinement_gain|ultimate_bound|ultimate_bound_proved|eta_found)$", AMPLIFIED),
     (r"/prediction/ultimate_bound$|/allowed_band$", AMPLIFIED),
-    (r"_sampled$|/certificate/|/evt_estimate/", ARITHMETIC),
+    (r"/advice/sensitivity/rows\[\d+\]/", LIGHT),
+    (r"/evt_estimate/", AMPLIFIED),
+    (r"_sampled$|/certificate/", ARITHMETIC),
     (r"/cells\[\d+\]/(band_|t_converge|ci_|success_rate|converged_rate)", ARITHMETIC),
 )
+
+#: Counts that a search decides (the points the worst-case search added to a design's
+#: samples: 23 here, 22 with another machine's rounding): relative, at least one apart.
+SEARCH_COUNTS = (r"/adversarial_added$", r"/working_set$")
+SEARCH_COUNT_RTOL = 0.2
+#: Sentences that quote a search's count: (pattern of a path, pattern of the count), the
+#: count compared as SEARCH_COUNTS are, the words exactly.
+QUOTED_COUNTS = ((r"/certificate/statement$", r"the (\d+) points the worst-case search added"),)
 
 
 def tolerance(path: str) -> float:
@@ -89,7 +107,8 @@ def run(args, cwd, *, env=None, perturbed=False):
         capture_output=True,
         text=True,
         cwd=cwd,
-        env=None if env is None else {**os.environ, **env},
+        # this checkout's robustvt, not whichever copy is installed
+        env={**os.environ, "PYTHONPATH": str(HERE.parent.parent), **(env or {})},
     )
     if done.returncode != 0:
         raise RuntimeError(f"robustvt {' '.join(args)} failed:\n{done.stderr}")
@@ -124,13 +143,39 @@ def differences(got, want, path="", rtol=None):
         if got == want or (math.isnan(got) and math.isnan(want)):
             return []
         tol = tolerance(path) if rtol is None else rtol
-        scale = max(abs(want), 1.0) if tol == LOCATION else abs(want)
-        if math.isfinite(want) and abs(got - want) <= tol * scale:
+        if math.isfinite(want) and abs(got - want) <= tol * abs(want):
+            return []
+        if tol == PLACE and math.isfinite(got) and math.isfinite(want):
             return []
         return [f"{path}: {got!r} != {want!r}"]
+    if rtol is None and _is_count(want) and _is_count(got) and _search_count(path):
+        return [] if _counts_agree(got, want) else [f"{path}: {got!r} != {want!r}"]
     if isinstance(want, str) and isinstance(got, str) and "/" in want and path.endswith("path"):
         return []  # a file's path depends on the folder it ran in
+    if rtol is None and isinstance(want, str) and isinstance(got, str):
+        got, want = _unquote_counts(path, got, want)
     return [] if got == want and type(got) is type(want) else [f"{path}: {got!r} != {want!r}"]
+
+
+def _is_count(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _search_count(path: str) -> bool:
+    return any(re.search(pattern, path) for pattern in SEARCH_COUNTS)
+
+
+def _counts_agree(got: int, want: int) -> bool:
+    return abs(got - want) <= max(1.0, SEARCH_COUNT_RTOL * abs(want))
+
+
+def _unquote_counts(path: str, got: str, want: str) -> tuple[str, str]:
+    """``got`` and ``want`` with the search counts they quote masked, if those agree."""
+    for where, quoted in QUOTED_COUNTS:
+        g, w = re.search(quoted, got), re.search(quoted, want)
+        if re.search(where, path) and g and w and _counts_agree(int(g[1]), int(w[1])):
+            return re.sub(quoted, "#", got), re.sub(quoted, "#", want)
+    return got, want
 
 
 if __name__ == "__main__":

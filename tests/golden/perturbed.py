@@ -4,15 +4,17 @@ A stand-in for another machine: a processor with other FMA or vector widths comp
 each float to within a few ulps of this one's, and from there a search's steps, and
 where it stops, differ. Here every objective value of the worst-case search and every
 term of the sampled deficit is multiplied by 1 + k 2^-52, k a whole number in [-4, 4]
-drawn from a fixed generator: ``python tests/golden/perturbed.py cm paper_static --json``.
+drawn from a fixed generator (``ROBUSTVT_PERTURB_SEED``, default 20261217: another seed is
+another machine): ``python tests/golden/perturbed.py cm paper_static --json``.
 """
 
+import os
 import sys
 
 import numpy as np
 
 ULPS = 4
-_rng = np.random.default_rng(20261217)
+_rng = np.random.default_rng(int(os.environ.get("ROBUSTVT_PERTURB_SEED", "20261217")))
 
 
 def _off(values):
