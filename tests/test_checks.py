@@ -38,13 +38,15 @@ GAINS = st.one_of(
     st.lists(st.one_of(SPECIAL, st.floats(0.01, 2.0)), min_size=0, max_size=5),
     HOSTILE,
 )
+# the deadlines catch a hang (minutes), not a slow call: an example whose arrays are of
+# another type compiles a kernel's new specialisation, 40 s on a busy 2-core machine
 FAST = settings(
     max_examples=25,
-    deadline=30_000,
+    deadline=120_000,
     derandomize=True,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
 )
-SLOWER = settings(FAST, max_examples=10, deadline=60_000)
+SLOWER = settings(FAST, max_examples=10, deadline=240_000)
 
 #: Cases run by each property (asserted at the end: the closing note counts them).
 CASES = {}
