@@ -11,7 +11,7 @@ import dataclasses
 import os
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, NoReturn
 
 import typer
 
@@ -73,7 +73,8 @@ def _parse_params(items: list[str]) -> tuple[dict, dict]:
     """Split NAME=VALUE overrides between Nominal and Quantizer fields."""
     from robustvt.model.parameters import Nominal, Quantizer
 
-    nominal, quantizer = {}, {}
+    nominal: dict[str, object] = {}
+    quantizer: dict[str, object] = {}
     names = {f.name: nominal for f in dataclasses.fields(Nominal)}
     names |= {f.name: quantizer for f in dataclasses.fields(Quantizer) if f.name != "law"}
     for item in items:
@@ -81,9 +82,8 @@ def _parse_params(items: list[str]) -> tuple[dict, dict]:
         if not sep or name not in names:
             known = ", ".join(sorted(names))
             raise OptionError(f"--param: expected NAME=VALUE, NAME one of {known}; got {item!r}")
-        if name == "mode":
-            value = text
-        else:
+        value: object = text  # mode: a name
+        if name != "mode":
             try:
                 parts = [float(p) for p in text.split(",")]
             except ValueError:
@@ -271,21 +271,16 @@ def _write_advice(spec, advice, out):
     write_advice(spec, advice, out)
 
 
-def _echo_advice(advice):
-    if advice is None:
-        return
-    typer.echo(
-        "what to do next (each change tried and measured, the most helpful first; each says "
-        "whether it is proved, refuted or found: 'found' is at the C_M found, a lower bound, "
-        "not a proof):"
-    )
-    for i, text in enumerate(advice.next, 1):
-        typer.echo(f"  {i}. {text}")
-    from robustvt.output.text.advice import budget_line
+def _echo(lines) -> None:
+    """Each line of the text layer (:mod:`robustvt.output.text`) on stdout."""
+    for line in lines:
+        typer.echo(line)
 
-    line = budget_line(advice.get("budget"))
-    if line:
-        typer.echo(f"  {line}")
+
+def _echo_advice(advice):
+    from robustvt.output.text.advice import advice_lines
+
+    _echo(advice_lines(advice))
 
 
 def _observed_band(spec, found) -> tuple[float | None, int]:
@@ -316,8 +311,9 @@ def _check_budget(budget):
 
 
 def _echo_stages(records):
-    for record in records:
-        typer.echo(f"  stage {record.statement}")
+    from robustvt.output.text.constants import stage_lines
+
+    _echo(stage_lines(records))
 
 
 def _proof_progress(bar):
@@ -329,50 +325,228 @@ def _proof_progress(bar):
     return show
 
 
+# The options, each declared once; a command names its options by these aliases.
+StudyArg = Annotated[Path, typer.Argument(help="Study file (TOML) or a shipped study's name.")]
+JsonFlag = Annotated[bool, typer.Option("--json", help="Print one JSON object.")]
+ResultFolder = Annotated[Path | None, typer.Option(help="Result folder.")]
+GainsOption = Annotated[str | None, typer.Option(help="A1,A2,A3 or a named set.")]
+SamplesOption = Annotated[int | None, typer.Option(help="I.i.d. samples (default: study).")]
+SeedOption = Annotated[int | None, typer.Option(help="Seed (default: study).")]
+EpsOption = Annotated[float | None, typer.Option(help="Certificate eps.")]
+BetaOption = Annotated[float | None, typer.Option(help="Certificate beta.")]
+ProveConstants = Annotated[
+    bool, typer.Option("--prove", help="Also prove sound upper bounds (branch and bound).")
+]
+TimeLimitOption = Annotated[
+    float | None,
+    typer.Option(
+        help="Seconds for the whole proof: the latency's delay box (at most half) and the "
+        "four suprema (default: no limit)."
+    ),
+]
+BoxesConstants = Annotated[
+    int | None,
+    typer.Option(
+        help="Boxes bounded at most per supremum (default: analysis.prove_boxes, "
+        "or none with --time-limit)."
+    ),
+]
+GapOption = Annotated[
+    float | None, typer.Option(help="Target relative gap (default: analysis.prove_gap).")
+]
+CmOut = Annotated[Path | None, typer.Option(help="Write cm.json and cm.png here.")]
+AdviceVerdict = Annotated[
+    bool,
+    typer.Option(
+        "--advice/--no-advice",
+        help="When the gains fail Theorem 1's test, measure what to do next.",
+    ),
+]
+CmBudget = Annotated[
+    float,
+    typer.Option(
+        help="Wall-clock seconds shared by the verdict (and its proof, without "
+        "--time-limit or --boxes) and the advice."
+    ),
+]
+ObjectiveOption = Annotated[str | None, typer.Option(help=f"{', '.join(OBJECTIVES)}.")]
+FormOption = Annotated[
+    str | None, typer.Option(help=f"{' or '.join(FORMS)} (exact or all directions).")
+]
+ConditionOption = Annotated[str | None, typer.Option(help=f"{' or '.join(CONDITIONS)}.")]
+EtaOption = Annotated[float | None, typer.Option(help="Required decay rate (min-gain), 1/s.")]
+ParetoFlag = Annotated[
+    bool, typer.Option("--pareto/--no-pareto", help="Also compute the Pareto front.")
+]
+GainsOut = Annotated[
+    Path | None,
+    typer.Option(help="Write gains.json, gains.yaml (ROS 2), pareto.csv, pareto.png here."),
+]
+NodeOption = Annotated[str, typer.Option(help="The ROS 2 node of gains.yaml's parameters.")]
+AdviceDesign = Annotated[
+    bool,
+    typer.Option("--advice/--no-advice", help="When no design exists, measure what to do next."),
+]
+ProveDesign = Annotated[
+    bool,
+    typer.Option(
+        "--prove",
+        help="Prove the design's condition with sound bounds; while it fails, add the "
+        "proof's worst boxes and design again.",
+    ),
+]
+ProofRoundsOption = Annotated[int, typer.Option(help="Designs at most with --prove.")]
+BoxesDesign = Annotated[
+    int | None,
+    typer.Option(help="Boxes per supremum of each proof (default: analysis.prove_boxes)."),
+]
+SweepStudyArg = Annotated[
+    Path, typer.Argument(help="Study file (TOML) with a [sweep] section, or a shipped name.")
+]
+TrialsOption = Annotated[int | None, typer.Option(help="Trials per cell (default: study).")]
+ChunkOption = Annotated[int | None, typer.Option(help="Trials per chunk (default: study).")]
+WorkersOption = Annotated[int | None, typer.Option(help="Run on a local Dask cluster.")]
+SchedulerOption = Annotated[str | None, typer.Option(help="Address of a Dask scheduler.")]
+ResumeFlag = Annotated[bool, typer.Option(help="Continue the sweep in --out.")]
+AllowCodeChangeResume = Annotated[
+    bool,
+    typer.Option(
+        "--allow-code-change",
+        help="With --resume: rerun the chunks another version or edit of robustvt made "
+        "(else such a folder is refused).",
+    ),
+]
+SweepJsonFlag = Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
+FalsifyStudyArg = Annotated[Path, typer.Argument(help="Study file (TOML).")]
+SimulationsOption = Annotated[int, typer.Option(help="Most simulations to spend (each search).")]
+SearchSeedOption = Annotated[int | None, typer.Option(help="Search seed (default: study).")]
+RobustnessOption = Annotated[
+    str, typer.Option(help="Graded robustness to minimise: combined, band or edge.")
+]
+RandomFlag = Annotated[
+    bool, typer.Option("--random", help="I.i.d. trials (the sweep's) instead of CMA-ES.")
+]
+BracketOption = Annotated[
+    str | None,
+    typer.Option(
+        help="Walk this axis (uncertainty_scale or gain_scale): the least severe scale "
+        "broken beside the most severe certified."
+    ),
+]
+RangeOption = Annotated[str | None, typer.Option("--range", help="LO,HI of the bracket's axis.")]
+StepsOption = Annotated[int, typer.Option(help="Bisection steps of the bracket.")]
+
+
+@dataclasses.dataclass(frozen=True)
+class _VerdictAsk:
+    """What ``cm`` asks of the verdict stage: the gains and the analysis' options."""
+
+    alpha: object = None
+    samples: int | None = None
+    seed: int | None = None
+    eps: float | None = None
+    beta: float | None = None
+    prove: bool = False
+    time_limit: float | None = None
+    gap: float | None = None
+    boxes: int | None = None
+    advice: bool = True
+    gains_given: bool = False
+
+
+def _check_proof_options(time_limit, boxes, gap) -> None:
+    from robustvt import checks
+
+    with _options("time-limit", "boxes", "gap"):  # the library's checks, named as options
+        if time_limit is not None:
+            checks.time_limit(time_limit, "time-limit")
+        if boxes is not None:
+            checks.count(boxes, "boxes", high=checks.MAX_BOXES)
+        if gap is not None:
+            checks.gap(gap)
+
+
+def _cm_verdict(spec, ask: _VerdictAsk, shared, bar):
+    """The verdict stage of ``cm``: the constants, their sampled ratios, the observed band."""
+    from robustvt import pipeline
+
+    with shared.stage("verdict") as st:
+        found, values = pipeline.verdict_stage(
+            spec,
+            st,
+            alpha=ask.alpha,
+            samples=ask.samples,
+            seed=ask.seed,
+            eps=ask.eps,
+            beta=ask.beta,
+            progress=bar,
+            prove=ask.prove,
+            time_limit=ask.time_limit,
+            gap=ask.gap,
+            evaluations=ask.boxes,
+            proof_progress=_proof_progress(bar) if ask.prove else None,
+            sampled=ask.prove,
+        )
+    observed = _observed_band(spec, found) if found.sampled is not None else None
+    return found, values, observed
+
+
+def _cm_advice(spec, found, ask: _VerdictAsk, shared, bar):
+    """What to do next, when the gains fail or the bound lies outside the region (C_N's
+    drivers) and the study's own gains are asked; None otherwise."""
+    from robustvt import pipeline
+
+    needed = not found.verdict.holds or found.verdict.ultimate["inside"] is False
+    if not (ask.advice and needed and not ask.gains_given):
+        return None
+    advised = None
+    with shared.stage("advice") as st:
+        if st.allotted < pipeline.ADVICE_SECONDS:
+            st.note("not measured: the budget is spent (a longer --budget)", cut=True)
+        else:
+            advised = pipeline.advice_stage(spec, found, progress=bar.set_description_str)
+    return advised
+
+
+def _cm_run(spec, ask: _VerdictAsk, budget: float, out):
+    """``cm``'s stages within the folder's lock: (constants, cm.json's data, advice, stages)."""
+    from robustvt import pipeline
+    from robustvt.files import check_finite, provenance
+    from robustvt.output.report import write_cm
+    from robustvt.output.text.scope import cm_json
+
+    with _locked(out), _progress("cm") as bar:
+        shared = pipeline.Budget(budget, ["verdict", "advice"], say=bar.set_description_str)
+        found, values, observed = _cm_verdict(spec, ask, shared, bar)
+        data = cm_json(found) | {"provenance": provenance(study_text=spec.text)}
+        if observed is not None:
+            data["sampled"]["observed_band"] = observed[0]
+        advised = _cm_advice(spec, found, ask, shared, bar)
+        if advised is not None:
+            data["advice"] = advised.to_dict()
+        check_finite(data)  # an overflow fails here, by name, before any output
+        if out is not None:
+            write_cm(found, values, data, out)
+            _write_advice(spec, advised, out)
+    return found, data, observed, advised, shared.records
+
+
 @app.command()
 def cm(
-    study: Annotated[Path, typer.Argument(help="Study file (TOML) or a shipped study's name.")],
-    gains: Annotated[str | None, typer.Option(help="A1,A2,A3 or a named set.")] = None,
-    samples: Annotated[int | None, typer.Option(help="I.i.d. samples (default: study).")] = None,
-    seed: Annotated[int | None, typer.Option(help="Seed (default: study).")] = None,
-    eps: Annotated[float | None, typer.Option(help="Certificate eps.")] = None,
-    beta: Annotated[float | None, typer.Option(help="Certificate beta.")] = None,
-    prove: Annotated[
-        bool, typer.Option("--prove", help="Also prove sound upper bounds (branch and bound).")
-    ] = False,
-    time_limit: Annotated[
-        float | None,
-        typer.Option(
-            help="Seconds for the whole proof: the latency's delay box (at most half) and the "
-            "four suprema (default: no limit)."
-        ),
-    ] = None,
-    boxes: Annotated[
-        int | None,
-        typer.Option(
-            help="Boxes bounded at most per supremum (default: analysis.prove_boxes, "
-            "or none with --time-limit)."
-        ),
-    ] = None,
-    gap: Annotated[
-        float | None, typer.Option(help="Target relative gap (default: analysis.prove_gap).")
-    ] = None,
-    json_: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
-    out: Annotated[Path | None, typer.Option(help="Write cm.json and cm.png here.")] = None,
-    advice: Annotated[
-        bool,
-        typer.Option(
-            "--advice/--no-advice",
-            help="When the gains fail Theorem 1's test, measure what to do next.",
-        ),
-    ] = True,
-    budget: Annotated[
-        float,
-        typer.Option(
-            help="Wall-clock seconds shared by the verdict (and its proof, without "
-            "--time-limit or --boxes) and the advice."
-        ),
-    ] = 300.0,
+    study: StudyArg,
+    gains: GainsOption = None,
+    samples: SamplesOption = None,
+    seed: SeedOption = None,
+    eps: EpsOption = None,
+    beta: BetaOption = None,
+    prove: ProveConstants = False,
+    time_limit: TimeLimitOption = None,
+    boxes: BoxesConstants = None,
+    gap: GapOption = None,
+    json_: JsonFlag = False,
+    out: CmOut = None,
+    advice: AdviceVerdict = True,
+    budget: CmBudget = 300.0,
 ):
     """Robustness constants C_M, C_M^sym and C_N of a study, with certificate and worst case.
 
@@ -381,202 +555,142 @@ def cm(
     """
     import json
 
-    from robustvt import checks, pipeline
-    from robustvt.files import check_finite, provenance
-    from robustvt.output.report import write_cm
-    from robustvt.output.text.scope import cm_json, model_words, observed_words, sampled_words
-    from robustvt.output.text.tolerance import ultimate_line
+    from robustvt.output.text.constants import cm_lines
 
     _check_budget(budget)
-    with _options("time-limit", "boxes", "gap"):  # the library's checks, named as options
-        if time_limit is not None:
-            checks.time_limit(time_limit, "time-limit")
-        if boxes is not None:
-            checks.count(boxes, "boxes", high=checks.MAX_BOXES)
-        if gap is not None:
-            checks.gap(gap)
+    _check_proof_options(time_limit, boxes, gap)
     asked = {"samples": samples, "eps": eps, "beta": beta}
     asked = {k: v for k, v in asked.items() if v is not None}
     # the options pass the study's checks too (ranges, memory), so --samples is named
     spec = _load(study, **({"analysis": asked} if asked else {}))
     _INTERRUPT["hint"] = "nothing partial is written; run the command again"
     alpha = _gains(gains)  # bad gains: one line, before any progress
-    with _locked(out), _progress("cm") as bar:
-        shared = pipeline.Budget(budget, ["verdict", "advice"], say=bar.set_description_str)
-        with shared.stage("verdict") as st:
-            found, values = pipeline.verdict_stage(
-                spec,
-                st,
-                alpha=alpha,
-                samples=samples,
-                seed=seed,
-                eps=eps,
-                beta=beta,
-                progress=bar,
-                prove=prove,
-                time_limit=time_limit,
-                gap=gap,
-                evaluations=boxes,
-                proof_progress=_proof_progress(bar) if prove else None,
-                sampled=prove,
-            )
-        data = cm_json(found) | {"provenance": provenance(study_text=spec.text)}
-        observed = _observed_band(spec, found) if found.sampled is not None else None
-        if observed is not None:
-            data["sampled"]["observed_band"] = observed[0]
-        # gains that fail, or a bound outside the region (C_N's drivers): what to do next
-        needed = not found.verdict.holds or found.verdict.ultimate["inside"] is False
-        advised = None
-        if advice and needed and gains is None:
-            with shared.stage("advice") as st:
-                if st.allotted < pipeline.ADVICE_SECONDS:
-                    st.note("not measured: the budget is spent (a longer --budget)", cut=True)
-                else:
-                    advised = pipeline.advice_stage(spec, found, progress=bar.set_description_str)
-            if advised is not None:
-                data["advice"] = advised.to_dict()
-        check_finite(data)  # an overflow fails here, by name, before any output
-        if out is not None:
-            write_cm(found, values, data, out)
-            _write_advice(spec, advised, out)
+    ask = _VerdictAsk(
+        alpha=alpha, samples=samples, seed=seed, eps=eps, beta=beta, prove=prove,
+        time_limit=time_limit, gap=gap, boxes=boxes, advice=advice, gains_given=gains is not None,
+    )  # fmt: skip
+    found, data, observed, advised, stages = _cm_run(spec, ask, budget, out)
     if json_:
         typer.echo(json.dumps(data))
         return
-    typer.echo(f"study {found.study}, gains {list(found.gains)}, {found.samples} samples")
-    typer.echo("  constant   found (lower bound)   proved upper bound")
-
-    def row(label, key, sampled=None):
-        upper = getattr(found, f"{key}_upper")
-        upper = "not proved (--prove)" if upper is None else f"{upper:.6g}"
-        extra = "" if sampled is None else f"  (sampled {getattr(found, sampled):.6g})"
-        typer.echo(f"  {label:<9}  {getattr(found, key):<20.6g}  {upper}{extra}")
-
-    row("C_M", "C_M", "C_M_sampled")
-    row("C_M^sym", "C_M_sym", "C_M_sym_sampled")
-    row("C_N", "C_N", "C_N_sampled")
-    row("excess", "excess")
-    if prove and found.proof is None:  # a latency's delay box that is not proved
-        typer.echo("  proof: none (the latency's delay box is not proved; see latency below)")
-    elif prove:
-        p = found.proof
-        limit = "no time limit" if p["time_limit"] is None else f"limit {p['time_limit']:g} s"
-        gap_text = "none yet" if found.gap is None else f"{found.gap:.3g}"
-        typer.echo(
-            f"  proof: {p['boxes']} boxes in {p['seconds']:.1f} s ({limit}), C_M gap {gap_text}, "
-            f"target gap {p['target_gap']:g} {'reached' if p['reached'] else 'not reached'}"
-        )
-    evt = found.bounds["C_M_evt"].value
-    typer.echo(f"  extreme-value estimate {'none' if evt is None else f'{evt:.6g}'} (not a bound)")
-    typer.echo(f"  certificate: {found.certificate['statement']}")
-    typer.echo(f"  verdict: {found.verdict.statement}")
-    typer.echo(f"    ({model_words(found.verdict.scope)})")
-    typer.echo(f"  {ultimate_line(found.verdict.ultimate)}")
-    if found.latency is not None:
-        from robustvt.output.text.latency import box_line
-
-        typer.echo(f"  latency: {found.latency['statement']}")
-        typer.echo(f"  delay box: {box_line(found.latency)}")
-    if found.sampled is not None:
-        typer.echo(f"  {sampled_words(found.sampled)}")
-        typer.echo(f"    ({model_words(found.sampled.scope)})")
-        typer.echo(f"  {observed_words(*observed)}")
+    _echo(cm_lines(found, prove=prove, observed=observed))
     _echo_advice(advised)
     typer.echo(f"budget {budget:g} s:")
-    _echo_stages(shared.records)
+    _echo_stages(stages)
     if out is not None:
         typer.echo(f"written: {out / 'cm.json'}, {out / 'cm.png'}")
 
 
-@app.command()
-def gains(
-    study: Annotated[Path, typer.Argument(help="Study file (TOML) or a shipped study's name.")],
-    objective: Annotated[str | None, typer.Option(help=f"{', '.join(OBJECTIVES)}.")] = None,
-    form: Annotated[
-        str | None, typer.Option(help=f"{' or '.join(FORMS)} (exact or all directions).")
-    ] = None,
-    condition: Annotated[str | None, typer.Option(help=f"{' or '.join(CONDITIONS)}.")] = None,
-    eta: Annotated[float | None, typer.Option(help="Required decay rate (min-gain), 1/s.")] = None,
-    pareto_front: Annotated[
-        bool, typer.Option("--pareto/--no-pareto", help="Also compute the Pareto front.")
-    ] = True,
-    json_: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
-    out: Annotated[
-        Path | None,
-        typer.Option(help="Write gains.json, gains.yaml (ROS 2), pareto.csv, pareto.png here."),
-    ] = None,
-    node: Annotated[
-        str, typer.Option(help="The ROS 2 node of gains.yaml's parameters.")
-    ] = "visual_tracker",
-    advice: Annotated[
-        bool,
-        typer.Option(
-            "--advice/--no-advice", help="When no design exists, measure what to do next."
-        ),
-    ] = True,
-    prove: Annotated[
-        bool,
-        typer.Option(
-            "--prove",
-            help="Prove the design's condition with sound bounds; while it fails, add the "
-            "proof's worst boxes and design again.",
-        ),
-    ] = False,
-    proof_rounds: Annotated[int, typer.Option(help="Designs at most with --prove.")] = 4,
-    boxes: Annotated[
-        int | None,
-        typer.Option(help="Boxes per supremum of each proof (default: analysis.prove_boxes)."),
-    ] = None,
-):
-    """Design gains by convex optimisation (cvxpy, Clarabel), certified and checked."""
-    import json
-
-    from robustvt import pipeline
-    from robustvt.design.synthesis import Infeasible, pareto_of, prove_design
-    from robustvt.files import check_finite, provenance
-    from robustvt.output.report import write_design
+def _check_design_options(proof_rounds, boxes, node) -> None:
+    from robustvt.output.interop import valid_node
 
     if proof_rounds < 1:
         raise OptionError(f"--proof-rounds: must be >= 1, got {proof_rounds}")
     if boxes is not None and boxes < 1:
         raise OptionError(f"--boxes: must be >= 1, got {boxes}")
-    from robustvt.output.interop import valid_node
-
     if not valid_node(node):
         raise OptionError(f"--node: expected a ROS 2 node name (letters, digits, _), got {node!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class _DesignAsk:
+    """What ``gains`` asks of the design: its settings, the proof and the Pareto front."""
+
+    options: dict
+    prove: bool = False
+    rounds: int = 4
+    boxes: int | None = None
+    pareto_front: bool = True
+
+
+def _designed(spec, ask: _DesignAsk, say):
+    """The design (proved with --prove, with its Pareto front where asked); Infeasible raised."""
+    from robustvt import pipeline
+    from robustvt.design.synthesis import pareto_of, prove_design
+
+    if not ask.prove:
+        _, designed = pipeline.design_step(
+            spec, pareto_front=ask.pareto_front, progress=say, **ask.options
+        )
+        return designed
+    result = prove_design(
+        spec, rounds=ask.rounds, evaluations=ask.boxes, progress=say, **ask.options
+    )
+    front = pareto_of(spec, result) if ask.pareto_front else None
+    designed = result.design
+    if front is not None:
+        designed = dataclasses.replace(designed, pareto=front)
+    return designed
+
+
+def _infeasible(spec, exc, ask: _DesignAsk, bar, *, advice: bool, json_: bool, out) -> NoReturn:
+    """No design: what to do next (where asked), then the reason on stderr; exit 1."""
+    import json
+
+    from robustvt import pipeline
+
+    if advice:
+        found = pipeline.advice_stage(
+            spec, None, infeasible=str(exc), progress=bar.set_description_str, **ask.options
+        )
+        if json_:
+            typer.echo(json.dumps({"infeasible": str(exc), "advice": found.to_dict()}))
+        else:
+            _echo_advice(found)
+        if out is not None:
+            _write_advice(spec, found, out)
+    # the last word: after the advice's progress lines
+    print(f"robustvt: infeasible: {exc}", file=sys.stderr)
+    raise typer.Exit(1) from None
+
+
+def _design_radius(spec, designed) -> float | None:
+    """The region's largest ball |Xe| <= r, px, for a convex design's ultimate bounds."""
+    if designed.objective == "paper":
+        return None
+    from robustvt.analysis.constants import inner_radius
+    from robustvt.study.space import Space
+
+    return inner_radius(Space(spec))
+
+
+@app.command()
+def gains(
+    study: StudyArg,
+    objective: ObjectiveOption = None,
+    form: FormOption = None,
+    condition: ConditionOption = None,
+    eta: EtaOption = None,
+    pareto_front: ParetoFlag = True,
+    json_: JsonFlag = False,
+    out: GainsOut = None,
+    node: NodeOption = "visual_tracker",
+    advice: AdviceDesign = True,
+    prove: ProveDesign = False,
+    proof_rounds: ProofRoundsOption = 4,
+    boxes: BoxesDesign = None,
+):
+    """Design gains by convex optimisation (cvxpy, Clarabel), certified and checked."""
+    import json
+
+    from robustvt.design.synthesis import Infeasible
+    from robustvt.files import check_finite, provenance
+    from robustvt.output.report import write_design
+    from robustvt.output.text.design import design_lines
+
+    _check_design_options(proof_rounds, boxes, node)
     overrides = {} if eta is None else {"design": {"eta": eta}}
     spec = _load(study, **overrides)
     _INTERRUPT["hint"] = "nothing partial is written; run the command again"
+    options = dict(objective=objective, form=form, condition=condition)
+    ask = _DesignAsk(
+        options, prove=prove, rounds=proof_rounds, boxes=boxes, pareto_front=pareto_front
+    )
     with _locked(out), _progress("gains") as bar:
         try:
-            options = dict(objective=objective, form=form, condition=condition)
-            say = lambda text: bar.set_postfix_str(text)  # noqa: E731
-            if prove:
-                result = prove_design(
-                    spec, rounds=proof_rounds, evaluations=boxes, progress=say, **options
-                )
-                front = pareto_of(spec, result) if pareto_front else None
-                designed = result.design
-                if front is not None:
-                    designed = dataclasses.replace(designed, pareto=front)
-            else:
-                _, designed = pipeline.design_step(
-                    spec, pareto_front=pareto_front, progress=say, **options
-                )
+            designed = _designed(spec, ask, lambda text: bar.set_postfix_str(text))
         except Infeasible as exc:
-            if advice:
-                found = pipeline.advice_stage(
-                    spec, None, infeasible=str(exc), progress=bar.set_description_str, **options
-                )
-                if json_:
-                    payload = {"infeasible": str(exc), "advice": found.to_dict()}
-                    typer.echo(json.dumps(payload))
-                else:
-                    _echo_advice(found)
-                if out is not None:
-                    _write_advice(spec, found, out)
-            # the last word: after the advice's progress lines
-            print(f"robustvt: infeasible: {exc}", file=sys.stderr)
-            raise typer.Exit(1) from None
+            _infeasible(spec, exc, ask, bar, advice=advice, json_=json_, out=out)
         report = designed.to_dict() | {"provenance": provenance(study_text=spec.text)}
         check_finite(report)  # an overflow fails here, by name, before any output
         if out is not None:
@@ -584,87 +698,39 @@ def gains(
     if json_:
         typer.echo(json.dumps(report))
         return
-    d, more = designed, designed.details
-    typer.echo(f"study {spec.name}: objective {d.objective}")
-    typer.echo(f"  gains    {', '.join(f'{a:.5g}' for a in d.gains)} (1/s)")
-    if d.objective == "paper":
-        typer.echo(f"  {more.statement}")
-    else:
-        typer.echo(f"  eta      {more.eta:.5g} 1/s ({more.form}, {more.condition})")
-        from robustvt.analysis.constants import inner_radius
-        from robustvt.output.text.tolerance import design_ultimate, ultimate_line
-        from robustvt.study.space import Space
-
-        radius = inner_radius(Space(spec))
-        for u in design_ultimate(more, d.check, min(d.gains), radius):
-            typer.echo(f"  {ultimate_line(u, u['label'])}")
-        typer.echo(
-            f"  solver   {more.solver} {more.status}, {more.solve_time_s:.2f} s, "
-            f"{more.rounds} rounds, working set {more.working_set}, "
-            f"{more.adversarial_added} added by search"
-        )
-    typer.echo(f"  certificate: {d.certificate['statement']}")
-    c = d.check
-    typer.echo(
-        f"  check (seed {c.seed}): C_M = {c.C_M:.5g}, margin alpha_min / C_M = "
-        f"{c.margin:.4g}, alpha_min > C_M: {c.alpha_min_above_C_M}"
-    )
-    if not c.alpha_min_above_C_M and more.condition == "decay":
-        typer.echo(
-            "  note: the decay condition does not imply alpha_min > C_M; these gains make V "
-            "decrease on the samples without passing Theorem 1's test (--condition theorem1 "
-            "asks for both)"
-        )
-    if d.proof is not None:
-        p = d.proof
-        upper = p["C_M_upper"] if p["condition"] == "theorem1" else p["excess_upper"]
-        typer.echo(
-            f"  proof ({p['condition']} condition): {p['status']} after {p['rounds']} design(s), "
-            f"{p['points_added']} boxes' centres added; upper bound "
-            f"{'none' if upper is None else f'{upper:.5g}'}"
-        )
-        typer.echo(f"  verdict: {p['verdict']['statement']}")
-    if d.pareto is not None:
-        for name, row in d.pareto["paper"].items():
-            typer.echo(f"  {name}: decay rate {row['eta']:.4g} 1/s met on the design samples")
+    _echo(design_lines(designed, spec.name, _design_radius(spec, designed)))
     if out is not None:
         typer.echo(f"written: {out / 'gains.json'}, {out / 'gains.yaml'}")
 
 
-@app.command()
-def sweep(
-    study: Annotated[
-        Path, typer.Argument(help="Study file (TOML) with a [sweep] section, or a shipped name.")
-    ],
-    trials: Annotated[int | None, typer.Option(help="Trials per cell (default: study).")] = None,
-    chunk: Annotated[int | None, typer.Option(help="Trials per chunk (default: study).")] = None,
-    workers: Annotated[int | None, typer.Option(help="Run on a local Dask cluster.")] = None,
-    scheduler: Annotated[str | None, typer.Option(help="Address of a Dask scheduler.")] = None,
-    resume: Annotated[bool, typer.Option(help="Continue the sweep in --out.")] = False,
-    allow_code_change: Annotated[
-        bool,
-        typer.Option(
-            "--allow-code-change",
-            help="With --resume: rerun the chunks another version or edit of robustvt made "
-            "(else such a folder is refused).",
-        ),
-    ] = False,
-    out: Annotated[Path | None, typer.Option(help="Result folder.")] = None,
-    json_: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
-):
-    """Monte-Carlo validation sweep against the truth plant, in process or on Dask."""
-    import json
-
-    from robustvt import pipeline
-    from robustvt.output.text.tolerance import allowance_phrase, vacuous_hint
-    from robustvt.validation.montecarlo import cell_label, describe_failures
-
+def _check_sweep_options(workers, scheduler, resume, allow_code_change) -> None:
     if workers is not None and scheduler is not None:
         raise OptionError("--workers and --scheduler: give one of them")
     if workers is not None and workers < 1:
         raise OptionError(f"--workers: must be >= 1, got {workers}")
     if allow_code_change and not resume:
         raise OptionError("--allow-code-change: only with --resume (it reruns a folder's chunks)")
+
+
+@app.command()
+def sweep(
+    study: SweepStudyArg,
+    trials: TrialsOption = None,
+    chunk: ChunkOption = None,
+    workers: WorkersOption = None,
+    scheduler: SchedulerOption = None,
+    resume: ResumeFlag = False,
+    allow_code_change: AllowCodeChangeResume = False,
+    out: ResultFolder = None,
+    json_: SweepJsonFlag = False,
+):
+    """Monte-Carlo validation sweep against the truth plant, in process or on Dask."""
+    import json
+
+    from robustvt import pipeline
+    from robustvt.output.text.sweep import chunk_failure_line, sweep_lines
+
+    _check_sweep_options(workers, scheduler, resume, allow_code_change)
     spec = _load(study)
     out = out or DEFAULT_OUT / "sweep" / spec.folder_name
     _INTERRUPT["hint"] = (
@@ -691,68 +757,111 @@ def sweep(
     if json_:
         typer.echo(json.dumps(summary.to_dict()))
     else:
-        typer.echo(f"sweep {spec.name}: {len(summary.cells)} cells")
-        for row in summary.cells:
-            p = row.prediction
-            why = f" (failed: {describe_failures(row.failure_kinds)})" if row.failed else ""
-            margin = "none" if p.margin is None else f"{p.margin:.3g}"  # C_M = 0: no margin
-            typer.echo(
-                f"  {cell_label(row.values)}: success {row.successes}/{row.trials} "
-                f"[{row.ci_low:.3f}, {row.ci_high:.3f}]{why}, claim {p.claim} "
-                f"(margin {margin}); {row.agreement}"
-            )
-            typer.echo(f"    judged by {allowance_phrase(row.allowance)}")
-            if row.vacuous:
-                typer.echo(f"    VACUOUS: {vacuous_hint(row.allowance)}")
-            for warning in row.warnings:
-                typer.echo(f"    warning: {warning}")
-        typer.echo(f"results: {out}")
+        _echo(sweep_lines(summary, spec.name, out))
     if summary.failures:
         for f in summary.failures:
-            print(
-                f"robustvt: chunk failed: cell {f['cell']} {f['values']}, trials from "
-                f"{f['first_trial']}, seed {f['seed_entropy']} key {f['spawn_key']}: "
-                f"{f['error']}",
-                file=sys.stderr,
-            )
+            print(chunk_failure_line(f), file=sys.stderr)
         raise typer.Exit(1)
+
+
+@dataclasses.dataclass(frozen=True)
+class _SearchAsk:
+    """What ``falsify`` asks of its searches: budget, seed, objective, the bracket's walk."""
+
+    budget: int
+    seed: int | None
+    objective: str
+    random: bool = False
+    axis: str | None = None
+    low: float | None = None
+    high: float | None = None
+    steps: int = 4
+
+
+def _scale_range(scales: str | None) -> tuple[float | None, float | None]:
+    """--range: LO,HI of the bracket's axis (None, None without it)."""
+    if scales is None:
+        return None, None
+    try:
+        low, high = (float(x) for x in scales.split(","))
+    except ValueError:
+        raise OptionError(f"--range: expected LO,HI, got {scales!r}") from None
+    return low, high
+
+
+def _bracket(spec, ask: _SearchAsk, out, json_: bool) -> None:
+    """``falsify --bracket``: walk the axis, write bracket.json and its figure, say it."""
+    import json
+
+    from robustvt import pipeline
+    from robustvt.analysis.constants import prover
+    from robustvt.output.text.falsify import bracket_lines
+    from robustvt.validation import falsify as fal
+
+    with _progress("bracket") as bar:
+        result = fal.bracket(
+            spec,
+            axis=ask.axis,
+            low=ask.low,
+            high=ask.high,
+            steps=ask.steps,
+            budget=ask.budget,
+            seed=ask.seed,
+            objective=ask.objective,
+            progress=bar.set_description_str,
+            prove=prover(evaluations=max(500, spec.analysis.prove_boxes // 10)),
+        )
+    report = pipeline.write_bracket(spec, result, out)
+    _echo([json.dumps(report)] if json_ else bracket_lines(report, out))
+
+
+def _search(spec, ask: _SearchAsk, out, json_: bool) -> None:
+    """``falsify``: one search (CMA-ES or i.i.d.), its counterexample and falsify.json."""
+    import json
+
+    from robustvt import pipeline
+    from robustvt.files import provenance, write_json
+    from robustvt.output.text.falsify import falsify_lines
+    from robustvt.validation import falsify as fal
+
+    search = fal.random_search if ask.random else fal.falsify
+    with _progress("falsify") as bar:
+        bar.total = ask.budget
+
+        def tick(n, lowest):
+            bar.update(n)
+            bar.set_postfix_str(f"lowest robustness {lowest:.3g}")
+
+        result = search(
+            spec, budget=ask.budget, seed=ask.seed, objective=ask.objective, progress=tick
+        )
+    result = pipeline.write_counterexample(spec, result, out)
+    report = result.to_dict() | {"provenance": provenance(study_text=spec.text)}
+    write_json(out / "falsify.json", report)
+    if json_:
+        typer.echo(json.dumps(report))
+        return
+    _echo(falsify_lines(result, report, spec.name, ask.budget, out))
 
 
 @app.command()
 def falsify(
-    study: Annotated[Path, typer.Argument(help="Study file (TOML).")],
-    budget: Annotated[int, typer.Option(help="Most simulations to spend (each search).")] = 2000,
-    seed: Annotated[int | None, typer.Option(help="Search seed (default: study).")] = None,
-    objective: Annotated[
-        str, typer.Option(help="Graded robustness to minimise: combined, band or edge.")
-    ] = "combined",
-    random: Annotated[
-        bool, typer.Option("--random", help="I.i.d. trials (the sweep's) instead of CMA-ES.")
-    ] = False,
-    bracket: Annotated[
-        str | None,
-        typer.Option(
-            help="Walk this axis (uncertainty_scale or gain_scale): the least severe scale "
-            "broken beside the most severe certified."
-        ),
-    ] = None,
-    scales: Annotated[
-        str | None, typer.Option("--range", help="LO,HI of the bracket's axis.")
-    ] = None,
-    steps: Annotated[int, typer.Option(help="Bisection steps of the bracket.")] = 4,
-    json_: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
-    out: Annotated[Path | None, typer.Option(help="Result folder.")] = None,
+    study: FalsifyStudyArg,
+    budget: SimulationsOption = 2000,
+    seed: SearchSeedOption = None,
+    objective: RobustnessOption = "combined",
+    random: RandomFlag = False,
+    bracket: BracketOption = None,
+    scales: RangeOption = None,
+    steps: StepsOption = 4,
+    json_: JsonFlag = False,
+    out: ResultFolder = None,
 ):
     """Search the study's box on purpose for a world where the loop fails; write its replay.
 
     The counterexample is a study file: `robustvt sweep counterexample.toml
     --trials 1` simulates that world and counts 0 successes.
     """
-    import json
-
-    from robustvt import pipeline
-    from robustvt.files import provenance, write_json
-    from robustvt.output.text.tolerance import falsify_judged, vacuous_hint
     from robustvt.validation import falsify as fal
 
     if budget < 1:
@@ -762,109 +871,15 @@ def falsify(
             f"--objective: expected one of {', '.join(fal.OBJECTIVES)}, got {objective!r}"
         )
     spec = _load(study)
-    low = high = None
-    if scales is not None:
-        try:
-            low, high = (float(x) for x in scales.split(","))
-        except ValueError:
-            raise OptionError(f"--range: expected LO,HI, got {scales!r}") from None
+    low, high = _scale_range(scales)
     if bracket is not None:
         fal.check_axis(spec, bracket)
+    ask = _SearchAsk(
+        budget, seed, objective, random=random, axis=bracket, low=low, high=high, steps=steps
+    )
     out = out or DEFAULT_OUT / "falsify" / spec.name
     with _locked(out):  # before any search: a second falsify into the folder is refused
-        if bracket is not None:
-            from robustvt.analysis.constants import prover
-
-            with _progress("bracket") as bar:
-                result = fal.bracket(
-                    spec,
-                    axis=bracket,
-                    low=low,
-                    high=high,
-                    steps=steps,
-                    budget=budget,
-                    seed=seed,
-                    objective=objective,
-                    progress=bar.set_description_str,
-                    prove=prover(evaluations=max(500, spec.analysis.prove_boxes // 10)),
-                )
-            report = pipeline.write_bracket(spec, result, out)
-            if json_:
-                typer.echo(json.dumps(report))
-                return
-            typer.echo(bracket_text(report))
-            if report["counterexample_path"]:
-                typer.echo(f"counterexample: {report['counterexample_path']}")
-            typer.echo(f"written: {out / 'bracket.json'}, {out / 'bracket.png'}")
-            return
-        search = fal.random_search if random else fal.falsify
-        with _progress("falsify") as bar:
-            bar.total = budget
-
-            def tick(n, lowest):
-                bar.update(n)
-                bar.set_postfix_str(f"lowest robustness {lowest:.3g}")
-
-            result = search(spec, budget=budget, seed=seed, objective=objective, progress=tick)
-        result = pipeline.write_counterexample(spec, result, out)
-        report = result.to_dict() | {"provenance": provenance(study_text=spec.text)}
-        write_json(out / "falsify.json", report)
-        if json_:
-            typer.echo(json.dumps(report))
-            return
-        if result.found:
-            typer.echo(
-                f"study {spec.name}: {result.failure} failure after {result.simulations} of "
-                f"{budget} simulations ({result.method}, {result.seconds:.1f} s); robustness "
-                f"{result.robustness:.3g}"
-            )
-            typer.echo(
-                f"counterexample: {result.counterexample} (replay: robustvt sweep FILE --trials 1)"
-            )
-        else:
-            typer.echo(
-                f"study {spec.name}: not broken within {budget} simulations ({result.method}, "
-                f"{result.seconds:.1f} s); nearest miss robustness {result.robustness:.3g} "
-                "(a searched lower bound of the margin, no proof)"
-            )
-        typer.echo(f"  {falsify_judged(report)}")
-        if result.vacuous:
-            typer.echo(f"  VACUOUS: {vacuous_hint(result.allowance)}")
-        typer.echo(f"written: {out / 'falsify.json'}")
-
-
-def bracket_text(report: dict) -> str:
-    """The bracket in a few lines of plain words."""
-    axis = report["axis"]
-
-    def pair(p, yes, no):
-        good, bad = p
-        parts = []
-        if good is not None:
-            parts.append(f"{yes} at {good:.4g}")
-        if bad is not None:
-            parts.append(f"{no} at {bad:.4g}")
-        return "; ".join(parts)
-
-    lines = [f"bracket along {axis} over [{report['low']:.4g}, {report['high']:.4g}]:"]
-    if report["proved"] is None:
-        lines.append("  proved: not computed")
-    else:
-        for condition, p in report["proved"].items():
-            lines.append(f"  proved ({condition}): {pair(p, 'proved', 'not proved') or 'n/a'}")
-    lines.append(
-        "  certified with confidence (sampled analysis): "
-        + pair(report["certified"], "certified", "not certified")
-    )
-    lines.append(
-        f"  falsify ({report['budget']} simulations each): "
-        + pair(report["broken"], "not broken", "broken")
-    )
-    from robustvt.output.text.tolerance import bracket_judged
-
-    lines += [f"  {f}" for f in bracket_judged(report)]
-    lines += [f"  {f}" for f in report["findings"]]
-    return "\n".join(lines)
+        (_search if bracket is None else _bracket)(spec, ask, out, json_)
 
 
 def default_study() -> Path:
@@ -935,34 +950,40 @@ def studies_copy(
     typer.echo(f"copied {source.stem} to {dest}; edit it, then: robustvt run {dest}")
 
 
+RunStudyArg = Annotated[
+    Path | None,
+    typer.Argument(help="Study file (TOML) or a shipped study's name; default theorem1."),
+]
+RunBudget = Annotated[
+    float,
+    typer.Option(
+        help="Wall-clock seconds shared among the stages: the verdict of the study's "
+        "gains first, the design and its proof next, the sweep and the bracket after."
+    ),
+]
+AllowCodeChange = Annotated[
+    bool,
+    typer.Option(
+        "--allow-code-change",
+        help="Rerun the sweep's chunks another version or edit of robustvt made in --out "
+        "(else such a folder is refused).",
+    ),
+]
+
+
 @app.command()
 def run(
-    study: Annotated[
-        Path | None,
-        typer.Argument(help="Study file (TOML) or a shipped study's name; default theorem1."),
-    ] = None,
-    out: Annotated[Path | None, typer.Option(help="Result folder.")] = None,
-    budget: Annotated[
-        float,
-        typer.Option(
-            help="Wall-clock seconds shared among the stages: the verdict of the study's "
-            "gains first, the design and its proof next, the sweep and the bracket after."
-        ),
-    ] = 300.0,
-    allow_code_change: Annotated[
-        bool,
-        typer.Option(
-            "--allow-code-change",
-            help="Rerun the sweep's chunks another version or edit of robustvt made in --out "
-            "(else such a folder is refused).",
-        ),
-    ] = False,
+    study: RunStudyArg = None,
+    out: ResultFolder = None,
+    budget: RunBudget = 300.0,
+    allow_code_change: AllowCodeChange = False,
 ):
     """One study end to end: C_M and C_N, gain design, Monte-Carlo validation, report.
 
     Run again into the same folder, it finishes an interrupted sweep and
     rewrites the report; a folder of another study is refused.
     """
+    from robustvt.output.text.run import run_lines
     from robustvt.pipeline import run_study
 
     _check_budget(budget)
@@ -981,23 +1002,7 @@ def run(
             allow_code_change=allow_code_change,
             budget=budget,
         )
-    from robustvt.output.text.tolerance import ultimate_line
-
-    typer.echo(f"study {spec.name}: {report.cm.verdict.statement}")
-    typer.echo(f"  {ultimate_line(report.cm.verdict.ultimate)}")
-    if report.design is not None:
-        g, v = report.design, report.designed_verdict
-        typer.echo(
-            f"designed gains {', '.join(f'{a:.4g}' for a in g.gains)} 1/s: {v.evidence} "
-            f"({v.stage}: {v.statement})"
-        )
-    typer.echo(bracket_text(report.bracket))
-    for finding in report.findings:
-        typer.echo(f"- {finding}")
-    _echo_advice(report.advice)
-    typer.echo(f"budget {budget:g} s, {report.worlds} worlds found fed to the design:")
-    _echo_stages(report.stages)
-    typer.echo(f"report: {out / 'report.html'} (and report.md, report.json)")
+    _echo(run_lines(report, spec.name, budget, out))
 
 
 @app.command()

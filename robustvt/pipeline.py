@@ -26,14 +26,8 @@ from robustvt.output.plots import (
     plot_worst_case,
     save,
 )
-from robustvt.output.report import (
-    findings,
-    render_html,
-    render_markdown,
-    write_advice,
-    write_cm,
-    write_design,
-)
+from robustvt.output.report import render_html, write_advice, write_cm, write_design
+from robustvt.output.text.report import findings, render_markdown
 from robustvt.output.text.scope import cm_json
 from robustvt.results import Design, GainsVerdict, RunReport, StageRecord, SweepSummary
 from robustvt.study.schema import Study
@@ -409,10 +403,13 @@ def advice_stage(
     """What to do next (:func:`robustvt.design.advice.advise`), told the run's findings;
     ``progress`` (callable) is told each step it tries."""
     from robustvt.design.advice import advise
+    from robustvt.output.text.advice import worded
 
-    return advise(
-        study, cm, designed=designed, infeasible=infeasible, design_settings=settings or None,
-        designed_verdict=verdict, progress=progress,
+    return worded(
+        advise(
+            study, cm, designed=designed, infeasible=infeasible, design_settings=settings or None,
+            designed_verdict=verdict, progress=progress,
+        )
     )  # fmt: skip
 
 

@@ -1,7 +1,9 @@
 """Typed results handed between the stages: bounds, verdicts, a study's constants.
 
 Each is a frozen dataclass whose fields are numbers, names and nested
-results; prose is a property built from the fields, and ``to_dict()`` gives
+results; the few sentences the JSON holds (a verdict's statement, a
+certificate's, a cell's agreement) are properties built from the fields,
+every other sentence is written by :mod:`robustvt.output.text`; ``to_dict()`` gives
 the JSON that the command line writes (``cm.json`` and the parts of
 ``gains.json``, ``summary.json`` and ``report.json`` that hold them). In the
 style of python-control's ``TimeResponseData`` and cvxpy's ``Solution``.
@@ -15,7 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 __all__ = [
     "Advice",
@@ -29,6 +31,7 @@ __all__ = [
     "GainsVerdict",
     "LatencyBox",
     "LinearDetails",
+    "NextStep",
     "PaperDetails",
     "Prediction",
     "ProofRecord",
@@ -325,7 +328,10 @@ class LatencyBox(_Record):
 
     @classmethod
     def of(cls, data: dict) -> LatencyBox:
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+        fields: dict[str, Any] = {
+            k: tuple(v) if isinstance(v, list) else v for k, v in data.items()
+        }
+        return cls(**fields)
 
     def to_dict(self) -> dict:
         out = {
@@ -569,7 +575,7 @@ class Verdict:
         """
         r = self.invariant_radius
         value, status = None, "none"
-        if self._proved_m and self.C_N_upper is not None:
+        if self._proved_m and self.C_M_upper is not None and self.C_N_upper is not None:
             a, up = self.alpha_min, self.C_M_upper
             value = self.C_N_upper / (a - up) if self.C_N_upper > 0 else 0.0
             status = "proved"
@@ -581,7 +587,7 @@ class Verdict:
     @property
     def ultimate_bound_proved(self) -> float | None:
         """The ultimate bound from the sound bounds, px, where it lies inside the region."""
-        if not self._proved_m or self.C_N_upper is None:
+        if not self._proved_m or self.C_M_upper is None or self.C_N_upper is None:
             return None
         bound = self.C_N_upper / (self.alpha_min - self.C_M_upper) if self.C_N_upper > 0 else 0.0
         if self.invariant_radius is not None and bound >= self.invariant_radius:
@@ -590,7 +596,11 @@ class Verdict:
 
     @property
     def statement(self) -> str:
-        """The verdict in words; every claim labelled as proved, found or estimated."""
+        """The verdict in words; every claim labelled as proved, found or estimated.
+
+        Here, not in :mod:`robustvt.output.text`: it is part of the verdict's JSON, which
+        the stages below the text layer write (a design's proof record).
+        """
         a, cm, cn, up, r = self.alpha_min, self.C_M, self.C_N, self.C_M_upper, self.invariant_radius
         where = "" if r is None else f" |Xe| <= {r:.4g} px"
         # a region that holds no ball about Xbar keeps nothing invariant: no ball to name
@@ -639,27 +649,34 @@ class Verdict:
                     f"; C_N = {cn:.4g} > 0: the ultimate bound {self.ultimate_bound:.4g} px "
                     "(from the values found) is an estimate, not a claim"
                 )
+        return f"{text}. Direct decay condition: {self._decay_words}{self._latency_words}"
+
+    @property
+    def _decay_words(self) -> str:
+        """The direct decay condition's status in words."""
         if self.decay_status == "proved":
-            decay = f"V' <= {self.excess_upper:.4g} |Xe|^2 < 0 proved" + (
-                " (quadratic part; C_N > 0 adds a linear term)" if cn > 0 else ""
+            return f"V' <= {self.excess_upper:.4g} |Xe|^2 < 0 proved" + (
+                " (quadratic part; C_N > 0 adds a linear term)" if self.C_N > 0 else ""
             )
-        elif self.decay_status == "refuted":
-            decay = f"a state with V' >= 0 in the quadratic part found (excess {self.excess:.4g})"
-        else:
-            found = "" if self.excess is None else f" (excess found {self.excess:.4g})"
-            decay = "not proved" + found
-        latency = ""
+        if self.decay_status == "refuted":
+            return f"a state with V' >= 0 in the quadratic part found (excess {self.excess:.4g})"
+        found = "" if self.excess is None else f" (excess found {self.excess:.4g})"
+        return "not proved" + found
+
+    @property
+    def _latency_words(self) -> str:
+        """What the latency's delay box rests on, as the verdict's last sentence."""
         if self.delay_box == "proved":
-            latency = (
+            return (
                 ". The latency's delay box is proved (a self-consistent sound rate bound): the "
                 "constants cover the latency"
             )
-        elif self.delay_box == "found":
-            latency = (
+        if self.delay_box == "found":
+            return (
                 ". The latency's delay box is found, not proved (its rate a value found): no "
                 "proof covers the latency"
             )
-        return f"{text}. Direct decay condition: {decay}{latency}"
+        return ""
 
     def to_dict(self) -> dict:
         return (
@@ -817,7 +834,7 @@ class Constants:
             "evt_estimate": self.evt_estimate.to_dict(),
             "excess": self.excess,
         }
-        if self.proved:
+        if self.proof is not None:  # self.proved
             out |= {
                 "C_M_upper": self.C_M_upper,
                 "C_M_sym_upper": self.C_M_sym_upper,
@@ -1308,6 +1325,33 @@ class GainsVerdict:
         }
 
 
+#: The kinds of suggestion of the advice (:class:`NextStep`).
+NextKind = Literal["designed", "relaxation", "scale", "driver", "c_n", "no_relaxation"]
+
+
+@dataclass(frozen=True)
+class NextStep:
+    """One suggestion of the advice, as numbers; :mod:`robustvt.output.text.advice` words it.
+
+    Attributes
+    ----------
+    kind : {'designed', 'relaxation', 'scale', 'driver', 'c_n', 'no_relaxation'}
+        'designed': what to do with the designed gains (``data['verdict']``, a
+        :class:`GainsVerdict`); 'relaxation': a change that makes the design
+        succeed (a row of ``Advice.relaxations``); 'scale': the shrink of the box
+        at which the study's gains pass (``gains``, 1/s, and ``Advice.certified_scale``'s
+        keys); 'driver': the uncertain quantity that drives C_M most (``quantity``,
+        ``tied``, ``C_M_all``, ``C_M``, 1/s, ``passes``, ``alpha_min``, 1/s);
+        'c_n': one of C_N's drivers (``C_N_all``, px/s, ``bound_all``,
+        ``region_radius``, px, and a row of ``Advice.c_n_sensitivity``);
+        'no_relaxation': no relaxation tried makes the design succeed.
+    data : dict
+    """
+
+    kind: NextKind
+    data: dict = field(default_factory=dict)
+
+
 @dataclass(frozen=True, eq=False)
 class Advice(_Record):
     """What to do next, measured (:func:`robustvt.design.advice.advise`).
@@ -1316,7 +1360,11 @@ class Advice(_Record):
     ----------
     next : tuple of str
         Sentences, the most helpful first; each says whether it rests on a proof,
-        a refutation or values found.
+        a refutation or values found. Written from ``steps`` by the text layer
+        (:func:`robustvt.output.text.advice.worded`); empty until then.
+    steps : tuple of NextStep
+        The suggestions as numbers, the most helpful first (not in the JSON:
+        ``next`` says them).
     sensitivity, c_n_sensitivity, certified_scale : dict or None
         C_M with each quantity removed, C_N and the ultimate bound with each of
         C_N's drivers removed, the largest shrink of the box that passes.
@@ -1327,7 +1375,8 @@ class Advice(_Record):
         The run's best information on the designed gains the advice speaks of.
     """
 
-    next: tuple[str, ...]
+    next: tuple[str, ...] = ()
+    steps: tuple[NextStep, ...] = ()
     sensitivity: dict | None = None
     certified_scale: dict | None = None
     relaxations: tuple[dict, ...] = ()
@@ -1366,6 +1415,8 @@ class StageRecord:
         Whether it stopped short of what the study asks because its share ran out.
     note : str
         What it did or, cut, what it left undone.
+
+    :func:`robustvt.output.text.constants.stage_line` says it in words.
     """
 
     name: str
@@ -1374,15 +1425,6 @@ class StageRecord:
     seconds: float
     cut: bool
     note: str = ""
-
-    @property
-    def statement(self) -> str:
-        cut = "; cut short by its share" if self.cut else ""
-        note = f": {self.note}" if self.note else ""
-        return (
-            f"{self.name}: {self.seconds:.0f} s of {self.allotted:.0f} s "
-            f"({100 * self.share:.0f}% of what was left){cut}{note}"
-        )
 
     def to_dict(self) -> dict:
         return {

@@ -115,7 +115,7 @@ MUTANTS = [
     ),
     (
         "advice_calls_refuted_gains_found",
-        "robustvt/design/advice.py",
+        "robustvt/output/text/advice.py",
         'if v.evidence == "refuted":\n        return (',
         'if v.evidence == "refuted!":\n        return (',
         ["tests/test_budget.py::test_the_advice_never_says_passes_of_gains_a_stage_refuted"],
@@ -280,7 +280,7 @@ MUTANTS = [
     ),
     (
         "disagreements_suppressed",
-        "robustvt/output/report.py",
+        "robustvt/output/text/report.py",
         "if pred.certified and k < n:",
         "if False:",
         ["tests/test_planted.py::test_the_report_says_when_a_certified_cell_misses"],

@@ -11,6 +11,7 @@ from robustvt.analysis.constants import analyse
 from robustvt.analysis.search import terms_at
 from robustvt.design import synthesis
 from robustvt.design.worlds import encode, from_point, from_worst_case
+from robustvt.output.text.constants import stage_line
 from robustvt.results import GainsVerdict
 from robustvt.study.schema import load_study
 from robustvt.study.space import Space
@@ -42,7 +43,7 @@ def test_the_budget_shares_by_weight_and_passes_on_what_a_stage_leaves():
         assert st.allotted == pytest.approx(30.0)  # all that is left
     a, b, c = budget.records
     assert (a.seconds, b.seconds, c.seconds) == (10.0, 60.0, 0.0)
-    assert not a.cut and b.cut and "cut short" in b.statement and b.note == "overran"
+    assert not a.cut and b.cut and "cut short" in stage_line(b) and b.note == "overran"
     assert a.share == pytest.approx(0.5) and c.share == pytest.approx(1.0)
 
 
@@ -112,7 +113,7 @@ def test_the_design_avoids_a_world_only_the_proof_finds(circle, monkeypatch, fee
 
 
 def test_the_advice_never_says_passes_of_gains_a_stage_refuted():
-    from robustvt.design.advice import designed_line
+    from robustvt.output.text.advice import designed_line
 
     refuted = GainsVerdict((0.3, 0.3, 0.3), "refuted", "the design's proof", 0.38, 0.79, "")
     line = designed_line(refuted)
@@ -147,7 +148,7 @@ def test_pioneer_runs_end_to_end_within_its_budget(tmp_path):
     # run, and only the accounting is checked
     assert sum(r.seconds for r in report.stages) <= took
     if os.getloadavg()[0] <= (os.cpu_count() or 1):
-        assert took < 1.5 * budget + 30, (took, [r.statement for r in report.stages])
+        assert took < 1.5 * budget + 30, (took, [stage_line(r) for r in report.stages])
     text = (tmp_path / "run" / "report.md").read_text()
     assert "## The budget" in text
     if report.design is not None:

@@ -184,9 +184,8 @@ def analyse(
         fails the box is found and the constants are not proved (no proof over
         a found box).
     time_limit : float, optional
-        The whole proof's time limit, s: with latency the rate proof of the
-        delay box takes at most half of it, the four suprema share what is
-        left; default none.
+        The whole proof's time limit, s: with latency the rate proof of the delay box
+        takes at most half of it, the four suprema share what is left; default none.
     gap : float, optional
         Target relative gap of each supremum. Default: the verdicts are decided
         first (each supremum a verdict needs searched against its threshold,
@@ -213,11 +212,7 @@ def analyse(
         The sampled ratios Xe' M Xe / |Xe|^2.
     """
     checks.instance(study, "study", Study, "Study (robustvt.study.schema.load_study)")
-    given = study
-    if alpha is None:
-        alpha = study.gains.values()
-    else:
-        alpha = parameters.gains(alpha) if isinstance(alpha, str) else checks.gains(alpha)
+    given, alpha = study, _gains_of(study, alpha)
     cfg = _settings(study, samples, seed, eps, beta, prove, time_limit, gap, evaluations)
     started = time.perf_counter()  # --time-limit covers the whole proof, the box's included
     study, latency = _latency(study, alpha, cfg, proof_progress)
@@ -226,14 +221,42 @@ def analyse(
     space = Space(study)
     found, values = _found(space, alpha, cfg, latency, progress)
     if prove_constants:
-        found |= _proved(space, alpha, found, _left(cfg, started), proof_progress)
-        if cfg.time_limit is not None:
-            left = found["proof"].time_limit
-            found["proof"] = replace(
-                found["proof"], time_limit=cfg.time_limit, time_limit_constants=left
-            )
+        found |= _proved_within(space, alpha, found, cfg, started, proof_progress)
+    if sampled and cfg.prove:
+        found["sampled"] = _sampled(given, alpha, cfg, proof_progress)
+    v = _verdict_of(space, alpha, found, proof_run=prove_constants, latency=latency)
+    return Constants(**found, verdict=v), values
+
+
+def _gains_of(study, alpha) -> np.ndarray:
+    """The gains asked (a named set or three numbers, checked), else the study's, 1/s."""
+    if alpha is None:
+        return study.gains.values()
+    return parameters.gains(alpha) if isinstance(alpha, str) else checks.gains(alpha)
+
+
+def _sampled(study, alpha, cfg: _Settings, progress):
+    """The sampled, quantized loop's band proved with the constants' budget per supremum."""
+    from robustvt.analysis.sampled import SampledSettings, prove_sampled
+
+    budget = SampledSettings(cfg.evaluations, cfg.time_limit, cfg.gap)
+    return prove_sampled(study, alpha, budget, seed=cfg.seed, progress=progress)
+
+
+def _proved_within(space: Space, alpha, found: dict, cfg: _Settings, started, progress) -> dict:
+    """:func:`_proved` within what the delay box's proof left of the time limit; the proof
+    record keeps the whole limit and the constants' share of it."""
+    out = _proved(space, alpha, found, _left(cfg, started), progress)
+    if cfg.time_limit is not None:
+        left = out["proof"].time_limit
+        out["proof"] = replace(out["proof"], time_limit=cfg.time_limit, time_limit_constants=left)
+    return out
+
+
+def _verdict_of(space: Space, alpha, found: dict, *, proof_run: bool, latency) -> Verdict:
+    """Theorem 1's verdict on the constants found (and proved), with what the proof covers."""
     radius = inner_radius(space)
-    v = verdict(
+    return verdict(
         alpha,
         found["C_M"],
         found["C_N"],
@@ -242,18 +265,10 @@ def analyse(
         excess=found["excess"],
         excess_upper=found.get("excess_upper"),
         radius=radius,
-        proof_run=prove_constants,
+        proof_run=proof_run,
         delay_box=None if latency is None else latency.box,
-        scope=continuous_scope(study, latency, radius),
+        scope=continuous_scope(space.study, latency, radius),
     )
-    if sampled and cfg.prove:
-        from robustvt.analysis.sampled import SampledSettings, prove_sampled
-
-        budget = SampledSettings(cfg.evaluations, cfg.time_limit, cfg.gap)
-        found["sampled"] = prove_sampled(
-            given, alpha, budget, seed=cfg.seed, progress=proof_progress
-        )
-    return Constants(**found, verdict=v), values
 
 
 def _left(cfg: _Settings, started: float) -> _Settings:

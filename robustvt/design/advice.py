@@ -16,11 +16,11 @@ the supremum), so "passes" means alpha_min > C_M at the worst case found.
 from __future__ import annotations
 
 import math
-
-import numpy as np
+from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 
 from robustvt.analysis.constants import analyse
-from robustvt.results import Advice, Constants, Design, GainsVerdict
+from robustvt.results import Advice, Constants, Design, GainsVerdict, NextStep
 from robustvt.seeds import Key, child_seed
 from robustvt.study.schema import Study
 
@@ -92,6 +92,14 @@ class Budget:
 
     def skip(self, part: str) -> None:
         self.skipped.append(part)
+
+    def within(self, part: str, run, default=None):
+        """``run()``, or ``default`` with ``part`` listed as skipped once the budget is spent."""
+        try:
+            return run()
+        except OutOfTime:
+            self.skip(part)
+            return default
 
     def to_dict(self) -> dict:
         return {
@@ -183,7 +191,8 @@ def ranked(rows: list[dict], key: str, *, name: str = "quantity", rtol: float = 
     """``rows`` by ``key``, least first; values within ``rtol`` of each other (relative) are a
     tie, ordered by ``name`` (case-folded), so that the order is the same on every machine."""
     rows = sorted(rows, key=lambda r: (r[key], r[name].casefold()))
-    out, group = [], []
+    out: list[dict] = []
+    group: list[dict] = []
     for row in rows:
         if group and abs(row[key] - group[0][key]) > rtol * max(abs(group[0][key]), 1e-300):
             out += sorted(group, key=lambda r: r[name].casefold())
@@ -244,7 +253,7 @@ def sensitivity(
 
 #: C_N's drivers: what makes the term that does not vanish with the error, and the change
 #: that removes each ({section: {key: value}}, None: the quantity made exact).
-C_N_DRIVERS = {
+C_N_DRIVERS: dict[str, tuple[str, dict]] = {
     "velocity": ("the target's velocity estimate", {"uncertainty": {"velocity": None}}),
     "latency": ("the camera latency", {"robot": {"latency": 0}}),
     "heading_bias": ("the heading estimate", {"uncertainty": {"heading_bias": None}}),
@@ -291,33 +300,6 @@ def c_n_sensitivity(study: Study, alpha=None, *, samples: int = LIGHT_SAMPLES) -
         "region_radius": u["region_radius"],
         "rows": rows,
     }
-
-
-def _c_n_lines(cn: dict) -> list[str]:
-    """What to do next about C_N, the driver that lowers the bound most first."""
-    lines = []
-    r = cn["region_radius"]
-    for row in cn["rows"]:
-        change = "; ".join(
-            f"[{section}] " + ", ".join(
-                f"remove {k}" if v is None else f"{k} = {v}" for k, v in values.items()
-            )
-            for section, values in row["apply"].items()
-        )  # fmt: skip
-        bound = "none" if row["bound"] is None else f"{row['bound']:.4g} px"
-        where = {True: "inside", False: "still outside", None: "n/a"}[row["inside"]]
-        lines.append(
-            f"C_N = {cn['C_N_all']:.4g} px/s keeps the ultimate bound (found "
-            f"{_bound(cn['bound_all'])}) against the region |Xe| <= {r:.4g} px; without "
-            f"{row['what']} ({change}) C_N falls to {row['C_N']:.4g} px/s and the bound to "
-            f"{bound} ({where} the region). Measure or shorten it first, or state the band "
-            "the robot needs: [sweep] tolerance (px)."
-        )
-    return lines
-
-
-def _bound(value) -> str:
-    return "none" if value is None else f"{value:.4g} px"
 
 
 def certified_scale(
@@ -413,6 +395,75 @@ def _relaxation(change: str, apply: dict, designed: Design) -> dict:
     }
 
 
+def _design_settings(study: Study, objective, form, condition) -> tuple[str, str, str]:
+    """The design's objective, form and condition: those given, else the study's."""
+    cfg = study.design
+    return objective or cfg.objective, form or cfg.form, condition or cfg.condition
+
+
+def _lower_eta(study: Study, reach: float, settings, budget: Budget | None) -> dict | None:
+    """The decay rate the design samples reach, backed off until a min-gain design succeeds."""
+    objective, form, condition = settings
+
+    def with_eta(f):
+        eta = _round_down(f * reach)
+        _step(budget, f"design with design.eta = {eta:.3g}")
+        return _try_design(relaxed(study, {"design": {"eta": eta}}), objective, form, condition)
+
+    _, report = _confirm(0.9, with_eta)
+    if report is None:
+        return None
+    eta = report.details.eta
+    return _relaxation(
+        f"lower the required decay rate to design.eta = {eta:.3g} 1/s "
+        f"(the design samples reach {reach:.3g} 1/s before the worst-case search)",
+        {"design": {"eta": eta}},
+        report,
+    )
+
+
+def _other_condition(study: Study, settings, budget: Budget | None) -> dict | None:
+    """The design under the other condition (theorem1 or decay), where it succeeds."""
+    objective, form, condition = settings
+    other = "decay" if condition == "theorem1" else "theorem1"
+    _step(budget, f"design with design.condition = {other}")
+    report = _try_design(study, objective, form, other)
+    if report is None:
+        return None
+    return _relaxation(
+        f'use the other condition, design.condition = "{other}"',
+        {"design": {"condition": other}},
+        report,
+    )
+
+
+def _shrunk_box(study: Study, light: Study, need: float, settings, budget) -> dict | None:
+    """The largest shrink of the box at which the design reaches ``need`` (1/s), confirmed."""
+    objective, form, condition = settings
+    scale = study.uncertainty.scale
+
+    def ok(f):
+        _step(budget, f"design bisection, uncertainty.scale x {f:.3g}")
+        return _reach(relaxed(light, {"uncertainty": {"scale": scale * f}}), form, condition)
+
+    def works(f):
+        new = _round_down(scale * f, 3)
+        _step(budget, f"design at uncertainty.scale = {new:.3g}")
+        changed = relaxed(study, {"uncertainty": {"scale": new}})
+        return _try_design(changed, objective, form, condition)
+
+    f, report = _confirm(_bisect(lambda f: ok(f) > need), works)
+    if report is None:
+        return None
+    new = _round_down(scale * f, 3)
+    return _relaxation(
+        f"shrink the whole uncertainty box to uncertainty.scale = {new:.3g} "
+        f"({100 * f:.0f}% of the study's half-widths)",
+        {"uncertainty": {"scale": new}},
+        report,
+    )
+
+
 def design_relaxations(
     study: Study, *, objective=None, form=None, condition=None, budget: Budget | None = None
 ) -> list[dict]:
@@ -427,83 +478,104 @@ def design_relaxations(
     and the independent check's margin. ``budget``: its light samples,
     progress and seconds (OutOfTime when spent).
     """
-    cfg = study.design
-    objective = objective or cfg.objective
-    form = form or cfg.form
-    condition = condition or cfg.condition
+    settings = _design_settings(study, objective, form, condition)
+    objective, form, condition = settings
     if objective == "paper":
         return []  # its only knob is the direction; nothing to bisect
-    need = cfg.eta if objective == "min-gain" else 0.0
-    out = []
+    need = study.design.eta if objective == "min-gain" else 0.0
     light = _light(study, LIGHT_SAMPLES if budget is None else budget.samples)
     _step(budget, "the decay rate the design samples reach")
     reach = _reach(light, form, condition)
+    found = []
     if objective == "min-gain" and reach > 0:
-
-        def with_eta(f):
-            eta = _round_down(f * reach)
-            _step(budget, f"design with design.eta = {eta:.3g}")
-            return _try_design(relaxed(study, {"design": {"eta": eta}}), objective, form, condition)
-
-        f, report = _confirm(0.9, with_eta)
-        if report is not None:
-            eta = report.details.eta
-            out.append(
-                _relaxation(
-                    f"lower the required decay rate to design.eta = {eta:.3g} 1/s "
-                    f"(the design samples reach {reach:.3g} 1/s before the worst-case search)",
-                    {"design": {"eta": eta}},
-                    report,
-                )
-            )
-    other = "decay" if condition == "theorem1" else "theorem1"
-    _step(budget, f"design with design.condition = {other}")
-    report = _try_design(study, objective, form, other)
-    if report is not None:
-        out.append(
-            _relaxation(
-                f'use the other condition, design.condition = "{other}"',
-                {"design": {"condition": other}},
-                report,
-            )
-        )
+        found.append(_lower_eta(study, reach, settings, budget))
+    found.append(_other_condition(study, settings, budget))
     if study.uncertainty.quantities():
-        scale = study.uncertainty.scale
-
-        def ok(f):
-            _step(budget, f"design bisection, uncertainty.scale x {f:.3g}")
-            return _reach(relaxed(light, {"uncertainty": {"scale": scale * f}}), form, condition)
-
-        def works(f):
-            new = _round_down(scale * f, 3)
-            _step(budget, f"design at uncertainty.scale = {new:.3g}")
-            changed = relaxed(study, {"uncertainty": {"scale": new}})
-            return _try_design(changed, objective, form, condition)
-
-        f, report = _confirm(_bisect(lambda f: ok(f) > need), works)
-        if report is not None:
-            new = _round_down(scale * f, 3)
-            out.append(
-                _relaxation(
-                    f"shrink the whole uncertainty box to uncertainty.scale = {new:.3g} "
-                    f"({100 * f:.0f}% of the study's half-widths)",
-                    {"uncertainty": {"scale": new}},
-                    report,
-                )
-            )
-    return out
+        found.append(_shrunk_box(study, light, need, settings, budget))
+    return [r for r in found if r is not None]
 
 
-def toml_change(apply: dict) -> str:
-    """A relaxation as the study file would say it: ``[design] eta = 0.01``."""
+@dataclass
+class _Measured:
+    """What the advice measured, each part None where it was not needed or ran out of time."""
 
-    def value(v):
-        return f'"{v}"' if isinstance(v, str) else f"{v:.6g}" if isinstance(v, float) else str(v)
+    sensitivity: dict | None = None
+    c_n: dict | None = None
+    scale: dict | None = None
+    relaxations: list = dataclass_field(default_factory=list)
+    top: dict | None = None
 
-    return "; ".join(
-        f"[{section}] " + ", ".join(f"{k} = {value(v)}" for k, v in values.items())
-        for section, values in apply.items()
-    )
+
+def _confirm_top(study: Study, cm: Constants | None, alpha, sens: dict, budget: Budget):
+    """The quantity that drives C_M most, confirmed by ``robustvt cm``'s own call (the light
+    estimate only ranks the quantities): a 'driver' step's data."""
+    top = sens["rows"][0]
+    budget.step(f"confirming the sensitivity to {top['quantity']}")
+    full, _ = analyse(relaxed(study, {"uncertainty": {top["quantity"]: None}}), alpha=alpha)
+    if cm is not None:
+        C_M_all = cm.C_M  # the constants given: reused
+    else:
+        budget.step("C_M of the study's gains")
+        C_M_all = analyse(study, alpha=alpha)[0].C_M
+    tied = [r["quantity"] for r in sens["rows"][1:] if r["C_M"] <= top["C_M"] * (1 + 1e-6)]
+    return {
+        "quantity": top["quantity"],
+        "tied": tied,
+        "C_M_all": C_M_all,
+        "C_M": full.C_M,
+        "passes": full.verdict.holds,
+        "alpha_min": sens["alpha_min"],
+    }
+
+
+def _measure(study: Study, cm, alpha, budget: Budget, need: dict) -> _Measured:
+    """Each part of the advice that ``need`` asks ('fails', 'outside', 'infeasible',
+    'settings'), within the budget: a part cut short is skipped, and listed."""
+    m = _Measured()
+    if (need["fails"] or need["infeasible"]) and study.uncertainty.quantities():  # one for both
+        m.sensitivity = budget.within(
+            "sensitivity", lambda: sensitivity(study, alpha, samples=budget.samples, budget=budget)
+        )
+    # the bound found lies outside the region: C_N, not C_M, is what limits the loop
+    if need["outside"]:
+        m.c_n = budget.within(
+            "c_n_sensitivity", lambda: c_n_sensitivity(study, alpha, samples=budget.samples)
+        )
+    if need["fails"]:
+        m.scale = budget.within(
+            "certified_scale", lambda: certified_scale(study, alpha, fails=True, budget=budget)
+        )
+    if need["infeasible"]:
+        settings = need["settings"] or {}
+        m.relaxations = budget.within(
+            "relaxations", lambda: design_relaxations(study, **settings, budget=budget), []
+        )
+    m.relaxations.sort(key=lambda r: not r["check_passes"])  # those that pass Theorem 1 first
+    if m.sensitivity is not None and m.sensitivity["rows"]:
+        sens = m.sensitivity
+        m.top = budget.within(
+            "sensitivity_confirmation", lambda: _confirm_top(study, cm, alpha, sens, budget)
+        )
+    return m
+
+
+def _steps(m: _Measured, alpha, designed_verdict, *, fails: bool, no_relaxation: bool):
+    """The suggestions, the most helpful first, as numbers (the text layer words them)."""
+    steps = []
+    if fails and designed_verdict is not None:
+        steps.append(NextStep("designed", {"verdict": designed_verdict}))
+    steps += [NextStep("relaxation", r) for r in m.relaxations]
+    if m.scale is not None:
+        steps.append(NextStep("scale", {"gains": list(alpha), **m.scale}))
+    if m.top is not None:
+        steps.append(NextStep("driver", m.top))
+    if m.c_n is not None:
+        cn = m.c_n
+        whole = {k: cn[k] for k in ("C_N_all", "bound_all", "region_radius")}
+        steps += [NextStep("c_n", {**whole, **row}) for row in cn["rows"]]
+    if no_relaxation:
+        steps.append(NextStep("no_relaxation"))
+    return tuple(steps)
 
 
 def advise(
@@ -532,6 +604,10 @@ def advise(
         ``objective``, ``form``, ``condition`` the design ran with.
     progress : callable, optional
         Called with a short description before each evaluation.
+    designed_verdict : GainsVerdict, optional
+        The run's best information on the designed gains (a proof, a refutation, or
+        values found, and the stage that gave it); without it, the design's
+        independent check (values found).
 
     The budget is the study's (:meth:`Budget.of`): ``analysis.advice_samples``
     i.i.d. samples per light evaluation (at most ``analysis.samples``, which
@@ -540,17 +616,13 @@ def advise(
     way stops: what was skipped is listed in ``budget``. The constants ``cm``
     are reused, not recomputed.
 
-    designed_verdict : GainsVerdict, optional
-        The run's best information on the designed gains (a proof, a refutation, or
-        values found, and the stage that gave it); without it, the design's
-        independent check (values found).
-
     Returns
     -------
     Advice or None
-        ``next`` (sentences, the most helpful first, each labelled proved, refuted
-        or found), ``sensitivity``, ``c_n_sensitivity``, ``certified_scale``,
-        ``relaxations``, ``budget``.
+        ``steps`` (the suggestions as numbers, the most helpful first, each labelled
+        proved, refuted or found; :func:`robustvt.output.text.advice.worded` writes
+        them as the ``next`` sentences), ``sensitivity``, ``c_n_sensitivity``,
+        ``certified_scale``, ``relaxations``, ``budget``.
     """
     fails = cm is not None and not cm.verdict.holds
     # a bound outside the region claims nothing: C_N's drivers are advised as C_M's are
@@ -561,108 +633,27 @@ def advise(
     if not fails and infeasible is None and not refuted and not outside:
         return None
     if not fails and infeasible is None:  # the study's gains pass; the designed ones do not
-        return Advice(next=(designed_line(designed_verdict),), designed=designed_verdict)
+        step = NextStep("designed", {"verdict": designed_verdict})
+        return Advice(steps=(step,), designed=designed_verdict)
     alpha = study.gains.values().tolist() if cm is None else list(cm.gains)
-    lines = []
     budget = Budget.of(study, progress)
-
-    def within(part, run, default=None):
-        try:
-            return run()
-        except OutOfTime:
-            budget.skip(part)
-            return default
-
-    sens = (
-        within(
-            "sensitivity", lambda: sensitivity(study, alpha, samples=budget.samples, budget=budget)
-        )
-        if (fails or infeasible is not None) and study.uncertainty.quantities()
-        else None
-    )  # one for both
-    # the bound found lies outside the region: C_N, not C_M, is what limits the loop
-    cn = (
-        within("c_n_sensitivity", lambda: c_n_sensitivity(study, alpha, samples=budget.samples))
-        if outside
-        else None
+    need = {"fails": fails, "outside": outside, "infeasible": infeasible is not None}
+    m = _measure(study, cm, alpha, budget, need | {"settings": design_settings})
+    none_works = infeasible is not None and not m.relaxations
+    steps = _steps(
+        m,
+        alpha,
+        designed_verdict,
+        fails=fails,
+        no_relaxation=none_works and "relaxations" not in budget.skipped,
     )
-    scale = (
-        within("certified_scale", lambda: certified_scale(study, alpha, fails=True, budget=budget))
-        if fails
-        else None
-    )
-    relaxations = (
-        within(
-            "relaxations",
-            lambda: design_relaxations(study, **(design_settings or {}), budget=budget),
-            [],
-        )
-        if infeasible is not None
-        else []
-    )
-    if fails and designed_verdict is not None:
-        lines.append(designed_line(designed_verdict))
-    relaxations.sort(key=lambda r: not r["check_passes"])  # those that pass Theorem 1's test first
-    for r in relaxations:
-        passes = (
-            "found: alpha_min above the C_M its independent check found (a lower bound, "
-            "not a proof)"
-            if r["check_passes"]
-            else "refuted: its independent check found C_M >= alpha_min"
-        )
-        lines.append(
-            f"The design succeeds if you {r['change']} ({toml_change(r['apply'])}): gains "
-            f"{_gains(r['gains'])}; {passes} (margin {r['check_margin']:.3g})."
-        )
-    if scale is not None:
-        lines.append(
-            f"Found: the study's gains {_gains(alpha)} pass Theorem 1's test at the C_M found "
-            "(a lower bound, not a proof) when the whole "
-            f"uncertainty box shrinks to uncertainty.scale = {scale['scale']:.3g} "
-            f"({toml_change(scale['apply'])}): C_M = {scale['C_M']:.4g}, margin "
-            f"{scale['margin']:.3g}."
-        )
-    top_full = None
-    if sens is not None and sens["rows"]:
-        top = sens["rows"][0]
-
-        def confirm_top():
-            # confirmed by robustvt cm's own call: the light estimate only ranks the quantities
-            budget.step(f"confirming the sensitivity to {top['quantity']}")
-            full, _ = analyse(relaxed(study, {"uncertainty": {top["quantity"]: None}}), alpha=alpha)
-            if cm is not None:
-                return full, cm.C_M  # the constants given: reused
-            budget.step("C_M of the study's gains")
-            return full, analyse(study, alpha=alpha)[0].C_M
-
-        top_full = within("sensitivity_confirmation", confirm_top)
-    if top_full is not None:
-        full, C_M_all = top_full
-        tied = [r["quantity"] for r in sens["rows"][1:] if r["C_M"] <= top["C_M"] * (1 + 1e-6)]
-        also = f" (or {', '.join(tied)}: the same C_M without it)" if tied else ""
-        top = {**top, "C_M": full.C_M, "passes": full.verdict.holds}
-        verdict = "and the gains then pass" if top["passes"] else "not yet enough to pass"
-        lines.append(
-            f"The uncertain quantity that drives C_M most is {top['quantity']}{also}: without "
-            f"it C_M falls from {C_M_all:.4g} to {top['C_M']:.4g} 1/s ({verdict}; "
-            f"alpha_min = {sens['alpha_min']:.4g}). Measure or calibrate it "
-            "better first."
-        )
-    if cn is not None:
-        lines += _c_n_lines(cn)
-    if infeasible is not None and not relaxations and "relaxations" not in budget.skipped:
-        lines.append(
-            "No single relaxation tried (the decay rate, the other condition, the box down to "
-            "1/64 of its size) makes the design succeed: widen design.alpha_upper, "
-            "design.alpha_T_max, or shrink the region."
-        )
     return Advice(
-        next=tuple(lines),
-        sensitivity=sens,
-        certified_scale=scale,
-        relaxations=tuple(relaxations),
+        steps=steps,
+        sensitivity=m.sensitivity,
+        certified_scale=m.scale,
+        relaxations=tuple(m.relaxations),
         designed=designed_verdict,
-        c_n_sensitivity=cn,
+        c_n_sensitivity=m.c_n,
         budget=budget.to_dict(),
     )
 
@@ -678,26 +669,3 @@ def _check_verdict(designed: Design) -> GainsVerdict:
         c.margin,
         f"C_M found {c.C_M:.4g}",
     )
-
-
-def designed_line(v: GainsVerdict) -> str:
-    """What to do with the designed gains, from the best information of the run."""
-    # (design sits below output in the layers: its sentences stay here, as the rest of it)
-    gains = _gains(v.gains)
-    margin = "" if v.margin is None else f", margin alpha_min / C_M = {v.margin:.3g}"
-    if v.evidence == "refuted":
-        return (
-            f"Refuted: do not use the designed gains {gains}: {v.stage} found C_M >= "
-            f"{v.C_M:.4g} >= alpha_min{margin}. Shrink the box or measure the quantity "
-            "below, and run again."
-        )
-    if v.evidence == "proved":
-        return f"Proved: use the designed gains {gains}: {v.stage} proves Theorem 1's condition."
-    return (
-        f"Found: the designed gains {gains} pass Theorem 1's test at every C_M found "
-        f"({v.stage}{margin}): a lower bound, not a proof."
-    )
-
-
-def _gains(alpha) -> str:
-    return "(" + ", ".join(f"{a:.4g}" for a in np.asarray(alpha, dtype=float)) + ") 1/s"

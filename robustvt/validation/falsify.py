@@ -587,7 +587,7 @@ def counterexample_text(study: Study, result: Falsification) -> str:
         "",
     ]
     sections = {"nominal": data["nominal"], "gains": {"alpha": list(study.gains.values())}}
-    quantities: dict[str, object] = {}
+    quantities: dict[str, dict] = {}
     for key, values in w["errors"].items():
         name, kind = key.split(".")
         values = [float(v) for v in values]
@@ -785,6 +785,66 @@ def _more_severe(a, b, severe_up):
     return a >= b if severe_up else a <= b
 
 
+@dataclass
+class _Probe:
+    """The evaluations of a bracket at each scale, each made once and kept in ``trials``:
+    falsify, the sampled analysis (its prediction) and the proof."""
+
+    study: Study
+    axis: str
+    budget: int
+    seed: int | None
+    objective: str
+    prove: Callable | None
+    say: Callable
+    known: dict
+    trials: dict[float, dict] = field(default_factory=dict)
+
+    def entry(self, scale) -> dict:
+        return self.trials.setdefault(scale, {"scale": scale})
+
+    def at(self, scale) -> Study:
+        return cell_study(self.study, {self.axis: scale})[0]
+
+    def predicted(self, scale) -> Prediction:
+        if scale not in self.known:
+            self.say(f"analysis at {self.axis} {scale:.4g}")
+            self.known[scale] = Prediction.of(_prediction(self.at(scale)))
+        return self.known[scale]
+
+    def not_broken(self, scale) -> bool:
+        e = self.entry(scale)
+        if "falsify" not in e:
+            self.say(f"falsify at {self.axis} {scale:.4g}")
+            cs = self.at(scale)
+            judged = cs.sweep.ultimate_bound is not None or cs.sweep.tolerance is not None
+            pred = None if judged else self.predicted(scale)
+            r = falsify(
+                cs, budget=self.budget, seed=self.seed, objective=self.objective, prediction=pred
+            )
+            e["falsify"] = r.to_dict()
+            e["allowance"] = r.allowance
+        return not e["falsify"]["found"]
+
+    def certified(self, scale) -> bool:
+        e = self.entry(scale)
+        if "certified" not in e:
+            found = self.predicted(scale)
+            e["certified"] = found.certified
+            e["C_M"], e["margin"] = found.C_M, found.margin
+        return e["certified"]
+
+    def proved(self, condition) -> Callable:
+        def test(scale):
+            e = self.entry(scale)
+            if "proved" not in e:
+                self.say(f"proof at {self.axis} {scale:.4g}")
+                e["proved"] = dict(self.prove(self.at(scale)))
+            return e["proved"].get(condition) == "proved"
+
+        return test
+
+
 def bracket(
     study: Study,
     *,
@@ -836,67 +896,20 @@ def bracket(
     grid, low, high = _bracket_range(axis, low, high, grid, steps)
     _check_budget(budget)
     say = progress or (lambda text: None)
-    trials: dict[float, dict] = {}
-
-    def entry(scale):
-        return trials.setdefault(scale, {"scale": scale})
-
-    def at(scale):
-        return cell_study(study, {axis: scale})[0]
-
-    known = dict(predictions or {})
-
-    def predicted(scale):
-        if scale not in known:
-            say(f"analysis at {axis} {scale:.4g}")
-            known[scale] = Prediction.of(_prediction(at(scale)))
-        return known[scale]
-
-    def not_broken(scale):
-        e = entry(scale)
-        if "falsify" not in e:
-            say(f"falsify at {axis} {scale:.4g}")
-            cs = at(scale)
-            judged = cs.sweep.ultimate_bound is not None or cs.sweep.tolerance is not None
-            pred = None if judged else predicted(scale)
-            r = falsify(cs, budget=budget, seed=seed, objective=objective, prediction=pred)
-            e["falsify"] = r.to_dict()
-            e["allowance"] = r.allowance
-        return not e["falsify"]["found"]
-
-    def certified(scale):
-        e = entry(scale)
-        if "certified" not in e:
-            found = predicted(scale)
-            e["certified"] = found.certified
-            e["C_M"], e["margin"] = found.C_M, found.margin
-        return e["certified"]
-
-    def proved(condition):
-        def test(scale):
-            e = entry(scale)
-            if "proved" not in e:
-                say(f"proof at {axis} {scale:.4g}")
-                e["proved"] = dict(prove(at(scale)))
-            return e["proved"].get(condition) == "proved"
-
-        return test
+    probe = _Probe(study, axis, budget, seed, objective, prove, say, dict(predictions or {}))
 
     def walk(passes):
         if grid is None:
             return _boundary(passes, low, high, steps, severe_up)
         return _on_grid(passes, grid, severe_up)
 
-    broken = walk(not_broken)
-    cert = walk(certified)
+    broken = walk(probe.not_broken)
+    cert = walk(probe.certified)
     proofs = None
     if prove is not None:
-        proofs = {c: walk(proved(c)) for c in ("theorem1", "decay")}
-    first_broken = broken[1]
-    findings = []
-    if first_broken is not None:
-        findings = _bracket_findings(axis, trials, proofs, first_broken, severe_up)
-    counter = trials[first_broken]["falsify"] if first_broken is not None else None
+        proofs = {c: walk(probe.proved(c)) for c in ("theorem1", "decay")}
+    trials, first_broken = probe.trials, broken[1]
+    findings = _bracket_findings(axis, trials, proofs, first_broken, severe_up)
     return Bracket(
         axis=axis,
         severe_up=severe_up,
@@ -908,7 +921,7 @@ def bracket(
         proved=proofs,
         trials=sorted(trials.values(), key=lambda e: e["scale"]),
         findings=list(dict.fromkeys(findings)),
-        counterexample=counter,
+        counterexample=trials[first_broken]["falsify"] if first_broken is not None else None,
         allowance=_allowance_summary(trials),
     )
 
@@ -950,7 +963,10 @@ def _allowance_summary(trials) -> dict:
 
 
 def _bracket_findings(axis, trials, proofs, first_broken, severe_up) -> list[str]:
-    """A certified or proved scale that falsify breaks, and a proof beyond the break."""
+    """A certified or proved scale that falsify breaks, and a proof beyond the break (none
+    where nothing broke)."""
+    if first_broken is None:
+        return []
     findings = []
     for e in trials.values():
         if e.get("falsify", {}).get("found") and e.get("certified"):

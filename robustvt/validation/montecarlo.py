@@ -362,10 +362,10 @@ def allowance(study: Study, prediction: Prediction | None = None) -> Allowance:
     if prediction.proved and prediction.ultimate_bound_proved is not None:
         bound = prediction.ultimate_bound_proved
         return Allowance(bound + q, "proved", bound, radius)
-    bound = prediction.ultimate_bound
-    if bound:
-        return Allowance(bound + q, "found", bound, radius)
-    return Allowance(q, "quantization", bound, radius)
+    found = prediction.ultimate_bound
+    if found:
+        return Allowance(found + q, "found", found, radius)
+    return Allowance(q, "quantization", found, radius)
 
 
 def allowed_band(study: Study, prediction_bound) -> float:
@@ -429,7 +429,10 @@ def run_chunk(study_text: str, cell: Cell, first: int, count: int, seed: int) ->
         decimate=every,
         latency=latency,
     )
-    rows = {"cell": np.full(count, cell.index), "trial": first + np.arange(count)}
+    rows: dict[str, object] = {
+        "cell": np.full(count, cell.index),
+        "trial": first + np.arange(count),
+    }
     for name, value in cell.values.items():
         rows[f"axis_{name}"] = [json.dumps(value) if isinstance(value, list) else value] * count
     for name, q in truth_columns().items():  # the world each trial ran in
@@ -638,7 +641,7 @@ def run_sweep(
     resume=False,
     allow_code_change=False,
     progress=None,
-) -> dict:
+) -> SweepSummary:
     """Run (or resume) a sweep into ``out``; returns the summary.
 
     Parameters
@@ -757,54 +760,59 @@ def _attempt(study_text, cell, first, count, seed, path=None, meta=None):
 SCHEDULER_TIMEOUT = 15
 
 
-def _execute(study, out, pending, meta, workers, scheduler, progress):
-    failures = []
+class _Chunks:
+    """Where the chunks of a sweep end: written (Parquet, with ``meta``), or a failure kept."""
 
-    def done(cell, first, count, table, error):
+    def __init__(self, study, out, meta, progress):
+        self.study, self.out, self.meta, self.progress = study, out, meta, progress
+        self.failures: list[dict] = []
+
+    def done(self, cell, first, count, table, error) -> None:
         if table is not None:
-            _write_parquet(table, _chunk_path(out, cell, first), meta)
+            _write_parquet(table, _chunk_path(self.out, cell, first), self.meta)
         elif error is not None:
-            failures.append(
+            self.failures.append(
                 {
                     "cell": cell.index,
                     "values": cell.values,
                     "first_trial": first,
                     "trials": count,
-                    "seed_entropy": study.seed,
+                    "seed_entropy": self.study.seed,
                     "spawn_key": [draw_key(cell.values), first],
                     "error": error,
                 }
             )
-        if progress is not None:
-            progress.update(count)
+        if self.progress is not None:
+            self.progress.update(count)
 
-    if workers is None and scheduler is None:
-        for cell, first, count in pending:
-            path = _chunk_path(out, cell, first)
-            done(
-                cell,
-                first,
-                count,
-                *_attempt(study.text, cell, first, count, study.seed, path, meta),
-            )
-        return failures
-    from dask.distributed import Client, LocalCluster, as_completed
+
+def _local_cluster(workers):
+    """A local Dask cluster of ``workers`` processes, a thread each."""
+    import logging
+
+    from dask.distributed import LocalCluster
+
+    return LocalCluster(
+        n_workers=int(workers),
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        env={"NUMBA_NUM_THREADS": "1"},
+        # the nanny's notes on closing its workers are no news to a user; a chunk that
+        # fails is reported by its cell and seed
+        silence_logs=logging.ERROR,
+    )
+
+
+def _connect(workers, scheduler):
+    """(client, cluster or None, whether the cluster is ours to close); a scheduler that
+    cannot be reached is an InputError naming the field."""
+    from dask.distributed import Client, LocalCluster
 
     cluster = scheduler if isinstance(scheduler, LocalCluster) else None
     owned = scheduler is None
     if owned:
-        import logging
-
-        cluster = LocalCluster(
-            n_workers=int(workers),
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            env={"NUMBA_NUM_THREADS": "1"},
-            # the nanny's notes on closing its workers are no news to a user; a chunk that
-            # fails is reported by its cell and seed
-            silence_logs=logging.ERROR,
-        )
+        cluster = _local_cluster(workers)
     try:
         client = Client(cluster if cluster is not None else scheduler, timeout=SCHEDULER_TIMEOUT)
     except (OSError, TimeoutError) as exc:  # a wrong address: the field, not "Timed out"
@@ -813,36 +821,58 @@ def _execute(study, out, pending, meta, workers, scheduler, progress):
         raise InputError(
             f"scheduler: cannot reach {scheduler!s} within {SCHEDULER_TIMEOUT} s ({exc})"
         ) from None
-    try:
-        # a local cluster shares the folder: its workers write their own chunks
-        local = cluster is not None
-        futures = {}
+    return client, cluster, owned
+
+
+def _on_dask(study, out, pending, meta, client, local: bool, chunks: _Chunks) -> None:
+    """Each pending chunk on the cluster; a local one shares the folder and writes its own."""
+    from dask.distributed import as_completed
+
+    futures = {}
+    for cell, first, count in pending:
+        path = _chunk_path(out, cell, first) if local else None
+        future = client.submit(
+            _attempt,
+            study.text,
+            cell,
+            first,
+            count,
+            study.seed,
+            path,
+            meta if local else None,
+            pure=False,
+        )
+        futures[future] = (cell, first, count)
+    for future in as_completed(futures):
+        cell, first, count = futures[future]
+        try:
+            table, error = future.result()
+        except Exception as exc:  # the worker itself died
+            table, error = None, f"{type(exc).__name__}: {exc}"
+        chunks.done(cell, first, count, table, error)
+
+
+def _execute(study, out, pending, meta, workers, scheduler, progress):
+    chunks = _Chunks(study, out, meta, progress)
+    if workers is None and scheduler is None:
         for cell, first, count in pending:
-            path = _chunk_path(out, cell, first) if local else None
-            future = client.submit(
-                _attempt,
-                study.text,
+            path = _chunk_path(out, cell, first)
+            chunks.done(
                 cell,
                 first,
                 count,
-                study.seed,
-                path,
-                meta if local else None,
-                pure=False,
+                *_attempt(study.text, cell, first, count, study.seed, path, meta),
             )
-            futures[future] = (cell, first, count)
-        for future in as_completed(futures):
-            cell, first, count = futures[future]
-            try:
-                table, error = future.result()
-            except Exception as exc:  # the worker itself died
-                table, error = None, f"{type(exc).__name__}: {exc}"
-            done(cell, first, count, table, error)
+        return chunks.failures
+    client, cluster, owned = _connect(workers, scheduler)
+    try:
+        # a local cluster shares the folder: its workers write their own chunks
+        _on_dask(study, out, pending, meta, client, cluster is not None, chunks)
     finally:
         client.close()
         if owned:
             cluster.close()
-    return failures
+    return chunks.failures
 
 
 # --- summary ---------------------------------------------------------------------
@@ -867,7 +897,7 @@ def analysis_key(cstudy: Study) -> str:
     quantizer and the deadband stay: their command error enters the delay box.
     """
     data = cstudy.model_dump(mode="json")
-    ignored = dict(NOT_ANALYSED)
+    ignored: dict[str, tuple[str, ...] | None] = dict(NOT_ANALYSED)
     if cstudy.robot.latency_max > 0:
         ignored |= {"quantizer": (), "robot": ("dropout", "hold")}
     for section, names in ignored.items():
@@ -945,7 +975,8 @@ def summarize(
     read from there when the summary is made again (a resumed sweep);
     ``progress`` (tqdm-like, optional) names each analysis as it starts.
     """
-    cache, rows = {}, []
+    cache: dict[str, Prediction] = {}
+    rows = []
     for cell in grid:
         t = trials[trials["cell"] == cell.index]
         pred = _prediction(study, cell.values, cache, folder, progress)
@@ -983,13 +1014,9 @@ def summarize(
     return SweepSummary(study=study.name, axes=study.sweep.axes, cells=tuple(rows))
 
 
-#: Why a trial failed, each failure counted once, in this order of precedence.
-FAILURE_KINDS = {
-    "lost": "lost (the target left the image or went behind the camera)",
-    "singular_stop": "singular stop (the guard on sigma stopped the robot)",
-    "not_converged": "not converged by the end (|Xe| still falling when the run ended)",
-    "band_above_bound": "band above the bound (|Xe| settled or stalled above the allowed band)",
-}
+#: Why a trial failed, each failure counted once, in this order of precedence (in words:
+#: :data:`robustvt.output.text.sweep.FAILURE_KINDS`).
+FAILURE_KINDS = ("lost", "singular_stop", "not_converged", "band_above_bound")
 #: |Xe| at the end below this fraction of its value where the band window starts: still falling.
 STILL_FALLING = 0.95
 
@@ -1051,17 +1078,6 @@ def slow_convergence(trials: pd.DataFrame, duration: float, fraction: float = 0.
 def cell_label(values: dict, fmt=str) -> str:
     """A cell in words: its values on the axes, or 'every trial' without axes."""
     return ", ".join(f"{k} = {fmt(v)}" for k, v in values.items()) or "every trial (no axes)"
-
-
-def describe_failures(kinds: dict) -> str:
-    """Failure counts in words, the non-zero kinds only: '34 not converged by the end'."""
-    short = {
-        "lost": "lost",
-        "singular_stop": "singular stop",
-        "not_converged": "not converged by the end",
-        "band_above_bound": "band above the bound",
-    }
-    return ", ".join(f"{n} {short[k]}" for k, n in kinds.items() if n) or "none"
 
 
 def _write_csv(summary: dict, path: Path):

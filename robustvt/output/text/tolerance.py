@@ -110,7 +110,7 @@ def ultimate_line(ultimate: dict, label: str = "C_N / (alpha_min - C_M)") -> str
     return f"ultimate bound {label} = {_g(ultimate['value'])} px ({STATUSES[status]}){where}"
 
 
-def design_ultimate(details, check, alpha_min: float, radius: float) -> list[dict]:
+def design_ultimate(details, check, alpha_min: float, radius: float | None) -> list[dict]:
     """The ultimate bounds of designed gains: the design's C_N / eta (an estimate: eta is
     met on the design's own samples) and the independent check's C_N / (alpha_min - C_M)
     (found, a fresh seed), each with the region's radius (px)."""

@@ -1,0 +1,74 @@
+"""Designed gains in words (``robustvt gains``): the gains, the solver, the check, the proof.
+
+The design's own eta is met on its samples (an estimate); the independent
+check is a value found with a fresh seed (a lower bound of C_M); only the
+proof's upper bound proves (:class:`robustvt.results.Design`).
+"""
+
+from __future__ import annotations
+
+from robustvt.output.text.tolerance import design_ultimate, ultimate_line
+
+
+def _details_lines(designed, radius) -> list[str]:
+    """The decay rate, the ultimate bounds and the solver of a convex design."""
+    d, more = designed, designed.details
+    lines = [f"  eta      {more.eta:.5g} 1/s ({more.form}, {more.condition})"]
+    for u in design_ultimate(more, d.check, min(d.gains), radius):
+        lines.append(f"  {ultimate_line(u, u['label'])}")
+    lines.append(
+        f"  solver   {more.solver} {more.status}, {more.solve_time_s:.2f} s, "
+        f"{more.rounds} rounds, working set {more.working_set}, "
+        f"{more.adversarial_added} added by search"
+    )
+    return lines
+
+
+def _check_lines(designed) -> list[str]:
+    """The independent check (fresh seed) and what the decay condition does not imply."""
+    c = designed.check
+    lines = [
+        f"  check (seed {c.seed}): C_M = {c.C_M:.5g}, margin alpha_min / C_M = "
+        f"{c.margin:.4g}, alpha_min > C_M: {c.alpha_min_above_C_M}"
+    ]
+    if not c.alpha_min_above_C_M and designed.details.condition == "decay":
+        lines.append(
+            "  note: the decay condition does not imply alpha_min > C_M; these gains make V "
+            "decrease on the samples without passing Theorem 1's test (--condition theorem1 "
+            "asks for both)"
+        )
+    return lines
+
+
+def _proof_lines(proof) -> list[str]:
+    """The design's proof (``--prove``): its status, rounds and upper bound."""
+    p = proof
+    upper = p["C_M_upper"] if p["condition"] == "theorem1" else p["excess_upper"]
+    return [
+        f"  proof ({p['condition']} condition): {p['status']} after {p['rounds']} design(s), "
+        f"{p['points_added']} boxes' centres added; upper bound "
+        f"{'none' if upper is None else f'{upper:.5g}'}",
+        f"  verdict: {p['verdict']['statement']}",
+    ]
+
+
+def design_lines(designed, study_name: str, radius: float | None) -> list[str]:
+    """``robustvt gains``'s text for a design of study ``study_name``; ``radius``: the
+    region's largest ball |Xe| <= radius, px."""
+    d, more = designed, designed.details
+    lines = [
+        f"study {study_name}: objective {d.objective}",
+        f"  gains    {', '.join(f'{a:.5g}' for a in d.gains)} (1/s)",
+    ]
+    if d.objective == "paper":
+        lines.append(f"  {more.statement}")
+    else:
+        lines += _details_lines(d, radius)
+    lines.append(f"  certificate: {d.certificate['statement']}")
+    lines += _check_lines(d)
+    if d.proof is not None:
+        lines += _proof_lines(d.proof)
+    if d.pareto is not None:
+        for name, row in d.pareto["paper"].items():
+            lines.append(f"  {name}: decay rate {row['eta']:.4g} 1/s met on the design samples")
+    return lines
