@@ -36,6 +36,7 @@ from robustvt.analysis.constants import analyse
 from robustvt.design.synthesis import design
 from robustvt.model.parameters import GAIN_SETS
 from robustvt.output import plots
+from robustvt.output.text.falsify import finding_lines
 from robustvt.study.schema import load_study, study_path
 from robustvt.validation.falsify import (
     bracket,
@@ -174,8 +175,8 @@ walk = bracket(falsify_study, budget=BUDGET, grid=[0.5, 1.0, 2.0, 4.0] if QUICK 
 plots.plot_bracket(walk.to_dict(), "paper_static: bracket along the uncertainty scale")
 print("not broken / broken:", walk.broken)
 print("certified / not certified:", walk.certified)
-for finding in walk.findings:
-    print(finding)
+for line in finding_lines(walk):  # the findings in words (robustvt.output.text)
+    print(line)
 
 # %% [markdown]
 # At the least severe broken scale, the worst world CMA-ES found against the

@@ -27,6 +27,7 @@ from robustvt.output.plots import (
     save,
 )
 from robustvt.output.report import render_html, write_advice, write_cm, write_design
+from robustvt.output.text.falsify import finding_lines
 from robustvt.output.text.report import findings, render_markdown
 from robustvt.output.text.scope import cm_json
 from robustvt.results import Design, GainsVerdict, RunReport, StageRecord, SweepSummary
@@ -752,6 +753,7 @@ def write_bracket(study: Study, result: Bracket, out) -> dict:
     out = Path(out)
     found = falsify.bracket_counterexample(study, result)
     report = result.to_dict() | {
+        "findings": finding_lines(result),
         "counterexample_path": None
         if found is None
         else write_counterexample(*found, out).counterexample,

@@ -22,6 +22,7 @@ from typing import Any, Literal
 __all__ = [
     "Advice",
     "Bound",
+    "BracketFinding",
     "CellSummary",
     "Certificate",
     "Check",
@@ -1323,6 +1324,41 @@ class GainsVerdict:
             "margin": self.margin,
             "statement": self.statement,
         }
+
+
+#: The kinds of finding of a bracket (:class:`BracketFinding`).
+FindingKind = Literal["certified_broken", "proved_broken", "proved_beyond"]
+
+
+@dataclass(frozen=True)
+class BracketFinding:
+    """Where a bracket's claims and falsify disagree, as numbers (the text layer words it:
+    :func:`robustvt.output.text.falsify.finding_line`).
+
+    Attributes
+    ----------
+    kind : {'certified_broken', 'proved_broken', 'proved_beyond'}
+        A scale certified by the sampled analysis that falsify broke; a scale whose
+        ``condition`` is proved that falsify broke; a condition proved up to a scale
+        more severe than the least severe broken one.
+    axis : str
+    scale : float
+        The scale broken ('certified_broken', 'proved_broken'), or the most severe
+        proved ('proved_beyond').
+    condition : str or None
+        'theorem1' or 'decay' (the proved kinds).
+    failure : str or None
+        falsify's kind of failure at ``scale`` (the broken kinds).
+    broken : float or None
+        The least severe broken scale ('proved_beyond').
+    """
+
+    kind: FindingKind
+    axis: str
+    scale: float
+    condition: str | None = None
+    failure: str | None = None
+    broken: float | None = None
 
 
 #: The kinds of suggestion of the advice (:class:`NextStep`).

@@ -9,6 +9,7 @@ import pytest
 from robustvt.cli import main
 from robustvt.model.parameters import XBAR
 from robustvt.model.simulation import TrueParameters, simulate
+from robustvt.output.text.falsify import finding_lines
 from robustvt.pipeline import write_counterexample
 from robustvt.results import Prediction
 from robustvt.study.schema import load_study
@@ -190,7 +191,7 @@ def test_a_proved_scale_that_falsify_breaks_is_a_finding():
     )
     assert result.broken[1] is not None
     assert result.proved["theorem1"] == (4.0, None) and result.proved["decay"] == (None, 1.0)
-    assert any("PROVED" in f and "theorem1" in f for f in result.findings)
+    assert any("PROVED" in f and "theorem1" in f for f in finding_lines(result))
     without = bracket(study, grid=[1.0, 4.0], budget=50, predictions={1.0: made, 4.0: made})
     assert without.proved is None
 

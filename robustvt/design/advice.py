@@ -384,7 +384,9 @@ def _try_design(study: Study, objective, form, condition):
         return None
 
 
-def _relaxation(change: str, apply: dict, designed: Design) -> dict:
+def _relaxation(change: dict, apply: dict, designed: Design) -> dict:
+    """A relaxation that designs: ``change`` its kind ('eta', 'condition' or 'scale') and
+    the numbers its words need (:func:`robustvt.output.text.advice.change_words`)."""
     return {
         "change": change,
         "apply": apply,
@@ -414,12 +416,7 @@ def _lower_eta(study: Study, reach: float, settings, budget: Budget | None) -> d
     if report is None:
         return None
     eta = report.details.eta
-    return _relaxation(
-        f"lower the required decay rate to design.eta = {eta:.3g} 1/s "
-        f"(the design samples reach {reach:.3g} 1/s before the worst-case search)",
-        {"design": {"eta": eta}},
-        report,
-    )
+    return _relaxation({"kind": "eta", "reach": reach}, {"design": {"eta": eta}}, report)
 
 
 def _other_condition(study: Study, settings, budget: Budget | None) -> dict | None:
@@ -430,11 +427,7 @@ def _other_condition(study: Study, settings, budget: Budget | None) -> dict | No
     report = _try_design(study, objective, form, other)
     if report is None:
         return None
-    return _relaxation(
-        f'use the other condition, design.condition = "{other}"',
-        {"design": {"condition": other}},
-        report,
-    )
+    return _relaxation({"kind": "condition"}, {"design": {"condition": other}}, report)
 
 
 def _shrunk_box(study: Study, light: Study, need: float, settings, budget) -> dict | None:
@@ -456,12 +449,7 @@ def _shrunk_box(study: Study, light: Study, need: float, settings, budget) -> di
     if report is None:
         return None
     new = _round_down(scale * f, 3)
-    return _relaxation(
-        f"shrink the whole uncertainty box to uncertainty.scale = {new:.3g} "
-        f"({100 * f:.0f}% of the study's half-widths)",
-        {"uncertainty": {"scale": new}},
-        report,
-    )
+    return _relaxation({"kind": "scale", "share": f}, {"uncertainty": {"scale": new}}, report)
 
 
 def design_relaxations(
@@ -473,7 +461,8 @@ def design_relaxations(
     and the largest shrink of the uncertainty box (bisection on the decay
     rate the design samples reach, then confirmed by ``robustvt gains``'s
     own call at the study's sample count). Returns those that designed, in
-    that order; each with ``change`` (in words), ``apply`` (the study
+    that order; each with ``change`` (its kind and numbers: the text layer words it,
+    :func:`robustvt.output.text.advice.change_words`), ``apply`` (the study
     sections to change, for :func:`relaxed` or the study file), the gains
     and the independent check's margin. ``budget``: its light samples,
     progress and seconds (OutOfTime when spent).

@@ -50,7 +50,7 @@ from robustvt import checks
 from robustvt.analysis.constants import analyse
 from robustvt.errors import InputError
 from robustvt.files import atomic_path
-from robustvt.results import Constants, Prediction
+from robustvt.results import BracketFinding, Constants, Prediction
 from robustvt.seeds import Key, child_seed
 from robustvt.study.schema import Study, load_study
 from robustvt.study.space import Space
@@ -712,7 +712,9 @@ class Bracket:
         not); None when no prover was given ("not computed").
     trials : list of dict
         Every scale tried: what falsify, the analysis and the prover said.
-    findings : list of str
+    findings : list of BracketFinding
+        Where the claims and falsify disagree, as numbers
+        (:func:`robustvt.output.text.falsify.finding_lines` words them).
     counterexample : dict or None
         The falsification at the least severe broken scale.
     allowance : dict
@@ -736,7 +738,8 @@ class Bracket:
     allowance: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        """JSON-ready."""
+        """JSON-ready; the findings as records (``bracket.json`` holds them in words:
+        :func:`robustvt.pipeline.write_bracket`)."""
         return asdict(self)
 
 
@@ -962,32 +965,26 @@ def _allowance_summary(trials) -> dict:
     }
 
 
-def _bracket_findings(axis, trials, proofs, first_broken, severe_up) -> list[str]:
+def _bracket_findings(axis, trials, proofs, first_broken, severe_up) -> list[BracketFinding]:
     """A certified or proved scale that falsify breaks, and a proof beyond the break (none
     where nothing broke)."""
     if first_broken is None:
         return []
     findings = []
     for e in trials.values():
-        if e.get("falsify", {}).get("found") and e.get("certified"):
-            findings.append(
-                f"Finding: at {axis} {e['scale']:.4g} the sampled analysis certifies "
-                f"Theorem 1's condition, yet falsify found a {e['falsify']['failure']} "
-                "failure: the certificate is about the continuous-time model on the "
-                "region, the counterexample about the sampled, quantized loop."
-            )
+        broke = e.get("falsify", {}).get("found")
+        failure = e["falsify"]["failure"] if broke else None
+        if broke and e.get("certified"):
+            findings.append(BracketFinding("certified_broken", axis, e["scale"], failure=failure))
         for condition, status in (e.get("proved") or {}).items():
-            if status == "proved" and e.get("falsify", {}).get("found"):
+            if status == "proved" and broke:
                 findings.append(
-                    f"Finding: at {axis} {e['scale']:.4g} the {condition} condition is "
-                    f"PROVED, yet falsify broke the loop ({e['falsify']['failure']}): the "
-                    "proof's model (continuous time, unquantized) is not the loop simulated."
+                    BracketFinding("proved_broken", axis, e["scale"], condition, failure)
                 )
     for condition, (good, _) in (proofs or {}).items():
         if good is not None and _more_severe(good, first_broken, severe_up):
             findings.append(
-                f"Finding: {condition} is proved up to {axis} {good:.4g}, beyond the "
-                f"least severe broken scale {first_broken:.4g}."
+                BracketFinding("proved_beyond", axis, good, condition, broken=first_broken)
             )
     return findings
 

@@ -94,6 +94,27 @@ def designed_line(v) -> str:
     )
 
 
+def change_words(r: dict) -> str:
+    """What a relaxation changes, in words: its ``change`` record (kind and numbers) with the
+    study change ``apply`` (already words: a relaxation read back from JSON)."""
+    change = r["change"]
+    if isinstance(change, str):
+        return change
+    if change["kind"] == "eta":
+        eta = r["apply"]["design"]["eta"]
+        return (
+            f"lower the required decay rate to design.eta = {eta:.3g} 1/s "
+            f"(the design samples reach {change['reach']:.3g} 1/s before the worst-case search)"
+        )
+    if change["kind"] == "condition":
+        return f'use the other condition, design.condition = "{r["apply"]["design"]["condition"]}"'
+    new, f = r["apply"]["uncertainty"]["scale"], change["share"]
+    return (
+        f"shrink the whole uncertainty box to uncertainty.scale = {new:.3g} "
+        f"({100 * f:.0f}% of the study's half-widths)"
+    )
+
+
 def relaxation_line(r: dict) -> str:
     """A change that makes the design succeed, and what its independent check found."""
     passes = (
@@ -102,7 +123,7 @@ def relaxation_line(r: dict) -> str:
         else "refuted: its independent check found C_M >= alpha_min"
     )
     return (
-        f"The design succeeds if you {r['change']} ({toml_change(r['apply'])}): gains "
+        f"The design succeeds if you {change_words(r)} ({toml_change(r['apply'])}): gains "
         f"{_gains(r['gains'])}; {passes} (margin {r['check_margin']:.3g})."
     )
 
@@ -177,4 +198,8 @@ def worded(advice):
     """The advice with its ``next`` sentences written from its steps (None stays None)."""
     if advice is None:
         return None
-    return dataclasses.replace(advice, next=tuple(step_line(s) for s in advice.steps))
+    return dataclasses.replace(
+        advice,
+        next=tuple(step_line(s) for s in advice.steps),
+        relaxations=tuple({**r, "change": change_words(r)} for r in advice.relaxations),
+    )

@@ -32,6 +32,32 @@ def falsify_lines(result, report: dict, study_name: str, budget: int, out) -> li
     return [*lines, f"written: {out / 'falsify.json'}"]
 
 
+def finding_line(f) -> str:
+    """A bracket's finding (:class:`robustvt.results.BracketFinding`) in words."""
+    if f.kind == "certified_broken":
+        return (
+            f"Finding: at {f.axis} {f.scale:.4g} the sampled analysis certifies "
+            f"Theorem 1's condition, yet falsify found a {f.failure} "
+            "failure: the certificate is about the continuous-time model on the "
+            "region, the counterexample about the sampled, quantized loop."
+        )
+    if f.kind == "proved_broken":
+        return (
+            f"Finding: at {f.axis} {f.scale:.4g} the {f.condition} condition is "
+            f"PROVED, yet falsify broke the loop ({f.failure}): the "
+            "proof's model (continuous time, unquantized) is not the loop simulated."
+        )
+    return (
+        f"Finding: {f.condition} is proved up to {f.axis} {f.scale:.4g}, beyond the "
+        f"least severe broken scale {f.broken:.4g}."
+    )
+
+
+def finding_lines(result) -> list[str]:
+    """The findings of a bracket (:class:`robustvt.validation.falsify.Bracket`), each once."""
+    return list(dict.fromkeys(finding_line(f) for f in result.findings))
+
+
 def bracket_text(report: dict) -> str:
     """The bracket in a few lines of plain words."""
     axis = report["axis"]
