@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -30,7 +31,14 @@ from robustvt.output.report import render_html, write_advice, write_cm, write_de
 from robustvt.output.text.falsify import finding_lines
 from robustvt.output.text.report import findings, render_markdown
 from robustvt.output.text.scope import cm_json
-from robustvt.results import Design, GainsVerdict, RunReport, StageRecord, SweepSummary
+from robustvt.results import (
+    Design,
+    Evidence,
+    GainsVerdict,
+    RunReport,
+    StageRecord,
+    SweepSummary,
+)
 from robustvt.study.schema import Study
 from robustvt.validation import falsify
 from robustvt.validation.falsify import Bracket, Falsification
@@ -66,7 +74,8 @@ class Stage:
     def __init__(self, name: str, share: float, allotted: float, clock):
         self.name, self.share, self.allotted, self._clock = name, share, allotted, clock
         self.start = clock()
-        self.cut, self.notes = False, []
+        self.cut = False
+        self.notes: list[str] = []
 
     def left(self) -> float:
         """Seconds of its share left (0 when spent)."""
@@ -213,7 +222,7 @@ class RunSettings:
     bracket_budget: int
     budget: float
     feed: bool
-    proof: object
+    proof: Callable
     allow_code_change: bool = False
 
 
@@ -335,7 +344,7 @@ def worlds_of(study: Study, found) -> list:
     else:
         derived, _ = with_latency(study)
     space = Space(derived)
-    problem = Problem(space, list(found.gains), "ratio")
+    problem = Problem(space, np.asarray(found.gains, dtype=float), "ratio")
     z = np.array([[np.mean(w["box"][n]) for n in problem.names] for w in where])
     faces = np.array([w["face"] for w in where])
     boxes = problem.cube(z, faces)
@@ -345,7 +354,9 @@ def worlds_of(study: Study, found) -> list:
 def gains_verdict(found, stage: str) -> GainsVerdict:
     """What an analysis of gains says of them: proved, refuted or found."""
     v = found.verdict
-    evidence = {"proved": "proved", "refuted": "refuted"}.get(v.status, "found")
+    evidence: Evidence = "proved" if v.status == "proved" else "found"
+    if v.status == "refuted":
+        evidence = "refuted"
     return GainsVerdict(tuple(found.gains), evidence, stage, found.C_M, v.margin, v.statement)
 
 
@@ -391,7 +402,7 @@ def design_stage(study: Study, stage: Stage, worlds: list, settings: RunSettings
 
 def _check_verdict(made: Design) -> GainsVerdict:
     c = made.check
-    evidence = "found" if c.alpha_min_above_C_M else "refuted"
+    evidence: Evidence = "found" if c.alpha_min_above_C_M else "refuted"
     return GainsVerdict(
         made.gains, evidence, "the design's independent check", c.C_M, c.margin,
         f"independent check (seed {c.seed}): C_M found {c.C_M:.4g}, margin {c.margin:.3g}",
@@ -588,7 +599,7 @@ def _late_worlds(study, out, sweep: SweepSummary, bracket: dict, designed) -> li
     """The worlds the sweep's failed trials and the bracket's counterexample ran in."""
     from robustvt.design.worlds import World, from_falsification, truth_parameters
 
-    worlds = []
+    worlds: list[World] = []
     path = out / "sweep" / "trials.parquet"
     failing = {c.cell: c.allowed_band for c in sweep.cells if c.failed}
     if failing and path.is_file():
@@ -693,7 +704,7 @@ def simulate_worst_case(study: Study, worst: dict, gain_sets: dict) -> dict:
     truth = TrueParameters(**{k: p[k] for k in truth_columns() if k in p})
     pose0 = np.asarray(worst["simulation"]["pose0"])
     target = study.target
-    motion = Static()
+    motion: Static | Circle = Static()
     if target.motion == "circle":
         motion = Circle(
             float(np.mean(target.speed_range)),

@@ -47,6 +47,9 @@ __all__ = [
 
 STATUSES = ("proved", "refuted", "undecided")
 
+#: What the run's best information on gains rests on (:class:`GainsVerdict`).
+Evidence = Literal["proved", "refuted", "found"]
+
 
 class _Record(Mapping):
     """Read access by key to a result's JSON (``r['statement']``), as the dicts it replaced.
@@ -1305,7 +1308,7 @@ class GainsVerdict:
     """
 
     gains: tuple[float, ...]
-    evidence: Literal["proved", "refuted", "found"]
+    evidence: Evidence
     stage: str
     C_M: float
     margin: float | None
