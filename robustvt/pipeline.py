@@ -29,7 +29,7 @@ from robustvt.output.plots import (
 )
 from robustvt.output.report import render_html, write_advice, write_cm, write_design
 from robustvt.output.text.falsify import finding_lines
-from robustvt.output.text.report import findings, render_markdown
+from robustvt.output.text.run import findings, render_markdown
 from robustvt.output.text.scope import cm_json
 from robustvt.results import (
     Design,

@@ -280,7 +280,7 @@ MUTANTS = [
     ),
     (
         "disagreements_suppressed",
-        "robustvt/output/text/report.py",
+        "robustvt/output/text/run.py",
         "if pred.certified and k < n:",
         "if False:",
         ["tests/test_planted.py::test_the_report_says_when_a_certified_cell_misses"],

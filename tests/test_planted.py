@@ -15,7 +15,7 @@ import pytest
 
 from robustvt.analysis.constants import analyse
 from robustvt.analysis.deficit import DeficitTerms
-from robustvt.output.text.report import findings
+from robustvt.output.text.run import findings
 from robustvt.study.schema import load_study
 from robustvt.validation.montecarlo import Cell, summarize
 

@@ -8,7 +8,7 @@ import pytest
 
 from robustvt.model import quantities, simulation
 from robustvt.model.quantities import REGISTRY, Quantity, TrueParameters, register
-from robustvt.output.text.report import uncertainty_text
+from robustvt.output.text.run import uncertainty_text
 from robustvt.study.schema import load_study
 from robustvt.study.space import Space
 from robustvt.validation import montecarlo

@@ -1,7 +1,7 @@
 """The files of the report of ``robustvt run`` (HTML with the figures embedded) and the
 result files of ``cm`` and ``gains``.
 
-The report's words are written by :mod:`robustvt.output.text.report`; this
+The report's words are written by :mod:`robustvt.output.text.run`; this
 module puts them and the figures into files.
 """
 
