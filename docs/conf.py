@@ -49,7 +49,8 @@ _built.mkdir(exist_ok=True)
 for nb in sorted(NOTEBOOKS.glob("*.ipynb")):
     shutil.copy2(nb, _built / nb.name)
 os.environ.setdefault("ROBUSTVT_QUICK", "1")
-os.environ.setdefault("MPLBACKEND", "Agg")
+# the kernel's figures inline, whatever backend the shell set (CI sets Agg, which shows none)
+os.environ["MPLBACKEND"] = "module://matplotlib_inline.backend_inline"
 nb_execution_mode = os.environ.get("ROBUSTVT_DOCS_EXECUTE", "cache")
 nb_execution_timeout = 600
 nb_execution_raise_on_error = True

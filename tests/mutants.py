@@ -1007,6 +1007,8 @@ def run(mutant, verbose=False) -> tuple[str, str]:
             "-x",
             "-q",
             "-rf",  # the summary names the failing test: the one that caught the mutant
+            "-m",
+            "slow or not slow",  # a test named here runs, marked slow or not
             "-n",
             "0",
             "-p",

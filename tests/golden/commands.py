@@ -46,8 +46,8 @@ UNCOMPARED = {"provenance", "seconds", "solve_time_s"}
 ARITHMETIC = 1e-9
 #: A searched maximum (C_M, C_M^sym, C_N, the excess, the cells' predictions) and what follows
 #: from one (margins, designed gains: the LP solver's 1e-8 on the searched points): relative.
-#: 7e-9 seen between an Intel and an AMD host, and up to 1.1e-6 (C_M^sym) with the
-#: analysis' values a few ulps off (perturbed.py, three seeds); 1e-5 leaves a ninefold room.
+#: 7e-9 seen between an Intel and an AMD host, and up to 3.6e-6 (C_M^sym) with the
+#: analysis' values a few ulps off (perturbed.py, six seeds); 1e-5 leaves a threefold room.
 SEARCHED = 1e-5
 #: A quantity that amplifies a searched one (C_M / C_M_sampled - 1, C_N / (alpha_min - C_M)),
 #: and an extreme-value fit (a maximum-likelihood search on the sampled values: 3e-9 seen
