@@ -33,6 +33,7 @@ def test_a_fuzzed_study_ends_in_a_clean_error_or_a_finite_result(mutations, comm
         OUTCOMES[classify(command, str(path), str(Path(tmp) / "out"))] += 1
 
 
+@pytest.mark.slow  # with the fuzz test it counts
 def test_the_fuzz_reached_both_kinds_of_outcome():
     # runs after the fuzz test (file order): it did meet clean errors and finite results
     print(f"fuzz outcomes: {dict(OUTCOMES)}")  # shown with -s
