@@ -987,7 +987,7 @@ def run(mutant, verbose=False) -> tuple[str, str]:
     _, file, old, new, tests = mutant
     # numba finds a cached kernel by its file's path and time stamp: the same place for
     # every copy (copy2 keeps the time stamps of the files not planted in)
-    tmp = Path(tempfile.gettempdir()) / "robustvt-mutant"
+    tmp = Path(tempfile.gettempdir()) / f"robustvt-mutant{_PLACE}"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir()
     try:
@@ -999,7 +999,7 @@ def run(mutant, verbose=False) -> tuple[str, str]:
         path.write_text(text.replace(old, new))
         env = {**os.environ, "PYTHONPATH": str(tmp), "MPLBACKEND": "Agg"}
         env.pop("NUMBA_CACHE_DIR", None)  # the copy's own, keyed on its sources
-        env["XDG_CACHE_HOME"] = str(_CACHE)
+        env["XDG_CACHE_HOME"] = f"{_CACHE}{_PLACE}"
         command = [
             sys.executable,
             "-m",
@@ -1031,6 +1031,8 @@ def run(mutant, verbose=False) -> tuple[str, str]:
 
 #: The kernel cache the copies share (robustvt keeps a folder per key in it)
 _CACHE = Path(tempfile.gettempdir()) / "robustvt-mutant-cache"
+#: The copy's and the cache's suffix: one per run going on at once (``--start``)
+_PLACE = ""
 
 
 def _forget_planted_kernels() -> None:
@@ -1041,7 +1043,7 @@ def _forget_planted_kernels() -> None:
     finally:
         sys.path.pop(0)
     keep = f"robustvt-{robustvt.__version__}-{robustvt.KERNEL_SOURCES}"
-    for folder in (_CACHE / "robustvt" / "numba").glob("robustvt-*"):
+    for folder in (Path(f"{_CACHE}{_PLACE}") / "robustvt" / "numba").glob("robustvt-*"):
         if folder.name != keep:
             shutil.rmtree(folder, ignore_errors=True)
 
@@ -1051,8 +1053,17 @@ def main(argv=None) -> int:
     parser.add_argument("-k", default="", help="only mutants whose name contains this")
     parser.add_argument("--list", action="store_true", help="list the mutants and stop")
     parser.add_argument("-v", "--verbose", action="store_true")
+    parser.add_argument(
+        "--start",
+        type=int,
+        default=0,
+        help="begin at this mutant of the list, in a copy and a kernel cache of its own "
+        "(a second run beside a first: the machine's other core)",
+    )
     args = parser.parse_args(argv)
-    chosen = [m for m in MUTANTS if args.k in m[0]]
+    global _PLACE
+    _PLACE = f"-{args.start}" if args.start else ""
+    chosen = [m for m in MUTANTS[args.start :] if args.k in m[0]]
     if args.list:
         for m in chosen:
             print(f"{m[0]:44s} {m[1]}")
