@@ -368,9 +368,7 @@ MUTANTS = [
         "robustvt/__init__.py",
         'words = (grouped or names).decode().replace(",", " ").split()',
         "words = []",
-        [
-            "tests/test_install.py::test_the_kernels_cache_key_covers_what_they_import_and_nothing_above"
-        ],
+        ["tests/test_install.py::test_the_kernels_key_follows_a_submodule_imported_by_name"],
     ),
     (
         "silent_ctrl_c",

@@ -139,3 +139,23 @@ def test_the_kernels_cache_key_covers_what_they_import_and_nothing_above():
     assert robustvt._digest(kernels(edited)) == robustvt._digest(kernels(sources))
     inlined = {**sources, "model/controller.py": sources["model/controller.py"] + b"\n#\n"}
     assert robustvt._digest(kernels(inlined)) != robustvt._digest(kernels(sources))
+
+
+def test_the_kernels_key_follows_a_submodule_imported_by_name():
+    import robustvt
+
+    sources = {
+        "kernel.py": b"import numba\nfrom robustvt.pkg import sub, other as o\n",
+        "pkg/__init__.py": b"",
+        "pkg/sub.py": b"from robustvt import deep\n",
+        "pkg/other.py": b"",
+        "deep.py": b"X = 1\n",
+        "cli.py": b"from robustvt import kernel\n",
+    }
+    assert set(robustvt._kernel_sources(sources)) == {
+        "kernel.py",
+        "pkg/__init__.py",
+        "pkg/sub.py",
+        "pkg/other.py",
+        "deep.py",
+    }
