@@ -137,3 +137,14 @@ def test_rankings_break_ties_by_name():
     assert [r["quantity"] for r in ranked(swapped + rows[2:], "C_M")] == order
     apart = [{"quantity": "b", "C_M": 1.0}, {"quantity": "a", "C_M": 1.0 + 10 * TIE_RTOL}]
     assert [r["quantity"] for r in ranked(apart, "C_M")] == ["b", "a"]
+
+
+def test_a_place_at_zero_is_a_place_too():
+    """Where a maximum lies compares for shape only, also where the golden value is 0."""
+    want = json.loads((HERE / "paper_static.cm.json").read_text())
+    got = json.loads(json.dumps(want))
+    assert want["worst_case"]["parameters"]["heading_bias"] == 0.0
+    got["worst_case"]["parameters"]["heading_bias"] = 0.03
+    assert differences(got, want) == []
+    got["worst_case"]["parameters"]["heading_bias"] = float("nan")
+    assert differences(got, want) != []

@@ -143,11 +143,11 @@ def differences(got, want, path="", rtol=None):
         if got == want or (math.isnan(got) and math.isnan(want)):
             return []
         tol = tolerance(path) if rtol is None else rtol
-        if math.isfinite(want) and abs(got - want) <= tol * abs(want):
-            return []
-        if tol == PLACE and math.isfinite(got) and math.isfinite(want):
-            return []
-        return [f"{path}: {got!r} != {want!r}"]
+        if tol == PLACE:  # a place: any finite value (inf * 0 would refuse a place at 0)
+            agree = math.isfinite(got) and math.isfinite(want)
+        else:
+            agree = math.isfinite(want) and abs(got - want) <= tol * abs(want)
+        return [] if agree else [f"{path}: {got!r} != {want!r}"]
     if rtol is None and _is_count(want) and _is_count(got) and _search_count(path):
         return [] if _counts_agree(got, want) else [f"{path}: {got!r} != {want!r}"]
     if isinstance(want, str) and isinstance(got, str) and "/" in want and path.endswith("path"):
