@@ -32,6 +32,7 @@ import numpy as np
 
 from robustvt.analysis.constants import analyse
 from robustvt.output import plots
+from robustvt.output.text.constants import verdict_statement
 from robustvt.study.schema import load_study, study_path
 from robustvt.validation.experiments import EXPERIMENTS, band_windows, exp2, windowed_band
 from robustvt.validation.montecarlo import run_sweep
@@ -131,7 +132,7 @@ exact = load_study(
 )
 for label, s in (("velocity error 10%", circle), ("velocity known", exact)):
     r = analyse(s)[0]
-    print(f"{label:20s} C_M = {r.C_M:.4f}, C_N = {r.C_N:.3f} px/s, verdict: {r.verdict.statement}")
+    print(f"{label:20s} C_M = {r.C_M:.4f}, C_N = {r.C_N:.3f} px/s, verdict: {verdict_statement(r.verdict)}")
 
 # %% [markdown]
 # Even with the velocity known, the tilt and heading errors make the

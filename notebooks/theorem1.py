@@ -36,7 +36,9 @@ from robustvt.analysis.constants import analyse
 from robustvt.design.synthesis import design
 from robustvt.model.parameters import GAIN_SETS
 from robustvt.output import plots
+from robustvt.output.text.constants import verdict_statement
 from robustvt.output.text.falsify import finding_lines
+from robustvt.output.text.records import gains_json
 from robustvt.study.schema import load_study, study_path
 from robustvt.validation.falsify import (
     bracket,
@@ -67,7 +69,7 @@ for name, r in reports.items():
     print(
         f"{name:12s} C_M = {r.C_M:.4f} (sampled {r.C_M_sampled:.4f}), "
         f"alpha_min = {r.verdict.alpha_min:.4f}, margin {r.margin:.3f}: "
-        f"{r.verdict.status} ({r.verdict.statement.split(':')[0]})"
+        f"{r.verdict.status} ({verdict_statement(r.verdict).split(':')[0]})"
     )
 
 # %% [markdown]
@@ -230,11 +232,12 @@ ax.legend()
 # certificate and an independent check with a fresh seed.
 
 # %%
-designed = design(
+made = design(
     load_study(
         STUDIES / "paper_static.toml", design={"samples": N}, analysis={"samples": N, "starts": 4}
     )
-).report
+).design
+designed = gains_json(made)  # gains.json: the numbers and their words
 print("designed:", np.round(designed["gains"], 4), "eta", round(designed["eta"], 4))
 print("Table I small:", GAIN_SETS["paper_small"], "large:", GAIN_SETS["paper_large"])
 print(designed["certificate"]["statement"])

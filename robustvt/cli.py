@@ -495,6 +495,7 @@ def _cm_advice(spec, found, ask: _VerdictAsk, shared, bar):
     """What to do next, when the gains fail or the bound lies outside the region (C_N's
     drivers) and the study's own gains are asked; None otherwise."""
     from robustvt import pipeline
+    from robustvt.output.text.budget import ADVICE_SPENT_CM
 
     needed = not found.verdict.holds or found.verdict.ultimate["inside"] is False
     if not (ask.advice and needed and not ask.gains_given):
@@ -502,7 +503,7 @@ def _cm_advice(spec, found, ask: _VerdictAsk, shared, bar):
     advised = None
     with shared.stage("advice") as st:
         if st.allotted < pipeline.ADVICE_SECONDS:
-            st.note("not measured: the budget is spent (a longer --budget)", cut=True)
+            st.note(ADVICE_SPENT_CM, cut=True)
         else:
             advised = pipeline.advice_stage(spec, found, progress=bar.set_description_str)
     return advised
@@ -513,7 +514,7 @@ def _cm_run(spec, ask: _VerdictAsk, budget: float, out):
     from robustvt import pipeline
     from robustvt.files import check_finite, provenance
     from robustvt.output.report import write_cm
-    from robustvt.output.text.scope import cm_json
+    from robustvt.output.text.records import advice_json, cm_json
 
     with _locked(out), _progress("cm") as bar:
         shared = pipeline.Budget(budget, ["verdict", "advice"], say=bar.set_description_str)
@@ -523,7 +524,7 @@ def _cm_run(spec, ask: _VerdictAsk, budget: float, out):
             data["sampled"]["observed_band"] = observed[0]
         advised = _cm_advice(spec, found, ask, shared, bar)
         if advised is not None:
-            data["advice"] = advised.to_dict()
+            data["advice"] = advice_json(advised)
         check_finite(data)  # an overflow fails here, by name, before any output
         if out is not None:
             write_cm(found, values, data, out)
@@ -628,13 +629,14 @@ def _infeasible(spec, exc, ask: _DesignAsk, bar, *, advice: bool, json_: bool, o
     import json
 
     from robustvt import pipeline
+    from robustvt.output.text.records import advice_json
 
     if advice:
         found = pipeline.advice_stage(
             spec, None, infeasible=str(exc), progress=bar.set_description_str, **ask.options
         )
         if json_:
-            typer.echo(json.dumps({"infeasible": str(exc), "advice": found.to_dict()}))
+            typer.echo(json.dumps({"infeasible": str(exc), "advice": advice_json(found)}))
         else:
             _echo_advice(found)
         if out is not None:
@@ -677,6 +679,7 @@ def gains(
     from robustvt.files import check_finite, provenance
     from robustvt.output.report import write_design
     from robustvt.output.text.design import design_lines
+    from robustvt.output.text.records import gains_json
 
     _check_design_options(proof_rounds, boxes, node)
     overrides = {} if eta is None else {"design": {"eta": eta}}
@@ -691,7 +694,7 @@ def gains(
             designed = _designed(spec, ask, lambda text: bar.set_postfix_str(text))
         except Infeasible as exc:
             _infeasible(spec, exc, ask, bar, advice=advice, json_=json_, out=out)
-        report = designed.to_dict() | {"provenance": provenance(study_text=spec.text)}
+        report = gains_json(designed) | {"provenance": provenance(study_text=spec.text)}
         check_finite(report)  # an overflow fails here, by name, before any output
         if out is not None:
             write_design(spec, report, out, node=node)
@@ -728,6 +731,7 @@ def sweep(
     import json
 
     from robustvt import pipeline
+    from robustvt.output.text.records import sweep_json
     from robustvt.output.text.sweep import chunk_failure_line, sweep_lines
 
     _check_sweep_options(workers, scheduler, resume, allow_code_change)
@@ -755,7 +759,7 @@ def sweep(
             progress=bar,
         )
     if json_:
-        typer.echo(json.dumps(summary.to_dict()))
+        typer.echo(json.dumps(sweep_json(summary)))
     else:
         _echo(sweep_lines(summary, spec.name, out))
     if summary.failures:
@@ -822,6 +826,7 @@ def _search(spec, ask: _SearchAsk, out, json_: bool) -> None:
     from robustvt import pipeline
     from robustvt.files import provenance, write_json
     from robustvt.output.text.falsify import falsify_lines
+    from robustvt.output.text.records import falsification_json
     from robustvt.validation import falsify as fal
 
     search = fal.random_search if ask.random else fal.falsify
@@ -836,7 +841,7 @@ def _search(spec, ask: _SearchAsk, out, json_: bool) -> None:
             spec, budget=ask.budget, seed=ask.seed, objective=ask.objective, progress=tick
         )
     result = pipeline.write_counterexample(spec, result, out)
-    report = result.to_dict() | {"provenance": provenance(study_text=spec.text)}
+    report = falsification_json(result) | {"provenance": provenance(study_text=spec.text)}
     write_json(out / "falsify.json", report)
     if json_:
         typer.echo(json.dumps(report))

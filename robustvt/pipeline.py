@@ -27,10 +27,22 @@ from robustvt.output.plots import (
     plot_worst_case,
     save,
 )
-from robustvt.output.report import render_html, write_advice, write_cm, write_design
-from robustvt.output.text.falsify import finding_lines
+from robustvt.output.report import (
+    render_html,
+    write_advice,
+    write_cm,
+    write_design,
+    write_summary,
+)
+from robustvt.output.text import budget as words
+from robustvt.output.text.falsify import counterexample_words, finding_lines
+from robustvt.output.text.records import (
+    bracket_json,
+    cm_json,
+    gains_json,
+    report_json,
+)
 from robustvt.output.text.run import findings, render_markdown
-from robustvt.output.text.scope import cm_json
 from robustvt.results import (
     Design,
     Evidence,
@@ -132,16 +144,11 @@ class Budget:
             self.pending.remove(name)
         share = weight / total
         st = Stage(name, share, share * self.left(), self._clock)
-        self._say(stage_progress(st))
+        self._say(words.stage_progress(st))
         try:
             yield st
         finally:
             self.records.append(st.record())
-
-
-def stage_progress(st: Stage) -> str:
-    """A stage's line of progress: its name and its share of the budget."""
-    return f"{st.name} ({100 * st.share:.0f}% of the budget left: {st.allotted:.0f} s)"
 
 
 def run_study(
@@ -234,7 +241,7 @@ def _folder_studies(out: Path) -> dict[str, str]:
     stored = out / "sweep" / "study.toml"
     if stored.is_file():
         # run's sweep is the study plus the comment line of its gain axis
-        texts["sweep/study.toml"] = stored.read_text().split(_GAIN_AXIS_NOTE)[0]
+        texts["sweep/study.toml"] = stored.read_text().split(words.GAIN_AXIS_NOTE)[0]
     for name in ("cm.json", "gains.json", "report.json"):
         try:
             data = json.loads((out / name).read_text())
@@ -253,9 +260,6 @@ def _check_folder(study: Study, out: Path) -> None:
             raise InputError(
                 f"out: {out} holds the results of another study ({name}); choose another --out"
             )
-
-
-_GAIN_AXIS_NOTE = "\n# robustvt run adds the gain axis: "
 
 
 # --- the stages: each the same call as its own command ----------------------------------
@@ -286,15 +290,11 @@ def verdict_stage(study: Study, stage: Stage | None = None, *, prove: bool, **op
 
 def _note_proof(stage: Stage, found, prove: bool) -> None:
     v = found.verdict
-    stage.note(f"Theorem 1's condition {v.status} at gains {_gains(found.gains)}")
+    stage.note(words.verdict_note(v.status, found.gains))
     if prove and found.proof is not None and not found.proof["reached"]:
-        stage.note(
-            f"the proof stopped at its time limit ({found.proof['seconds']:.0f} s) "
-            "before its target gap",
-            cut=v.status == "undecided",
-        )
+        stage.note(words.proof_stopped_note(found.proof["seconds"]), cut=v.status == "undecided")
     elif prove and found.proof is None:
-        stage.note("no proof of the constants (the latency's delay box is not proved)")
+        stage.note(words.NO_LATENCY_PROOF)
 
 
 def design_step(study: Study, *, pareto_front: bool = True, worlds=(), **options):
@@ -357,7 +357,7 @@ def gains_verdict(found, stage: str) -> GainsVerdict:
     evidence: Evidence = "proved" if v.status == "proved" else "found"
     if v.status == "refuted":
         evidence = "refuted"
-    return GainsVerdict(tuple(found.gains), evidence, stage, found.C_M, v.margin, v.statement)
+    return GainsVerdict(tuple(found.gains), evidence, stage, found.C_M, v.margin, "verdict", v)
 
 
 def design_stage(study: Study, stage: Stage, worlds: list, settings: RunSettings):
@@ -379,22 +379,22 @@ def design_stage(study: Study, stage: Stage, worlds: list, settings: RunSettings
                 study, pareto_front=False, worlds=worlds if settings.feed else ()
             )
         except Infeasible as exc:
-            stage.note(f"infeasible: {exc}")
+            stage.note(words.infeasible_note(exc))
             return None, str(exc), None, worlds
         seconds = stage.left() - (time.monotonic() - t0)  # leave time for one more design
         if stage.left() < 5:
-            stage.note(f"round {rounds}: no time left to prove the gains", cut=True)
+            stage.note(words.no_time_to_prove_note(rounds), cut=True)
             verdict = _check_verdict(made)
             break
         found = settings.proof(study, made.gains, max(5.0, 0.5 * seconds))
         verdict = gains_verdict(found, "the design's proof")
         new = worlds_of(study, found)
         worlds = [*worlds, *new]
-        stage.note(f"round {rounds}: gains {_gains(made.gains)} {verdict.evidence}")
+        stage.note(words.design_round_note(rounds, made.gains, verdict.evidence))
         if not verdict.refuted:
             break
         if stage.left() < 2 * (time.monotonic() - t0):
-            stage.note("the last gains are refuted and no time is left to design again", cut=True)
+            stage.note(words.REFUTED_NO_TIME, cut=True)
             break
     front = pareto_of(study, result)  # of the last design only: the one the run reports
     return (made if front is None else replace(made, pareto=front)), None, verdict, worlds
@@ -404,8 +404,8 @@ def _check_verdict(made: Design) -> GainsVerdict:
     c = made.check
     evidence: Evidence = "found" if c.alpha_min_above_C_M else "refuted"
     return GainsVerdict(
-        made.gains, evidence, "the design's independent check", c.C_M, c.margin,
-        f"independent check (seed {c.seed}): C_M found {c.C_M:.4g}, margin {c.margin:.3g}",
+        made.gains, evidence, "the design's independent check", c.C_M, c.margin, "check",
+        seed=c.seed,
     )  # fmt: skip
 
 
@@ -425,10 +425,6 @@ def advice_stage(
     )  # fmt: skip
 
 
-def _gains(alpha) -> str:
-    return "(" + ", ".join(f"{a:.4g}" for a in alpha) + ") 1/s"
-
-
 def _run_study(study: Study, out: Path, settings: RunSettings) -> RunReport:
     say = settings.progress or (lambda text: None)
     order = ["verdict", "design", "worst case", "sweep", "bracket", "advice"]
@@ -444,7 +440,7 @@ def _run_study(study: Study, out: Path, settings: RunSettings) -> RunReport:
 
     with budget.stage("design") as st:
         made, infeasible, verdict, worlds = design_stage(study, st, worlds, settings)
-        gains_report = {"infeasible": infeasible} if made is None else made.to_dict()
+        gains_report = {"infeasible": infeasible} if made is None else gains_json(made)
         write_design(study, gains_report | {"provenance": provenance(study_text=study.text)}, out)
 
     own = own_gains(study)
@@ -458,7 +454,7 @@ def _run_study(study: Study, out: Path, settings: RunSettings) -> RunReport:
     with budget.stage("advice") as st:
         if st.allotted < ADVICE_SECONDS and (infeasible is not None or not cm.verdict.holds):
             advice = None
-            st.note("not measured: the budget is spent (robustvt cm measures it)", cut=True)
+            st.note(words.ADVICE_SPENT_RUN, cut=True)
         else:
             advice = advice_stage(study, cm, designed=made, infeasible=infeasible, verdict=verdict)
         write_advice(study, advice, out)
@@ -487,7 +483,7 @@ def _run_study(study: Study, out: Path, settings: RunSettings) -> RunReport:
         tmp.write_text(text)
     with atomic_path(out / "report.html") as tmp:
         tmp.write_text(render_html(text, out))
-    write_json(out / "report.json", report.to_dict())
+    write_json(out / "report.json", report_json(report))
     return report
 
 
@@ -503,7 +499,7 @@ def _validate(study, out, budget: Budget, settings: RunSettings, cm, own, design
         runs = simulate_worst_case(study, cm.worst_case, gain_sets)
         per_trial = (time.monotonic() - t0) / len(gain_sets)
         save(plot_worst_case(runs, f"{study.name}: the worst case found"), out / "worst_case.png")
-        st.note(f"{len(gain_sets)} simulations, {per_trial:.2f} s each")
+        st.note(words.worst_case_note(len(gain_sets), per_trial))
     worst_runs = {label: run_summary(r) for label, r in runs.items()}
 
     with budget.stage("sweep") as st:
@@ -521,9 +517,9 @@ def _validate(study, out, budget: Budget, settings: RunSettings, cm, own, design
         fits = int(st.left() / (8 * 1.5 * max(per_trial, 1e-3)))
         sims = max(16, min(settings.bracket_budget, fits))
         if sims < settings.bracket_budget:
-            st.note(f"{sims} simulations per falsification of {settings.bracket_budget}", cut=True)
+            st.note(words.bracket_cut_note(sims, settings.bracket_budget), cut=True)
         bracket = run_bracket(study, sweep, own, out / "bracket", sims, prove)
-        st.note(f"broken at {bracket['broken'][1]}" if bracket["broken"][1] else "not broken")
+        st.note(words.bracket_note(bracket["broken"][1]))
     return worst_runs, sweep, bracket
 
 
@@ -558,13 +554,13 @@ def _sweep_within(study, out, st: Stage, own, designed, cost, settings) -> Sweep
     samples = study.sweep.analysis_samples
     if cells * samples * per_sample > 0.5 * st.left():
         samples = max(min(1000, samples), int(0.5 * st.left() / (cells * per_sample)))
-        st.note(f"{samples} analysis samples per cell of the study's", cut=True)
+        st.note(words.samples_cut_note(samples), cut=True)
     left = 0.8 * st.left() - cells * samples * per_sample
     fits = int(left / (cells * max(per_trial, 1e-3)))
     trials = study.sweep.trials
     if fits < trials:
         trials = max(4, fits)
-        st.note(f"{trials} trials per cell of the study's {study.sweep.trials}", cut=True)
+        st.note(words.trials_cut_note(trials, study.sweep.trials), cut=True)
     sweep_cfg = {
         "axes": axes,
         "trials": trials,
@@ -572,12 +568,9 @@ def _sweep_within(study, out, st: Stage, own, designed, cost, settings) -> Sweep
         "analysis_samples": samples,
     }
     swept = study.model_copy(update={"sweep": study.sweep.model_copy(update=sweep_cfg)})
-    swept._text = study.text + (f"{_GAIN_AXIS_NOTE}sweep.axes.gains = {json.dumps(gain_sets)}\n")
+    swept._text = f"{study.text}{words.GAIN_AXIS_NOTE}sweep.axes.gains = {json.dumps(gain_sets)}\n"
     if (trials, samples) != (study.sweep.trials, study.sweep.analysis_samples):
-        swept._text += (
-            f"# robustvt run's budget: sweep.trials = {trials}, "
-            f"sweep.analysis_samples = {samples}\n"
-        )
+        swept._text += words.budget_comment(trials, samples)
     # the same study makes the same sweep: a second run resumes (finishes) it
     sweep = run_sweep_stage(
         swept,
@@ -587,7 +580,7 @@ def _sweep_within(study, out, st: Stage, own, designed, cost, settings) -> Sweep
         progress=settings.sweep_progress,
     )
     failed = sum(c.failed for c in sweep.cells)
-    st.note(f"{len(sweep.cells)} cells, {failed} failed trials")
+    st.note(words.sweep_note(len(sweep.cells), failed))
     return sweep
 
 
@@ -645,8 +638,7 @@ def _reconcile(study, made: Design, verdict, late, worlds, settings: RunSettings
         return verdict
     return GainsVerdict(
         made.gains, "refuted", "a world the sweep or the bracket found", worst,
-        min(made.gains) / worst if worst > 0 else None,
-        f"a world found by the sweep or the bracket reaches C_M >= {worst:.4g} >= alpha_min",
+        min(made.gains) / worst if worst > 0 else None, "world",
     )  # fmt: skip
 
 
@@ -743,17 +735,21 @@ def simulate_worst_case(study: Study, worst: dict, gain_sets: dict) -> dict:
 
 def run_sweep_stage(study: Study, out, **options) -> SweepSummary:
     """The Monte-Carlo sweep of :func:`robustvt.validation.montecarlo.run_sweep` into
-    ``out``, and its figures; ``options`` as for ``run_sweep``."""
+    ``out``, its ``summary.json`` and ``summary.csv``, and its figures; ``options`` as for
+    ``run_sweep``."""
+    from robustvt.files import folder_lock
     from robustvt.validation.montecarlo import run_sweep
 
-    summary = run_sweep(study, out, **options)
+    with folder_lock(out):  # the sweep's lock nests: its summary files are written under it
+        summary = run_sweep(study, out, **options)
+        write_summary(summary, out)
     write_sweep_figures(study, summary, out)
     return summary
 
 
 def write_counterexample(study: Study, result: Falsification, out) -> Falsification:
     """A falsification's world as a study file that replays it, and its trajectory figure."""
-    written = falsify.write_counterexample(study, result, out)
+    written = falsify.write_counterexample(study, result, out, words=counterexample_words)
     write_counterexample_figure(study, result, out)
     return written
 
@@ -763,7 +759,7 @@ def write_bracket(study: Study, result: Bracket, out) -> dict:
     scale, in ``out``; returns ``bracket.json``'s content."""
     out = Path(out)
     found = falsify.bracket_counterexample(study, result)
-    report = result.to_dict() | {
+    report = bracket_json(result) | {
         "findings": finding_lines(result),
         "counterexample_path": None
         if found is None

@@ -1,12 +1,13 @@
 """Typed results handed between the stages: bounds, verdicts, a study's constants.
 
-Each is a frozen dataclass whose fields are numbers, names and nested
-results; the few sentences the JSON holds (a verdict's statement, a
-certificate's, a cell's agreement) are properties built from the fields,
-every other sentence is written by :mod:`robustvt.output.text`; ``to_dict()`` gives
+Each is a frozen dataclass whose fields are numbers, names, statuses and
+nested results; no sentence is built here. ``to_dict()`` gives the numbers of
 the JSON that the command line writes (``cm.json`` and the parts of
-``gains.json``, ``summary.json`` and ``report.json`` that hold them). In the
-style of python-control's ``TimeResponseData`` and cvxpy's ``Solution``.
+``gains.json``, ``summary.json`` and ``report.json`` that hold them); the
+sentences those files hold beside them (a verdict's statement, a
+certificate's, a cell's agreement) are written by :mod:`robustvt.output.text`
+and put in place by :mod:`robustvt.output.text.records`. In the style of
+python-control's ``TimeResponseData`` and cvxpy's ``Solution``.
 
 What each number is, is part of its type: :class:`Bound` says whether a
 value is a lower bound of a supremum (the best point found), an estimate
@@ -38,7 +39,9 @@ __all__ = [
     "ProofRecord",
     "RunReport",
     "SampledVerdict",
+    "ScenarioCertificate",
     "Scope",
+    "SlowConvergence",
     "StageRecord",
     "SweepSummary",
     "Verdict",
@@ -52,7 +55,7 @@ Evidence = Literal["proved", "refuted", "found"]
 
 
 class _Record(Mapping):
-    """Read access by key to a result's JSON (``r['statement']``), as the dicts it replaced.
+    """Read access by key to a result's JSON (``r['eps']``), as the dicts it replaced.
 
     The fields are the typed truth; ``to_dict()`` the JSON; the mapping reads
     that JSON, so code written against the dicts keeps working.
@@ -137,6 +140,9 @@ class Scope(_Record):
 class Certificate(_Record):
     """The order-statistic statement about a study's i.i.d. samples (probabilistic).
 
+    In words (the JSON's ``statement``):
+    :func:`robustvt.output.text.constants.certificate_statement`.
+
     Attributes
     ----------
     eps, beta : float
@@ -155,21 +161,14 @@ class Certificate(_Record):
     samples_needed: int
     samples: int
 
-    @property
-    def statement(self) -> str:
-        return (
-            f"with confidence {1 - self.beta:g}, a fresh sample's ratio exceeds C_M_sampled with "
-            f"probability at most {self.eps:.3g} (order statistic of {self.samples} i.i.d. "
-            "samples); C_M (refined) is the best value found, a lower bound of the true supremum"
-        )
-
     def to_dict(self) -> dict:
+        """The numbers (``cm.json`` adds the ``statement``:
+        :func:`robustvt.output.text.constants.certificate_statement`)."""
         return {
             "eps": self.eps,
             "beta": self.beta,
             "requested_eps": self.requested_eps,
             "samples_needed": self.samples_needed,
-            "statement": self.statement,
         }
 
 
@@ -312,7 +311,7 @@ class LatencyBox(_Record):
     delay_bound : tuple of float
         The box |dX_i| <= r_i, px.
     box : {'found', 'proved'}
-    statement : str
+        What the box rests on (in words: :func:`robustvt.output.text.latency.latency_statement`).
     proof : dict or None
         The rate proof (:func:`robustvt.analysis.latency.prove_rate`), where one ran.
     """
@@ -323,7 +322,6 @@ class LatencyBox(_Record):
     rate: tuple[float, ...]
     delay_bound: tuple[float, ...]
     box: str
-    statement: str
     proof: dict | None = None
     #: the box from the rate found (what the analysis without a proof uses), px
     delay_bound_found: tuple[float, ...] | None = None
@@ -345,13 +343,28 @@ class LatencyBox(_Record):
             "rate": list(self.rate),
             "delay_bound": list(self.delay_bound),
             "box": self.box,
-            "statement": self.statement,
         }
         if self.delay_bound_found is not None:
             out["delay_bound_found"] = list(self.delay_bound_found)
         if self.proof_asked is not None:
             out["proof_asked"] = self.proof_asked
         return out if self.proof is None else out | {"proof": self.proof}
+
+
+#: Why a sampled verdict is not proved (:attr:`SampledVerdict.reason`): the study is not
+#: covered; the delay box with the hold's period is not proved; even the values found give
+#: a band beyond the invariant ball; alpha_min is not above the proved C_M; the band proved
+#: lies outside the ball.
+SAMPLED_REASONS = (
+    "not covered",
+    "box not proved",
+    "band beyond reach",
+    "not above",
+    "outside ball",
+)
+SampledReason = Literal[
+    "not covered", "box not proved", "band beyond reach", "not above", "outside ball"
+]
 
 
 @dataclass(frozen=True)
@@ -373,7 +386,9 @@ class SampledVerdict:
     status : {'proved', 'undecided', 'not covered'}
         'proved': the band is proved and lies inside the invariant ball.
     reason : str or None
-        Why the study is not covered, or what is missing.
+        Why the study is not covered, or what is missing: a key of
+        :data:`SAMPLED_REASONS` (in words, the JSON's ``reason``:
+        :func:`robustvt.output.text.scope.sampled_reason`).
     alpha_min : float
         1/s.
     C_M_upper, C_N_upper : float or None
@@ -389,11 +404,14 @@ class SampledVerdict:
         the rate proof included.
     C_M_found, C_N_found, Q_found : float or None
         The branch and bound's best points (lower bounds of the same suprema).
+    not_covering : tuple of str
+        With reason 'not covered': what of the study the method does not cover
+        ('deadband', 'dropout', 'saturation', 'no law').
     """
 
     scope: Scope
     status: str
-    reason: str | None
+    reason: SampledReason | None
     alpha_min: float
     C_M_upper: float | None = None
     C_N_upper: float | None = None
@@ -405,6 +423,7 @@ class SampledVerdict:
     C_M_found: float | None = None
     C_N_found: float | None = None
     Q_found: float | None = None
+    not_covering: tuple[str, ...] = ()
 
     def _root(self, cm, cn, q) -> float | None:
         """The positive root of (alpha_min - cm) b^2 - cn b - q = 0, px; None if none."""
@@ -491,7 +510,7 @@ class Verdict:
     """Theorem 1's condition and the direct decay condition: proved, refuted or undecided.
 
     The fields are the numbers the verdict rests on; everything else is a
-    property of them.
+    property of them. In words: :func:`robustvt.output.text.constants.verdict_statement`.
 
     Attributes
     ----------
@@ -598,90 +617,6 @@ class Verdict:
             return None  # a bound outside the region proves nothing
         return bound
 
-    @property
-    def statement(self) -> str:
-        """The verdict in words; every claim labelled as proved, found or estimated.
-
-        Here, not in :mod:`robustvt.output.text`: it is part of the verdict's JSON, which
-        the stages below the text layer write (a design's proof record).
-        """
-        a, cm, cn, up, r = self.alpha_min, self.C_M, self.C_N, self.C_M_upper, self.invariant_radius
-        where = "" if r is None else f" |Xe| <= {r:.4g} px"
-        # a region that holds no ball about Xbar keeps nothing invariant: no ball to name
-        no_ball = r is not None and not r > 0
-        if self.status == "refuted":
-            text = (
-                f"not certified: Theorem 1's sufficient condition fails, alpha_min = {a:.4g} <= "
-                f"C_M >= {cm:.4g} (a point of the region reaches it); this alone does not show "
-                "V' >= 0"
-            )
-        elif self.status == "proved":
-            text = (
-                f"Theorem 1's condition proved: alpha_min = {a:.4g} > C_M <= {up:.4g} (sound upper "
-                f"bound; found {cm:.4g})"
-            )
-            if self.C_N_upper == 0 and no_ball:
-                text += (
-                    ", C_N = 0: V' < 0 on the region, but the region holds no ball about Xbar "
-                    "(radius 0): no invariance claim"
-                )
-            elif self.C_N_upper == 0:
-                text += f", C_N = 0: V' < 0 on the region, the ball{where} is invariant"
-            elif self.ultimate_bound_proved is not None:
-                text += (
-                    f", C_N <= {self.C_N_upper:.4g}: |Xe| is driven to at most "
-                    f"{self.ultimate_bound_proved:.4g} px inside the ball{where}"
-                )
-            else:
-                text += (
-                    ", but with C_N > 0 the proved ultimate bound does not lie inside the region: "
-                    "no convergence claim"
-                )
-        else:
-            if up is not None:
-                why = (
-                    f", but the sound upper bound {up:.4g} is not below alpha_min (by {up - a:.3g})"
-                )
-            elif self.proof_run:
-                why = ", and the proof found no finite upper bound in its time"
-            else:
-                why = ", a lower bound only (no proof run)"
-            margin = "" if self.margin is None else f" (margin {self.margin:.3g})"
-            text = f"undecided: alpha_min = {a:.4g} > C_M found = {cm:.4g}{margin}{why}"
-            if cn > 0:
-                text += (
-                    f"; C_N = {cn:.4g} > 0: the ultimate bound {self.ultimate_bound:.4g} px "
-                    "(from the values found) is an estimate, not a claim"
-                )
-        return f"{text}. Direct decay condition: {self._decay_words}{self._latency_words}"
-
-    @property
-    def _decay_words(self) -> str:
-        """The direct decay condition's status in words."""
-        if self.decay_status == "proved":
-            return f"V' <= {self.excess_upper:.4g} |Xe|^2 < 0 proved" + (
-                " (quadratic part; C_N > 0 adds a linear term)" if self.C_N > 0 else ""
-            )
-        if self.decay_status == "refuted":
-            return f"a state with V' >= 0 in the quadratic part found (excess {self.excess:.4g})"
-        found = "" if self.excess is None else f" (excess found {self.excess:.4g})"
-        return "not proved" + found
-
-    @property
-    def _latency_words(self) -> str:
-        """What the latency's delay box rests on, as the verdict's last sentence."""
-        if self.delay_box == "proved":
-            return (
-                ". The latency's delay box is proved (a self-consistent sound rate bound): the "
-                "constants cover the latency"
-            )
-        if self.delay_box == "found":
-            return (
-                ". The latency's delay box is found, not proved (its rate a value found): no "
-                "proof covers the latency"
-            )
-        return ""
-
     def to_dict(self) -> dict:
         return (
             {
@@ -701,7 +636,6 @@ class Verdict:
                 "excess": self.excess,
                 "excess_upper": self.excess_upper,
                 "proof_run": bool(self.proof_run or self.C_M_upper is not None),
-                "statement": self.statement,
             }
             | ({} if self.delay_box is None else {"delay_box": self.delay_box})
             | ({} if self.scope is None else {"scope": self.scope.to_dict()})
@@ -862,6 +796,9 @@ class Constants:
 class Prediction:
     """What the analysis predicts for a closed loop: the basis of a sweep cell's verdict.
 
+    ``to_dict()`` gives its numbers; what it rests on, in words (the JSON's ``basis``):
+    :func:`robustvt.output.text.sweep.prediction_basis`.
+
     Attributes
     ----------
     applies : bool
@@ -895,9 +832,6 @@ class Prediction:
     proved: bool | None = None
     ultimate_bound_proved: float | None = None
     region_radius: float | None = None
-
-    BASIS = "the values found (lower bounds of C_M and C_N): a prediction, not a proof"
-    PROVED = "sound upper bounds of C_M and C_N over the whole region: a proof"
 
     @property
     def claim(self) -> str:
@@ -937,7 +871,6 @@ class Prediction:
             "applies": self.applies,
             "certified": self.certified,
             "status": self.status,
-            "basis": self.PROVED if self.proved else self.BASIS,
             "C_M": self.C_M,
             "C_N": self.C_N,
             "margin": self.margin,
@@ -947,6 +880,25 @@ class Prediction:
         if self.proved is not None:  # a proof ran
             out |= {"proved": self.proved, "ultimate_bound_proved": self.ultimate_bound_proved}
         return out
+
+
+@dataclass(frozen=True)
+class SlowConvergence:
+    """A sweep cell whose median convergence time is above a fraction of the run.
+
+    Attributes
+    ----------
+    median : float
+        The median convergence time, s (inf: most trials never converged).
+    fraction : float
+        The fraction of the duration it is above.
+    duration : float
+        The run's duration, s.
+    """
+
+    median: float
+    fraction: float
+    duration: float
 
 
 @dataclass(frozen=True)
@@ -981,7 +933,12 @@ class CellSummary:
         lost meets it whatever it does and its success says nothing.
     failure_kinds : dict
         Failed trials by kind (they add up to the failures).
-    warnings : tuple of str
+    slow : SlowConvergence or None
+        Set where the median convergence time is late in the run (the JSON's
+        ``warnings``, in words: :func:`robustvt.output.text.sweep.cell_warnings`).
+
+    The observation against the claim in words (the JSON's ``agreement``):
+    :func:`robustvt.output.text.sweep.agreement`.
     """
 
     cell: int
@@ -1001,7 +958,7 @@ class CellSummary:
     allowed_band: float
     prediction: Prediction
     failure_kinds: dict
-    warnings: tuple[str, ...] = ()
+    slow: SlowConvergence | None = None
     allowance: dict = field(default_factory=dict)
 
     @property
@@ -1012,30 +969,6 @@ class CellSummary:
     def vacuous(self) -> bool:
         """The allowed band is not below the region's radius: the successes say nothing."""
         return bool(self.allowance.get("vacuous", False))
-
-    @property
-    def agreement(self) -> str:
-        """The observation against the claim (proved, or predicted), in words."""
-        if self.vacuous:
-            return (
-                f"vacuous: the allowed band {self.allowed_band:.4g} px is not below the region's "
-                f"radius {self.allowance.get('region_radius', float('nan')):.4g} px, so the "
-                "successes say nothing (state [sweep] tolerance, px)"
-            )
-        if self.allowance.get("source") == "stated":
-            if self.failed == 0:
-                return f"every trial within the stated tolerance {self.allowed_band:.4g} px"
-            return (
-                f"{self.failed} of {self.trials} trials outside the stated tolerance "
-                f"{self.allowed_band:.4g} px"
-            )
-        claim = self.prediction.claim
-        if claim == "none":
-            return "no claim (not certified)"
-        if self.failed == 0:
-            return f"agrees: every trial meets the {'proof' if claim == 'proved' else 'prediction'}"
-        missed = "proved bound" if claim == "proved" else "certified prediction"
-        return f"finding: {self.failed} of {self.trials} trials miss the {missed}"
 
     def to_dict(self) -> dict:
         return {
@@ -1057,9 +990,7 @@ class CellSummary:
             "allowance": self.allowance,
             "vacuous": self.vacuous,
             "prediction": self.prediction.to_dict(),
-            "agreement": self.agreement,
             "failure_kinds": self.failure_kinds,
-            "warnings": list(self.warnings),
         }
 
 
@@ -1151,7 +1082,8 @@ class LinearDetails:
         The largest |c| found at the gains (px/s) and C_N / eta (px).
     bound_inside_region : bool or None
     status : str
-        The solver's status (and where constraint generation stopped).
+        The solver's status (the JSON adds where constraint generation stopped:
+        :func:`robustvt.output.text.design.solver_status`).
     generation_converged, search_converged : bool
     violated_at_stop : int
     solver : str
@@ -1202,7 +1134,10 @@ class PaperDetails:
     scale_free : bool
         C_M scales with the gains (static target): every scale passes.
     scale_max : float or None
-    statement : str
+    scale_min : float or None
+        The least scale that passes on the samples (None: the scale is free);
+        ``scale`` is just above it. Not in the JSON, whose ``statement`` says it
+        (:func:`robustvt.output.text.design.paper_scale_statement`).
     rounds, samples, adversarial_added, worlds_added : int
     latency : dict or None
     """
@@ -1211,12 +1146,12 @@ class PaperDetails:
     scale: float
     scale_free: bool
     scale_max: float | None
-    statement: str
     rounds: int
     samples: int
     adversarial_added: int
     worlds_added: int = 0
     latency: dict | None = None
+    scale_min: float | None = field(default=None, metadata={"json": False})
 
     #: The paper's form is Theorem 1's condition on the exact directions.
     form = "lp"
@@ -1228,10 +1163,11 @@ class PaperDetails:
         return _details_dict(self)
 
 
-def _details_dict(details) -> dict:
+def _details_dict(d) -> dict:
     from dataclasses import fields
 
-    out = {f.name: getattr(details, f.name) for f in fields(details)}
+    # a field marked json=False is for the text layer only (PaperDetails.scale_min)
+    out = {f.name: getattr(d, f.name) for f in fields(d) if f.metadata.get("json", True)}
     if not out["worlds_added"]:
         del out["worlds_added"]
     if out["latency"] is None:
@@ -1248,7 +1184,7 @@ class Design:
     objective : str
     gains : tuple of float
         alpha, 1/s.
-    certificate : dict
+    certificate : ScenarioCertificate
         The scenario statement about the design's samples (probabilistic), and
         what it covers.
     check : Check
@@ -1259,12 +1195,13 @@ class Design:
     pareto : dict or None
         The Pareto front of decay rate against gain size, where computed.
     proof : dict or None
-        The proof of the design's condition (``robustvt gains --prove``).
+        The proof of the design's condition (``robustvt gains --prove``); its
+        ``verdict`` a :class:`Verdict` (its dict in the JSON).
     """
 
     objective: str
     gains: tuple[float, ...]
-    certificate: dict
+    certificate: ScenarioCertificate
     check: Check
     details: LinearDetails | PaperDetails
     pareto: dict | None = None
@@ -1273,12 +1210,55 @@ class Design:
     def to_dict(self) -> dict:
         """``gains.json`` (without provenance)."""
         out = {"objective": self.objective, **self.details.to_dict(), "gains": list(self.gains)}
-        out |= {"certificate": self.certificate, "check": self.check.to_dict()}
+        out |= {"certificate": self.certificate.to_dict(), "check": self.check.to_dict()}
         if self.pareto is not None:
             out["pareto"] = self.pareto
         if self.proof is not None:
-            out["proof"] = self.proof
+            out["proof"] = self.proof | {"verdict": self.proof["verdict"].to_dict()}
         return out
+
+
+@dataclass(frozen=True, eq=False)
+class ScenarioCertificate(_Record):
+    """The scenario bound (Campi and Garatti) of a design on its i.i.d. samples: probabilistic.
+
+    Attributes
+    ----------
+    eps : float
+        A fresh sample violates the design's condition with probability at most
+        eps, with confidence 1 - beta (where ``met``).
+    beta : float
+    decision_variables, samples : int
+    form, condition : str
+        The design's form ('lp' or 'lmi') and condition ('theorem1' or 'decay').
+    met : bool
+        Whether the design meets its own samples (constraint generation converged);
+        without it there is no bound (``eps`` None in the JSON).
+    adversarial : int
+        Points added beside the i.i.d. samples (a search's, other stages' worlds):
+        the bound does not cover them.
+
+    In words (the JSON's ``statement``):
+    :func:`robustvt.output.text.design.scenario_statement`.
+    """
+
+    eps: float
+    beta: float
+    decision_variables: int
+    samples: int
+    form: str
+    condition: str
+    met: bool = True
+    adversarial: int = 0
+
+    def to_dict(self) -> dict:
+        return {
+            "eps": self.eps if self.met else None,
+            "beta": self.beta,
+            "decision_variables": self.decision_variables,
+            "samples": self.samples,
+            "kind": "probabilistic",
+        }
 
 
 #: What a stage's conclusion rests on: a proof, a refutation (a point reached), or values found.
@@ -1303,8 +1283,16 @@ class GainsVerdict:
         The largest C_M found at the gains, 1/s.
     margin : float or None
         alpha_min / C_M found.
-    statement : str
-        The stage's own words.
+    basis : {'verdict', 'check', 'world'}
+        What it rests on: an analysis' ``verdict``; the design's independent
+        ``check`` (``seed``: its seed, where the statement names it); a ``world``
+        another stage found, reaching ``C_M``.
+    verdict : Verdict or None
+        The analysis' verdict (basis 'verdict').
+    seed : int or None
+
+    The stage's own words (the JSON's ``statement``):
+    :func:`robustvt.output.text.constants.gains_verdict_statement`.
     """
 
     gains: tuple[float, ...]
@@ -1312,7 +1300,9 @@ class GainsVerdict:
     stage: str
     C_M: float
     margin: float | None
-    statement: str
+    basis: Literal["verdict", "check", "world"] = "verdict"
+    verdict: Verdict | None = None
+    seed: int | None = None
 
     @property
     def refuted(self) -> bool:
@@ -1325,7 +1315,6 @@ class GainsVerdict:
             "stage": self.stage,
             "C_M": self.C_M,
             "margin": self.margin,
-            "statement": self.statement,
         }
 
 
@@ -1453,7 +1442,8 @@ class StageRecord:
     cut : bool
         Whether it stopped short of what the study asks because its share ran out.
     note : str
-        What it did or, cut, what it left undone.
+        What it did or, cut, what it left undone (worded by
+        :mod:`robustvt.output.text.budget`).
 
     :func:`robustvt.output.text.constants.stage_line` says it in words.
     """

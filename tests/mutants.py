@@ -967,6 +967,42 @@ MUTANTS = [
         "return step * np.ceil(x / step)",
         ["tests/test_quantization.py::test_modes_on_known_values"],
     ),
+    # the words of the result files, at their places (output/text)
+    (
+        "verdict_statement_out_of_its_place",
+        "robustvt/output/text/records.py",
+        'insert_after(v.to_dict(), "proof_run", "statement"',
+        'insert_after(v.to_dict(), "excess_upper", "statement"',
+        ["tests/test_results.py::test_a_verdict_is_proved_only_below_alpha_min_by_a_sound_bound"],
+    ),
+    (
+        "cell_agreement_after_its_failures",
+        "robustvt/output/text/records.py",
+        'data = insert_after(data, "prediction", "agreement", agreement(cell))',
+        'data = insert_after(data, "failure_kinds", "agreement", agreement(cell))',
+        ["tests/test_results.py::test_the_words_keep_their_places_in_the_json"],
+    ),
+    (
+        "agreement_names_the_prediction_for_a_proof",
+        "robustvt/output/text/sweep.py",
+        'missed = "proved bound" if claim == "proved" else "certified prediction"',
+        'missed = "certified prediction" if claim == "proved" else "proved bound"',
+        ["tests/test_results.py::test_a_cell_says_whether_its_trials_meet_its_claim"],
+    ),
+    (
+        "found_delay_box_worded_as_proved",
+        "robustvt/output/text/latency.py",
+        'if info["box"] == "proved":',
+        'if info["box"] in ("proved", "found"):',
+        ["tests/test_results.py::test_the_words_keep_their_places_in_the_json"],
+    ),
+    (
+        "late_convergence_after_the_end_unsaid",
+        "robustvt/output/text/sweep.py",
+        '"after the end of the run" if slow.median == float("inf")',
+        '"after the end of the run" if slow.median == 0.0',
+        ["tests/test_results.py::test_the_words_keep_their_places_in_the_json"],
+    ),
 ]
 
 

@@ -21,6 +21,7 @@ from robustvt.analysis.bounds import (
 from robustvt.analysis.constants import verdict
 from robustvt.analysis.deficit import deficit_terms
 from robustvt.model import interaction
+from robustvt.output.text.constants import verdict_statement
 from robustvt.study.schema import load_study
 from robustvt.study.space import Space
 
@@ -472,11 +473,11 @@ def test_verdict_three_ways():
     proved = verdict(alpha, 0.1, 0.0, C_M_upper=0.15, C_N_upper=0.0, excess=-0.1,
                      excess_upper=-0.05, radius=15.0)  # fmt: skip
     assert proved.status == "proved" and proved.decay_status == "proved"
-    assert "proved" in proved.statement and "holds" not in proved.statement
+    assert "proved" in verdict_statement(proved) and "holds" not in verdict_statement(proved)
     undecided = verdict(alpha, 0.1, 0.0, C_M_upper=0.25, C_N_upper=0.0, excess=-0.1,
                         excess_upper=0.01, radius=15.0)  # fmt: skip
     assert undecided.status == "undecided" and undecided.decay_status == "undecided"
-    assert "by 0.05" in undecided.statement
+    assert "by 0.05" in verdict_statement(undecided)
     refuted = verdict(alpha, 0.2, 0.0, excess=0.01)
     assert refuted.status == "refuted" and refuted.decay_status == "refuted"
     # the threshold itself: alpha_min = C_M upper bound is not a proof

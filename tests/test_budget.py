@@ -115,12 +115,12 @@ def test_the_design_avoids_a_world_only_the_proof_finds(circle, monkeypatch, fee
 def test_the_advice_never_says_passes_of_gains_a_stage_refuted():
     from robustvt.output.text.advice import designed_line
 
-    refuted = GainsVerdict((0.3, 0.3, 0.3), "refuted", "the design's proof", 0.38, 0.79, "")
+    refuted = GainsVerdict((0.3, 0.3, 0.3), "refuted", "the design's proof", 0.38, 0.79, "check")
     line = designed_line(refuted)
     assert line.startswith("Refuted: do not use") and "pass" not in line
-    found = GainsVerdict((0.3, 0.3, 0.3), "found", "the design's proof", 0.25, 1.2, "")
+    found = GainsVerdict((0.3, 0.3, 0.3), "found", "the design's proof", 0.25, 1.2, "check")
     assert designed_line(found).startswith("Found:") and "not a proof" in designed_line(found)
-    proved = GainsVerdict((0.3, 0.3, 0.3), "proved", "the design's proof", 0.25, 1.2, "")
+    proved = GainsVerdict((0.3, 0.3, 0.3), "proved", "the design's proof", 0.25, 1.2, "check")
     assert designed_line(proved).startswith("Proved:")
 
 

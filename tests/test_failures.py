@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from robustvt.output.text.sweep import slow_words
 from robustvt.validation.montecarlo import cell_label, failure_kinds, slow_convergence
 
 STUDIES = Path(__file__).parent.parent / "studies"
@@ -44,8 +45,8 @@ def test_each_failure_is_counted_once_by_its_kind():
 def test_slow_convergence_warns_above_80_percent_of_the_duration():
     quick = frame([(False, 0, [1, 0], t) for t in (10.0, 20.0, 30.0)])
     slow = frame([(False, 0, [1, 0], t) for t in (10.0, 50.0, np.nan)])  # median 50 > 48
-    assert slow_convergence(quick, 60.0) == []
-    assert "50 s" in slow_convergence(slow, 60.0)[0]
+    assert slow_convergence(quick, 60.0) is None
+    assert "50 s" in slow_words(slow_convergence(slow, 60.0))
 
 
 def test_a_cell_without_axes_has_a_label():

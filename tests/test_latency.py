@@ -10,6 +10,8 @@ import pytest
 from robustvt.model.parameters import XBAR, Quantizer
 from robustvt.model.reference import run_reference
 from robustvt.model.simulation import dropped_frames, simulate
+from robustvt.output.text.constants import verdict_statement
+from robustvt.output.text.latency import latency_statement
 
 sys.path.insert(0, str(Path(__file__).parent / "golden"))
 from simulation_cases import HERE, cases, fingerprint
@@ -292,8 +294,9 @@ def test_prove_with_latency_proves_the_box_and_the_constants_over_it():
     np.testing.assert_allclose(c.C_N, np.linalg.norm(np.array(c.gains) * r), rtol=0.1)
     assert c.C_N_upper >= c.C_N > 0 and c.C_M_upper >= c.C_M
     assert c.verdict.proof_run and c.verdict.delay_box == "proved"
-    assert "delay box is proved" in c.verdict.statement
-    assert "box is proved" in info["statement"] and "not proved" not in info["statement"]
+    assert "delay box is proved" in verdict_statement(c.verdict)
+    said = latency_statement(info)
+    assert "box is proved" in said and "not proved" not in said
 
 
 def test_a_box_that_is_not_proved_proves_nothing():
@@ -306,12 +309,12 @@ def test_a_box_that_is_not_proved_proves_nothing():
     assert c.latency["box"] == "found" and not c.latency["proof"]["proved"]
     assert "saturated" in c.latency["proof"]["reason"]
     assert c.proof is None and c.C_M_upper is None and not c.verdict.proof_run
-    assert c.verdict.status != "proved" and "found, not proved" in c.verdict.statement
-    assert "found, not proved" in c.latency["statement"]
+    assert c.verdict.status != "proved" and "found, not proved" in verdict_statement(c.verdict)
+    assert "found, not proved" in latency_statement(c.latency)
     # without a proof asked, the box is the rate found, and says so
     plain, _ = analyse(study, samples=1000)
     assert plain.latency["box"] == "found" and plain.latency["rate"] == plain.latency["rate_found"]
-    assert "lower bound of the supremum" in plain.latency["statement"]
+    assert "lower bound of the supremum" in latency_statement(plain.latency)
 
 
 def test_the_rate_is_proved_self_consistent_and_bounds_what_sampling_finds():

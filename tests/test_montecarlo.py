@@ -12,6 +12,7 @@ import pandas as pd
 import pytest
 from scipy.stats import binomtest
 
+from robustvt.output.text.records import sweep_json
 from robustvt.pipeline import run_sweep_stage
 from robustvt.study.schema import load_study
 from robustvt.validation import montecarlo
@@ -121,7 +122,7 @@ def test_killed_sweep_resumes_to_the_same_results(tmp_path):
 
 def test_changed_study_refuses_to_resume(tmp_path):
     path = small_study(tmp_path)
-    run_sweep(load_study(path), tmp_path / "out", trials=4, chunk=2)
+    run_sweep_stage(load_study(path), tmp_path / "out", trials=4, chunk=2)
     before = (tmp_path / "out" / "summary.json").read_text()
     changed = small_study(
         tmp_path,
@@ -201,9 +202,9 @@ def test_theorem1_sweep_certified_cells_meet_the_prediction(tmp_path):
         .replace("law = [true, false]", "law = [true]")
         .replace("analysis_samples = 20000", "analysis_samples = 20000")
     )
-    summary = run_sweep_stage(
-        load_study(small_study(tmp_path, text)), tmp_path / "out", trials=25
-    ).to_dict()
+    summary = sweep_json(
+        run_sweep_stage(load_study(small_study(tmp_path, text)), tmp_path / "out", trials=25)
+    )
     certified = [r for r in summary["cells"] if r["prediction"]["certified"]]
     assert certified, "the sweep should cross the largest certified scale"
     for row in certified:
@@ -258,7 +259,7 @@ def test_envelopes_have_the_recorded_length(tmp_path):
 
 def test_a_sweep_with_proofs_labels_each_cell_proved_or_not(tmp_path):
     text = SMALL.replace("[sweep]\n", "[sweep]\nprove_boxes = 400\n", 1)
-    summary = run_sweep(load_study(small_study(tmp_path, text)), tmp_path / "out", trials=3)
+    summary = run_sweep_stage(load_study(small_study(tmp_path, text)), tmp_path / "out", trials=3)
     for row in summary.cells:
         p = row.prediction
         assert isinstance(p.proved, bool)  # a proof ran for every cell

@@ -15,6 +15,7 @@ import pytest
 
 from robustvt.analysis.constants import analyse
 from robustvt.analysis.deficit import DeficitTerms
+from robustvt.output.text.records import sweep_json
 from robustvt.output.text.run import findings
 from robustvt.study.schema import load_study
 from robustvt.validation.montecarlo import Cell, summarize
@@ -102,7 +103,7 @@ def summary_by_hand():
             (cell, False, False, 0.0, 0.0, 0.0),  # within any band: a success
             (cell, False, False, 3e3, 4e3, 0.0),  # not lost, band 5000 px: a failure
         ]
-    return study, summarize(study, grid, _frame(rows)).to_dict()
+    return study, sweep_json(summarize(study, grid, _frame(rows)))
 
 
 def test_a_trial_that_is_not_lost_still_fails_outside_its_band(summary_by_hand):

@@ -4,7 +4,10 @@ import dataclasses
 
 import pytest
 
-from robustvt.results import Bound, CellSummary, Prediction, Verdict
+from robustvt.output.text.constants import verdict_statement
+from robustvt.output.text.records import cell_json, latency_json, verdict_json
+from robustvt.output.text.sweep import agreement, cell_warnings, prediction_basis
+from robustvt.results import Bound, CellSummary, Prediction, SlowConvergence, Verdict
 
 
 class Found:
@@ -26,7 +29,11 @@ def test_a_verdict_is_proved_only_below_alpha_min_by_a_sound_bound():
     assert dataclasses.replace(v, invariant_radius=39.0).ultimate_bound_proved is None
     assert dataclasses.replace(v, C_M=0.2).status == "refuted"
     d = v.to_dict()
-    assert d["status"] == v.status and d["statement"] == v.statement and d["holds"] is True
+    assert d["status"] == v.status and d["holds"] is True and "statement" not in d
+    # the words are the text layer's, at the statement's old place in the JSON
+    worded = verdict_json(v)
+    assert worded["statement"] == verdict_statement(v)
+    assert list(worded).index("statement") == list(worded).index("proof_run") + 1
 
 
 def test_a_prediction_is_proved_only_when_its_bound_is_proved_inside_the_region():
@@ -34,7 +41,7 @@ def test_a_prediction_is_proved_only_when_its_bound_is_proved_inside_the_region(
     p = Prediction.of(Found(proved, True))
     assert p.proved and p.claim == "proved" and p.bound == pytest.approx(40.0)
     assert p.to_dict()["ultimate_bound_proved"] == pytest.approx(40.0)
-    assert "a proof" in p.to_dict()["basis"]
+    assert "a proof" in prediction_basis(p) and "basis" not in p.to_dict()
     outside = dataclasses.replace(proved, invariant_radius=30.0)  # proved bound 40 px > 30 px
     q = Prediction.of(Found(outside, True))
     assert q.proved is False and q.claim == "certified" and q.bound == pytest.approx(10.0)
@@ -56,13 +63,13 @@ def cell(prediction, trials, successes):
 def test_a_cell_says_whether_its_trials_meet_its_claim():
     verdict = Verdict(0.2, 0.1, 0.0, C_M_upper=0.15, C_N_upper=0.0, invariant_radius=10.0)
     proved, predicted = Prediction.of(Found(verdict, True)), Prediction.of(Found(verdict, False))
-    assert cell(proved, 10, 10).agreement == "agrees: every trial meets the proof"
-    assert cell(proved, 10, 7).agreement == "finding: 3 of 10 trials miss the proved bound"
-    assert cell(predicted, 10, 7).agreement == (
+    assert agreement(cell(proved, 10, 10)) == "agrees: every trial meets the proof"
+    assert agreement(cell(proved, 10, 7)) == "finding: 3 of 10 trials miss the proved bound"
+    assert agreement(cell(predicted, 10, 7)) == (
         "finding: 3 of 10 trials miss the certified prediction"
     )
     refuted = Prediction.of(Found(dataclasses.replace(verdict, C_M=0.3), False))
-    assert cell(refuted, 10, 7).agreement == "no claim (not certified)"
+    assert agreement(cell(refuted, 10, 7)) == "no claim (not certified)"
     assert cell(proved, 10, 7).to_dict()["prediction"]["proved"] is True
 
 
@@ -70,3 +77,39 @@ def test_a_bound_proves_only_as_a_finite_upper_bound():
     assert Bound(0.3, "upper", "branch and bound").proves
     assert not Bound(None, "upper", "branch and bound").proves
     assert not Bound(0.3, "lower", "search").proves
+
+
+def test_the_words_keep_their_places_in_the_json():
+    """The text layer puts each sentence where the results once wrote it (the files stay
+    byte for byte): a cell's agreement after its prediction, a basis after its source or
+    status, its warnings last; a delay box's statement after its box."""
+    verdict = Verdict(0.2, 0.1, 0.0, C_M_upper=0.15, C_N_upper=0.0, invariant_radius=10.0)
+    allowance = {"band": 1.5, "source": "proved", "bound": 0.0, "region_radius": 10.0}
+    row = dataclasses.replace(
+        cell(Prediction.of(Found(verdict, True)), 10, 7),
+        allowance=allowance | {"vacuous": False},
+        slow=SlowConvergence(float("inf"), 0.8, 60.0),
+    )
+    data = cell_json(row)
+    keys = list(data)
+    assert keys[keys.index("prediction") + 1] == "agreement" and keys[-1] == "warnings"
+    assert data["agreement"] == agreement(row) and data["warnings"] == cell_warnings(row)
+    assert "after the end of the run" in data["warnings"][0]
+    assert list(data["allowance"])[:3] == ["band", "source", "basis"]
+    assert data["allowance"]["basis"] == "the proved ultimate bound plus the quantization band"
+    assert list(data["prediction"])[:4] == ["applies", "certified", "status", "basis"]
+    assert "a proof" in data["prediction"]["basis"]
+    assert row.to_dict().keys() == data.keys() - {"agreement", "warnings"}
+    box = {"steps": 1, "tau": 0.05, "rate": [10.0], "delay_bound": [0.5], "box": "found"}
+    worded = latency_json(box | {"proof_asked": False})
+    assert list(worded) == [
+        "steps",
+        "tau",
+        "rate",
+        "delay_bound",
+        "box",
+        "statement",
+        "proof_asked",
+    ]
+    assert worded["statement"].startswith("latency 1 periods (tau = 0.05 s)")
+    assert "lower bound of the supremum" in worded["statement"]

@@ -16,6 +16,7 @@ from robustvt.analysis.statistics import (
 )
 from robustvt.model.controller import control
 from robustvt.model.plant import project
+from robustvt.output.text.constants import verdict_statement
 from robustvt.study.schema import load_study
 from robustvt.study.space import Space
 
@@ -226,4 +227,4 @@ def test_verdict():
     v = verdict([0.3, 0.5, 0.2], C_M=0.1, C_N=3.0)
     assert v.holds and v.ultimate_bound == pytest.approx(30.0)
     v = verdict([0.3, 0.5, 0.2], C_M=0.25, C_N=3.0)
-    assert not v.holds and v.ultimate_bound is None and "not certified" in v.statement
+    assert not v.holds and v.ultimate_bound is None and "not certified" in verdict_statement(v)

@@ -13,6 +13,7 @@ from robustvt.model import interaction
 from robustvt.model.controller import control_entries
 from robustvt.model.interaction import sigma_entry
 from robustvt.model.quantization import robust_quantize
+from robustvt.output.text.constants import verdict_statement
 from robustvt.results import SampledVerdict, Scope, Verdict
 from robustvt.study.schema import load_study
 from robustvt.study.space import Space, child_seed
@@ -257,5 +258,5 @@ def test_paper_static_ball_is_unchanged():
 def test_a_region_without_a_ball_claims_no_invariance():
     v = Verdict(0.2, 0.1, 0.0, C_M_upper=0.15, C_N_upper=0.0, invariant_radius=0.0)
     assert v.status == "proved"
-    assert "is invariant" not in v.statement
-    assert "no invariance claim" in v.statement
+    assert "is invariant" not in verdict_statement(v)
+    assert "no invariance claim" in verdict_statement(v)

@@ -8,6 +8,8 @@ import pytest
 
 from robustvt.analysis.deficit import deficit_terms
 from robustvt.design.synthesis import DesignData, Infeasible, design, generate, pareto
+from robustvt.output.text.design import scenario_statement
+from robustvt.output.text.records import gains_json
 from robustvt.study.schema import load_study
 from robustvt.study.space import Space
 
@@ -110,7 +112,8 @@ def test_paper_form_static_target_holds_for_every_scale_or_none():
         **{**FAST, "design": {"samples": 20_000, "direction": [1.0, 1.0, 1.0]}},
     )
     report = design(works, objective="paper").report
-    assert report["scale_free"] and "every scale" in report["statement"]
+    assert report["scale_free"] and "statement" not in report
+    assert "every scale" in gains_json(design(works, objective="paper").design)["statement"]
     assert study.target.motion == "static"
 
 
@@ -204,7 +207,7 @@ def test_generation_stopped_at_max_rounds_says_so():
     slack = data.decay("lp", capped.solution.alpha, "decay") - 0.02
     assert capped.violated == int((slack < -1e-7).sum())
     cert = _certificate(400, 3, 1e-6, "lp", "decay", met=capped.converged)
-    assert cert["eps"] is None and cert["statement"].startswith("none")
+    assert cert["eps"] is None and scenario_statement(cert).startswith("none")
 
 
 # --- the design margin, and gains designed until proved -----------------------------------
@@ -252,7 +255,7 @@ def test_prove_design_says_proved_only_where_theorem1_is_proved():
     result = prove_design(study, rounds=3, evaluations=5000)
     proof = result.design.proof
     assert proof["status"] == ("proved" if proof["theorem1"] == "proved" else "not proved")
-    assert proof["verdict"]["status"] == proof["theorem1"]
+    assert proof["verdict"].status == proof["theorem1"]
     margins = [r["margin"] for r in proof["history"]]
     assert margins == sorted(margins) and proof["rounds"] == len(margins)
     if proof["status"] == "proved":

@@ -93,8 +93,8 @@ def with_latency(
     (|dX_i| <= r_i = tau R_i on top of a delay box the study gives) and whose
     ``robot.latency`` is 0 (the box stands for it, so a second call adds
     nothing), and a dict: ``steps``, ``tau`` (s), ``rate_found`` (R found,
-    px/s), ``delay_bound`` (r, px), ``box`` ('found' or 'proved') and the
-    ``statement`` of what it rests on.
+    px/s), ``delay_bound`` (r, px) and ``box`` ('found' or 'proved'): what it
+    rests on (in words: :func:`robustvt.output.text.latency.latency_statement`).
 
     Without ``prove``, R is the rate found (:func:`rate_bound`, a lower bound
     of the supremum): the box is found. With ``prove``, R is a trial rate
@@ -120,41 +120,19 @@ def with_latency(
 
 
 def _info(study, found, rate, derived, proof) -> dict:
+    """The delay box's record: its rates, box, what it rests on and the rate proof, if any
+    (in words: :func:`robustvt.output.text.latency.latency_statement`)."""
     steps = study.robot.latency_max
     tau = steps * study.nominal.T
-    r = tau * rate
-    box = ", ".join(f"{x:.3g}" for x in r)
-    if derived._delay_box == "proved":
-        basis = (
-            f"R = ({', '.join(f'{x:.4g}' for x in rate)}) px/s a trial rate proved "
-            "self-consistent: the sound bound of sup |X_i'| (and the command error's share) "
-            "over the region with this box is below it, so along every trajectory that stays "
-            "in the region the delay stays in the box (docs/model.md §11): the box is proved"
-        )
-    elif proof is not None:
-        bound = ", ".join("none" if x is None else f"{x:.4g}" for x in proof["rate_upper"])
-        why = proof.get("reason", f"its sound bound ({bound}) px/s is not below it")
-        basis = (
-            f"R the last trial rate of a proof that failed ({why}): the box is found, not proved"
-        )
-    else:
-        basis = (
-            "R_i the largest |X_i'| found over the region (a lower bound of the supremum): the "
-            "constants are values found over a box that is found, not proved"
-        )
     info = {
         "steps": steps,
         "tau": tau,
         "rate_found": found.tolist(),
         "rate": rate.tolist(),
-        "delay_bound": r.tolist(),
+        "delay_bound": (tau * rate).tolist(),
         "delay_bound_found": (tau * np.asarray(found)).tolist(),
         "proof_asked": proof is not None,
         "box": derived._delay_box,
-        "statement": (
-            f"latency {steps} periods (tau = {tau:.4g} s) enters as a measurement error "
-            f"|dX_i| <= tau R_i = ({box}) px, {basis} (docs/model.md §11)"
-        ),
     }
     if proof is not None:
         info["proof"] = proof

@@ -46,7 +46,7 @@ from robustvt.analysis import enclosures as en
 from robustvt.analysis import intervals as iv
 from robustvt.analysis.latency import with_latency
 from robustvt.analysis.region import inner_radius, sampled_scope
-from robustvt.results import SampledVerdict
+from robustvt.results import SampledReason, SampledVerdict
 
 __all__ = ["QuantizationProblem", "SampledSettings", "prove_sampled", "quantization_term"]
 
@@ -275,7 +275,10 @@ class SampledSettings:
 
 
 def _not_covered(study, radius, why, alpha_min) -> SampledVerdict:
-    return SampledVerdict(sampled_scope(study, radius, None), "not covered", why, alpha_min)
+    return SampledVerdict(
+        sampled_scope(study, radius, None), "not covered", "not covered", alpha_min,
+        not_covering=tuple(why),
+    )  # fmt: skip
 
 
 def prove_sampled(study, alpha, settings: SampledSettings, *, seed=None, progress=None):
@@ -305,7 +308,7 @@ def prove_sampled(study, alpha, settings: SampledSettings, *, seed=None, progres
     radius = inner_radius(Space(study))
     why = _not_covering(robot, q)
     if why:
-        return _not_covered(study, radius, "not covered: " + ", ".join(why), a_min)
+        return _not_covered(study, radius, why, a_min)
     start = time.perf_counter()
     held = study.model_copy(
         update={"robot": robot.model_copy(update={"latency": robot.latency_max + 1})}
@@ -318,8 +321,7 @@ def prove_sampled(study, alpha, settings: SampledSettings, *, seed=None, progres
     )  # fmt: skip
     scope = sampled_scope(study, radius, info["box"])
     if info["box"] != "proved":
-        why = "the delay box with the hold's period is not proved (its rate proof failed)"
-        return SampledVerdict(scope, "undecided", why, a_min, rate=tuple(info["rate"]))
+        return SampledVerdict(scope, "undecided", "box not proved", a_min, rate=tuple(info["rate"]))
     found = _suprema(Space(derived), alpha, settings, progress)
     upper = {k: bb.finite_or_none(b.upper) for k, b in found.items()}
     verdict = SampledVerdict(
@@ -346,10 +348,10 @@ def prove_sampled(study, alpha, settings: SampledSettings, *, seed=None, progres
 def _not_covering(robot, q) -> list[str]:
     """What of the robot and its quantizer the sampled proof does not cover."""
     why = []
-    why += ["a deadband (it breaks law (17)'s sign)"] if any(x > 0 for x in robot.deadband) else []
-    why += ["lost frames"] if robot.dropout > 0 else []
+    why += ["deadband"] if any(x > 0 for x in robot.deadband) else []
+    why += ["dropout"] if robot.dropout > 0 else []
     why += ["saturation"] if q.wheel_max is not None or q.tilt_range is not None else []
-    why += ["no law (17)"] if not q.law else []
+    why += ["no law"] if not q.law else []
     return why
 
 
@@ -373,21 +375,19 @@ def _suprema(space, alpha, settings: SampledSettings, progress) -> dict:
     return found
 
 
-def _undecided(verdict: SampledVerdict) -> str:
-    """Why a band was not proved inside the invariant ball."""
+def _undecided(verdict: SampledVerdict) -> SampledReason:
+    """Why a band was not proved inside the invariant ball (a key of
+    :data:`robustvt.results.SAMPLED_REASONS`)."""
     reach = verdict.band_reach
     r = verdict.scope.invariant_radius
     if reach is not None and r is not None and reach >= r:
-        return (
-            f"even the values found give a band of {reach:.4g} px, not inside the invariant "
-            f"ball ({r:.4g} px): no budget proves a band inside it by this method"
-        )
+        return "band beyond reach"
     if verdict.band is None:
-        return "alpha_min is not above the proved C_M over the box"
-    return "the band proved does not lie inside the invariant ball"
+        return "not above"
+    return "outside ball"
 
 
-def _with(verdict: SampledVerdict, status: str, reason: str | None) -> SampledVerdict:
+def _with(verdict: SampledVerdict, status: str, reason: SampledReason | None) -> SampledVerdict:
     from dataclasses import replace
 
     return replace(verdict, status=status, reason=reason)

@@ -657,5 +657,5 @@ def _check_verdict(designed: Design) -> GainsVerdict:
         "the design's independent check (fresh seed)",
         c.C_M,
         c.margin,
-        f"C_M found {c.C_M:.4g}",
+        "check",
     )

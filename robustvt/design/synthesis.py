@@ -33,7 +33,7 @@ from robustvt.analysis.statistics import scenario_eps
 from robustvt.errors import Infeasible, InputError
 from robustvt.model import parameters
 from robustvt.options import CONDITIONS, FORMS, OBJECTIVES
-from robustvt.results import Check, Design, LinearDetails, PaperDetails
+from robustvt.results import Check, Design, LinearDetails, PaperDetails, ScenarioCertificate
 from robustvt.seeds import Key, child_seed
 from robustvt.study.schema import Study
 from robustvt.study.space import Space
@@ -302,7 +302,8 @@ class DesignResult:
 
     @property
     def report(self) -> dict:
-        """``gains.json`` (:meth:`Design.to_dict`)."""
+        """``gains.json``'s numbers (:meth:`Design.to_dict`; with its words:
+        :func:`robustvt.output.text.records.gains_json`)."""
         return self.design.to_dict()
 
 
@@ -566,8 +567,7 @@ def _linear_result(study, space, solved: _Solved, settings: Settings, fed: int) 
         C_N=C_N,
         ultimate_bound=bound,
         bound_inside_region=None if radius is None else bool(bound < radius),
-        status=gen.solution.status
-        + ("" if gen.converged else f"; stopped at max_rounds, {gen.violated} samples violated"),
+        status=gen.solution.status,
         generation_converged=gen.converged,
         violated_at_stop=gen.violated,
         # the search's last points are met only if the loop ended by finding none
@@ -606,32 +606,16 @@ def decision_variables(objective: str, condition: str) -> int:
 
 def _certificate(n, d, beta, form, condition, *, met=True, adversarial=0):
     """The scenario bound (Campi and Garatti) of a design on n i.i.d. samples: probabilistic."""
-    eps = scenario_eps(n, d, beta)
-    what = {"decay": "decay condition", "theorem1": "Theorem 1 condition"}[condition]
-    if not met:
-        statement = (
-            f"none: constraint generation stopped at max_rounds with samples still violated, "
-            f"so the design does not meet its own {n} samples"
-        )
-    else:
-        statement = (
-            f"probabilistic: with confidence 1 - {beta:g}, a fresh sample violates the "
-            f"design's {what} ({form}) with probability at most {eps:.3g} (scenario bound, "
-            f"{d} decision variables, {n} i.i.d. samples)"
-        )
-        if adversarial:
-            statement += (
-                f"; the {adversarial} points the worst-case search added are not i.i.d. and the "
-                "bound does not cover them: it is stated for the i.i.d. samples' constraints"
-            )
-    return {
-        "eps": eps if met else None,
-        "beta": beta,
-        "decision_variables": d,
-        "samples": n,
-        "kind": "probabilistic",
-        "statement": statement,
-    }
+    return ScenarioCertificate(
+        eps=scenario_eps(n, d, beta),
+        beta=beta,
+        decision_variables=d,
+        samples=n,
+        form=form,
+        condition=condition,
+        met=met,
+        adversarial=adversarial,
+    )
 
 
 def _bisect_bound(data, kwargs, iterations=40):
@@ -749,18 +733,12 @@ def _design_paper(study, space, data, seed, say, fed=0):
         data = data.extend(bad)
     say(f"scale {s:.4g}")
     checked, _ = analyse(study, alpha=alpha, seed=seed + 1)
-    statement = (
-        "alpha_min > C_M holds at every scale of the direction (C_M scales with the gains, "
-        "static target): the scale is free, reported at 1"
-        if scale_free
-        else f"least scale {s_min:.6g}" + ("" if s_max == np.inf else f", at most {s_max:.6g}")
-    )
     details = PaperDetails(
         direction=d.tolist(),
         scale=s,
         scale_free=scale_free,
         scale_max=None if s_max == np.inf else s_max,
-        statement=statement,
+        scale_min=None if scale_free else s_min,
         rounds=rounds,
         samples=cfg.samples,
         adversarial_added=adversarial,
@@ -978,7 +956,7 @@ def _proof_record(condition, record, extra, proved, v) -> dict:
         "C_M_upper": proved.C_M_upper,
         "excess": proved.excess,
         "excess_upper": proved.excess_upper,
-        "verdict": v.to_dict(),
+        "verdict": v,
         "boxes": proved.proof["boxes"],
     }
 

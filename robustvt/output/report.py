@@ -1,13 +1,15 @@
 """The files of the report of ``robustvt run`` (HTML with the figures embedded) and the
-result files of ``cm`` and ``gains``.
+result files of ``cm``, ``gains`` and ``sweep``.
 
-The report's words are written by :mod:`robustvt.output.text.run`; this
-module puts them and the figures into files.
+The report's words are written by :mod:`robustvt.output.text.run`, the result
+files' sentences by :mod:`robustvt.output.text.records`; this module puts them
+and the figures into files.
 """
 
 from __future__ import annotations
 
 import base64
+import json
 import re
 from pathlib import Path
 
@@ -18,7 +20,8 @@ from robustvt.output.plots import (
     plot_sensitivity,
     save,
 )
-from robustvt.results import Advice, Constants
+from robustvt.output.text.records import sweep_json
+from robustvt.results import Advice, Constants, SweepSummary
 from robustvt.study.schema import Study
 
 # cvxpy, Dask, pandas and markdown are imported where they are used: `robustvt cm`
@@ -29,6 +32,7 @@ __all__ = [
     "write_advice",
     "write_cm",
     "write_design",
+    "write_summary",
 ]
 
 
@@ -76,6 +80,37 @@ def write_design(study: Study, gains_report: dict, out, *, node: str | None = No
         pd.DataFrame(rows).to_csv(tmp, index=False)
     title = f"{study.name}: {gains_report['form']}, {gains_report['condition']}"
     save(plot_pareto(front, title, designed=gains_report), out / "pareto.png")
+
+
+def write_summary(summary: SweepSummary, out) -> dict:
+    """A sweep's ``summary.json`` and ``summary.csv`` (a row per cell) in ``out``; returns
+    ``summary.json``'s content."""
+    data = sweep_json(summary)
+    write_json(Path(out) / "summary.json", data)
+    _write_csv(data, Path(out) / "summary.csv")
+    return data
+
+
+def _write_csv(summary: dict, path: Path) -> None:
+    """``summary.csv``: each cell's numbers and words, its axes, prediction, allowance and
+    failures flattened into columns (the allowance's basis left out)."""
+    import pandas as pd
+
+    flat = []
+    for row in summary["cells"]:
+        skip = ("values", "prediction", "failure_kinds", "warnings", "allowance")
+        r = {k: v for k, v in row.items() if k not in skip}
+        r |= {
+            f"axis_{k}": json.dumps(v) if isinstance(v, list) else v
+            for k, v in row["values"].items()
+        }
+        r |= {f"predicted_{k}": v for k, v in row["prediction"].items()}
+        r |= {f"allowance_{k}": v for k, v in row["allowance"].items() if k != "basis"}
+        r |= {f"failed_{k}": v for k, v in row.get("failure_kinds", {}).items()}
+        r["warnings"] = "; ".join(row.get("warnings", []))
+        flat.append(r)
+    with atomic_path(path) as tmp:
+        pd.DataFrame(flat).to_csv(tmp, index=False)
 
 
 def write_advice(study: Study, advice: Advice | None, out) -> None:

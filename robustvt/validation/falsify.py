@@ -569,20 +569,20 @@ def _toml(value) -> str:
     raise TypeError(f"no TOML for {type(value).__name__}")
 
 
-def counterexample_text(study: Study, result: Falsification) -> str:
-    """The study file that replays ``result``'s world (a failure or a nearest miss)."""
+def counterexample_text(study: Study, result: Falsification, words=None) -> str:
+    """The study file that replays ``result``'s world (a failure or a nearest miss).
+
+    ``words(study_name, result)`` gives its comment lines and its ``description``
+    (:func:`robustvt.output.text.falsify.counterexample_words`); default none and ''.
+    """
     if not result.world:
         raise InputError("counterexample: the search simulated no world")
     w, data = result.world, study.model_dump(mode="json")
-    what = f"a {result.failure} failure" if result.found else "the nearest miss (no failure)"
+    comments, description = ([], "") if words is None else words(study.name, result)
     head = [
-        f"# robustvt falsify: {what} of study {study.name!r}, found by {result.method}",
-        f"# (objective {result.objective}, seed {result.seed}, after {result.simulations}"
-        f" simulations; robustness {result.robustness:.6g}).",
-        "# True parameters as zero-width boxes, the initial state as a region of one point;",
-        "# `robustvt sweep THIS --trials 1` simulates exactly this world.",
+        *comments,
         f"name = {_toml(study.name + '_counterexample')}",
-        f"description = {_toml(f'{what} of {study.name}')}",
+        f"description = {_toml(description)}",
         f"seed = {study.seed}",
         "",
     ]
@@ -651,10 +651,11 @@ def replay(path_or_text, *, record=True):
     return result, kind
 
 
-def write_counterexample(study: Study, result: Falsification, out) -> Falsification:
+def write_counterexample(study: Study, result: Falsification, out, words=None) -> Falsification:
     """Write ``counterexample.toml`` in ``out`` (its figure: :mod:`robustvt.output.figures`).
 
-    Without a failure, the nearest miss goes to ``nearest_miss.toml``.
+    Without a failure, the nearest miss goes to ``nearest_miss.toml``; ``words`` as
+    for :func:`counterexample_text`.
     Returns the result with ``counterexample`` set to the study file's path
     (a failure only).
     """
@@ -662,7 +663,7 @@ def write_counterexample(study: Study, result: Falsification, out) -> Falsificat
 
     path = Path(out) / f"{counterexample_stem(result)}.toml"
     with atomic_path(path) as tmp:
-        tmp.write_text(counterexample_text(study, result))
+        tmp.write_text(counterexample_text(study, result, words))
     return replace(result, counterexample=str(path)) if result.found else result
 
 

@@ -42,7 +42,7 @@ from robustvt.model import parameters
 from robustvt.model.plant import Circle, Static, unproject
 from robustvt.model.quantities import truth_columns
 from robustvt.model.simulation import simulate
-from robustvt.results import CellSummary, Prediction, SweepSummary
+from robustvt.results import CellSummary, Prediction, SlowConvergence, SweepSummary
 from robustvt.seeds import Key, TrialKey, child_seed
 from robustvt.study.schema import Study, load_study, validation_message
 from robustvt.study.space import Space
@@ -277,14 +277,9 @@ def failure_kind(lost, converged, band, singular_stops, allowed, bound):
     return kinds
 
 
-#: Where a trial's allowed band comes from, in the order :func:`allowance` tries them.
-ALLOWANCE_SOURCES = {
-    "stated": "the study's stated tolerance (sweep.tolerance)",
-    "pinned": "a pinned bound (sweep.ultimate_bound) plus the quantization band",
-    "proved": "the proved ultimate bound plus the quantization band",
-    "found": "the ultimate bound from the values found plus the quantization band",
-    "quantization": "the quantization band alone (no ultimate bound applies)",
-}
+#: Where a trial's allowed band comes from, in the order :func:`allowance` tries them (in
+#: words: :data:`robustvt.output.text.sweep.ALLOWANCE_SOURCES`).
+ALLOWANCE_SOURCES = ("stated", "pinned", "proved", "found", "quantization")
 
 
 @dataclass(frozen=True)
@@ -326,7 +321,6 @@ class Allowance:
         return {
             "band": self.band,
             "source": self.source,
-            "basis": ALLOWANCE_SOURCES[self.source],
             "bound": self.bound,
             "region_radius": self.region_radius,
             "vacuous": self.vacuous,
@@ -667,7 +661,9 @@ def run_sweep(
     Returns
     -------
     SweepSummary
-        ``to_dict()`` is ``summary.json``.
+        Its numbers; ``summary.json`` and ``summary.csv`` with their words are
+        :func:`robustvt.output.report.write_summary`'s (``robustvt sweep`` and
+        :func:`robustvt.pipeline.run_sweep_stage` write them).
 
     The folder is locked for the whole call (:func:`robustvt.files.folder_lock`):
     a second sweep into it is refused before it writes anything.
@@ -729,10 +725,9 @@ def _run_sweep(study, out, options, workers, scheduler, progress) -> SweepSummar
             manifest=manifest,
         ),
     )
-    data = summary.to_dict()
-    check_finite(data["cells"], "summary.cells")  # before any summary file is written
-    write_json(out / "summary.json", data)
-    _write_csv(data, out / "summary.csv")
+    # an overflow fails here, by name, before any summary file is written (their words and
+    # files: robustvt.output.report.write_summary)
+    check_finite(summary.to_dict()["cells"], "summary.cells")
     return summary
 
 
@@ -1008,7 +1003,7 @@ def summarize(
                 allowance=allow.to_dict(),
                 prediction=pred,
                 failure_kinds=failure_kinds(t, np.asarray(success), study.simulation.band_fraction),
-                warnings=tuple(slow_convergence(t, study.simulation.duration)),
+                slow=slow_convergence(t, study.simulation.duration),
             )
         )
     return SweepSummary(study=study.name, axes=study.sweep.axes, cells=tuple(rows))
@@ -1056,43 +1051,24 @@ def failure_kinds(trials: pd.DataFrame, success, band_fraction: float) -> dict:
     }
 
 
-def slow_convergence(trials: pd.DataFrame, duration: float, fraction: float = 0.8) -> list[str]:
-    """A warning when the median convergence time exceeds ``fraction`` of the duration (s).
+def slow_convergence(
+    trials: pd.DataFrame, duration: float, fraction: float = 0.8
+) -> SlowConvergence | None:
+    """The median convergence time where it exceeds ``fraction`` of the duration (s), else None.
 
     Trials that never converged count as converging after the end, so a cell
-    where most trials did not converge warns too.
+    where most trials did not converge warns too (in words:
+    :func:`robustvt.output.text.sweep.slow_words`).
     """
     if len(trials) == 0:
-        return []
+        return None
     t = trials["t_converge"].to_numpy(dtype=float)
     median = float(np.median(np.where(np.isnan(t), np.inf, t)))
     if median <= fraction * duration:
-        return []
-    said = "after the end of the run" if np.isinf(median) else f"{median:.3g} s"
-    return [
-        f"median convergence time {said} is above {100 * fraction:.0f}% of the duration "
-        f"{duration:g} s: lengthen simulation.duration before reading the failures"
-    ]
+        return None
+    return SlowConvergence(median, fraction, duration)
 
 
 def cell_label(values: dict, fmt=str) -> str:
     """A cell in words: its values on the axes, or 'every trial' without axes."""
     return ", ".join(f"{k} = {fmt(v)}" for k, v in values.items()) or "every trial (no axes)"
-
-
-def _write_csv(summary: dict, path: Path):
-    flat = []
-    for row in summary["cells"]:
-        skip = ("values", "prediction", "failure_kinds", "warnings", "allowance")
-        r = {k: v for k, v in row.items() if k not in skip}
-        r |= {
-            f"axis_{k}": json.dumps(v) if isinstance(v, list) else v
-            for k, v in row["values"].items()
-        }
-        r |= {f"predicted_{k}": v for k, v in row["prediction"].items()}
-        r |= {f"allowance_{k}": v for k, v in row["allowance"].items() if k != "basis"}
-        r |= {f"failed_{k}": v for k, v in row.get("failure_kinds", {}).items()}
-        r["warnings"] = "; ".join(row.get("warnings", []))
-        flat.append(r)
-    with atomic_path(path) as tmp:
-        pd.DataFrame(flat).to_csv(tmp, index=False)

@@ -7,7 +7,7 @@ with confidence (:class:`robustvt.results.Constants`).
 
 from __future__ import annotations
 
-from robustvt.output.text.latency import box_line
+from robustvt.output.text.latency import box_line, latency_statement
 from robustvt.output.text.scope import model_words, observed_words, sampled_words
 from robustvt.output.text.tolerance import ultimate_line
 
@@ -18,6 +18,121 @@ ROWS = (
     ("C_N", "C_N", "C_N_sampled"),
     ("excess", "excess", None),
 )
+
+
+def certificate_statement(cert) -> str:
+    """The order-statistic statement (:class:`robustvt.results.Certificate`), with its
+    confidence."""
+    return (
+        f"with confidence {1 - cert.beta:g}, a fresh sample's ratio exceeds C_M_sampled with "
+        f"probability at most {cert.eps:.3g} (order statistic of {cert.samples} i.i.d. "
+        "samples); C_M (refined) is the best value found, a lower bound of the true supremum"
+    )
+
+
+def _refuted_words(v) -> str:
+    return (
+        f"not certified: Theorem 1's sufficient condition fails, alpha_min = {v.alpha_min:.4g} "
+        f"<= C_M >= {v.C_M:.4g} (a point of the region reaches it); this alone does not show "
+        "V' >= 0"
+    )
+
+
+def _proved_words(v) -> str:
+    """Theorem 1's condition proved, and what C_N's bound adds (invariance, convergence)."""
+    r = v.invariant_radius
+    where = "" if r is None else f" |Xe| <= {r:.4g} px"
+    # a region that holds no ball about Xbar keeps nothing invariant: no ball to name
+    no_ball = r is not None and not r > 0
+    text = (
+        f"Theorem 1's condition proved: alpha_min = {v.alpha_min:.4g} > C_M <= "
+        f"{v.C_M_upper:.4g} (sound upper bound; found {v.C_M:.4g})"
+    )
+    if v.C_N_upper == 0 and no_ball:
+        return text + (
+            ", C_N = 0: V' < 0 on the region, but the region holds no ball about Xbar "
+            "(radius 0): no invariance claim"
+        )
+    if v.C_N_upper == 0:
+        return text + f", C_N = 0: V' < 0 on the region, the ball{where} is invariant"
+    if v.ultimate_bound_proved is not None:
+        return text + (
+            f", C_N <= {v.C_N_upper:.4g}: |Xe| is driven to at most "
+            f"{v.ultimate_bound_proved:.4g} px inside the ball{where}"
+        )
+    return text + (
+        ", but with C_N > 0 the proved ultimate bound does not lie inside the region: "
+        "no convergence claim"
+    )
+
+
+def _undecided_words(v) -> str:
+    """Not refuted, not proved: why not, and what the values found estimate."""
+    a, up = v.alpha_min, v.C_M_upper
+    if up is not None:
+        why = f", but the sound upper bound {up:.4g} is not below alpha_min (by {up - a:.3g})"
+    elif v.proof_run:
+        why = ", and the proof found no finite upper bound in its time"
+    else:
+        why = ", a lower bound only (no proof run)"
+    margin = "" if v.margin is None else f" (margin {v.margin:.3g})"
+    text = f"undecided: alpha_min = {a:.4g} > C_M found = {v.C_M:.4g}{margin}{why}"
+    if v.C_N > 0:
+        text += (
+            f"; C_N = {v.C_N:.4g} > 0: the ultimate bound {v.ultimate_bound:.4g} px "
+            "(from the values found) is an estimate, not a claim"
+        )
+    return text
+
+
+def decay_words(v) -> str:
+    """The direct decay condition's status (:attr:`robustvt.results.Verdict.decay_status`)."""
+    if v.decay_status == "proved":
+        return f"V' <= {v.excess_upper:.4g} |Xe|^2 < 0 proved" + (
+            " (quadratic part; C_N > 0 adds a linear term)" if v.C_N > 0 else ""
+        )
+    if v.decay_status == "refuted":
+        return f"a state with V' >= 0 in the quadratic part found (excess {v.excess:.4g})"
+    found = "" if v.excess is None else f" (excess found {v.excess:.4g})"
+    return "not proved" + found
+
+
+def latency_words(v) -> str:
+    """What the latency's delay box rests on, as the verdict's last sentence ('' without)."""
+    if v.delay_box == "proved":
+        return (
+            ". The latency's delay box is proved (a self-consistent sound rate bound): the "
+            "constants cover the latency"
+        )
+    if v.delay_box == "found":
+        return (
+            ". The latency's delay box is found, not proved (its rate a value found): no "
+            "proof covers the latency"
+        )
+    return ""
+
+
+def verdict_statement(v) -> str:
+    """A :class:`robustvt.results.Verdict` in words; every claim labelled as proved, found or
+    estimated (``cm.json``'s and a design proof's ``verdict.statement``)."""
+    if v.status == "refuted":
+        text = _refuted_words(v)
+    elif v.status == "proved":
+        text = _proved_words(v)
+    else:
+        text = _undecided_words(v)
+    return f"{text}. Direct decay condition: {decay_words(v)}{latency_words(v)}"
+
+
+def gains_verdict_statement(g) -> str:
+    """What a :class:`robustvt.results.GainsVerdict` rests on, in its stage's words."""
+    if g.basis == "verdict":
+        return verdict_statement(g.verdict)
+    if g.basis == "check" and g.seed is None:
+        return f"C_M found {g.C_M:.4g}"
+    if g.basis == "check":
+        return f"independent check (seed {g.seed}): C_M found {g.C_M:.4g}, margin {g.margin:.3g}"
+    return f"a world found by the sweep or the bracket reaches C_M >= {g.C_M:.4g} >= alpha_min"
 
 
 def table_lines(found) -> list[str]:
@@ -58,14 +173,14 @@ def cm_lines(found, *, prove: bool, observed=None) -> list[str]:
     evt = found.bounds["C_M_evt"].value
     lines += [
         f"  extreme-value estimate {'none' if evt is None else f'{evt:.6g}'} (not a bound)",
-        f"  certificate: {found.certificate['statement']}",
-        f"  verdict: {found.verdict.statement}",
+        f"  certificate: {certificate_statement(found.certificate)}",
+        f"  verdict: {verdict_statement(found.verdict)}",
         f"    ({model_words(found.verdict.scope)})",
         f"  {ultimate_line(found.verdict.ultimate)}",
     ]
     if found.latency is not None:
         lines += [
-            f"  latency: {found.latency['statement']}",
+            f"  latency: {latency_statement(found.latency)}",
             f"  delay box: {box_line(found.latency)}",
         ]
     if found.sampled is not None:

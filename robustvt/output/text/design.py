@@ -7,7 +7,52 @@ proof's upper bound proves (:class:`robustvt.results.Design`).
 
 from __future__ import annotations
 
+from robustvt.output.text.constants import verdict_statement
 from robustvt.output.text.tolerance import design_ultimate, ultimate_line
+
+#: A design's condition, in words.
+CONDITIONS = {"decay": "decay condition", "theorem1": "Theorem 1 condition"}
+
+
+def scenario_statement(cert) -> str:
+    """The scenario bound of a design (:class:`robustvt.results.ScenarioCertificate`): with
+    its confidence, and what it does not cover; none where the design misses its samples."""
+    n = cert.samples
+    if not cert.met:
+        return (
+            f"none: constraint generation stopped at max_rounds with samples still violated, "
+            f"so the design does not meet its own {n} samples"
+        )
+    statement = (
+        f"probabilistic: with confidence 1 - {cert.beta:g}, a fresh sample violates the "
+        f"design's {CONDITIONS[cert.condition]} ({cert.form}) with probability at most "
+        f"{cert.eps:.3g} (scenario bound, {cert.decision_variables} decision variables, {n} "
+        "i.i.d. samples)"
+    )
+    if cert.adversarial:
+        statement += (
+            f"; the {cert.adversarial} points the worst-case search added are not i.i.d. and "
+            "the bound does not cover them: it is stated for the i.i.d. samples' constraints"
+        )
+    return statement
+
+
+def paper_scale_statement(details) -> str:
+    """The paper form's scale (:class:`robustvt.results.PaperDetails`): free, or its range."""
+    if details.scale_free:
+        return (
+            "alpha_min > C_M holds at every scale of the direction (C_M scales with the gains, "
+            "static target): the scale is free, reported at 1"
+        )
+    most = "" if details.scale_max is None else f", at most {details.scale_max:.6g}"
+    return f"least scale {details.scale_min:.6g}{most}"
+
+
+def solver_status(details) -> str:
+    """A convex design's solver status, and where constraint generation stopped short."""
+    if details.generation_converged:
+        return details.status
+    return f"{details.status}; stopped at max_rounds, {details.violated_at_stop} samples violated"
 
 
 def _details_lines(designed, radius) -> list[str]:
@@ -17,7 +62,7 @@ def _details_lines(designed, radius) -> list[str]:
     for u in design_ultimate(more, d.check, min(d.gains), radius):
         lines.append(f"  {ultimate_line(u, u['label'])}")
     lines.append(
-        f"  solver   {more.solver} {more.status}, {more.solve_time_s:.2f} s, "
+        f"  solver   {more.solver} {solver_status(more)}, {more.solve_time_s:.2f} s, "
         f"{more.rounds} rounds, working set {more.working_set}, "
         f"{more.adversarial_added} added by search"
     )
@@ -48,7 +93,7 @@ def _proof_lines(proof) -> list[str]:
         f"  proof ({p['condition']} condition): {p['status']} after {p['rounds']} design(s), "
         f"{p['points_added']} boxes' centres added; upper bound "
         f"{'none' if upper is None else f'{upper:.5g}'}",
-        f"  verdict: {p['verdict']['statement']}",
+        f"  verdict: {verdict_statement(p['verdict'])}",
     ]
 
 
@@ -61,10 +106,10 @@ def design_lines(designed, study_name: str, radius: float | None) -> list[str]:
         f"  gains    {', '.join(f'{a:.5g}' for a in d.gains)} (1/s)",
     ]
     if d.objective == "paper":
-        lines.append(f"  {more.statement}")
+        lines.append(f"  {paper_scale_statement(more)}")
     else:
         lines += _details_lines(d, radius)
-    lines.append(f"  certificate: {d.certificate['statement']}")
+    lines.append(f"  certificate: {scenario_statement(d.certificate)}")
     lines += _check_lines(d)
     if d.proof is not None:
         lines += _proof_lines(d.proof)

@@ -32,6 +32,20 @@ def falsify_lines(result, report: dict, study_name: str, budget: int, out) -> li
     return [*lines, f"written: {out / 'falsify.json'}"]
 
 
+def counterexample_words(study_name: str, result) -> tuple[list[str], str]:
+    """A counterexample file's comment lines and ``description``: what the world is (a
+    failure or the nearest miss), how it was found, and how to replay it."""
+    what = f"a {result.failure} failure" if result.found else "the nearest miss (no failure)"
+    comments = [
+        f"# robustvt falsify: {what} of study {study_name!r}, found by {result.method}",
+        f"# (objective {result.objective}, seed {result.seed}, after {result.simulations}"
+        f" simulations; robustness {result.robustness:.6g}).",
+        "# True parameters as zero-width boxes, the initial state as a region of one point;",
+        "# `robustvt sweep THIS --trials 1` simulates exactly this world.",
+    ]
+    return comments, f"{what} of {study_name}"
+
+
 def finding_line(f) -> str:
     """A bracket's finding (:class:`robustvt.results.BracketFinding`) in words."""
     if f.kind == "certified_broken":

@@ -10,10 +10,16 @@ from __future__ import annotations
 
 from robustvt.model.quantities import REGISTRY
 from robustvt.output.text.advice import advice_lines
-from robustvt.output.text.constants import stage_lines
+from robustvt.output.text.constants import (
+    certificate_statement,
+    gains_verdict_statement,
+    stage_lines,
+    verdict_statement,
+)
+from robustvt.output.text.design import scenario_statement
 from robustvt.output.text.falsify import bracket_text
 from robustvt.output.text.scope import model_words, sampled_words
-from robustvt.output.text.sweep import FAILURE_KINDS, describe_failures
+from robustvt.output.text.sweep import FAILURE_KINDS, agreement, cell_warnings, describe_failures
 from robustvt.output.text.tolerance import (
     bracket_judged,
     design_ultimate,
@@ -321,7 +327,7 @@ def _verdict_lines(report: RunReport) -> list[str]:
         "## What is proved, and what is found",
         "",
         f"- **Verdict for the study's gains:** Theorem 1's condition {v.status}, the direct "
-        f"decay condition {v.decay_status}. {v.statement}.",
+        f"decay condition {v.decay_status}. {verdict_statement(v)}.",
         f"- C_M = {_fmt(cm.C_M)} 1/s: the largest Xe' M Xe / |Xe|^2 the worst-case search "
         f"found; the maximum over {cm.samples} i.i.d. samples was {_fmt(cm.C_M_sampled)}. "
         "Both are lower bounds of the true supremum.",
@@ -330,7 +336,7 @@ def _verdict_lines(report: RunReport) -> list[str]:
         "possible).",
         f"- {_ultimate(v.ultimate)}.",
         *_proved_lines(cm),
-        f"- Confidence: {cm.certificate['statement']}.",
+        f"- Confidence: {certificate_statement(cm.certificate)}.",
         f"- Extreme-value estimate of the supremum: "
         f"{_fmt(cm.bounds['C_M_evt'].value)} (an estimate, never a bound).",
         "",
@@ -358,7 +364,7 @@ def _design_lines(report: RunReport) -> list[str]:
             if more.search_converged
             else ": the search still found violating points when its rounds ran out."
         ),
-        f"- Certificate: {g.certificate['statement']}.",
+        f"- Certificate: {scenario_statement(g.certificate)}.",
         f"- Independent check with a fresh seed ({check.seed}): C_M = "
         f"{_fmt(check.C_M)}, margin alpha_min / C_M = {_fmt(check.margin, 3)}: "
         + (
@@ -373,7 +379,7 @@ def _design_lines(report: RunReport) -> list[str]:
         v = report.designed_verdict
         lines.append(
             f"- **Best information of the run on the designed gains: {v.evidence}** "
-            f"({v.stage}): {v.statement}."
+            f"({v.stage}): {gains_verdict_statement(v)}."
         )
     lines.append("")
     if g.pareto is not None:
@@ -417,9 +423,9 @@ def _sweep_lines(report: RunReport) -> list[str]:
         lines.append(
             f"| {values} | {row.trials} | {row.successes} | "
             f"[{row.ci_low:.3f}, {row.ci_high:.3f}] | {kinds} | {band} | "
-            f"{row.prediction.claim} | {row.agreement} |"
+            f"{row.prediction.claim} | {agreement(row)} |"
         )
-        warnings += [f"- Warning, {values}: {w}." for w in row.warnings]
+        warnings += [f"- Warning, {values}: {w}." for w in cell_warnings(row)]
         if row.vacuous:
             warnings.append(f"- Vacuous, {values}: {vacuous_hint(row.allowance)}.")
     return [
@@ -528,14 +534,14 @@ def run_lines(report, name: str, budget: float, out) -> list[str]:
     """The run of study ``name`` (:class:`robustvt.results.RunReport`) in a few lines;
     ``budget``: its seconds; ``out``: its folder."""
     lines = [
-        f"study {name}: {report.cm.verdict.statement}",
+        f"study {name}: {verdict_statement(report.cm.verdict)}",
         f"  {ultimate_line(report.cm.verdict.ultimate)}",
     ]
     if report.design is not None:
         g, v = report.design, report.designed_verdict
         lines.append(
             f"designed gains {', '.join(f'{a:.4g}' for a in g.gains)} 1/s: {v.evidence} "
-            f"({v.stage}: {v.statement})"
+            f"({v.stage}: {gains_verdict_statement(v)})"
         )
     lines.append(bracket_text(report.bracket))
     lines += [f"- {finding}" for finding in report.findings]

@@ -2,7 +2,8 @@
 
 One record (:class:`robustvt.results.Scope`) says what a proof is about; this
 module is the one place that words it, for the CLI, the report and
-``cm.json`` alike, so that no proved sentence is read without its model.
+``cm.json`` alike (:func:`robustvt.output.text.records.cm_json`), so that no
+proved sentence is read without its model.
 """
 
 from __future__ import annotations
@@ -60,12 +61,43 @@ def model_words(scope) -> str:
     return f"model: {model}; delay: {delay}; states: {states}{outside}"
 
 
+#: What of a study the sampled loop's method does not cover
+#: (:attr:`robustvt.results.SampledVerdict.not_covering`).
+NOT_COVERING = {
+    "deadband": "a deadband (it breaks law (17)'s sign)",
+    "dropout": "lost frames",
+    "saturation": "saturation",
+    "no law": "no law (17)",
+}
+
+
+def sampled_reason(sampled) -> str | None:
+    """Why the sampled loop's band is not proved (:attr:`robustvt.results.SampledVerdict.reason`),
+    in words; None where nothing is missing."""
+    reason = sampled.reason
+    if reason == "not covered":
+        return "not covered: " + ", ".join(NOT_COVERING[x] for x in sampled.not_covering)
+    if reason == "box not proved":
+        return "the delay box with the hold's period is not proved (its rate proof failed)"
+    if reason == "band beyond reach":
+        return (
+            f"even the values found give a band of {_fmt(sampled.band_reach)} px, not inside the "
+            f"invariant ball ({_fmt(sampled.scope.invariant_radius)} px): no budget proves a "
+            "band inside it by this method"
+        )
+    if reason == "not above":
+        return "alpha_min is not above the proved C_M over the box"
+    if reason == "outside ball":
+        return "the band proved does not lie inside the invariant ball"
+    return None
+
+
 def sampled_words(sampled) -> str:
     """The sampled loop's verdict in words (docs/model.md §12)."""
     if sampled.status == "not covered":
-        return f"sampled loop: {sampled.reason}"
+        return f"sampled loop: {sampled_reason(sampled)}"
     if sampled.band is None:
-        why = sampled.reason or "no band proved"
+        why = sampled_reason(sampled) or "no band proved"
         found = ""
         if sampled.Q_found is not None:
             found = (
@@ -87,7 +119,7 @@ def sampled_words(sampled) -> str:
         )
     return (
         f"sampled loop: undecided: {parts}: V decreases only where |Xe| > "
-        f"{_fmt(sampled.band)} px, {sampled.reason or ''}"
+        f"{_fmt(sampled.band)} px, {sampled_reason(sampled) or ''}"
     ).rstrip(", ")
 
 
@@ -99,16 +131,3 @@ def observed_words(band: float | None, runs: int) -> str:
         f"simulator (observed, not proved): |Xe| <= {_fmt(band)} px over the last quarter of "
         f"{runs} run(s) of the truth plant with the study's quantizer and law (17)"
     )
-
-
-def cm_json(found) -> dict:
-    """``cm.json``: the constants' JSON with each verdict's model in words beside its record."""
-    data = found.to_dict()
-    if found.verdict.scope is not None:
-        data["verdict"]["model"] = model_words(found.verdict.scope)
-    if found.sampled is not None:
-        data["sampled"] |= {
-            "model": model_words(found.sampled.scope),
-            "statement": sampled_words(found.sampled),
-        }
-    return data
