@@ -997,6 +997,13 @@ MUTANTS = [
         ["tests/test_results.py::test_the_words_keep_their_places_in_the_json"],
     ),
     (
+        "sampled_not_covered_in_its_keys",
+        "robustvt/output/text/scope.py",
+        '", ".join(NOT_COVERING[x] for x in sampled.not_covering)',
+        '", ".join(sampled.not_covering)',
+        ["tests/test_sampled.py::test_a_sampled_verdict_says_why_in_the_text_layer"],
+    ),
+    (
         "late_convergence_after_the_end_unsaid",
         "robustvt/output/text/sweep.py",
         '"after the end of the run" if slow.median == float("inf")',

@@ -14,6 +14,7 @@ from robustvt.model.controller import control_entries
 from robustvt.model.interaction import sigma_entry
 from robustvt.model.quantization import robust_quantize
 from robustvt.output.text.constants import verdict_statement
+from robustvt.output.text.scope import sampled_reason, sampled_words
 from robustvt.results import SampledVerdict, Scope, Verdict
 from robustvt.study.schema import load_study
 from robustvt.study.space import Space, child_seed
@@ -180,6 +181,23 @@ def test_band_is_the_root_of_the_decrease():
         SampledVerdict(scope, "undecided", None, 0.1, C_M_upper=0.1, C_N_upper=0, Q_upper=1).band
         is None
     )
+
+
+def test_a_sampled_verdict_says_why_in_the_text_layer():
+    """The stage hands a reason's key (and what the study lacks); the words are the text
+    layer's, with the numbers they quote."""
+    scope = Scope("sampled", 0.05, "truncate", True, 0, True, "proved", (-0.3, 0.3), 0.05, 20.0)
+    lacking = SampledVerdict(scope, "not covered", "not covered", 0.3,
+                             not_covering=("deadband", "no law"))  # fmt: skip
+    assert sampled_words(lacking) == (
+        "sampled loop: not covered: a deadband (it breaks law (17)'s sign), no law (17)"
+    )
+    far = SampledVerdict(scope, "undecided", "band beyond reach", 0.3, C_M_found=0.29,
+                         C_N_found=0.5, Q_found=2.0)  # fmt: skip
+    assert far.band_reach > 20.0
+    assert f"a band of {far.band_reach:.4g} px" in sampled_reason(far)
+    assert "invariant ball (20 px)" in sampled_reason(far)
+    assert sampled_reason(SampledVerdict(scope, "proved", None, 0.3)) is None
 
 
 # --- the invariant ball and the guard ---------------------------------------------------
