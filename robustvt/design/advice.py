@@ -622,9 +622,9 @@ def advise(
     refuted = designed_verdict is not None and designed_verdict.refuted
     if not fails and infeasible is None and not refuted and not outside:
         return None
-    if not fails and infeasible is None and not outside:
-        # the study's gains pass; the designed ones do not (a bound outside the region
-        # with no design goes on to C_N's drivers: no designed verdict to word)
+    if not fails and infeasible is None and designed_verdict is not None:
+        # the study's gains pass; the designed ones do not, or the bound lies outside the
+        # region (without a design, that goes on to C_N's drivers: no verdict to word)
         step = NextStep("designed", {"verdict": designed_verdict})
         return Advice(steps=(step,), designed=designed_verdict)
     alpha = study.gains.values().tolist() if cm is None else list(cm.gains)
