@@ -1004,6 +1004,13 @@ MUTANTS = [
         ["tests/test_sampled.py::test_a_sampled_verdict_says_why_in_the_text_layer"],
     ),
     (
+        "advice_words_a_designed_verdict_of_none",
+        "robustvt/design/advice.py",
+        "if not fails and infeasible is None and designed_verdict is not None:",
+        "if not fails and infeasible is None:",
+        ["tests/test_advice.py::test_a_bound_outside_the_region_without_a_design_goes_to_c_n"],
+    ),
+    (
         "late_convergence_after_the_end_unsaid",
         "robustvt/output/text/sweep.py",
         '"after the end of the run" if slow.median == float("inf")',

@@ -118,3 +118,26 @@ def test_the_certified_scale_passes_and_a_larger_box_fails():
     )
     assert analyse(inside, seed=99)[0].verdict.holds  # a fresh seed agrees
     assert not analyse(outside, seed=99)[0].verdict.holds
+
+
+def test_a_bound_outside_the_region_without_a_design_goes_to_c_n(monkeypatch):
+    """The study's gains pass, their ultimate bound lies outside the region and no design
+    ran (``robustvt cm latency``): the advice measures C_N's drivers; it has no designed
+    verdict to word (it once made a 'designed' step of None, and the CLI crashed)."""
+    from types import SimpleNamespace
+
+    from robustvt.output.text.advice import worded
+
+    outside = SimpleNamespace(holds=True, ultimate={"inside": False})
+    cm = SimpleNamespace(verdict=outside, gains=(0.3, 0.3, 0.3))
+    asked = {}
+
+    def measure(study, cm, alpha, budget, need):
+        asked.update(need)
+        return advice._Measured()
+
+    monkeypatch.setattr(advice, "_measure", measure)
+    found = advice.advise(load_study("theorem1"), cm)
+    assert asked["outside"] and not asked["fails"]
+    assert found.designed is None and all(s.kind != "designed" for s in found.steps)
+    worded(found)  # words every step
