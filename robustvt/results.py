@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 __all__ = [
     "Advice",
@@ -355,16 +355,10 @@ class LatencyBox(_Record):
 #: covered; the delay box with the hold's period is not proved; even the values found give
 #: a band beyond the invariant ball; alpha_min is not above the proved C_M; the band proved
 #: lies outside the ball.
-SAMPLED_REASONS = (
-    "not covered",
-    "box not proved",
-    "band beyond reach",
-    "not above",
-    "outside ball",
-)
 SampledReason = Literal[
     "not covered", "box not proved", "band beyond reach", "not above", "outside ball"
 ]
+SAMPLED_REASONS = get_args(SampledReason)
 
 
 @dataclass(frozen=True)

@@ -291,7 +291,7 @@ class Allowance:
     band : float
         |band| <= this is a success (px).
     source : str
-        A key of :data:`ALLOWANCE_SOURCES`.
+        One of :data:`ALLOWANCE_SOURCES`.
     bound : float or None
         The ultimate bound the band includes (px); None for a stated tolerance.
     region_radius : float
