@@ -18,6 +18,8 @@ result does not depend on which other trials share the call.
 
 from __future__ import annotations
 
+import math
+import types
 from dataclasses import dataclass, field, fields
 from typing import NamedTuple
 
@@ -138,6 +140,12 @@ def _peak(peak, value):
 
 
 @register_jitable
+def _same(a, b):
+    """a and b are the same number, the sign of a zero included (sin(-0.0) is -0.0)."""
+    return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
+
+
+@register_jitable
 def _dead(command, width):
     """A motor's deadband: a command under ``width`` in magnitude is applied as 0."""
     return 0.0 if abs(command) < width else command
@@ -224,7 +232,32 @@ class _Tallies(NamedTuple):
 # The loop's seams, inlined into it (numba IR): the kernel compiles to the one loop it was.
 # A step's helpers take and return numbers alone, and the arrays are bound once a trial:
 # an array handed on at every step costs its reference counts (the loop ran a third slower).
-_inline = register_jitable(inline="always")
+def _inline(fn):
+    """Inline ``fn`` into its callers (numba IR).
+
+    A fresh ``register_jitable(inline="always")`` for each function: numba's
+    wrapper pops "inline" from its keywords on first use, so one decorator
+    shared by all inlined the first function alone (the others stayed calls).
+    """
+    return register_jitable(inline="always")(fn)
+
+
+def _inlined_copy(fn):
+    """A copy of the model's entry function ``fn`` that the loop inlines (numba IR).
+
+    The model's own stays an ordinary call for every other kernel. Inlined, the
+    projection's and the controller's sines and cosines of the same angles are
+    computed once (LLVM did not inline these two: the loop ran 10-20 % slower).
+    """
+    copy = types.FunctionType(
+        fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__, fn.__closure__
+    )
+    copy.__doc__, copy.__qualname__ = fn.__doc__, f"{fn.__qualname__} (inlined copy)"
+    return _inline(copy)
+
+
+_project = _inlined_copy(project_entries)
+_control_entries = _inlined_copy(control_entries)
 
 
 @_inline
@@ -335,15 +368,14 @@ def _record_command(rec, i, r, u, applied):
 
 
 @_inline
-def _control(cfg, estimate, c, phi, th, vel):
-    """Controller (2) on the input c with the estimates, and the guard: (v, w, wt, g, stop)."""
-    e = estimate
-    v, w, wt, sig, g1, g2, g3 = control_entries(
+def _law(cfg, e, c, phi, th, vel):
+    """Controller (2) on the input c at the controller's angles phi, th and the estimates."""
+    return _control_entries(
         c[0],
         c[1],
         c[2],
-        phi + e[0],
-        th + e[1],
+        phi,
+        th,
         vel[0] * (1.0 + e[2]) + e[5],
         vel[1] * (1.0 + e[3]) + e[6],
         vel[2] * (1.0 + e[4]) + e[7],
@@ -358,6 +390,19 @@ def _control(cfg, estimate, c, phi, th, vel):
         cfg.W,
         cfg.dy,
     )
+
+
+@_inline
+def _control(cfg, estimate, c, phi, th, vel):
+    """Controller (2) on the input c with the estimates, and the guard: (v, w, wt, g, stop)."""
+    e = estimate
+    phi_c, th_c = phi + e[0], th + e[1]  # the controller's estimates
+    if _same(phi_c, phi) and _same(th_c, th):
+        # no tilt or heading error: a call on the projection's own angles (the same
+        # numbers), so that their sines and cosines are computed once a step
+        v, w, wt, sig, g1, g2, g3 = _law(cfg, e, c, phi, th, vel)
+    else:
+        v, w, wt, sig, g1, g2, g3 = _law(cfg, e, c, phi_c, th_c, vel)
     # the guard: |sigma| small, or det B = -(d_x^2/(W f_y)) (f_y sigma)^2 gone with
     # d_x (a target infinitely far), or a command that is not a number
     finite = np.isfinite(v) and np.isfinite(w) and np.isfinite(wt)
@@ -456,7 +501,7 @@ def _trial(cfg, world, rec, out, i):
     for k in range(n_steps + 1):
         row = (table[k, 0], table[k, 1], table[k, 2], table[k, 3], table[k, 4], table[k, 5])
         px, py, pz, vx, vy, vz = _target_at(k * T, path, row)
-        xi, yi, dx, Zc = project_entries(px, py, pz, x, z, th, phi, fx, fy, W, dy, cfg.width)
+        xi, yi, dx, Zc = _project(px, py, pz, x, z, th, phi, fx, fy, W, dy, cfg.width)
         if not (Zc > 0.0 and abs(xi) <= cfg.half_w and abs(yi) <= cfg.half_h):
             lost_step = k
             break
