@@ -8,8 +8,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import pandas as pd
-
 from robustvt.output.plots import (
     plot_band_vs_bound,
     plot_counterexample,
@@ -32,6 +30,8 @@ def write_sweep_figures(study: Study, summary: SweepSummary, out) -> None:
     out = Path(out)
     save(plot_success_rate(summary), out / "success_rate.png")
     save(plot_band_vs_bound(summary), out / "band_vs_bound.png")
+    import pandas as pd  # here, not at the top: start-up (cm and gains write no sweep)
+
     trials = pd.read_parquet(out / "trials.parquet")
     period = study.nominal.T * study.sweep.record_every
     save(plot_envelopes(trials, summary, period), out / "envelopes.png")

@@ -9,11 +9,23 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import matplotlib.pyplot as plt
 import numpy as np
 
 from robustvt import __version__
 from robustvt.files import atomic_path
+
+
+class _Pyplot:
+    """``matplotlib.pyplot``, imported on first use: start-up. A command that draws
+    nothing (``cm``, ``gains``) does not pay its import (about a second)."""
+
+    def __getattr__(self, name):
+        import matplotlib.pyplot
+
+        return getattr(matplotlib.pyplot, name)
+
+
+plt = _Pyplot()
 
 __all__ = [
     "figure_problems",

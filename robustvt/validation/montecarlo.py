@@ -26,11 +26,9 @@ import json
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
-import pyarrow as pa
-import pyarrow.parquet as pq
 from pydantic import ValidationError
 from scipy.stats import beta as beta_dist
 
@@ -66,6 +64,10 @@ __all__ = [
     "simulate_worlds",
     "trial_success",
 ]
+
+if TYPE_CHECKING:  # the annotations' names alone: pandas and pyarrow load where used
+    import pandas as pd
+    import pyarrow as pa
 
 
 @dataclass(frozen=True)
@@ -408,6 +410,8 @@ def _parsed(study_text: str) -> Study:
 
 def run_chunk(study_text: str, cell: Cell, first: int, count: int, seed: int) -> pa.Table:
     """Simulate trials first..first+count of a cell; one row per trial."""
+    import pyarrow as pa  # pandas and pyarrow where used: start-up (cm and gains use neither)
+
     study = _parsed(study_text)
     cstudy, quantized = cell_study(study, cell.values)
     key = draw_key(cell.values)
@@ -516,6 +520,9 @@ def _manifest(study: Study, trials: int, chunk: int) -> dict:
 
 def _chunk_code(path: Path) -> dict | None:
     """The code a chunk file says made it (its Parquet metadata), None where it says none."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
     try:
         meta = pq.read_schema(path).metadata or {}
         return json.loads(meta.get(b"robustvt", b"{}")).get("code")
@@ -543,6 +550,8 @@ def _chunk_path(out: Path, cell: Cell, first: int) -> Path:
 
 
 def _write_parquet(table: pa.Table, path: Path, meta: dict):
+    import pyarrow.parquet as pq
+
     table = table.replace_schema_metadata({b"robustvt": json.dumps(meta).encode()})
     with atomic_path(path) as tmp:
         pq.write_table(table, tmp, use_dictionary=False)  # dictionaries cost more than they save
@@ -714,6 +723,9 @@ def _run_sweep(study, out, options, workers, scheduler, progress) -> SweepSummar
             f"sweep: every chunk failed ({len(failures)} of {len(plan)}), nothing to summarise; "
             f"the first, cell {first['cell']}: {first['error']}"
         )
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
     table = pa.concat_tables([pq.read_table(p) for p in paths if p.exists()])
     _write_parquet(table, out / "trials.parquet", meta)
     trials_frame = table.to_pandas()
@@ -1094,5 +1106,7 @@ def _write_csv(summary: dict, path: Path):
         r |= {f"failed_{k}": v for k, v in row.get("failure_kinds", {}).items()}
         r["warnings"] = "; ".join(row.get("warnings", []))
         flat.append(r)
+    import pandas as pd
+
     with atomic_path(path) as tmp:
         pd.DataFrame(flat).to_csv(tmp, index=False)
