@@ -6,6 +6,7 @@ the problem, and exit code 2; no traceback.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import dataclasses
 import os
@@ -1045,5 +1046,17 @@ def main(argv=None) -> int:
 
 
 def entry():
-    """Console-script entry point."""
-    sys.exit(main())
+    """Console-script entry point.
+
+    Leaves without the interpreter's teardown once the exit handlers have run:
+    start-up and exit are most of an everyday command's wall time, and tearing
+    down numba's LLVM and the loaded kernels alone took 0.4-0.8 s (issue 22).
+    Everything is written by then (files close in their ``with``; the output is
+    flushed here); a bug's traceback still leaves the ordinary way, exit code 1.
+    """
+    code = main()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):  # a closed pipe: nothing left to say
+            stream.flush()
+    atexit._run_exitfuncs()  # logging, temporary folders, dask's and numba's own
+    os._exit(code)
