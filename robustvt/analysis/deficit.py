@@ -40,6 +40,7 @@ from robustvt.model.quantities import (
     W_,
     WIDTH_ABS,
     WIDTH_REL,
+    truth_columns,
 )
 from robustvt.study.space import Samples
 
@@ -187,7 +188,7 @@ def deficit_terms(samples: Samples, nominal: Nominal, xbar) -> DeficitTerms:
         samples.phi,
         samples.theta,
         samples.V,
-        samples.truth().table(n, nominal),
+        _truth_table(samples, nominal),
         samples.velocity_rel,
         samples.velocity_abs,
         samples.dA,
@@ -204,6 +205,30 @@ def deficit_terms(samples: Samples, nominal: Nominal, xbar) -> DeficitTerms:
         out["dX"],
     )
     return DeficitTerms(**out)
+
+
+def _truth_table(samples: Samples, nominal: Nominal) -> np.ndarray:
+    """``samples.truth().table(n, nominal)``, the same array, made in one step.
+
+    The worst-case search asks for a few dozen points hundreds of times, and
+    building the table column by column was a fifth of its time. A table that
+    would fail the checks (a value not finite, a plant value <= 0) is made
+    the checked way, which names the column.
+    """
+    n, quantities = len(samples), truth_columns()
+    try:
+        parts = [
+            np.asarray(samples.values[name], dtype=float).reshape(n, q.components)
+            for name, q in quantities.items()
+        ]
+    except (KeyError, ValueError):  # not the shapes a Space decodes to
+        return samples.truth().table(n, nominal)
+    table = np.concatenate(parts, axis=1) if parts else np.empty((n, 0))
+    first = np.cumsum([0] + [q.components for q in quantities.values()])[:-1]
+    positive = [j for j, q in zip(first, quantities.values(), strict=True) if q.positive]
+    if not (np.isfinite(table).all() and (table[:, positive] > 0).all()):
+        return samples.truth().table(n, nominal)
+    return table
 
 
 def _check_kernel_inputs(samples: Samples, xbar) -> np.ndarray:

@@ -148,6 +148,7 @@ class Space:
         self.xbar = study.xbar
         self.names: list[str] = []
         self._decoders: list = []
+        self._constants: dict = {}  # (n, columns) -> the columns as constant views
         u = study.uncertainty
         for name, kinds in u.intervals().items():
             bound = u.quantities()[name]
@@ -212,11 +213,7 @@ class Space:
         u = np.atleast_2d(np.asarray(u, dtype=float))
         n = len(u)
         nom = self.nominal
-        # quantities without uncertainty stay constant views: nothing to copy
-        out = {
-            c: _constant(getattr(nom, c) if q.enters == "plant" else 0.0, n, *q.shape)
-            for c, q in columns().items()
-        }
+        out = dict(self._constant_columns(n))
         X = np.empty((n, 3))
         ranges = {"speed": np.zeros(n), "direction": np.zeros(n)}
         for sl, spec in self._decoders:
@@ -244,6 +241,25 @@ class Space:
         psi = theta + ranges["direction"]
         V = np.column_stack([speed * np.sin(psi), np.zeros(n), speed * np.cos(psi)])
         return Samples(u=u, X=X, phi=phi, theta=theta, V=V, values=out)
+
+    def _constant_columns(self, n: int) -> dict:
+        """Every column at its nominal value (or 0), as read-only constant views of n rows.
+
+        Quantities without uncertainty stay constant views: nothing to copy. Kept by n
+        (the search decodes batches of the same few sizes hundreds of times, and making
+        the views was half of a decode); decode replaces, never writes into, them.
+        """
+        cols = columns()
+        key = (n, tuple(cols.items()))  # a quantity registered later makes another key
+        if key not in self._constants:
+            if len(self._constants) >= 64:
+                self._constants.clear()
+            nom = self.nominal
+            self._constants[key] = {
+                c: _constant(getattr(nom, c) if q.enters == "plant" else 0.0, n, *q.shape)
+                for c, q in cols.items()
+            }
+        return self._constants[key]
 
     @staticmethod
     def _apply(out, name, kind, e, nominal):
