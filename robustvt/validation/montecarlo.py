@@ -69,6 +69,17 @@ if TYPE_CHECKING:  # the annotations' names alone: pandas and pyarrow load where
     import pandas as pd
     import pyarrow as pa
 
+_LAZY = {"pd": "pandas", "pa": "pyarrow", "pq": "pyarrow.parquet"}
+
+
+def __getattr__(name):
+    """``montecarlo.pd``, ``.pa``, ``.pq`` as before, imported on first use (start-up)."""
+    if name in _LAZY:
+        import importlib
+
+        return importlib.import_module(_LAZY[name])
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 @dataclass(frozen=True)
 class Cell:
