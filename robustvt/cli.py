@@ -516,7 +516,10 @@ def _cm_run(spec, ask: _VerdictAsk, budget: float, out):
     from robustvt.output.text.scope import cm_json
 
     with _locked(out), _progress("cm") as bar:
-        shared = pipeline.Budget(budget, ["verdict", "advice"], say=bar.set_description_str)
+        say = bar.set_description_str
+        shared = pipeline.Budget(budget, ["kernels", "verdict", "advice"], say=say)
+        with shared.stage("kernels") as st:
+            pipeline.kernels_stage(spec, st, say, proof=ask.prove)
         found, values, observed = _cm_verdict(spec, ask, shared, bar)
         data = cm_json(found) | {"provenance": provenance(study_text=spec.text)}
         if observed is not None:

@@ -10,6 +10,11 @@ and seed, so the numbers agree.
 from __future__ import annotations
 
 import json
+import os
+import pickle
+import subprocess
+import sys
+import threading
 import time
 from collections.abc import Callable
 from contextlib import contextmanager
@@ -55,6 +60,7 @@ DEFAULT_BUDGET = 300.0
 #: study's gains first, the design and its proof next, the sweep and the bracket after.
 #: A stage that ends early leaves its time to those after it.
 SHARES = {
+    "kernels": 0.5,
     "verdict": 3.0,
     "design": 3.0,
     "advice": 1.5,
@@ -122,6 +128,10 @@ class Budget:
 
     def left(self) -> float:
         return max(0.0, self.seconds - (self._clock() - self.start))
+
+    def record(self, name: str) -> StageRecord:
+        """The record of the stage ``name``, once it has run."""
+        return next(r for r in self.records if r.name == name)
 
     @contextmanager
     def stage(self, name: str):
@@ -259,6 +269,87 @@ _GAIN_AXIS_NOTE = "\n# robustvt run adds the gain axis: "
 
 
 # --- the stages: each the same call as its own command ----------------------------------
+
+
+def kernels_stage(
+    study: Study, stage: Stage, say: Callable[[str], None], *, proof: bool = True
+) -> None:
+    """Load the compiled kernels the stages call, compiling those not cached.
+
+    A first run after an install or an edit of robustvt compiles them (minutes on 2
+    cores): inside the budget, so that the stages after share what is left, and the
+    proof's, the largest, in a second process beside the others, so that both cores
+    work. Says every few seconds that it still compiles. ``proof``: the proof's and
+    the simulator's kernels too (default True; ``cm`` without ``--prove`` calls neither).
+    """
+    from robustvt.analysis import bounds, deficit
+    from robustvt.analysis.enclosures import _evaluate_parallel
+    from robustvt.study.space import Space
+    from robustvt.validation.montecarlo import warm
+
+    space = Space(study)
+    alpha = np.asarray(study.gains.values(), dtype=float)
+    child = None
+    if proof and not _cached(_evaluate_parallel):
+        stage.note("compiled: a first run after an install or an edit of robustvt")
+        child = _beside(bounds.warm, space, alpha)
+    try:
+        with _every(5.0, lambda s: say(f"kernels: loading or compiling ({s:.0f} s)")):
+            centre = space.decode(np.full((1, space.dim), 0.5))
+            deficit.warm(centre, study.nominal.to_nominal(), study.xbar, alpha)
+            if proof:
+                warm(study)
+                if child is None or child.wait() != 0:  # a child that failed: compile here
+                    bounds.warm(space, alpha)
+    finally:
+        if child is not None and child.poll() is None:
+            child.kill()
+
+
+def _beside(function, *args) -> subprocess.Popen:
+    """``function(*args)`` in a second Python process importing this robustvt.
+
+    A plain interpreter fed the pickled call, not multiprocessing: its start method
+    would import the caller's main module again (a script, a notebook).
+    """
+    code = "import pickle, sys; f, a = pickle.load(sys.stdin.buffer); f(*a)"
+    here = str(Path(__file__).resolve().parent.parent)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([here, os.environ.get("PYTHONPATH", "")]))
+    child = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, env=env)
+    assert child.stdin is not None
+    child.stdin.write(pickle.dumps((function, args)))
+    child.stdin.close()
+    return child
+
+
+def _cached(kernel) -> bool:
+    """Whether numba's cache holds a build of ``kernel`` from its current source.
+
+    Reads numba's index (not a public interface): anything unexpected reads as not
+    cached, which costs only a second process that loads instead of compiling.
+    """
+    try:
+        return bool(kernel._cache._cache_file._load_index())
+    except Exception:
+        return False
+
+
+@contextmanager
+def _every(seconds: float, tell: Callable[[float], None]):
+    """Call ``tell(elapsed)`` every ``seconds`` in a thread while the block runs."""
+    done, start = threading.Event(), time.monotonic()
+
+    def tick():
+        while not done.wait(seconds):
+            tell(time.monotonic() - start)
+
+    ticker = threading.Thread(target=tick, daemon=True)
+    ticker.start()
+    try:
+        yield
+    finally:
+        done.set()
+        ticker.join()
 
 
 def verdict_stage(study: Study, stage: Stage | None = None, *, prove: bool, **options):
@@ -431,8 +522,10 @@ def _gains(alpha) -> str:
 
 def _run_study(study: Study, out: Path, settings: RunSettings) -> RunReport:
     say = settings.progress or (lambda text: None)
-    order = ["verdict", "design", "worst case", "sweep", "bracket", "advice"]
+    order = ["kernels", "verdict", "design", "worst case", "sweep", "bracket", "advice"]
     budget = Budget(settings.budget, order, say=say)
+    with budget.stage("kernels") as st:
+        kernels_stage(study, st, say)
     with budget.stage("verdict") as st:
         # a study the analysis refuses leaves the folder as it was
         cm, values = verdict_stage(study, st, prove=True)
@@ -508,7 +601,7 @@ def _validate(study, out, budget: Budget, settings: RunSettings, cm, own, design
 
     with budget.stage("sweep") as st:
         # the verdict's seconds per sample: its stage less its proof, over its samples
-        verdict = budget.records[0].seconds - (cm.proof or {}).get("seconds", 0.0)
+        verdict = budget.record("verdict").seconds - (cm.proof or {}).get("seconds", 0.0)
         per_sample = max(verdict, 0.0) / max(cm.samples, 1)
         sweep = _sweep_within(study, out, st, own, designed, (per_trial, per_sample), settings)
 

@@ -3,6 +3,7 @@
     python tests/mutants.py            # every mutant; prints caught/planted
     python tests/mutants.py -k c_norm  # those whose name contains c_norm
     python tests/mutants.py --list
+    python tests/mutants.py --stop 64 & python tests/mutants.py --start 64  # both cores
 
 Each mutant replaces one exact piece of source text (it must occur exactly
 once, or the mutant is reported stale) and names the tests that should fail.
@@ -967,6 +968,33 @@ MUTANTS = [
         "return step * np.ceil(x / step)",
         ["tests/test_quantization.py::test_modes_on_known_values"],
     ),
+    (
+        "one_thread_batch_leaves_numba_on_one_thread",
+        "robustvt/analysis/enclosures.py",
+        "        numba.set_num_threads(before)\n",
+        "        pass\n",
+        [
+            "tests/test_bounds.py::test_a_small_batch_on_one_thread_is_the_same_kernel_as_a_large_one"
+        ],
+    ),
+    (
+        "kernels_stage_skips_the_simulator",
+        "robustvt/pipeline.py",
+        "                warm(study)\n",
+        "                pass\n",
+        [
+            "tests/test_budget.py::test_a_first_run_compiles_every_kernel_of_the_run_in_its_first_stage"
+        ],
+    ),
+    (
+        "kernels_cache_read_as_always_full",
+        "robustvt/pipeline.py",
+        "        return bool(kernel._cache._cache_file._load_index())",
+        "        return True",
+        [
+            "tests/test_budget.py::test_a_first_run_compiles_every_kernel_of_the_run_in_its_first_stage"
+        ],
+    ),
 ]
 
 
@@ -1058,10 +1086,11 @@ def main(argv=None) -> int:
         help="begin at this mutant of the list, in a copy and a kernel cache of its own "
         "(a second run beside a first: the machine's other core)",
     )
+    parser.add_argument("--stop", type=int, help="end before this mutant of the list")
     args = parser.parse_args(argv)
     global _PLACE
     _PLACE = f"-{args.start}" if args.start else ""
-    chosen = [m for m in MUTANTS[args.start :] if args.k in m[0]]
+    chosen = [m for m in MUTANTS[args.start : args.stop] if args.k in m[0]]
     if args.list:
         for m in chosen:
             print(f"{m[0]:44s} {m[1]}")

@@ -729,3 +729,22 @@ def test_decision_mode_and_gap_mode_agree_wherever_both_finish(small, alpha):
     for kind in ("ratio", "excess", "c_norm"):
         a, b = decided[kind], gapped[kind]
         assert a.lower <= b.upper and b.lower <= a.upper
+
+
+@pytest.mark.parametrize("kind", ["ratio", "c_norm", "excess"])
+def test_a_small_batch_on_one_thread_is_the_same_kernel_as_a_large_one(delayed, kind):
+    """One build serves every batch (a first run compiles the largest kernel once): a
+    batch below SERIAL_BELOW runs it on one thread, bit for bit what the same boxes give
+    inside a batch the pool shares; numba's thread count is restored after."""
+    import numba
+
+    from robustvt.analysis.enclosures import SERIAL_BELOW
+
+    problem = Problem(delayed, ALPHA, kind)
+    lo, hi, faces, _ = _random_boxes(problem, np.random.default_rng(7), SERIAL_BELOW + 9, 0.05)
+    before = numba.get_num_threads()
+    whole, whole_grad = problem.evaluate(lo, hi, faces)
+    part, part_grad = problem.evaluate(lo[:9], hi[:9], faces[:9])
+    assert numba.get_num_threads() == before
+    np.testing.assert_array_equal(part, whole[:9])
+    np.testing.assert_array_equal(part_grad, whole_grad[:9])

@@ -142,7 +142,7 @@ def test_pioneer_runs_end_to_end_within_its_budget(tmp_path):
     report = pipeline.run_study(study, tmp_path / "run", budget=budget, bracket_budget=8)
     took = time.monotonic() - t0
     names = [r.name for r in report.stages]
-    assert names == ["verdict", "design", "worst case", "sweep", "bracket", "advice"]
+    assert names == ["kernels", "verdict", "design", "worst case", "sweep", "bracket", "advice"]
     # the run ends near its budget: a stage is cut at its own pace, not killed, so 50%
     # over at most; on a machine loaded beyond its cores wall time says nothing of the
     # run, and only the accounting is checked
@@ -157,3 +157,60 @@ def test_pioneer_runs_end_to_end_within_its_budget(tmp_path):
         for line in report.advice.next if report.advice is not None else ():
             if "designed gains" in line and v.refuted:
                 assert line.startswith("Refuted")
+
+
+_KERNELS_CHECK = """
+import json, sys
+from robustvt import pipeline
+from robustvt.analysis import deficit
+from robustvt.analysis.enclosures import _evaluate_parallel
+from robustvt.model.simulation import _closed_loop
+from robustvt.study.schema import load_study
+
+said = []
+budget = pipeline.Budget(600.0, ["kernels"], say=said.append)
+with budget.stage("kernels") as st:
+    pipeline.kernels_stage(load_study(sys.argv[1]), st, said.append)
+kernels = [_evaluate_parallel, _closed_loop, *deficit._terms_kernel.builds]
+kernels += deficit._sym_lambda_max.builds
+print(json.dumps({
+    "cached": {k.__name__: pipeline._cached(k) for k in kernels},
+    "said": said,
+    "note": budget.records[0].note,
+}))
+"""
+
+
+def _kernels_stage(name: str, cache: Path | None = None) -> dict:
+    """The kernels stage of study ``name`` in a fresh process; ``cache`` its own folder."""
+    import json
+    import subprocess
+    import sys
+
+    env = dict(os.environ) | ({} if cache is None else {"NUMBA_CACHE_DIR": str(cache)})
+    done = subprocess.run(
+        [sys.executable, "-c", _KERNELS_CHECK, name], env=env, capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    return json.loads(done.stdout.splitlines()[-1])
+
+
+def test_the_kernels_stage_loads_what_is_cached_and_says_so():
+    """On kernels already compiled the first stage loads them, says it works, and notes
+    no compile (the suite's own cache: compiled by the tests before, or here first)."""
+    first = _kernels_stage("theorem1")
+    again = _kernels_stage("theorem1")
+    assert all(first["cached"].values()) and all(again["cached"].values())
+    assert again["note"] == ""
+    assert again["said"] and again["said"][0].startswith("kernels (")
+
+
+@pytest.mark.slow
+def test_a_first_run_compiles_every_kernel_of_the_run_in_its_first_stage(tmp_path):
+    """In a fresh cache the run's first stage compiles each kernel the later stages call
+    (the proof's in a second process), so that none compiles inside another stage's share,
+    and says every few seconds that it still works."""
+    done = _kernels_stage("pioneer", tmp_path / "cache")
+    assert all(done["cached"].values()), done["cached"]
+    assert done["note"].startswith("compiled")
+    assert any("loading or compiling" in line for line in done["said"])

@@ -67,7 +67,7 @@ def test_report_matches_the_individual_commands(tmp_path):
         assert report["gains"]["eta"] == gains["eta"]  # min-gain: the required rate
         assert sum(report["gains"]["gains"]) >= sum(gains["gains"]) * (1 - 1e-9)
     assert report["designed_verdict"]["evidence"] in ("proved", "refuted", "found")
-    assert [s["name"] for s in report["stages"]][:2] == ["verdict", "design"]
+    assert [s["name"] for s in report["stages"]][:3] == ["kernels", "verdict", "design"]
     assert not any(s["cut"] for s in report["stages"])
     sweep = json.loads(robustvt("sweep", str(study), "--json", "--out", str(tmp_path / "sweep")))
     own = report["own_gains"]

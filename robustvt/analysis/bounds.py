@@ -64,8 +64,8 @@ from robustvt.analysis.enclosures import (
     STANDING_KINDS,
     _baumann_centre,  # noqa: F401 (re-exported: the enclosure's tests)
     _evaluate_parallel,
-    _evaluate_serial,
     slot_names,
+    threads,
 )
 from robustvt.errors import InputError
 from robustvt.model.quantities import columns
@@ -298,11 +298,10 @@ class Problem:
         out = np.empty((len(lo), 4))
         grad = np.zeros((len(lo), 2, self.dim))
         where = np.empty_like(lo)
-        kernel = _evaluate_parallel if len(lo) >= 256 else _evaluate_serial
         # boxes outside the region cost a fraction of the others: chunks of a few boxes,
         # taken by whichever thread is free, keep both cores busy to the end of a batch
-        with numba.parallel_chunksize(CHUNK):
-            self._kernel(kernel, lo, hi, face, out, grad, where)
+        with numba.parallel_chunksize(CHUNK), threads(len(lo)):
+            self._kernel(_evaluate_parallel, lo, hi, face, out, grad, where)
         return (out, grad, where) if centres else (out, grad)
 
     def _kernel(self, kernel, lo, hi, face, out, grad, where):
@@ -1010,3 +1009,9 @@ def _checked(space, alpha, lowers, time_limit, gap, evaluations):
     if evaluations is not None:
         evaluations = checks.count(evaluations, "evaluations", high=checks.MAX_BOXES)
     return space, alpha, lowers, time_limit, gap, evaluations
+
+
+def warm(space: Space, alpha) -> None:
+    """Load the enclosures' kernel (one build for every kind), compiling it if not cached."""
+    problem = Problem(space, alpha, "ratio")
+    problem.evaluate(*problem.initial_boxes())

@@ -342,6 +342,10 @@ def _renamed(fn, suffix):
     return copy
 
 
+#: Samples from which a batch runs on the parallel build of a loop.
+PARALLEL_FROM = 4096
+
+
 def _compiled(loop):
     """A serial and a parallel build of a loop over samples; small batches run serially.
 
@@ -352,11 +356,23 @@ def _compiled(loop):
     parallel = numba.njit(parallel=True, cache=True, error_model="numpy")(loop)
 
     def run(*args):
-        return (parallel if len(args[0]) >= 4096 else serial)(*args)
+        return (parallel if len(args[0]) >= PARALLEL_FROM else serial)(*args)
 
     run.__doc__ = loop.__doc__
+    run.builds = (serial, parallel)  # type: ignore[attr-defined]
     return run
 
 
 _terms_kernel = _compiled(_terms_loop)
 _sym_lambda_max = _compiled(_sym_loop)
+
+
+def warm(samples: Samples, nominal: Nominal, xbar, alpha) -> None:
+    """Load both builds of the loops over samples, compiling those not cached.
+
+    A batch of one and one of :data:`PARALLEL_FROM`, repeating ``samples``: what the
+    values are does not matter, only that each build is loaded (or compiled, on a
+    first run after an install or an edit) before a stage's clock counts on it.
+    """
+    for n in (1, PARALLEL_FROM):
+        deficit_terms(samples.take(np.arange(n) % len(samples)), nominal, xbar).sym(alpha)

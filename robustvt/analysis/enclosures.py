@@ -13,7 +13,7 @@ recompile the kernel.
 
 from __future__ import annotations
 
-import types
+from contextlib import contextmanager
 
 import numba
 import numpy as np
@@ -533,10 +533,24 @@ def _evaluate_loop(lo, hi, face, kind, coord, constv, alpha, nom, xbar, geom, ou
         out[b, 3] = centre_status
 
 
+# One build for every batch: a small one runs it on one thread (:func:`threads`), so that a
+# first run compiles this, the largest kernel, once and not again as a serial copy.
 _evaluate_parallel = numba.njit(parallel=True, cache=True, error_model="numpy")(_evaluate_loop)
 #: Boxes per chunk of the parallel kernel's loop, handed to whichever thread is free.
 CHUNK = 16
-# waking the thread pool costs milliseconds: small batches run serially
-_evaluate_serial = numba.njit(cache=True, error_model="numpy")(
-    types.FunctionType(_evaluate_loop.__code__, _evaluate_loop.__globals__, "_evaluate_serial")
-)
+#: Boxes below which a batch runs on one thread: waking the pool costs milliseconds.
+SERIAL_BELOW = 256
+
+
+@contextmanager
+def threads(boxes: int):
+    """numba's threads for a batch of ``boxes``: one below :data:`SERIAL_BELOW`, else all.
+
+    The setting is numba's, per calling thread, and is restored on exit.
+    """
+    before = numba.get_num_threads()
+    numba.set_num_threads(1 if boxes < SERIAL_BELOW else before)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(before)

@@ -35,7 +35,6 @@ trajectories that keep the tilt in its range and the image in the region.
 from __future__ import annotations
 
 import time
-import types
 from dataclasses import dataclass
 
 import numba
@@ -192,10 +191,8 @@ def _evaluate_loop(lo, hi, face, coord, constv, nom, xbar, geom, out, grad, wher
         out[b, 3] = centre_status
 
 
+# one build: bounds.Problem.evaluate runs a small batch on one thread
 _evaluate_parallel = numba.njit(parallel=True, cache=True, error_model="numpy")(_evaluate_loop)
-_evaluate_serial = numba.njit(cache=True, error_model="numpy")(
-    types.FunctionType(_evaluate_loop.__code__, _evaluate_loop.__globals__, "_q_serial")
-)
 
 
 class QuantizationProblem(bb.Problem):
@@ -215,8 +212,7 @@ class QuantizationProblem(bb.Problem):
 
     def _kernel(self, kernel, lo, hi, face, out, grad, where):
         # bounds.Problem.evaluate checks the boxes and calls this: Q's kernel, not the kind's
-        mine = _evaluate_parallel if len(lo) >= 256 else _evaluate_serial
-        mine(
+        _evaluate_parallel(
             lo, hi, face, self.coord, self.constv, self.nominal_vector(),
             np.asarray(self.space.xbar, dtype=float), self.geom, out, grad, where,
         )  # fmt: skip

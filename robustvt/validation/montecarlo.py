@@ -1096,3 +1096,25 @@ def _write_csv(summary: dict, path: Path):
         flat.append(r)
     with atomic_path(path) as tmp:
         pd.DataFrame(flat).to_csv(tmp, index=False)
+
+
+def warm(study: Study) -> None:
+    """Load the closed loop's kernel, compiling it if not cached: one short trial.
+
+    The trial's world is the centre of the study's cube (no random draw), simulated with
+    and without records as the worst case and the sweep do; a study whose centre is no
+    valid world leaves the kernel to its first use.
+    """
+    space = Space(study)
+    samples = space.decode(np.full((1, space.dim), 0.5))
+    target = study.target
+    speed = np.array([np.mean(target.speed_range)])
+    turn = np.array([np.mean(target.turn_rate_range)])
+    short = study.model_copy(
+        update={"simulation": study.simulation.model_copy(update={"duration": 4 * study.nominal.T})}
+    )
+    for record in (True, False):
+        try:
+            simulate_worlds(short, samples, speed, turn, record=record)
+        except InputError:
+            return
