@@ -812,7 +812,10 @@ def _bracket(spec, ask: _SearchAsk, out, json_: bool) -> None:
             seed=ask.seed,
             objective=ask.objective,
             progress=bar.set_description_str,
-            prove=prover(evaluations=max(500, spec.analysis.prove_boxes // 10)),
+            prove=prover(
+                evaluations=max(500, spec.analysis.prove_boxes // 10),
+                progress=_proof_progress(bar),
+            ),
         )
     report = pipeline.write_bracket(spec, result, out)
     _echo([json.dumps(report)] if json_ else bracket_lines(report, out))

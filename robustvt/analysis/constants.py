@@ -412,16 +412,19 @@ RATE_BOXES_PER_BOX = 10
 PROVED = {"ratio": "C_M", "sym": "C_M_sym", "c_norm": "C_N", "excess": "excess"}
 
 
-def prover(*, samples: int = 5000, evaluations: int = 2000):
+def prover(*, samples: int = 5000, evaluations: int = 2000, progress=None):
     """A ``prove(study) -> {'theorem1': status, 'decay': status}`` for brackets.
 
     Each call analyses the study (``samples`` i.i.d. samples and the search)
     and proves its bounds with at most ``evaluations`` boxes per supremum: a
-    budget, so the statuses are the same on every machine.
+    budget, so the statuses are the same on every machine. ``progress``: told as
+    :func:`analyse`'s ``proof_progress`` (a proof of minutes is not silent).
     """
 
     def prove(study) -> dict:
-        constants, _ = analyse(study, samples=samples, prove=True, evaluations=evaluations)
+        constants, _ = analyse(
+            study, samples=samples, prove=True, evaluations=evaluations, proof_progress=progress
+        )
         v = constants.verdict
         return {"theorem1": v.status, "decay": v.decay_status}
 
