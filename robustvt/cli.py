@@ -517,7 +517,10 @@ def _cm_run(spec, ask: _VerdictAsk, budget: float, out):
     from robustvt.output.text.scope import cm_json
 
     with _locked(out), _progress("cm") as bar:
-        shared = pipeline.Budget(budget, ["verdict", "advice"], say=bar.set_description_str)
+        say = bar.set_description_str
+        shared = pipeline.Budget(budget, ["kernels", "verdict", "advice"], say=say)
+        with shared.stage("kernels") as st:
+            pipeline.kernels_stage(spec, st, say, proof=ask.prove)
         found, values, observed = _cm_verdict(spec, ask, shared, bar)
         data = cm_json(found) | {"provenance": provenance(study_text=spec.text)}
         if observed is not None:
@@ -810,7 +813,10 @@ def _bracket(spec, ask: _SearchAsk, out, json_: bool) -> None:
             seed=ask.seed,
             objective=ask.objective,
             progress=bar.set_description_str,
-            prove=prover(evaluations=max(500, spec.analysis.prove_boxes // 10)),
+            prove=prover(
+                evaluations=max(500, spec.analysis.prove_boxes // 10),
+                progress=_proof_progress(bar),
+            ),
         )
     report = pipeline.write_bracket(spec, result, out)
     _echo([json.dumps(report)] if json_ else bracket_lines(report, out))
