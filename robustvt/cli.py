@@ -6,6 +6,7 @@ the problem, and exit code 2; no traceback.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import dataclasses
 import os
@@ -517,7 +518,10 @@ def _cm_run(spec, ask: _VerdictAsk, budget: float, out):
     from robustvt.output.text.records import advice_json, cm_json
 
     with _locked(out), _progress("cm") as bar:
-        shared = pipeline.Budget(budget, ["verdict", "advice"], say=bar.set_description_str)
+        say = bar.set_description_str
+        shared = pipeline.Budget(budget, ["kernels", "verdict", "advice"], say=say)
+        with shared.stage("kernels") as st:
+            pipeline.kernels_stage(spec, st, say, proof=ask.prove)
         found, values, observed = _cm_verdict(spec, ask, shared, bar)
         data = cm_json(found) | {"provenance": provenance(study_text=spec.text)}
         if observed is not None:
@@ -813,7 +817,10 @@ def _bracket(spec, ask: _SearchAsk, out, json_: bool) -> None:
             seed=ask.seed,
             objective=ask.objective,
             progress=bar.set_description_str,
-            prove=prover(evaluations=max(500, spec.analysis.prove_boxes // 10)),
+            prove=prover(
+                evaluations=max(500, spec.analysis.prove_boxes // 10),
+                progress=_proof_progress(bar),
+            ),
         )
     report = pipeline.write_bracket(spec, result, out)
     _echo([json.dumps(report)] if json_ else bracket_lines(report, out))
@@ -1050,5 +1057,17 @@ def main(argv=None) -> int:
 
 
 def entry():
-    """Console-script entry point."""
-    sys.exit(main())
+    """Console-script entry point.
+
+    Leaves without the interpreter's teardown once the exit handlers have run:
+    start-up and exit are most of an everyday command's wall time, and tearing
+    down numba's LLVM and the loaded kernels alone took 0.4-0.8 s (issue 22).
+    Everything is written by then (files close in their ``with``; the output is
+    flushed here); a bug's traceback still leaves the ordinary way, exit code 1.
+    """
+    code = main()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):  # a closed pipe: nothing left to say
+            stream.flush()
+    atexit._run_exitfuncs()  # logging, temporary folders, dask's and numba's own
+    os._exit(code)

@@ -40,6 +40,7 @@ from robustvt.model.quantities import (
     W_,
     WIDTH_ABS,
     WIDTH_REL,
+    truth_columns,
 )
 from robustvt.study.space import Samples
 
@@ -187,7 +188,7 @@ def deficit_terms(samples: Samples, nominal: Nominal, xbar) -> DeficitTerms:
         samples.phi,
         samples.theta,
         samples.V,
-        samples.truth().table(n, nominal),
+        _truth_table(samples, nominal),
         samples.velocity_rel,
         samples.velocity_abs,
         samples.dA,
@@ -204,6 +205,30 @@ def deficit_terms(samples: Samples, nominal: Nominal, xbar) -> DeficitTerms:
         out["dX"],
     )
     return DeficitTerms(**out)
+
+
+def _truth_table(samples: Samples, nominal: Nominal) -> np.ndarray:
+    """``samples.truth().table(n, nominal)``, the same array, made in one step.
+
+    The worst-case search asks for a few dozen points hundreds of times, and
+    building the table column by column was a fifth of its time. A table that
+    would fail the checks (a value not finite, a plant value <= 0) is made
+    the checked way, which names the column.
+    """
+    n, quantities = len(samples), truth_columns()
+    try:
+        parts = [
+            np.asarray(samples.values[name], dtype=float).reshape(n, q.components)
+            for name, q in quantities.items()
+        ]
+    except (KeyError, ValueError):  # not the shapes a Space decodes to
+        return samples.truth().table(n, nominal)
+    table = np.concatenate(parts, axis=1) if parts else np.empty((n, 0))
+    first = np.cumsum([0] + [q.components for q in quantities.values()])[:-1]
+    positive = [j for j, q in zip(first, quantities.values(), strict=True) if q.positive]
+    if not (np.isfinite(table).all() and (table[:, positive] > 0).all()):
+        return samples.truth().table(n, nominal)
+    return table
 
 
 def _check_kernel_inputs(samples: Samples, xbar) -> np.ndarray:
@@ -342,6 +367,10 @@ def _renamed(fn, suffix):
     return copy
 
 
+#: Samples from which a batch runs on the parallel build of a loop.
+PARALLEL_FROM = 4096
+
+
 def _compiled(loop):
     """A serial and a parallel build of a loop over samples; small batches run serially.
 
@@ -352,11 +381,23 @@ def _compiled(loop):
     parallel = numba.njit(parallel=True, cache=True, error_model="numpy")(loop)
 
     def run(*args):
-        return (parallel if len(args[0]) >= 4096 else serial)(*args)
+        return (parallel if len(args[0]) >= PARALLEL_FROM else serial)(*args)
 
     run.__doc__ = loop.__doc__
+    run.builds = (serial, parallel)  # type: ignore[attr-defined]
     return run
 
 
 _terms_kernel = _compiled(_terms_loop)
 _sym_lambda_max = _compiled(_sym_loop)
+
+
+def warm(samples: Samples, nominal: Nominal, xbar, alpha) -> None:
+    """Load both builds of the loops over samples, compiling those not cached.
+
+    A batch of one and one of :data:`PARALLEL_FROM`, repeating ``samples``: what the
+    values are does not matter, only that each build is loaded (or compiled, on a
+    first run after an install or an edit) before a stage's clock counts on it.
+    """
+    for n in (1, PARALLEL_FROM):
+        deficit_terms(samples.take(np.arange(n) % len(samples)), nominal, xbar).sym(alpha)

@@ -17,6 +17,9 @@ GAIN_AXIS_NOTE = "\n# robustvt run adds the gain axis: "
 ADVICE_SPENT_RUN = "not measured: the budget is spent (robustvt cm measures it)"
 ADVICE_SPENT_CM = "not measured: the budget is spent (a longer --budget)"
 
+#: The kernels' stage when it compiled (not only loaded) the kernels.
+COMPILED_NOTE = "compiled: a first run after an install or an edit of robustvt"
+
 #: A proof of the constants that could not run over the latency's box.
 NO_LATENCY_PROOF = "no proof of the constants (the latency's delay box is not proved)"
 
@@ -33,6 +36,11 @@ def stage_progress(stage) -> str:
     """A stage's line of progress: its name and its share of the budget (a
     :class:`robustvt.pipeline.Stage`)."""
     return f"{stage.name} ({100 * stage.share:.0f}% of the budget left: {stage.allotted:.0f} s)"
+
+
+def kernels_progress(seconds: float) -> str:
+    """The kernels' stage's progress line while it loads or compiles, s so far."""
+    return f"kernels: loading or compiling ({seconds:.0f} s)"
 
 
 def verdict_note(status: str, gains) -> str:
