@@ -315,7 +315,10 @@ def _beside(function, *args) -> subprocess.Popen:
     code = "import pickle, sys; f, a = pickle.load(sys.stdin.buffer); f(*a)"
     here = str(Path(__file__).resolve().parent.parent)
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([here, os.environ.get("PYTHONPATH", "")]))
-    child = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, env=env)
+    # its failure shows where the same call runs again in this process
+    child = subprocess.Popen(
+        [sys.executable, "-c", code], stdin=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env
+    )
     assert child.stdin is not None
     child.stdin.write(pickle.dumps((function, args)))
     child.stdin.close()

@@ -1012,6 +1012,14 @@ def _checked(space, alpha, lowers, time_limit, gap, evaluations):
 
 
 def warm(space: Space, alpha) -> None:
-    """Load the enclosures' kernel (one build for every kind), compiling it if not cached."""
+    """Load the enclosures' kernel (one build for every kind), compiling it if not cached.
+
+    A study with latency is warmed without it: its delay box only widens the same
+    kernel's boxes (and a problem refuses the latency itself: the box is sized first).
+    """
+    study = space.study
+    if study.robot.latency_max > 0:
+        robot = study.robot.model_copy(update={"latency": 0})
+        space = Space(study.model_copy(update={"robot": robot}))
     problem = Problem(space, alpha, "ratio")
     problem.evaluate(*problem.initial_boxes())
