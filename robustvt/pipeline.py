@@ -233,7 +233,7 @@ def run_study(
 class RunSettings:
     """The options of :func:`run_study`, as one object."""
 
-    progress: object
+    progress: Callable[[str], None] | None
     sweep_progress: object
     prove: object
     bracket_budget: int

@@ -384,7 +384,7 @@ def _compiled(loop):
         return (parallel if len(args[0]) >= PARALLEL_FROM else serial)(*args)
 
     run.__doc__ = loop.__doc__
-    run.builds = (serial, parallel)  # type: ignore[attr-defined]
+    run.builds = (serial, parallel)  # the builds, for the kernels stage and its tests
     return run
 
 
