@@ -132,7 +132,8 @@ exact = load_study(
 )
 for label, s in (("velocity error 10%", circle), ("velocity known", exact)):
     r = analyse(s)[0]
-    print(f"{label:20s} C_M = {r.C_M:.4f}, C_N = {r.C_N:.3f} px/s, verdict: {verdict_statement(r.verdict)}")
+    print(f"{label:20s} C_M = {r.C_M:.4f}, C_N = {r.C_N:.3f} px/s,")
+    print(f"{'':20s} verdict: {verdict_statement(r.verdict)}")
 
 # %% [markdown]
 # Even with the velocity known, the tilt and heading errors make the
