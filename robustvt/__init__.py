@@ -30,6 +30,8 @@ def _digest(sources: dict[str, bytes]) -> str:
     return digest.hexdigest()[:16]
 
 
+#: A line importing numba (a module that says "numba" in a comment holds no kernel)
+_NUMBA = _re.compile(rb"^[ \t]*(?:import|from)[ \t]+numba\b", _re.M)
 #: ``from robustvt.a.b import c, d`` / ``import robustvt.a.b``: the module and the names
 #: after ``import`` (a name may be a submodule; taking a word that is not one is harmless)
 _IMPORT = _re.compile(
@@ -55,7 +57,7 @@ def _kernel_sources(sources: dict[str, bytes]) -> dict[str, bytes]:
                 return candidate
         return None
 
-    todo = [p for p, text in sources.items() if b"numba" in text and p != "__init__.py"]
+    todo = [p for p, text in sources.items() if _NUMBA.search(text) and p != "__init__.py"]
     kept: set[str] = set()
     while todo:
         here = todo.pop()

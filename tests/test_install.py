@@ -117,6 +117,21 @@ def _imports_by_ast(sources):
     return found
 
 
+def _numba_users(sources: dict[str, bytes]) -> set[str]:
+    """The modules whose syntax tree imports numba (a mention in a comment is none)."""
+    import ast
+
+    users = set()
+    for name, text in sources.items():
+        for node in ast.walk(ast.parse(text)):
+            imported = [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            if isinstance(node, ast.ImportFrom):
+                imported = [node.module or ""]
+            if any(m.split(".")[0] == "numba" for m in imported) and name != "__init__.py":
+                users.add(name)
+    return users
+
+
 def test_the_kernels_cache_key_covers_what_they_import_and_nothing_above():
     """The files of KERNEL_SOURCES are those using numba and all they import (by the
     syntax tree); an edit of the CLI changes SOURCES, not the kernels' key."""
@@ -124,7 +139,7 @@ def test_the_kernels_cache_key_covers_what_they_import_and_nothing_above():
 
     sources = robustvt._sources()
     graph = _imports_by_ast(sources)
-    closure, todo = set(), [p for p, t in sources.items() if b"numba" in t and p != "__init__.py"]
+    closure, todo = set(), sorted(_numba_users(sources))
     while todo:
         here = todo.pop()
         if here not in closure:
