@@ -289,7 +289,7 @@ def kernels_stage(
     from robustvt.analysis import bounds, deficit
     from robustvt.analysis.enclosures import _evaluate_parallel
     from robustvt.study.space import Space
-    from robustvt.validation.montecarlo import warm
+    from robustvt.validation.montecarlo import warm as warm_simulation
 
     space = Space(study)
     alpha = np.asarray(study.gains.values(), dtype=float)
@@ -302,7 +302,7 @@ def kernels_stage(
             centre = space.decode(np.full((1, space.dim), 0.5))
             deficit.warm(centre, study.nominal.to_nominal(), study.xbar, alpha)
             if proof:
-                warm(study)
+                warm_simulation(study)
                 if child is None or child.wait() != 0:  # a child that failed: compile here
                     bounds.warm(space, alpha)
     finally:
@@ -318,7 +318,8 @@ def _beside(function, *args) -> subprocess.Popen:
     """
     code = "import pickle, sys; f, a = pickle.load(sys.stdin.buffer); f(*a)"
     here = str(Path(__file__).resolve().parent.parent)
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([here, os.environ.get("PYTHONPATH", "")]))
+    path = [here, *filter(None, [os.environ.get("PYTHONPATH")])]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(path))
     # its failure shows where the same call runs again in this process
     child = subprocess.Popen(
         [sys.executable, "-c", code], stdin=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env

@@ -1030,7 +1030,7 @@ MUTANTS = [
     (
         "kernels_stage_skips_the_simulator",
         "robustvt/pipeline.py",
-        "                warm(study)\n",
+        "                warm_simulation(study)\n",
         "                pass\n",
         [
             "tests/test_budget.py::test_a_first_run_compiles_every_kernel_of_the_run_in_its_first_stage"

@@ -863,8 +863,7 @@ def prove(
             progress=progress, radius=radius,
         )  # fmt: skip
     order = ("c_norm", "ratio", "excess", "sym")  # C_N is often 0 at once
-    warm = Problem(space, alpha, "ratio")
-    warm.evaluate(*warm.initial_boxes())  # compile (or load) the kernel outside the clock
+    warm(space, alpha)  # compile (or load) the kernel outside the clock
     start = time.perf_counter()
     result = {}
     for i, kind in enumerate(order):
@@ -945,8 +944,7 @@ def decide_verdicts(
         searched against (None for one no verdict needs).
     """
     a = float(np.min(alpha))
-    warm = Problem(space, alpha, "ratio")
-    warm.evaluate(*warm.initial_boxes())  # compile (or load) the kernel outside the clock
+    warm(space, alpha)  # compile (or load) the kernel outside the clock
     start = time.perf_counter()
     pool = np.inf if evaluations is None else 4 * int(evaluations)
     searches = {
