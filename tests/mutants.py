@@ -640,6 +640,50 @@ MUTANTS = [
         ["tests/test_synthesis.py::test_next_margin_grows_by_the_shortfall_within_bounds"],
     ),
     (
+        "slope_of_a_product_with_both_factors_at_the_centre",
+        "robustvt/analysis/intervals.py",
+        "lo1, hi1 = _mul_iv(slo, shi, b[0, 0], b[1, 0])",
+        "lo1, hi1 = _mul_iv(slo, shi, dlo, dhi)",
+        [
+            "tests/test_intervals.py::test_the_slope_form_contains_the_exact_values",
+            "tests/test_bounds.py::test_the_slope_form_alone_contains_the_exact_values",
+        ],
+    ),
+    (
+        "slope_of_a_square_is_the_derivative_at_the_centre",
+        "robustvt/analysis/intervals.py",
+        "slo, shi = _dn(lo + clo), _up(hi + chi)",
+        "slo, shi = _dn(2.0 * clo), _up(2.0 * chi)",
+        [
+            "tests/test_intervals.py::test_the_slope_form_contains_the_exact_values",
+            "tests/test_bounds.py::test_the_slope_form_alone_contains_the_exact_values",
+        ],
+    ),
+    (
+        "slope_of_a_reciprocal_over_the_centre_alone",
+        "robustvt/analysis/intervals.py",
+        "plo, phi = _mul_iv(lo, hi, clo, chi)",
+        "plo, phi = _mul_iv(clo, chi, clo, chi)",
+        [
+            "tests/test_intervals.py::test_the_slope_form_contains_the_exact_values",
+            "tests/test_bounds.py::test_the_slope_form_alone_contains_the_exact_values",
+        ],
+    ),
+    (
+        "slope_of_a_sine_at_the_centre",
+        "robustvt/analysis/intervals.py",
+        "                r[2, k], r[3, k] = _mul_iv(clo, chi, a[2, k], a[3, k])",
+        "                r[2, k], r[3, k] = _mul_iv(*_cos_iv(a[2, 0], a[3, 0]), a[2, k], a[3, k])",
+        ["tests/test_intervals.py::test_the_slope_form_contains_the_exact_values"],
+    ),
+    (
+        "slope_form_about_the_lower_corner",
+        "robustvt/analysis/enclosures.py",
+        "            c = iv.midpoint(lo[j], hi[j])  # the centre iv.var took",
+        "            c = lo[j]",
+        ["tests/test_bounds.py::test_the_slope_form_alone_contains_the_exact_values"],
+    ),
+    (
         "interval_sum_lower_not_outward",
         "robustvt/analysis/intervals.py",
         "r[0, k] = _dn(a[0, k] + b[0, k])",
@@ -712,15 +756,15 @@ MUTANTS = [
     (
         "interval_square_lower_not_outward",
         "robustvt/analysis/intervals.py",
-        "r[0, 0] = max(_prod_dn(small, small), 0.0)",
-        "r[0, 0] = max(small * small, 0.0)",
+        "return max(_prod_dn(small, small), 0.0), _prod_up(large, large)",
+        "return max(small * small, 0.0), _prod_up(large, large)",
         ["tests/test_intervals.py::test_a_square_contains_the_exact_square"],
     ),
     (
         "interval_square_upper_not_outward",
         "robustvt/analysis/intervals.py",
-        "r[1, 0] = _prod_up(large, large)",
-        "r[1, 0] = large * large",
+        "return max(_prod_dn(small, small), 0.0), _prod_up(large, large)",
+        "return max(_prod_dn(small, small), 0.0), large * large",
         ["tests/test_intervals.py::test_a_square_contains_the_exact_square"],
     ),
     (

@@ -225,6 +225,57 @@ def test_enclosures_contain_the_exact_values(spaces, study, kind):
         assert violations(problem, problem.evaluate, lo, hi, faces, points) == []
 
 
+@pytest.mark.parametrize("study", ["everything", "delayed"])
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_slope_form_alone_contains_the_exact_values(spaces, study, kind):
+    """The slope form's bound by itself (not the least of the three forms) is at or
+    above the 40-digit value at a random point and at the midpoint of each box, and
+    its value at the midpoint encloses the exact one."""
+    from robustvt.analysis import enclosures as en
+
+    problem = Problem(spaces[study], ALPHA, kind)
+    xbar = np.asarray(problem.space.xbar, dtype=float)
+    rng = np.random.default_rng(np.random.SeedSequence(7, spawn_key=(KINDS.index(kind),)))
+    checked = 0
+    for width in (1e-4, 0.01, 0.1):
+        lo, hi, faces, points = _random_boxes(problem, rng, 12, width)
+        for b in range(len(lo)):
+            q, status = en._enclose(
+                lo[b], hi[b], -(problem.dim + 1), faces[b, 0], faces[b, 1],
+                en._KIND_CODE[kind], problem.coord, problem.constv, problem.alpha,
+                problem.nominal_vector(), xbar, problem.geom,
+            )  # fmt: skip
+            if status == 0:
+                continue
+            upper = en._slope_form(q, lo[b], hi[b])
+            if kind == "c_norm":  # the kernel's q is |c|^2
+                upper = np.sqrt(max(upper, 0.0)) * (1 + 1e-15)
+            middle = iv.midpoint(lo[b], hi[b])
+            try:
+                at_point, at_middle = (exact(problem, z, faces[b]) for z in (points[b], middle))
+            except ZeroDivisionError:
+                continue
+            assert upper >= max(at_point, at_middle), (kind, width, b)
+            centre = at_middle**2 if kind == "c_norm" else at_middle
+            assert q[2, 0] <= centre <= q[3, 0], (kind, width, b)
+            checked += 1
+    assert checked >= 12
+
+
+def test_the_slope_form_tightens_the_bound_of_wide_boxes(everything):
+    """On boxes a tenth of the region wide, the slope form is the least of the three
+    forms on most boxes, and the bound with it never above the bound without it."""
+    problem = Problem(everything, ALPHA, "ratio")
+    without = Problem(everything, ALPHA, "ratio", slopes=False)
+    lo, hi, faces, _ = _random_boxes(problem, np.random.default_rng(5), 200, 0.05)
+    tight, _ = problem.evaluate(lo, hi, faces)
+    loose, _ = without.evaluate(lo, hi, faces)
+    kept = tight[:, 2] > 0
+    assert np.all(tight[kept, 0] <= loose[kept, 0])
+    assert np.mean(tight[kept, 0] < loose[kept, 0]) > 0.5
+    assert np.array_equal(tight[:, 1:], loose[:, 1:])  # the centres' values are the same
+
+
 @settings(max_examples=60, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture])  # fmt: skip
 @given(

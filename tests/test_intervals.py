@@ -24,7 +24,9 @@ import math
 from fractions import Fraction
 
 import flint
+import mpmath
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
@@ -333,3 +335,80 @@ def test_sin_and_cos_reach_their_extrema_inside_and_cap_at_one():
     assert iv.sin(iv.var(0.0, 7.0, 0, 1))[:, 0].tolist() == [-1.0, 1.0]
     # an angle on no extremum stays away from +-1
     assert iv.cos(iv.var(0.5, 1.0, 0, 1))[1, 0] < 0.9
+
+
+# --- the slope form (numbers of four rows) ----------------------------------------------
+
+# f(x0, x1) built of every operation, in robustvt's intervals and in mpmath. Constants of
+# two rows (iv.const with m > 0) join numbers of four: an operand without a slope form.
+_SLOPE_CASES = {
+    "product": (
+        lambda x, y, m: iv.mul(iv.sin(x), iv.add(y, iv.const(2.0, 3))),
+        lambda x, y: mpmath.sin(x) * (y + 2),
+    ),
+    "square": (lambda x, y, m: iv.sqr(iv.sub(x, y)), lambda x, y: (x - y) ** 2),
+    "reciprocal": (
+        lambda x, y, m: iv.recip(iv.add(iv.sqr(x), iv.const(0.5, m))),
+        lambda x, y: 1 / (x * x + mpmath.mpf(0.5)),
+    ),
+    "quotient": (
+        lambda x, y, m: iv.div(y, iv.add(iv.cos(x), iv.const(2.0, 3))),
+        lambda x, y: y / (mpmath.cos(x) + 2),
+    ),
+    "absolute": (
+        lambda x, y, m: iv.absolute(iv.sub(x, iv.mul(y, y))),
+        lambda x, y: abs(x - y * y),
+    ),
+    "cosine": (lambda x, y, m: iv.cos(iv.mul(x, y)), lambda x, y: mpmath.cos(x * y)),
+    "negation": (
+        lambda x, y, m: iv.neg(iv.mul(x, iv.recip(iv.add(y, iv.const(3.0, m))))),
+        lambda x, y: -x / (y + 3),
+    ),
+    "composite": (
+        lambda x, y, m: iv.mul(iv.sqr(iv.add(x, y)), iv.sin(iv.sub(y, x))),
+        lambda x, y: (x + y) ** 2 * mpmath.sin(y - x),
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(_SLOPE_CASES))
+def test_the_slope_form_contains_the_exact_values(case):
+    """f(c) lies in rows 2-3 of column 0 (c the box's midpoint), and f(z) in
+    f(c) + sum_j s_j (z_j - c_j) at the corners and random points z; rows 0-1 are
+    those of the two-row number, bit for bit."""
+    f, exact = _SLOPE_CASES[case]
+    mpmath.mp.dps = 40
+    rng = np.random.default_rng(
+        np.random.SeedSequence(2026, spawn_key=(sorted(_SLOPE_CASES).index(case),))
+    )
+    for width in (1e-6, 0.01, 0.3, 1.5):
+        for _ in range(25):
+            lo = rng.uniform(-1.5, 1.5, 2)
+            hi = lo + width * rng.random(2)
+            r = f(iv.var(lo[0], hi[0], 0, -3), iv.var(lo[1], hi[1], 1, -3), -3)
+            two = f(iv.var(lo[0], hi[0], 0, 3), iv.var(lo[1], hi[1], 1, 3), 3)
+            assert r.shape == (4, 3) and np.array_equal(r[:2], two, equal_nan=True)
+            c = [iv.midpoint(lo[j], hi[j]) for j in range(2)]
+            fc = exact(*(mpmath.mpf(float(x)) for x in c))
+            assert r[2, 0] <= fc <= r[3, 0], (case, lo, hi, r[2:, 0])
+            points = [
+                *itertools.product(*zip(lo, hi, strict=True)),
+                *(lo + (hi - lo) * rng.random((6, 2))),
+            ]
+            for z in points:
+                low, high = mpmath.mpf(float(r[2, 0])), mpmath.mpf(float(r[3, 0]))
+                for j in range(2):
+                    d = mpmath.mpf(float(z[j])) - mpmath.mpf(float(c[j]))
+                    ends = [mpmath.mpf(float(r[k, 1 + j])) * d for k in (2, 3)]
+                    low, high = low + min(ends), high + max(ends)
+                assert low <= exact(*(mpmath.mpf(float(x)) for x in z)) <= high, (case, z)
+
+
+def test_a_slope_form_is_not_wider_than_the_mean_value_form_on_a_product():
+    """x y over [1, 2] x [1, 2]: the gradient encloses (y, x) in [1, 2]^2, the slopes
+    (y(box), x(c)) = ([1, 2], 1.5): narrower where one factor sits at the centre."""
+    x, y = iv.var(1.0, 2.0, 0, -3), iv.var(1.0, 2.0, 1, -3)
+    r = iv.mul(x, y)
+    assert r[2, 0] <= 2.25 <= r[3, 0]
+    assert r[2, 2] <= 1.5 <= r[3, 2] and r[3, 2] - r[2, 2] < 1e-12  # x(c) = 1.5: a point
+    assert r[0, 2] <= 1.0 and r[1, 2] >= 2.0

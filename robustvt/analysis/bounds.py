@@ -79,6 +79,10 @@ __all__ = [
 
 # --- the problem --------------------------------------------------------------
 
+#: Whether a problem bounds its boxes by the slope form too (twice the work per box,
+#: a far tighter bound where the boxes are wide: benchmarks/bounds.py --family measures it).
+SLOPES = True
+
 
 @dataclass
 class _Slots:
@@ -117,6 +121,10 @@ class Problem:
         command error of :func:`robustvt.analysis.latency.command_error`) or
         :data:`STANDING_KINDS` (``standing+[i]``, ``standing-[i]``: +-X'_i with
         u = 0, the region the true state's alone).
+    slopes : bool, optional
+        Bound each box by the slope form about its midpoint too, where it is
+        tighter than the natural and mean-value forms
+        (:mod:`robustvt.analysis.intervals`); default :data:`SLOPES`.
 
     Attributes
     ----------
@@ -135,6 +143,7 @@ class Problem:
     space: Space
     alpha: np.ndarray
     kind: str
+    slopes: bool | None = None
     names: tuple = field(init=False)
     lower: np.ndarray = field(init=False)
     upper: np.ndarray = field(init=False)
@@ -148,6 +157,7 @@ class Problem:
 
     def __post_init__(self):
         self._refuse()
+        object.__setattr__(self, "slopes", bool(SLOPES if self.slopes is None else self.slopes))
         space, study = self.space, self.space.study
         slots = _Slots(np.full(len(SLOTS), -1, dtype=np.int64), np.zeros(len(SLOTS)), [], [], [])
         for name, kinds in study.uncertainty.intervals().items():
@@ -316,6 +326,7 @@ class Problem:
             self.nominal_vector(),
             np.asarray(self.space.xbar, dtype=float),
             self.geom,
+            self.slopes,
             out,
             grad,
             where,

@@ -473,6 +473,22 @@ def _mean_value(upper, q, lo, hi, centre):
 
 
 @iv.jit
+def _slope_form(q, lo, hi):
+    """f(c) + sup s(box) . (box - c): the slope form's bound about the box's midpoint c
+    (rows 2 and 3 of q: :mod:`robustvt.analysis.intervals`); inf where q has none."""
+    if q.shape[0] < 4:
+        return np.inf
+    upper = q[3, 0]
+    for j in range(lo.shape[0]):
+        if hi[j] > lo[j]:
+            c = iv.midpoint(lo[j], hi[j])  # the centre iv.var took
+            w_lo = iv._dn(lo[j] - c)
+            w_hi = iv._up(hi[j] - c)
+            upper = iv._up(upper + iv._mul_iv(q[2, 1 + j], q[3, 1 + j], w_lo, w_hi)[1])
+    return upper if upper == upper else np.inf
+
+
+@iv.jit
 def _baumann_centre(q, lo, hi):
     """The point of the box about which the mean-value form's upper bound is least.
 
@@ -497,15 +513,19 @@ def _baumann_centre(q, lo, hi):
     return c
 
 
-def _evaluate_loop(lo, hi, face, kind, coord, constv, alpha, nom, xbar, geom, out, grad, where):
+def _evaluate_loop(
+    lo, hi, face, kind, coord, constv, alpha, nom, xbar, geom, slopes, out, grad, where
+):
     """Bound every box: out[:, 0] upper bound, 1 lower bound at the box's centre
     (:func:`_baumann_centre`, written to ``where``; valid only where out[:, 3] is 2),
     2 status of the box, 3 status of the centre; grad[:, 0] and grad[:, 1] enclose
-    the gradient over the box."""
+    the gradient over the box. With ``slopes`` the upper bound is also the slope
+    form's (:func:`_slope_form`) where that is tighter."""
     d = lo.shape[1]
+    m = -(d + 1) if slopes else d + 1  # m < 0: numbers carry the slope form too
     for b in numba.prange(lo.shape[0]):
         q, status = _enclose(
-            lo[b], hi[b], d + 1, face[b, 0], face[b, 1], kind, coord, constv, alpha, nom, xbar, geom
+            lo[b], hi[b], m, face[b, 0], face[b, 1], kind, coord, constv, alpha, nom, xbar, geom
         )
         out[b, 2] = status
         for j in range(d):
@@ -523,6 +543,7 @@ def _evaluate_loop(lo, hi, face, kind, coord, constv, alpha, nom, xbar, geom, ou
             centre, centre, 1, face[b, 0], face[b, 1], kind, coord, constv, alpha, nom, xbar, geom
         )
         upper = min(q[1, 0], _mean_value(qc[1, 0], q, lo[b], hi[b], centre))
+        upper = min(upper, _slope_form(q, lo[b], hi[b]))
         lower = qc[0, 0]
         if kind == 2:  # |c| from |c|^2
             root = np.sqrt(max(upper, 0.0))
