@@ -12,6 +12,11 @@ natural extension, no gradient) against robustvt's compiled interval kernel
     python benchmarks/bounds.py [--seconds S] [--boxes N] [--cases NAME,...] [--json]
     python benchmarks/bounds.py --cores [--boxes N]
     python benchmarks/bounds.py --family [--seconds S] [--boxes N] [--only NAME,...]
+    python benchmarks/bounds.py ... --no-slopes   # the same without the slope form: the before
+
+--no-slopes bounds every box without the slope form (robustvt.analysis.bounds.SLOPES
+False: the natural and mean-value forms alone, as before it): run it beside the same
+command without it for the slope form's gain, per box and per second.
 
 --boxes N bounds N boxes per case instead (no time limit): the gap reached for
 a given number of boxes does not depend on the machine or its load, so it
@@ -40,6 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
+from robustvt.analysis import bounds
 from robustvt.analysis.bounds import SLOTS, Problem, bound_supremum
 from robustvt.analysis.constants import analyse
 from robustvt.model import interaction
@@ -314,7 +320,10 @@ def main():
     parser.add_argument("--only", help="with --family: these studies (comma-separated)")
     parser.add_argument("--samples", type=int, help="with --family: the search's samples")
     parser.add_argument("--gain-sets", help="with --family: equal, weighted, drawn (default all)")
+    parser.add_argument("--no-slopes", action="store_true", help="without the slope form")
     args = parser.parse_args()
+    if args.no_slopes:
+        bounds.SLOPES = False
     if args.cores:
         figures = rates(args.boxes or 200_000)
         if args.json:

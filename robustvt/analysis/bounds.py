@@ -9,13 +9,16 @@ bound of a box is the tighter of the natural enclosure and the mean-value
 form f(c) + grad f(box) . (box - c), taken about Baumann's centre c (the
 point of the box that makes its linear term least: the corner where a
 monotone coordinate is largest), where the box's lower bound is evaluated
-too. Boxes are processed best first, in
+too, and (:data:`SLOPES`) the slope form f(c') + s(box) . (box - c') about
+the box's midpoint c', whose slopes are about half as wide as the gradient's
+(:mod:`robustvt.analysis.intervals`). Boxes are processed best first, in
 batches, compiled and parallel: a box whose bound cannot beat the best lower
 bound is pruned; a box wholly inside the region on which the value is
 monotone in a coordinate collapses to the face where it is largest; any
 other is split in two along the coordinate that contributes most to its
-overestimate. The upper bound at any moment is the largest bound of the
-boxes left (or the pruning threshold), so the result is anytime.
+overestimate (its |slope| times its width). The upper bound at any moment is
+the largest bound of the boxes left (or the pruning threshold), so the result
+is anytime.
 
 States are written as X = Xbar - rho n with n on a face of the cube
 [-1, 1]^3 (|n|_inf = 1) and rho >= 0: every state of the ball |Xe| <= radius
@@ -82,6 +85,9 @@ __all__ = [
 #: Whether a problem bounds its boxes by the slope form too (twice the work per box,
 #: a far tighter bound where the boxes are wide: benchmarks/bounds.py --family measures it).
 SLOPES = True
+#: Whether the split rule's smear |s_j| w_j takes the slopes (the slope form's own terms)
+#: rather than the gradient's.
+SPLIT_BY_SLOPES = True
 
 
 @dataclass
@@ -280,7 +286,7 @@ class Problem:
         nom = self.space.nominal
         return np.array([nom.fx, nom.fy, nom.W, nom.dy, nom.D])
 
-    def evaluate(self, lo, hi, face, *, centres=False):
+    def evaluate(self, lo, hi, face, *, centres=False, slopes=False):
         """Bounds of the boxes [lo, hi] on their faces.
 
         Parameters
@@ -291,6 +297,10 @@ class Problem:
             Also return each box's centre, the point of the box about which the
             mean-value form is taken (Baumann's centre) and the lower bound is
             evaluated; default False.
+        slopes : bool
+            Also return (last) the enclosure of each box's slopes about its
+            midpoint, shape (n, 2, d) (the gradient's where the problem has no
+            slope form); default False.
 
         Returns
         -------
@@ -307,14 +317,15 @@ class Problem:
         _check_boxes(lo, hi, face, self.dim)  # the kernel reads d coordinates and two faces
         out = np.empty((len(lo), 4))
         grad = np.zeros((len(lo), 2, self.dim))
+        slope = np.zeros((len(lo), 2, self.dim))
         where = np.empty_like(lo)
         # boxes outside the region cost a fraction of the others: chunks of a few boxes,
         # taken by whichever thread is free, keep both cores busy to the end of a batch
         with numba.parallel_chunksize(CHUNK), threads(len(lo)):
-            self._kernel(_evaluate_parallel, lo, hi, face, out, grad, where)
-        return (out, grad, where) if centres else (out, grad)
+            self._kernel(_evaluate_parallel, lo, hi, face, out, grad, slope, where)
+        return (out, grad) + ((where,) if centres else ()) + ((slope,) if slopes else ())
 
-    def _kernel(self, kernel, lo, hi, face, out, grad, where):
+    def _kernel(self, kernel, lo, hi, face, out, grad, slope, where):
         kernel(
             lo,
             hi,
@@ -329,6 +340,7 @@ class Problem:
             self.slopes,
             out,
             grad,
+            slope,
             where,
         )
 
@@ -494,8 +506,9 @@ class SupremumBound:
     stopped: str = ""
     decision: dict | None = None
     method: str = (
-        "branch and bound, interval and mean-value enclosures (outward-rounded, the "
-        "mean-value form about Baumann's centre), monotonicity collapse"
+        "branch and bound, interval, mean-value and slope enclosures (outward-rounded, the "
+        "mean-value form about Baumann's centre, the slope form about the midpoint), "
+        "monotonicity collapse"
     )
 
     def to_dict(self) -> dict:
@@ -538,13 +551,15 @@ def relative_gap(lower: float, upper: float) -> float:
 
 class _Boxes:
     """Boxes and their bounds, row-aligned: lo, hi (n, d), face (n, 2), out (n, 4) and
-    grad (n, 2, d), as :meth:`Problem.evaluate` returns them."""
+    grad (n, 2, d), as :meth:`Problem.evaluate` returns them, and spread (n, d): per
+    coordinate the largest |slope| (the split rule's; the gradient's without slopes)."""
 
-    FIELDS = ("lo", "hi", "face", "out", "grad")  # the order of __init__
-    __slots__ = ("face", "grad", "hi", "lo", "out")
+    FIELDS = ("lo", "hi", "face", "out", "grad", "spread")  # the order of __init__
+    __slots__ = ("face", "grad", "hi", "lo", "out", "spread")
 
-    def __init__(self, lo, hi, face, out, grad):
+    def __init__(self, lo, hi, face, out, grad, spread):
         self.lo, self.hi, self.face, self.out, self.grad = lo, hi, face, out, grad
+        self.spread = spread
 
     def __len__(self):
         return len(self.lo)
@@ -622,7 +637,7 @@ class Search:
 
     def _bound(self, lo, hi, face) -> _Boxes:
         """Bound the boxes, raise the best value (and its point), keep those that may beat it."""
-        out, grad, centre = self.problem.evaluate(lo, hi, face, centres=True)
+        out, grad, centre, slope = self.problem.evaluate(lo, hi, face, centres=True, slopes=True)
         self.boxes += len(lo)
         inside = np.flatnonzero(out[:, 3] == 2)  # a centre in the region: a point's value
         if len(inside):
@@ -630,7 +645,11 @@ class Search:
             if out[i, 1] > self.best:
                 self.best = float(out[i, 1])
                 self.witness = (centre[i].copy(), face[i].copy())
-        boxes = _Boxes(lo, hi, face, out, grad)
+        # an unbounded slope (a reciprocal's centre near 0) where the gradient is bounded
+        rates = np.where(np.isfinite(slope), slope, grad) if SPLIT_BY_SLOPES else grad
+        boxes = _Boxes(
+            lo, hi, face, out, grad, np.maximum(np.abs(rates[:, 0]), np.abs(rates[:, 1]))
+        )
         return boxes.take((out[:, 2] > 0) & (out[:, 0] > self.best))
 
     def _tidy(self) -> None:
@@ -695,7 +714,7 @@ class Search:
         phi_[down] = plo[down]
         collapsed = (up | down).any(axis=1)
         split = ~collapsed
-        s_axis = self._split_axes(plo, phi_, pout, pgrad)[split]
+        s_axis = self._split_axes(plo, phi_, pout, parts.spread)[split]
         s_lo, s_hi, s_face = plo[split], phi_[split], pface[split]
         rows = np.arange(len(s_lo))
         middle = 0.5 * (s_lo[rows, s_axis] + s_hi[rows, s_axis])
@@ -708,10 +727,11 @@ class Search:
         new_face = np.vstack([pface[collapsed], s_face, s_face])
         self.pool = _Boxes.join([pool.take(rest), self._bound(new_lo, new_hi, new_face)])
 
-    def _split_axes(self, lo, hi, out, grad) -> np.ndarray:
-        """Per box, the coordinate whose gradient times width is largest (its overestimate)."""
+    def _split_axes(self, lo, hi, out, spread) -> np.ndarray:
+        """Per box, the coordinate whose |slope| (or |gradient|) times width is largest: its
+        share of the overestimate."""
         width = hi - lo
-        smear = np.maximum(np.abs(grad[:, 0]), np.abs(grad[:, 1])) * width
+        smear = spread * width
         smear = np.where(np.isfinite(smear), smear, np.inf)
         relative = width / self.scale
         # an unbounded smear: the widest of those coordinates; none at all: the widest
