@@ -681,7 +681,10 @@ MUTANTS = [
         "robustvt/analysis/enclosures.py",
         "            c = iv.midpoint(lo[j], hi[j])  # the centre iv.var took",
         "            c = lo[j]",
-        ["tests/test_bounds.py::test_the_slope_form_alone_contains_the_exact_values"],
+        [
+            "tests/test_bounds.py::test_the_slope_form_of_a_linear_function_is_its_maximum",
+            "tests/test_bounds.py::test_the_slope_form_alone_contains_the_exact_values",
+        ],
     ),
     (
         "interval_sum_lower_not_outward",

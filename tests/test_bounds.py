@@ -262,6 +262,21 @@ def test_the_slope_form_alone_contains_the_exact_values(spaces, study, kind):
     assert checked >= 12
 
 
+def test_the_slope_form_of_a_linear_function_is_its_maximum():
+    """2 x - 3 y on [0, 1] x [-1, 2]: slopes (2, -3) about the midpoint (0.5, 0.5), so
+    the form's bound is the value at the corner (1, -1), 5, up to rounding."""
+    from robustvt.analysis import enclosures as en
+
+    lo, hi = np.array([0.0, -1.0]), np.array([1.0, 2.0])
+    x, y = iv.var(lo[0], hi[0], 0, -3), iv.var(lo[1], hi[1], 1, -3)
+    q = iv.sub(iv.mul(iv.const(2.0, -3), x), iv.mul(iv.const(3.0, -3), y))
+    assert q[2, 0] <= -0.5 <= q[3, 0] and q[3, 0] - q[2, 0] < 1e-12  # f(c), outward
+    assert q[2, 1] <= 2 <= q[3, 1] and q[2, 2] <= -3 <= q[3, 2]
+    assert np.all(q[3, 1:] - q[2, 1:] < 1e-12)  # slopes of a linear function: points
+    assert 5.0 <= en._slope_form(q, lo, hi) <= 5.0 + 1e-12
+    assert en._slope_form(q[:2], lo, hi) == np.inf  # a number without slopes: no bound
+
+
 def test_the_slope_form_tightens_the_bound_of_wide_boxes(everything):
     """On boxes a tenth of the region wide, the slope form is the least of the three
     forms on most boxes, and the bound with it never above the bound without it."""
