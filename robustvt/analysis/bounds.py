@@ -16,9 +16,8 @@ batches, compiled and parallel: a box whose bound cannot beat the best lower
 bound is pruned; a box wholly inside the region on which the value is
 monotone in a coordinate collapses to the face where it is largest; any
 other is split in two along the coordinate that contributes most to its
-overestimate (its |slope| times its width). The upper bound at any moment is
-the largest bound of the boxes left (or the pruning threshold), so the result
-is anytime.
+overestimate. The upper bound at any moment is the largest bound of the
+boxes left (or the pruning threshold), so the result is anytime.
 
 States are written as X = Xbar - rho n with n on a face of the cube
 [-1, 1]^3 (|n|_inf = 1) and rho >= 0: every state of the ball |Xe| <= radius
@@ -82,12 +81,9 @@ __all__ = [
 
 # --- the problem --------------------------------------------------------------
 
-#: Whether a problem bounds its boxes by the slope form too (twice the work per box,
+#: Whether a problem bounds its boxes by the slope form too (a third more work per box,
 #: a far tighter bound where the boxes are wide: benchmarks/bounds.py --family measures it).
 SLOPES = True
-#: Whether the split rule's smear |s_j| w_j takes the slopes (the slope form's own terms)
-#: rather than the gradient's.
-SPLIT_BY_SLOPES = True
 
 
 @dataclass
@@ -286,7 +282,7 @@ class Problem:
         nom = self.space.nominal
         return np.array([nom.fx, nom.fy, nom.W, nom.dy, nom.D])
 
-    def evaluate(self, lo, hi, face, *, centres=False, slopes=False):
+    def evaluate(self, lo, hi, face, *, centres=False):
         """Bounds of the boxes [lo, hi] on their faces.
 
         Parameters
@@ -297,10 +293,6 @@ class Problem:
             Also return each box's centre, the point of the box about which the
             mean-value form is taken (Baumann's centre) and the lower bound is
             evaluated; default False.
-        slopes : bool
-            Also return (last) the enclosure of each box's slopes about its
-            midpoint, shape (n, 2, d) (the gradient's where the problem has no
-            slope form); default False.
 
         Returns
         -------
@@ -317,15 +309,14 @@ class Problem:
         _check_boxes(lo, hi, face, self.dim)  # the kernel reads d coordinates and two faces
         out = np.empty((len(lo), 4))
         grad = np.zeros((len(lo), 2, self.dim))
-        slope = np.zeros((len(lo), 2, self.dim))
         where = np.empty_like(lo)
         # boxes outside the region cost a fraction of the others: chunks of a few boxes,
         # taken by whichever thread is free, keep both cores busy to the end of a batch
         with numba.parallel_chunksize(CHUNK), threads(len(lo)):
-            self._kernel(_evaluate_parallel, lo, hi, face, out, grad, slope, where)
-        return (out, grad) + ((where,) if centres else ()) + ((slope,) if slopes else ())
+            self._kernel(_evaluate_parallel, lo, hi, face, out, grad, where)
+        return (out, grad, where) if centres else (out, grad)
 
-    def _kernel(self, kernel, lo, hi, face, out, grad, slope, where):
+    def _kernel(self, kernel, lo, hi, face, out, grad, where):
         kernel(
             lo,
             hi,
@@ -340,7 +331,6 @@ class Problem:
             self.slopes,
             out,
             grad,
-            slope,
             where,
         )
 
@@ -551,15 +541,13 @@ def relative_gap(lower: float, upper: float) -> float:
 
 class _Boxes:
     """Boxes and their bounds, row-aligned: lo, hi (n, d), face (n, 2), out (n, 4) and
-    grad (n, 2, d), as :meth:`Problem.evaluate` returns them, and spread (n, d): per
-    coordinate the largest |slope| (the split rule's; the gradient's without slopes)."""
+    grad (n, 2, d), as :meth:`Problem.evaluate` returns them."""
 
-    FIELDS = ("lo", "hi", "face", "out", "grad", "spread")  # the order of __init__
-    __slots__ = ("face", "grad", "hi", "lo", "out", "spread")
+    FIELDS = ("lo", "hi", "face", "out", "grad")  # the order of __init__
+    __slots__ = ("face", "grad", "hi", "lo", "out")
 
-    def __init__(self, lo, hi, face, out, grad, spread):
+    def __init__(self, lo, hi, face, out, grad):
         self.lo, self.hi, self.face, self.out, self.grad = lo, hi, face, out, grad
-        self.spread = spread
 
     def __len__(self):
         return len(self.lo)
@@ -637,7 +625,7 @@ class Search:
 
     def _bound(self, lo, hi, face) -> _Boxes:
         """Bound the boxes, raise the best value (and its point), keep those that may beat it."""
-        out, grad, centre, slope = self.problem.evaluate(lo, hi, face, centres=True, slopes=True)
+        out, grad, centre = self.problem.evaluate(lo, hi, face, centres=True)
         self.boxes += len(lo)
         inside = np.flatnonzero(out[:, 3] == 2)  # a centre in the region: a point's value
         if len(inside):
@@ -645,11 +633,7 @@ class Search:
             if out[i, 1] > self.best:
                 self.best = float(out[i, 1])
                 self.witness = (centre[i].copy(), face[i].copy())
-        # an unbounded slope (a reciprocal's centre near 0) where the gradient is bounded
-        rates = np.where(np.isfinite(slope), slope, grad) if SPLIT_BY_SLOPES else grad
-        boxes = _Boxes(
-            lo, hi, face, out, grad, np.maximum(np.abs(rates[:, 0]), np.abs(rates[:, 1]))
-        )
+        boxes = _Boxes(lo, hi, face, out, grad)
         return boxes.take((out[:, 2] > 0) & (out[:, 0] > self.best))
 
     def _tidy(self) -> None:
@@ -714,7 +698,7 @@ class Search:
         phi_[down] = plo[down]
         collapsed = (up | down).any(axis=1)
         split = ~collapsed
-        s_axis = self._split_axes(plo, phi_, pout, parts.spread)[split]
+        s_axis = self._split_axes(plo, phi_, pout, pgrad)[split]
         s_lo, s_hi, s_face = plo[split], phi_[split], pface[split]
         rows = np.arange(len(s_lo))
         middle = 0.5 * (s_lo[rows, s_axis] + s_hi[rows, s_axis])
@@ -727,11 +711,14 @@ class Search:
         new_face = np.vstack([pface[collapsed], s_face, s_face])
         self.pool = _Boxes.join([pool.take(rest), self._bound(new_lo, new_hi, new_face)])
 
-    def _split_axes(self, lo, hi, out, spread) -> np.ndarray:
-        """Per box, the coordinate whose |slope| (or |gradient|) times width is largest: its
-        share of the overestimate."""
+    def _split_axes(self, lo, hi, out, grad) -> np.ndarray:
+        """Per box, the coordinate whose gradient times width is largest (its overestimate).
+
+        (The slope form's own terms, |slope| times width, measured worse as a split rule:
+        C_M gaps 1.7-3x wider at 30,000 boxes on five studies of the family.)
+        """
         width = hi - lo
-        smear = spread * width
+        smear = np.maximum(np.abs(grad[:, 0]), np.abs(grad[:, 1])) * width
         smear = np.where(np.isfinite(smear), smear, np.inf)
         relative = width / self.scale
         # an unbounded smear: the widest of those coordinates; none at all: the widest

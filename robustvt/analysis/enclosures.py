@@ -514,14 +514,13 @@ def _baumann_centre(q, lo, hi):
 
 
 def _evaluate_loop(
-    lo, hi, face, kind, coord, constv, alpha, nom, xbar, geom, slopes, out, grad, slope, where
+    lo, hi, face, kind, coord, constv, alpha, nom, xbar, geom, slopes, out, grad, where
 ):
     """Bound every box: out[:, 0] upper bound, 1 lower bound at the box's centre
     (:func:`_baumann_centre`, written to ``where``; valid only where out[:, 3] is 2),
     2 status of the box, 3 status of the centre; grad[:, 0] and grad[:, 1] enclose
     the gradient over the box. With ``slopes`` the upper bound is also the slope
-    form's (:func:`_slope_form`) where that is tighter, and slope[:, 0] and
-    slope[:, 1] enclose the slopes (else the gradient, which encloses them too)."""
+    form's (:func:`_slope_form`) where that is tighter."""
     d = lo.shape[1]
     m = -(d + 1) if slopes else d + 1  # m < 0: numbers carry the slope form too
     for b in numba.prange(lo.shape[0]):
@@ -532,7 +531,6 @@ def _evaluate_loop(
         for j in range(d):
             grad[b, 0, j] = q[0, 1 + j]
             grad[b, 1, j] = q[1, 1 + j]
-            slope[b, 0, j], slope[b, 1, j] = iv._s(q, 1 + j)
         if status == 0:
             out[b, 0] = -np.inf
             out[b, 1] = -np.inf
