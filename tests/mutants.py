@@ -31,6 +31,48 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "gev_logpdf_without_its_jacobian",
+        "robustvt/analysis/statistics.py",
+        "return -np.exp(log_t / c) + log_t / c - log_t",
+        "return -np.exp(log_t / c) + log_t / c",
+        ["tests/test_robustness.py::test_gev_fit_is_scipys_fit"],
+    ),
+    (
+        "gev_start_by_the_skew_reversed",
+        "robustvt/analysis/statistics.py",
+        "c = 0.5 if ((x - mu) ** 3).mean() / m2**1.5 < 0 else -0.5",
+        "c = 0.5 if ((x - mu) ** 3).mean() / m2**1.5 > 0 else -0.5",
+        ["tests/test_robustness.py::test_gev_fit_is_scipys_fit"],
+    ),
+    (
+        "gev_mean_of_the_wrong_sign",
+        "robustvt/analysis/statistics.py",
+        "mean = -math.expm1(math.lgamma(c + 1)) / c",
+        "mean = math.expm1(math.lgamma(c + 1)) / c",
+        ["tests/test_robustness.py::test_gev_fit_is_scipys_fit"],
+    ),
+    (
+        "gev_likelihood_forgets_the_scale",
+        "robustvt/analysis/statistics.py",
+        "return -np.sum(logpdf[finite]) + penalty + len(x) * math.log(scale)",
+        "return -np.sum(logpdf[finite]) + penalty",
+        ["tests/test_robustness.py::test_gev_fit_is_scipys_fit"],
+    ),
+    (
+        "search_gradient_reversed",
+        "robustvt/analysis/search.py",
+        "grad[both] = (fp[both] - fm[both]) / (step_p + step_m)[both]",
+        "grad[both] = (fm[both] - fp[both]) / (step_p + step_m)[both]",
+        ["tests/test_search.py::test_a_climb_alone_is_scipys_l_bfgs_b"],
+    ),
+    (
+        "search_backward_rows_forward",
+        "robustvt/analysis/search.py",
+        "minus = np.clip(U[:, None, :] - eye, 0, 1)",
+        "minus = np.clip(U[:, None, :] + eye, 0, 1)",
+        ["tests/test_search.py::test_a_climb_alone_is_scipys_l_bfgs_b"],
+    ),
+    (
         "search_climb_keeps_the_worst",
         "robustvt/analysis/search.py",
         "if f0 * self.scale > self.best_f:",

@@ -1,6 +1,7 @@
 """The deficit, the robustness constants and their certificates."""
 
 import itertools
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -9,7 +10,9 @@ import pytest
 from robustvt.analysis.constants import analyse, verdict
 from robustvt.analysis.deficit import deficit, deficit_terms
 from robustvt.analysis.statistics import (
+    _gev_moments,
     evt_estimate,
+    gev_fit,
     order_statistic_eps,
     samples_needed,
     scenario_eps,
@@ -163,6 +166,29 @@ def test_evt_estimate_of_a_bounded_distribution():
     result = evt_estimate(values, blocks=200)
     assert result["estimate"] == pytest.approx(1.0, abs=0.03)
     assert "not a bound" in result["label"]
+
+
+@pytest.mark.parametrize("case", range(6))
+def test_gev_fit_is_scipys_fit(case):
+    """The GEV fit written out (start, penalised likelihood, Nelder-Mead) against scipy's."""
+    from scipy.stats import genextreme
+
+    rng = np.random.default_rng(np.random.SeedSequence([11, case]))
+    data = [
+        lambda: 1 - np.sqrt(rng.random((200, 500))).min(axis=1),  # the C_M-like case: c > 0
+        lambda: 3 + 0.1 * rng.gumbel(size=200),  # c near 0
+        lambda: genextreme.rvs(-0.3, size=200, random_state=rng),  # heavy tail: skew > 0
+        lambda: genextreme.rvs(0.4, loc=0.08, scale=0.003, size=200, random_state=rng),
+        lambda: 0.08 * rng.random((200, 500)).max(axis=1),  # c near 1
+        lambda: genextreme.rvs(0.2, loc=-1.0, scale=2.0, size=150, random_state=rng),
+    ][case]()
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")
+        expected = genextreme.fit(data)
+    assert gev_fit(data) == pytest.approx(expected, rel=1e-4, abs=1e-9)
+    # and the moments that start it, against scipy's
+    for c in (0.5, -0.5):
+        assert _gev_moments(c) == pytest.approx(genextreme.stats(c, moments="mv"), rel=1e-12)
 
 
 @pytest.fixture(scope="module")

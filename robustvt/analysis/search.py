@@ -151,31 +151,43 @@ class _Climb:
             self.done, self.asked = True, None
             return None
 
-    def rows(self) -> np.ndarray:
-        """The cube points of one evaluation at the asked point u: u, u + h e_i, u - h e_i."""
-        u, eye = self.asked, np.eye(self.d)
-        return np.vstack([u, np.clip(u + H * eye, 0, 1), np.clip(u - H * eye, 0, 1)])
-
-    def tell(self, v: np.ndarray) -> None:
-        """The values at :meth:`rows` (unscaled, -inf where invalid): f and g for the solver."""
-        u, d = self.asked, self.d
-        v = v / self.scale
-        f0, fp, fm = v[0], v[1 : d + 1], v[d + 1 :]
+    def tell(self, f0: float, grad: np.ndarray) -> None:
+        """The scaled value and gradient at the asked point (:func:`_differences`)."""
         if not np.isfinite(f0):
-            self.f, self.g = 1e6, np.zeros(d)
+            self.f, self.g = 1e6, np.zeros(self.d)
             return
         if f0 * self.scale > self.best_f:
-            self.best_f, self.best_u = f0 * self.scale, u.copy()
-        step_p = np.clip(u + H, 0, 1) - u
-        step_m = u - np.clip(u - H, 0, 1)
-        both = np.isfinite(fp) & np.isfinite(fm) & (step_p + step_m > 0)
-        grad = np.zeros(d)
-        grad[both] = (fp[both] - fm[both]) / (step_p + step_m)[both]
-        one = np.isfinite(fp) & ~both & (step_p > 0)
-        grad[one] = (fp[one] - f0) / step_p[one]
-        other = np.isfinite(fm) & ~both & ~one & (step_m > 0)
-        grad[other] = (f0 - fm[other]) / step_m[other]
+            self.best_f, self.best_u = f0 * self.scale, self.asked.copy()
         self.f, self.g = -f0, -grad
+
+
+def _difference_rows(U: np.ndarray) -> np.ndarray:
+    """Per asked point u (a row of U, (k, d)): u, u + h e_i, u - h e_i, clipped; (k, 1 + 2d, d)."""
+    eye = H * np.eye(U.shape[1])
+    plus = np.clip(U[:, None, :] + eye, 0, 1)
+    minus = np.clip(U[:, None, :] - eye, 0, 1)
+    return np.concatenate([U[:, None, :], plus, minus], axis=1)
+
+
+def _differences(U: np.ndarray, v: np.ndarray, scale: np.ndarray):
+    """Scaled values and central (else one-sided) difference gradients at the points U.
+
+    ``v`` (k, 1 + 2d): the values at :func:`_difference_rows` (-inf where invalid);
+    ``scale`` (k,): each climb's scale. Returns f0 (k,) and the gradients (k, d).
+    """
+    d = U.shape[1]
+    v = v / scale[:, None]
+    f0, fp, fm = v[:, 0], v[:, 1 : d + 1], v[:, d + 1 :]
+    step_p = np.clip(U + H, 0, 1) - U
+    step_m = U - np.clip(U - H, 0, 1)
+    both = np.isfinite(fp) & np.isfinite(fm) & (step_p + step_m > 0)
+    grad = np.zeros_like(U)
+    grad[both] = (fp[both] - fm[both]) / (step_p + step_m)[both]
+    one = np.isfinite(fp) & ~both & (step_p > 0)
+    grad[one] = (fp[one] - f0[:, None].repeat(d, 1)[one]) / step_p[one]
+    other = np.isfinite(fm) & ~both & ~one & (step_m > 0)
+    grad[other] = (f0[:, None].repeat(d, 1)[other] - fm[other]) / step_m[other]
+    return f0, grad
 
 
 def _values_by_kind(space: Space, U, kinds, alpha) -> np.ndarray:
@@ -226,13 +238,13 @@ def local_maxima(space: Space, starts, kinds, alpha, progress=None):
     climbs = [_Climb(u, k, f) for u, k, f in zip(starts, kinds, f_start, strict=True)]
     live = [c for c in climbs if c.ask() is not None or _ended(progress)]
     while live:
-        rows = [c.rows() for c in live]
-        row_kinds = [c.kind for c, r in zip(live, rows, strict=True) for _ in r]
-        v = _values_by_kind(space, np.vstack(rows), row_kinds, alpha)
-        at = 0
-        for c, r in zip(live, rows, strict=True):
-            c.tell(v[at : at + len(r)])
-            at += len(r)
+        U = np.array([c.asked for c in live])
+        rows = _difference_rows(U)
+        row_kinds = np.repeat([c.kind for c in live], rows.shape[1])
+        v = _values_by_kind(space, rows.reshape(-1, U.shape[1]), row_kinds, alpha)
+        f0, grad = _differences(U, v.reshape(rows.shape[:2]), np.array([c.scale for c in live]))
+        for c, f, g in zip(live, f0, grad, strict=True):
+            c.tell(f, g)
         live = [c for c in live if c.ask() is not None or _ended(progress)]
     return [(c.best_u, c.best_f) for c in climbs]
 

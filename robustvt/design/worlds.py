@@ -15,7 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import truncnorm
 
 from robustvt.analysis.worst_case import worst_case
 from robustvt.model.quantities import REGISTRY, truth_columns
@@ -116,6 +115,8 @@ def _unit(e, bound, centre, half):
     if bound.distribution == "uniform":
         u = 0.5 * (y + 1)
     else:
+        from scipy.stats import truncnorm  # here: scipy.stats costs a second of start-up
+
         s = bound.sigma
         u = truncnorm.cdf(np.clip(y, -1, 1), -1 / s, 1 / s, scale=s)
     return np.clip(u, 0.0, 1.0)

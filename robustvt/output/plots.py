@@ -47,15 +47,24 @@ ERROR_LABELS = ("$x_e$", "$y_e$", "$d_e$")
 COLOURS = ("tab:blue", "tab:orange", "tab:green")
 
 
+#: The margin around a figure's tight box, inches (savefig's own default).
+PAD_INCHES = 0.1
+
+
 def save(fig, path, *, svg: bool = True) -> Path:
-    """Save a figure as PNG (and, with ``svg``, as SVG next to it), atomically, and close it."""
+    """Save a figure as PNG (and, with ``svg``, as SVG next to it), atomically, and close it.
+
+    The tight box is measured once for both files: savefig's ``bbox_inches="tight"``
+    lays the whole figure out again for each (a third of a sweep's figure time).
+    """
     path = Path(path)
+    box = fig.get_tightbbox().padded(PAD_INCHES)
     with atomic_path(path) as tmp:
         fig.savefig(
             tmp,
             format="png",
             dpi=110,
-            bbox_inches="tight",
+            bbox_inches=box,
             metadata={"Software": f"robustvt {__version__}"},
         )
     if svg:  # scalable, for papers and slides
@@ -63,7 +72,7 @@ def save(fig, path, *, svg: bool = True) -> Path:
             fig.savefig(
                 tmp,
                 format="svg",
-                bbox_inches="tight",
+                bbox_inches=box,
                 metadata={"Creator": f"robustvt {__version__}"},
             )
     plt.close(fig)
@@ -365,6 +374,8 @@ def plot_band_vs_bound(summary):
 
 def plot_envelopes(trials, summary, dt):
     """Per cell: median, 5-95% band and maximum of |Xe|(t) over its trials."""
+    from matplotlib import ticker
+
     rows = summary.cells
     ncols = min(3, len(rows))  # three panels stay legible at a report's column width
     nrows = -(-len(rows) // ncols)
@@ -374,22 +385,27 @@ def plot_envelopes(trials, summary, dt):
     for ax, row in zip(axes.flat, rows, strict=False):
         env = np.stack(trials.loc[trials["cell"] == row.cell, "envelope"].to_numpy())
         t = np.arange(env.shape[1]) * dt
-        ax.fill_between(
-            t,
-            np.nanquantile(env, 0.05, axis=0),
-            np.nanquantile(env, 0.95, axis=0),
-            alpha=0.3,
-            label="5-95%",
-        )
-        ax.plot(t, np.nanmedian(env, axis=0), label="median")
+        # nanquantile goes column by column in Python: only where a trial was cut short
+        quantile = np.nanquantile if np.isnan(env).any() else np.quantile
+        lo, mid, hi = quantile(env, [0.05, 0.5, 0.95], axis=0)
+        ax.fill_between(t, lo, hi, alpha=0.3, label="5-95%")
+        ax.plot(t, mid, label="median")
         ax.plot(t, np.nanmax(env, axis=0), ":", label="max")
         ax.set_yscale("log")
+        # minor ticks at 2 and 5 of each decade, unlabelled: a log axis's eight labelled
+        # minor ticks per decade were most of the figure's drawing time
+        ax.yaxis.set_minor_locator(ticker.LogLocator(subs=(2.0, 5.0)))
+        ax.yaxis.set_minor_formatter(ticker.NullFormatter())
         title = "\n".join(f"{k} = {_short(v)}" for k, v in row.values.items())
         ax.set_title(title or "all trials", fontsize="x-small")
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel("|Xe| (px)")
     for ax in list(axes.flat)[len(rows) :]:
         ax.set_visible(False)
+    for j in range(ncols):  # the time axis under each column's last panel
+        last = axes[(len(rows) - 1 - j) // ncols, j]
+        last.set_xlabel("time (s)")
+        last.xaxis.set_tick_params(labelbottom=True)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("|Xe| (px)")
     fig.tight_layout()
     # the same three lines in every panel: one legend for the figure, above the panels
     handles, labels = axes.flat[0].get_legend_handles_labels()

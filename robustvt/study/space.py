@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import truncnorm
 
 from robustvt.errors import InputError
 from robustvt.model.interaction import sigma_entry
@@ -123,6 +122,8 @@ def _unit_to_error(u, bound: Bound, half):
     """Map u in [0, 1] to an error in [-half, half] by the bound's distribution."""
     if bound.distribution == "uniform":
         return half * (2 * u - 1)
+    from scipy.stats import truncnorm  # here: scipy.stats costs a second of start-up
+
     s = bound.sigma
     return half * truncnorm.ppf(u, -1 / s, 1 / s, scale=s)
 

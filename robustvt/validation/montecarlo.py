@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from pydantic import ValidationError
-from scipy.stats import beta as beta_dist
+from scipy.special import betaincinv
 
 from robustvt import SOURCES, __version__, checks
 from robustvt.analysis.constants import analyse
@@ -492,8 +492,10 @@ def _draw_latency(study: Study, seed, key: int, first: int, count: int) -> np.nd
 def clopper_pearson(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
     """Exact (Clopper-Pearson) interval of a binomial proportion k / n."""
     a = 1 - confidence
-    lo = 0.0 if k == 0 else float(beta_dist.ppf(a / 2, k, n - k + 1))
-    hi = 1.0 if k == n else float(beta_dist.ppf(1 - a / 2, k + 1, n - k))
+    # the beta distribution's quantiles (scipy.stats.beta.ppf is this function; scipy.stats
+    # itself costs a second of start-up)
+    lo = 0.0 if k == 0 else float(betaincinv(k, n - k + 1, a / 2))
+    hi = 1.0 if k == n else float(betaincinv(k + 1, n - k, 1 - a / 2))
     return lo, hi
 
 
