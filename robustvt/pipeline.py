@@ -838,10 +838,39 @@ def run_sweep_stage(study: Study, out, **options) -> SweepSummary:
     from robustvt.validation.montecarlo import run_sweep
 
     with folder_lock(out):  # the sweep's lock nests: its summary files are written under it
-        summary = run_sweep(study, out, **options)
+        child = _second_share(study, out)
+        try:
+            share = None if child is None else (2, lambda: _wait_for(child))
+            summary = run_sweep(study, out, share=share, **options)
+        finally:
+            if child is not None and child.poll() is None:
+                child.kill()
         write_summary(summary, out)
     write_sweep_figures(study, summary, out)
     return summary
+
+
+def _second_share(study: Study, out) -> subprocess.Popen | None:
+    """A second process making half of the sweep's predictions, or None where not worth it.
+
+    The predictions (a worst-case search each) are most of a sweep's time after the
+    trials, one core's work each: the second core takes every other one (started
+    now, it loads while the trials run). Not with one core, one prediction, or the
+    kernels not compiled yet (two processes would compile them twice).
+    """
+    from robustvt.analysis import deficit
+    from robustvt.validation.montecarlo import distinct_predictions, store_predictions
+
+    if (os.cpu_count() or 1) < 2 or len(distinct_predictions(study)) < 2:
+        return None
+    if not all(_cached(build) for build in deficit._terms_kernel.builds):
+        return None
+    return _beside(store_predictions, study, Path(out).resolve(), 1, 2)
+
+
+def _wait_for(child: subprocess.Popen) -> None:
+    """Wait for the second process's share; one that failed leaves its share to this one."""
+    child.wait()
 
 
 def write_counterexample(study: Study, result: Falsification, out) -> Falsification:

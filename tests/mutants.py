@@ -31,6 +31,20 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "second_process_makes_the_first_share",
+        "robustvt/validation/montecarlo.py",
+        "for values in distinct_predictions(study)[part::parts]:",
+        "for values in distinct_predictions(study)[::parts]:",
+        ["tests/test_sweep_folder.py::test_predictions_shared_with_a_second_process_give_the_same_summary"],
+    ),
+    (
+        "summary_makes_the_other_share_first",
+        "robustvt/validation/montecarlo.py",
+        "for values in distinct_predictions(study)[::parts]:",
+        "for values in distinct_predictions(study)[1::parts]:",
+        ["tests/test_sweep_folder.py::test_predictions_shared_with_a_second_process_give_the_same_summary"],
+    ),
+    (
         "gev_logpdf_without_its_jacobian",
         "robustvt/analysis/statistics.py",
         "return -np.exp(log_t / c) + log_t / c - log_t",

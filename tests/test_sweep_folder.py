@@ -236,3 +236,40 @@ def test_a_full_disk_names_the_file(tmp_path, study, monkeypatch, capsys):
     assert caught.value.filename == str(tmp_path / "summary.json")
     assert caught.value.errno == errno.ENOSPC
     assert not [p for p in tmp_path.iterdir() if is_temporary(p)]
+
+
+TWO_BOXES = TINY.replace(
+    "law = [true, false]", "uncertainty_scale = [0.5, 1.0, 1.5]\nlaw = [true, false]"
+)
+
+
+def test_predictions_shared_with_a_second_process_give_the_same_summary(tmp_path):
+    """Half the distinct predictions made elsewhere (here: in the wait) and read back: the
+    same summary as one process makes, and each of the other half made by this one."""
+    study = load_study(TWO_BOXES)
+    alone = montecarlo.run_sweep(study, tmp_path / "alone").to_dict()
+    assert len(montecarlo.distinct_predictions(study)) == 3
+    out, made = tmp_path / "shared", []
+    real = montecarlo.analyse
+
+    def counted(cstudy, **kwargs):
+        made.append(cstudy.uncertainty.scale)
+        return real(cstudy, **kwargs)
+
+    def other_process():
+        assert len(made) == 2  # this process's share first: predictions 0 and 2
+        montecarlo.store_predictions(study, out, 1, 2)
+
+    montecarlo.analyse = counted
+    try:
+        shared = montecarlo.run_sweep(study, out, share=(2, other_process)).to_dict()
+    finally:
+        montecarlo.analyse = real
+    assert len(made) == 3  # each once: the third by the "other process", none again
+    assert shared["cells"] == alone["cells"]
+
+
+def test_no_second_process_for_one_prediction(study):
+    from robustvt.pipeline import _second_share
+
+    assert _second_share(load_study(study), "unused") is None  # law on and off: one analysis

@@ -657,6 +657,7 @@ def run_sweep(
     resume=False,
     allow_code_change=False,
     progress=None,
+    share=None,
 ) -> SweepSummary:
     """Run (or resume) a sweep into ``out``; returns the summary.
 
@@ -679,6 +680,9 @@ def run_sweep(
         with this one instead of refusing; default False.
     progress : tqdm-like, optional
         Updated with the number of trials done.
+    share : (int, callable), optional
+        ``(parts, wait)``: other processes make part of the per-cell predictions
+        into ``out`` (:func:`store_predictions`; :func:`summarize`). Default: none.
 
     Returns
     -------
@@ -702,10 +706,10 @@ def run_sweep(
     options = dict(trials=trials, chunk=chunk, resume=resume, allow_code_change=allow_code_change)
     prepare(study, out, **options)  # bad specs, another code's folder: no folder made
     with folder_lock(out):
-        return _run_sweep(study, out, options, workers, scheduler, progress)
+        return _run_sweep(study, out, options, workers, scheduler, progress, share)
 
 
-def _run_sweep(study, out, options, workers, scheduler, progress) -> SweepSummary:
+def _run_sweep(study, out, options, workers, scheduler, progress, share) -> SweepSummary:
     grid, plan, manifest = prepare(study, out, **options)
     meta = {
         "study_text": study.text,
@@ -738,7 +742,7 @@ def _run_sweep(study, out, options, workers, scheduler, progress) -> SweepSummar
     table = pa.concat_tables([pq.read_table(p) for p in paths if p.exists()])
     _write_parquet(table, out / "trials.parquet", meta)
     trials_frame = table.to_pandas()
-    summary = summarize(study, grid, trials_frame, folder=out, progress=progress)
+    summary = summarize(study, grid, trials_frame, folder=out, progress=progress, share=share)
     summary = dataclasses.replace(
         summary,
         failures=tuple(failures),
@@ -986,16 +990,49 @@ def _store_prediction(study: Study, key: str, folder, found) -> None:
         pass
 
 
+def distinct_predictions(study: Study) -> list[dict]:
+    """The values of the first cell of each distinct analysis, in the grid's order.
+
+    Cells with the same :func:`analysis_key` share one analysis (the law, the
+    trials' seed: not in it).
+    """
+    first: dict[str, dict] = {}
+    for cell in cells(study):
+        first.setdefault(analysis_key(cell_study(study, cell.values)[0]), cell.values)
+    return list(first.values())
+
+
+def store_predictions(study: Study, folder, part: int, parts: int) -> None:
+    """Analyse the distinct predictions numbered ``part`` modulo ``parts`` into ``folder``.
+
+    Another process's share of a sweep's predictions (see :func:`summarize`'s
+    ``share``): each is kept in ``folder/predictions/``, where the summary
+    reads it as a resumed sweep reads what an interrupted one made.
+    """
+    cache: dict[str, Prediction] = {}
+    for values in distinct_predictions(study)[part::parts]:
+        _prediction(study, values, cache, Path(folder))
+
+
 def summarize(
-    study: Study, grid, trials: pd.DataFrame, *, folder=None, progress=None
+    study: Study, grid, trials: pd.DataFrame, *, folder=None, progress=None, share=None
 ) -> SweepSummary:
     """Per cell: success rate with its Clopper-Pearson interval, bands, prediction.
 
     With ``folder``, each cell's analysis is kept in its ``predictions/`` and
     read from there when the summary is made again (a resumed sweep);
     ``progress`` (tqdm-like, optional) names each analysis as it starts.
+    ``share`` (with ``folder``): ``(parts, wait)`` when other processes make
+    the distinct predictions numbered 1, ..., parts - 1 modulo ``parts``
+    (:func:`store_predictions`) into the folder: this one makes those numbered
+    0 first, then calls ``wait()``, then reads theirs (and makes any missing).
     """
     cache: dict[str, Prediction] = {}
+    if share is not None and folder is not None:
+        parts, wait = share
+        for values in distinct_predictions(study)[::parts]:
+            _prediction(study, values, cache, folder, progress)
+        wait()
     rows = []
     for cell in grid:
         t = trials[trials["cell"] == cell.index]
