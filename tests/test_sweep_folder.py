@@ -257,15 +257,16 @@ def test_predictions_shared_with_a_second_process_give_the_same_summary(tmp_path
         return real(cstudy, **kwargs)
 
     def other_process():
-        assert len(made) == 2  # this process's share first: predictions 0 and 2
+        assert made == [0.5, 1.5]  # this process's share first: predictions 0 and 2
         montecarlo.store_predictions(study, out, 1, 2)
+        assert made == [0.5, 1.5, 1.0]  # the other's: prediction 1, into the folder
 
     montecarlo.analyse = counted
     try:
         shared = montecarlo.run_sweep(study, out, share=(2, other_process)).to_dict()
     finally:
         montecarlo.analyse = real
-    assert len(made) == 3  # each once: the third by the "other process", none again
+    assert len(made) == 3  # each once: none made again after the other's share
     assert shared["cells"] == alone["cells"]
 
 
