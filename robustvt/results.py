@@ -356,7 +356,12 @@ class LatencyBox(_Record):
 #: a band beyond the invariant ball; alpha_min is not above the proved C_M; the band proved
 #: lies outside the ball.
 SampledReason = Literal[
-    "not covered", "box not proved", "band beyond reach", "not above", "outside ball"
+    "not covered",
+    "box not proved",
+    "band beyond reach",
+    "not above",
+    "outside ball",
+    "not below",
 ]
 SAMPLED_REASONS = get_args(SampledReason)
 
@@ -418,6 +423,10 @@ class SampledVerdict:
     C_N_found: float | None = None
     Q_found: float | None = None
     not_covering: tuple[str, ...] = ()
+    method: str = "per-instant"
+    step_band: float | None = None
+    step_upper: float | None = None
+    step_found: float | None = None
 
     def _root(self, cm, cn, q) -> float | None:
         """The positive root of (alpha_min - cm) b^2 - cn b - q = 0, px; None if none."""
@@ -433,14 +442,20 @@ class SampledVerdict:
     def band(self) -> float | None:
         """The radius outside which V' < 0 is proved, px; None where nothing is proved.
 
-        The positive root of (alpha_min - C_M) b^2 - C_N b - Q = 0 (sound bounds).
+        The positive root of (alpha_min - C_M) b^2 - C_N b - Q = 0 (sound bounds); the
+        per-step method's b where sup (H + remainder) over b <= |Xe| <= r_in is proved < 0.
         """
+        if self.method == "per-step":
+            ok = self.step_upper is not None and self.step_upper < 0
+            return self.step_band if ok else None
         return self._root(self.C_M_upper, self.C_N_upper, self.Q_upper)
 
     @property
     def band_reach(self) -> float | None:
         """The same root from the values found, px: no budget makes this method's band smaller
         (each found value is reached at a point), though the loop's own band may be."""
+        if self.method == "per-step":
+            return None
         return self._root(self.C_M_found, self.C_N_found, self.Q_found)
 
     @property
@@ -466,6 +481,10 @@ class SampledVerdict:
             "C_N_found": self.C_N_found,
             "Q_found": self.Q_found,
             "band_reach": self.band_reach,
+            "method": self.method,
+            "step_band": self.step_band,
+            "step_upper": self.step_upper,
+            "step_found": self.step_found,
             "scope": self.scope.to_dict(),
         }
 

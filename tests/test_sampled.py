@@ -8,7 +8,12 @@ import pytest
 
 from robustvt.analysis.bounds import SLOTS
 from robustvt.analysis.region import _guard_band, guard_distance, inner_radius
-from robustvt.analysis.sampled import QuantizationProblem, quantization_term
+from robustvt.analysis.sampled import (
+    QuantizationProblem,
+    StepProblem,
+    quantization_term,
+    step_bound,
+)
 from robustvt.model import interaction
 from robustvt.model.controller import control_entries
 from robustvt.model.interaction import sigma_entry
@@ -278,3 +283,181 @@ def test_a_region_without_a_ball_claims_no_invariance():
     assert v.status == "proved"
     assert "is invariant" not in verdict_statement(v)
     assert "no invariance claim" in verdict_statement(v)
+
+
+# --- the per-step bound H (docs/model.md §12): the sample's own image, the chatter absorbed ---
+
+STATIC = load_study("paper_static")
+GAINS = np.array([0.1437, 0.1437, 0.1437])
+# paper_static with a width error too (the measured image differs from the true one)
+WIDTH = """
+seed = 11
+[uncertainty]
+fx = { rel = 0.1 }
+fy = { rel = 0.1 }
+W = { rel = 0.1 }
+dy = { abs = 2.0 }
+D = { rel = 0.05 }
+tilt_bias = { abs = 0.03 }
+width = { rel = 0.03, abs = 0.5 }
+[region]
+radius = 40.0
+d_x = [20.0, 60.0]
+"""
+
+
+def exact_h(problem, z, face, alpha) -> mpmath.mpf:
+    """H at the point z on face in 40 digits, written out from docs/model.md §12."""
+    mpmath.mp.dps = 40
+    f = mpmath.mpf
+    value = {name: f(float(c)) for name, c in zip(SLOTS, problem.constv, strict=True)}
+    value |= {name: f(float(x)) for name, x in zip(problem.names, z, strict=True)}
+    study = problem.space.study
+    nom = problem.space.nominal
+
+    def physical(name):
+        return f(getattr(nom, name)) * (1 + value[f"{name}.rel"]) + value[f"{name}.abs"]
+
+    d = [value["n[0]"], value["n[1]"]]
+    d.insert(face[0] // 2, f(1) if face[0] % 2 == 0 else f(-1))
+    xbar = [f(x) for x in problem.space.xbar]
+    Xe = mpmath.matrix([value["rho"] * d[k] for k in range(3)])
+    X = [xbar[k] - Xe[k] for k in range(3)]
+    fx, fy, W, dy, D = (physical(k) for k in ("fx", "fy", "W", "dy", "D"))
+    zero = f(0)
+    e = _entries_mp(X[0], X[1], X[2], value["phi"], zero, zero, zero, zero, fx, fy, W, dy)
+    B = mpmath.matrix(3, 3)
+    for i in range(3):
+        for j in range(3):
+            B[i, j] = e[2 + 3 * i + j] * (f(nom.D) / D if j == 1 else 1)
+    Xm = [X[0], X[1], X[2] * (1 + value["width.rel"]) + value["width.abs"]]
+    hat = [f(getattr(nom, k)) for k in ("fx", "fy", "W", "dy")]
+    h = _entries_mp(*Xm, value["phi"] + value["tilt_bias"], zero, zero, zero, zero, *hat)
+    Bh = mpmath.matrix(3, 3)
+    for i in range(3):
+        for j in range(3):
+            Bh[i, j] = h[2 + 3 * i + j]
+    Xeh = mpmath.matrix([xbar[k] - Xm[k] for k in range(3)])
+    u = mpmath.lu_solve(Bh, mpmath.matrix([f(float(alpha[k])) * Xeh[k] for k in range(3)]))
+    Bu = B * u
+    ideal = -sum(Xe[i] * Bu[i] for i in range(3))
+    Dn = f(nom.D)
+    wheel = [(f(1) / 2, 1 / Dn, 0), (f(1) / 2, -1 / Dn, 0), (0, 0, f(1))]
+    cols = [[sum(B[i, c] * wheel[j][c] for c in range(3)) for i in range(3)] for j in range(3)]
+    G = [sum(cols[j][i] * Xe[i] for i in range(3)) for j in range(3)]
+    g = [sum(sum(Bh[i, c] * wheel[j][c] for c in range(3)) * Xeh[i] for i in range(3))
+         for j in range(3)]  # fmt: skip
+    q = study.quantizer
+    steps = [f(q.wheel_step), f(q.wheel_step), f(q.tilt_step)]
+    best = None
+    for k in np.ndindex(3, 3, 3):
+        delta = [steps[j] * (k[j] - 1) for j in range(3)]
+        if any(delta[j] * g[j] < 0 for j in range(3)):
+            continue  # law (17) leaves g_j delta_j >= 0
+        moved = [Bu[i] + sum(cols[j][i] * delta[j] for j in range(3)) for i in range(3)]
+        v = -sum(G[j] * delta[j] for j in range(3)) + f(study.nominal.T) / 2 * sum(
+            x * x for x in moved
+        )
+        best = v if best is None else max(best, v)
+    return ideal + best
+
+
+@pytest.fixture(scope="module")
+def step_problems():
+    return {
+        "static": StepProblem(Space(STATIC), GAINS, 0.0, 15.0, remainder=False),
+        "width": StepProblem(Space(load_study(WIDTH)), ALPHA, 0.0, 15.0, remainder=False),
+    }
+
+
+@pytest.mark.parametrize("which", ["static", "width"])
+def test_h_enclosure_and_float_reference_against_40_digits(step_problems, which):
+    problem = step_problems[which]
+    alpha = GAINS if which == "static" else ALPHA
+    rng = np.random.default_rng(child_seed(26, 10 + len(which)))
+    z, faces = _points(problem, rng, 120)
+    out, _ = problem.evaluate(z, z, faces)
+    half = 0.02 * (problem.upper - problem.lower)
+    box, _ = problem.evaluate(
+        np.maximum(z - half, problem.lower), np.minimum(z + half, problem.upper), faces
+    )
+    ref = step_bound(problem.space.study, problem.samples(z, faces), alpha).total
+    checked = 0
+    for b in range(len(z)):
+        if out[b, 2] == 0:
+            continue
+        exact = exact_h(problem, z[b], faces[b], alpha)
+        assert out[b, 1] <= exact <= out[b, 0], (b, out[b], exact)
+        assert exact <= box[b, 0]
+        assert ref[b] == pytest.approx(float(exact), rel=1e-9, abs=1e-9)
+        checked += 1
+    assert checked > 60
+
+
+def _coordinates(problem, X, phi, truth):
+    """A simulated state (true image X, tilt phi) and world (the truth's columns) as the
+    problem's coordinates z and face."""
+    nom = problem.space.nominal
+    Xe = np.asarray(problem.space.xbar) - X
+    k = int(np.argmax(np.abs(Xe)))
+    rho = abs(Xe[k])
+    face = (2 * k + (0 if Xe[k] > 0 else 1), 0)
+    rest = [Xe[j] / rho for j in range(3) if j != k]
+    value = {
+        "fx.rel": truth["fx"] / nom.fx - 1, "fy.rel": truth["fy"] / nom.fy - 1,
+        "W.rel": truth["W"] / nom.W - 1, "dy.abs": truth["dy"] - nom.dy,
+        "D.rel": truth["D"] / nom.D - 1, "tilt_bias": truth["tilt_bias"], "phi": phi,
+        "rho": rho, "n[0]": rest[0], "n[1]": rest[1],
+    }  # fmt: skip
+    z = np.array([value[name] for name in problem.names])
+    return np.clip(z, problem.lower, problem.upper), face
+
+
+def _simulated_steps(n_trials=12, n_steps=900):
+    """paper_static's loop with its quantizer and law (17), truths drawn from its box and
+    tilts from its range: per step the true image, tilt, |Xe| and V(k + 1) - V(k)."""
+    from robustvt.model.simulation import TrueParameters, simulate
+
+    space = Space(STATIC)
+    drawn = space.draw(n_trials, child_seed(26, 20))
+    val = drawn.values
+    truth = {k: np.asarray(val[k], dtype=float) for k in ("fx", "fy", "W", "dy", "D")}
+    truth["tilt_bias"] = np.asarray(val["tilt_bias"], dtype=float)
+    rng = np.random.default_rng(child_seed(26, 21))
+    pose0 = np.zeros((n_trials, 4))
+    pose0[:, 3] = rng.uniform(-0.05, 0.05, n_trials)
+    result = simulate(
+        TrueParameters(**truth), alpha=list(GAINS), n_steps=n_steps, pose0=pose0,
+        nominal=STATIC.nominal.to_nominal(), quantizer=STATIC.quantizer.to_quantizer(),
+        Xbar=STATIC.xbar,
+    )  # fmt: skip
+    return result, truth
+
+
+@pytest.mark.slow
+def test_the_per_step_bound_holds_on_simulated_steps():
+    """V(k + 1) - V(k) <= T (H + remainder) on the simulator's own steps inside the ball."""
+    problem = StepProblem(Space(STATIC), GAINS, 0.0, 15.0)
+    result, truth = _simulated_steps()
+    T = STATIC.nominal.T
+    V = 0.5 * np.sum(result.error**2, axis=2)
+    zs, faces, dV = [], [], []
+    for i in range(result.error.shape[0]):
+        world = {k: float(v[i]) for k, v in truth.items()}
+        for k in range(result.error.shape[1] - 1):
+            e = result.error[i, k]
+            phi = result.pose[i, k, 3]
+            if not (np.linalg.norm(e) <= 15.0 and abs(phi) <= 0.3) or k % 3:
+                continue
+            X = np.asarray(STATIC.xbar) - e
+            z, face = _coordinates(problem, X, phi, world)
+            zs.append(z)
+            faces.append(face)
+            dV.append(V[i, k + 1] - V[i, k])
+    z, faces, dV = np.array(zs), np.array(faces), np.array(dV)
+    out, _ = problem.evaluate(z, z, faces)
+    inside = out[:, 2] > 0
+    assert inside.sum() > 1000
+    assert np.all(dV[inside] / T <= out[inside, 0] + 1e-9)
+    # the bound is not idle: somewhere within a few px^2/s of the step's own change
+    assert np.min(out[inside, 0] - dV[inside] / T) < 2.0

@@ -39,6 +39,11 @@ def model_words(scope) -> str:
         )
     if scope.latency == 0 and not scope.hold:
         delay = "no camera delay"
+    elif scope.delay_box == "per step":
+        delay = (
+            "latency 0, the command from the step's own frame held over the period (the image's "
+            "motion within it bounded)"
+        )
     else:
         periods = scope.latency + (1 if scope.hold else 0)
         parts = f"latency {scope.latency}" + (" + the hold's period" if scope.hold else "")
@@ -89,6 +94,11 @@ def sampled_reason(sampled) -> str | None:
         return "alpha_min is not above the proved C_M over the box"
     if reason == "outside ball":
         return "the band proved does not lie inside the invariant ball"
+    if reason == "not below":
+        return (
+            f"the per-step bound's supremum over {_fmt(sampled.step_band)} <= |Xe| <= "
+            f"{_fmt(sampled.scope.invariant_radius)} px was not proved below 0 within the budget"
+        )
     return None
 
 
@@ -96,6 +106,8 @@ def sampled_words(sampled) -> str:
     """The sampled loop's verdict in words (docs/model.md §12)."""
     if sampled.status == "not covered":
         return f"sampled loop: {sampled_reason(sampled)}"
+    if sampled.method == "per-step":
+        return _per_step_words(sampled)
     if sampled.band is None:
         why = sampled_reason(sampled) or "no band proved"
         found = ""
@@ -130,4 +142,27 @@ def observed_words(band: float | None, runs: int) -> str:
     return (
         f"simulator (observed, not proved): |Xe| <= {_fmt(band)} px over the last quarter of "
         f"{runs} run(s) of the truth plant with the study's quantizer and law (17)"
+    )
+
+
+def _per_step_words(sampled) -> str:
+    """The per-step method's verdict: V(k + 1) - V(k) <= T (H + remainder) < 0 on an annulus."""
+    b, r = sampled.step_band, sampled.scope.invariant_radius
+    if sampled.status != "proved":
+        found = (
+            ""
+            if sampled.step_found is None
+            else (
+                f"; found sup (H + remainder) >= {_fmt(sampled.step_found)} px^2/s there (a lower "
+                "bound)"
+            )
+        )
+        return f"sampled loop: undecided ({sampled_reason(sampled)}){found}"
+    return (
+        f"sampled loop: V(k + 1) - V(k) <= T sup (H + remainder) <= T ({_fmt(sampled.step_upper)}) "
+        f"px^2 < 0 on every step that starts in {_fmt(b)} <= |Xe| <= {_fmt(r)} px (proved: one "
+        "supremum of the per-step bound over that annulus, the quantization error within law "
+        f"(17)'s box, the image's motion over the period bounded): from |Xe| <= {_fmt(r)} px the "
+        f"sampled error stays in that ball and comes within {_fmt(b)} px in finitely many steps "
+        f"(band {_fmt(b)} px, proved)"
     )
