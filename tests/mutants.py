@@ -59,6 +59,27 @@ MUTANTS = [
         ["tests/test_sampled.py::test_q_enclosure_contains_the_40_digit_value"],
     ),
     (
+        "sampled_h_halves_the_chatter",
+        "robustvt/analysis/sampled.py",
+        "half_t = iv.const(0.5 * geom[11], m)",
+        "half_t = iv.const(0.25 * geom[11], m)",
+        ["tests/test_sampled.py::test_h_enclosure_and_float_reference_against_40_digits"],
+    ),
+    (
+        "sampled_h_lets_the_law_push_the_wrong_way",
+        "robustvt/analysis/sampled.py",
+        "allowed_up[j] = gj[1, 0] >= 0.0",
+        "allowed_up[j] = gj[1, 0] <= 0.0",
+        ["tests/test_sampled.py::test_h_enclosure_and_float_reference_against_40_digits"],
+    ),
+    (
+        "sampled_h_reference_flips_the_law_sign",
+        "robustvt/analysis/sampled.py",
+        "allowed = np.all((g == 0) | (np.sign(g) == sign), axis=1)",
+        "allowed = np.all((g == 0) | (np.sign(g) == -sign), axis=1)",
+        ["tests/test_sampled.py::test_h_enclosure_and_float_reference_against_40_digits"],
+    ),
+    (
         "sampled_q_turns_the_wrong_column",
         "robustvt/analysis/sampled.py",
         "Bt.append(iv.mul(e, turn) if k % 3 == 1 else e)",

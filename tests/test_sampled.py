@@ -19,7 +19,7 @@ from robustvt.model.controller import control_entries
 from robustvt.model.interaction import sigma_entry
 from robustvt.model.quantization import robust_quantize
 from robustvt.output.text.constants import verdict_statement
-from robustvt.output.text.scope import sampled_reason, sampled_words
+from robustvt.output.text.scope import model_words, sampled_reason, sampled_words
 from robustvt.results import SampledVerdict, Scope, Verdict
 from robustvt.study.schema import load_study
 from robustvt.study.space import Space, child_seed
@@ -447,7 +447,7 @@ def test_the_per_step_bound_holds_on_simulated_steps():
         for k in range(result.error.shape[1] - 1):
             e = result.error[i, k]
             phi = result.pose[i, k, 3]
-            if not (np.linalg.norm(e) <= 15.0 and abs(phi) <= 0.3) or k % 3:
+            if not (np.linalg.norm(e) <= 15.0 and abs(phi) <= 0.3):
                 continue
             X = np.asarray(STATIC.xbar) - e
             z, face = _coordinates(problem, X, phi, world)
@@ -461,3 +461,33 @@ def test_the_per_step_bound_holds_on_simulated_steps():
     assert np.all(dV[inside] / T <= out[inside, 0] + 1e-9)
     # the bound is not idle: somewhere within a few px^2/s of the step's own change
     assert np.min(out[inside, 0] - dV[inside] / T) < 2.0
+    # the decrease claimed outside the band proved on paper_static (14 px) is seen
+    norm = problem.space.xbar - np.array([problem.samples(z[j : j + 1], faces[j : j + 1]).X[0]
+                                          for j in range(len(z))])  # fmt: skip
+    outside = inside & (np.linalg.norm(norm, axis=1) >= 14.0)
+    assert outside.sum() > 10
+    assert np.all(dV[outside] < 0)
+
+
+def test_a_per_step_verdict_names_its_band_and_what_it_rests_on():
+    scope = Scope("sampled", 0.051, "truncate", True, 0, True, "per step", (-0.3, 0.3), 0.05, 15.0)
+    proved = SampledVerdict(scope, "proved", None, 0.1437, method="per-step", step_band=14.0,
+                            step_upper=-1e-5, step_found=-5.0)  # fmt: skip
+    assert proved.band == 14.0 and proved.inside and proved.band_reach is None
+    words = sampled_words(proved)
+    assert "14 <= |Xe| <= 15 px" in words and "proved" in words
+    assert "the command from the step's own frame" in model_words(scope)
+    # an upper bound not below 0 proves nothing
+    open_ = SampledVerdict(scope, "undecided", "not below", 0.1437, method="per-step",
+                           step_band=14.0, step_upper=0.3, step_found=-5.0)  # fmt: skip
+    assert open_.band is None and not open_.inside
+    assert "not proved below 0" in sampled_words(open_)
+    assert open_.to_dict()["method"] == "per-step"
+
+
+def test_the_per_step_method_covers_a_static_target_without_latency():
+    from robustvt.analysis.sampled import per_step_covers
+
+    assert per_step_covers(STATIC)
+    assert not per_step_covers(load_study("latency"))
+    assert not per_step_covers(load_study("paper_circle"))
