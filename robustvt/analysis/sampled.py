@@ -563,12 +563,12 @@ def _enclose_h(zlo, zhi, m, face_n, coord, constv, alpha, nom, xbar, geom):
         for j in range(3):
             r = iv.sub(r, iv.mul(E[3 * i + j], iv.mul(iv.const(alpha[j], m), Xh[j])))
         Bu.append(r)
-    values, allowed = _vertices(ideal, Bu, Bt, h, Xe, Xh, nom, geom, m)
+    values, allowed, moves = _vertices(ideal, Bu, Bt, h, Xe, Xh, nom, geom, m)
     if geom[15] > 0.0:  # the state's motion within the period (off: H alone, for its checks)
         rem = iv.const(_remainder(X, phi, params, h, dm, sig, Xh, alpha, nom, xbar, geom), m)
         for v in range(27):
             values[v] = iv.add(values[v], rem)
-    return (values, allowed), status
+    return (values, allowed, moves), status
 
 
 @iv.jit
@@ -696,6 +696,9 @@ def _vertices(ideal, Bu, Bt, h, Xe, Xh, nom, geom, m):
     cols += _channel(Bt, 2, half, per_d, m)
     allowed_up = np.zeros(3, dtype=np.bool_)
     allowed_down = np.zeros(3, dtype=np.bool_)
+    # the coordinates along which the allowed vertices change (a g_j that changes sign on
+    # the box depends on them): H is not monotone along them whatever the vertices' gradients
+    moves = np.zeros(m - 1, dtype=np.bool_)
     G = [ideal, ideal, ideal]
     for j in range(3):
         hj = _channel(h, j, half, per_d, m)
@@ -705,6 +708,9 @@ def _vertices(ideal, Bu, Bt, h, Xe, Xh, nom, geom, m):
         # law (17) leaves g_j delta_j >= 0: +q_j possible where g_j >= 0 somewhere, -q_j where <= 0
         allowed_up[j] = gj[1, 0] >= 0.0
         allowed_down[j] = gj[0, 0] <= 0.0
+        if allowed_up[j] and allowed_down[j]:  # the law's box changes within the box
+            for k in range(m - 1):
+                moves[k] = moves[k] or gj[0, 1 + k] != 0.0 or gj[1, 1 + k] != 0.0
     steps = (geom[8], geom[8], geom[9])
     half_t = iv.const(0.5 * geom[11], m)
     values = [ideal]
@@ -726,7 +732,7 @@ def _vertices(ideal, Bu, Bt, h, Xe, Xh, nom, geom, m):
         norm2 = iv.add(iv.add(iv.sqr(moved[0]), iv.sqr(moved[1])), iv.sqr(moved[2]))
         values.append(iv.add(f, iv.mul(half_t, norm2)))
         allowed[v] = ok
-    return values, allowed
+    return values, allowed, moves
 
 
 def _evaluate_h_loop(lo, hi, face, coord, constv, alpha, nom, xbar, geom, out, grad, where):
@@ -734,8 +740,8 @@ def _evaluate_h_loop(lo, hi, face, coord, constv, alpha, nom, xbar, geom, out, g
     allowed vertices' bounds, each the tighter of its enclosure and its mean-value form."""
     d = lo.shape[1]
     for b in numba.prange(lo.shape[0]):
-        (fs, allowed), status = _enclose_h(lo[b], hi[b], d + 1, face[b, 0], coord, constv,
-                                           alpha, nom, xbar, geom)  # fmt: skip
+        (fs, allowed, moves), status = _enclose_h(lo[b], hi[b], d + 1, face[b, 0], coord, constv,
+                                                  alpha, nom, xbar, geom)  # fmt: skip
         out[b, 2] = status
         top = -1
         for v in range(27):
@@ -748,6 +754,9 @@ def _evaluate_h_loop(lo, hi, face, coord, constv, alpha, nom, xbar, geom, out, g
                 if allowed[v]:
                     grad[b, 0, j] = min(grad[b, 0, j], fs[v][0, 1 + j])
                     grad[b, 1, j] = max(grad[b, 1, j], fs[v][1, 1 + j])
+            if moves[j]:  # no monotone collapse along it (bounds.Search reads the gradient)
+                grad[b, 0, j] = -np.inf
+                grad[b, 1, j] = np.inf
         if status == 0:
             out[b, 0] = -np.inf
             out[b, 1] = -np.inf
@@ -756,8 +765,8 @@ def _evaluate_h_loop(lo, hi, face, coord, constv, alpha, nom, xbar, geom, out, g
             continue
         centre = en._baumann_centre(fs[top], lo[b], hi[b])
         where[b] = centre
-        (fc, allowed_c), centre_status = _enclose_h(centre, centre, 1, face[b, 0], coord,
-                                                    constv, alpha, nom, xbar, geom)  # fmt: skip
+        (fc, allowed_c, _), centre_status = _enclose_h(centre, centre, 1, face[b, 0], coord,
+                                                       constv, alpha, nom, xbar, geom)  # fmt: skip
         upper = -np.inf
         lower = -np.inf
         for v in range(27):
