@@ -80,6 +80,13 @@ MUTANTS = [
         ["tests/test_sampled.py::test_h_enclosure_and_float_reference_against_40_digits"],
     ),
     (
+        "sampled_remainder_forgets_the_error_times_the_acceleration",
+        "robustvt/analysis/sampled.py",
+        "return iv._up_u(0.5 * T * iv._up_u(inner + iv._up_u(Xe * J)))",
+        "return iv._up_u(0.5 * T * inner)",
+        ["tests/test_sampled.py::test_the_remainder_bounds_the_motion_within_a_period"],
+    ),
+    (
         "sampled_q_turns_the_wrong_column",
         "robustvt/analysis/sampled.py",
         "Bt.append(iv.mul(e, turn) if k % 3 == 1 else e)",

@@ -491,3 +491,74 @@ def test_the_per_step_method_covers_a_static_target_without_latency():
     assert per_step_covers(STATIC)
     assert not per_step_covers(load_study("latency"))
     assert not per_step_covers(load_study("paper_circle"))
+
+
+def _period(study, X0, phi0, u, truth, steps=16):
+    """One period of X' = B(X, phi) u, phi' = u_t from (X0, phi0), by RK4: the states and
+    rates at the substeps (the true B, its turn column by D^ / D)."""
+    nom = study.nominal.to_nominal()
+
+    def rate(X, phi):
+        _, B, _ = interaction.interaction(X[None], np.array([phi]), np.zeros(1), np.zeros((1, 3)),
+                                          fx=truth["fx"], fy=truth["fy"], W=truth["W"],
+                                          dy=truth["dy"])  # fmt: skip
+        B = B[0].copy()
+        B[:, 1] *= nom.D / truth["D"]
+        return B @ u
+
+    h = study.nominal.T / steps
+    X, phi, states, rates = np.array(X0, float), float(phi0), [], []
+    for _ in range(steps + 1):
+        states.append(X.copy())
+        rates.append(rate(X, phi))
+        k1 = rate(X, phi)
+        k2 = rate(X + 0.5 * h * k1, phi + 0.5 * h * u[2])
+        k3 = rate(X + 0.5 * h * k2, phi + 0.5 * h * u[2])
+        k4 = rate(X + h * k3, phi + h * u[2])
+        X, phi = X + h * (k1 + 2 * k2 + 2 * k3 + k4) / 6, phi + h * u[2]
+    return np.array(states), np.array(rates), h
+
+
+def test_the_remainder_bounds_the_motion_within_a_period():
+    """r_T >= (T / 2) max over the period of |X'|^2 - |X'(t_k)|^2 + |Xe| |X''| (each term as
+    large as it can be: |Xe| |X''|, not -Xe' X''), at every command error of the law's box,
+    on paper_static's annulus 10 <= |Xe| <= 15 (RK4 over the period, X'' by differences)."""
+    full = StepProblem(Space(STATIC), GAINS, 10.0, 15.0)
+    bare = StepProblem(Space(STATIC), GAINS, 10.0, 15.0, remainder=False)
+    rng = np.random.default_rng(child_seed(26, 30))
+    z, faces = _points(full, rng, 40)
+    with_r, _ = full.evaluate(z, z, faces)
+    without, _ = bare.evaluate(z, z, faces)
+    samples = full.samples(z, faces)
+    nom = samples.values
+    T = STATIC.nominal.T
+    q = STATIC.quantizer
+    xbar = np.asarray(STATIC.xbar)
+    checked, closest = 0, np.inf
+    for b in np.flatnonzero(with_r[:, 2] > 0):
+        one = samples.take([b])
+        truth = {k: float(np.asarray(nom[k])[b]) for k in ("fx", "fy", "W", "dy", "D")}
+        Xm = one.measured[0]
+        v, w, wt, _, g1, g2, g3 = control_entries(
+            *Xm, float(one.phi[0] + one.values["tilt_bias"][0]), 0.0, 0.0, 0.0, 0.0, *GAINS,
+            *xbar, 294.0, 312.0, 12.0, 5.0,
+        )  # fmt: skip
+        Dn = STATIC.nominal.D
+        g = np.array([0.5 * g1 + g2 / Dn, 0.5 * g1 - g2 / Dn, g3])
+        worst = -np.inf
+        for k in np.ndindex(3, 3, 3):
+            d = (np.array(k) - 1) * np.array([q.wheel_step, q.wheel_step, q.tilt_step])
+            if np.any(d * g < 0):
+                continue
+            u = np.array([v + 0.5 * (d[0] + d[1]), w + (d[0] - d[1]) / Dn, wt + d[2]])
+            states, rates, h = _period(STATIC, one.X[0], one.phi[0], u, truth)
+            accel = np.gradient(rates, h, axis=0)
+            moved = np.linalg.norm(xbar - states, axis=1) * np.linalg.norm(accel, axis=1)
+            term = np.sum(rates**2, axis=1) - np.sum(rates[0] ** 2) + moved
+            worst = max(worst, 0.5 * T * term.max())
+        remainder = with_r[b, 0] - without[b, 0]
+        assert worst <= remainder, (b, worst, remainder)
+        closest = min(closest, remainder / worst)
+        checked += 1
+    assert checked > 15
+    assert closest < 6.0  # and not idle: within a small factor of what it bounds somewhere
