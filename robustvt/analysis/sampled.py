@@ -754,9 +754,10 @@ def _evaluate_h_loop(lo, hi, face, coord, constv, alpha, nom, xbar, geom, out, g
                 if allowed[v]:
                     grad[b, 0, j] = min(grad[b, 0, j], fs[v][0, 1 + j])
                     grad[b, 1, j] = max(grad[b, 1, j], fs[v][1, 1 + j])
-            if moves[j]:  # no monotone collapse along it (bounds.Search reads the gradient)
-                grad[b, 0, j] = -np.inf
-                grad[b, 1, j] = np.inf
+            if moves[j]:  # no monotone collapse along it: bounds.Search collapses only where
+                # the gradient's enclosure excludes 0 (its size still guides the split)
+                grad[b, 0, j] = min(grad[b, 0, j], 0.0)
+                grad[b, 1, j] = max(grad[b, 1, j], 0.0)
         if status == 0:
             out[b, 0] = -np.inf
             out[b, 1] = -np.inf
