@@ -406,6 +406,13 @@ class SampledVerdict:
     not_covering : tuple of str
         With reason 'not covered': what of the study the method does not cover
         ('deadband', 'dropout', 'saturation', 'no law').
+    method : {'per-instant', 'per-step'}
+        'per-step' (a static target, latency 0): V(k + 1) - V(k) <= T (H + remainder)
+        at the step's own frame, one supremum over b <= |Xe| <= r_in (docs/model.md §12).
+    step_band : float or None
+        The per-step method's b, px.
+    step_upper, step_found : float or None
+        Its supremum's sound upper bound (proved where below 0) and best value found, px^2/s.
     """
 
     scope: Scope
