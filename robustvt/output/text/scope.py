@@ -162,7 +162,9 @@ def _per_step_words(sampled) -> str:
         f"sampled loop: V(k + 1) - V(k) <= T sup (H + remainder) <= T ({_fmt(sampled.step_upper)}) "
         f"px^2 < 0 on every step that starts in {_fmt(b)} <= |Xe| <= {_fmt(r)} px (proved: one "
         "supremum of the per-step bound over that annulus, the quantization error within law "
-        f"(17)'s box, the image's motion over the period bounded): from |Xe| <= {_fmt(r)} px the "
-        f"sampled error stays in that ball and comes within {_fmt(b)} px in finitely many steps "
-        f"(band {_fmt(b)} px, proved)"
+        f"(17)'s box, the image's motion over the period bounded): sampled in that annulus, the "
+        f"error moves inward step by step, inside the {_fmt(r)} px ball, until it is within "
+        f"{_fmt(b)} px (V decreases outside {_fmt(b)} px, proved); where a step from inside "
+        f"{_fmt(b)} px lands is not proved, so the ball is not proved invariant for the sampled "
+        "loop"
     )
