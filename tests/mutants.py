@@ -702,8 +702,25 @@ MUTANTS = [
     (
         "ultimate_threshold_without_the_radius",
         "robustvt/analysis/bounds.py",
-        '    need["c_norm"] = radius * (alpha_min - M.upper)',
-        '    need["c_norm"] = alpha_min - M.upper',
+        "    room = radius * (alpha_min - M.upper)",
+        "    room = alpha_min - M.upper",
+        ["tests/test_bounds.py::test_thresholds_follow_the_verdicts"],
+    ),
+    (
+        "ultimate_c_norm_searched_though_found_at_its_threshold",
+        "robustvt/analysis/bounds.py",
+        "    if cn >= room:\n",
+        "    if cn >= room + np.inf:\n",
+        [
+            "tests/test_bounds.py::test_thresholds_follow_the_verdicts",
+            "tests/test_bounds.py::test_the_decision_loop_ends_where_c_n_found_is_at_its_threshold",
+        ],
+    ),
+    (
+        "ultimate_ratio_target_without_room_for_c_n",
+        "robustvt/analysis/bounds.py",
+        'need["ratio"] = min(planned, alpha_min - cn / radius)',
+        'need["ratio"] = planned',
         ["tests/test_bounds.py::test_thresholds_follow_the_verdicts"],
     ),
     (

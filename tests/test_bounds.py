@@ -1,5 +1,6 @@
 """Sound upper bounds: enclosures against 40-digit evaluations, brackets against dense grids."""
 
+import dataclasses
 import itertools
 import types
 
@@ -764,14 +765,92 @@ def test_thresholds_follow_the_verdicts():
     assert need((0.1, 0.3), (-0.1, 0.05), (0.0, 0.0)) == {"ratio": 0.2, "excess": 0.0}
     assert need((0.25, 0.3), (-0.1, -0.01), (1.0, 5.0)) == {}  # refuted; decay proved
     assert need((0.1, 0.15), (0.01, 0.2), (0.0, 0.0)) == {}  # C_N = 0: nothing more
-    # C_M in [0.1, 0.18], C_N in [0.2, 0.6]: 1 + g = 10 * 0.2 / (0.2 + 10 * 0.1) = 5/3, so
-    # C_M below 0.1 * 5/3; C_N below 10 (0.2 - 0.18) for now
-    got = need((0.1, 0.18), (-0.1, -0.01), (0.2, 0.6))
-    assert got["ratio"] == pytest.approx(0.1 * 5 / 3) and got["c_norm"] == pytest.approx(0.2)
+    # C_M in [0.1, 0.17], C_N in [0.2, 0.6]: 1 + g = 10 * 0.2 / (0.2 + 10 * 0.1) = 5/3, so
+    # C_M below 0.1 * 5/3; C_N below 10 (0.2 - 0.17) for now
+    got = need((0.1, 0.17), (-0.1, -0.01), (0.2, 0.6))
+    assert got["ratio"] == pytest.approx(0.1 * 5 / 3) and got["c_norm"] == pytest.approx(0.3)
+    # C_M upper 0.19: C_N's threshold 10 (0.2 - 0.19) = 0.1 is below C_N found (0.2), so a
+    # search of C_N could only stop at once; C_M alone, below 0.1 * 5/3 (< 0.2 - 0.2 / 10)
+    assert need((0.1, 0.19), (-0.1, -0.01), (0.2, 0.6)) == {"ratio": pytest.approx(0.1 * 5 / 3)}
+    # C_M found <= 0 (planned: halfway to alpha_min, 0.1), C_N found 1.5 at its threshold
+    # 10 (0.2 - 0.18): C_M below 0.2 - 1.5 / 10 = 0.05, what lets C_N's search decide
+    assert need((-0.01, 0.18), (-0.1, -0.01), (1.5, 3.0)) == {"ratio": pytest.approx(0.05)}
     assert need((0.1, 0.15), (-0.1, -0.01), (0.2, 0.9)) == {"c_norm": pytest.approx(0.5)}
     assert need((0.1, 0.15), (-0.1, -0.01), (0.2, 0.4)) == {}  # 0.4 < 10 (0.2 - 0.15): proved
     assert need((0.1, 0.15), (-0.1, -0.01), (1.0, 2.0)) == {}  # found outside: out of reach
     assert need((0.1, 0.15), (-0.1, -0.01), (0.2, 0.6), radius=None) == {}
+
+
+@dataclasses.dataclass
+class _Result:
+    lower: float
+    upper: float
+    decision: dict | None = None
+
+
+class _Toy:
+    """Stands in for :class:`Search` in decide_verdicts, with its stopping rules: each
+    batch of 16 boxes takes a tenth off the gap between the value found and the upper
+    bound; a run against a target stops at once where that target is decided (below
+    it, or the value found at it), as the real search does."""
+
+    def __init__(self, kind, best, upper):
+        self.kind, self.best, self.upper = kind, best, upper
+        self.boxes, self.seconds, self.batch, self.stopped = 0, 0.0, 16, ""
+        self.runs = []  # (target, value found) per run
+
+    def set_threshold(self, threshold):
+        pass
+
+    def run(self, *, time_limit=np.inf, evaluations=np.inf, gap=0.0, target=None,
+            progress=None):  # fmt: skip
+        self.runs.append((target, self.best))
+        assert len(self.runs) < 1000, f"{self.kind}: the decision loop goes round for ever"
+        budget = self.boxes + evaluations
+        while True:
+            if target is not None and (self.upper < target or self.best >= target):
+                self.stopped = "decided"
+            elif self.upper - self.best <= gap * abs(self.best):
+                self.stopped = "gap"
+            elif self.boxes >= budget:
+                self.stopped = "boxes"
+            else:
+                self.boxes += self.batch
+                self.upper = self.best + 0.9 * (self.upper - self.best)
+                continue
+            return self.stopped
+
+    def result(self, *, time_limit, gap, target):
+        return _Result(self.best, self.upper)
+
+
+def test_the_decision_loop_ends_where_c_n_found_is_at_its_threshold(monkeypatch):
+    """As in the latency cell of test_a_sweep_with_proofs_proves_its_latency_cells_too:
+    Theorem 1 just proved (C_M upper 0.2499 < 0.25 there), C_N found 2.03 above its
+    threshold radius (0.25 - C_M upper). A search of C_N stops at once there (its value
+    found is at its target) without a box: picked again each turn (it had the fewest
+    boxes), it went round for ever. C_M must fall first; then C_N is searched and the
+    ultimate bound decided."""
+    from robustvt.analysis import bounds
+
+    # (value found, upper bound) of each supremum when the decision starts: C_M's search
+    # proves Theorem 1 first (two batches), just below alpha_min
+    start = {"ratio": (0.0369, 0.3), "excess": (-0.23, -1e-4), "c_norm": (2.03, 10.0),
+             "sym": (0.0, 1.0)}  # fmt: skip
+    made = {}
+
+    def search(kind, **kw):
+        made[kind] = _Toy(kind, *start[kind])
+        return made[kind]
+
+    monkeypatch.setattr(bounds, "Search", search)
+    monkeypatch.setattr(bounds, "Problem", lambda space, alpha, kind: kind)
+    monkeypatch.setattr(bounds, "warm", lambda space, alpha: None)
+    radius, a = 14.6, 0.25
+    out = bounds.decide_verdicts(None, [a, 0.3, 0.3], {}, evaluations=4000, radius=radius)
+    assert all(best < target for target, best in made["c_norm"].runs if target is not None)
+    assert out["ratio"].upper < a and out["c_norm"].upper < radius * (a - out["ratio"].upper)
+    assert out["ratio"].decision["boxes"] < 16_000  # decided within the pool
 
 
 @pytest.mark.slow

@@ -914,6 +914,10 @@ def thresholds(searches: dict, alpha_min: float, radius: float | None) -> dict:
       both the same relative room, (1 + g) C_M and (1 + g) C_N with (1 + g) =
       radius alpha_min / (C_N + radius C_M) (from the values found). Where the
       values found already put the bound outside the ball, it is out of reach.
+      Where C_N found is already at its threshold for the C_M upper proved so far,
+      only ``ratio`` is needed, below alpha_min - C_N / radius too: a search whose
+      value found is at its threshold stops at once, and ``c_norm`` would be picked
+      again and again without a box bounded.
     """
     M, X, N = (searches[k] for k in VERDICT_KINDS)
     need = {}
@@ -933,9 +937,15 @@ def thresholds(searches: dict, alpha_min: float, radius: float | None) -> dict:
         planned = cm * radius * alpha_min / (cn + radius * cm)
     else:
         planned = max(cm, 0.0) + 0.5 * (alpha_min - max(cm, 0.0))
+    room = radius * (alpha_min - M.upper)  # C_N's threshold for the C_M upper proved now
+    if cn >= room:
+        # C_N found at it already: its search would stop "reached" at once, deciding
+        # nothing; C_M's upper must first fall below alpha_min - C_N / radius
+        need["ratio"] = min(planned, alpha_min - cn / radius)
+        return need
     if M.upper >= planned:
         need["ratio"] = planned
-    need["c_norm"] = radius * (alpha_min - M.upper)
+    need["c_norm"] = room
     return need
 
 
@@ -993,8 +1003,11 @@ def decide_verdicts(
             evaluations=max(1, int(min(boxes / share, max(16 * s.batch, s.boxes)))),
             target=need[kind], progress=tick(kind),
         )  # fmt: skip
-        if s.boxes == before and s.stopped != "decided":
-            break  # nothing left to split (or no time for a step): no progress to make
+        if s.boxes == before:
+            # no box bounded (nothing left to split, no time for a step, or stopped at
+            # once): nothing thresholds reads has changed, so the next turn would be
+            # this one again, for ever without a time limit
+            break
     decision = {"seconds": time.perf_counter() - start, "boxes": pool - left()[0]}
     # then tighten: every gap in turn, each an even share of what is left
     order = [SPARE_KIND, *VERDICT_KINDS]
