@@ -35,14 +35,18 @@ MUTANTS = [
         "robustvt/validation/montecarlo.py",
         "for values in distinct_predictions(study)[part::parts]:",
         "for values in distinct_predictions(study)[::parts]:",
-        ["tests/test_sweep_folder.py::test_predictions_shared_with_a_second_process_give_the_same_summary"],
+        [
+            "tests/test_sweep_folder.py::test_predictions_shared_with_a_second_process_give_the_same_summary"
+        ],
     ),
     (
         "summary_makes_the_other_share_first",
         "robustvt/validation/montecarlo.py",
         "for values in distinct_predictions(study)[::parts]:",
         "for values in distinct_predictions(study)[1::parts]:",
-        ["tests/test_sweep_folder.py::test_predictions_shared_with_a_second_process_give_the_same_summary"],
+        [
+            "tests/test_sweep_folder.py::test_predictions_shared_with_a_second_process_give_the_same_summary"
+        ],
     ),
     (
         "gev_logpdf_without_its_jacobian",
