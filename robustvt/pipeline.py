@@ -840,7 +840,8 @@ def run_sweep_stage(study: Study, out, **options) -> SweepSummary:
     with folder_lock(out):  # the sweep's lock nests: its summary files are written under it
         child = _second_share(study, out)
         try:
-            share = None if child is None else (2, lambda: _wait_for(child))
+            # a child that failed leaves its share to this process (the summary makes it)
+            share = None if child is None else (2, child.wait)
             summary = run_sweep(study, out, share=share, **options)
         finally:
             if child is not None and child.poll() is None:
@@ -866,11 +867,6 @@ def _second_share(study: Study, out) -> subprocess.Popen | None:
     if not all(_cached(build) for build in deficit._terms_kernel.builds):
         return None
     return _beside(store_predictions, study, Path(out).resolve(), 1, 2)
-
-
-def _wait_for(child: subprocess.Popen) -> None:
-    """Wait for the second process's share; one that failed leaves its share to this one."""
-    child.wait()
 
 
 def write_counterexample(study: Study, result: Falsification, out) -> Falsification:

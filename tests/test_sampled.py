@@ -61,9 +61,9 @@ _entries_mp = types.FunctionType(
 )
 
 
-def exact_q(problem, z, face) -> mpmath.mpf:
-    """Q at the point z on face, from the model's formulas in 40 digits (independent of
-    the enclosure: matrices, B' Xe, the wheel map written out)."""
+def _point_40(problem, z, face):
+    """The coordinates of the point z on face in 40 digits: (values by name, Xbar, Xe, X,
+    the true fx, fy, W, dy, D)."""
     mpmath.mp.dps = 40
     f = mpmath.mpf
     value = {name: f(float(c)) for name, c in zip(SLOTS, problem.constv, strict=True)}
@@ -78,7 +78,15 @@ def exact_q(problem, z, face) -> mpmath.mpf:
     xbar = [f(x) for x in problem.space.xbar]
     Xe = [value["rho"] * d[k] for k in range(3)]
     X = [xbar[k] - Xe[k] for k in range(3)]
-    fx, fy, W, dy, D = (physical(k) for k in ("fx", "fy", "W", "dy", "D"))
+    return value, xbar, Xe, X, tuple(physical(k) for k in ("fx", "fy", "W", "dy", "D"))
+
+
+def exact_q(problem, z, face) -> mpmath.mpf:
+    """Q at the point z on face, from the model's formulas in 40 digits (independent of
+    the enclosure: matrices, B' Xe, the wheel map written out)."""
+    f = mpmath.mpf
+    value, xbar, Xe, X, (fx, fy, W, dy, D) = _point_40(problem, z, face)
+    nom = problem.space.nominal
     zero = f(0)
     e = _entries_mp(X[0], X[1], X[2], value["phi"], zero, zero, zero, zero, fx, fy, W, dy)
     measured = [
@@ -308,22 +316,11 @@ d_x = [20.0, 60.0]
 
 def exact_h(problem, z, face, alpha) -> mpmath.mpf:
     """H at the point z on face in 40 digits, written out from docs/model.md §12."""
-    mpmath.mp.dps = 40
     f = mpmath.mpf
-    value = {name: f(float(c)) for name, c in zip(SLOTS, problem.constv, strict=True)}
-    value |= {name: f(float(x)) for name, x in zip(problem.names, z, strict=True)}
+    value, xbar, Xe, X, (fx, fy, W, dy, D) = _point_40(problem, z, face)
+    Xe = mpmath.matrix(Xe)
     study = problem.space.study
     nom = problem.space.nominal
-
-    def physical(name):
-        return f(getattr(nom, name)) * (1 + value[f"{name}.rel"]) + value[f"{name}.abs"]
-
-    d = [value["n[0]"], value["n[1]"]]
-    d.insert(face[0] // 2, f(1) if face[0] % 2 == 0 else f(-1))
-    xbar = [f(x) for x in problem.space.xbar]
-    Xe = mpmath.matrix([value["rho"] * d[k] for k in range(3)])
-    X = [xbar[k] - Xe[k] for k in range(3)]
-    fx, fy, W, dy, D = (physical(k) for k in ("fx", "fy", "W", "dy", "D"))
     zero = f(0)
     e = _entries_mp(X[0], X[1], X[2], value["phi"], zero, zero, zero, zero, fx, fy, W, dy)
     B = mpmath.matrix(3, 3)
