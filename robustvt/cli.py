@@ -519,9 +519,11 @@ def _cm_run(spec, ask: _VerdictAsk, budget: float, out):
 
     with _locked(out), _progress("cm") as bar:
         say = bar.set_description_str
-        shared = pipeline.Budget(budget, ["kernels", "verdict", "advice"], say=say)
+        # no share kept for an advice that cannot run (gains given, or --no-advice)
+        advice = ["advice"] if ask.advice and not ask.gains_given else []
+        shared = pipeline.Budget(budget, ["kernels", "verdict", *advice], say=say)
         with shared.stage("kernels") as st:
-            pipeline.kernels_stage(spec, st, say, proof=ask.prove)
+            pipeline.kernels_stage(spec, st, say, proof=ask.prove, sampled=ask.prove)
         found, values, observed = _cm_verdict(spec, ask, shared, bar)
         data = cm_json(found) | {"provenance": provenance(study_text=spec.text)}
         if observed is not None:

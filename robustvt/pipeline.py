@@ -82,6 +82,10 @@ SHARES = {
 }
 
 
+#: Seconds of the verdict stage kept from a proof that takes the rest of it: the
+#: simulator's observed band and the files, after the proof.
+VERDICT_RESERVE = 10.0
+
 #: Seconds of its share below which the advice (several analyses) is not measured.
 ADVICE_SECONDS = 10.0
 
@@ -276,7 +280,12 @@ def _check_folder(study: Study, out: Path) -> None:
 
 
 def kernels_stage(
-    study: Study, stage: Stage, say: Callable[[str], None], *, proof: bool = True
+    study: Study,
+    stage: Stage,
+    say: Callable[[str], None],
+    *,
+    proof: bool = True,
+    sampled: bool = False,
 ) -> None:
     """Load the compiled kernels the stages call, compiling those not cached.
 
@@ -284,7 +293,8 @@ def kernels_stage(
     cores): inside the budget, so that the stages after share what is left, and the
     proof's, the largest, in a second process beside the others, so that both cores
     work. Says every few seconds that it still compiles. ``proof``: the proof's and
-    the simulator's kernels too (default True; ``cm`` without ``--prove`` calls neither).
+    the simulator's kernels too (default True; ``cm`` without ``--prove`` calls neither);
+    ``sampled``: the sampled loop's proof's too (default False; ``cm --prove`` calls it).
     """
     from robustvt.analysis import bounds, deficit
     from robustvt.analysis.enclosures import _evaluate_parallel
@@ -303,6 +313,10 @@ def kernels_stage(
             deficit.warm(centre, study.nominal.to_nominal(), study.xbar, alpha)
             if proof:
                 warm_simulation(study)
+                if sampled:
+                    from robustvt.analysis import sampled as sampled_proof
+
+                    sampled_proof.warm(study, alpha)
                 if child is None or child.wait() != 0:  # a child that failed: compile here
                     bounds.warm(space, alpha)
     finally:
@@ -365,9 +379,10 @@ def verdict_stage(study: Study, stage: Stage | None = None, *, prove: bool, **op
     stage's share where ``prove``.
 
     ``options`` go to :func:`robustvt.analysis.constants.analyse` (alpha, samples, seed,
-    eps, beta, progress, gap, evaluations, proof_progress, time_limit). Without a
-    time limit or box budget of its own, the proof gets half the stage's seconds left
-    (the sampled analysis comes first). Returns ``(Constants, values)``.
+    eps, beta, progress, gap, evaluations, proof_progress, time_limit, sampled). Without
+    a time limit or box budget of its own, the proof gets half the stage's seconds left,
+    or all but :data:`VERDICT_RESERVE` of them with the sampled loop's proof (which takes
+    what the constants' proof leaves). Returns ``(Constants, values)``.
     """
     from robustvt.analysis.constants import analyse
 
@@ -375,7 +390,9 @@ def verdict_stage(study: Study, stage: Stage | None = None, *, prove: bool, **op
         if options.get("evaluations") is None:
             # the study's boxes where it gives some (the same result on any machine),
             # cut by the share where they do not fit in it
-            options["time_limit"] = max(5.0, 0.5 * stage.left())
+            left = stage.left()
+            share = left - VERDICT_RESERVE if options.get("sampled") else 0.5 * left
+            options["time_limit"] = max(5.0, share)
             options["evaluations"] = study.analysis.prove_boxes or None
     found, values = analyse(study, prove=prove, **options)
     if stage is not None:

@@ -31,6 +31,40 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "sampled_proof_takes_the_whole_limit_again",
+        "robustvt/analysis/constants.py",
+        'found["sampled"] = _sampled(given, alpha, _left(cfg, started), proof_progress)',
+        'found["sampled"] = _sampled(given, alpha, cfg, proof_progress)',
+        [
+            "tests/test_sampled.py::test_the_sampled_proof_takes_what_the_constants_proof_leaves_of_the_limit"
+        ],
+    ),
+    (
+        "constants_proof_takes_the_sampled_proofs_half",
+        "robustvt/analysis/constants.py",
+        "share = 0.5 if sampled else 1.0",
+        "share = 1.0",
+        [
+            "tests/test_sampled.py::test_the_sampled_proof_takes_what_the_constants_proof_leaves_of_the_limit"
+        ],
+    ),
+    (
+        "cm_keeps_a_share_for_an_advice_never_run",
+        "robustvt/cli.py",
+        'advice = ["advice"] if ask.advice and not ask.gains_given else []',
+        'advice = ["advice"]',
+        ["tests/test_cli.py::test_cm_of_given_gains_keeps_no_share_for_the_advice"],
+    ),
+    (
+        "kernels_stage_skips_the_sampled_proofs_kernel",
+        "robustvt/pipeline.py",
+        "sampled_proof.warm(study, alpha)",
+        "pass",
+        [
+            "tests/test_budget.py::test_a_first_run_compiles_every_kernel_of_the_run_in_its_first_stage"
+        ],
+    ),
+    (
         "second_process_makes_the_first_share",
         "robustvt/validation/montecarlo.py",
         "for values in distinct_predictions(study)[part::parts]:",

@@ -162,17 +162,19 @@ def test_pioneer_runs_end_to_end_within_its_budget(tmp_path):
 _KERNELS_CHECK = """
 import json, sys
 from robustvt import pipeline
-from robustvt.analysis import deficit
+from robustvt.analysis import deficit, sampled
 from robustvt.analysis.enclosures import _evaluate_parallel
 from robustvt.model.simulation import _closed_loop
 from robustvt.study.schema import load_study
 
-said = []
+said, study = [], load_study(sys.argv[1])
 budget = pipeline.Budget(600.0, ["kernels"], say=said.append)
-with budget.stage("kernels") as st:
-    pipeline.kernels_stage(load_study(sys.argv[1]), st, said.append)
+with budget.stage("kernels") as st:  # as cm --prove: the sampled proof's kernel too
+    pipeline.kernels_stage(study, st, said.append, sampled=True)
 kernels = [_evaluate_parallel, _closed_loop, *deficit._terms_kernel.builds]
 kernels += deficit._sym_lambda_max.builds
+per_step = sampled.per_step_covers(study)
+kernels += [sampled._evaluate_h_parallel if per_step else sampled._evaluate_parallel]
 print(json.dumps({
     "cached": {k.__name__: pipeline._cached(k) for k in kernels},
     "said": said,
@@ -207,9 +209,9 @@ def test_the_kernels_stage_loads_what_is_cached_and_says_so():
 
 @pytest.mark.slow
 def test_a_first_run_compiles_every_kernel_of_the_run_in_its_first_stage(tmp_path):
-    """In a fresh cache the run's first stage compiles each kernel the later stages call
-    (the proof's in a second process), so that none compiles inside another stage's share,
-    and says every few seconds that it still works."""
+    """In a fresh cache the first stage compiles each kernel the later stages call (the
+    proof's in a second process; the sampled proof's, as ``cm --prove`` asks), so that none
+    compiles inside another stage's share, and says every few seconds that it still works."""
     done = _kernels_stage("pioneer", tmp_path / "cache")
     assert all(done["cached"].values()), done["cached"]
     assert done["note"].startswith("compiled")

@@ -97,6 +97,15 @@ def test_cm_gains_override_scales_C_M_for_a_static_target():
     assert doubled["C_M_sampled"] == pytest.approx(2 * base["C_M_sampled"], rel=1e-12)
 
 
+def test_cm_of_given_gains_keeps_no_share_for_the_advice():
+    """The advice never runs on gains given: the verdict gets all that the kernels leave."""
+    run = robustvt("cm", STUDY, "--samples", "2000", "--gains", "0.2,0.2,0.2")
+    assert run.returncode == 0, run.stderr
+    assert "(100% of what was left)" in run.stdout and "stage advice" not in run.stdout
+    own = robustvt("cm", STUDY, "--samples", "2000", "--no-advice")
+    assert "(100% of what was left)" in own.stdout, own.stdout
+
+
 @pytest.mark.parametrize(
     "text, field",
     [

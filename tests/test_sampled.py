@@ -559,3 +559,24 @@ def test_the_remainder_bounds_the_motion_within_a_period():
         checked += 1
     assert checked > 15
     assert closest < 6.0  # and not idle: within a small factor of what it bounds somewhere
+
+
+def test_the_sampled_proof_takes_what_the_constants_proof_leaves_of_the_limit(monkeypatch):
+    """With a time limit, the constants' proof gets half of it and the sampled proof what
+    is left after (not the whole limit again): the two within the limit together."""
+    import robustvt.analysis.sampled as sampled
+    from robustvt.analysis.constants import analyse
+
+    real, seen = sampled.prove_sampled, {}
+
+    def prove_sampled(study, alpha, settings, **kw):
+        seen["limit"] = settings.time_limit
+        return real(study, alpha, sampled.SampledSettings(200, step_evaluations=2000), **kw)
+
+    monkeypatch.setattr(sampled, "prove_sampled", prove_sampled)
+    limit = 4.0
+    found, _ = analyse(STATIC, samples=500, prove=True, sampled=True, time_limit=limit)
+    constants = found.proof["time_limit_constants"]
+    assert constants <= 0.5 * limit
+    assert 0 < seen["limit"] <= limit - found.proof["seconds"]
+    assert seen["limit"] >= 0.25 * limit  # half, less the sampling and search before it

@@ -1015,9 +1015,15 @@ def warm(space: Space, alpha) -> None:
     A study with latency is warmed without it: its delay box only widens the same
     kernel's boxes (and a problem refuses the latency itself: the box is sized first).
     """
-    study = space.study
-    if study.robot.latency_max > 0:
-        robot = study.robot.model_copy(update={"latency": 0})
-        space = Space(study.model_copy(update={"robot": robot}))
-    problem = Problem(space, alpha, "ratio")
+    problem = Problem(warm_space(space), alpha, "ratio")
     problem.evaluate(*problem.initial_boxes())
+
+
+def warm_space(space: Space) -> Space:
+    """The space without its latency (a problem refuses it: the delay box is sized first),
+    whose boxes call the same kernels."""
+    study = space.study
+    if study.robot.latency_max == 0:
+        return space
+    robot = study.robot.model_copy(update={"latency": 0})
+    return Space(study.model_copy(update={"robot": robot}))

@@ -200,8 +200,9 @@ def analyse(
         Called as proof_progress(kind, lower, upper, boxes, boxes_left).
     sampled : bool
         With ``prove``, also prove the sampled, quantized loop's band
-        (:func:`robustvt.analysis.sampled.prove_sampled`, the same budget per
-        supremum); default False.
+        (:func:`robustvt.analysis.sampled.prove_sampled`: the same boxes per
+        supremum; with a time limit, the constants' proof takes half of it and the
+        sampled proof what is left); default False.
 
     Returns
     -------
@@ -220,10 +221,13 @@ def analyse(
     prove_constants = cfg.prove and (latency is None or latency.box == "proved")
     space = Space(study)
     found, values = _found(space, alpha, cfg, latency, progress)
+    sampled = sampled and cfg.prove
     if prove_constants:
-        found |= _proved_within(space, alpha, found, cfg, started, proof_progress)
-    if sampled and cfg.prove:
-        found["sampled"] = _sampled(given, alpha, cfg, proof_progress)
+        # with the sampled loop's proof after it, half of what is left; it takes the rest
+        share = 0.5 if sampled else 1.0
+        found |= _proved_within(space, alpha, found, cfg, started, proof_progress, share)
+    if sampled:
+        found["sampled"] = _sampled(given, alpha, _left(cfg, started), proof_progress)
     v = _verdict_of(space, alpha, found, proof_run=prove_constants, latency=latency)
     return Constants(**found, verdict=v), values
 
@@ -243,10 +247,12 @@ def _sampled(study, alpha, cfg: _Settings, progress):
     return prove_sampled(study, alpha, budget, seed=cfg.seed, progress=progress)
 
 
-def _proved_within(space: Space, alpha, found: dict, cfg: _Settings, started, progress) -> dict:
-    """:func:`_proved` within what the delay box's proof left of the time limit; the proof
-    record keeps the whole limit and the constants' share of it."""
-    out = _proved(space, alpha, found, _left(cfg, started), progress)
+def _proved_within(
+    space: Space, alpha, found: dict, cfg: _Settings, started, progress, share: float = 1.0
+) -> dict:
+    """:func:`_proved` within ``share`` of what the delay box's proof left of the time
+    limit; the proof record keeps the whole limit and the constants' share of it."""
+    out = _proved(space, alpha, found, _left(cfg, started, share), progress)
     if cfg.time_limit is not None:
         left = out["proof"].time_limit
         out["proof"] = replace(out["proof"], time_limit=cfg.time_limit, time_limit_constants=left)
@@ -271,11 +277,12 @@ def _verdict_of(space: Space, alpha, found: dict, *, proof_run: bool, latency) -
     )
 
 
-def _left(cfg: _Settings, started: float) -> _Settings:
-    """The settings with what the delay box's proof left of the time limit."""
+def _left(cfg: _Settings, started: float, share: float = 1.0) -> _Settings:
+    """The settings with ``share`` of what is left of the time limit since ``started``."""
     if cfg.time_limit is None:
         return cfg
-    return replace(cfg, time_limit=max(cfg.time_limit - (time.perf_counter() - started), 1e-3))
+    left = cfg.time_limit - (time.perf_counter() - started)
+    return replace(cfg, time_limit=max(share * left, 1e-3))
 
 
 def _latency(study, alpha, cfg: _Settings, progress):

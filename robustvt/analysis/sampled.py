@@ -268,7 +268,8 @@ class SampledSettings:
     evaluations : int or None
         Boxes per supremum (C_M, C_N, Q; the rate proof 10 times as many).
     time_limit : float or None
-        Seconds per supremum; none by default.
+        Seconds for the whole sampled proof (the delay box's at most half, the suprema
+        sharing the rest; the per-step method's decision all of it); none by default.
     gap : float
         Target relative gap, default 0.02.
     band : float or None
@@ -329,13 +330,17 @@ def prove_sampled(study, alpha, settings: SampledSettings, *, seed=None, progres
     )
     held._text = study.text
     boxes = settings.evaluations
+    limit = settings.time_limit
     derived, info = with_latency(
-        held, alpha, seed=seed, prove=True, time_limit=settings.time_limit, progress=progress,
-        evaluations=None if boxes is None else 10 * boxes,
+        held, alpha, seed=seed, prove=True, time_limit=None if limit is None else 0.5 * limit,
+        progress=progress, evaluations=None if boxes is None else 10 * boxes,
     )  # fmt: skip
     scope = sampled_scope(study, radius, info["box"])
     if info["box"] != "proved":
         return SampledVerdict(scope, "undecided", "box not proved", a_min, rate=tuple(info["rate"]))
+    if limit is not None:  # the three suprema share what the box's proof left
+        left = max(limit - (time.perf_counter() - start), 1e-3)
+        settings = replace(settings, time_limit=left)
     found = _suprema(Space(derived), alpha, settings, progress)
     upper = {k: bb.finite_or_none(b.upper) for k, b in found.items()}
     verdict = SampledVerdict(
@@ -370,18 +375,21 @@ def _not_covering(robot, q) -> list[str]:
 
 
 def _suprema(space, alpha, settings: SampledSettings, progress) -> dict:
-    """The SupremumBound of C_M's ratio, |c| and Q over the space, by kind."""
+    """The SupremumBound of C_M's ratio, |c| and Q over the space, by kind, the time limit
+    (if any) shared: each supremum what is left over the number of those still to run."""
     limit = np.inf if settings.time_limit is None else float(settings.time_limit)
-    found = {}
-    for kind, problem in (
+    deadline, found = time.perf_counter() + limit, {}
+    problems = (
         ("ratio", bb.Problem(space, alpha, "ratio")),
         ("c_norm", bb.Problem(space, alpha, "c_norm")),
         ("quantization", QuantizationProblem(space, alpha)),
-    ):
+    )
+    for i, (kind, problem) in enumerate(problems):
         tick = None if progress is None else (lambda *a, k=kind: progress(f"sampled {k}", *a))
+        share = max(deadline - time.perf_counter(), 1e-3) / (len(problems) - i)
         found[kind] = bb.bound_supremum(
             problem,
-            time_limit=limit,
+            time_limit=share if np.isfinite(limit) else np.inf,
             gap=settings.gap,
             evaluations=settings.evaluations,
             progress=tick,
@@ -825,6 +833,20 @@ class StepProblem(bb.Problem):
             lo, hi, face, self.coord, self.constv, self.alpha, self.nominal_vector(),
             np.asarray(self.space.xbar, dtype=float), self.geom, out, grad, where,
         )  # fmt: skip
+
+
+def warm(study, alpha) -> None:
+    """Load the kernel the study's sampled proof calls (the per-step bound's or Q's),
+    compiling it if not cached: one small batch, as :func:`robustvt.analysis.bounds.warm`."""
+    from robustvt.study.space import Space
+
+    space = Space(study)
+    if per_step_covers(study):
+        radius = inner_radius(space)
+        problem: bb.Problem = StepProblem(space, alpha, 0.5 * radius, radius)
+    else:
+        problem = QuantizationProblem(bb.warm_space(space), alpha)
+    problem.evaluate(*problem.initial_boxes())
 
 
 def iv_down(x: float) -> float:
