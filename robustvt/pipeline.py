@@ -86,6 +86,9 @@ SHARES = {
 #: simulator's observed band and the files, after the proof.
 VERDICT_RESERVE = 10.0
 
+#: The part of its time limit after which a proof stopped before its gap was stopped by it.
+TIMED_OUT = 0.9
+
 #: Seconds of its share below which the advice (several analyses) is not measured.
 ADVICE_SECONDS = 10.0
 
@@ -401,10 +404,14 @@ def verdict_stage(study: Study, stage: Stage | None = None, *, prove: bool, **op
 
 
 def _note_proof(stage: Stage, found, prove: bool) -> None:
-    v = found.verdict
+    v, proof = found.verdict, found.proof
     stage.note(words.verdict_note(v.status, found.gains))
-    if prove and found.proof is not None and not found.proof["reached"]:
-        stage.note(words.proof_stopped_note(found.proof["seconds"]), cut=v.status == "undecided")
+    if prove and proof is not None and not proof["reached"]:
+        # the share cut it only where its time limit, not its boxes, stopped it
+        limit = proof.get("time_limit_constants", proof["time_limit"])
+        timed = limit is not None and proof["seconds"] >= TIMED_OUT * limit
+        stage.note(words.proof_stopped_note(proof["boxes"], proof["seconds"], timed),
+                   cut=timed and v.status == "undecided")  # fmt: skip
     elif prove and found.proof is None:
         stage.note(words.NO_LATENCY_PROOF)
 

@@ -31,6 +31,15 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "a_proof_stopped_by_its_boxes_reads_as_timed_out",
+        "robustvt/pipeline.py",
+        'timed = limit is not None and proof["seconds"] >= TIMED_OUT * limit',
+        "timed = limit is not None",
+        [
+            "tests/test_budget.py::test_a_proof_stopped_by_its_boxes_does_not_say_its_share_cut_it"
+        ],
+    ),
+    (
         "sampled_proof_takes_the_whole_limit_again",
         "robustvt/analysis/constants.py",
         'found["sampled"] = _sampled(given, alpha, _left(cfg, started), proof_progress)',

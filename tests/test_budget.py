@@ -216,3 +216,23 @@ def test_a_first_run_compiles_every_kernel_of_the_run_in_its_first_stage(tmp_pat
     assert all(done["cached"].values()), done["cached"]
     assert done["note"].startswith("compiled")
     assert any("loading or compiling" in line for line in done["said"])
+
+
+@pytest.mark.parametrize("seconds, timed", [(7.0, False), (59.5, True)])
+def test_a_proof_stopped_by_its_boxes_does_not_say_its_share_cut_it(seconds, timed):
+    """A proof that ends at its box budget, well inside its time limit, says so and leaves
+    the stage uncut; one that ran to its time limit says that, and the stage was cut."""
+    from types import SimpleNamespace
+
+    proof = {"reached": False, "boxes": 80000, "seconds": seconds, "time_limit": 60.0}
+    found = SimpleNamespace(
+        verdict=SimpleNamespace(status="undecided"), gains=(0.1, 0.1, 0.1), proof=proof
+    )
+    budget = pipeline.Budget(100.0, ["verdict"])
+    with budget.stage("verdict") as st:
+        pipeline._note_proof(st, found, True)
+    record = budget.records[0]
+    assert record.cut == timed
+    assert (
+        "time limit" if timed else "box budget"
+    ) in record.note and "80,000 boxes" in record.note

@@ -48,9 +48,12 @@ def verdict_note(status: str, gains) -> str:
     return f"Theorem 1's condition {status} at gains {gains_words(gains)}"
 
 
-def proof_stopped_note(seconds: float) -> str:
-    """A proof cut by its time limit before its target gap."""
-    return f"the proof stopped at its time limit ({seconds:.0f} s) before its target gap"
+def proof_stopped_note(boxes: int, seconds: float, timed: bool) -> str:
+    """A proof stopped before its target gap: by its time limit (``timed``) or its boxes."""
+    by = "time limit" if timed else "box budget"
+    return (
+        f"the proof stopped at its {by} ({boxes:,} boxes in {seconds:.0f} s) before its target gap"
+    )
 
 
 def infeasible_note(reason) -> str:
