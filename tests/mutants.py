@@ -35,9 +35,7 @@ MUTANTS = [
         "robustvt/pipeline.py",
         'timed = limit is not None and proof["seconds"] >= TIMED_OUT * limit',
         "timed = limit is not None",
-        [
-            "tests/test_budget.py::test_a_proof_stopped_by_its_boxes_does_not_say_its_share_cut_it"
-        ],
+        ["tests/test_budget.py::test_a_proof_stopped_by_its_boxes_does_not_say_its_share_cut_it"],
     ),
     (
         "sampled_proof_takes_the_whole_limit_again",
