@@ -31,6 +31,20 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "save_measures_the_box_before_the_layout",
+        "robustvt/output/plots.py",
+        '        engine.execute(fig)\n        fig.set_layout_engine("none")\n',
+        "        pass\n",
+        ["tests/test_plots.py::test_a_saved_figure_keeps_all_of_its_laid_out_box"],
+    ),
+    (
+        "envelopes_without_the_shared_limits",
+        "robustvt/output/plots.py",
+        "        ax.set_ylim(y[:, 0].min(), y[:, 1].max())\n",
+        "",
+        ["tests/test_figures.py::test_the_envelopes_share_their_limits"],
+    ),
+    (
         "a_proof_stopped_by_its_boxes_reads_as_timed_out",
         "robustvt/pipeline.py",
         'timed = limit is not None and proof["seconds"] >= TIMED_OUT * limit',

@@ -68,6 +68,25 @@ def test_twenty_panels_have_short_titles_and_one_legend():
     plots.plt.close(fig)
 
 
+def test_the_envelopes_share_their_limits():
+    """Every panel of the envelopes has the same time and |Xe| limits, those covering all
+    the cells' values (as shared axes give), with labels on the outer panels only."""
+    cells = [cell(i, {"uncertainty_scale": 0.5 * (i + 1)}) for i in range(5)]
+    summary = as_fields({"study": "s", "axes": {}, "cells": cells})
+    envelopes = [np.geomspace(10.0**-i, 10.0 ** (i - 2), 9 + 3 * i) for i in range(5)]
+    trials = pd.DataFrame({"cell": range(5), "envelope": envelopes})
+    fig = plots.plot_envelopes(trials, summary, 0.5)
+    panels = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(panels) == 5 and len({ax.get_ylim() for ax in panels}) == 1
+    assert len({ax.get_xlim() for ax in panels}) == 1
+    lo, hi = panels[0].get_ylim()
+    assert lo <= 1e-4 and hi >= 1e2 and panels[0].get_xlim()[1] >= 0.5 * 20
+    shown = [ax.xaxis.label.get_visible() for ax in panels]
+    assert shown == [False, False, True, True, True]  # under each column's last panel
+    assert [ax.yaxis.label.get_visible() for ax in panels] == [True, False, False, True, False]
+    plots.plt.close(fig)
+
+
 def test_figures_are_saved_as_svg_too(tmp_path):
     fig, ax = plots.plt.subplots()
     ax.plot([0, 1], [0, 1])

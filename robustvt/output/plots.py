@@ -54,10 +54,15 @@ PAD_INCHES = 0.1
 def save(fig, path, *, svg: bool = True) -> Path:
     """Save a figure as PNG (and, with ``svg``, as SVG next to it), atomically, and close it.
 
-    The tight box is measured once for both files: savefig's ``bbox_inches="tight"``
-    lays the whole figure out again for each (a third of a sweep's figure time).
+    The layout (a figure's constrained layout) is solved once and the tight box
+    measured once for both files: savefig's ``bbox_inches="tight"`` lays the whole
+    figure out again for each (a third of a sweep's figure time).
     """
     path = Path(path)
+    engine = fig.get_layout_engine()
+    if engine is not None:  # laid out once: each draw (box, PNG, SVG) would solve it again
+        engine.execute(fig)
+        fig.set_layout_engine("none")
     box = fig.get_tightbbox().padded(PAD_INCHES)
     with atomic_path(path) as tmp:
         fig.savefig(
@@ -379,38 +384,52 @@ def plot_envelopes(trials, summary, dt):
     rows = summary.cells
     ncols = min(3, len(rows))  # three panels stay legible at a report's column width
     nrows = -(-len(rows) // ncols)
-    fig, axes = plt.subplots(
-        nrows, ncols, figsize=(3.4 * ncols, 2.6 * nrows), squeeze=False, sharex=True, sharey=True
-    )
-    for ax, row in zip(axes.flat, rows, strict=False):
-        env = np.stack(trials.loc[trials["cell"] == row.cell, "envelope"].to_numpy())
-        t = np.arange(env.shape[1]) * dt
-        # nanquantile goes column by column in Python: only where a trial was cut short
-        quantile = np.nanquantile if np.isnan(env).any() else np.quantile
-        lo, mid, hi = quantile(env, [0.05, 0.5, 0.95], axis=0)
-        ax.fill_between(t, lo, hi, alpha=0.3, label="5-95%")
-        ax.plot(t, mid, label="median")
-        ax.plot(t, np.nanmax(env, axis=0), ":", label="max")
-        ax.set_yscale("log")
+    # the same limits on every panel, set here rather than by shared axes: placing each
+    # label of a shared axis measures every sibling's ticks (a sweep's figures' most time)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(3.4 * ncols, 2.6 * nrows), squeeze=False)
+    panels = list(axes.flat)[: len(rows)]
+    for ax, row in zip(panels, rows, strict=True):
+        _envelope_panel(ax, trials, row, dt)
+    # each panel's own autoscaled limits (margins included), joined as sharing joins them
+    x = np.array([ax.get_xlim() for ax in panels])
+    y = np.array([ax.get_ylim() for ax in panels])
+    for i, ax in enumerate(axes.flat):
+        if i >= len(rows):
+            ax.set_visible(False)
+            continue
+        ax.set_xlim(x[:, 0].min(), x[:, 1].max())
+        ax.set_ylim(y[:, 0].min(), y[:, 1].max())
         # minor ticks at 2 and 5 of each decade, unlabelled: a log axis's eight labelled
         # minor ticks per decade were most of the figure's drawing time
         ax.yaxis.set_minor_locator(ticker.LogLocator(subs=(2.0, 5.0)))
         ax.yaxis.set_minor_formatter(ticker.NullFormatter())
-        title = "\n".join(f"{k} = {_short(v)}" for k, v in row.values.items())
-        ax.set_title(title or "all trials", fontsize="x-small")
-    for ax in list(axes.flat)[len(rows) :]:
-        ax.set_visible(False)
-    for j in range(ncols):  # the time axis under each column's last panel
-        last = axes[(len(rows) - 1 - j) // ncols, j]
-        last.set_xlabel("time (s)")
-        last.xaxis.set_tick_params(labelbottom=True)
-    for ax in axes[:, 0]:
-        ax.set_ylabel("|Xe| (px)")
+        # every panel labelled (its own unit), shown on the outer ones: the time axis
+        # under each column's last panel, |Xe| on the first column
+        left, bottom = i % ncols == 0, i + ncols >= len(rows)
+        ax.tick_params(labelleft=left, labelbottom=bottom)
+        ax.set_xlabel("time (s)", visible=bottom)
+        ax.set_ylabel("|Xe| (px)", visible=left)
     fig.tight_layout()
     # the same three lines in every panel: one legend for the figure, above the panels
     handles, labels = axes.flat[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3)
     return fig
+
+
+def _envelope_panel(ax, trials, row, dt) -> None:
+    """One cell's median, 5-95% band and maximum of |Xe|(t), on a log axis."""
+    env = np.stack(trials.loc[trials["cell"] == row.cell, "envelope"].to_numpy())
+    t = np.arange(env.shape[1]) * dt
+    # nanquantile goes column by column in Python: only where a trial was cut short
+    quantile = np.nanquantile if np.isnan(env).any() else np.quantile
+    lo, mid, hi = quantile(env, [0.05, 0.5, 0.95], axis=0)
+    ax.fill_between(t, lo, hi, alpha=0.3, label="5-95%")
+    ax.plot(t, mid, label="median")
+    ax.plot(t, np.nanmax(env, axis=0), ":", label="max")
+    ax.set_yscale("log")
+    title = "\n".join(f"{k} = {_short(v)}" for k, v in row.values.items())
+    # y given: no search for tick labels above the panel (there are none), per draw
+    ax.set_title(title or "all trials", fontsize="x-small", y=1.0)
 
 
 def plot_sensitivity(sensitivity, title):
