@@ -35,7 +35,7 @@ MUTANTS = [
         "robustvt/output/plots.py",
         '        engine.execute(fig)\n        fig.set_layout_engine("none")\n',
         "        pass\n",
-        ["tests/test_plots.py::test_a_saved_figure_keeps_all_of_its_laid_out_box"],
+        ["tests/test_figures.py::test_a_saved_figure_keeps_all_of_its_laid_out_box"],
     ),
     (
         "envelopes_without_the_shared_limits",

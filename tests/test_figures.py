@@ -87,6 +87,20 @@ def test_the_envelopes_share_their_limits():
     plots.plt.close(fig)
 
 
+def test_a_saved_figure_keeps_all_of_its_laid_out_box(tmp_path):
+    """A figure of a constrained layout is saved whole: its box measured after the layout,
+    not before it (the layout moves the axes; a box measured first cut them off)."""
+    import matplotlib.image
+
+    cells = [cell(i, {"uncertainty_scale": 0.5 * (i + 1)}) for i in range(5)]
+    axes = {"uncertainty_scale": [0.5, 1.0, 1.5, 2.0, 2.5]}
+    fig = plots.plot_success_rate(as_fields({"study": "s", "axes": axes, "cells": cells}))
+    wide, high = fig.get_size_inches() * 110  # the dpi of save's PNG
+    plots.save(fig, tmp_path / "f.png", svg=False)
+    height, width = matplotlib.image.imread(tmp_path / "f.png").shape[:2]
+    assert width >= 0.95 * wide and height >= 0.95 * high, (width, height)
+
+
 def test_figures_are_saved_as_svg_too(tmp_path):
     fig, ax = plots.plt.subplots()
     ax.plot([0, 1], [0, 1])

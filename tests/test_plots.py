@@ -90,19 +90,3 @@ def test_sweep_figures():
     check(plots.plot_band_vs_bound(summary))
     trials = pd.DataFrame({"cell": [0, 0, 1], "envelope": list(np.ones((3, 20)))})
     check(plots.plot_envelopes(trials, summary, 0.5))
-
-
-def test_a_saved_figure_keeps_all_of_its_laid_out_box(tmp_path):
-    """A figure with a constrained layout is saved whole: its box measured after the
-    layout, not before (the layout moves the axes; a box measured first cut them off)."""
-    import matplotlib.image
-
-    fig, ax = plots.plt.subplots(figsize=(4, 3), layout="constrained")
-    ax.plot([0, 1e5], [0, 1e5])
-    ax.set_title("a title above the axes")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("a long label of y (m)")
-    plots.save(fig, tmp_path / "f.png", svg=False)
-    height, width = matplotlib.image.imread(tmp_path / "f.png").shape[:2]
-    # the figure's own 4 x 3 in at 110 dpi, less at most its empty margins
-    assert width >= 0.95 * 4 * 110 and height >= 0.95 * 3 * 110, (width, height)
