@@ -800,6 +800,32 @@ MUTANTS = [
         ["tests/test_synthesis.py::test_next_margin_grows_by_the_shortfall_within_bounds"],
     ),
     (
+        "margin_bisected_from_zero_not_the_last_designed",
+        "robustvt/design/synthesis.py",
+        "    return 0.5 * (designed + infeasible)",
+        "    return 0.5 * infeasible",
+        [
+            "tests/test_synthesis.py::test_an_infeasible_margin_is_bisected_back_towards_the_last_designed"
+        ],
+    ),
+    (
+        "margin_infeasible_ends_the_rounds",
+        "robustvt/design/synthesis.py",
+        "            margin = bisected_margin(designed, margin)\n",
+        "            margin = None\n",
+        [
+            "tests/test_synthesis.py::"
+            "test_prove_design_bisects_an_infeasible_margin_and_stops_where_it_buys_nothing"
+        ],
+    ),
+    (
+        "margin_that_buys_nothing_judged_on_the_margin_not_the_room",
+        "robustvt/design/synthesis.py",
+        '    return record[-1]["check_margin"] < 1.01 * record[-2]["check_margin"]',
+        '    return record[-1]["margin"] < 1.01 * record[-2]["margin"]',
+        ["tests/test_synthesis.py::test_a_margin_that_only_scales_the_gains_buys_nothing"],
+    ),
+    (
         "slope_of_a_product_with_both_factors_at_the_centre",
         "robustvt/analysis/intervals.py",
         "lo1, hi1 = _mul_iv(slo, shi, b[0, 0], b[1, 0])",

@@ -239,6 +239,69 @@ def test_next_margin_grows_by_the_shortfall_within_bounds():
     assert next_margin(0.0, 0.1, None) == pytest.approx(MARGIN_GROWTH - 1)
 
 
+def test_an_infeasible_margin_is_bisected_back_towards_the_last_designed():
+    from robustvt.design.synthesis import MARGIN_STEP, bisected_margin
+
+    assert bisected_margin(0.0, 0.466) == pytest.approx(0.233)
+    assert bisected_margin(0.1, 0.2) == pytest.approx(0.15)
+    assert bisected_margin(0.1, 0.1 + 0.9 * MARGIN_STEP) is None  # too close: no round
+
+
+def test_a_margin_that_only_scales_the_gains_buys_nothing():
+    from robustvt.design.synthesis import margin_buys_nothing
+
+    def rounds(*pairs):
+        return [{"margin": m, "check_margin": c} for m, c in pairs]
+
+    assert not margin_buys_nothing(rounds((0.0, 1.16)))
+    assert margin_buys_nothing(rounds((0.0, 1.1616), (0.12, 1.1617)))  # theorem1's case
+    assert not margin_buys_nothing(rounds((0.0, 1.16), (0.12, 1.25)))  # room grew
+    assert not margin_buys_nothing(rounds((0.1, 1.16), (0.1, 1.16)))  # a refutation round
+
+
+def test_prove_design_bisects_an_infeasible_margin_and_stops_where_it_buys_nothing(
+    monkeypatch,
+):
+    """A stand-in design (infeasible above margin 0.2, alpha_min / C_M fixed at 1.16, as
+    theorem1's) and proof (always undecided): the rounds go 0, 0.466 (infeasible),
+    0.233 (infeasible), 0.1165, then stop: the margin scaled the gains only."""
+    import dataclasses as dc
+    from types import SimpleNamespace
+
+    from robustvt.design import synthesis
+
+    @dc.dataclass
+    class Made:
+        gains: tuple
+        check: object
+        proof: dict | None = None
+
+    asked = []
+
+    def design(study, extra=None, margin=0.0, **options):
+        asked.append(margin)
+        if margin > 0.2:
+            raise Infeasible("eta: cannot be met under the gain bounds")
+        g = 0.02 / (1 - 0.861 * (1 + margin))
+        return SimpleNamespace(design=Made((g,) * 3, SimpleNamespace(margin=1.1616)))
+
+    def analyse(study, alpha, **options):
+        a = min(alpha)
+        v = SimpleNamespace(status="undecided", decay_status="undecided", alpha_min=a)
+        return SimpleNamespace(verdict=v, C_M=0.861 * a, C_M_upper=1.4 * a, excess=-0.02,
+                               excess_upper=0.05, proof={"boxes": 10}), None  # fmt: skip
+
+    monkeypatch.setattr(synthesis, "design", design)
+    monkeypatch.setattr(synthesis, "analyse", analyse)
+    study = load_study(SMALL_STUDY)
+    proof = synthesis.prove_design(study, rounds=6).design.proof
+    assert asked[:3] == [0.0, pytest.approx(0.466, abs=0.01), pytest.approx(0.233, abs=0.01)]
+    assert asked[3] == pytest.approx(0.5 * asked[2])
+    assert len(asked) == 4  # stopped: the margin bought no room
+    assert [r["margin"] for r in proof["history"]] == [0.0, asked[3]]
+    assert proof["status"] == "not proved"
+
+
 def test_a_margin_is_refused_outside_theorem1_lp():
     from robustvt.errors import InputError
 

@@ -840,6 +840,34 @@ def next_margin(margin: float, alpha_min: float, upper: float | None) -> float:
     return float(max(grown, margin + 0.05))
 
 
+#: The smallest step of a margin bisected after an infeasible design, points.
+MARGIN_STEP = 0.02
+
+
+def bisected_margin(designed: float, infeasible: float) -> float | None:
+    """The margin halfway between the largest one designed and one found infeasible.
+
+    A margin the gain bounds cannot meet is not the end of the proof's rounds: the
+    room the proof needs may lie between the two. None once they are within
+    :data:`MARGIN_STEP` (a round would buy less room than that).
+    """
+    if infeasible - designed < MARGIN_STEP:
+        return None
+    return 0.5 * (designed + infeasible)
+
+
+def margin_buys_nothing(record: list[dict]) -> bool:
+    """Whether the last design margin raised the check's alpha_min / C_M by under 1%.
+
+    Where C_M grows in proportion to the gains (a static target, whose ratio has no
+    constant term), a larger margin only scales the gains up: the proof's relative
+    room, alpha_min / C_M - 1, stays the same, and so does its verdict.
+    """
+    if len(record) < 2 or record[-1]["margin"] <= record[-2]["margin"]:
+        return False
+    return record[-1]["check_margin"] < 1.01 * record[-2]["check_margin"]
+
+
 def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **options):
     """Design, prove, and while the proof does not close design again: the margin it needs.
 
@@ -853,7 +881,10 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
     - undecided (the bound above alpha_min): for Theorem 1 (LP form) the design
       margin grows (:func:`next_margin`), alpha_min >= (1 + margin) ratio + eta on
       the samples, so that the gains leave the proof the room it needs; for the
-      decay condition, the worst boxes join the constraints.
+      decay condition, the worst boxes join the constraints;
+    - a margin the gain bounds cannot meet: halfway back to the last one designed
+      (:func:`bisected_margin`); a margin that raised the check's alpha_min / C_M
+      by under 1% ends the rounds (:func:`margin_buys_nothing`: it scaled the gains).
 
     Parameters
     ----------
@@ -886,7 +917,7 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
     form = options.get("form") or study.design.form
     grows = (condition, form) == ("theorem1", "lp")
     space = Space(study)
-    extra, margin = np.empty((0, space.dim)), 0.0
+    extra, margin, designed = np.empty((0, space.dim)), 0.0, 0.0
     record: list[dict] = []
     for round_ in range(1, rounds + 1):
         try:
@@ -894,21 +925,29 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
         except Infeasible:
             if round_ == 1 or not record:
                 raise
-            say(f"proof round {round_}: margin {margin:.3g} infeasible; the last design stands")
-            break
-        last = result
+            margin = bisected_margin(designed, margin)
+            if margin is None:
+                say(f"proof round {round_}: infeasible; the last design stands")
+                break
+            say(f"proof round {round_}: infeasible; margin {margin:.3g} next")
+            continue
+        last, designed = result, margin
         alpha = list(result.design.gains)
         proved, _ = analyse(study, alpha=alpha, prove=True, evaluations=evaluations)
         v = proved.verdict
         status = v.status if condition == "theorem1" else v.decay_status
         record.append({"round": round_, "margin": margin, "gains": alpha, "theorem1": v.status,
                        "decay": v.decay_status, "C_M": proved.C_M,
-                       "C_M_upper": proved.C_M_upper})  # fmt: skip
+                       "C_M_upper": proved.C_M_upper,
+                       "check_margin": result.design.check.margin})  # fmt: skip
         say(f"proof round {round_}: margin {margin:.3g}, gains {np.round(alpha, 4).tolist()}, "
             f"{condition} {status}")  # fmt: skip
         if status == "proved" or round_ == rounds:
             break
         if grows and status == "undecided":
+            if margin_buys_nothing(record):
+                say(f"proof round {round_}: the margin scaled the gains, not alpha_min / C_M")
+                break
             margin = next_margin(margin, v.alpha_min, proved.C_M_upper)
             if margin > MARGIN_MAX:
                 break

@@ -416,7 +416,7 @@ class Analysis(_Model):
     worst samples, 8), ``blocks`` (block maxima for the extreme-value
     estimate, 200); the proof of sound upper bounds that ``robustvt run``
     adds (``robustvt cm --prove``): ``prove_boxes`` (boxes bounded at most
-    per supremum, 20000; 0 for no proof in ``run``) and ``prove_gap`` (target
+    per supremum, 100000; 0 for no proof in ``run``) and ``prove_gap`` (target
     relative gap, 0.02). A budget of boxes, unlike a time limit, gives the
     same result on every machine. The advice of ``robustvt cm`` and
     ``robustvt gains`` (what to do when the gains fail): ``advice_samples``
@@ -432,7 +432,7 @@ class Analysis(_Model):
     beta: Annotated[float, Field(ge=1e-300, lt=1)] = 0.01
     starts: Annotated[int, Field(ge=0, le=1000)] = 8
     blocks: Annotated[int, Field(ge=10)] = 200
-    prove_boxes: Annotated[int, Field(ge=0, le=100_000_000)] = 20_000
+    prove_boxes: Annotated[int, Field(ge=0, le=100_000_000)] = 100_000
     prove_gap: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = 0.02
     advice_samples: Annotated[int, Field(ge=10)] = 10_000
     advice_seconds: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 600.0
