@@ -819,6 +819,16 @@ MUTANTS = [
         ],
     ),
     (
+        "margin_bisected_though_no_round_is_left",
+        "robustvt/design/synthesis.py",
+        "            if margin is None or round_ == rounds:",
+        "            if margin is None:",
+        [
+            "tests/test_synthesis.py::"
+            "test_prove_design_bisects_an_infeasible_margin_and_stops_where_it_buys_nothing"
+        ],
+    ),
+    (
         "margin_that_buys_nothing_judged_on_the_margin_not_the_room",
         "robustvt/design/synthesis.py",
         '    return record[-1]["check_margin"] < 1.01 * record[-2]["check_margin"]',

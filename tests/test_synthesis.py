@@ -300,6 +300,9 @@ def test_prove_design_bisects_an_infeasible_margin_and_stops_where_it_buys_nothi
     assert len(asked) == 4  # stopped: the margin bought no room
     assert [r["margin"] for r in proof["history"]] == [0.0, asked[3]]
     assert proof["status"] == "not proved"
+    said = []  # with no round left, an infeasible margin names no next one
+    synthesis.prove_design(study, rounds=2, progress=said.append)
+    assert said[-1].endswith("infeasible; the last design stands"), said
 
 
 def test_a_margin_is_refused_outside_theorem1_lp():

@@ -926,7 +926,7 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
             if round_ == 1 or not record:
                 raise
             margin = bisected_margin(designed, margin)
-            if margin is None:
+            if margin is None or round_ == rounds:
                 say(f"proof round {round_}: infeasible; the last design stands")
                 break
             say(f"proof round {round_}: infeasible; margin {margin:.3g} next")
