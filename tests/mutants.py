@@ -31,6 +31,20 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "panel_margins_without_room_for_the_titles",
+        "robustvt/output/plots.py",
+        'PANEL_MARGINS = {"left": 0.75, "bottom": 0.55, "title": 0.45, "between": 0.12}',
+        'PANEL_MARGINS = {"left": 0.75, "bottom": 0.55, "title": 0.15, "between": 0.12}',
+        ["tests/test_figures.py::test_no_text_of_an_envelope_panel_overlaps_another_panel"],
+    ),
+    (
+        "panel_margins_without_room_for_the_y_labels",
+        "robustvt/output/plots.py",
+        'left=m["left"] / width,',
+        "left=0.1 / width,",
+        ["tests/test_figures.py::test_a_saved_figure_keeps_all_of_its_laid_out_box"],
+    ),
+    (
         "save_measures_the_box_before_the_layout",
         "robustvt/output/plots.py",
         '        engine.execute(fig)\n        fig.set_layout_engine("none")\n',

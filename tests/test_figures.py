@@ -1,8 +1,11 @@
 """Figure fixes: readable single-cell axes, the allowed band of a static study, the designed
 point, short panel titles, SVG copies, and HTML that keeps wide figures at full size."""
 
+import itertools
+
 import numpy as np
 import pandas as pd
+import pytest
 from conftest import as_fields
 
 from robustvt.output import plots
@@ -84,6 +87,38 @@ def test_the_envelopes_share_their_limits():
     shown = [ax.xaxis.label.get_visible() for ax in panels]
     assert shown == [False, False, True, True, True]  # under each column's last panel
     assert [ax.yaxis.label.get_visible() for ax in panels] == [True, False, False, True, False]
+    plots.plt.close(fig)
+
+
+def _drawn_labels(labels, limits, which):
+    """The tick labels drawn: with text, at a tick inside the axis' limits."""
+    lo, hi = sorted(limits)
+    return [t for t in labels if t.get_text() and lo <= t.get_position()[which] <= hi]
+
+
+@pytest.mark.parametrize("n", [1, 2, 4, 16, 20])
+def test_no_text_of_an_envelope_panel_overlaps_another_panel(n):
+    """The fixed margins of the envelopes' grid: each panel's title, tick labels and axis
+    labels stay clear of every other panel and its texts, full and partial last rows."""
+    gains = [0.31249999999, 0.7500000001, 0.2500000001]
+    cells = [cell(i, {"gains": gains, "uncertainty_scale": 1000.25 * (i + 1)}) for i in range(n)]
+    summary = as_fields({"study": "s", "axes": {}, "cells": cells})
+    envelopes = list(np.geomspace(1e-3, 1e3, 9)[None].repeat(n, 0))
+    fig = plots.plot_envelopes(
+        pd.DataFrame({"cell": range(n), "envelope": envelopes}), summary, 0.5
+    )
+    renderer = fig.canvas.get_renderer()
+    boxes = []  # (panel, bbox) of the axes and of every visible text on it
+    for k, ax in enumerate(a for a in fig.axes if a.get_visible()):
+        texts = [ax.title, ax.xaxis.label, ax.yaxis.label]
+        texts += _drawn_labels(ax.get_xticklabels(), ax.get_xlim(), 0)
+        texts += _drawn_labels(ax.get_yticklabels(), ax.get_ylim(), 1)
+        boxes.append((k, ax.get_window_extent(renderer)))
+        boxes += [(k, t.get_window_extent(renderer)) for t in texts if t.get_visible()]
+    clash = [
+        (i, j) for (i, a), (j, b) in itertools.combinations(boxes, 2) if i != j and a.overlaps(b)
+    ]
+    assert clash == []
     plots.plt.close(fig)
 
 
