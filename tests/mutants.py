@@ -38,11 +38,11 @@ MUTANTS = [
         ["tests/test_figures.py::test_no_text_of_an_envelope_panel_overlaps_another_panel"],
     ),
     (
-        "panel_margins_without_room_for_the_y_labels",
+        "panel_margins_spacing_as_a_part_of_the_figure",
         "robustvt/output/plots.py",
-        'left=m["left"] / width,',
-        "left=0.1 / width,",
-        ["tests/test_figures.py::test_a_saved_figure_keeps_all_of_its_laid_out_box"],
+        'hspace=m["title"] / panel,',
+        'hspace=m["title"] / height,',
+        ["tests/test_figures.py::test_no_text_of_an_envelope_panel_overlaps_another_panel"],
     ),
     (
         "save_measures_the_box_before_the_layout",
