@@ -341,8 +341,9 @@ ProveConstants = Annotated[
 TimeLimitOption = Annotated[
     float | None,
     typer.Option(
-        help="Seconds for the whole proof: the latency's delay box (at most half) and the "
-        "four suprema (default: no limit)."
+        help="Seconds for the whole proof: the latency's delay box (at most half), then the "
+        "four suprema (half of what is left) and the sampled loop's proof (the rest) "
+        "(default: no limit)."
     ),
 ]
 BoxesConstants = Annotated[
