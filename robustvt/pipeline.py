@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import pickle
+import shutil
 import subprocess
 import sys
 import threading
@@ -664,6 +665,7 @@ def _sweep_within(study, out, st: Stage, own, designed, cost, settings) -> Sweep
     """The sweep of both gain sets, its trials and analysis samples per cell cut to fit the
     stage's share; ``cost``: seconds per simulation and per analysed sample."""
     from robustvt.validation.montecarlo import cells as grid
+    from robustvt.validation.montecarlo import holds_another_sweep
 
     per_trial, per_sample = cost
     gain_sets = [own] + ([designed] if designed is not None else [])
@@ -692,10 +694,15 @@ def _sweep_within(study, out, st: Stage, own, designed, cost, settings) -> Sweep
     swept._text = f"{study.text}{words.GAIN_AXIS_NOTE}sweep.axes.gains = {json.dumps(gain_sets)}\n"
     if (trials, samples) != (study.sweep.trials, study.sweep.analysis_samples):
         swept._text += words.budget_comment(trials, samples)
-    # the same study makes the same sweep: a second run resumes (finishes) it
+    # the same study makes the same sweep: a second run resumes (finishes) it; an earlier
+    # run's own sweep of another size (its share, or the designed gains, differed) is made again
+    folder = out / "sweep"
+    if holds_another_sweep(swept, folder):
+        shutil.rmtree(folder)
+        st.note(words.SWEEP_MADE_AGAIN)
     sweep = run_sweep_stage(
         swept,
-        out / "sweep",
+        folder,
         resume=True,
         allow_code_change=settings.allow_code_change,
         progress=settings.sweep_progress,

@@ -31,6 +31,15 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "a_run_resumes_a_sweep_of_another_size",
+        "robustvt/pipeline.py",
+        "    if holds_another_sweep(swept, folder):\n",
+        "    if False:\n",
+        [
+            "tests/test_sweep_folder.py::test_a_run_makes_its_sweep_again_where_an_earlier_run_made_it_of_another_size"
+        ],
+    ),
+    (
         "panel_margins_without_room_for_the_titles",
         "robustvt/output/plots.py",
         'PANEL_MARGINS = {"left": 0.75, "bottom": 0.55, "title": 0.45, "between": 0.12}',

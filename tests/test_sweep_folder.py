@@ -274,3 +274,23 @@ def test_no_second_process_for_one_prediction(study):
     from robustvt.pipeline import _second_share
 
     assert _second_share(load_study(study), "unused") is None  # law on and off: one analysis
+
+
+def test_a_run_makes_its_sweep_again_where_an_earlier_run_made_it_of_another_size(tmp_path, study):
+    """`robustvt run` twice: the second run's share fits another number of trials than the
+    first's, so the folder holds a sweep a resume would refuse; the run makes it again."""
+    from robustvt import pipeline
+
+    spec = load_study(study)
+    settings = pipeline.RunSettings(None, None, None, 16, 600.0, True, None)
+    out = tmp_path / "run"
+    notes = []
+    for per_trial in (1e9, 1e-9):  # first a share of 4 trials a cell, then all 6
+        budget = pipeline.Budget(600.0, ["sweep"])
+        with budget.stage("sweep") as st:
+            own = list(spec.gains.values())
+            sweep = pipeline._sweep_within(spec, out, st, own, None, (per_trial, 1e-9), settings)
+        notes.append(budget.records[0].note)
+    assert json.loads((out / "sweep" / "manifest.json").read_text())["trials"] == 6
+    assert all(cell.trials == 6 for cell in sweep.cells)
+    assert "made again" not in notes[0] and "made again" in notes[1]

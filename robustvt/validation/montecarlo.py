@@ -595,7 +595,7 @@ def prepare(
             raise InputError(
                 f"out: {out} holds a sweep already; --resume continues it, or choose another --out"
             )
-        changed = [k for k in manifest if k != "code" and old.get(k) != manifest[k]]
+        changed = _changed(old, manifest)
         if changed:
             what = ", ".join("study text" if k == "study_sha256" else k for k in changed)
             raise InputError(f"out: {out} holds a different sweep ({what} changed); resume refused")
@@ -603,6 +603,23 @@ def prepare(
         _check_code(out, old.get("code"), plan, allow_code_change)
         return grid, plan, manifest
     return grid, _plan(grid, trials, chunk), manifest
+
+
+def _changed(old: dict, manifest: dict) -> list[str]:
+    """The keys of a folder's manifest that differ from this sweep's, its code aside."""
+    return [k for k in manifest if k != "code" and old.get(k) != manifest[k]]
+
+
+def holds_another_sweep(study: Study, out) -> bool:
+    """Whether the folder ``out`` holds a sweep other than ``study``'s (its study text,
+    seed, trials or chunk), which a resume would refuse; False for no sweep there, or a
+    manifest robustvt did not write (:func:`prepare` says why)."""
+    try:
+        old = json.loads((Path(out) / "manifest.json").read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return False
+    manifest = _manifest(study, study.sweep.trials, study.sweep.chunk)
+    return isinstance(old, dict) and bool(_changed(old, manifest))
 
 
 def _check_code(out: Path, recorded, plan, allow: bool) -> None:

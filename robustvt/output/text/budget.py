@@ -104,3 +104,7 @@ def sweep_note(cells: int, failed: int) -> str:
 def budget_comment(trials: int, samples: int) -> str:
     """The comment line of a sweep's study file whose trials or samples the budget cut."""
     return f"# robustvt run's budget: sweep.trials = {trials}, sweep.analysis_samples = {samples}\n"
+
+
+#: The run's sweep stage, where the folder held an earlier run's sweep of another size.
+SWEEP_MADE_AGAIN = "an earlier run's sweep of another size (trials, samples or gains) made again"
