@@ -42,15 +42,15 @@ MUTANTS = [
     (
         "panel_margins_without_room_for_the_titles",
         "robustvt/output/plots.py",
-        'PANEL_MARGINS = {"left": 0.75, "bottom": 0.55, "title": 0.45, "between": 0.12}',
-        'PANEL_MARGINS = {"left": 0.75, "bottom": 0.55, "title": 0.15, "between": 0.12}',
+        'title = m["title"] + m["title_line"] * title_lines',
+        'title = m["title"] + m["title_line"]',
         ["tests/test_figures.py::test_no_text_of_an_envelope_panel_overlaps_another_panel"],
     ),
     (
         "panel_margins_spacing_as_a_part_of_the_figure",
         "robustvt/output/plots.py",
-        'hspace=m["title"] / panel,',
-        'hspace=m["title"] / height,',
+        "hspace=title / panel,",
+        "hspace=title / height,",
         ["tests/test_figures.py::test_no_text_of_an_envelope_panel_overlaps_another_panel"],
     ),
     (

@@ -96,12 +96,14 @@ def _drawn_labels(labels, limits, which):
     return [t for t in labels if t.get_text() and lo <= t.get_position()[which] <= hi]
 
 
-@pytest.mark.parametrize("n", [1, 2, 4, 16, 20])
-def test_no_text_of_an_envelope_panel_overlaps_another_panel(n):
-    """The fixed margins of the envelopes' grid: each panel's title, tick labels and axis
-    labels stay clear of every other panel and its texts, full and partial last rows."""
+@pytest.mark.parametrize("n, axes", [(1, 2), (2, 2), (4, 2), (16, 2), (20, 2), (7, 4), (5, 0)])
+def test_no_text_of_an_envelope_panel_overlaps_another_panel(n, axes):
+    """The fixed margins of the envelopes' grid: each panel's title (of as many lines as
+    swept axes), tick labels and axis labels stay clear of every other panel and its texts,
+    full and partial last rows."""
     gains = [0.31249999999, 0.7500000001, 0.2500000001]
-    cells = [cell(i, {"gains": gains, "uncertainty_scale": 1000.25 * (i + 1)}) for i in range(n)]
+    values = {"gains": gains, "uncertainty_scale": 1000.25, "latency": 2, "law": True}
+    cells = [cell(i, dict(list(values.items())[:axes])) for i in range(n)]
     summary = as_fields({"study": "s", "axes": {}, "cells": cells})
     envelopes = list(np.geomspace(1e-3, 1e3, 9)[None].repeat(n, 0))
     fig = plots.plot_envelopes(

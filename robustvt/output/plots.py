@@ -409,7 +409,7 @@ def plot_envelopes(trials, summary, dt):
         ax.tick_params(labelleft=left, labelbottom=bottom)
         ax.set_xlabel("time (s)", visible=bottom)
         ax.set_ylabel("|Xe| (px)", visible=left)
-    _panel_margins(fig, nrows, ncols)
+    _panel_margins(fig, nrows, ncols, max(len(row.values) for row in rows) or 1)
     # the same three lines in every panel: one legend for the figure, above the panels
     handles, labels = axes.flat[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3)
@@ -417,23 +417,27 @@ def plot_envelopes(trials, summary, dt):
 
 
 #: Margins of a grid of small panels, inches: left of the first column (|Xe|'s ticks and
-#: label), below the last row (time's), above each panel (a two-line title), between columns.
-PANEL_MARGINS = {"left": 0.75, "bottom": 0.55, "title": 0.45, "between": 0.12}
+#: label), below the last row (time's), above each panel (the title's pad and each of its
+#: x-small lines), between columns.
+PANEL_MARGINS = {"left": 0.75, "bottom": 0.55, "title": 0.21, "title_line": 0.12, "between": 0.12}
 
 
-def _panel_margins(fig, nrows: int, ncols: int) -> None:
+def _panel_margins(fig, nrows: int, ncols: int, title_lines: int) -> None:
     """Place a grid of panels by :data:`PANEL_MARGINS`, without tight_layout (which draws the
     figure to measure it: a third of the envelopes' drawing, where the sizes are known)."""
     m = PANEL_MARGINS
     width, height = fig.get_size_inches()
-    panel = (height - m["bottom"] - nrows * m["title"]) / nrows
+    title = m["title"] + m["title_line"] * title_lines
+    height = max(height, m["bottom"] + nrows * (title + 1.0))  # panels at least an inch high
+    fig.set_size_inches(width, height)
+    panel = (height - m["bottom"] - nrows * title) / nrows
     across = (width - m["left"] - 0.1 - (ncols - 1) * m["between"]) / ncols
     fig.subplots_adjust(
         left=m["left"] / width,
         right=1 - 0.1 / width,
         bottom=m["bottom"] / height,
-        top=1 - m["title"] / height,
-        hspace=m["title"] / panel,
+        top=1 - title / height,
+        hspace=title / panel,
         wspace=m["between"] / across,
     )
 
