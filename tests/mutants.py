@@ -31,6 +31,13 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "decision_boxes_as_the_pool_less_what_is_left",
+        "robustvt/analysis/bounds.py",
+        '"boxes": spent()}',
+        '"boxes": pool - left()[0]}',
+        ["tests/test_bounds.py::test_a_decision_by_time_alone_counts_its_boxes"],
+    ),
+    (
         "a_run_resumes_a_sweep_of_another_size",
         "robustvt/pipeline.py",
         "    if holds_another_sweep(swept, folder):\n",

@@ -877,6 +877,16 @@ def test_decision_mode_and_gap_mode_agree_wherever_both_finish(small, alpha):
         assert a.lower <= b.upper and b.lower <= a.upper
 
 
+def test_a_decision_by_time_alone_counts_its_boxes(small):
+    """With a time limit and no box budget (``cm --prove --time-limit``), the decision's
+    record counts the boxes it bounded: it read inf - inf = nan, and cm.json refused it."""
+    lowers = {"ratio": -np.inf, "sym": -np.inf, "c_norm": -np.inf, "excess": -np.inf}
+    found = prove(small, ALPHA, lowers, time_limit=1.0, decide=True, radius=5.0)
+    decision = found["ratio"].to_dict()["decision"]
+    assert 0 < decision["boxes"] <= sum(found[k].boxes for k in found)  # then the tightening
+    assert 0 < decision["seconds"] <= 1.0 + 0.5
+
+
 @pytest.mark.parametrize("kind", ["ratio", "c_norm", "excess"])
 def test_a_small_batch_on_one_thread_is_the_same_kernel_as_a_large_one(delayed, kind):
     """One build serves every batch (a first run compiles the largest kernel once): a

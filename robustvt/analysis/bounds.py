@@ -981,9 +981,11 @@ def decide_verdicts(
     }
     targets = dict.fromkeys(searches)
 
+    def spent():
+        return sum(s.boxes for s in searches.values())
+
     def left():
-        spent = sum(s.boxes for s in searches.values())
-        return pool - spent, time_limit - (time.perf_counter() - start)
+        return pool - spent(), time_limit - (time.perf_counter() - start)
 
     def tick(kind):
         return None if progress is None else (lambda *a, k=kind: progress(k, *a))
@@ -1008,7 +1010,8 @@ def decide_verdicts(
             # once): nothing thresholds reads has changed, so the next turn would be
             # this one again, for ever without a time limit
             break
-    decision = {"seconds": time.perf_counter() - start, "boxes": pool - left()[0]}
+    # the boxes spent, counted (not the pool less what is left: inf - inf without a budget)
+    decision = {"seconds": time.perf_counter() - start, "boxes": spent()}
     # then tighten: every gap in turn, each an even share of what is left
     order = [SPARE_KIND, *VERDICT_KINDS]
     for i, kind in enumerate(order):
