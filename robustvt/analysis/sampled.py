@@ -389,7 +389,7 @@ def _suprema(space, alpha, settings: SampledSettings, progress) -> dict:
         share = max(deadline - time.perf_counter(), 1e-3) / (len(problems) - i)
         found[kind] = bb.bound_supremum(
             problem,
-            time_limit=share if np.isfinite(limit) else np.inf,
+            time_limit=share,  # inf without a limit: the deadline is then inf
             gap=settings.gap,
             evaluations=settings.evaluations,
             progress=tick,
