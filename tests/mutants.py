@@ -839,6 +839,55 @@ MUTANTS = [
         ],
     ),
     (
+        "moving_gains_proved_without_their_ultimate_bound",
+        "robustvt/design/synthesis.py",
+        '"proved" if v.status == "proved" and reach == "proved" else "not proved"',
+        '"proved" if v.status == "proved" else "not proved"',
+        [
+            "tests/test_synthesis.py::"
+            "test_prove_design_stops_where_the_bound_found_lies_outside_the_region",
+            "tests/test_synthesis.py::test_moving_gains_are_proved_only_with_their_ultimate_bound",
+        ],
+    ),
+    (
+        "ultimate_out_of_reach_never_said",
+        "robustvt/design/synthesis.py",
+        '        return "outside"\n',
+        '        return "open"\n',
+        [
+            "tests/test_synthesis.py::test_the_ultimate_bounds_reach_after_a_proof",
+            "tests/test_synthesis.py::"
+            "test_prove_design_stops_where_the_bound_found_lies_outside_the_region",
+        ],
+    ),
+    (
+        "ultimate_proved_round_ends_the_rounds_without_its_bound",
+        "robustvt/design/synthesis.py",
+        '            status = "undecided"  # Theorem 1 proved, its ultimate bound not yet',
+        '            pass  # Theorem 1 proved, its ultimate bound not yet',
+        ["tests/test_synthesis.py::test_moving_gains_are_proved_only_with_their_ultimate_bound"],
+    ),
+    (
+        "bound_remedy_within_the_studys_own_gain_bounds",
+        "robustvt/design/synthesis.py",
+        '"alpha_upper": (limit,) * 3})}',
+        '"alpha_upper": cfg.alpha_upper})}',
+        [
+            "tests/test_synthesis.py::"
+            "test_prove_design_stops_where_the_bound_found_lies_outside_the_region",
+        ],
+    ),
+    (
+        "out_of_reach_statement_quotes_the_proved_bound",
+        "robustvt/output/text/design.py",
+        "put the ultimate bound at {_g(ultimate['found'])} px or",
+        "put the ultimate bound at {_g(ultimate['value'])} px or",
+        [
+            "tests/test_synthesis.py::"
+            "test_prove_design_stops_where_the_bound_found_lies_outside_the_region",
+        ],
+    ),
+    (
         "margin_infeasible_ends_the_rounds",
         "robustvt/design/synthesis.py",
         "            margin = bisected_margin(designed, margin)\n",

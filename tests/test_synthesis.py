@@ -287,7 +287,9 @@ def test_prove_design_bisects_an_infeasible_margin_and_stops_where_it_buys_nothi
 
     def analyse(study, alpha, **options):
         a = min(alpha)
-        v = SimpleNamespace(status="undecided", decay_status="undecided", alpha_min=a)
+        v = SimpleNamespace(status="undecided", decay_status="undecided", alpha_min=a,
+                            ultimate_bound_proved=None, ultimate_bound=0.0, invariant_radius=10,
+                            ultimate={"value": 0.0, "status": "found"})  # fmt: skip
         return SimpleNamespace(verdict=v, C_M=0.861 * a, C_M_upper=1.4 * a, excess=-0.02,
                                excess_upper=0.05, proof={"boxes": 10}), None  # fmt: skip
 
@@ -345,3 +347,102 @@ objective = "min-gain"
 form = "lp"
 condition = "theorem1"
 """
+
+
+def _circle_verdict(alpha_min, C_M, C_N, C_M_upper=None, C_N_upper=None):
+    """A moving target's verdict, paper_circle's figures by default (15 px ball)."""
+    from robustvt.results import Verdict
+
+    return Verdict(alpha_min=alpha_min, C_M=C_M, C_N=C_N, C_M_upper=C_M_upper,
+                   C_N_upper=C_N_upper, invariant_radius=15.0, proof_run=True)  # fmt: skip
+
+
+def test_the_ultimate_bounds_reach_after_a_proof():
+    from robustvt.design.synthesis import ultimate_reach
+
+    # (9, 9, 9) of paper_circle: found 19.2 / (9 - 6.91) = 9.2 px, inside the 15 px ball
+    assert ultimate_reach(_circle_verdict(9.0, 6.91, 19.2, 7.2, 20.0)) == "proved"  # 11.1 px
+    assert ultimate_reach(_circle_verdict(9.0, 6.91, 19.2, 7.2, 74.6)) == "open"  # 41 px
+    assert ultimate_reach(_circle_verdict(9.0, 6.91, 19.2, 9.68, 74.6)) == "open"  # no Thm 1
+    # (2, 2, 2): found 19.2 / (2 - 1.58) = 45.7 px: no upper bound can bring it inside
+    assert ultimate_reach(_circle_verdict(2.0, 1.58, 19.2, 1.9, 19.3)) == "outside"
+    assert ultimate_reach(_circle_verdict(2.0, 1.58, 19.2)) == "outside"
+    assert ultimate_reach(_circle_verdict(2.0, 2.1, 19.2)) == "open"  # refuted: none
+    static = _circle_verdict(0.14, 0.12, 0.0, 0.133, 0.0)
+    assert ultimate_reach(static) == "proved" and static.ultimate_bound_proved == 0.0
+
+
+def _stand_in_circle(monkeypatch, gains, C_M, C_N, C_M_upper, C_N_upper):
+    """prove_design with a stand-in design (min-bound at alpha_upper >= 9 designs 9 x 3,
+    else 2 x 3) and proof (every verdict the given bounds, scaled per gain): what the
+    designs were asked."""
+    import dataclasses as dc
+    from types import SimpleNamespace
+
+    from robustvt.design import synthesis
+
+    asked = []
+
+    @dc.dataclass
+    class Made:
+        gains: tuple
+        check: object
+        proof: dict | None = None
+
+    def design(study, extra=None, margin=0.0, **options):
+        cfg = study.design
+        asked.append((options.get("objective") or cfg.objective, tuple(cfg.alpha_upper)))
+        wide = cfg.objective == "min-bound" and min(cfg.alpha_upper) >= 9.0
+        g, cm = (9.0, 6.91) if wide else (gains, C_M)
+        check = SimpleNamespace(margin=g / cm, C_M=cm, C_N=19.2, alpha_min_above_C_M=True)
+        return SimpleNamespace(design=Made((g,) * 3, check))
+
+    def analyse(study, alpha, **options):
+        v = _circle_verdict(min(alpha), C_M, C_N, C_M_upper, C_N_upper)
+        return SimpleNamespace(verdict=v, C_M=C_M, C_M_upper=C_M_upper, excess=-0.1,
+                               excess_upper=-0.05, proof={"boxes": 10}), None  # fmt: skip
+
+    monkeypatch.setattr(synthesis, "design", design)
+    monkeypatch.setattr(synthesis, "analyse", analyse)
+    return asked
+
+
+def test_prove_design_stops_where_the_bound_found_lies_outside_the_region(monkeypatch):
+    """(2, 2, 2): Theorem 1 proved, but the values found put the ultimate bound at 45.7 px,
+    outside the 15 px ball: one round, 'not proved', and the min-bound design at
+    alpha_T_max / T (0.5 / 0.051 = 9.8) named, whose bound found (9.2 px) is inside."""
+    from robustvt.design import synthesis
+    from robustvt.output.text.design import _proof_lines
+
+    asked = _stand_in_circle(monkeypatch, 2.0, 1.58, 19.2, 1.9, 60.0)
+    study = load_study(STUDIES / "paper_circle.toml", **FAST)
+    result = synthesis.prove_design(study, rounds=4)
+    proof = result.design.proof
+    assert proof["theorem1"] == "proved" and proof["status"] == "not proved"
+    assert proof["rounds"] == 1 and proof["ultimate"]["reach"] == "outside"
+    limit = study.design.alpha_T_max / study.nominal.T
+    assert asked[-1] == ("min-bound", (limit,) * 3)  # the remedy: at the sampling limit
+    remedy = proof["remedy"]
+    assert remedy["gains"] == [9.0] * 3 and remedy["bound"] == pytest.approx(19.2 / 2.09)
+    assert remedy["bound"] < remedy["radius"] == pytest.approx(15.0)
+    line = next(x for x in _proof_lines(proof) if "at any budget" in x)
+    assert "45.71 px" in line and "9.804" in line and "9.187 px (found)" in line, line
+
+
+def test_moving_gains_are_proved_only_with_their_ultimate_bound(monkeypatch):
+    """(9, 9, 9): Theorem 1 proved (C_M <= 7.2 < 9) with C_N <= 74.6, a bound of 41 px:
+    'not proved', and a second round (the margin grows); with C_N <= 20 (11.1 px), proved
+    at once."""
+    from robustvt.design import synthesis
+
+    study = load_study(STUDIES / "paper_circle.toml", **FAST)
+    asked = _stand_in_circle(monkeypatch, 9.0, 6.91, 19.2, 7.2, 74.6)
+    proof = synthesis.prove_design(study, rounds=3).design.proof
+    assert proof["theorem1"] == "proved" and proof["status"] == "not proved"
+    # a second round at a larger margin; it bought alpha_min / C_M nothing, so the rounds end
+    assert proof["rounds"] == 2 and proof["ultimate"]["reach"] == "open"
+    assert proof["history"][1]["margin"] > 0 and proof["remedy"] is None and len(asked) == 2
+    _stand_in_circle(monkeypatch, 9.0, 6.91, 19.2, 7.2, 20.0)
+    proof = synthesis.prove_design(study, rounds=3).design.proof
+    assert proof["status"] == "proved" and proof["rounds"] == 1
+    assert proof["ultimate"]["value"] == pytest.approx(20.0 / 1.8)

@@ -884,7 +884,11 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
       decay condition, the worst boxes join the constraints;
     - a margin the gain bounds cannot meet: halfway back to the last one designed
       (:func:`bisected_margin`); a margin that raised the check's alpha_min / C_M
-      by under 1% ends the rounds (:func:`margin_buys_nothing`: it scaled the gains).
+      by under 1% ends the rounds (:func:`margin_buys_nothing`: it scaled the gains);
+    - a moving target: Theorem 1 proved with its ultimate bound not yet proved inside
+      the region is undecided (the margin grows); where the values found already put
+      that bound outside the region (:func:`ultimate_reach`), no proof at these gains
+      can bring it in: the rounds end, with :func:`bound_remedy`'s gain bound.
 
     Parameters
     ----------
@@ -902,7 +906,9 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
     -------
     DesignResult
         Its report gains ``proof``: ``status`` ('proved' only where Theorem 1's
-        verdict on the designed gains is proved; else 'not proved'),
+        verdict on the designed gains is proved, and their ultimate bound inside
+        the region; else 'not proved'), ``ultimate`` (the verdict's ultimate bound
+        and its ``reach``), ``remedy`` (:func:`bound_remedy`, where out of reach),
         ``condition_status`` (the design condition's verdict), ``rounds`` (each
         round's margin, gains and verdicts), ``margin``, ``points_added`` and the
         last analysis' bounds and verdict.
@@ -919,6 +925,7 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
     space = Space(study)
     extra, margin, designed = np.empty((0, space.dim)), 0.0, 0.0
     record: list[dict] = []
+    remedy = None
     for round_ in range(1, rounds + 1):
         try:
             result = design(study, extra=extra, margin=margin, **options)
@@ -936,12 +943,18 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
         proved, _ = analyse(study, alpha=alpha, prove=True, evaluations=evaluations)
         v = proved.verdict
         status = v.status if condition == "theorem1" else v.decay_status
+        reach = ultimate_reach(v)
         record.append({"round": round_, "margin": margin, "gains": alpha, "theorem1": v.status,
                        "decay": v.decay_status, "C_M": proved.C_M,
-                       "C_M_upper": proved.C_M_upper,
+                       "C_M_upper": proved.C_M_upper, "ultimate": reach,
                        "check_margin": result.design.check.margin})  # fmt: skip
         say(f"proof round {round_}: margin {margin:.3g}, gains {np.round(alpha, 4).tolist()}, "
-            f"{condition} {status}")  # fmt: skip
+            f"{condition} {status}, ultimate bound {reach}")  # fmt: skip
+        if reach == "outside":  # no proof can put it inside at these gains: say what would
+            remedy = bound_remedy(study, options)
+            break
+        if status == "proved" and reach == "open" and condition == "theorem1":
+            status = "undecided"  # Theorem 1 proved, its ultimate bound not yet: more room
         if status == "proved" or round_ == rounds:
             break
         if grows and status == "undecided":
@@ -954,9 +967,57 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
             continue
         extra = np.vstack([extra, _proof_points(space, alpha, proved, condition)])
     result = last
-    result.design = dataclasses.replace(result.design, proof=_proof_record(
-        condition, record, extra, proved, v))  # fmt: skip
+    proof = _proof_record(condition, record, extra, proved, v)
+    result.design = dataclasses.replace(result.design, proof=proof | {"remedy": remedy})
     return result
+
+
+def ultimate_reach(v) -> str:
+    """Where Theorem 1's ultimate bound C_N / (alpha_min - C_M) stands after a proof.
+
+    'proved': from the sound upper bounds, inside the region's largest invariant ball
+    (0 where C_N is proved 0: a static target); 'outside': the values found (lower
+    bounds of C_M and C_N, so the bound itself is at least this) already put it at
+    or outside that ball, which no proof at these gains can change; 'open': neither.
+    """
+    if v.ultimate_bound_proved is not None:
+        return "proved"
+    found, radius = v.ultimate_bound, v.invariant_radius
+    if found is not None and radius is not None and found >= radius:
+        return "outside"
+    return "open"
+
+
+def bound_remedy(study: Study, options: dict) -> dict | None:
+    """The min-bound design at the loop's sampling limit alpha_T_max / T: the gain bound
+    that would bring a moving target's ultimate bound inside the region, if any.
+
+    Returns None where the design already was that one; else ``alpha_upper`` (1/s,
+    each gain), ``gains`` (None where infeasible) and ``bound``, the check's
+    C_N / (alpha_min - C_M) (found, a fresh seed; None where alpha_min <= C_M found),
+    with ``radius`` the region's largest invariant ball, px.
+    """
+    from robustvt.analysis.region import inner_radius
+
+    cfg = study.design
+    limit = float(cfg.alpha_T_max / study.nominal.T)
+    objective = options.get("objective") or cfg.objective
+    if objective == "min-bound" and min(cfg.alpha_upper) >= limit:
+        return None
+    wide = study.model_copy(
+        update={"design": cfg.model_copy(update={"objective": "min-bound",
+                                                 "alpha_upper": (limit,) * 3})}
+    )  # fmt: skip
+    out = {"alpha_upper": limit, "gains": None, "bound": None,
+           "radius": inner_radius(Space(study))}  # fmt: skip
+    try:
+        made = design(wide, **{k: v for k, v in options.items() if k != "objective"})
+    except Infeasible:
+        return out
+    c, gains = made.design.check, [float(g) for g in made.design.gains]
+    if c.alpha_min_above_C_M:
+        out["bound"] = float(c.C_N / (min(gains) - c.C_M)) if c.C_N > 0 else 0.0
+    return out | {"gains": gains}
 
 
 def _proof_points(space: Space, alpha, proved, condition) -> np.ndarray:
@@ -978,11 +1039,15 @@ def _proof_points(space: Space, alpha, proved, condition) -> np.ndarray:
 
 
 def _proof_record(condition, record, extra, proved, v) -> dict:
-    """gains.json's ``proof``: 'proved' only where Theorem 1's verdict is proved."""
+    """gains.json's ``proof``: 'proved' only where Theorem 1's verdict is proved and its
+    ultimate bound is proved inside the region (:func:`ultimate_reach`)."""
     last = record[-1]
     condition_status = last["theorem1"] if condition == "theorem1" else last["decay"]
+    reach = ultimate_reach(v)
     return {
-        "status": "proved" if v.status == "proved" else "not proved",
+        # a moving target's gains are proved only with their ultimate bound inside the region
+        "status": "proved" if v.status == "proved" and reach == "proved" else "not proved",
+        "ultimate": v.ultimate | {"reach": reach, "found": v.ultimate_bound},
         "theorem1": v.status,
         "condition": condition,
         "condition_status": condition_status,

@@ -10,6 +10,11 @@ from __future__ import annotations
 from robustvt.output.text.constants import verdict_statement
 from robustvt.output.text.tolerance import design_ultimate, ultimate_line
 
+
+def _g(x) -> str:
+    return "n/a" if x is None else f"{x:.4g}"
+
+
 #: A design's condition, in words.
 CONDITIONS = {"decay": "decay condition", "theorem1": "Theorem 1 condition"}
 
@@ -94,7 +99,39 @@ def _proof_lines(proof) -> list[str]:
         f"{p['points_added']} boxes' centres added; upper bound "
         f"{'none' if upper is None else f'{upper:.5g}'}",
         f"  verdict: {verdict_statement(p['verdict'])}",
-    ]
+    ] + [f"  {line}" for line in _ultimate_lines(p)]
+
+
+def _ultimate_lines(proof) -> list[str]:
+    """A moving target's ultimate bound after the proof, and, where the values found put
+    it outside the region, the one line of what gain bound would bring it in."""
+    u = proof.get("ultimate")
+    if u is None or (u.get("value") == 0.0 and u.get("status") == "proved"):
+        return []  # none recorded, or C_N proved 0 (a static target): nothing to bound
+    lines = [ultimate_line(u, "C_N / (alpha_min - C_M) (proof)")]
+    if u.get("reach") == "outside":
+        lines.append(out_of_reach_statement(u, proof.get("remedy")))
+    return lines
+
+
+def out_of_reach_statement(ultimate: dict, remedy: dict | None) -> str:
+    """Why no proof can put the ultimate bound inside the region at these gains, and which
+    gain bound would (a min-bound design at the loop's sampling limit, :func:`bound_remedy`)."""
+    head = (
+        f"not proved: the values found put the ultimate bound at {_g(ultimate['found'])} px or "
+        f"more, outside the {_g(ultimate['region_radius'])} px ball, at any budget; "
+    )
+    if remedy is None:
+        return head + "these gains are already a min-bound design at the sampling limit"
+    bound, radius, limit = remedy["bound"], remedy["radius"], _g(remedy["alpha_upper"])
+    where = f'design.objective = "min-bound" with design.alpha_upper = [{limit}, {limit}, {limit}]'
+    if remedy["gains"] is None:
+        return head + f"{where} (alpha_T_max / T) is infeasible"
+    gains = ", ".join(_g(g) for g in remedy["gains"])
+    if bound is None or bound >= radius:
+        shown = "none" if bound is None else f"{_g(bound)} px"
+        return head + f"even {where} (alpha_T_max / T) gives {shown} (found), not inside"
+    return head + f"{where} (alpha_T_max / T) designs ({gains}), bound {_g(bound)} px (found)"
 
 
 def design_lines(designed, study_name: str, radius: float | None) -> list[str]:
