@@ -864,7 +864,7 @@ MUTANTS = [
         "ultimate_proved_round_ends_the_rounds_without_its_bound",
         "robustvt/design/synthesis.py",
         '            status = "undecided"  # Theorem 1 proved, its ultimate bound not yet',
-        '            pass  # Theorem 1 proved, its ultimate bound not yet',
+        "            pass  # Theorem 1 proved, its ultimate bound not yet",
         ["tests/test_synthesis.py::test_moving_gains_are_proved_only_with_their_ultimate_bound"],
     ),
     (
