@@ -839,6 +839,36 @@ MUTANTS = [
         ],
     ),
     (
+        "motion_rotated_by_minus_gamma",
+        "robustvt/analysis/enclosures.py",
+        "q = iv.neg(iv.mul(speed, iv.sin(gamma)))",
+        "q = iv.mul(speed, iv.sin(gamma))",
+        ["tests/test_bounds.py::test_enclosures_contain_the_exact_values"],
+    ),
+    (
+        "motion_estimate_heading_error_added_to_gamma",
+        "robustvt/analysis/enclosures.py",
+        "gamma_h = iv.sub(",
+        "gamma_h = iv.add(",
+        ["tests/test_bounds.py::test_enclosures_contain_the_exact_values"],
+    ),
+    (
+        "motion_estimate_without_its_velocity_error",
+        "robustvt/analysis/enclosures.py",
+        "    if not (iv.is_zero(dV[0]) and iv.is_zero(dV[2])):\n",
+        "    if False:\n",
+        ["tests/test_bounds.py::test_enclosures_contain_the_exact_values"],
+    ),
+    (
+        "motion_terms_of_the_true_model_rotated_operation_by_operation",
+        "robustvt/analysis/enclosures.py",
+        "    A1, A2, b, C1, C2 = _moving_entries(\n"
+        "        X[0], X[1], X[2], phi, theta, speed, gamma, (zero, zero, zero), still, fx, fy, W, dy\n"
+        "    )\n",
+        "    A1, A2, b, C1, C2 = _entries(X[0], X[1], X[2], phi, theta, V[0], V[1], V[2], fx, fy, W, dy)\n",
+        ["tests/test_bounds.py::test_the_motion_terms_are_rotated_in_closed_form"],
+    ),
+    (
         "moving_gains_proved_without_their_ultimate_bound",
         "robustvt/design/synthesis.py",
         '"proved" if v.status == "proved" and reach == "proved" else "not proved"',

@@ -472,6 +472,30 @@ def test_theta_is_a_coordinate_exactly_where_it_changes_the_value():
     assert "theta" in Problem(Space(load_study(drift)), ALPHA, "ratio").names
 
 
+def test_the_motion_terms_are_rotated_in_closed_form():
+    """A moving target with a heading error and no velocity error: A, C, A^ and C^ depend
+    on theta - psi alone (gamma, `_moving_entries`), so every kind's bound of a box is the
+    same with theta across its whole range as with theta at one value (the operation-by-
+    operation form, `_entries`, meets theta four times in each and widens with it)."""
+
+    study = SMALL.replace("[region]", "heading_bias = { abs = 0.05 }\n[region]")
+    study += '[target]\nmotion = "circle"\nspeed = [5.0, 15.0]\n'
+    space = Space(load_study(study))
+    rng = np.random.default_rng(4)
+    for kind in ("ratio", "c_norm"):
+        problem = Problem(space, ALPHA, kind)
+        j = problem.names.index("theta")
+        lo, hi, faces, _ = _random_boxes(problem, rng, 60, 0.1)
+        point = lo.copy(), hi.copy()
+        point[0][:, j] = point[1][:, j] = 0.5 * (lo[:, j] + hi[:, j])
+        lo[:, j], hi[:, j] = problem.lower[j], problem.upper[j]  # theta: all of it
+        wide = problem.evaluate(lo, hi, faces)[0]
+        narrow = problem.evaluate(*point, faces)[0]
+        kept = wide[:, 2] > 0
+        assert kept.sum() > 10
+        np.testing.assert_allclose(wide[kept, 0], narrow[kept, 0], rtol=1e-9)
+
+
 def test_interval_primitives_are_outward():
     """x = 0.1 + 0.2 is not representable: the enclosure of the sum must straddle it."""
     a = iv.var(0.1, 0.1, 0, 1)

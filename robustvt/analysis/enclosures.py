@@ -119,8 +119,8 @@ def _face(f, s1, s2, m):
 
 
 @iv.jit
-def _entries(xi, yi, dx, phi, theta, vx, vy, vz, fx, fy, W, dy):
-    """The interval extension of model.interaction_entries, operation by operation."""
+def _image(xi, yi, dx, phi, fx, fy, W, dy):
+    """cos phi, sin phi, k_x, k_y and the 9 entries of B: the part of the model without V."""
     c = iv.cos(phi)
     s = iv.sin(phi)
     kx = iv.div(dx, W)
@@ -138,7 +138,13 @@ def _entries(xi, yi, dx, phi, theta, vx, vy, vz, fx, fy, W, dy):
     b31 = iv.div(iv.mul(iv.mul(kx, dx), c), fx)
     b32 = iv.div(iv.mul(iv.mul(xi, dx), c), fx)
     b33 = iv.neg(iv.div(iv.mul(dx, Y), fy))
-    b = (b11, b12, b13, b21, b22, b23, b31, b32, b33)
+    return c, s, kx, ky, (b11, b12, b13, b21, b22, b23, b31, b32, b33)
+
+
+@iv.jit
+def _entries(xi, yi, dx, phi, theta, vx, vy, vz, fx, fy, W, dy):
+    """The interval extension of model.interaction_entries, operation by operation."""
+    c, s, kx, ky, b = _image(xi, yi, dx, phi, fx, fy, W, dy)
     if iv.is_zero(vx) and iv.is_zero(vy) and iv.is_zero(vz):
         # a target at rest (V the exact 0): A and C are exact zeros, theta plays no part
         zero = iv.const(0.0, dx.shape[1])
@@ -153,6 +159,49 @@ def _entries(xi, yi, dx, phi, theta, vx, vy, vz, fx, fy, W, dy):
         ky, iv.sub(iv.sub(iv.mul(vy, c), iv.mul(iv.mul(vx, s), st)), iv.mul(iv.mul(vz, s), ct))
     )
     return A1, A2, b, C1, C2
+
+
+@iv.jit
+def _moving_entries(xi, yi, dx, phi, theta, speed, gamma, dV, still, fx, fy, W, dy):
+    """:func:`_entries` for V = speed (sin psi, 0, cos psi) + dV seen at heading theta, in
+    closed form: gamma = psi - theta, and the rotation by theta done exactly.
+
+    With V_0 = speed (sin psi, 0, cos psi), V_0x sin theta + V_0z cos theta = speed cos gamma
+    and V_0z sin theta - V_0x cos theta = -speed sin gamma: theta, which the interval
+    extension meets four times in each of A and C (and psi = theta + direction twice
+    more), is gone from the true model (dV = 0, gamma = direction) and stays only in the
+    controller's error terms dV (gamma = direction - heading_bias). The same reals, far
+    narrower intervals on wide boxes. ``still``: V the exact 0 (A = C = 0, as there).
+    """
+    c, s, kx, ky, b = _image(xi, yi, dx, phi, fx, fy, W, dy)
+    if still:
+        zero = iv.const(0.0, dx.shape[1])
+        return zero, zero, b, zero, zero
+    p = iv.mul(speed, iv.cos(gamma))  # Vx sin theta + Vz cos theta
+    q = iv.neg(iv.mul(speed, iv.sin(gamma)))  # Vz sin theta - Vx cos theta
+    if not (iv.is_zero(dV[0]) and iv.is_zero(dV[2])):
+        st, ct = iv.sin(theta), iv.cos(theta)
+        p = iv.add(p, iv.add(iv.mul(dV[0], st), iv.mul(dV[2], ct)))
+        q = iv.add(q, iv.sub(iv.mul(dV[2], st), iv.mul(dV[0], ct)))
+    vy = dV[1]
+    along = iv.add(iv.mul(c, p), iv.mul(vy, s))
+    A1 = iv.neg(iv.mul(iv.div(kx, fx), along))
+    A2 = iv.neg(iv.mul(iv.div(ky, fy), along))
+    C1 = iv.mul(kx, q)
+    C2 = iv.mul(ky, iv.sub(iv.mul(vy, c), iv.mul(s, p)))
+    return A1, A2, b, C1, C2
+
+
+@iv.jit
+def _velocity_error(V, zlo, zhi, coord, constv, m):
+    """V^ - V = V rel + abs per component, apart from V (no cancellation against it)."""
+    out = []
+    for k in range(3):
+        d = iv.const(0.0, m)
+        if not _absent(VREL + k, coord, constv):
+            d = iv.mul(V[k], _slot(VREL + k, zlo, zhi, coord, constv, m))
+        out.append(_plus(d, VABS + k, zlo, zhi, coord, constv, m))
+    return (out[0], out[1], out[2])
 
 
 @iv.jit
@@ -292,7 +341,13 @@ def _sigma_status(sig, smin):
 def _true_drift(X, phi, theta, V, params, zlo, zhi, coord, constv, m):
     """The true model's (A_1, A_2, A_1), C and unperturbed B (9 entries), with their errors."""
     fx, fy, W, dy = params[0], params[1], params[2], params[3]
-    A1, A2, b, C1, C2 = _entries(X[0], X[1], X[2], phi, theta, V[0], V[1], V[2], fx, fy, W, dy)
+    speed = _slot(SPEED, zlo, zhi, coord, constv, m)
+    gamma = _slot(DIRECTION, zlo, zhi, coord, constv, m)  # psi - theta
+    zero = iv.const(0.0, m)
+    still = iv.is_zero(V[0]) and iv.is_zero(V[1]) and iv.is_zero(V[2])
+    A1, A2, b, C1, C2 = _moving_entries(
+        X[0], X[1], X[2], phi, theta, speed, gamma, (zero, zero, zero), still, fx, fy, W, dy
+    )
     a0 = _plus(A1, DA, zlo, zhi, coord, constv, m)
     a = (a0, _plus(A2, DA + 1, zlo, zhi, coord, constv, m), a0)
     C = (
@@ -438,9 +493,15 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
         return (rate if (kind - _STANDING) % 2 == 0 else iv.neg(rate)), x_status
     Bt = _true_input(b, params[4], nom[4], zlo, zhi, coord, constv, m)
     # the controller's model
-    Ah1, Ah2, h, Ch1, Ch2 = _entries(
-        xm, ym, dm, phi_h, theta_h, Vh[0], Vh[1], Vh[2], fxn, fyn, Wn, dyn
+    # V^ = V + dV seen at theta^ = theta + heading_bias: gamma = psi - theta^
+    gamma_h = iv.sub(
+        _slot(DIRECTION, zlo, zhi, coord, constv, m), _slot(HEAD, zlo, zhi, coord, constv, m)
     )
+    still_h = iv.is_zero(Vh[0]) and iv.is_zero(Vh[1]) and iv.is_zero(Vh[2])
+    Ah1, Ah2, h, Ch1, Ch2 = _moving_entries(
+        xm, ym, dm, phi_h, theta_h, _slot(SPEED, zlo, zhi, coord, constv, m), gamma_h,
+        _velocity_error(V, zlo, zhi, coord, constv, m), still_h, fxn, fyn, Wn, dyn,
+    )  # fmt: skip
     ah = (Ah1, Ah2, Ah1)
     Ch = (Ch1, Ch2, iv.const(0.0, m))
     E = _mismatch(h, Bt, dm, sig, Wn, fyn)
