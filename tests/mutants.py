@@ -863,9 +863,12 @@ MUTANTS = [
         "motion_terms_of_the_true_model_rotated_operation_by_operation",
         "robustvt/analysis/enclosures.py",
         "    A1, A2, b, C1, C2 = _moving_entries(\n"
-        "        X[0], X[1], X[2], phi, theta, speed, gamma, (zero, zero, zero), still, fx, fy, W, dy\n"
+        "        X[0], X[1], X[2], phi, theta, speed, gamma, (zero, zero, zero), still, "
+        "fx, fy, W, dy\n"
         "    )\n",
-        "    A1, A2, b, C1, C2 = _entries(X[0], X[1], X[2], phi, theta, V[0], V[1], V[2], fx, fy, W, dy)\n",
+        "    A1, A2, b, C1, C2 = _entries(\n"
+        "        X[0], X[1], X[2], phi, theta, V[0], V[1], V[2], fx, fy, W, dy\n"
+        "    )\n",
         ["tests/test_bounds.py::test_the_motion_terms_are_rotated_in_closed_form"],
     ),
     (
