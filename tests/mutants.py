@@ -31,6 +31,13 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "rate_proof_keeps_a_share_for_the_rounds_to_come",
+        "robustvt/analysis/latency.py",
+        "max(time_limit - (round_start - start), 0.0)\n",
+        "max(time_limit - (round_start - start), 0.0) / (rounds - round_no)\n",
+        ["tests/test_latency.py::test_the_rate_proof_gives_its_first_round_all_of_its_time"],
+    ),
+    (
         "decision_boxes_as_the_pool_less_what_is_left",
         "robustvt/analysis/bounds.py",
         '"boxes": spent()}',

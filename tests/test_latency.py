@@ -357,6 +357,29 @@ def test_the_rate_is_proved_self_consistent_and_bounds_what_sampling_finds():
     assert np.all(np.array(undecided["rate_lower"]) < undecided["rate_trial"])
 
 
+def test_the_rate_proof_gives_its_first_round_all_of_its_time(monkeypatch):
+    """A round's searches stop once decided; a round cut by time says nothing of its
+    trial rate. A share kept for rounds to come starved the first round at every limit
+    (latency's designed gains: not proved at 20 s, proved in 5.8 s given all of it)."""
+    from types import SimpleNamespace
+
+    from robustvt.analysis import bounds
+    from robustvt.analysis.latency import prove_rate
+    from robustvt.study.schema import load_study
+
+    asked = []
+
+    def undecided(problem, *, time_limit, **_):  # at once, no bound below the trial
+        asked.append(time_limit)
+        return SimpleNamespace(boxes=1, upper=np.inf, lower=-np.inf)
+
+    monkeypatch.setattr(bounds, "bound_supremum", undecided)
+    proof = prove_rate(load_study(EXACT, robot={"latency": 1}), time_limit=12.0, rounds=3)
+    assert not proof["proved"] and len(proof["rounds"]) == 3
+    # the first of the first round's 12 suprema: 1/12 of the limit (it was 1/36)
+    assert asked[0] == pytest.approx(12.0 / 12, rel=0.05)
+
+
 def test_the_rate_proof_bounds_each_sign_where_one_side_dominates():
     """A region on one side of Xbar: x falls and y rises; a trial between the sides fails."""
     from robustvt.analysis.deficit import image_rate

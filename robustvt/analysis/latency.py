@@ -201,9 +201,8 @@ def prove_rate(
         budget, machine-independent; each search stops at its trial rate, so
         this is a cap).
     time_limit : float, optional
-        Seconds for the whole rate proof, every round (what is left shared
-        by the rounds still to come, and within a round by its suprema);
-        default none.
+        Seconds for the whole rate proof, every round (each round all that
+        is left, shared within it by its suprema); default none.
     gap : float
         Target relative gap of a supremum that is not below its trial rate.
     progress : callable, optional
@@ -279,12 +278,10 @@ def _rounds(study, alpha, tau, trial, start, search):
         derived = delayed_study(study, tau * trial)
         space = Space(derived)
         round_start = time.perf_counter()
-        # the whole proof's time limit: what is left, shared by the rounds to come
-        budget = (
-            np.inf
-            if time_limit is None
-            else max(time_limit - (round_start - start), 0.0) / (rounds - round_no)
-        )
+        # all that is left of the time limit: a round's searches stop once decided, and
+        # a round cut by time says nothing about its trial rate (a share kept for the
+        # rounds to come starved the first, whose trial was right, at every limit)
+        budget = np.inf if time_limit is None else max(time_limit - (round_start - start), 0.0)
         upper, lower, used = _round_bounds(space, alpha, trial, (round_start, budget), search)
         boxes += used
         proved = bool(np.all(upper < trial))
