@@ -34,7 +34,7 @@ MUTANTS = [
         "rate_proof_keeps_a_share_for_the_rounds_to_come",
         "robustvt/analysis/latency.py",
         "max(time_limit - (round_start - start), 0.0)\n",
-        "max(time_limit - (round_start - start), 0.0) / (rounds - round_no)\n",
+        "max(time_limit - (round_start - start), 0.0) / rounds\n",
         ["tests/test_latency.py::test_the_rate_proof_gives_its_first_round_all_of_its_time"],
     ),
     (

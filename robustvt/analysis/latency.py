@@ -274,7 +274,7 @@ def _rounds(study, alpha, tau, trial, start, search):
     (the rounds' records, boxes, the last round's study, proved)."""
     record, boxes, rounds, time_limit = [], 0, search["rounds"], search["time_limit"]
     margin, growth = search["margin"], search["growth"]
-    for round_no in range(rounds):
+    for _ in range(rounds):
         derived = delayed_study(study, tau * trial)
         space = Space(derived)
         round_start = time.perf_counter()
