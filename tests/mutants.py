@@ -31,6 +31,29 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "decision_runs_the_fewest_boxes_first",
+        "robustvt/analysis/bounds.py",
+        "    return min(need, key=cost)\n",
+        "    return min(need, key=lambda k: searches[k].boxes)\n",
+        [
+            "tests/test_bounds.py::test_the_decision_spends_its_budget_on_the_verdict_that_closes_first"
+        ],
+    ),
+    (
+        "boxes_to_decide_without_the_power",
+        "robustvt/analysis/bounds.py",
+        "np.log(g2 / gap_needed) / p,",
+        "np.log(g2 / gap_needed),",
+        ["tests/test_bounds.py::test_boxes_to_decide_extrapolates_the_gap_over_the_last_doubling"],
+    ),
+    (
+        "boxes_to_decide_fits_from_the_first_mark",
+        "robustvt/analysis/bounds.py",
+        "    b1, g1 = earlier[-1]\n",
+        "    b1, g1 = earlier[0]\n",
+        ["tests/test_bounds.py::test_boxes_to_decide_extrapolates_the_gap_over_the_last_doubling"],
+    ),
+    (
         "rate_proof_keeps_a_share_for_the_rounds_to_come",
         "robustvt/analysis/latency.py",
         "max(time_limit - (round_start - start), 0.0)\n",

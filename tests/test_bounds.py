@@ -794,10 +794,11 @@ class _Toy:
     bound; a run against a target stops at once where that target is decided (below
     it, or the value found at it), as the real search does."""
 
-    def __init__(self, kind, best, upper):
-        self.kind, self.best, self.upper = kind, best, upper
+    def __init__(self, kind, best, upper, shrink=0.9):
+        self.kind, self.best, self.upper, self.shrink = kind, best, upper, shrink
         self.boxes, self.seconds, self.batch, self.stopped = 0, 0.0, 16, ""
         self.runs = []  # (target, value found) per run
+        self.marks = []  # (boxes, gap), as Search keeps them
 
     def set_threshold(self, threshold):
         pass
@@ -808,6 +809,7 @@ class _Toy:
         assert len(self.runs) < 1000, f"{self.kind}: the decision loop goes round for ever"
         budget = self.boxes + evaluations
         while True:
+            self.marks.append((self.boxes, self.upper - self.best))
             if target is not None and (self.upper < target or self.best >= target):
                 self.stopped = "decided"
             elif self.upper - self.best <= gap * abs(self.best):
@@ -816,7 +818,7 @@ class _Toy:
                 self.stopped = "boxes"
             else:
                 self.boxes += self.batch
-                self.upper = self.best + 0.9 * (self.upper - self.best)
+                self.upper = self.best + self.shrink * (self.upper - self.best)
                 continue
             return self.stopped
 
@@ -851,6 +853,48 @@ def test_the_decision_loop_ends_where_c_n_found_is_at_its_threshold(monkeypatch)
     assert all(best < target for target, best in made["c_norm"].runs if target is not None)
     assert out["ratio"].upper < a and out["c_norm"].upper < radius * (a - out["ratio"].upper)
     assert out["ratio"].decision["boxes"] < 16_000  # decided within the pool
+
+
+def test_boxes_to_decide_extrapolates_the_gap_over_the_last_doubling():
+    """gap = 10 / boxes: from 1,600 boxes, 4,800 more bring it to 10 / 6,400."""
+    from robustvt.analysis.bounds import boxes_to_decide
+
+    marks = [(b, 10.0 / b) for b in (100, 200, 400, 800, 1600)]
+    assert boxes_to_decide(marks, 10.0 / 6400) == pytest.approx(4800, rel=1e-9)
+    assert boxes_to_decide([(b, 1e-3 * b**-2) for b in (100, 400)], 1e-3 / 800**2) == (
+        pytest.approx(400, rel=1e-9)  # the fit takes the mark at half the boxes, or below
+    )
+    bends = [(100, 1.0), (400, 0.25), (800, 0.2), (1600, 0.16)]  # the last doubling rules
+    slow = np.log(0.2 / 0.16) / np.log(2)
+    assert boxes_to_decide(bends, 0.08) == pytest.approx(1600 * (2 ** (1 / slow) - 1))
+    assert boxes_to_decide(marks, 1.0) == 0.0  # below it already
+    assert boxes_to_decide(marks, 0.0) == np.inf  # the value found is at the threshold
+    assert boxes_to_decide([(100, 1.0), (200, 1.0)], 0.5) == np.inf  # not closing
+    assert boxes_to_decide([(800, 1.0), (1000, 0.5)], 0.1) == np.inf  # no doubling yet
+
+
+def test_the_decision_spends_its_budget_on_the_verdict_that_closes_first(monkeypatch):
+    """Theorem 1 needs ~2,200 boxes, the decay condition ~15,000, of a pool of 4,000:
+    an even share (the fewest boxes first) left both undecided; the prediction proves
+    Theorem 1 within the pool, and the decay condition keeps what is left."""
+    from robustvt.analysis import bounds
+
+    start = {"ratio": (0.1, 0.3, 0.99), "excess": (-0.01, 1.0, 0.995),
+             "c_norm": (0.0, 0.0, 0.9), "sym": (0.0, 1.0, 0.9)}  # fmt: skip
+    made = {}
+
+    def search(kind, **kw):
+        made[kind] = _Toy(kind, *start[kind])
+        return made[kind]
+
+    monkeypatch.setattr(bounds, "Search", search)
+    monkeypatch.setattr(bounds, "Problem", lambda space, alpha, kind: kind)
+    monkeypatch.setattr(bounds, "warm", lambda space, alpha: None)
+    a = 0.15
+    out = bounds.decide_verdicts(None, [a, 0.3, 0.3], {}, evaluations=1000, radius=None)
+    assert out["ratio"].upper < a  # proved
+    assert out["ratio"].decision["boxes"] <= 4000
+    assert out["excess"].upper > 0  # undecided: too slow for the pool either way
 
 
 @pytest.mark.slow

@@ -75,7 +75,7 @@ from robustvt.study.space import Samples, Space
 
 __all__ = [
     "ALL_KINDS", "KINDS", "RATE_KINDS", "STANDING_KINDS", "Problem", "Search", "SupremumBound",
-    "bound_supremum", "decide_verdicts", "prove", "thresholds",
+    "bound_supremum", "boxes_to_decide", "decide_verdicts", "next_to_run", "prove", "thresholds",
 ]  # fmt: skip
 
 
@@ -594,6 +594,7 @@ class Search:
         self.best, self.threshold = float(lower), float(threshold)
         self.witness: tuple[np.ndarray, np.ndarray] | None = None  # (point, face) of ``best``
         self.history: list[tuple[float, float, float]] = []  # (seconds, lower, upper)
+        self.marks: list[tuple[int, float]] = []  # (boxes, upper - best): how fast it closes
         self.boxes, self.seconds, self.stopped = 0, 0.0, ""
         self.scale = np.where(problem.upper > problem.lower, problem.upper - problem.lower, 1.0)
         in_state = np.zeros(problem.dim, bool)
@@ -660,6 +661,7 @@ class Search:
             upper, best = self.upper, self.best
             elapsed = time.perf_counter() - start
             self.history.append((self.seconds + elapsed, best, upper))
+            self.marks.append((self.boxes, upper - best))
             if progress is not None:
                 progress(best, upper, self.boxes, self.boxes_left)
             if target is not None and (upper < target or best >= target):
@@ -949,15 +951,55 @@ def thresholds(searches: dict, alpha_min: float, radius: float | None) -> dict:
     return need
 
 
+def boxes_to_decide(marks, gap_needed: float) -> float:
+    """More boxes a search needs for its gap (upper - best) to fall below ``gap_needed``.
+
+    Extrapolated by a power law, gap ~ boxes^-p, fitted over the search's last doubling
+    of boxes (``marks``: (boxes, gap) at each step, :attr:`Search.marks`); inf where the
+    gap has not closed over it, or cannot fall below ``gap_needed`` (<= 0).
+    """
+    if not marks or gap_needed <= 0:
+        return np.inf
+    b2, g2 = marks[-1]
+    if g2 < gap_needed:
+        return 0.0
+    earlier = [(b, g) for b, g in marks if 0 < b <= b2 / 2]
+    if not earlier or not earlier[-1][1] > g2:
+        return np.inf
+    b1, g1 = earlier[-1]
+    p = np.log(g1 / g2) / np.log(b2 / b1)
+    return float(b2 * np.expm1(min(np.log(g2 / gap_needed) / p, 700.0)))
+
+
+def next_to_run(searches: dict, need: dict) -> str:
+    """The supremum :func:`decide_verdicts` runs next, of those ``need`` asks (kind ->
+    threshold): one not yet run 16 batches (fewest boxes first), else the one predicted
+    (:func:`boxes_to_decide`) to decide in the fewest boxes, ties to the fewest spent.
+
+    An even share decided neither of two verdicts that each needed most of a budget; the
+    prediction spends it on the one that closes first (the other keeps what is left).
+    """
+    fresh = [k for k in need if searches[k].boxes < 16 * searches[k].batch]
+    if fresh:
+        return min(fresh, key=lambda k: searches[k].boxes)
+
+    def cost(kind):
+        s = searches[kind]
+        return boxes_to_decide(s.marks, need[kind] - s.best), s.boxes
+
+    return min(need, key=cost)
+
+
 def decide_verdicts(
     space: Space, alpha, lowers: dict, *, time_limit=np.inf, gap=0.02, evaluations=None,
     progress=None, radius=None,
 ):  # fmt: skip
     """Decide the verdicts, then tighten: the budget goes where a verdict is still open.
 
-    Each turn, of the suprema :func:`thresholds` still needs, the one that has
-    spent least runs against its threshold for as long again as it has run
-    (at least 16 batches, at most an even share of what is left); a supremum
+    Each turn, of the suprema :func:`thresholds` still needs, the one
+    :func:`next_to_run` picks (predicted to decide soonest) runs against its
+    threshold for as long again as it has run (at least 16 batches, at most an
+    even share of what is left); a supremum
     whose threshold falls has its parked boxes back. Once every verdict is
     decided (or nothing is left), the rest of the budget closes the gaps in
     turn, C_M^sym first (it had none), to ``gap`` each.
@@ -995,7 +1037,7 @@ def decide_verdicts(
         boxes, seconds = left()
         if not need or boxes <= 0 or seconds <= 0:
             break
-        kind = min(need, key=lambda k: searches[k].boxes)
+        kind = next_to_run(searches, need)
         s = searches[kind]
         s.set_threshold(need[kind])
         targets[kind] = need[kind]
