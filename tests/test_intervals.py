@@ -215,13 +215,17 @@ def test_a_reciprocal_where_a_may_vanish_is_unbounded():
 @example((-0.3, 0.1), (1.0, 2.0))  # straddles 0: |a| up to 0.3, gradient in [-2, 2]
 @example((-0.1, 0.3), (-2.0, -1.0))
 @example((-3.0, -2.0), (1.0, 2.0))
+@example((-1e-323, -0.0), (1.0, 1.0))  # a <= 0 on the box, 0 at its end: |a| = -a there
+@example((0.0, 1.0), (1.0, 1.0))
 def test_an_absolute_value_and_its_generalized_gradient_contain_the_exact_ones(a, ga):
     r = iv.absolute(_number(a, ga))
     lo, hi = Fraction(a[0]), Fraction(a[1])
     for x in (lo, hi, *([Fraction(0)] if lo < 0 < hi else [])):
         assert _inside(r[0, 0], r[1, 0], abs(x)), (a, r[:, 0])
-    # sign(a) a', sign(a) in [-1, 1] where a may vanish (Clarke's gradient)
-    signs = {int(np.sign(a[0])), int(np.sign(a[1]))} | ({-1, 1} if lo <= 0 <= hi else set())
+    # on the box |a| is a where a >= 0, -a where a <= 0 (0 at an end included: the forms
+    # read the gradient of |a| as a function on the box); where a changes sign inside
+    # it, Clarke's gradient: sign(a) a' with sign(a) in [-1, 1]
+    signs = {1} if lo >= 0 else {-1} if hi <= 0 else {-1, 0, 1}
     for s, dx in itertools.product(signs, (Fraction(ga[0]), Fraction(ga[1]))):
         assert _inside(r[0, 1], r[1, 1], s * dx), (a, ga, r[:, 1])
 
