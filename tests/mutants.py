@@ -1318,6 +1318,53 @@ MUTANTS = [
             "tests/test_budget.py::test_a_first_run_compiles_every_kernel_of_the_run_in_its_first_stage"
         ],
     ),
+    # issue 20: lambda_max(sym M) from the symmetric interval matrix; the gaps closed together
+    (
+        "sym_vertex_matrix_off_its_sign_pattern",
+        "robustvt/analysis/enclosures.py",
+        "            s12 = hi[5] if z1 * z2 > 0 else lo[5]",
+        "            s12 = hi[5]",
+        ["tests/test_bounds.py::test_the_interval_matrix_bound_covers_its_members_and_is_attained"],
+    ),
+    (
+        "sylvester_without_the_determinant",
+        "robustvt/analysis/enclosures.py",
+        "    return det_lo > 0.0",
+        "    return True",
+        ["tests/test_bounds.py::test_positive_definiteness_is_proved_only_where_it_holds"],
+    ),
+    (
+        "lambda_max_margin_below_the_eigenvalue",
+        "robustvt/analysis/enclosures.py",
+        "        mu = iv._up(lam + delta)",
+        "        mu = lam - delta",
+        [
+            "tests/test_bounds.py::test_the_lambda_max_bound_is_above_the_exact_eigenvalue_and_close_to_it"
+        ],
+    ),
+    (
+        "sym_entry_range_without_its_slope_terms",
+        "robustvt/analysis/enclosures.py",
+        "            slo, shi = iv._dn(slo + p_lo), iv._up(shi + p_hi)",
+        "            slo, shi = iv._dn(slo + 0.0 * p_lo), iv._up(shi + 0.0 * p_hi)",
+        ["tests/test_bounds.py::test_the_entries_of_sym_m_are_enclosed_over_each_box"],
+    ),
+    (
+        "sym_gradient_row_sum_without_the_off_diagonal",
+        "robustvt/analysis/enclosures.py",
+        "                rows[l] += e",
+        "                rows[l] += 0.0",
+        ["tests/test_bounds.py::test_the_sym_gradient_bounds_the_change_of_lambda_max"],
+    ),
+    (
+        "close_gaps_runs_the_one_that_spent_most",
+        "robustvt/analysis/bounds.py",
+        "        kind = min(open_, key=lambda k: searches[k].seconds)",
+        "        kind = max(open_, key=lambda k: searches[k].seconds)",
+        [
+            "tests/test_bounds.py::test_closing_the_gaps_together_shares_the_budget_among_those_still_open"
+        ],
+    ),
 ]
 
 

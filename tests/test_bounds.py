@@ -106,8 +106,9 @@ _entries_mp = types.FunctionType(
 )
 
 
-def exact(problem: Problem, z, face) -> mpmath.mpf:
-    """The value of problem's kind at the point z on face, by E = I - B B^^-1 in 40 digits."""
+def exact(problem: Problem, z, face, *, matrix=False) -> mpmath.mpf:
+    """The value of problem's kind at the point z on face, by E = I - B B^^-1 in 40 digits
+    (with ``matrix``, the loop matrix M there instead)."""
     mpmath.mp.dps = 40
     f = mpmath.mpf
     value = {name: f(float(c)) for name, c in zip(_slot_names(), problem.constv, strict=True)}
@@ -166,10 +167,12 @@ def exact(problem: Problem, z, face) -> mpmath.mpf:
         c = -((A - Ah) * xbar + (C - Ch) + E * (Ah * xbar + Ch)) + (eye - E) * K * dX
         return mpmath.norm(c)
     M = (A - Ah) + E * K
+    if matrix:
+        return M
     if problem.kind == "excess":
         M = M - mpmath.diag(alpha)
-    if problem.kind == "sym":
-        n = direction(face[1], value["m[0]"], value["m[1]"])
+    if problem.kind == "sym":  # lambda_max(sym M), 40 digits
+        return max(mpmath.eigsy((M + M.T) / 2, eigvals_only=True))
     return (n.T * M * n)[0] / (n.T * n)[0]
 
 
@@ -227,7 +230,7 @@ def test_enclosures_contain_the_exact_values(spaces, study, kind):
 
 
 @pytest.mark.parametrize("study", ["everything", "delayed"])
-@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("kind", [k for k in KINDS if k != "sym"])  # (sym: its entries, below)
 def test_the_slope_form_alone_contains_the_exact_values(spaces, study, kind):
     """The slope form's bound by itself (not the least of the three forms) is at or
     above the 40-digit value at a random point and at the midpoint of each box, and
@@ -904,3 +907,185 @@ def test_a_small_batch_on_one_thread_is_the_same_kernel_as_a_large_one(delayed, 
     assert numba.get_num_threads() == before
     np.testing.assert_array_equal(part, whole[:9])
     np.testing.assert_array_equal(part_grad, whole_grad[:9])
+
+
+# --- lambda_max(sym M): the symmetric interval matrix ---------------------------------
+
+
+def _exact_lambda_max(s6):
+    """The largest eigenvalue of the symmetric matrix (S_00, S_11, S_22, S_01, S_02, S_12),
+    its floats taken exactly, in 40 digits."""
+    mpmath.mp.dps = 40
+    a, b, c, d, e, f = (mpmath.mpf(float(x)) for x in s6)
+    return max(mpmath.eigsy(mpmath.matrix([[a, d, e], [d, b, f], [e, f, c]]), eigvals_only=True))
+
+
+def _symmetric_cases(rng):
+    """Symmetric 3 x 3 matrices: random, of repeated and clustered eigenvalues, diagonal,
+    rank one, zero, and of entries far apart in size."""
+    cases = [rng.normal(size=6) * 10.0 ** rng.integers(-6, 4) for _ in range(300)]
+    for _ in range(100):
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        lam = rng.normal(size=3)
+        lam[1] = lam[0] * (1 + rng.choice([0.0, 1e-15, 1e-9, 1e-5]))  # clustered at the top
+        lam = -np.sort(-lam) if rng.random() < 0.5 else lam
+        S = (q * lam) @ q.T
+        cases.append(np.array([S[0, 0], S[1, 1], S[2, 2], S[0, 1], S[0, 2], S[1, 2]]))
+    cases += [np.zeros(6), np.array([1.0, 1, 1, 0, 0, 0]), np.array([2.0, -1, 0.5, 0, 0, 0]),
+              np.array([1.0, 1, 1, 1, 1, 1]), np.array([1e-300, 0, 0, 1e-300, 0, 0]),
+              np.array([1e8, 1e-8, 0, 1e-4, 0, 1e-12])]  # fmt: skip
+    return cases
+
+
+def test_the_lambda_max_bound_is_above_the_exact_eigenvalue_and_close_to_it():
+    """_lambda_max_upper against 40-digit eigenvalues of the same floats: never below,
+    and within 1e-6 of the matrix's scale above (the margin proved, not Gershgorin's)."""
+    from robustvt.analysis import enclosures as en
+
+    rng = np.random.default_rng(np.random.SeedSequence(20, spawn_key=(1,)))
+    for s6 in _symmetric_cases(rng):
+        upper = en._lambda_max_upper(*s6)
+        exact_value = _exact_lambda_max(s6)
+        assert upper >= exact_value, s6
+        assert upper - exact_value <= 1e-6 * (np.abs(s6).max() + 1e-300), s6
+
+
+def test_positive_definiteness_is_proved_only_where_it_holds():
+    """mu I - S is proved positive definite above lambda_max and never at or below it
+    (nor for an indefinite or a singular matrix)."""
+    from robustvt.analysis import enclosures as en
+
+    def pd(mu, s6):
+        return en._positive_definite(
+            (mu - s6[0], mu - s6[0]), (mu - s6[1], mu - s6[1]), (mu - s6[2], mu - s6[2]),
+            (-s6[3], -s6[3]), (-s6[4], -s6[4]), (-s6[5], -s6[5]),
+        )  # fmt: skip
+
+    rng = np.random.default_rng(np.random.SeedSequence(20, spawn_key=(2,)))
+    for s6 in _symmetric_cases(rng)[:300]:
+        lam = float(_exact_lambda_max(s6))
+        scale = np.abs(s6).max()
+        assert not pd(lam - 1e-3 * scale, s6) or scale == 0
+        assert pd(lam + 1e-3 * scale + 1e-300, s6) or scale == 0
+    # the middle eigenvalue's minor and the last minor's sign: each caught alone
+    assert not pd(0.0, np.array([-1.0, 1.0, -1.0, 0, 0, 0]))  # second minor negative
+    assert not pd(0.0, np.array([-1.0, -1.0, 1.0, 0, 0, 0]))  # det negative, minors 1, 2 > 0
+    assert not pd(1.0, np.array([0.0, 0.0, 0.0, 1.0, 0, 0]))  # singular: det = 0
+    assert not pd(1.0, np.array([0.0, 0.0, 0.5, 0.0, 1.0, 0.0]))  # leading 2 x 2 fine, det < 0
+
+
+def test_the_interval_matrix_bound_covers_its_members_and_is_attained():
+    """_hertz_upper over [lo, hi]: at or above lambda_max of symmetric matrices drawn in
+    it (their corners too), within 1e-6 of the best of them (the bound is attained at a
+    vertex matrix), and never above Rohn's lambda_max(S_c) + rho(S_delta)."""
+    from robustvt.analysis import enclosures as en
+
+    rng = np.random.default_rng(np.random.SeedSequence(20, spawn_key=(3,)))
+    for _ in range(60):
+        centre, half = rng.normal(size=6), rng.random(6) * rng.choice([1e-6, 0.1, 1.0])
+        lo, hi = centre - half, centre + half
+        upper = en._hertz_upper(lo, hi)
+        corners = lo + (hi - lo) * rng.integers(0, 2, size=(64, 6))
+        inside = lo + (hi - lo) * rng.random((64, 6))
+        found = max(float(_exact_lambda_max(s6)) for s6 in np.vstack([corners, inside]))
+        vertices = [np.r_[hi[:3], [hi[3] if a > 0 else lo[3], hi[4] if b > 0 else lo[4],
+                                   hi[5] if a * b > 0 else lo[5]]]
+                    for a in (1, -1) for b in (1, -1)]  # fmt: skip
+        attained = max(float(_exact_lambda_max(v)) for v in vertices)
+        assert upper >= max(found, attained) and attained >= found - 1e-12
+        assert upper - attained <= 1e-6 * (np.abs(np.r_[lo, hi]).max())
+        c = lambda x: np.array([[x[0], x[3], x[4]], [x[3], x[1], x[5]], [x[4], x[5], x[2]]])  # noqa: E731
+        rohn = np.linalg.eigvalsh(c(centre)).max() + np.abs(c(half)).sum(axis=1).max()
+        assert upper <= rohn + 1e-9 * (1 + abs(rohn))
+
+
+@pytest.mark.parametrize("study", ["everything", "delayed"])
+def test_the_entries_of_sym_m_are_enclosed_over_each_box(spaces, study):
+    """Each entry of sym M, as _range gives it over a box (the natural enclosure cut by
+    the slope form), contains the 40-digit entry at random points of the box."""
+    from robustvt.analysis import enclosures as en
+
+    problem = Problem(spaces[study], ALPHA, "sym")
+    xbar = np.asarray(problem.space.xbar, dtype=float)
+    rng = np.random.default_rng(np.random.SeedSequence(20, spawn_key=(4,)))
+    checked = 0
+    for width in (1e-4, 0.01, 0.2):
+        lo, hi, faces, points = _random_boxes(problem, rng, 10, width)
+        for b in range(len(lo)):
+            M, status = en._sym_entries(
+                lo[b], hi[b], -(problem.dim + 1), faces[b, 0], problem.coord, problem.constv,
+                problem.alpha, problem.nominal_vector(), xbar, problem.geom,
+            )  # fmt: skip
+            if status == 0:
+                continue
+            S = en._sym_matrix(M, -(problem.dim + 1))
+            ranges = [en._range(S[k], lo[b], hi[b]) for k in range(6)]
+            try:
+                exact_m = exact(problem, points[b], faces[b], matrix=True)
+            except ZeroDivisionError:
+                continue
+            sym = (exact_m + exact_m.T) / 2
+            for k, (i, j) in enumerate([(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]):
+                assert ranges[k][0] <= sym[i, j] <= ranges[k][1], (width, b, k)
+            checked += 1
+    assert checked >= 10
+
+
+def test_the_sym_gradient_bounds_the_change_of_lambda_max(everything):
+    """The sym kind's [-g, g] per coordinate bounds |d lambda_max / dz_j| (finite
+    differences of the 40-digit lambda_max inside each box)."""
+    problem = Problem(everything, ALPHA, "sym")
+    rng = np.random.default_rng(np.random.SeedSequence(20, spawn_key=(5,)))
+    lo, hi, faces, points = _random_boxes(problem, rng, 12, 0.01)
+    out, grad = problem.evaluate(lo, hi, faces)
+    checked = 0
+    for b in np.flatnonzero(out[:, 2] == 2)[:6]:
+        assert np.all(grad[b, 0] <= 0) and np.all(grad[b, 0] == -grad[b, 1])
+        base = exact(problem, points[b], faces[b])
+        for j in rng.choice(problem.dim, size=4, replace=False):
+            step = 1e-7 * (hi[b, j] - lo[b, j])
+            if step == 0:
+                continue
+            z = points[b].copy()
+            z[j] = min(z[j] + step, hi[b, j]) if z[j] + step <= hi[b, j] else z[j] - step
+            slope = abs(exact(problem, z, faces[b]) - base) / abs(z[j] - points[b][j])
+            assert slope <= grad[b, 1, j] * (1 + 1e-6) + 1e-12, (b, problem.names[j])
+            checked += 1
+    assert checked >= 8
+
+
+class _TimedToy(_Toy):
+    """A toy search whose seconds grow with its boxes (a thousand boxes a second)."""
+
+    def run(self, **kw):
+        before = self.boxes
+        stopped = super().run(**kw)
+        self.seconds += (self.boxes - before) / 1000
+        return stopped
+
+
+def test_closing_the_gaps_together_shares_the_budget_among_those_still_open():
+    """close_gaps: a gap closed at once (C_N = 0) takes nothing; two open ones share a
+    pool too small for both by turns, within one turn (16 batches) of each other; with
+    room, every gap closes."""
+    from robustvt.analysis import bounds
+
+    def toys():
+        return {"c_norm": _TimedToy("c_norm", 0.0, 0.0), "ratio": _TimedToy("ratio", 1.0, 5.0),
+                "sym": _TimedToy("sym", 1.0, 50.0)}  # fmt: skip
+
+    searches = toys()
+    pool = 1200  # ratio needs 912 boxes to close, sym 1296
+
+    def room(kind):
+        return pool - sum(s.boxes for s in searches.values())
+
+    bounds.close_gaps(searches, list(searches), gap=0.01, deadline=np.inf, room=room)
+    assert searches["c_norm"].boxes == 0
+    ratio, sym = searches["ratio"].boxes, searches["sym"].boxes
+    assert ratio + sym <= pool and abs(ratio - sym) <= 16 * 16, (ratio, sym)
+    assert len(searches["ratio"].runs) > 1 and len(searches["sym"].runs) > 1  # by turns
+    searches = toys()
+    bounds.close_gaps(searches, list(searches), gap=0.01, deadline=np.inf,
+                      room=lambda kind: np.inf)  # fmt: skip
+    assert all(s.upper - s.best <= 0.01 * abs(s.best) for s in searches.values())

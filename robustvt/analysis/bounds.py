@@ -22,8 +22,11 @@ boxes left (or the pruning threshold), so the result is anytime.
 States are written as X = Xbar - rho n with n on a face of the cube
 [-1, 1]^3 (|n|_inf = 1) and rho >= 0: every state of the ball |Xe| <= radius
 has such a form, and the ratio Xe' M Xe / |Xe|^2 = n' M n / |n|^2 has no 0/0
-at Xe = 0. lambda_max(sym M) is the supremum of m' M m / |m|^2 over a second
-direction m, which joins the box. Boxes that leave the region (the ball, the
+at Xe = 0. lambda_max(sym M) is bounded per box from the symmetric interval
+matrix that encloses sym M over it (each entry's natural enclosure cut by its
+slope form): the largest of the float eigenvalues of its four vertex matrices
+(Hertz's), each plus a margin under which mu I - S is proved positive definite
+(Sylvester's minors, outward-rounded). Boxes that leave the region (the ball, the
 clipping box and the image, the singularity guard) are dropped when wholly
 outside and bounded whole otherwise: a superset, so still sound.
 
@@ -75,7 +78,7 @@ from robustvt.study.space import Samples, Space
 
 __all__ = [
     "ALL_KINDS", "KINDS", "RATE_KINDS", "STANDING_KINDS", "Problem", "Search", "SupremumBound",
-    "bound_supremum", "decide_verdicts", "prove", "thresholds",
+    "bound_supremum", "close_gaps", "decide_verdicts", "prove", "thresholds",
 ]  # fmt: skip
 
 
@@ -135,11 +138,11 @@ class Problem:
         (``fx.rel``, ``velocity.rel[0]``, ...), then ``phi``, ``theta`` (only
         where the target moves or V^ has an absolute error: else it changes
         nothing), ``speed``, ``direction``, ``rho`` (|Xe|_inf, px), ``n[0]``, ``n[1]``
-        (the direction of Xe on a cube face), and for ``sym`` ``m[0]``, ``m[1]``.
+        (the direction of Xe on a cube face).
     lower, upper : ndarray, shape (d,)
         The box.
     faces : ndarray of int, shape (k, 2)
-        The cube faces (of n, and of m for ``sym``) the box is split into at the start.
+        The cube faces of n the box is split into at the start (the second column 0).
     """
 
     space: Space
@@ -247,11 +250,8 @@ class Problem:
         add("rho", 0.0, rho_max)
         add("n[0]", -1.0, 1.0)
         add("n[1]", -1.0, 1.0)
-        if self.kind != "sym":
-            return [0]
-        add("m[0]", -1.0, 1.0)
-        add("m[1]", -1.0, 1.0)
-        return [0, 2, 4]  # n' M n is even in n: three faces suffice for m
+        # (sym: lambda_max of the box's symmetric interval matrix, no second direction m)
+        return [0]
 
     def _axes(self):
         """The state's axes, and those the region does not depend on (free to collapse)."""
@@ -848,8 +848,9 @@ def prove(
     lowers : dict
         kind -> best value found (the worst-case search's), to prune with.
     time_limit : float
-        Seconds for all four, default none (inf); a kind that finishes early
-        leaves its time to the next.
+        Seconds for all four, default none (inf), spent in turns on those whose gap
+        is still open (:func:`close_gaps`): one that closes early leaves its time
+        to the others.
     gap : float
         Target relative gap of each, default 0.02.
     evaluations : int, optional
@@ -861,8 +862,8 @@ def prove(
     decide : bool
         Decide the verdicts first (:func:`decide`): each supremum a verdict needs
         is searched against its threshold and stops once decided; what is left
-        of the budget then closes the gaps. Default False: close each gap in
-        turn, the budget shared evenly.
+        of the budget then closes the gaps. Default False: close the gaps together
+        (:func:`close_gaps`).
     radius : float, optional
         With ``decide``: the largest ball |Xe| <= radius inside the region, px,
         which a proved ultimate bound must lie inside.
@@ -880,23 +881,60 @@ def prove(
             space, alpha, lowers, time_limit=time_limit, gap=gap, evaluations=evaluations,
             progress=progress, radius=radius,
         )  # fmt: skip
-    order = ("c_norm", "ratio", "excess", "sym")  # C_N is often 0 at once
     warm(space, alpha)  # compile (or load) the kernel outside the clock
     start = time.perf_counter()
-    result = {}
-    for i, kind in enumerate(order):
-        left = time_limit - (time.perf_counter() - start)
-        share = max(left / (len(order) - i), 1e-3)
+    searches = {kind: Search(Problem(space, alpha, kind), lower=lowers.get(kind, -np.inf))
+                for kind in KINDS}  # fmt: skip
+    cap = np.inf if evaluations is None else evaluations
+    close_gaps(
+        searches, KINDS, gap=gap, deadline=start + time_limit,
+        room=lambda kind: cap - searches[kind].boxes, progress=progress,
+    )  # fmt: skip
+    return {kind: searches[kind].result(time_limit=time_limit, gap=gap) for kind in KINDS}
+
+
+#: Seconds of one turn of :func:`close_gaps` (a few dozen batches on an idle machine).
+TURN_SECONDS = 1.0
+
+
+def close_gaps(searches: dict, kinds, *, gap: float, deadline: float, room, progress=None):
+    """Close the gaps of ``kinds`` together, in turns: each turn the open one (gap above
+    ``gap``, boxes left to it) that has spent the fewest seconds runs for
+    :data:`TURN_SECONDS` or 16 batches, so that a supremum whose gap closes early (or
+    at once, as C_N = 0 does) leaves its time to those still open, rather than each
+    an even share fixed in advance.
+
+    Parameters
+    ----------
+    searches : dict
+        kind -> :class:`Search`.
+    kinds : sequence of str
+    gap : float
+        Target relative gap of each.
+    deadline : float
+        ``time.perf_counter()`` at which to stop (inf for none).
+    room : callable
+        room(kind): boxes it may still bound (inf for no budget).
+    progress : callable, optional
+        Called as progress(kind, lower, upper, boxes, boxes_left).
+    """
+    ended = set()  # stopped for good: nothing left to split, memory, no box bounded
+    while True:
+        now = time.perf_counter()
+        open_ = [k for k in kinds if k not in ended and room(k) > 0
+                 and relative_gap(searches[k].best, searches[k].upper) > gap]  # fmt: skip
+        if not open_ or now >= deadline:
+            return
+        kind = min(open_, key=lambda k: searches[k].seconds)
+        s, before = searches[kind], searches[kind].boxes
+        s.set_threshold(-np.inf)
         tick = None if progress is None else (lambda *a, k=kind: progress(k, *a))
-        result[kind] = bound_supremum(
-            Problem(space, alpha, kind),
-            lower=lowers.get(kind, -np.inf),
-            time_limit=share,
-            gap=gap,
-            evaluations=evaluations,
-            progress=tick,
-        )
-    return {kind: result[kind] for kind in KINDS}
+        s.run(
+            time_limit=min(deadline - now, TURN_SECONDS),
+            evaluations=min(room(kind), 16 * s.batch), gap=gap, progress=tick,
+        )  # fmt: skip
+        if s.stopped in ("threshold", "memory") or s.boxes == before:
+            ended.add(kind)
 
 
 #: The verdicts' suprema, and the one that none needs (C_M^sym is reported, not decided).
@@ -959,8 +997,8 @@ def decide_verdicts(
     spent least runs against its threshold for as long again as it has run
     (at least 16 batches, at most an even share of what is left); a supremum
     whose threshold falls has its parked boxes back. Once every verdict is
-    decided (or nothing is left), the rest of the budget closes the gaps in
-    turn, C_M^sym first (it had none), to ``gap`` each.
+    decided (or nothing is left), the rest of the budget closes the gaps
+    together (:func:`close_gaps`), to ``gap`` each.
 
     Parameters are those of :func:`prove`; ``evaluations`` per supremum makes a
     pool of four times it.
@@ -1012,17 +1050,11 @@ def decide_verdicts(
             break
     # the boxes spent, counted (not the pool less what is left: inf - inf without a budget)
     decision = {"seconds": time.perf_counter() - start, "boxes": spent()}
-    # then tighten: every gap in turn, each an even share of what is left
-    order = [SPARE_KIND, *VERDICT_KINDS]
-    for i, kind in enumerate(order):
-        boxes, seconds = left()
-        if boxes <= 0 or seconds <= 0:
-            break
-        s = searches[kind]
-        s.set_threshold(-np.inf)
-        share = len(order) - i
-        spend = boxes / share if boxes == np.inf else max(1, int(boxes / share))
-        s.run(time_limit=seconds / share, evaluations=spend, gap=gap, progress=tick(kind))
+    # then tighten: the gaps together, the time going to those still open
+    close_gaps(
+        searches, [SPARE_KIND, *VERDICT_KINDS], gap=gap, deadline=start + time_limit,
+        room=lambda kind: left()[0], progress=progress,
+    )  # fmt: skip
     return {
         kind: dataclasses.replace(
             searches[kind].result(time_limit=time_limit, gap=gap, target=targets[kind]),

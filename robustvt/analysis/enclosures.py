@@ -408,20 +408,20 @@ def _loop_matrix(kind, a, ah, E, alpha, m):
 
 
 @iv.jit
-def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar, geom):
-    """The value of one kind on the box [zlo, zhi], and whether the box is in the region.
+def _true_side(zlo, zhi, m, face_n, coord, constv, nom, xbar, geom):
+    """The true model on the box, what the controller measures, and the region's status.
 
-    ``nom`` = (fx, fy, W, dy, D) of the controller; ``geom`` = (radius^2 or
-    -1, box lower corner (3), box upper corner (3), sigma_min, the command
-    error e (3), which only the rate kinds read).
-    Returns ``(q, status)``: q of shape (2, m); status 0 (wholly outside the
-    region), 1 (partly) or 2 (wholly inside).
+    Returns ``(params, rho, n, X, delayed, dX, measured, estimates, sig, drift,
+    x_status, status)``: ``measured`` = (xm, ym, dm), ``estimates`` = (phi^,
+    theta^, V^), ``drift`` = (a, C, b) (:func:`_true_drift`); ``x_status`` the
+    true state's alone, ``status`` with the guard at X^ too.
     """
     params = _true_parameters(nom, zlo, zhi, coord, constv, m)
     phi, theta, V, rho, n, X = _true_state(face_n, xbar, zlo, zhi, coord, constv, m)
     delayed = _delayed(coord, constv)
     dX, xm, ym, dm = _measurement(X, delayed, zlo, zhi, coord, constv, m)
-    phi_h, theta_h, Vh = _estimates(phi, theta, V, zlo, zhi, coord, constv, m)
+    estimates = _estimates(phi, theta, V, zlo, zhi, coord, constv, m)
+    phi_h = estimates[0]
     fxn, fyn = iv.const(nom[0], m), iv.const(nom[1], m)
     Wn, dyn = iv.const(nom[2], m), iv.const(nom[3], m)
     x_status = _region(rho, n, X, geom)  # the true state alone: where the robot standing may be
@@ -431,11 +431,17 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
     status = min(status, _sigma_status(sig, geom[7]))
     # the value is computed even outside the region: the mean-value form needs it at the midpoint
     # the true model, with the direct perturbations
-    a, C, b = _true_drift(X, phi, theta, V, params, zlo, zhi, coord, constv, m)
-    if kind >= _STANDING:  # X'_i = A_i X_i + C_i with u = 0; the controller plays no part
-        i = (kind - _STANDING) // 2
-        rate = iv.add(iv.mul(a[i], X[i]), C[i])
-        return (rate if (kind - _STANDING) % 2 == 0 else iv.neg(rate)), x_status
+    drift = _true_drift(X, phi, theta, V, params, zlo, zhi, coord, constv, m)
+    return params, rho, n, X, delayed, dX, (xm, ym, dm), estimates, sig, drift, x_status, status
+
+
+@iv.jit
+def _controller_side(params, measured, estimates, sig, b, nom, zlo, zhi, coord, constv, m):
+    """The true B (:func:`_true_input`), the controller's A^, C^ and the mismatch E."""
+    xm, ym, dm = measured
+    phi_h, theta_h, Vh = estimates
+    fxn, fyn = iv.const(nom[0], m), iv.const(nom[1], m)
+    Wn, dyn = iv.const(nom[2], m), iv.const(nom[3], m)
     Bt = _true_input(b, params[4], nom[4], zlo, zhi, coord, constv, m)
     # the controller's model
     Ah1, Ah2, h, Ch1, Ch2 = _entries(
@@ -444,20 +450,63 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
     ah = (Ah1, Ah2, Ah1)
     Ch = (Ch1, Ch2, iv.const(0.0, m))
     E = _mismatch(h, Bt, dm, sig, Wn, fyn)
+    return Bt, ah, Ch, E
+
+
+@iv.jit
+def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar, geom):
+    """The value of one kind on the box [zlo, zhi], and whether the box is in the region.
+
+    ``nom`` = (fx, fy, W, dy, D) of the controller; ``geom`` = (radius^2 or
+    -1, box lower corner (3), box upper corner (3), sigma_min, the command
+    error e (3), which only the rate kinds read).
+    Returns ``(q, status)``: q of shape (2, m); status 0 (wholly outside the
+    region), 1 (partly) or 2 (wholly inside). The ``sym`` kind (1) is bounded by
+    :func:`_bound_sym` from :func:`_sym_entries`; here it gives the ratio (the
+    value at a direction n, a lower bound of lambda_max(sym M)).
+    """
+    t = _true_side(zlo, zhi, m, face_n, coord, constv, nom, xbar, geom)
+    params, rho, n, X, delayed, dX, measured, estimates, sig, drift, x_status, status = t
+    a, C, b = drift
+    if kind >= _STANDING:  # X'_i = A_i X_i + C_i with u = 0; the controller plays no part
+        i = (kind - _STANDING) // 2
+        rate = iv.add(iv.mul(a[i], X[i]), C[i])
+        return (rate if (kind - _STANDING) % 2 == 0 else iv.neg(rate)), x_status
+    Bt, ah, Ch, E = _controller_side(
+        params, measured, estimates, sig, b, nom, zlo, zhi, coord, constv, m
+    )
     if kind >= _RATE:
         return _rate(kind, rho, n, a, C, ah, Ch, E, Bt, dX, alpha, xbar, geom, m), status
     if kind == 2:
         return _c_squared(a, C, ah, Ch, E, dX, delayed, alpha, xbar, m), status
     M = _loop_matrix(kind, a, ah, E, alpha, m)
-    if kind == 1:
-        m0, m1, m2 = _face(
-            face_m,
-            _slot(M0, zlo, zhi, coord, constv, m),
-            _slot(M0 + 1, zlo, zhi, coord, constv, m),
-            m,
-        )
-        return _quadratic(M, m0, m1, m2, m), status
     return _quadratic(M, n[0], n[1], n[2], m), status
+
+
+@iv.jit
+def _sym_entries(zlo, zhi, m, face_n, coord, constv, alpha, nom, xbar, geom):
+    """The loop matrix M on the box, as 9 entries (row-major), and the box's status.
+
+    sym M has the entries M_ii and (M_ij + M_ji) / 2 (:func:`_sym_matrix`).
+    """
+    t = _true_side(zlo, zhi, m, face_n, coord, constv, nom, xbar, geom)
+    params, measured, estimates, sig, (a, _, b), status = t[0], t[6], t[7], t[8], t[9], t[11]
+    _, ah, _, E = _controller_side(
+        params, measured, estimates, sig, b, nom, zlo, zhi, coord, constv, m
+    )
+    return _loop_matrix(0, a, ah, E, alpha, m), status
+
+
+@iv.jit
+def _sym_matrix(M, m):
+    """sym M = (M + M') / 2 as its 6 entries S_00, S_11, S_22, S_01, S_02, S_12."""
+    half = iv.const(0.5, m)
+    return (
+        M[0], M[4], M[8],
+        iv.mul(iv.add(M[1], M[3]), half),
+        iv.mul(iv.add(M[2], M[6]), half),
+        iv.mul(iv.add(M[5], M[7]), half),
+    )  # fmt: skip
 
 
 @iv.jit
@@ -486,6 +535,198 @@ def _slope_form(q, lo, hi):
             w_hi = iv._up(hi[j] - c)
             upper = iv._up(upper + iv._mul_iv(q[2, 1 + j], q[3, 1 + j], w_lo, w_hi)[1])
     return upper if upper == upper else np.inf
+
+
+# --- lambda_max(sym M) over a box: the symmetric interval matrix ------------------
+
+
+@iv.jit
+def _range(q, lo, hi):
+    """An enclosure of the number q over the box [lo, hi]: its natural enclosure, cut
+    by its slope form's f(c) + s(box) (box - c) about the midpoint c (both sound)."""
+    a, b = q[0, 0], q[1, 0]
+    if q.shape[0] < 4:
+        return a, b
+    slo, shi = q[2, 0], q[3, 0]
+    for j in range(lo.shape[0]):
+        if hi[j] > lo[j]:
+            c = iv.midpoint(lo[j], hi[j])  # iv.var's centre
+            p_lo, p_hi = iv._mul_iv(q[2, 1 + j], q[3, 1 + j], iv._dn(lo[j] - c), iv._up(hi[j] - c))
+            slo, shi = iv._dn(slo + p_lo), iv._up(shi + p_hi)
+    if slo == slo:
+        a = max(a, slo)
+    if shi == shi:
+        b = min(b, shi)
+    return a, b
+
+
+@iv.jit
+def _top_eigenvalue(s00, s11, s22, s01, s02, s12):
+    """The largest eigenvalue of a symmetric 3 x 3 matrix, in floats (Smith's closed form:
+    an estimate, made sound by :func:`_lambda_max_upper`)."""
+    p1 = s01 * s01 + s02 * s02 + s12 * s12
+    q = (s00 + s11 + s22) / 3.0
+    p2 = (s00 - q) ** 2 + (s11 - q) ** 2 + (s22 - q) ** 2 + 2.0 * p1
+    p = np.sqrt(p2 / 6.0)
+    if not p > 0.0:
+        return q
+    b00, b11, b22 = (s00 - q) / p, (s11 - q) / p, (s22 - q) / p
+    b01, b02, b12 = s01 / p, s02 / p, s12 / p
+    r = 0.5 * (b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02)
+               + b02 * (b01 * b12 - b11 * b02))  # fmt: skip
+    r = min(max(r, -1.0), 1.0)
+    return q + 2.0 * p * np.cos(np.arccos(r) / 3.0)
+
+
+@iv.jit
+def _top_eigenvector(s00, s11, s22, s01, s02, s12):
+    """A float eigenvector of the largest eigenvalue (any vector is sound where it is used:
+    a Rayleigh quotient is at most lambda_max)."""
+    lam = _top_eigenvalue(s00, s11, s22, s01, s02, s12)
+    r = np.array([[s00 - lam, s01, s02], [s01, s11 - lam, s12], [s02, s12, s22 - lam]])
+    best, v = 0.0, np.array([1.0, 0.0, 0.0])
+    for a, b in ((0, 1), (0, 2), (1, 2)):  # the largest cross product of two rows
+        c = np.empty(3)
+        c[0] = r[a, 1] * r[b, 2] - r[a, 2] * r[b, 1]
+        c[1] = r[a, 2] * r[b, 0] - r[a, 0] * r[b, 2]
+        c[2] = r[a, 0] * r[b, 1] - r[a, 1] * r[b, 0]
+        size = c[0] * c[0] + c[1] * c[1] + c[2] * c[2]
+        if size > best:
+            best, v = size, c / np.sqrt(size)
+    return v
+
+
+@iv.jit
+def _isub(a, b):
+    """a - b for intervals given as (lo, hi), outward."""
+    return iv._dn(a[0] - b[1]), iv._up(a[1] - b[0])
+
+
+@iv.jit
+def _imul(a, b):
+    """a b for intervals given as (lo, hi), outward."""
+    return iv._mul_iv(a[0], a[1], b[0], b[1])
+
+
+@iv.jit
+def _positive_definite(b00, b11, b22, b01, b02, b12):
+    """Whether mu I - S is proved positive definite, its entries given as intervals
+    (lo, hi): Sylvester's leading minors, outward-rounded, all above 0."""
+    if not b00[0] > 0.0:
+        return False
+    if not iv._dn(_imul(b00, b11)[0] - _imul(b01, b01)[1]) > 0.0:
+        return False
+    # det = b00 (b11 b22 - b12^2) - b01 (b01 b22 - b12 b02) + b02 (b01 b12 - b11 b02)
+    c0 = _isub(_imul(b11, b22), _imul(b12, b12))
+    c1 = _isub(_imul(b01, b22), _imul(b12, b02))
+    c2 = _isub(_imul(b01, b12), _imul(b11, b02))
+    t0, t1, t2 = _imul(b00, c0), _imul(b01, c1), _imul(b02, c2)
+    det_lo = iv._dn(iv._dn(t0[0] - t1[1]) + t2[0])
+    return det_lo > 0.0
+
+
+@iv.jit
+def _lambda_max_upper(s00, s11, s22, s01, s02, s12):
+    """A sound upper bound of lambda_max of a symmetric 3 x 3 matrix of floats.
+
+    mu = the float eigenvalue plus a margin, where mu I - S is proved positive definite
+    (:func:`_positive_definite`); else Gershgorin's max_i S_ii + sum_j |S_ij|, rounded up.
+    """
+    gersh = max(
+        iv._up(iv._up(s00 + abs(s01)) + abs(s02)),
+        max(iv._up(iv._up(s11 + abs(s01)) + abs(s12)), iv._up(iv._up(s22 + abs(s02)) + abs(s12))),
+    )
+    if not gersh < np.inf:
+        return np.inf
+    scale = max(max(abs(s00), abs(s11)), max(max(abs(s22), abs(s01)), max(abs(s02), abs(s12))))
+    lam = _top_eigenvalue(s00, s11, s22, s01, s02, s12)
+    delta = 1e-10 * scale + 1e-300
+    for _ in range(4):  # a margin far above the float eigenvalue's error, 100x each try
+        mu = iv._up(lam + delta)
+        if not mu < gersh:
+            break
+        off = (-s01, -s01), (-s02, -s02), (-s12, -s12)
+        if _positive_definite(
+            (iv._dn(mu - s00), iv._up(mu - s00)), (iv._dn(mu - s11), iv._up(mu - s11)),
+            (iv._dn(mu - s22), iv._up(mu - s22)), off[0], off[1], off[2],
+        ):  # fmt: skip
+            return mu
+        delta *= 100.0
+    return gersh
+
+
+@iv.jit
+def _hertz_upper(lo, hi):
+    """A sound upper bound of lambda_max over the symmetric interval matrix [lo, hi]
+    (entries S_00, S_11, S_22, S_01, S_02, S_12).
+
+    For a unit v, v' S v <= sum_i hi_ii v_i^2 + 2 sum_{i<j} (hi_ij if v_i v_j >= 0, else
+    lo_ij) v_i v_j = v' S_z v, z = sign(v): so lambda_max(S) <= max_z lambda_max(S_z) over
+    the 4 sign vectors z = (1, +-1, +-1) (z and -z give the same S_z; Hertz 1992: the
+    bound is attained).
+    """
+    upper = -np.inf
+    for z1 in (1.0, -1.0):
+        for z2 in (1.0, -1.0):
+            s01 = hi[3] if z1 > 0 else lo[3]
+            s02 = hi[4] if z2 > 0 else lo[4]
+            s12 = hi[5] if z1 * z2 > 0 else lo[5]
+            upper = max(upper, _lambda_max_upper(hi[0], hi[1], hi[2], s01, s02, s12))
+    return upper
+
+
+@iv.jit
+def _bound_sym(zlo, zhi, m, face_n, coord, constv, alpha, nom, xbar, geom, out, grad, where):
+    """One box of ``sym``: out, grad and where as :func:`_evaluate_loop` fills them.
+
+    The upper bound is :func:`_hertz_upper` of sym M's entries over the box (each the
+    natural enclosure cut by its slope form); the lower bound the Rayleigh quotient
+    v' M v / |v|^2 at the box's midpoint, in intervals (at most lambda_max there), v the
+    float top eigenvector. ``grad`` is [-g, g], g_j the largest row sum of |dS / dz_j|
+    over the box: lambda_max is Lipschitz with |d lambda_max| <= |dS|_2 <= g |dz_j|, so
+    it encloses its generalized gradient; the split rule reads it (never one-signed:
+    no monotonicity collapse, a derivative matrix of both signs proves none). (The
+    first-order change sum_ik |v_i v_k| |dS_ik / dz_j| at the top vertex matrix's
+    eigenvector v split no better: 2% at the same 212,288 boxes on paper_static.)
+    """
+    M, status = _sym_entries(zlo, zhi, m, face_n, coord, constv, alpha, nom, xbar, geom)
+    S = _sym_matrix(M, m)
+    d = zlo.shape[0]
+    centre = iv.midpoint(zlo, zhi)
+    out[2] = status
+    where[:] = centre
+    if status == 0:
+        out[0], out[1], out[3] = -np.inf, -np.inf, 0
+        grad[:, :] = 0.0
+        return
+    lo6, hi6 = np.empty(6), np.empty(6)
+    for k in range(6):
+        lo6[k], hi6[k] = _range(S[k], zlo, zhi)
+    upper = _hertz_upper(lo6, hi6)
+    # |d lambda_max / dz_j| <= |dS / dz_j|_2 <= its largest row sum of |entries| (Weyl)
+    rows = np.empty(3)
+    for j in range(d):
+        rows[:] = 0.0
+        for k, i, l in ((0, 0, 0), (1, 1, 1), (2, 2, 2), (3, 0, 1), (4, 0, 2), (5, 1, 2)):
+            e = max(abs(S[k][0, 1 + j]), abs(S[k][1, 1 + j]))
+            rows[i] += e
+            if i != l:
+                rows[l] += e
+        g = rows.max()
+        g = g if g == g else np.inf
+        grad[0, j], grad[1, j] = -g, g
+    Mc, centre_status = _sym_entries(
+        centre, centre, 1, face_n, coord, constv, alpha, nom, xbar, geom
+    )
+    Sc = _sym_matrix(Mc, 1)
+    c6 = np.empty(6)
+    for k in range(6):
+        c6[k] = 0.5 * (Sc[k][0, 0] + Sc[k][1, 0])
+    vc = _top_eigenvector(c6[0], c6[1], c6[2], c6[3], c6[4], c6[5])
+    lower = _quadratic(Mc, iv.const(vc[0], 1), iv.const(vc[1], 1), iv.const(vc[2], 1), 1)[0, 0]
+    out[0] = upper if upper == upper else np.inf
+    out[1] = lower if lower == lower else -np.inf
+    out[3] = centre_status
 
 
 @iv.jit
@@ -524,6 +765,10 @@ def _evaluate_loop(
     d = lo.shape[1]
     m = -(d + 1) if slopes else d + 1  # m < 0: numbers carry the slope form too
     for b in numba.prange(lo.shape[0]):
+        if kind == 1:  # lambda_max(sym M): the symmetric interval matrix's bound
+            _bound_sym(lo[b], hi[b], m, face[b, 0], coord, constv, alpha, nom, xbar, geom,
+                       out[b], grad[b], where[b])  # fmt: skip
+            continue
         q, status = _enclose(
             lo[b], hi[b], m, face[b, 0], face[b, 1], kind, coord, constv, alpha, nom, xbar, geom
         )
