@@ -947,7 +947,7 @@ def test_the_lambda_max_bound_is_above_the_exact_eigenvalue_and_close_to_it():
         upper = en._lambda_max_upper(*s6)
         exact_value = _exact_lambda_max(s6)
         assert upper >= exact_value, s6
-        assert upper - exact_value <= 1e-6 * (np.abs(s6).max() + 1e-300), s6
+        assert upper - exact_value <= 1e-6 * np.abs(s6).max() + 1e-290, s6  # (squares underflow)
 
 
 def test_positive_definiteness_is_proved_only_where_it_holds():

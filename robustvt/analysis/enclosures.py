@@ -575,6 +575,7 @@ def _top_eigenvalue(s00, s11, s22, s01, s02, s12):
     r = 0.5 * (b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02)
                + b02 * (b01 * b12 - b11 * b02))  # fmt: skip
     r = min(max(r, -1.0), 1.0)
+    # (about half the digits where two eigenvalues meet, r near -1: the margin grows there)
     return q + 2.0 * p * np.cos(np.arccos(r) / 3.0)
 
 
@@ -641,7 +642,7 @@ def _lambda_max_upper(s00, s11, s22, s01, s02, s12):
     scale = max(max(abs(s00), abs(s11)), max(max(abs(s22), abs(s01)), max(abs(s02), abs(s12))))
     lam = _top_eigenvalue(s00, s11, s22, s01, s02, s12)
     delta = 1e-10 * scale + 1e-300
-    for _ in range(4):  # a margin far above the float eigenvalue's error, 100x each try
+    for _ in range(5):  # a margin above the float eigenvalue's error, 10x each try
         mu = iv._up(lam + delta)
         if not mu < gersh:
             break
@@ -651,7 +652,7 @@ def _lambda_max_upper(s00, s11, s22, s01, s02, s12):
             (iv._dn(mu - s22), iv._up(mu - s22)), off[0], off[1], off[2],
         ):  # fmt: skip
             return mu
-        delta *= 100.0
+        delta *= 10.0
     return gersh
 
 
