@@ -924,6 +924,10 @@ def close_gaps(searches: dict, kinds, *, gap: float, deadline: float, room, prog
         open_ = [k for k in kinds if k not in ended and room(k) > 0
                  and relative_gap(searches[k].best, searches[k].upper) > gap]  # fmt: skip
         if not open_ or now >= deadline:
+            for k in kinds:  # closed before a turn (C_N = 0 at its first boxes): say so
+                s = searches[k]
+                if not s.stopped and relative_gap(s.best, s.upper) <= gap:
+                    s.stopped = "gap"
             return
         kind = min(open_, key=lambda k: searches[k].seconds)
         s, before = searches[kind], searches[kind].boxes
