@@ -31,6 +31,13 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "gaps_asked_for_get_half_of_the_limit",
+        "robustvt/analysis/constants.py",
+        "share = 0.5 if sampled and cfg.decide else 1.0",
+        "share = 0.5 if sampled else 1.0",
+        ["tests/test_sampled.py::test_the_gaps_asked_for_take_the_limit_before_the_sampled_proof"],
+    ),
+    (
         "decision_runs_the_fewest_boxes_first",
         "robustvt/analysis/bounds.py",
         "    return min(need, key=cost)\n",
@@ -123,7 +130,7 @@ MUTANTS = [
     (
         "constants_proof_takes_the_sampled_proofs_half",
         "robustvt/analysis/constants.py",
-        "share = 0.5 if sampled else 1.0",
+        "share = 0.5 if sampled and cfg.decide else 1.0",
         "share = 1.0",
         [
             "tests/test_sampled.py::test_the_sampled_proof_takes_what_the_constants_proof_leaves_of_the_limit"

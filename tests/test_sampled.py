@@ -561,6 +561,25 @@ def test_the_remainder_bounds_the_motion_within_a_period():
     assert closest < 6.0  # and not idle: within a small factor of what it bounds somewhere
 
 
+def test_the_gaps_asked_for_take_the_limit_before_the_sampled_proof(monkeypatch):
+    """With --gap, the constants' gaps are what was asked: their proof may take all of the
+    limit (it stops once they are closed), the sampled proof what is left."""
+    import robustvt.analysis.sampled as sampled
+    from robustvt.analysis.constants import analyse
+
+    real, seen = sampled.prove_sampled, {}
+
+    def prove_sampled(study, alpha, settings, **kw):
+        seen["limit"] = settings.time_limit
+        return real(study, alpha, sampled.SampledSettings(200, step_evaluations=2000), **kw)
+
+    monkeypatch.setattr(sampled, "prove_sampled", prove_sampled)
+    limit = 8.0
+    found, _ = analyse(STATIC, samples=500, prove=True, sampled=True, time_limit=limit, gap=1e-9)
+    assert found.proof["time_limit_constants"] > 0.5 * limit  # all that the sampling left
+    assert 0 < seen["limit"] <= limit - found.proof["seconds"] + 1e-6
+
+
 def test_the_sampled_proof_takes_what_the_constants_proof_leaves_of_the_limit(monkeypatch):
     """With a time limit, the constants' proof gets half of it and the sampled proof what
     is left after (not the whole limit again): the two within the limit together."""

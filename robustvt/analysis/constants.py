@@ -201,8 +201,9 @@ def analyse(
     sampled : bool
         With ``prove``, also prove the sampled, quantized loop's band
         (:func:`robustvt.analysis.sampled.prove_sampled`: the same boxes per
-        supremum; with a time limit, the constants' proof takes half of it and the
-        sampled proof what is left); default False.
+        supremum; with a time limit, the constants' proof takes half of it, or all
+        of it until their gaps close with ``gap`` given, and the sampled proof what
+        is left); default False.
 
     Returns
     -------
@@ -223,8 +224,9 @@ def analyse(
     found, values = _found(space, alpha, cfg, latency, progress)
     sampled = sampled and cfg.prove
     if prove_constants:
-        # with the sampled loop's proof after it, half of what is left; it takes the rest
-        share = 0.5 if sampled else 1.0
+        # with the sampled loop's proof after it, half of what is left (it takes the rest);
+        # the gaps asked for (--gap) all of it: their search stops once they are closed
+        share = 0.5 if sampled and cfg.decide else 1.0
         found |= _proved_within(space, alpha, found, cfg, started, proof_progress, share)
     if sampled:
         found["sampled"] = _sampled(given, alpha, _left(cfg, started), proof_progress)

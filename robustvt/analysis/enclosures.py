@@ -468,15 +468,15 @@ def _true_side(zlo, zhi, m, face_n, coord, constv, nom, xbar, geom):
 
     Returns ``(params, rho, n, X, delayed, dX, measured, estimates, sig, drift,
     x_status, status)``: ``measured`` = (xm, ym, dm), ``estimates`` = (phi^,
-    theta^, V^), ``drift`` = (a, C, b) (:func:`_true_drift`); ``x_status`` the
+    theta^, V^, V), ``drift`` = (a, C, b) (:func:`_true_drift`); ``x_status`` the
     true state's alone, ``status`` with the guard at X^ too.
     """
     params = _true_parameters(nom, zlo, zhi, coord, constv, m)
     phi, theta, V, rho, n, X = _true_state(face_n, xbar, zlo, zhi, coord, constv, m)
     delayed = _delayed(coord, constv)
     dX, xm, ym, dm = _measurement(X, delayed, zlo, zhi, coord, constv, m)
-    estimates = _estimates(phi, theta, V, zlo, zhi, coord, constv, m)
-    phi_h = estimates[0]
+    phi_h, theta_h, Vh = _estimates(phi, theta, V, zlo, zhi, coord, constv, m)
+    estimates = (phi_h, theta_h, Vh, V)  # V too: the velocity error dV is taken apart from it
     fxn, fyn = iv.const(nom[0], m), iv.const(nom[1], m)
     Wn, dyn = iv.const(nom[2], m), iv.const(nom[3], m)
     x_status = _region(rho, n, X, geom)  # the true state alone: where the robot standing may be
@@ -494,7 +494,7 @@ def _true_side(zlo, zhi, m, face_n, coord, constv, nom, xbar, geom):
 def _controller_side(params, measured, estimates, sig, b, nom, zlo, zhi, coord, constv, m):
     """The true B (:func:`_true_input`), the controller's A^, C^ and the mismatch E."""
     xm, ym, dm = measured
-    phi_h, theta_h, Vh = estimates
+    phi_h, theta_h, Vh, V = estimates
     fxn, fyn = iv.const(nom[0], m), iv.const(nom[1], m)
     Wn, dyn = iv.const(nom[2], m), iv.const(nom[3], m)
     Bt = _true_input(b, params[4], nom[4], zlo, zhi, coord, constv, m)
