@@ -853,19 +853,11 @@ class _Toy:
         return _Result(self.best, self.upper)
 
 
-def test_the_decision_loop_ends_where_c_n_found_is_at_its_threshold(monkeypatch):
-    """As in the latency cell of test_a_sweep_with_proofs_proves_its_latency_cells_too:
-    Theorem 1 just proved (C_M upper 0.2499 < 0.25 there), C_N found 2.03 above its
-    threshold radius (0.25 - C_M upper). A search of C_N stops at once there (its value
-    found is at its target) without a box: picked again each turn (it had the fewest
-    boxes), it went round for ever. C_M must fall first; then C_N is searched and the
-    ultimate bound decided."""
+def _toy_decision(monkeypatch, start, a, **options):
+    """decide_verdicts over :class:`_Toy` searches started at ``start`` (kind -> the toy's
+    arguments), alpha_min ``a``: (its result, the toys by kind)."""
     from robustvt.analysis import bounds
 
-    # (value found, upper bound) of each supremum when the decision starts: C_M's search
-    # proves Theorem 1 first (two batches), just below alpha_min
-    start = {"ratio": (0.0369, 0.3), "excess": (-0.23, -1e-4), "c_norm": (2.03, 10.0),
-             "sym": (0.0, 1.0)}  # fmt: skip
     made = {}
 
     def search(kind, **kw):
@@ -875,8 +867,22 @@ def test_the_decision_loop_ends_where_c_n_found_is_at_its_threshold(monkeypatch)
     monkeypatch.setattr(bounds, "Search", search)
     monkeypatch.setattr(bounds, "Problem", lambda space, alpha, kind: kind)
     monkeypatch.setattr(bounds, "warm", lambda space, alpha: None)
+    return bounds.decide_verdicts(None, [a, 0.3, 0.3], {}, **options), made
+
+
+def test_the_decision_loop_ends_where_c_n_found_is_at_its_threshold(monkeypatch):
+    """As in the latency cell of test_a_sweep_with_proofs_proves_its_latency_cells_too:
+    Theorem 1 just proved (C_M upper 0.2499 < 0.25 there), C_N found 2.03 above its
+    threshold radius (0.25 - C_M upper). A search of C_N stops at once there (its value
+    found is at its target) without a box: picked again each turn (it had the fewest
+    boxes), it went round for ever. C_M must fall first; then C_N is searched and the
+    ultimate bound decided."""
+    # (value found, upper bound) of each supremum when the decision starts: C_M's search
+    # proves Theorem 1 first (two batches), just below alpha_min
+    start = {"ratio": (0.0369, 0.3), "excess": (-0.23, -1e-4), "c_norm": (2.03, 10.0),
+             "sym": (0.0, 1.0)}  # fmt: skip
     radius, a = 14.6, 0.25
-    out = bounds.decide_verdicts(None, [a, 0.3, 0.3], {}, evaluations=4000, radius=radius)
+    out, made = _toy_decision(monkeypatch, start, a, evaluations=4000, radius=radius)
     assert all(best < target for target, best in made["c_norm"].runs if target is not None)
     assert out["ratio"].upper < a and out["c_norm"].upper < radius * (a - out["ratio"].upper)
     assert out["ratio"].decision["boxes"] < 16_000  # decided within the pool
@@ -904,21 +910,10 @@ def test_the_decision_spends_its_budget_on_the_verdict_that_closes_first(monkeyp
     """Theorem 1 needs ~2,200 boxes, the decay condition ~15,000, of a pool of 4,000:
     an even share (the fewest boxes first) left both undecided; the prediction proves
     Theorem 1 within the pool, and the decay condition keeps what is left."""
-    from robustvt.analysis import bounds
-
     start = {"ratio": (0.1, 0.3, 0.99), "excess": (-0.01, 1.0, 0.995),
              "c_norm": (0.0, 0.0, 0.9), "sym": (0.0, 1.0, 0.9)}  # fmt: skip
-    made = {}
-
-    def search(kind, **kw):
-        made[kind] = _Toy(kind, *start[kind])
-        return made[kind]
-
-    monkeypatch.setattr(bounds, "Search", search)
-    monkeypatch.setattr(bounds, "Problem", lambda space, alpha, kind: kind)
-    monkeypatch.setattr(bounds, "warm", lambda space, alpha: None)
     a = 0.15
-    out = bounds.decide_verdicts(None, [a, 0.3, 0.3], {}, evaluations=1000, radius=None)
+    out, _ = _toy_decision(monkeypatch, start, a, evaluations=1000, radius=None)
     assert out["ratio"].upper < a  # proved
     assert out["ratio"].decision["boxes"] <= 4000
     assert out["excess"].upper > 0  # undecided: too slow for the pool either way
