@@ -1072,6 +1072,13 @@ class Check:
     alpha_min_above_C_M: bool
     eta_found: float | None = None
 
+    def ultimate_bound(self, alpha_min: float) -> float | None:
+        """C_N / (alpha_min - C_M) at the values found, px (found: the bound is at least
+        this); None where alpha_min is not above the C_M found."""
+        if not self.alpha_min_above_C_M:
+            return None
+        return self.C_N / (alpha_min - self.C_M) if self.C_N > 0 else 0.0
+
     def to_dict(self) -> dict:
         out = {
             "seed": self.seed,

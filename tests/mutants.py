@@ -31,6 +31,15 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "check_ultimate_bound_over_alpha_min_alone",
+        "robustvt/results.py",
+        "return self.C_N / (alpha_min - self.C_M) if self.C_N > 0 else 0.0",
+        "return self.C_N / alpha_min if self.C_N > 0 else 0.0",
+        [
+            "tests/test_synthesis.py::test_the_checks_ultimate_bound_is_c_n_over_the_room_left_by_c_m"
+        ],
+    ),
+    (
         "gaps_asked_for_get_half_of_the_limit",
         "robustvt/analysis/constants.py",
         "share = 0.5 if sampled and cfg.decide else 1.0",

@@ -380,6 +380,7 @@ def _stand_in_circle(monkeypatch, gains, C_M, C_N, C_M_upper, C_N_upper):
     from types import SimpleNamespace
 
     from robustvt.design import synthesis
+    from robustvt.results import Check
 
     asked = []
 
@@ -394,7 +395,8 @@ def _stand_in_circle(monkeypatch, gains, C_M, C_N, C_M_upper, C_N_upper):
         asked.append((options.get("objective") or cfg.objective, tuple(cfg.alpha_upper)))
         wide = cfg.objective == "min-bound" and min(cfg.alpha_upper) >= 9.0
         g, cm = (9.0, 6.91) if wide else (gains, C_M)
-        check = SimpleNamespace(margin=g / cm, C_M=cm, C_N=19.2, alpha_min_above_C_M=True)
+        check = Check(seed=0, C_M=cm, C_M_sampled=cm, C_N=19.2, margin=g / cm,
+                      alpha_min_above_C_M=True)  # fmt: skip
         return SimpleNamespace(design=Made((g,) * 3, check))
 
     def analyse(study, alpha, **options):
@@ -446,3 +448,14 @@ def test_moving_gains_are_proved_only_with_their_ultimate_bound(monkeypatch):
     proof = synthesis.prove_design(study, rounds=3).design.proof
     assert proof["status"] == "proved" and proof["rounds"] == 1
     assert proof["ultimate"]["value"] == pytest.approx(20.0 / 1.8)
+
+
+def test_the_checks_ultimate_bound_is_c_n_over_the_room_left_by_c_m():
+    """C_N / (alpha_min - C_M) at the check's values found; none where alpha_min <= C_M."""
+    from robustvt.results import Check
+
+    check = Check(seed=1, C_M=0.2, C_M_sampled=0.1, C_N=3.0, margin=1.5,
+                  alpha_min_above_C_M=True)  # fmt: skip
+    assert check.ultimate_bound(0.3) == pytest.approx(30.0)
+    assert Check(1, 0.2, 0.1, 0.0, 1.5, True).ultimate_bound(0.3) == 0.0
+    assert Check(1, 0.4, 0.1, 3.0, 0.75, False).ultimate_bound(0.3) is None

@@ -1014,10 +1014,8 @@ def bound_remedy(study: Study, options: dict) -> dict | None:
         made = design(wide, **{k: v for k, v in options.items() if k != "objective"})
     except Infeasible:
         return out
-    c, gains = made.design.check, [float(g) for g in made.design.gains]
-    if c.alpha_min_above_C_M:
-        out["bound"] = float(c.C_N / (min(gains) - c.C_M)) if c.C_N > 0 else 0.0
-    return out | {"gains": gains}
+    gains = [float(g) for g in made.design.gains]
+    return out | {"gains": gains, "bound": made.design.check.ultimate_bound(min(gains))}
 
 
 def _proof_points(space: Space, alpha, proved, condition) -> np.ndarray:

@@ -126,7 +126,7 @@ def design_ultimate(details, check, alpha_min: float, radius: float | None) -> l
         )  # fmt: skip
     if check is not None:
         holds = check.alpha_min_above_C_M
-        value = (check.C_N / (alpha_min - check.C_M) if check.C_N > 0 else 0.0) if holds else None
+        value = check.ultimate_bound(alpha_min)
         inside = None if value is None or radius is None else bool(value < radius)
         out.append(
             {"label": "C_N / (alpha_min - C_M) (check)", "value": value,
