@@ -499,6 +499,57 @@ def test_the_motion_terms_are_rotated_in_closed_form():
         np.testing.assert_allclose(wide[kept, 0], narrow[kept, 0], rtol=1e-9)
 
 
+# paper_circle's errors (velocity rel only, no width error: dX = 0) on a circling target
+CIRCLE = (
+    SMALL.replace(
+        "fy = { rel = 0.1 }\ntilt_bias = { abs = 0.03 }",
+        "fx = { rel = 0.1 }\nfy = { rel = 0.1 }\nW = { rel = 0.1 }\ndy = { abs = 2.0 }\n"
+        "D = { rel = 0.05 }\ntilt_bias = { abs = 0.03 }\nheading_bias = { abs = 0.03 }\n"
+        "velocity = { rel = 0.1 }",
+    )
+    + '[target]\nmotion = "circle"\nspeed = 10.5\n'
+)
+
+
+def _c_both(problem, lo, hi, face):
+    """|c|^2 on a box by the kernel (`_c_norm`) and by the reference `_c_squared`."""
+    from robustvt.analysis import enclosures as en
+
+    m, xbar, nom = problem.dim + 1, np.asarray(problem.space.xbar, float), problem.nominal_vector()
+    args = (problem.coord, problem.constv)
+    new, status = en._enclose(lo, hi, m, face[0], face[1], en._KIND_CODE["c_norm"], *args,
+                              problem.alpha, nom, xbar, problem.geom)  # fmt: skip
+    t = en._true_side(lo, hi, m, face[0], *args, nom, xbar, problem.geom)
+    a, C, b = t[9]
+    _, ah, Ch, E = en._controller_side(t[0], t[6], t[7], t[8], b, nom, lo, hi, *args, m)
+    old = en._c_squared(a, C, ah, Ch, tuple(E), t[5], t[4], problem.alpha, xbar, m)
+    return new, old, status
+
+
+@pytest.mark.parametrize("study", ["everything", "delayed", "circle"])
+def test_c_as_differences_is_the_same_c_and_narrower(spaces, study):
+    """The kernel's c (A - A^ and C - C^ as differences, E met through u = B^^-1 z) and
+    the operation-by-operation reference are the same reals: at points both enclosures
+    agree to rounding, on boxes each contains the other's value at the point; and on
+    boxes 5% wide the differences' natural enclosure is narrower on most of them."""
+    space = Space(load_study(CIRCLE)) if study == "circle" else spaces[study]
+    problem = Problem(space, ALPHA, "c_norm")
+    rng = np.random.default_rng(np.random.SeedSequence(20, spawn_key=(len(study),)))
+    lo, hi, faces, points = _random_boxes(problem, rng, 40, 0.05)
+    narrower = kept = 0
+    for b in range(len(lo)):
+        new_p, old_p, status = _c_both(problem, points[b], points[b], faces[b])
+        if status == 0 or not np.isfinite(old_p[:2, 0]).all():
+            continue
+        scale = 1e-9 * abs(old_p[1, 0]) + 1e-12
+        assert abs(new_p[0, 0] - old_p[0, 0]) <= scale and abs(new_p[1, 0] - old_p[1, 0]) <= scale
+        new, old, _ = _c_both(problem, lo[b], hi[b], faces[b])
+        assert new[0, 0] <= old_p[1, 0] and old_p[0, 0] <= new[1, 0]  # the point's value
+        kept += 1
+        narrower += new[1, 0] - new[0, 0] < old[1, 0] - old[0, 0]
+    assert kept >= 20 and narrower >= 0.8 * kept
+
+
 def test_interval_primitives_are_outward():
     """x = 0.1 + 0.2 is not representable: the enclosure of the sum must straddle it."""
     a = iv.var(0.1, 0.1, 0, 1)

@@ -204,6 +204,95 @@ def _velocity_error(V, zlo, zhi, coord, constv, m):
     return (out[0], out[1], out[2])
 
 
+# --- the moving terms' differences: true minus the controller's, apart from each side ----
+
+
+@iv.jit
+def _error_of(k, nominal, zlo, zhi, coord, constv, m):
+    """The true parameter minus its nominal, nominal rel + abs, from the slots k, k + 1."""
+    d = iv.const(0.0, m)
+    if not _absent(k, coord, constv):
+        d = iv.mul(iv.const(nominal, m), _slot(k, zlo, zhi, coord, constv, m))
+    return _plus(d, k + 1, zlo, zhi, coord, constv, m)
+
+
+@iv.jit
+def _quotient_difference(da, b, ah, bh, db):
+    """a / b - ah / bh = da / b - ah db / (b bh), da = a - ah, db = b - bh (no cancellation)."""
+    if iv.is_zero(db):
+        return iv.div(da, b)
+    return iv.sub(iv.div(da, b), iv.div(iv.mul(ah, db), iv.mul(b, bh)))
+
+
+@iv.jit
+def _product_difference(da, b, ah, db):
+    """a b - ah bh = da b + ah db, da = a - ah, db = b - bh."""
+    return iv.add(iv.mul(da, b), iv.mul(ah, db))
+
+
+@iv.jit
+def _trig_difference(x, dx, m):
+    """(cos x - cos xh, sin x - sin xh), dx = x - xh: -2 sin(mid) sin(dx / 2) and
+    2 cos(mid) sin(dx / 2), mid = x - dx / 2 = (x + xh) / 2; exact zeros where dx is 0."""
+    if iv.is_zero(dx):
+        zero = iv.const(0.0, m)
+        return zero, zero
+    half = iv.mul(dx, iv.const(0.5, m))  # (a power of two: exact)
+    mid = iv.sub(x, half)
+    s2 = iv.mul(iv.sin(half), iv.const(2.0, m))
+    return iv.neg(iv.mul(iv.sin(mid), s2)), iv.mul(iv.cos(mid), s2)
+
+
+@iv.jit
+def _moving_difference(true, est, delta, speed, theta_h, dV, m):
+    """A_1 - A^_1, A_2 - A^_2, C_1 - C^_1, C_2 - C^_2 of :func:`_moving_entries` (the
+    true model's dV = 0), each written as a difference: a product's a b - a^ b^ =
+    (a - a^) b + a^ (b - b^), a cosine's cos x - cos x^ = -2 sin((x + x^) / 2)
+    sin((x - x^) / 2), so that each term is of the size of the errors (the tilt's, the
+    heading's, the parameters', dV) and not the difference of two wide intervals.
+
+    ``true`` = (phi, gamma, f_x, f_y, W), ``est`` = the controller's (d^, phi^, f_x^,
+    f_y^, W^), ``delta`` = true - est of (d_x, phi, gamma, f_x, f_y, W), from the error
+    slots (never as a difference of the two); ``dV`` and ``theta_h`` the controller's.
+    """
+    phi, gamma, fx, fy, W = true
+    dm, phi_h, fxn, fyn, Wn = est
+    d_dx, d_phi, d_gamma, d_fx, d_fy, d_W = delta
+    c, s = iv.cos(phi), iv.sin(phi)
+    c_h, s_h = iv.cos(phi_h), iv.sin(phi_h)
+    d_c, d_s = _trig_difference(phi, d_phi, m)
+    d_cg, d_sg = _trig_difference(gamma, d_gamma, m)
+    p = iv.mul(speed, iv.cos(gamma))
+    q = iv.neg(iv.mul(speed, iv.sin(gamma)))
+    d_p = iv.mul(speed, d_cg)
+    d_q = iv.neg(iv.mul(speed, d_sg))
+    if not (iv.is_zero(dV[0]) and iv.is_zero(dV[2])):  # the controller's dV: true has none
+        st, ct = iv.sin(theta_h), iv.cos(theta_h)
+        dVp = iv.add(iv.mul(dV[0], st), iv.mul(dV[2], ct))
+        d_p = iv.sub(d_p, dVp)
+        d_q = iv.sub(d_q, iv.sub(iv.mul(dV[2], st), iv.mul(dV[0], ct)))
+    # along = c p (true), c^ p^ + dV_y s^ (the controller's)
+    d_along = iv.sub(_product_difference(d_c, p, c_h, d_p), iv.mul(dV[1], s_h))
+    # g = -s p (true), dV_y c^ - s^ p^: C_2 = k_y g
+    d_g = iv.neg(iv.add(_product_difference(d_s, p, s_h, d_p), iv.mul(dV[1], c_h)))
+    g = iv.neg(iv.mul(s, p))
+    kx_h = iv.div(dm, Wn)
+    d_kx = _quotient_difference(d_dx, W, dm, Wn, d_W)
+    r, r_h = iv.div(fy, fx), iv.div(fyn, fxn)
+    d_r = _quotient_difference(d_fy, fx, fyn, fxn, d_fx)
+    ky_h = iv.mul(kx_h, r_h)
+    d_ky = _product_difference(d_kx, r, kx_h, d_r)
+    d_kxf = _quotient_difference(d_kx, fx, kx_h, fxn, d_fx)  # k_x / f_x
+    d_kyf = _quotient_difference(d_ky, fy, ky_h, fyn, d_fy)  # k_y / f_y
+    along = iv.mul(c, p)
+    # A = -(k / f) along: A - A^ = -[d(k / f) along + (k^ / f^) d along]
+    dA1 = iv.neg(_product_difference(d_kxf, along, iv.div(kx_h, fxn), d_along))
+    dA2 = iv.neg(_product_difference(d_kyf, along, iv.div(ky_h, fyn), d_along))
+    dC1 = _product_difference(d_kx, q, kx_h, d_q)
+    dC2 = _product_difference(d_ky, g, ky_h, d_g)
+    return dA1, dA2, dC1, dC2
+
+
 @iv.jit
 def _quadratic(M, n0, n1, n2, m):
     """n' M n / |n|^2 for a 3 x 3 matrix M given as a tuple of 9 entries (row-major).
@@ -430,7 +519,8 @@ def _rate(kind, rho, n, a, C, ah, Ch, E, Bt, dX, alpha, xbar, geom, m):
 
 @iv.jit
 def _c_squared(a, C, ah, Ch, E, dX, delayed, alpha, xbar, m):
-    """|c|^2, c = -[(A - A^) Xbar + C - C^ + E (A^ Xbar + C^)] + (I - E) K dX."""
+    """|c|^2, c = -[(A - A^) Xbar + C - C^ + E (A^ Xbar + C^)] + (I - E) K dX, operation
+    by operation: the reference form the tests hold :func:`_c_norm` (the kernel's) to."""
     q = iv.const(0.0, m)
     for i in range(3):
         ci = iv.neg(iv.add(iv.mul(iv.sub(a[i], ah[i]), iv.const(xbar[i], m)), iv.sub(C[i], Ch[i])))
@@ -515,6 +605,223 @@ def _controller_side(params, measured, estimates, sig, b, nom, zlo, zhi, coord, 
 
 
 @iv.jit
+def _estimated_model(measured, estimates, nom, zlo, zhi, coord, constv, m):
+    """The controller's (A^_1, A^_2, A^_1), B^ (9 entries) and C^ (:func:`_controller_side`'s)."""
+    xm, ym, dm = measured
+    phi_h, theta_h, Vh, V = estimates
+    gamma_h = iv.sub(
+        _slot(DIRECTION, zlo, zhi, coord, constv, m), _slot(HEAD, zlo, zhi, coord, constv, m)
+    )
+    still_h = iv.is_zero(Vh[0]) and iv.is_zero(Vh[1]) and iv.is_zero(Vh[2])
+    Ah1, Ah2, h, Ch1, Ch2 = _moving_entries(
+        xm, ym, dm, phi_h, theta_h, _slot(SPEED, zlo, zhi, coord, constv, m), gamma_h,
+        _velocity_error(V, zlo, zhi, coord, constv, m), still_h, iv.const(nom[0], m),
+        iv.const(nom[1], m), iv.const(nom[2], m), iv.const(nom[3], m),
+    )  # fmt: skip
+    return (Ah1, Ah2, Ah1), h, (Ch1, Ch2, iv.const(0.0, m))
+
+
+@iv.jit
+def _feed_forward(h, dm, sig, Wn, fyn, z, m):
+    """u = B^^-1 z = adj(B^) z / det B^, each u_k once (det B^ in closed form, as in
+    :func:`_mismatch`): E z = (B^ - B) u then meets each B^ - B entry once."""
+    h11, h12, h13, h21, h22, h23, h31, h32, h33 = h
+    adj = (
+        iv.sub(iv.mul(h22, h33), iv.mul(h23, h32)),
+        iv.sub(iv.mul(h13, h32), iv.mul(h12, h33)),
+        iv.sub(iv.mul(h12, h23), iv.mul(h13, h22)),
+        iv.sub(iv.mul(h23, h31), iv.mul(h21, h33)),
+        iv.sub(iv.mul(h11, h33), iv.mul(h13, h31)),
+        iv.sub(iv.mul(h13, h21), iv.mul(h11, h23)),
+        iv.sub(iv.mul(h21, h32), iv.mul(h22, h31)),
+        iv.sub(iv.mul(h12, h31), iv.mul(h11, h32)),
+        iv.sub(iv.mul(h11, h22), iv.mul(h12, h21)),
+    )
+    inv_det = iv.recip(
+        iv.neg(iv.mul(iv.div(iv.sqr(dm), iv.mul(Wn, fyn)), iv.sqr(iv.mul(fyn, sig))))
+    )
+    u = []
+    for k in range(3):
+        s = iv.add(iv.mul(adj[3 * k], z[0]), iv.mul(adj[3 * k + 1], z[1]))
+        u.append(iv.mul(iv.add(s, iv.mul(adj[3 * k + 2], z[2])), inv_det))
+    return u
+
+
+@iv.jit
+def _drift_difference(t, ah, Ch, zlo, zhi, coord, constv, nom, m):
+    """(A - A^, C - C^) with the direct perturbations dA, dC: by
+    :func:`_moving_difference` for a moving target seen moving, else a - a^ as is."""
+    params, dX, measured, estimates, (a, C, _) = t[0], t[5], t[6], t[7], t[9]
+    phi_h, theta_h, Vh, V = estimates
+    still = iv.is_zero(V[0]) and iv.is_zero(V[1]) and iv.is_zero(V[2])
+    if still or (iv.is_zero(Vh[0]) and iv.is_zero(Vh[1]) and iv.is_zero(Vh[2])):
+        # A or A^ the exact 0: nothing cancels
+        return (iv.sub(a[0], ah[0]), iv.sub(a[1], ah[1]), iv.sub(a[2], ah[2])), (
+            iv.sub(C[0], Ch[0]),
+            iv.sub(C[1], Ch[1]),
+            iv.sub(C[2], Ch[2]),
+        )
+    head = _slot(HEAD, zlo, zhi, coord, constv, m)
+    direction = _slot(DIRECTION, zlo, zhi, coord, constv, m)
+    dA1, dA2, dC1, dC2 = _moving_difference(
+        (_slot(PHI, zlo, zhi, coord, constv, m), direction, params[0], params[1], params[2]),
+        (measured[2], phi_h, iv.const(nom[0], m), iv.const(nom[1], m), iv.const(nom[2], m)),
+        (
+            iv.neg(dX[2]),  # d = d^ - dX_2
+            iv.neg(_slot(TILT, zlo, zhi, coord, constv, m)),  # phi = phi^ - tilt_bias
+            head,  # gamma = gamma^ + heading_bias
+            _error_of(FX, nom[0], zlo, zhi, coord, constv, m),
+            _error_of(FY, nom[1], zlo, zhi, coord, constv, m),
+            _error_of(WW, nom[2], zlo, zhi, coord, constv, m),
+        ),
+        _slot(SPEED, zlo, zhi, coord, constv, m), theta_h,
+        _velocity_error(V, zlo, zhi, coord, constv, m), m,
+    )  # fmt: skip
+    d0 = _plus(dA1, DA, zlo, zhi, coord, constv, m)
+    dA = (d0, _plus(dA2, DA + 1, zlo, zhi, coord, constv, m), d0)
+    dC = (
+        _plus(dC1, DC, zlo, zhi, coord, constv, m),
+        _plus(dC2, DC + 1, zlo, zhi, coord, constv, m),
+        _slot(DC + 2, zlo, zhi, coord, constv, m),
+    )
+    return dA, dC
+
+
+@iv.jit
+def _image_difference(true, est, delta, m):
+    """B - B^ (9 entries, row-major) of :func:`_image`'s B, each as a difference (the
+    rules of :func:`_moving_difference`): of the size of the errors, where h - B of the
+    two wide intervals is of the size of B (e.g. b_12 ~ f_x).
+
+    ``true`` = (x, y, d_x, phi, f_x, f_y, W, d_y), ``est`` the controller's, ``delta``
+    = true - est of each, from the error slots.
+    """
+    xi, yi, dx, phi, fx, fy, W, dy = true
+    xm, ym, dm, phi_h, fxn, fyn, Wn, dyn = est
+    d_xi, d_yi, d_dx, d_phi, d_fx, d_fy, d_W, d_dy = delta
+    c, s = iv.cos(phi), iv.sin(phi)
+    c_h = iv.cos(phi_h)
+    d_c, d_s = _trig_difference(phi, d_phi, m)
+    kx, kx_h = iv.div(dx, W), iv.div(dm, Wn)
+    d_kx = _quotient_difference(d_dx, W, dm, Wn, d_W)
+    r, r_h = iv.div(fy, fx), iv.div(fyn, fxn)
+    d_r = _quotient_difference(d_fy, fx, fyn, fxn, d_fx)
+    ky, ky_h = iv.mul(kx, r), iv.mul(kx_h, r_h)
+    d_ky = _product_difference(d_kx, r, kx_h, d_r)
+    kxf_h, kyf_h = iv.div(kx_h, fxn), iv.div(ky_h, fyn)
+    d_kxf = _quotient_difference(d_kx, fx, kx_h, fxn, d_fx)
+    d_kyf = _quotient_difference(d_ky, fy, ky_h, fyn, d_fy)
+    Y, Y_h = iv.add(yi, iv.mul(ky, dy)), iv.add(ym, iv.mul(ky_h, dyn))
+    d_Y = iv.add(d_yi, _product_difference(d_ky, dy, ky_h, d_dy))
+    # b11 = (k_x / f_x) x c
+    xc, d_xc = iv.mul(xi, c), _product_difference(d_xi, c, xm, d_c)
+    b11 = _product_difference(d_kxf, xc, kxf_h, d_xc)
+    # b12 = (x^2 / f_x + f_x) c - (f_x / f_y) Y s
+    d_x2 = iv.mul(d_xi, iv.add(xi, xm))  # x^2 - x^2^ = (x - x^)(x + x^)
+    Q_h = iv.add(iv.div(iv.sqr(xm), fxn), fxn)
+    d_Q = iv.add(_quotient_difference(d_x2, fx, iv.sqr(xm), fxn, d_fx), d_fx)
+    Ys, d_Ys = iv.mul(Y, s), _product_difference(d_Y, s, Y_h, d_s)
+    R_h = iv.div(fxn, fyn)
+    d_R = _quotient_difference(d_fx, fy, fxn, fyn, d_fy)
+    b12 = iv.sub(_product_difference(d_Q, c, Q_h, d_c), _product_difference(d_R, Ys, R_h, d_Ys))
+    # b13 = -x Y / f_y
+    d_xY = _product_difference(d_xi, Y, xm, d_Y)
+    b13 = iv.neg(_quotient_difference(d_xY, fy, iv.mul(xm, Y_h), fyn, d_fy))
+    # t = s + y c / f_y; b21 = k_y t; b22 = (f_y / f_x) x t
+    d_yc = _product_difference(d_yi, c, ym, d_c)
+    d_t = iv.add(d_s, _quotient_difference(d_yc, fy, iv.mul(ym, c_h), fyn, d_fy))
+    t = iv.add(s, iv.div(iv.mul(yi, c), fy))
+    b21 = _product_difference(d_ky, t, ky_h, d_t)
+    xt, d_xt = iv.mul(xi, t), _product_difference(d_xi, t, xm, d_t)
+    b22 = _product_difference(d_r, xt, r_h, d_xt)
+    # b23 = -(y^2 / f_y + f_y + (k_y / f_y) y d_y)
+    d_y2 = iv.mul(d_yi, iv.add(yi, ym))
+    d_ydy = _product_difference(d_yi, dy, ym, d_dy)
+    b23 = iv.neg(
+        iv.add(
+            iv.add(_quotient_difference(d_y2, fy, iv.sqr(ym), fyn, d_fy), d_fy),
+            _product_difference(d_kyf, iv.mul(yi, dy), kyf_h, d_ydy),
+        )
+    )
+    # b31 = (k_x / f_x) d c; b32 = x d c / f_x; b33 = -d Y / f_y
+    dc, d_dc = iv.mul(dx, c), _product_difference(d_dx, c, dm, d_c)
+    b31 = _product_difference(d_kxf, dc, kxf_h, d_dc)
+    d_xdc = _product_difference(d_xi, dc, xm, d_dc)
+    b32 = _quotient_difference(d_xdc, fx, iv.mul(xm, iv.mul(dm, c_h)), fxn, d_fx)
+    d_dY = _product_difference(d_dx, Y, dm, d_Y)
+    b33 = iv.neg(_quotient_difference(d_dY, fy, iv.mul(dm, Y_h), fyn, d_fy))
+    return (b11, b12, b13, b21, b22, b23, b31, b32, b33)
+
+
+@iv.jit
+def _input_mismatch(b, d_b, D, D_nom, d_D, zlo, zhi, coord, constv, m):
+    """B^ - B (row-major) of :func:`_true_input`'s B: -(b - B^) - (B - b), with B - b =
+    b rel + abs, and in the turn's column (b (1 + rel) + abs) tau - b = (b rel + abs) tau
+    - b d_D / D (tau = D^ / D, D - D^ = d_D)."""
+    tau = iv.div(iv.const(D_nom, m), D)
+    out = []
+    for k in range(9):
+        e = iv.const(0.0, m)
+        if not _absent(DBR + k, coord, constv):
+            e = iv.mul(b[k], _slot(DBR + k, zlo, zhi, coord, constv, m))
+        e = _plus(e, DBA + k, zlo, zhi, coord, constv, m)
+        if k % 3 == 1:
+            e = iv.sub(iv.mul(e, tau), iv.div(iv.mul(b[k], d_D), D))
+        out.append(iv.neg(iv.add(d_b[k], e)))
+    return out
+
+
+@iv.jit
+def _mismatch_difference(t, zlo, zhi, coord, constv, nom, m):
+    """B^ - B on the box (row-major): :func:`_image_difference` and :func:`_input_mismatch`."""
+    params, X, dX, (xm, ym, dm), phi_h = t[0], t[3], t[5], t[6], t[7][0]
+    fx, fy, W, dy, D = params
+    err = []
+    for k, slot in enumerate((FX, FY, WW, DY, DD)):  # true - nominal
+        err.append(_error_of(slot, nom[k], zlo, zhi, coord, constv, m))
+    d_b = _image_difference(
+        (X[0], X[1], X[2], _slot(PHI, zlo, zhi, coord, constv, m), fx, fy, W, dy),
+        (xm, ym, dm, phi_h, iv.const(nom[0], m), iv.const(nom[1], m), iv.const(nom[2], m),
+         iv.const(nom[3], m)),
+        (
+            iv.neg(dX[0]), iv.neg(dX[1]), iv.neg(dX[2]),  # X = X^ - dX
+            iv.neg(_slot(TILT, zlo, zhi, coord, constv, m)),  # phi = phi^ - tilt_bias
+            err[0], err[1], err[2], err[3],
+        ),
+        m,
+    )  # fmt: skip
+    return _input_mismatch(t[9][2], d_b, D, nom[4], err[4], zlo, zhi, coord, constv, m)
+
+
+@iv.jit
+def _c_norm(t, zlo, zhi, coord, constv, alpha, nom, xbar, m):
+    """|c|^2, c = -[(A - A^) Xbar + C - C^] + K dX - (B^ - B) u, u = B^^-1 (A^ Xbar + C^
+    + K dX) (:func:`_feed_forward`): the same reals as :func:`_c_squared`
+    (E = (B^ - B) B^^-1), with A - A^ and C - C^ as differences
+    (:func:`_drift_difference`) and E met through one u."""
+    dX, measured, estimates, sig = t[5], t[6], t[7], t[8]
+    ah, h, Ch = _estimated_model(measured, estimates, nom, zlo, zhi, coord, constv, m)
+    dB = _mismatch_difference(t, zlo, zhi, coord, constv, nom, m)
+    dA, dC = _drift_difference(t, ah, Ch, zlo, zhi, coord, constv, nom, m)
+    k, z = [], []
+    for j in range(3):
+        k.append(iv.add(ah[j], iv.const(alpha[j], m)))
+        zj = iv.add(iv.mul(ah[j], iv.const(xbar[j], m)), Ch[j])
+        z.append(zj if iv.is_zero(dX[j]) else iv.add(zj, iv.mul(k[j], dX[j])))
+    fyn, Wn = iv.const(nom[1], m), iv.const(nom[2], m)
+    u = _feed_forward(h, measured[2], sig, Wn, fyn, z, m)
+    q = iv.const(0.0, m)
+    for i in range(3):
+        ci = iv.neg(iv.add(iv.mul(dA[i], iv.const(xbar[i], m)), dC[i]))
+        if not iv.is_zero(dX[i]):
+            ci = iv.add(ci, iv.mul(k[i], dX[i]))
+        for j in range(3):
+            ci = iv.sub(ci, iv.mul(dB[3 * i + j], u[j]))
+        q = iv.add(q, iv.sqr(ci))
+    return q
+
+
+@iv.jit
 def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar, geom):
     """The value of one kind on the box [zlo, zhi], and whether the box is in the region.
 
@@ -527,19 +834,19 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
     value at a direction n, a lower bound of lambda_max(sym M)).
     """
     t = _true_side(zlo, zhi, m, face_n, coord, constv, nom, xbar, geom)
-    params, rho, n, X, delayed, dX, measured, estimates, sig, drift, x_status, status = t
+    params, rho, n, X, _, dX, measured, estimates, sig, drift, x_status, status = t
     a, C, b = drift
     if kind >= _STANDING:  # X'_i = A_i X_i + C_i with u = 0; the controller plays no part
         i = (kind - _STANDING) // 2
         rate = iv.add(iv.mul(a[i], X[i]), C[i])
         return (rate if (kind - _STANDING) % 2 == 0 else iv.neg(rate)), x_status
+    if kind == 2:
+        return _c_norm(t, zlo, zhi, coord, constv, alpha, nom, xbar, m), status
     Bt, ah, Ch, E = _controller_side(
         params, measured, estimates, sig, b, nom, zlo, zhi, coord, constv, m
     )
     if kind >= _RATE:
         return _rate(kind, rho, n, a, C, ah, Ch, E, Bt, dX, alpha, xbar, geom, m), status
-    if kind == 2:
-        return _c_squared(a, C, ah, Ch, E, dX, delayed, alpha, xbar, m), status
     M = _loop_matrix(kind, a, ah, E, alpha, m)
     return _quadratic(M, n[0], n[1], n[2], m), status
 
