@@ -521,7 +521,10 @@ def _c_both(problem, lo, hi, face):
                               problem.alpha, nom, xbar, problem.geom)  # fmt: skip
     t = en._true_side(lo, hi, m, face[0], *args, nom, xbar, problem.geom)
     a, C, b = t[9]
-    _, ah, Ch, E = en._controller_side(t[0], t[6], t[7], t[8], b, nom, lo, hi, *args, m)
+    Bt = en._true_input(b, t[0][4], nom[4], lo, hi, *args, m)
+    ah, h, Ch = en._estimated_model(t[6], t[7], nom, lo, hi, *args, m)
+    # E from h - Bt, each side alone (not the kernel's B^ - B as differences)
+    E = en._mismatch(h, tuple(Bt), t[6][2], t[8], iv.const(nom[2], m), iv.const(nom[1], m))
     old = en._c_squared(a, C, ah, Ch, tuple(E), t[5], t[4], problem.alpha, xbar, m)
     return new, old, status
 
@@ -548,6 +551,43 @@ def test_c_as_differences_is_the_same_c_and_narrower(spaces, study):
         kept += 1
         narrower += new[1, 0] - new[0, 0] < old[1, 0] - old[0, 0]
     assert kept >= 20 and narrower >= 0.8 * kept
+
+
+@pytest.mark.parametrize("study", ["everything", "delayed", "circle"])
+def test_the_mismatch_as_differences_is_the_same_E_and_narrower(spaces, study):
+    """B^ - B as differences (`_mismatch_difference`, which E = (B^ - B) B^^-1 and so
+    M, C_M and the excess take) and h - B of the two sides alone are the same reals: at
+    points E agrees to rounding; on boxes 5% wide the differences' E is narrower in sum."""
+    from robustvt.analysis import enclosures as en
+
+    space = Space(load_study(CIRCLE)) if study == "circle" else spaces[study]
+    problem = Problem(space, ALPHA, "ratio")
+    m, xbar, nom = problem.dim + 1, np.asarray(problem.space.xbar, float), problem.nominal_vector()
+    args = (problem.coord, problem.constv)
+    rng = np.random.default_rng(np.random.SeedSequence(21, spawn_key=(len(study),)))
+    lo, hi, faces, points = _random_boxes(problem, rng, 30, 0.05)
+
+    def both(zlo, zhi, face):
+        t = en._true_side(zlo, zhi, m, face[0], *args, nom, xbar, problem.geom)
+        Bt = en._true_input(t[9][2], t[0][4], nom[4], zlo, zhi, *args, m)
+        _, h, _ = en._estimated_model(t[6], t[7], nom, zlo, zhi, *args, m)
+        rest = (t[6][2], t[8], iv.const(nom[2], m), iv.const(nom[1], m))
+        dB = en._mismatch_difference(t, zlo, zhi, *args, nom, m)
+        new = np.array(en._mismatch_of(h, tuple(dB), *rest))[:, :2, 0]
+        return new, np.array(en._mismatch(h, tuple(Bt), *rest))[:, :2, 0], t[11]
+
+    kept, new_width, old_width = 0, 0.0, 0.0
+    for b in range(len(lo)):
+        new_p, old_p, status = both(points[b], points[b], faces[b])
+        if status == 0 or not np.isfinite(old_p).all():
+            continue
+        np.testing.assert_allclose(new_p, old_p, rtol=1e-9, atol=1e-12)
+        new, old, _ = both(lo[b], hi[b], faces[b])
+        assert np.all(new[:, 0] <= old_p[:, 1]) and np.all(old_p[:, 0] <= new[:, 1])
+        kept += 1
+        new_width += np.sum(new[:, 1] - new[:, 0])
+        old_width += np.sum(old[:, 1] - old[:, 0])
+    assert kept >= 15 and new_width < 0.8 * old_width
 
 
 def test_interval_primitives_are_outward():

@@ -460,7 +460,17 @@ def _true_input(b, D, D_nom, zlo, zhi, coord, constv, m):
 
 @iv.jit
 def _mismatch(h, Bt, dm, sig, Wn, fyn):
-    """E = I - B B^^-1 = (B^ - B) B^^-1, row-major, from the controller's B^ = h."""
+    """E = I - B B^^-1 = (B^ - B) B^^-1, row-major, from the controller's B^ = h, with
+    B^ - B as h - Bt (the kernel's is :func:`_mismatch_difference`, in _mismatch_of)."""
+    dB = []
+    for k in range(9):
+        dB.append(iv.sub(h[k], Bt[k]))
+    return _mismatch_of(h, dB, dm, sig, Wn, fyn)
+
+
+@iv.jit
+def _mismatch_of(h, dB, dm, sig, Wn, fyn):
+    """E = (B^ - B) B^^-1, row-major, from B^ = h and B^ - B = dB (9 entries)."""
     h11, h12, h13, h21, h22, h23, h31, h32, h33 = h
     adj = (
         iv.sub(iv.mul(h22, h33), iv.mul(h23, h32)),
@@ -480,9 +490,7 @@ def _mismatch(h, Bt, dm, sig, Wn, fyn):
     # E = I - B B^^-1 = (B^ - B) B^^-1: no cancellation against I, so a far tighter enclosure
     E = []
     for i in range(3):
-        dB0 = iv.sub(h[3 * i], Bt[3 * i])
-        dB1 = iv.sub(h[3 * i + 1], Bt[3 * i + 1])
-        dB2 = iv.sub(h[3 * i + 2], Bt[3 * i + 2])
+        dB0, dB1, dB2 = dB[3 * i], dB[3 * i + 1], dB[3 * i + 2]
         for j in range(3):
             p = iv.add(
                 iv.add(iv.mul(dB0, adj[j]), iv.mul(dB1, adj[3 + j])), iv.mul(dB2, adj[6 + j])
@@ -581,8 +589,9 @@ def _true_side(zlo, zhi, m, face_n, coord, constv, nom, xbar, geom):
 
 
 @iv.jit
-def _controller_side(params, measured, estimates, sig, b, nom, zlo, zhi, coord, constv, m):
-    """The true B (:func:`_true_input`), the controller's A^, C^ and the mismatch E."""
+def _controller_side(params, measured, estimates, sig, b, dB, nom, zlo, zhi, coord, constv, m):
+    """The true B (:func:`_true_input`), the controller's A^, C^ and the mismatch E from
+    B^ - B = dB (:func:`_mismatch_difference`)."""
     xm, ym, dm = measured
     phi_h, theta_h, Vh, V = estimates
     fxn, fyn = iv.const(nom[0], m), iv.const(nom[1], m)
@@ -600,7 +609,7 @@ def _controller_side(params, measured, estimates, sig, b, nom, zlo, zhi, coord, 
     )  # fmt: skip
     ah = (Ah1, Ah2, Ah1)
     Ch = (Ch1, Ch2, iv.const(0.0, m))
-    E = _mismatch(h, Bt, dm, sig, Wn, fyn)
+    E = _mismatch_of(h, dB, dm, sig, Wn, fyn)
     return Bt, ah, Ch, E
 
 
@@ -842,8 +851,9 @@ def _enclose(zlo, zhi, m, face_n, face_m, kind, coord, constv, alpha, nom, xbar,
         return (rate if (kind - _STANDING) % 2 == 0 else iv.neg(rate)), x_status
     if kind == 2:
         return _c_norm(t, zlo, zhi, coord, constv, alpha, nom, xbar, m), status
+    dB = _mismatch_difference(t, zlo, zhi, coord, constv, nom, m)
     Bt, ah, Ch, E = _controller_side(
-        params, measured, estimates, sig, b, nom, zlo, zhi, coord, constv, m
+        params, measured, estimates, sig, b, dB, nom, zlo, zhi, coord, constv, m
     )
     if kind >= _RATE:
         return _rate(kind, rho, n, a, C, ah, Ch, E, Bt, dX, alpha, xbar, geom, m), status
@@ -859,8 +869,9 @@ def _sym_entries(zlo, zhi, m, face_n, coord, constv, alpha, nom, xbar, geom):
     """
     t = _true_side(zlo, zhi, m, face_n, coord, constv, nom, xbar, geom)
     params, measured, estimates, sig, (a, _, b), status = t[0], t[6], t[7], t[8], t[9], t[11]
+    dB = _mismatch_difference(t, zlo, zhi, coord, constv, nom, m)
     _, ah, _, E = _controller_side(
-        params, measured, estimates, sig, b, nom, zlo, zhi, coord, constv, m
+        params, measured, estimates, sig, b, dB, nom, zlo, zhi, coord, constv, m
     )
     return _loop_matrix(0, a, ah, E, alpha, m), status
 
