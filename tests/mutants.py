@@ -933,8 +933,8 @@ MUTANTS = [
     (
         "ultimate_split_without_equal_room",
         "robustvt/analysis/bounds.py",
-        "        planned = cm * radius * alpha_min / (cn + radius * cm)",
-        "        planned = cm * alpha_min / (cn + cm)",
+        "    return cm * (1.0 + lam * g_m)",
+        "    return cm * (1.0 + lam * g_n)",
         ["tests/test_bounds.py::test_thresholds_follow_the_verdicts"],
     ),
     (

@@ -883,17 +883,33 @@ def test_thresholds_follow_the_verdicts():
     assert need((0.1, 0.3), (-0.1, 0.05), (0.0, 0.0)) == {"ratio": 0.2, "excess": 0.0}
     assert need((0.25, 0.3), (-0.1, -0.01), (1.0, 5.0)) == {}  # refuted; decay proved
     assert need((0.1, 0.15), (0.01, 0.2), (0.0, 0.0)) == {}  # C_N = 0: nothing more
-    # C_M in [0.1, 0.17], C_N in [0.2, 0.6]: 1 + g = 10 * 0.2 / (0.2 + 10 * 0.1) = 5/3, so
-    # C_M below 0.1 * 5/3; C_N below 10 (0.2 - 0.17) for now
+    # C_M in [0.1, 0.17], C_N in [0.2, 0.6]: gaps g_M = 0.7, g_N = 2, each closed by the
+    # same fraction lam: 0.2 (1 + 2 lam) = 10 (0.2 - 0.1 (1 + 0.7 lam)), lam = 0.8 / 1.1,
+    # so C_M below 0.1 (1 + 0.7 lam); C_N below 10 (0.2 - 0.17) for now
+    lam = 0.8 / 1.1
     got = need((0.1, 0.17), (-0.1, -0.01), (0.2, 0.6))
-    assert got["ratio"] == pytest.approx(0.1 * 5 / 3) and got["c_norm"] == pytest.approx(0.3)
+    assert got["ratio"] == pytest.approx(0.1 * (1 + 0.7 * lam)) and got["c_norm"] == pytest.approx(
+        0.3
+    )
+    assert 0.2 * (1 + 2 * lam) == pytest.approx(10 * (0.2 - got["ratio"]))  # the plan's bound
     # C_M upper 0.19: C_N's threshold 10 (0.2 - 0.19) = 0.1 is below C_N found (0.2), so a
-    # search of C_N could only stop at once; C_M alone, below 0.1 * 5/3 (< 0.2 - 0.2 / 10)
-    assert need((0.1, 0.19), (-0.1, -0.01), (0.2, 0.6)) == {"ratio": pytest.approx(0.1 * 5 / 3)}
+    # search of C_N could only stop at once; C_M alone, below its plan (g_M = 0.9,
+    # lam = 0.8 / 1.3; < 0.2 - 0.2 / 10)
+    want = {"ratio": pytest.approx(0.1 * (1 + 0.9 * 0.8 / 1.3))}
+    assert need((0.1, 0.19), (-0.1, -0.01), (0.2, 0.6)) == want
     # C_M found <= 0 (planned: halfway to alpha_min, 0.1), C_N found 1.5 at its threshold
     # 10 (0.2 - 0.18): C_M below 0.2 - 1.5 / 10 = 0.05, what lets C_N's search decide
     assert need((-0.01, 0.18), (-0.1, -0.01), (1.5, 3.0)) == {"ratio": pytest.approx(0.05)}
-    assert need((0.1, 0.15), (-0.1, -0.01), (0.2, 0.9)) == {"c_norm": pytest.approx(0.5)}
+    # g_M = 0.5, g_N = 3.5: lam = 0.8 / 1.2, C_M planned below 0.1 (1 + 0.5 lam) < 0.15 too
+    want = {"ratio": pytest.approx(0.1 * (1 + 0.5 * 0.8 / 1.2)), "c_norm": pytest.approx(0.5)}
+    assert need((0.1, 0.15), (-0.1, -0.01), (0.2, 0.9)) == want
+    # C_M's gap small (10%), C_N's large (650%), as on paper_circle: C_M is asked for part
+    # of its gap too, lam = 0.8 / 1.4 (the same relative room, 0.1 * 5/3 > 0.11, asked
+    # nothing more of C_M and all of the proof of C_N, whose gap closes slowly)
+    want = {"ratio": pytest.approx(0.1 * (1 + 0.1 * 0.8 / 1.4)), "c_norm": pytest.approx(0.9)}
+    assert need((0.1, 0.11), (-0.1, -0.01), (0.2, 1.5)) == want
+    # C_N's gap not finite: the same relative room, 0.1 * 5/3 > 0.15: C_N alone
+    assert need((0.1, 0.15), (-0.1, -0.01), (0.2, np.inf)) == {"c_norm": pytest.approx(0.5)}
     assert need((0.1, 0.15), (-0.1, -0.01), (0.2, 0.4)) == {}  # 0.4 < 10 (0.2 - 0.15): proved
     assert need((0.1, 0.15), (-0.1, -0.01), (1.0, 2.0)) == {}  # found outside: out of reach
     assert need((0.1, 0.15), (-0.1, -0.01), (0.2, 0.6), radius=None) == {}

@@ -955,9 +955,8 @@ def thresholds(searches: dict, alpha_min: float, radius: float | None) -> dict:
     - The direct decay condition: ``excess`` below 0, or a point at 0 or above.
     - Once Theorem 1 is proved, with C_N > 0, the ultimate bound
       C_N / (alpha_min - C_M) inside the ball of ``radius``: ``c_norm`` below
-      radius (alpha_min - C_M upper), and ``ratio`` below a planned T_M that leaves
-      both the same relative room, (1 + g) C_M and (1 + g) C_N with (1 + g) =
-      radius alpha_min / (C_N + radius C_M) (from the values found). Where the
+      radius (alpha_min - C_M upper), and ``ratio`` below a planned T_M
+      (:func:`_planned_ratio`: each gap closed by the same fraction). Where the
       values found already put the bound outside the ball, it is out of reach.
       Where C_N found is already at its threshold for the C_M upper proved so far,
       only ``ratio`` is needed, below alpha_min - C_N / radius too: a search whose
@@ -978,10 +977,7 @@ def thresholds(searches: dict, alpha_min: float, radius: float | None) -> dict:
     cm, cn = M.best, N.best
     if cn >= radius * (alpha_min - cm):
         return need  # the values found put it outside the ball: out of reach
-    if cm > 0 and cn > 0:
-        planned = cm * radius * alpha_min / (cn + radius * cm)
-    else:
-        planned = max(cm, 0.0) + 0.5 * (alpha_min - max(cm, 0.0))
+    planned = _planned_ratio(cm, cn, M.upper, N.upper, alpha_min, radius)
     room = radius * (alpha_min - M.upper)  # C_N's threshold for the C_M upper proved now
     if cn >= room:
         # C_N found at it already: its search would stop "reached" at once, deciding
@@ -992,6 +988,27 @@ def thresholds(searches: dict, alpha_min: float, radius: float | None) -> dict:
         need["ratio"] = planned
     need["c_norm"] = room
     return need
+
+
+def _planned_ratio(cm, cn, cm_upper, cn_upper, alpha_min, radius):
+    """The C_M threshold T_M that the ultimate bound's proof plans for: each gap closed
+    by the same fraction lam, cn (1 + lam g_N) = radius (alpha_min - cm (1 + lam g_M)),
+    g = upper / found - 1, so T_M = cm (1 + lam g_M).
+
+    (The same relative room for both, (1 + g) = radius alpha_min / (C_N + radius C_M),
+    asked C_M's gap, which closes fast, for no more than C_N's, which closes slowly: on
+    paper_circle at gains 9 both to 10%, where C_M then stopped at 7.594 and C_N needed
+    a gap its search does not reach in the budget.) Where a gap is not finite or a
+    value found not positive, the same relative room, or halfway to alpha_min.
+    """
+    if not (cm > 0 and cn > 0):
+        return max(cm, 0.0) + 0.5 * (alpha_min - max(cm, 0.0))
+    g_m, g_n = cm_upper / cm - 1.0, cn_upper / cn - 1.0
+    spread = cn * g_n + radius * cm * g_m
+    if not (np.isfinite(spread) and spread > 0):
+        return cm * radius * alpha_min / (cn + radius * cm)
+    lam = min(max((radius * (alpha_min - cm) - cn) / spread, 0.0), 1.0)
+    return cm * (1.0 + lam * g_m)
 
 
 def boxes_to_decide(marks, gap_needed: float) -> float:
