@@ -332,7 +332,10 @@ def _beside(function, *args) -> subprocess.Popen:
     """``function(*args)`` in a second Python process importing this robustvt.
 
     A plain interpreter fed the pickled call, not multiprocessing: its start method
-    would import the caller's main module again (a script, a notebook).
+    would import the caller's main module again (a script, a notebook). ``-P``: the
+    working folder is not on its path, so that a robustvt source tree there (the
+    clone a user installed from) is not the one it imports: its kernels would be
+    cached under that tree's folder, and this process would compile them again.
     """
     code = "import pickle, sys; f, a = pickle.load(sys.stdin.buffer); f(*a)"
     here = str(Path(__file__).resolve().parent.parent)
@@ -340,8 +343,9 @@ def _beside(function, *args) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(path))
     # its failure shows where the same call runs again in this process
     child = subprocess.Popen(
-        [sys.executable, "-c", code], stdin=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env
-    )
+        [sys.executable, "-P", "-c", code], stdin=subprocess.PIPE, stderr=subprocess.DEVNULL,
+        env=env,
+    )  # fmt: skip
     assert child.stdin is not None
     child.stdin.write(pickle.dumps((function, args)))
     child.stdin.close()

@@ -31,6 +31,31 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "second_process_imports_the_working_folders_robustvt",
+        "robustvt/pipeline.py",
+        '[sys.executable, "-P", "-c", code]',
+        '[sys.executable, "-c", code]',
+        [
+            "tests/test_budget.py::test_the_second_process_imports_this_robustvt_not_the_working_folders"
+        ],
+    ),
+    (
+        "prove_design_stops_at_the_remedy",
+        "robustvt/design/synthesis.py",
+        "if not _remedy_reaches(remedy) or round_ == rounds:",
+        "if True:",
+        [
+            "tests/test_synthesis.py::test_prove_design_goes_on_with_the_design_that_brings_the_bound_inside"
+        ],
+    ),
+    (
+        "remedy_reaches_at_the_radius",
+        "robustvt/design/synthesis.py",
+        'remedy["bound"] < remedy["radius"])',
+        'remedy["bound"] <= 2 * remedy["radius"])',
+        ["tests/test_synthesis.py::test_the_remedy_goes_on_only_where_its_bound_found_is_inside"],
+    ),
+    (
         "check_ultimate_bound_over_alpha_min_alone",
         "robustvt/results.py",
         "return self.C_N / (alpha_min - self.C_M) if self.C_N > 0 else 0.0",
@@ -949,8 +974,8 @@ MUTANTS = [
     (
         "bound_remedy_within_the_studys_own_gain_bounds",
         "robustvt/design/synthesis.py",
-        '"alpha_upper": (limit,) * 3})}',
-        '"alpha_upper": cfg.alpha_upper})}',
+        'update = {"objective": "min-bound", "alpha_upper": (limit,) * 3}',
+        'update = {"objective": "min-bound", "alpha_upper": cfg.alpha_upper}',
         [
             "tests/test_synthesis.py::"
             "test_prove_design_stops_where_the_bound_found_lies_outside_the_region",

@@ -218,6 +218,22 @@ def test_a_first_run_compiles_every_kernel_of_the_run_in_its_first_stage(tmp_pat
     assert any("loading or compiling" in line for line in done["said"])
 
 
+def test_the_second_process_imports_this_robustvt_not_the_working_folders(tmp_path, monkeypatch):
+    """A user runs from the clone they installed from: the kernels stage's second process
+    must import the robustvt this process did (its kernels are cached under that one's
+    folder), not the source tree in the working folder."""
+    import json
+
+    from robustvt.files import write_json
+
+    (tmp_path / "robustvt").mkdir()
+    (tmp_path / "robustvt" / "__init__.py").write_text("raise SystemExit(3)\n")
+    monkeypatch.chdir(tmp_path)
+    child = pipeline._beside(write_json, tmp_path / "done.json", {"ok": 1})
+    assert child.wait(timeout=120) == 0
+    assert json.loads((tmp_path / "done.json").read_text()) == {"ok": 1}
+
+
 @pytest.mark.parametrize("seconds, timed", [(7.0, False), (59.5, True)])
 def test_a_proof_stopped_by_its_boxes_does_not_say_its_share_cut_it(seconds, timed):
     """A proof that ends at its box budget, well inside its time limit, says so and leaves

@@ -411,14 +411,14 @@ def _stand_in_circle(monkeypatch, gains, C_M, C_N, C_M_upper, C_N_upper):
 
 def test_prove_design_stops_where_the_bound_found_lies_outside_the_region(monkeypatch):
     """(2, 2, 2): Theorem 1 proved, but the values found put the ultimate bound at 45.7 px,
-    outside the 15 px ball: one round, 'not proved', and the min-bound design at
+    outside the 15 px ball: in the last round, 'not proved', and the min-bound design at
     alpha_T_max / T (0.5 / 0.051 = 9.8) named, whose bound found (9.2 px) is inside."""
     from robustvt.design import synthesis
     from robustvt.output.text.design import _proof_lines
 
     asked = _stand_in_circle(monkeypatch, 2.0, 1.58, 19.2, 1.9, 60.0)
     study = load_study(STUDIES / "paper_circle.toml", **FAST)
-    result = synthesis.prove_design(study, rounds=4)
+    result = synthesis.prove_design(study, rounds=1)
     proof = result.design.proof
     assert proof["theorem1"] == "proved" and proof["status"] == "not proved"
     assert proof["rounds"] == 1 and proof["ultimate"]["reach"] == "outside"
@@ -429,6 +429,43 @@ def test_prove_design_stops_where_the_bound_found_lies_outside_the_region(monkey
     assert remedy["bound"] < remedy["radius"] == pytest.approx(15.0)
     line = next(x for x in _proof_lines(proof) if "at any budget" in x)
     assert "45.71 px" in line and "9.804" in line and "9.187 px (found)" in line, line
+
+
+def test_prove_design_goes_on_with_the_design_that_brings_the_bound_inside(monkeypatch):
+    """(2, 2, 2) puts the ultimate bound found outside the 15 px ball; the min-bound design
+    at alpha_T_max / T puts it inside (9.2 px found): the rounds go on with it, and its
+    gains (9 x 3: C_N <= 60 over 9 - 1.9 is 8.5 px) are proved; the report says why the
+    design changed."""
+    from robustvt.design import synthesis
+    from robustvt.output.text.design import _proof_lines
+
+    asked = _stand_in_circle(monkeypatch, 2.0, 1.58, 19.2, 1.9, 60.0)
+    study = load_study(STUDIES / "paper_circle.toml", **FAST)
+    result = synthesis.prove_design(study, rounds=4)
+    proof = result.design.proof
+    assert list(result.design.gains) == [9.0] * 3
+    assert proof["status"] == "proved" and proof["rounds"] == 2
+    assert [h["ultimate"] for h in proof["history"]] == ["outside", "proved"]
+    limit = study.design.alpha_T_max / study.nominal.T
+    wide = ("min-bound", (limit,) * 3)  # the remedy's trial, then its design proved
+    assert asked == [("min-gain", (2.0,) * 3), wide, wide]
+    assert proof["remedy"]["adopted"] and proof["remedy"]["from_gains"] == [2.0] * 3
+    line = next(x for x in _proof_lines(proof) if "redesigned" in x)
+    assert "(2, 2, 2)" in line and "45.71 px" in line and "9.804" in line, line
+    assert not any("at any budget" in x for x in _proof_lines(proof))
+
+
+def test_the_remedy_goes_on_only_where_its_bound_found_is_inside():
+    """The rounds take up the remedy's design only where its bound found lies strictly
+    inside the ball: at the radius, above it, or with none found, they end."""
+    from robustvt.design.synthesis import _remedy_reaches
+
+    def remedy(bound):
+        return {"alpha_upper": 9.8, "gains": [9.0] * 3, "bound": bound, "radius": 15.0}
+
+    assert _remedy_reaches(remedy(14.9))
+    assert not any(_remedy_reaches(remedy(b)) for b in (15.0, 29.0, None))
+    assert not _remedy_reaches(None)
 
 
 def test_moving_gains_are_proved_only_with_their_ultimate_bound(monkeypatch):

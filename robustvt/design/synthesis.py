@@ -888,7 +888,9 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
     - a moving target: Theorem 1 proved with its ultimate bound not yet proved inside
       the region is undecided (the margin grows); where the values found already put
       that bound outside the region (:func:`ultimate_reach`), no proof at these gains
-      can bring it in: the rounds end, with :func:`bound_remedy`'s gain bound.
+      can bring it in: where :func:`bound_remedy`'s design (min-bound at the loop's
+      sampling limit) puts the bound found inside, the rounds go on with it (its
+      ``adopted``); else they end, naming that gain bound.
 
     Parameters
     ----------
@@ -952,7 +954,15 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
             f"{condition} {status}, ultimate bound {reach}")  # fmt: skip
         if reach == "outside":  # no proof can put it inside at these gains: say what would
             remedy = bound_remedy(study, options)
-            break
+            if not _remedy_reaches(remedy) or round_ == rounds:
+                break
+            # the rounds go on with the design that can: min-bound at the sampling limit
+            say(f"proof round {round_}: the ultimate bound found lies outside the region; "
+                f"min-bound design at alpha_upper {remedy['alpha_upper']:.4g} next")  # fmt: skip
+            study, options = remedy_study(study), _without(options, "objective")
+            remedy = remedy | {"adopted": True, "from_gains": alpha, "from_found": v.ultimate_bound}
+            extra, margin, designed = np.empty((0, space.dim)), 0.0, 0.0
+            continue
         if status == "proved" and reach == "open" and condition == "theorem1":
             status = "undecided"  # Theorem 1 proved, its ultimate bound not yet: more room
         if status == "proved" or round_ == rounds:
@@ -1004,18 +1014,32 @@ def bound_remedy(study: Study, options: dict) -> dict | None:
     objective = options.get("objective") or cfg.objective
     if objective == "min-bound" and min(cfg.alpha_upper) >= limit:
         return None
-    wide = study.model_copy(
-        update={"design": cfg.model_copy(update={"objective": "min-bound",
-                                                 "alpha_upper": (limit,) * 3})}
-    )  # fmt: skip
     out = {"alpha_upper": limit, "gains": None, "bound": None,
-           "radius": inner_radius(Space(study))}  # fmt: skip
+           "radius": inner_radius(Space(study)), "adopted": False}  # fmt: skip
     try:
-        made = design(wide, **{k: v for k, v in options.items() if k != "objective"})
+        made = design(remedy_study(study), **_without(options, "objective"))
     except Infeasible:
         return out
     gains = [float(g) for g in made.design.gains]
     return out | {"gains": gains, "bound": made.design.check.ultimate_bound(min(gains))}
+
+
+def remedy_study(study: Study) -> Study:
+    """``study`` with its design a min-bound one at the loop's sampling limit
+    alpha_T_max / T (each gain)."""
+    cfg = study.design
+    limit = float(cfg.alpha_T_max / study.nominal.T)
+    update = {"objective": "min-bound", "alpha_upper": (limit,) * 3}
+    return study.model_copy(update={"design": cfg.model_copy(update=update)})
+
+
+def _remedy_reaches(remedy: dict | None) -> bool:
+    """Whether the remedy's design puts the ultimate bound found inside the region."""
+    return bool(remedy and remedy["bound"] is not None and remedy["bound"] < remedy["radius"])
+
+
+def _without(options: dict, key: str) -> dict:
+    return {k: v for k, v in options.items() if k != key}
 
 
 def _proof_points(space: Space, alpha, proved, condition) -> np.ndarray:

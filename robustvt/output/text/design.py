@@ -109,9 +109,24 @@ def _ultimate_lines(proof) -> list[str]:
     if u is None or (u.get("value") == 0.0 and u.get("status") == "proved"):
         return []  # none recorded, or C_N proved 0 (a static target): nothing to bound
     lines = [ultimate_line(u, "C_N / (alpha_min - C_M) (proof)")]
+    remedy = proof.get("remedy")
+    if remedy is not None and remedy.get("adopted"):
+        lines.append(adopted_remedy_statement(remedy))
     if u.get("reach") == "outside":
         lines.append(out_of_reach_statement(u, proof.get("remedy")))
     return lines
+
+
+def adopted_remedy_statement(remedy: dict) -> str:
+    """Why the rounds changed design: the first one's ultimate bound lay outside the region."""
+    limit = _g(remedy["alpha_upper"])
+    first = ", ".join(_g(g) for g in remedy["from_gains"])
+    return (
+        f"redesigned: at the first design's gains ({first}) the values found put the ultimate "
+        f"bound at {_g(remedy['from_found'])} px or more, outside the {_g(remedy['radius'])} px "
+        f'ball; these gains are design.objective = "min-bound" with design.alpha_upper = '
+        f"[{limit}, {limit}, {limit}] (alpha_T_max / T)"
+    )
 
 
 def out_of_reach_statement(ultimate: dict, remedy: dict | None) -> str:
