@@ -31,6 +31,13 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "loop_given_readonly_views",
+        "robustvt/model/simulation.py",
+        '    world = _World(*(np.require(a, requirements=("C", "W")) for a in world))\n',
+        "",
+        ["tests/test_simulation.py::test_one_build_of_the_loop_serves_one_trial_and_many"],
+    ),
+    (
         "second_process_imports_the_working_folders_robustvt",
         "robustvt/pipeline.py",
         '[sys.executable, "-P", "-c", code]',

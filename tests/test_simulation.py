@@ -70,6 +70,18 @@ def test_batch_equals_single_trials(rng):
         np.testing.assert_array_equal(single.outcomes.lost[0], batch.outcomes.lost[i])
 
 
+def test_one_build_of_the_loop_serves_one_trial_and_many(rng):
+    """A single trial's inputs are broadcast views (readonly), a batch's are copies: the
+    loop gets writable arrays either way, so the build the kernels stage compiles is the
+    one every later call uses (a second one compiled inside a stage's share, 40 s)."""
+    from robustvt.model.simulation import _closed_loop
+
+    truth, kwargs = random_batch(rng, 3)
+    simulate(truth, **kwargs, n_steps=20)
+    simulate(TrueParameters(), alpha=(0.1, 0.1, 0.1), n_steps=20, record=False)
+    assert len(_closed_loop.signatures) == 1, _closed_loop.signatures
+
+
 @pytest.mark.parametrize("quantizer", [None, Quantizer(law=False), Quantizer(mode="round")])
 def test_one_trial_agrees_with_python_control(quantizer):
     t, error, states = run_reference(600, quantizer=quantizer, alpha="paper_large")

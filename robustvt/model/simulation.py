@@ -724,6 +724,9 @@ def simulate(
     )
     noise = _noise_draws(checked["arrays"][5], seeds, n, n_steps)
     world = _World(**inputs, noise=noise, delay=delay, dropped=dropped, frames=frames)
+    # writable C arrays always: numba compiles a readonly array (a broadcast view, one
+    # trial) as another type, so the kernel's first build would not serve every call
+    world = _World(*(np.require(a, requirements=("C", "W")) for a in world))
     cfg = _settings(args, checked, wheel_tilt, hold_command)
     rec, out = _records(n, n_rec, record), _tallies(n)
     _closed_loop(cfg, world, rec, out)
