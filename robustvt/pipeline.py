@@ -73,7 +73,6 @@ DEFAULT_BUDGET = 300.0
 #: study's gains first, the design and its proof next, the sweep and the bracket after.
 #: A stage that ends early leaves its time to those after it.
 SHARES = {
-    "kernels": 0.5,
     "verdict": 3.0,
     "design": 3.0,
     "advice": 1.5,
@@ -82,6 +81,11 @@ SHARES = {
     "bracket": 1.0,
 }
 
+
+#: Stages whose seconds the budget does not count: loading the compiled kernels, which on
+#: a first run after an install compiles them (minutes on 2 cores, once): the analysis
+#: gets the whole budget on the first run as on the next.
+UNCOUNTED = frozenset({"kernels"})
 
 #: Seconds of the verdict stage kept from a proof that takes the rest of it: the
 #: simulator's observed band and the files, after the proof.
@@ -125,7 +129,8 @@ class Budget:
 
     Each stage gets ``weight / (sum of the weights of the stages not yet run)``
     of the seconds left when it starts, so that what one stage leaves goes to
-    those after it.
+    those after it. A stage of :data:`UNCOUNTED` has no share, and the budget's
+    clock stops while it runs.
 
     Parameters
     ----------
@@ -156,8 +161,9 @@ class Budget:
     @contextmanager
     def stage(self, name: str):
         """The context of stage ``name``: yields its :class:`Stage`; records it on exit."""
-        weight = self.weights[name]
-        total = sum(self.weights[n] for n in self.pending) or weight
+        counted = name not in UNCOUNTED
+        weight = self.weights[name] if counted else 0.0
+        total = sum(self.weights[n] for n in self.pending if n not in UNCOUNTED) or 1.0
         if name in self.pending:
             self.pending.remove(name)
         share = weight / total
@@ -167,6 +173,8 @@ class Budget:
             yield st
         finally:
             self.records.append(st.record())
+            if not counted:  # the budget's clock starts again after it
+                self.start += st.elapsed()
 
 
 def run_study(
@@ -294,9 +302,9 @@ def kernels_stage(
     """Load the compiled kernels the stages call, compiling those not cached.
 
     A first run after an install or an edit of robustvt compiles them (minutes on 2
-    cores): inside the budget, so that the stages after share what is left, and the
-    proof's, the largest, in a second process beside the others, so that both cores
-    work. Says every few seconds that it still compiles. ``proof``: the proof's and
+    cores): first, so that none compiles inside another stage's share, outside the
+    budget (:data:`UNCOUNTED`), and the proof's, the largest, in a second process
+    beside the others, so that both cores work. Says every few seconds that it still compiles. ``proof``: the proof's and
     the simulator's kernels too (default True; ``cm`` without ``--prove`` calls neither);
     ``sampled``: the sampled loop's proof's too (default False; ``cm --prove`` calls it).
     """

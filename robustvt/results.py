@@ -1461,7 +1461,8 @@ class StageRecord:
     ----------
     name : str
     share : float
-        Its fraction of the budget left when it started (0 to 1).
+        Its fraction of the budget left when it started (0 to 1); 0 for a stage the
+        budget does not count (``robustvt.pipeline.UNCOUNTED``: loading the kernels).
     allotted : float
         Its seconds of the budget.
     seconds : float

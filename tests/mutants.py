@@ -31,6 +31,13 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "kernels_counted_in_the_budget",
+        "robustvt/pipeline.py",
+        "                self.start += st.elapsed()\n",
+        "                pass\n",
+        ["tests/test_budget.py::test_loading_the_kernels_is_not_counted_in_the_budget"],
+    ),
+    (
         "loop_given_readonly_views",
         "robustvt/model/simulation.py",
         '    world = _World(*(np.require(a, requirements=("C", "W")) for a in world))\n',

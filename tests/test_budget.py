@@ -47,6 +47,19 @@ def test_the_budget_shares_by_weight_and_passes_on_what_a_stage_leaves():
     assert a.share == pytest.approx(0.5) and c.share == pytest.approx(1.0)
 
 
+def test_loading_the_kernels_is_not_counted_in_the_budget():
+    """A first run's compile (130 s here) leaves the stages after it the whole budget."""
+    clock = Clock()
+    budget = pipeline.Budget(100.0, ["kernels", "a", "b"], weights={"a": 1, "b": 1}, clock=clock)
+    with budget.stage("kernels") as st:
+        assert st.share == 0.0
+        clock.t = 130.0
+    with budget.stage("a") as st:
+        assert st.allotted == pytest.approx(50.0) and budget.left() == pytest.approx(100.0)
+    kernels = budget.records[0]
+    assert kernels.seconds == 130.0 and "not counted in the budget" in stage_line(kernels)
+
+
 @pytest.fixture(scope="module")
 def circle():
     small = {"analysis": {"samples": 1000, "starts": 1}, "design": {"samples": 60, "eta": 0.001}}
@@ -147,8 +160,9 @@ def test_pioneer_runs_end_to_end_within_its_budget(tmp_path):
     # over at most; on a machine loaded beyond its cores wall time says nothing of the
     # run, and only the accounting is checked
     assert sum(r.seconds for r in report.stages) <= took
+    counted = took - report.stages[0].seconds  # loading the kernels is not the budget's
     if os.getloadavg()[0] <= (os.cpu_count() or 1):
-        assert took < 1.5 * budget + 30, (took, [stage_line(r) for r in report.stages])
+        assert counted < 1.5 * budget + 30, (took, [stage_line(r) for r in report.stages])
     text = (tmp_path / "run" / "report.md").read_text()
     assert "## The budget" in text
     if report.design is not None:

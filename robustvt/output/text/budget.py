@@ -35,6 +35,8 @@ def gains_words(alpha) -> str:
 def stage_progress(stage) -> str:
     """A stage's line of progress: its name and its share of the budget (a
     :class:`robustvt.pipeline.Stage`)."""
+    if stage.share == 0:
+        return f"{stage.name} (not counted in the budget)"
     return f"{stage.name} ({100 * stage.share:.0f}% of the budget left: {stage.allotted:.0f} s)"
 
 

@@ -196,6 +196,8 @@ def stage_line(record) -> str:
     """What one stage got of the budget (:class:`robustvt.results.StageRecord`) and did."""
     cut = "; cut short by its share" if record.cut else ""
     note = f": {record.note}" if record.note else ""
+    if record.share == 0:  # loading the kernels: the budget's clock stops
+        return f"{record.name}: {record.seconds:.0f} s, not counted in the budget{cut}{note}"
     return (
         f"{record.name}: {record.seconds:.0f} s of {record.allotted:.0f} s "
         f"({100 * record.share:.0f}% of what was left){cut}{note}"
