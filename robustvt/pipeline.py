@@ -304,9 +304,10 @@ def kernels_stage(
     A first run after an install or an edit of robustvt compiles them (minutes on 2
     cores): first, so that none compiles inside another stage's share, outside the
     budget (:data:`UNCOUNTED`), and the proof's, the largest, in a second process
-    beside the others, so that both cores work. Says every few seconds that it still compiles. ``proof``: the proof's and
-    the simulator's kernels too (default True; ``cm`` without ``--prove`` calls neither);
-    ``sampled``: the sampled loop's proof's too (default False; ``cm --prove`` calls it).
+    beside the others, so that both cores work. Says every few seconds that it still
+    compiles. ``proof``: the proof's and the simulator's kernels too (default True;
+    ``cm`` without ``--prove`` calls neither); ``sampled``: the sampled loop's proof's
+    too (default False; ``cm --prove`` calls it).
     """
     from robustvt.analysis import bounds, deficit
     from robustvt.analysis.enclosures import _evaluate_parallel
