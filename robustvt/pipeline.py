@@ -495,7 +495,9 @@ def gains_verdict(found, stage: str) -> GainsVerdict:
 
 def design_stage(study: Study, stage: Stage, worlds: list, settings: RunSettings):
     """Design, prove the gains, and while a proof (or search) refutes them, feed what it
-    found to the design and design again, within the stage's share.
+    found to the design and design again, within the stage's share; while the proof of
+    Theorem 1's condition is undecided (LP form), design again at the margin it needs
+    (:func:`robustvt.design.synthesis.next_margin`, as ``gains --prove``).
 
     Returns ``(made, infeasible, verdict, worlds)``: the design (None when infeasible),
     the reason, the best information on its gains (:class:`GainsVerdict`) and the worlds
@@ -503,17 +505,20 @@ def design_stage(study: Study, stage: Stage, worlds: list, settings: RunSettings
     """
     from robustvt.design.synthesis import Infeasible, pareto_of
 
-    made, verdict, rounds = None, None, 0
+    made, verdict, rounds, margin = None, None, 0, 0.0
     while True:
         rounds += 1
         t0 = time.monotonic()
         try:
             result, made = design_step(
-                study, pareto_front=False, worlds=worlds if settings.feed else ()
+                study, pareto_front=False, worlds=worlds if settings.feed else (), margin=margin
             )
         except Infeasible as exc:
-            stage.note(words.infeasible_note(exc))
-            return None, str(exc), None, worlds
+            if margin == 0:
+                stage.note(words.infeasible_note(exc))
+                return None, str(exc), None, worlds
+            stage.note(words.margin_infeasible_note(rounds, margin))
+            break  # the gains of the margin before stand, with their verdict
         seconds = stage.left() - (time.monotonic() - t0)  # leave time for one more design
         if stage.left() < 5:
             stage.note(words.no_time_to_prove_note(rounds), cut=True)
@@ -523,14 +528,34 @@ def design_stage(study: Study, stage: Stage, worlds: list, settings: RunSettings
         verdict = gains_verdict(found, "the design's proof")
         new = worlds_of(study, found)
         worlds = [*worlds, *new]
-        stage.note(words.design_round_note(rounds, made.gains, verdict.evidence))
-        if not verdict.refuted:
+        stage.note(words.design_round_note(rounds, made.gains, verdict.evidence, margin))
+        if verdict.evidence == "proved":
             break
         if stage.left() < 2 * (time.monotonic() - t0):
-            stage.note(words.REFUTED_NO_TIME, cut=True)
+            stage.note(words.REFUTED_NO_TIME if verdict.refuted else words.UNDECIDED_NO_TIME,
+                       cut=True)  # fmt: skip
             break
+        if not verdict.refuted:
+            grown = _margin_next(study, margin, found)
+            if grown is None:
+                break
+            margin = grown
     front = pareto_of(study, result)  # of the last design only: the one the run reports
     return (made if front is None else replace(made, pareto=front)), None, verdict, worlds
+
+
+def _margin_next(study: Study, margin: float, found) -> float | None:
+    """The design margin that leaves an undecided proof of Theorem 1's condition the room
+    it needs, or None where a margin cannot help (another condition or form, no
+    finite upper bound, or more than :data:`robustvt.design.synthesis.MARGIN_MAX`)."""
+    from robustvt.design.synthesis import MARGIN_MAX, next_margin
+
+    cfg = study.design
+    upper = found.C_M_upper
+    if (cfg.condition, cfg.form) != ("theorem1", "lp") or upper is None or found.proof is None:
+        return None
+    grown = next_margin(margin, found.verdict.alpha_min, upper)
+    return grown if grown <= MARGIN_MAX else None
 
 
 def _check_verdict(made: Design) -> GainsVerdict:

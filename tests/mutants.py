@@ -31,6 +31,27 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "run_design_stops_at_an_undecided_proof",
+        "robustvt/pipeline.py",
+        "            grown = _margin_next(study, margin, found)\n",
+        "            grown = None\n",
+        ["tests/test_budget.py::test_the_run_designs_again_at_the_margin_an_undecided_proof_needs"],
+    ),
+    (
+        "run_margin_blind_to_the_proofs_bound",
+        "robustvt/pipeline.py",
+        "    grown = next_margin(margin, found.verdict.alpha_min, upper)\n",
+        "    grown = margin + 0.05\n",
+        ["tests/test_budget.py::test_the_run_designs_again_at_the_margin_an_undecided_proof_needs"],
+    ),
+    (
+        "run_margin_infeasible_drops_the_design",
+        "robustvt/pipeline.py",
+        "            if margin == 0:\n                stage.note(words.infeasible_note(exc))",
+        "            if True:\n                stage.note(words.infeasible_note(exc))",
+        ["tests/test_budget.py::test_the_run_designs_again_at_the_margin_an_undecided_proof_needs"],
+    ),
+    (
         "kernels_counted_in_the_budget",
         "robustvt/pipeline.py",
         "                self.start += st.elapsed()\n",

@@ -125,6 +125,53 @@ def test_the_design_avoids_a_world_only_the_proof_finds(circle, monkeypatch, fee
     assert not verdict.refuted, verdict
 
 
+def _stand_in_design(monkeypatch, upper, infeasible_above=None):
+    """design_stage with a stand-in design (gains 0.14 (1 + margin) x 3) and proof (C_M
+    found 0.12, proved at most ``upper``): the margins the design was asked."""
+    from types import SimpleNamespace
+
+    from robustvt.results import Verdict
+
+    asked = []
+
+    def design_step(study, *, pareto_front, worlds, margin):
+        asked.append(margin)
+        if infeasible_above is not None and margin > infeasible_above:
+            raise synthesis.Infeasible("alpha_upper: the margin is out of reach")
+        return None, SimpleNamespace(gains=(0.14 * (1 + margin),) * 3)
+
+    def proof(study, alpha, seconds):
+        v = Verdict(alpha_min=min(alpha), C_M=0.12, C_N=0.0, C_M_upper=upper, C_N_upper=0.0,
+                    invariant_radius=15.0, proof_run=True)  # fmt: skip
+        return SimpleNamespace(verdict=v, gains=tuple(alpha), C_M=0.12, C_M_upper=upper,
+                               proof={"boxes": 1})  # fmt: skip
+
+    monkeypatch.setattr(pipeline, "design_step", design_step)
+    monkeypatch.setattr(pipeline, "worlds_of", lambda study, found: [])
+    monkeypatch.setattr(synthesis, "pareto_of", lambda study, result: None)
+    settings = pipeline.RunSettings(None, None, None, 16, 600.0, True, proof)
+    budget = pipeline.Budget(600.0, ["design"])
+    with budget.stage("design") as st:
+        made, infeasible, verdict, _ = pipeline.design_stage(
+            load_study(STUDIES / "theorem1.toml"), st, [], settings
+        )
+    assert infeasible is None  # a margin out of reach is not the design's infeasibility
+    return asked, made, verdict, budget.records[0].note
+
+
+def test_the_run_designs_again_at_the_margin_an_undecided_proof_needs(monkeypatch):
+    """Undecided at 0.14 (C_M <= 0.16): the next design's margin leaves the proof room
+    (0.16 / 0.14 and 5% more), and its gains are proved; where that margin is
+    infeasible, the undecided gains before stand."""
+    asked, made, verdict, note = _stand_in_design(monkeypatch, 0.16)
+    assert asked[0] == 0.0 and len(asked) == 2 and asked[1] == pytest.approx(0.2)
+    assert verdict.evidence == "proved" and min(made.gains) > 0.16
+    assert "design margin 0.2) proved" in note, note
+    asked, made, verdict, note = _stand_in_design(monkeypatch, 0.16, infeasible_above=0.1)
+    assert len(asked) == 2 and made.gains == (0.14,) * 3 and verdict.evidence == "found"
+    assert "design margin 0.2 infeasible" in note, note
+
+
 def test_the_advice_never_says_passes_of_gains_a_stage_refuted():
     from robustvt.output.text.advice import designed_line
 

@@ -68,9 +68,20 @@ def no_time_to_prove_note(round_: int) -> str:
     return f"round {round_}: no time left to prove the gains"
 
 
-def design_round_note(round_: int, gains, evidence: str) -> str:
-    """The design stage: one round's gains and what their proof says of them."""
-    return f"round {round_}: gains {gains_words(gains)} {evidence}"
+def design_round_note(round_: int, gains, evidence: str, margin: float = 0.0) -> str:
+    """The design stage: one round's gains (at its design margin) and what their proof
+    says of them."""
+    at = f" (design margin {margin:.3g})" if margin > 0 else ""
+    return f"round {round_}: gains {gains_words(gains)}{at} {evidence}"
+
+
+def margin_infeasible_note(round_: int, margin: float) -> str:
+    """The design stage: a margin the gain bounds cannot meet; the round before stands."""
+    return f"round {round_}: design margin {margin:.3g} infeasible; the gains before stand"
+
+
+#: The design stage: a proof undecided with no time left for a larger margin.
+UNDECIDED_NO_TIME = "the proof of the last gains is undecided and no time is left to design again"
 
 
 def worst_case_note(simulations: int, per_trial: float) -> str:
