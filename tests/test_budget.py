@@ -47,6 +47,19 @@ def test_the_budget_shares_by_weight_and_passes_on_what_a_stage_leaves():
     assert a.share == pytest.approx(0.5) and c.share == pytest.approx(1.0)
 
 
+def test_loading_the_kernels_is_not_counted_in_the_budget():
+    """A first run's compile (130 s here) leaves the stages after it the whole budget."""
+    clock = Clock()
+    budget = pipeline.Budget(100.0, ["kernels", "a", "b"], weights={"a": 1, "b": 1}, clock=clock)
+    with budget.stage("kernels") as st:
+        assert st.share == 0.0
+        clock.t = 130.0
+    with budget.stage("a") as st:
+        assert st.allotted == pytest.approx(50.0) and budget.left() == pytest.approx(100.0)
+    kernels = budget.records[0]
+    assert kernels.seconds == 130.0 and "not counted in the budget" in stage_line(kernels)
+
+
 @pytest.fixture(scope="module")
 def circle():
     small = {"analysis": {"samples": 1000, "starts": 1}, "design": {"samples": 60, "eta": 0.001}}
@@ -112,6 +125,53 @@ def test_the_design_avoids_a_world_only_the_proof_finds(circle, monkeypatch, fee
     assert not verdict.refuted, verdict
 
 
+def _stand_in_design(monkeypatch, upper, infeasible_above=None):
+    """design_stage with a stand-in design (gains 0.14 (1 + margin) x 3) and proof (C_M
+    found 0.12, proved at most ``upper``): the margins the design was asked."""
+    from types import SimpleNamespace
+
+    from robustvt.results import Verdict
+
+    asked = []
+
+    def design_step(study, *, pareto_front, worlds, margin):
+        asked.append(margin)
+        if infeasible_above is not None and margin > infeasible_above:
+            raise synthesis.Infeasible("alpha_upper: the margin is out of reach")
+        return None, SimpleNamespace(gains=(0.14 * (1 + margin),) * 3)
+
+    def proof(study, alpha, seconds):
+        v = Verdict(alpha_min=min(alpha), C_M=0.12, C_N=0.0, C_M_upper=upper, C_N_upper=0.0,
+                    invariant_radius=15.0, proof_run=True)  # fmt: skip
+        return SimpleNamespace(verdict=v, gains=tuple(alpha), C_M=0.12, C_M_upper=upper,
+                               proof={"boxes": 1})  # fmt: skip
+
+    monkeypatch.setattr(pipeline, "design_step", design_step)
+    monkeypatch.setattr(pipeline, "worlds_of", lambda study, found: [])
+    monkeypatch.setattr(synthesis, "pareto_of", lambda study, result: None)
+    settings = pipeline.RunSettings(None, None, None, 16, 600.0, True, proof)
+    budget = pipeline.Budget(600.0, ["design"])
+    with budget.stage("design") as st:
+        made, infeasible, verdict, _ = pipeline.design_stage(
+            load_study(STUDIES / "theorem1.toml"), st, [], settings
+        )
+    assert infeasible is None  # a margin out of reach is not the design's infeasibility
+    return asked, made, verdict, budget.records[0].note
+
+
+def test_the_run_designs_again_at_the_margin_an_undecided_proof_needs(monkeypatch):
+    """Undecided at 0.14 (C_M <= 0.16): the next design's margin leaves the proof room
+    (0.16 / 0.14 and 5% more), and its gains are proved; where that margin is
+    infeasible, the undecided gains before stand."""
+    asked, made, verdict, note = _stand_in_design(monkeypatch, 0.16)
+    assert asked[0] == 0.0 and len(asked) == 2 and asked[1] == pytest.approx(0.2)
+    assert verdict.evidence == "proved" and min(made.gains) > 0.16
+    assert "design margin 0.2) proved" in note, note
+    asked, made, verdict, note = _stand_in_design(monkeypatch, 0.16, infeasible_above=0.1)
+    assert len(asked) == 2 and made.gains == (0.14,) * 3 and verdict.evidence == "found"
+    assert "design margin 0.2 infeasible" in note, note
+
+
 def test_the_advice_never_says_passes_of_gains_a_stage_refuted():
     from robustvt.output.text.advice import designed_line
 
@@ -147,8 +207,9 @@ def test_pioneer_runs_end_to_end_within_its_budget(tmp_path):
     # over at most; on a machine loaded beyond its cores wall time says nothing of the
     # run, and only the accounting is checked
     assert sum(r.seconds for r in report.stages) <= took
+    counted = took - report.stages[0].seconds  # loading the kernels is not the budget's
     if os.getloadavg()[0] <= (os.cpu_count() or 1):
-        assert took < 1.5 * budget + 30, (took, [stage_line(r) for r in report.stages])
+        assert counted < 1.5 * budget + 30, (took, [stage_line(r) for r in report.stages])
     text = (tmp_path / "run" / "report.md").read_text()
     assert "## The budget" in text
     if report.design is not None:
@@ -216,6 +277,22 @@ def test_a_first_run_compiles_every_kernel_of_the_run_in_its_first_stage(tmp_pat
     assert all(done["cached"].values()), done["cached"]
     assert done["note"].startswith("compiled")
     assert any("loading or compiling" in line for line in done["said"])
+
+
+def test_the_second_process_imports_this_robustvt_not_the_working_folders(tmp_path, monkeypatch):
+    """A user runs from the clone they installed from: the kernels stage's second process
+    must import the robustvt this process did (its kernels are cached under that one's
+    folder), not the source tree in the working folder."""
+    import json
+
+    from robustvt.files import write_json
+
+    (tmp_path / "robustvt").mkdir()
+    (tmp_path / "robustvt" / "__init__.py").write_text("raise SystemExit(3)\n")
+    monkeypatch.chdir(tmp_path)
+    child = pipeline._beside(write_json, tmp_path / "done.json", {"ok": 1})
+    assert child.wait(timeout=120) == 0
+    assert json.loads((tmp_path / "done.json").read_text()) == {"ok": 1}
 
 
 @pytest.mark.parametrize("seconds, timed", [(7.0, False), (59.5, True)])
