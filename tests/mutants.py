@@ -31,6 +31,24 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "prove_design_proves_gains_whose_bound_found_is_outside",
+        "robustvt/design/synthesis.py",
+        "        if early is not None and round_ < rounds:",
+        "        if False:",
+        [
+            "tests/test_synthesis.py::test_prove_design_goes_on_with_the_design_that_brings_the_bound_inside"
+        ],
+    ),
+    (
+        "outside_found_inside_the_ball",
+        "robustvt/design/synthesis.py",
+        "    if bound is None or bound <= 0 or bound < inner_radius(Space(study)):",
+        "    if bound is None or bound <= 0 or bound < 10 * inner_radius(Space(study)):",
+        [
+            "tests/test_synthesis.py::test_prove_design_goes_on_with_the_design_that_brings_the_bound_inside"
+        ],
+    ),
+    (
         "cn_trig_difference_about_the_wrong_midpoint",
         "robustvt/analysis/enclosures.py",
         "    mid = iv.sub(x, half)\n",

@@ -382,7 +382,11 @@ def _stand_in_circle(monkeypatch, gains, C_M, C_N, C_M_upper, C_N_upper):
     from robustvt.design import synthesis
     from robustvt.results import Check
 
-    asked = []
+    class Asked(list):
+        proofs: list  # the gains each proof was asked (alpha_min)
+
+    asked = Asked()
+    asked.proofs = []
 
     @dc.dataclass
     class Made:
@@ -400,6 +404,7 @@ def _stand_in_circle(monkeypatch, gains, C_M, C_N, C_M_upper, C_N_upper):
         return SimpleNamespace(design=Made((g,) * 3, check))
 
     def analyse(study, alpha, **options):
+        asked.proofs.append(min(alpha))
         v = _circle_verdict(min(alpha), C_M, C_N, C_M_upper, C_N_upper)
         return SimpleNamespace(verdict=v, C_M=C_M, C_M_upper=C_M_upper, excess=-0.1,
                                excess_upper=-0.05, proof={"boxes": 10}), None  # fmt: skip
@@ -449,6 +454,8 @@ def test_prove_design_goes_on_with_the_design_that_brings_the_bound_inside(monke
     limit = study.design.alpha_T_max / study.nominal.T
     wide = ("min-bound", (limit,) * 3)  # the remedy's trial, then its design proved
     assert asked == [("min-gain", (2.0,) * 3), wide, wide]
+    assert asked.proofs == [9.0]  # the check's values found were enough at (2, 2, 2)
+    assert proof["history"][0]["theorem1"] == "not run"
     assert proof["remedy"]["adopted"] and proof["remedy"]["from_gains"] == [2.0] * 3
     line = next(x for x in _proof_lines(proof) if "redesigned" in x)
     assert "(2, 2, 2)" in line and "45.71 px" in line and "9.804" in line, line

@@ -942,6 +942,18 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
             continue
         last, designed = result, margin
         alpha = list(result.design.gains)
+        early, tried = _outside_found(study, result.design.check, alpha), None
+        if early is not None and round_ < rounds:  # no proof of these gains can be "proved"
+            tried = bound_remedy(study, options)
+            if _remedy_reaches(tried):
+                record.append(_unproved_round(round_, margin, alpha, result.design.check))
+                say(f"proof round {round_}: gains {np.round(alpha, 4).tolist()}: the check's "
+                    f"values found put the ultimate bound at {early:.4g} px, outside the region; "
+                    f"min-bound design at alpha_upper {tried['alpha_upper']:.4g} next")  # fmt: skip
+                study, options = remedy_study(study), _without(options, "objective")
+                remedy = tried | {"adopted": True, "from_gains": alpha, "from_found": early}
+                extra, margin, designed = np.empty((0, space.dim)), 0.0, 0.0
+                continue
         proved, _ = analyse(study, alpha=alpha, prove=True, evaluations=evaluations)
         v = proved.verdict
         status = v.status if condition == "theorem1" else v.decay_status
@@ -953,7 +965,7 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
         say(f"proof round {round_}: margin {margin:.3g}, gains {np.round(alpha, 4).tolist()}, "
             f"{condition} {status}, ultimate bound {reach}")  # fmt: skip
         if reach == "outside":  # no proof can put it inside at these gains: say what would
-            remedy = bound_remedy(study, options)
+            remedy = tried or bound_remedy(study, options)
             if not _remedy_reaches(remedy) or round_ == rounds:
                 break
             # the rounds go on with the design that can: min-bound at the sampling limit
@@ -980,6 +992,26 @@ def prove_design(study: Study, *, rounds=4, evaluations=None, progress=None, **o
     proof = _proof_record(condition, record, extra, proved, v)
     result.design = dataclasses.replace(result.design, proof=proof | {"remedy": remedy})
     return result
+
+
+def _outside_found(study: Study, check: Check, alpha) -> float | None:
+    """The ultimate bound C_N / (alpha_min - C_M) at the design check's values found
+    (lower bounds: the bound is at least this), where it lies at or outside the region's
+    largest invariant ball; else None."""
+    from robustvt.analysis.region import inner_radius
+
+    bound = check.ultimate_bound(min(alpha))
+    if bound is None or bound <= 0 or bound < inner_radius(Space(study)):
+        return None
+    return bound
+
+
+def _unproved_round(round_: int, margin: float, alpha, check: Check) -> dict:
+    """A round of :func:`prove_design` whose gains no proof was run on (the check's values
+    found already put their ultimate bound outside the region)."""
+    return {"round": round_, "margin": margin, "gains": alpha, "theorem1": "not run",
+            "decay": "not run", "C_M": check.C_M, "C_M_upper": None, "ultimate": "outside",
+            "check_margin": check.margin}  # fmt: skip
 
 
 def ultimate_reach(v) -> str:
