@@ -1152,3 +1152,92 @@ def test_closing_the_gaps_together_shares_the_budget_among_those_still_open():
     bounds.close_gaps(searches, list(searches), gap=0.01, deadline=np.inf,
                       room=lambda kind: np.inf)  # fmt: skip
     assert all(s.upper - s.best <= 0.01 * abs(s.best) for s in searches.values())
+
+
+# --- the mirror x -> -x ------------------------------------------------------------------
+
+# A static study with every quantity the mirror leaves alone; phi's range is not symmetric
+# (phi is no part of the mirror).
+MIRRORED = """
+seed = 5
+[uncertainty]
+fx = { rel = 0.1 }
+fy = { rel = 0.1 }
+W = { rel = 0.1, abs = 0.5 }
+dy = { abs = 2.0 }
+D = { rel = 0.05 }
+tilt_bias = { abs = 0.03 }
+width = { rel = 0.05, abs = 0.5 }
+[region]
+radius = 40.0
+d_x = [20.0, 60.0]
+phi = [-0.2, 0.3]
+"""
+
+
+def _mirror_point(z, face, names):
+    """The point x -> -x of z on face: face 0 <-> 1, else n[0] (n_x there) negated."""
+    z = np.array(z, dtype=float)
+    if face[0] < 2:
+        return z, np.array([1 - face[0], face[1]])
+    z[names.index("n[0]")] *= -1.0
+    return z, np.array(face)
+
+
+def _mirror_differences(problem, rng, count=6):
+    """|value(z) - value(mirror z)| / (1 + |value(z)|) in 40 digits at random points."""
+    out = []
+    for _ in range(count):
+        z = problem.lower + (problem.upper - problem.lower) * rng.random(problem.dim)
+        face = problem.faces[rng.integers(len(problem.faces))]
+        zm, fm = _mirror_point(z, face, problem.names)
+        a, b = exact(problem, z, face), exact(problem, zm, fm)
+        out.append(float(abs(a - b) / (1 + abs(a))))
+    return out
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_mirror_leaves_every_value_unchanged_where_it_is_used(kind):
+    problem = Problem(Space(load_study(MIRRORED)), ALPHA, kind)
+    assert problem.mirror
+    rng = np.random.default_rng(np.random.SeedSequence(20, spawn_key=(11, KINDS.index(kind))))
+    assert max(_mirror_differences(problem, rng, count=10)) < 1e-30
+    # half the domain: face 1 gone, n_x >= 0 on the others
+    lo, hi, faces = problem.initial_boxes()
+    assert 1 not in faces[:, 0] and len(faces) == 5
+    j = problem.names.index("n[0]")
+    assert np.all(lo[faces[:, 0] >= 2, j] == 0.0) and np.all(lo[faces[:, 0] == 0, j] == -1.0)
+
+
+@pytest.mark.parametrize(
+    ("extra", "kind"),
+    [("dB = { abs = 0.01 }", "ratio"), ("dC = { abs = 0.3 }", "c_norm"),
+     ("velocity = { abs = 1.0 }", "c_norm")],
+)  # fmt: skip
+def test_the_mirror_is_not_used_where_a_quantity_breaks_it(extra, kind):
+    # each of these changes the value at the mirror point: the whole domain is searched
+    study = load_study(MIRRORED.replace("[region]", f"{extra}\n[region]"))
+    problem = Problem(Space(study), ALPHA, kind)
+    assert not problem.mirror
+    rng = np.random.default_rng(np.random.SeedSequence(20, spawn_key=(12,)))
+    assert max(_mirror_differences(problem, rng)) > 1e-6
+    assert len(problem.initial_boxes()[2]) == 6
+    # and neither a moving target, a rate kind, nor a slice of the problem
+    assert not Problem(everything_space(), ALPHA, "ratio").mirror
+    assert not Problem(Space(load_study(MIRRORED)), ALPHA, "rate+[0]").mirror
+    assert not Problem(Space(load_study(MIRRORED)), ALPHA, "ratio").restrict(rho=(0, 5)).mirror
+
+
+def everything_space():
+    return Space(load_study(EVERYTHING))
+
+
+def test_the_mirrored_search_brackets_the_same_supremum_as_the_whole(small):
+    whole = Problem(small, ALPHA, "excess")
+    assert whole.mirror
+    half = bound_supremum(whole, time_limit=np.inf, gap=0.02, evaluations=40_000)
+    object.__setattr__(whole, "mirror", False)
+    full = bound_supremum(whole, time_limit=np.inf, gap=0.02, evaluations=80_000)
+    assert half.reached and full.reached
+    assert half.upper >= full.lower and full.upper >= half.lower
+    assert half.boxes < full.boxes  # half the domain: fewer boxes to the same gap

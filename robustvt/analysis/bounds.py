@@ -85,6 +85,12 @@ __all__ = [
 
 # --- the problem --------------------------------------------------------------
 
+#: The slots the mirror x -> -x leaves alone (by the name before the dot): the
+#: camera's and the robot's parameters, the tilt and its bias, the width error, the
+#: state's coordinates (rho, and n on the faces, whose x-component is mirrored). A
+#: velocity, dA, dB, dC or a delay in a study keeps the whole domain.
+MIRROR_SLOTS = ("fx", "fy", "W", "dy", "D", "tilt_bias", "width", "phi", "rho", "n[0]", "n[1]")
+
 #: Whether a problem bounds its boxes by the slope form too (a third more work per box,
 #: a far tighter bound where the boxes are wide: benchmarks/bounds.py --family measures it).
 SLOPES = True
@@ -144,6 +150,9 @@ class Problem:
         The box.
     faces : ndarray of int, shape (k, 2)
         The cube faces of n the box is split into at the start (the second column 0).
+    mirror : bool
+        Whether x -> -x maps the problem to itself (:meth:`_mirrored`): then only the
+        half n_x >= 0 is searched (:meth:`initial_boxes`).
     """
 
     space: Space
@@ -160,6 +169,7 @@ class Problem:
     rho_cap: np.ndarray = field(init=False, repr=False)
     state_axes: np.ndarray = field(init=False, repr=False)
     free_axes: np.ndarray = field(init=False, repr=False)
+    mirror: bool = field(init=False, repr=False)
 
     def __post_init__(self):
         self._refuse()
@@ -197,6 +207,7 @@ class Problem:
         geom = np.array([radius2, *box_lo, *box_hi, study.simulation.sigma_min, *error])
         object.__setattr__(self, "geom", geom)
         object.__setattr__(self, "rho_cap", rho_cap)
+        object.__setattr__(self, "mirror", self._mirrored(xbar, box_lo, box_hi))
         self._axes()
 
     def _refuse(self):
@@ -218,6 +229,24 @@ class Problem:
                 "analysis.prove_boxes = 0 for robustvt run): the values found stand, as lower "
                 "bounds"
             )
+
+    def _mirrored(self, xbar, box_lo, box_hi) -> bool:
+        """Whether the mirror x -> -x maps the problem to itself, value for value
+        (docs/model.md §8): a constant's kind, a static target, xbar_x = 0, a clipping box
+        symmetric in x, and no slot but those the mirror leaves alone (:data:`MIRROR_SLOTS`).
+
+        Then B(P X) = P B(X) Q with P = diag(-1, 1, 1), Q = diag(1, -1, 1) (the entries
+        odd in x_i are those where P_i Q_j = -1), so B^ the same, E = (B^ - B) B^^-1 ->
+        P E P, M -> P M P, c -> P c and Xe -> P Xe: every kind's value is unchanged, and
+        the ball, the clipping box and the guard map to themselves.
+        """
+        if self.kind not in KINDS or self.space.study.target.motion != "static":
+            return False
+        if xbar[0] != 0.0 or box_lo[0] != -box_hi[0]:
+            return False
+        used = (self.coord >= 0) | (self.constv != 0.0)
+        used[_S["theta"]] = False  # a constant of no effect: V = V^ = 0 exactly (static)
+        return all(SLOTS[k].split(".")[0] in MIRROR_SLOTS for k in np.flatnonzero(used))
 
     def _reach(self, box_lo, box_hi, xbar):
         """The ball's radius^2 (-1 for the box alone) and the largest rho of the region."""
@@ -267,13 +296,22 @@ class Problem:
         object.__setattr__(self, "free_axes", free)
 
     def initial_boxes(self):
-        """The starting boxes, one per face: (lower, upper, faces)."""
-        k = len(self.faces)
+        """The starting boxes, one per face: (lower, upper, faces).
+
+        Where :attr:`mirror`, half of them: the supremum over n_x >= 0 is the supremum
+        (face 1, n_x = -1, is face 0's mirror image; on faces 2 to 5 n[0] is n_x).
+        """
+        faces = self.faces.copy()
+        if self.mirror:
+            faces = faces[faces[:, 0] != 1]
+        k = len(faces)
         lo = np.tile(self.lower, (k, 1))
         hi = np.tile(self.upper, (k, 1))
         j = self.names.index("rho")
-        hi[:, j] = np.maximum(lo[:, j], np.minimum(hi[:, j], self.rho_cap[self.faces[:, 0]]))
-        return lo, hi, self.faces.copy()
+        hi[:, j] = np.maximum(lo[:, j], np.minimum(hi[:, j], self.rho_cap[faces[:, 0]]))
+        if self.mirror:
+            lo[faces[:, 0] >= 2, self.names.index("n[0]")] = 0.0
+        return lo, hi, faces
 
     @property
     def dim(self) -> int:
@@ -347,7 +385,8 @@ class Problem:
             lower[j], upper[j] = lo, hi
         copy = object.__new__(Problem)
         faces = self.faces if faces is None else np.atleast_2d(np.asarray(faces, dtype=np.int64))
-        copy.__dict__.update(self.__dict__, lower=lower, upper=upper, faces=faces)
+        # (a slice need not be its own mirror image: the whole of it is searched)
+        copy.__dict__.update(self.__dict__, lower=lower, upper=upper, faces=faces, mirror=False)
         return copy
 
     def samples(self, z, faces) -> Samples:
