@@ -1203,7 +1203,7 @@ def test_the_mirror_leaves_every_value_unchanged_where_it_is_used(kind):
     rng = np.random.default_rng(np.random.SeedSequence(20, spawn_key=(11, KINDS.index(kind))))
     assert max(_mirror_differences(problem, rng, count=10)) < 1e-30
     # half the domain: face 1 gone, n_x >= 0 on the others
-    lo, hi, faces = problem.initial_boxes()
+    lo, _, faces = problem.initial_boxes()
     assert 1 not in faces[:, 0] and len(faces) == 5
     j = problem.names.index("n[0]")
     assert np.all(lo[faces[:, 0] >= 2, j] == 0.0) and np.all(lo[faces[:, 0] == 0, j] == -1.0)
@@ -1212,12 +1212,17 @@ def test_the_mirror_leaves_every_value_unchanged_where_it_is_used(kind):
 @pytest.mark.parametrize(
     ("extra", "kind"),
     [("dB = { abs = 0.01 }", "ratio"), ("dC = { abs = 0.3 }", "c_norm"),
-     ("velocity = { abs = 1.0 }", "c_norm")],
+     ("velocity = { abs = 1.0 }", "c_norm"),
+     ("[target]\nmotion = 'circle'\nspeed = [5.0, 15.0]", "ratio")],
 )  # fmt: skip
 def test_the_mirror_is_not_used_where_a_quantity_breaks_it(extra, kind):
     # each of these changes the value at the mirror point: the whole domain is searched
-    study = load_study(MIRRORED.replace("[region]", f"{extra}\n[region]"))
-    problem = Problem(Space(study), ALPHA, kind)
+    text = (
+        MIRRORED + extra
+        if extra.startswith("[")
+        else MIRRORED.replace("[region]", f"{extra}\n[region]")
+    )
+    problem = Problem(Space(load_study(text)), ALPHA, kind)
     assert not problem.mirror
     rng = np.random.default_rng(np.random.SeedSequence(20, spawn_key=(12,)))
     assert max(_mirror_differences(problem, rng)) > 1e-6
@@ -1226,6 +1231,9 @@ def test_the_mirror_is_not_used_where_a_quantity_breaks_it(extra, kind):
     assert not Problem(everything_space(), ALPHA, "ratio").mirror
     assert not Problem(Space(load_study(MIRRORED)), ALPHA, "rate+[0]").mirror
     assert not Problem(Space(load_study(MIRRORED)), ALPHA, "ratio").restrict(rho=(0, 5)).mirror
+    # nor a region that is not its own mirror image (the values are, the domain is not)
+    lopsided = load_study(MIRRORED.replace("phi = [-0.2, 0.3]", "x_i = [-10.0, 20.0]"))
+    assert not Problem(Space(lopsided), ALPHA, "ratio").mirror
 
 
 def everything_space():
