@@ -1521,25 +1521,6 @@ MUTANTS = [
         '            lo[:, self.names.index("n[0]")] = 0.0\n',
         ["tests/test_bounds.py::test_the_mirror_leaves_every_value_unchanged_where_it_is_used"],
     ),
-    (
-        "product_by_signs_takes_the_wrong_corner",
-        "robustvt/analysis/intervals.py",
-        "        if bhi <= 0.0:\n            return _prod_dn(ahi, blo), _prod_up(alo, bhi)\n",
-        "        if bhi <= 0.0:\n            return _prod_dn(ahi, blo), _prod_up(ahi, bhi)\n",
-        [
-            "tests/test_intervals.py::test_the_product_by_signs_is_the_hull_of_the_four_rounded_products",
-            "tests/test_intervals.py::test_a_product_and_its_gradient_contain_the_exact_ones",
-        ],
-    ),
-    (
-        "product_by_signs_where_both_straddle_takes_one_corner",
-        "robustvt/analysis/intervals.py",
-        "        min(_prod_dn(alo, bhi), _prod_dn(ahi, blo)),\n",
-        "        _prod_dn(alo, bhi),\n",
-        [
-            "tests/test_intervals.py::test_the_product_by_signs_is_the_hull_of_the_four_rounded_products",
-        ],
-    ),
 ]
 
 

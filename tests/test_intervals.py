@@ -160,41 +160,6 @@ def test_a_product_and_its_gradient_contain_the_exact_ones(a, b, ga, gb):
     _check(r, 1, (a, ga, b, gb), lambda x, dx, y, dy: dx * y + x * dy)
 
 
-def _four_products(alo, ahi, blo, bhi):
-    """The product as it was before the sign cases: the hull of the four rounded corner
-    products, (-inf, inf) where one of them is NaN."""
-    corners = [(x, y) for x in (alo, ahi) for y in (blo, bhi)]
-    if (alo == ahi == 0.0) or (blo == bhi == 0.0):
-        return 0.0, 0.0
-    if any(math.isnan(x * y) for x, y in corners):
-        return -math.inf, math.inf
-    return min(iv._prod_dn(x, y) for x, y in corners), max(iv._prod_up(x, y) for x, y in corners)
-
-
-_ENDS = (-math.inf, -3.5, -1.0, -1e-300, -5e-324, -0.0, 0.0, 5e-324, 1e-300, 0.75, 2.0, math.inf)
-
-
-def test_the_product_by_signs_is_the_hull_of_the_four_rounded_products():
-    # every pair of intervals with ends among signed zeros, subnormals, infinities and
-    # numbers of both signs (all nine sign cases), then random ones: equal to the four
-    # products' hull where none is NaN and no end is 0, inside it (and still containing
-    # every product of members) where one is: 0 times infinity ([0, 1] [0, inf]), or an
-    # exact 0 end, whose product is the exact 0 where the hull rounded an underflow down
-    rng = np.random.default_rng(np.random.SeedSequence(20, spawn_key=(3,)))
-    ends = [(lo, hi) for lo in _ENDS for hi in _ENDS if lo <= hi and lo < math.inf]
-    ends += [tuple(sorted(rng.normal(0, 10, 2) * 10.0 ** rng.integers(-5, 5))) for _ in range(300)]
-    for (alo, ahi), (blo, bhi) in itertools.product(ends, repeat=2):
-        got = iv._mul_iv(alo, ahi, blo, bhi)
-        hull = _four_products(alo, ahi, blo, bhi)
-        assert hull[0] <= got[0] and got[1] <= hull[1], ((alo, ahi), (blo, bhi), got, hull)
-        if hull != (-math.inf, math.inf) and 0.0 not in (alo, ahi, blo, bhi):
-            assert got == hull, ((alo, ahi), (blo, bhi), got, hull)
-        for x, y in itertools.product((alo, ahi), (blo, bhi)):  # the members' products
-            if math.isfinite(x) and math.isfinite(y):
-                assert _inside(got[0], got[1], Fraction(x) * Fraction(y)), (x, y, got)
-    assert iv._mul_iv(0.0, 1.0, 0.0, math.inf) == (0.0, math.inf)  # was (-inf, inf)
-
-
 @PROPERTY
 @given(intervals(), intervals())
 @example((0.1, 0.1), (1.0, 1.0))

@@ -85,36 +85,19 @@ def _prod_up(a, b):
 
 @jit
 def _mul_iv(alo, ahi, blo, bhi):
-    """Product of [alo, ahi] and [blo, bhi], outward; a zero factor gives an exact 0.
-
-    By the signs of the ends (the nine cases): the two products that are the least and
-    the largest, four only where both straddle 0 (each rounded outward: the same bounds
-    as the least and largest of the four rounded products, at a third of the work).
-    """
+    """Product of [alo, ahi] and [blo, bhi], outward; a zero factor gives an exact 0."""
     if (alo == 0.0 and ahi == 0.0) or (blo == 0.0 and bhi == 0.0):
         return 0.0, 0.0
-    if not (alo == alo and ahi == ahi and blo == blo and bhi == bhi):
-        return -np.inf, np.inf  # no enclosure: none of the product either
-    if alo >= 0.0:
-        if blo >= 0.0:
-            return _prod_dn(alo, blo), _prod_up(ahi, bhi)
-        if bhi <= 0.0:
-            return _prod_dn(ahi, blo), _prod_up(alo, bhi)
-        return _prod_dn(ahi, blo), _prod_up(ahi, bhi)
-    if ahi <= 0.0:
-        if blo >= 0.0:
-            return _prod_dn(alo, bhi), _prod_up(ahi, blo)
-        if bhi <= 0.0:
-            return _prod_dn(ahi, bhi), _prod_up(alo, blo)
-        return _prod_dn(alo, bhi), _prod_up(alo, blo)
-    if blo >= 0.0:
-        return _prod_dn(alo, bhi), _prod_up(ahi, bhi)
-    if bhi <= 0.0:
-        return _prod_dn(ahi, blo), _prod_up(alo, blo)
-    return (
-        min(_prod_dn(alo, bhi), _prod_dn(ahi, blo)),
-        max(_prod_up(alo, blo), _prod_up(ahi, bhi)),
+    p = alo * blo + alo * bhi + ahi * blo + ahi * bhi
+    if p != p:  # 0 times infinity, or infinities of both signs
+        return -np.inf, np.inf
+    lo = min(
+        min(_prod_dn(alo, blo), _prod_dn(alo, bhi)), min(_prod_dn(ahi, blo), _prod_dn(ahi, bhi))
     )
+    hi = max(
+        max(_prod_up(alo, blo), _prod_up(alo, bhi)), max(_prod_up(ahi, blo), _prod_up(ahi, bhi))
+    )
+    return lo, hi
 
 
 @jit
