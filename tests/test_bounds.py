@@ -1213,7 +1213,7 @@ def test_the_mirror_leaves_every_value_unchanged_where_it_is_used(kind):
     ("extra", "kind"),
     [("dB = { abs = 0.01 }", "ratio"), ("dC = { abs = 0.3 }", "c_norm"),
      ("velocity = { abs = 1.0 }", "c_norm"),
-     ("[target]\nmotion = 'circle'\nspeed = [5.0, 15.0]", "ratio")],
+     ("[target]\nmotion = 'circle'\nspeed = [5.0, 15.0]", "c_norm")],
 )  # fmt: skip
 def test_the_mirror_is_not_used_where_a_quantity_breaks_it(extra, kind):
     # each of these changes the value at the mirror point: the whole domain is searched
