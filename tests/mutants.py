@@ -1494,13 +1494,6 @@ MUTANTS = [
         ],
     ),
     (
-        "mirror_for_a_moving_target",
-        "robustvt/analysis/bounds.py",
-        '        if self.kind not in KINDS or self.space.study.target.motion != "static":\n',
-        "        if self.kind not in KINDS:\n",
-        ["tests/test_bounds.py::test_the_mirror_is_not_used_where_a_quantity_breaks_it"],
-    ),
-    (
         "mirror_with_db_among_its_slots",
         "robustvt/analysis/bounds.py",
         'MIRROR_SLOTS = ("fx", "fy", "W", "dy", "D", "tilt_bias",',

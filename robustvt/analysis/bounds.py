@@ -240,6 +240,8 @@ class Problem:
         P E P, M -> P M P, c -> P c and Xe -> P Xe: every kind's value is unchanged, and
         the ball, the clipping box and the guard map to themselves.
         """
+        # (a moving target's speed and direction are slots the mirror does not allow
+        # either: the first test is a guard, not the only one)
         if self.kind not in KINDS or self.space.study.target.motion != "static":
             return False
         if xbar[0] != 0.0 or box_lo[0] != -box_hi[0]:
