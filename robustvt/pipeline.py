@@ -73,7 +73,6 @@ DEFAULT_BUDGET = 300.0
 #: study's gains first, the design and its proof next, the sweep and the bracket after.
 #: A stage that ends early leaves its time to those after it.
 SHARES = {
-    "kernels": 0.5,
     "verdict": 3.0,
     "design": 3.0,
     "advice": 1.5,
@@ -82,6 +81,11 @@ SHARES = {
     "bracket": 1.0,
 }
 
+
+#: Stages whose seconds the budget does not count: loading the compiled kernels, which on
+#: a first run after an install compiles them (minutes on 2 cores, once): the analysis
+#: gets the whole budget on the first run as on the next.
+UNCOUNTED = frozenset({"kernels"})
 
 #: Seconds of the verdict stage kept from a proof that takes the rest of it: the
 #: simulator's observed band and the files, after the proof.
@@ -125,7 +129,8 @@ class Budget:
 
     Each stage gets ``weight / (sum of the weights of the stages not yet run)``
     of the seconds left when it starts, so that what one stage leaves goes to
-    those after it.
+    those after it. A stage of :data:`UNCOUNTED` has no share, and the budget's
+    clock stops while it runs.
 
     Parameters
     ----------
@@ -156,8 +161,9 @@ class Budget:
     @contextmanager
     def stage(self, name: str):
         """The context of stage ``name``: yields its :class:`Stage`; records it on exit."""
-        weight = self.weights[name]
-        total = sum(self.weights[n] for n in self.pending) or weight
+        counted = name not in UNCOUNTED
+        weight = self.weights[name] if counted else 0.0
+        total = sum(self.weights[n] for n in self.pending if n not in UNCOUNTED) or 1.0
         if name in self.pending:
             self.pending.remove(name)
         share = weight / total
@@ -167,6 +173,8 @@ class Budget:
             yield st
         finally:
             self.records.append(st.record())
+            if not counted:  # the budget's clock starts again after it
+                self.start += st.elapsed()
 
 
 def run_study(
@@ -294,11 +302,12 @@ def kernels_stage(
     """Load the compiled kernels the stages call, compiling those not cached.
 
     A first run after an install or an edit of robustvt compiles them (minutes on 2
-    cores): inside the budget, so that the stages after share what is left, and the
-    proof's, the largest, in a second process beside the others, so that both cores
-    work. Says every few seconds that it still compiles. ``proof``: the proof's and
-    the simulator's kernels too (default True; ``cm`` without ``--prove`` calls neither);
-    ``sampled``: the sampled loop's proof's too (default False; ``cm --prove`` calls it).
+    cores): first, so that none compiles inside another stage's share, outside the
+    budget (:data:`UNCOUNTED`), and the proof's, the largest, in a second process
+    beside the others, so that both cores work. Says every few seconds that it still
+    compiles. ``proof``: the proof's and the simulator's kernels too (default True;
+    ``cm`` without ``--prove`` calls neither); ``sampled``: the sampled loop's proof's
+    too (default False; ``cm --prove`` calls it).
     """
     from robustvt.analysis import bounds, deficit
     from robustvt.analysis.enclosures import _evaluate_parallel
@@ -332,7 +341,10 @@ def _beside(function, *args) -> subprocess.Popen:
     """``function(*args)`` in a second Python process importing this robustvt.
 
     A plain interpreter fed the pickled call, not multiprocessing: its start method
-    would import the caller's main module again (a script, a notebook).
+    would import the caller's main module again (a script, a notebook). ``-P``: the
+    working folder is not on its path, so that a robustvt source tree there (the
+    clone a user installed from) is not the one it imports: its kernels would be
+    cached under that tree's folder, and this process would compile them again.
     """
     code = "import pickle, sys; f, a = pickle.load(sys.stdin.buffer); f(*a)"
     here = str(Path(__file__).resolve().parent.parent)
@@ -340,8 +352,9 @@ def _beside(function, *args) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(path))
     # its failure shows where the same call runs again in this process
     child = subprocess.Popen(
-        [sys.executable, "-c", code], stdin=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env
-    )
+        [sys.executable, "-P", "-c", code], stdin=subprocess.PIPE, stderr=subprocess.DEVNULL,
+        env=env,
+    )  # fmt: skip
     assert child.stdin is not None
     child.stdin.write(pickle.dumps((function, args)))
     child.stdin.close()
@@ -482,7 +495,9 @@ def gains_verdict(found, stage: str) -> GainsVerdict:
 
 def design_stage(study: Study, stage: Stage, worlds: list, settings: RunSettings):
     """Design, prove the gains, and while a proof (or search) refutes them, feed what it
-    found to the design and design again, within the stage's share.
+    found to the design and design again, within the stage's share; while the proof of
+    Theorem 1's condition is undecided (LP form), design again at the margin it needs
+    (:func:`robustvt.design.synthesis.next_margin`, as ``gains --prove``).
 
     Returns ``(made, infeasible, verdict, worlds)``: the design (None when infeasible),
     the reason, the best information on its gains (:class:`GainsVerdict`) and the worlds
@@ -490,17 +505,20 @@ def design_stage(study: Study, stage: Stage, worlds: list, settings: RunSettings
     """
     from robustvt.design.synthesis import Infeasible, pareto_of
 
-    made, verdict, rounds = None, None, 0
+    made, verdict, rounds, margin = None, None, 0, 0.0
     while True:
         rounds += 1
         t0 = time.monotonic()
         try:
             result, made = design_step(
-                study, pareto_front=False, worlds=worlds if settings.feed else ()
+                study, pareto_front=False, worlds=worlds if settings.feed else (), margin=margin
             )
         except Infeasible as exc:
-            stage.note(words.infeasible_note(exc))
-            return None, str(exc), None, worlds
+            if margin == 0:
+                stage.note(words.infeasible_note(exc))
+                return None, str(exc), None, worlds
+            stage.note(words.margin_infeasible_note(rounds, margin))
+            break  # the gains of the margin before stand, with their verdict
         seconds = stage.left() - (time.monotonic() - t0)  # leave time for one more design
         if stage.left() < 5:
             stage.note(words.no_time_to_prove_note(rounds), cut=True)
@@ -510,14 +528,34 @@ def design_stage(study: Study, stage: Stage, worlds: list, settings: RunSettings
         verdict = gains_verdict(found, "the design's proof")
         new = worlds_of(study, found)
         worlds = [*worlds, *new]
-        stage.note(words.design_round_note(rounds, made.gains, verdict.evidence))
-        if not verdict.refuted:
+        stage.note(words.design_round_note(rounds, made.gains, verdict.evidence, margin))
+        if verdict.evidence == "proved":
             break
         if stage.left() < 2 * (time.monotonic() - t0):
-            stage.note(words.REFUTED_NO_TIME, cut=True)
+            stage.note(words.REFUTED_NO_TIME if verdict.refuted else words.UNDECIDED_NO_TIME,
+                       cut=True)  # fmt: skip
             break
+        if not verdict.refuted:
+            grown = _margin_next(study, margin, found)
+            if grown is None:
+                break
+            margin = grown
     front = pareto_of(study, result)  # of the last design only: the one the run reports
     return (made if front is None else replace(made, pareto=front)), None, verdict, worlds
+
+
+def _margin_next(study: Study, margin: float, found) -> float | None:
+    """The design margin that leaves an undecided proof of Theorem 1's condition the room
+    it needs, or None where a margin cannot help (another condition or form, no
+    finite upper bound, or more than :data:`robustvt.design.synthesis.MARGIN_MAX`)."""
+    from robustvt.design.synthesis import MARGIN_MAX, next_margin
+
+    cfg = study.design
+    upper = found.C_M_upper
+    if (cfg.condition, cfg.form) != ("theorem1", "lp") or upper is None or found.proof is None:
+        return None
+    grown = next_margin(margin, found.verdict.alpha_min, upper)
+    return grown if grown <= MARGIN_MAX else None
 
 
 def _check_verdict(made: Design) -> GainsVerdict:
