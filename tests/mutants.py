@@ -31,6 +31,82 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "cn_trig_difference_about_the_wrong_midpoint",
+        "robustvt/analysis/enclosures.py",
+        "    mid = iv.sub(x, half)\n",
+        "    mid = iv.add(x, half)\n",
+        ["tests/test_bounds.py::test_c_as_differences_is_the_same_c_and_narrower"],
+    ),
+    (
+        "cn_quotient_difference_sign",
+        "robustvt/analysis/enclosures.py",
+        "    return iv.sub(iv.div(da, b), iv.div(iv.mul(ah, db), iv.mul(b, bh)))\n",
+        "    return iv.add(iv.div(da, b), iv.div(iv.mul(ah, db), iv.mul(b, bh)))\n",
+        ["tests/test_bounds.py::test_c_as_differences_is_the_same_c_and_narrower"],
+    ),
+    (
+        "cn_product_difference_factors_swapped",
+        "robustvt/analysis/enclosures.py",
+        "    return iv.add(iv.mul(da, b), iv.mul(ah, db))\n",
+        "    return iv.add(iv.mul(da, ah), iv.mul(b, db))\n",
+        ["tests/test_bounds.py::test_c_as_differences_is_the_same_c_and_narrower"],
+    ),
+    (
+        "cn_parameter_error_without_its_nominal",
+        "robustvt/analysis/enclosures.py",
+        "        d = iv.mul(iv.const(nominal, m), _slot(k, zlo, zhi, coord, constv, m))\n",
+        "        d = _slot(k, zlo, zhi, coord, constv, m)\n",
+        ["tests/test_bounds.py::test_c_as_differences_is_the_same_c_and_narrower"],
+    ),
+    (
+        "cn_heading_error_of_gamma_sign",
+        "robustvt/analysis/enclosures.py",
+        "            head,  # gamma = gamma^ + heading_bias\n",
+        "            iv.neg(head),  # gamma = gamma^ + heading_bias\n",
+        ["tests/test_bounds.py::test_c_as_differences_is_the_same_c_and_narrower"],
+    ),
+    (
+        "cn_velocity_error_y_sign_in_along",
+        "robustvt/analysis/enclosures.py",
+        "    d_along = iv.sub(_product_difference(d_c, p, c_h, d_p), iv.mul(dV[1], s_h))\n",
+        "    d_along = iv.add(_product_difference(d_c, p, c_h, d_p), iv.mul(dV[1], s_h))\n",
+        ["tests/test_bounds.py::test_c_as_differences_is_the_same_c_and_narrower"],
+    ),
+    (
+        "cn_feed_forward_adjugate_transposed",
+        "robustvt/analysis/enclosures.py",
+        "        s = iv.add(iv.mul(adj[3 * k], z[0]), iv.mul(adj[3 * k + 1], z[1]))\n",
+        "        s = iv.add(iv.mul(adj[k], z[0]), iv.mul(adj[k + 3], z[1]))\n",
+        ["tests/test_bounds.py::test_c_as_differences_is_the_same_c_and_narrower"],
+    ),
+    (
+        "cn_turn_column_without_the_robot_width_error",
+        "robustvt/analysis/enclosures.py",
+        "            e = iv.sub(iv.mul(e, tau), iv.div(iv.mul(b[k], d_D), D))\n",
+        "            e = iv.mul(e, tau)\n",
+        [
+            "tests/test_bounds.py::test_the_mismatch_as_differences_is_the_same_E_and_narrower",
+            "tests/test_bounds.py::test_c_as_differences_is_the_same_c_and_narrower",
+        ],
+    ),
+    (
+        "cn_b12_difference_without_the_focal_error",
+        "robustvt/analysis/enclosures.py",
+        "    d_Q = iv.add(_quotient_difference(d_x2, fx, iv.sqr(xm), fxn, d_fx), d_fx)\n",
+        "    d_Q = _quotient_difference(d_x2, fx, iv.sqr(xm), fxn, d_fx)\n",
+        [
+            "tests/test_bounds.py::test_the_mismatch_as_differences_is_the_same_E_and_narrower",
+            "tests/test_bounds.py::test_c_as_differences_is_the_same_c_and_narrower",
+        ],
+    ),
+    (
+        "cn_c_without_the_measurement_error_term",
+        "robustvt/analysis/enclosures.py",
+        "            ci = iv.add(ci, iv.mul(k[i], dX[i]))\n",
+        "            ci = iv.add(ci, iv.mul(k[i], iv.const(0.0, m)))\n",
+        ["tests/test_bounds.py::test_c_as_differences_is_the_same_c_and_narrower"],
+    ),
+    (
         "run_design_stops_at_an_undecided_proof",
         "robustvt/pipeline.py",
         "            grown = _margin_next(study, margin, found)\n",
@@ -917,8 +993,8 @@ MUTANTS = [
     (
         "ultimate_split_without_equal_room",
         "robustvt/analysis/bounds.py",
-        "        planned = cm * radius * alpha_min / (cn + radius * cm)",
-        "        planned = cm * alpha_min / (cn + cm)",
+        "    return cm * (1.0 + lam * g_m)",
+        "    return cm * (1.0 + lam * g_n)",
         ["tests/test_bounds.py::test_thresholds_follow_the_verdicts"],
     ),
     (

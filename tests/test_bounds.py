@@ -499,6 +499,97 @@ def test_the_motion_terms_are_rotated_in_closed_form():
         np.testing.assert_allclose(wide[kept, 0], narrow[kept, 0], rtol=1e-9)
 
 
+# paper_circle's errors (velocity rel only, no width error: dX = 0) on a circling target
+CIRCLE = (
+    SMALL.replace(
+        "fy = { rel = 0.1 }\ntilt_bias = { abs = 0.03 }",
+        "fx = { rel = 0.1 }\nfy = { rel = 0.1 }\nW = { rel = 0.1 }\ndy = { abs = 2.0 }\n"
+        "D = { rel = 0.05 }\ntilt_bias = { abs = 0.03 }\nheading_bias = { abs = 0.03 }\n"
+        "velocity = { rel = 0.1 }",
+    )
+    + '[target]\nmotion = "circle"\nspeed = 10.5\n'
+)
+
+
+def _c_both(problem, lo, hi, face):
+    """|c|^2 on a box by the kernel (`_c_norm`) and by the reference `_c_squared`."""
+    from robustvt.analysis import enclosures as en
+
+    m, xbar, nom = problem.dim + 1, np.asarray(problem.space.xbar, float), problem.nominal_vector()
+    args = (problem.coord, problem.constv)
+    new, status = en._enclose(lo, hi, m, face[0], face[1], en._KIND_CODE["c_norm"], *args,
+                              problem.alpha, nom, xbar, problem.geom)  # fmt: skip
+    t = en._true_side(lo, hi, m, face[0], *args, nom, xbar, problem.geom)
+    a, C, b = t[9]
+    Bt = en._true_input(b, t[0][4], nom[4], lo, hi, *args, m)
+    ah, h, Ch = en._estimated_model(t[6], t[7], nom, lo, hi, *args, m)
+    # E from h - Bt, each side alone (not the kernel's B^ - B as differences)
+    E = en._mismatch(h, tuple(Bt), t[6][2], t[8], iv.const(nom[2], m), iv.const(nom[1], m))
+    old = en._c_squared(a, C, ah, Ch, tuple(E), t[5], t[4], problem.alpha, xbar, m)
+    return new, old, status
+
+
+@pytest.mark.parametrize("study", ["everything", "delayed", "circle"])
+def test_c_as_differences_is_the_same_c_and_narrower(spaces, study):
+    """The kernel's c (A - A^ and C - C^ as differences, E met through u = B^^-1 z) and
+    the operation-by-operation reference are the same reals: at points both enclosures
+    agree to rounding, on boxes each contains the other's value at the point; and on
+    boxes 5% wide the differences' natural enclosure is narrower on most of them."""
+    space = Space(load_study(CIRCLE)) if study == "circle" else spaces[study]
+    problem = Problem(space, ALPHA, "c_norm")
+    rng = np.random.default_rng(np.random.SeedSequence(20, spawn_key=(len(study),)))
+    lo, hi, faces, points = _random_boxes(problem, rng, 40, 0.05)
+    narrower = kept = 0
+    for b in range(len(lo)):
+        new_p, old_p, status = _c_both(problem, points[b], points[b], faces[b])
+        if status == 0 or not np.isfinite(old_p[:2, 0]).all():
+            continue
+        scale = 1e-9 * abs(old_p[1, 0]) + 1e-12
+        assert abs(new_p[0, 0] - old_p[0, 0]) <= scale and abs(new_p[1, 0] - old_p[1, 0]) <= scale
+        new, old, _ = _c_both(problem, lo[b], hi[b], faces[b])
+        assert new[0, 0] <= old_p[1, 0] and old_p[0, 0] <= new[1, 0]  # the point's value
+        kept += 1
+        narrower += new[1, 0] - new[0, 0] < old[1, 0] - old[0, 0]
+    assert kept >= 20 and narrower >= 0.8 * kept
+
+
+@pytest.mark.parametrize("study", ["everything", "delayed", "circle"])
+def test_the_mismatch_as_differences_is_the_same_E_and_narrower(spaces, study):
+    """B^ - B as differences (`_mismatch_difference`, which E = (B^ - B) B^^-1 and so
+    M, C_M and the excess take) and h - B of the two sides alone are the same reals: at
+    points E agrees to rounding; on boxes 5% wide the differences' E is narrower in sum."""
+    from robustvt.analysis import enclosures as en
+
+    space = Space(load_study(CIRCLE)) if study == "circle" else spaces[study]
+    problem = Problem(space, ALPHA, "ratio")
+    m, xbar, nom = problem.dim + 1, np.asarray(problem.space.xbar, float), problem.nominal_vector()
+    args = (problem.coord, problem.constv)
+    rng = np.random.default_rng(np.random.SeedSequence(21, spawn_key=(len(study),)))
+    lo, hi, faces, points = _random_boxes(problem, rng, 30, 0.05)
+
+    def both(zlo, zhi, face):
+        t = en._true_side(zlo, zhi, m, face[0], *args, nom, xbar, problem.geom)
+        Bt = en._true_input(t[9][2], t[0][4], nom[4], zlo, zhi, *args, m)
+        _, h, _ = en._estimated_model(t[6], t[7], nom, zlo, zhi, *args, m)
+        rest = (t[6][2], t[8], iv.const(nom[2], m), iv.const(nom[1], m))
+        dB = en._mismatch_difference(t, zlo, zhi, *args, nom, m)
+        new = np.array(en._mismatch_of(h, tuple(dB), *rest))[:, :2, 0]
+        return new, np.array(en._mismatch(h, tuple(Bt), *rest))[:, :2, 0], t[11]
+
+    kept, new_width, old_width = 0, 0.0, 0.0
+    for b in range(len(lo)):
+        new_p, old_p, status = both(points[b], points[b], faces[b])
+        if status == 0 or not np.isfinite(old_p).all():
+            continue
+        np.testing.assert_allclose(new_p, old_p, rtol=1e-9, atol=1e-12)
+        new, old, _ = both(lo[b], hi[b], faces[b])
+        assert np.all(new[:, 0] <= old_p[:, 1]) and np.all(old_p[:, 0] <= new[:, 1])
+        kept += 1
+        new_width += np.sum(new[:, 1] - new[:, 0])
+        old_width += np.sum(old[:, 1] - old[:, 0])
+    assert kept >= 15 and new_width < 0.8 * old_width
+
+
 def test_interval_primitives_are_outward():
     """x = 0.1 + 0.2 is not representable: the enclosure of the sum must straddle it."""
     a = iv.var(0.1, 0.1, 0, 1)
@@ -792,17 +883,33 @@ def test_thresholds_follow_the_verdicts():
     assert need((0.1, 0.3), (-0.1, 0.05), (0.0, 0.0)) == {"ratio": 0.2, "excess": 0.0}
     assert need((0.25, 0.3), (-0.1, -0.01), (1.0, 5.0)) == {}  # refuted; decay proved
     assert need((0.1, 0.15), (0.01, 0.2), (0.0, 0.0)) == {}  # C_N = 0: nothing more
-    # C_M in [0.1, 0.17], C_N in [0.2, 0.6]: 1 + g = 10 * 0.2 / (0.2 + 10 * 0.1) = 5/3, so
-    # C_M below 0.1 * 5/3; C_N below 10 (0.2 - 0.17) for now
+    # C_M in [0.1, 0.17], C_N in [0.2, 0.6]: gaps g_M = 0.7, g_N = 2, each closed by the
+    # same fraction lam: 0.2 (1 + 2 lam) = 10 (0.2 - 0.1 (1 + 0.7 lam)), lam = 0.8 / 1.1,
+    # so C_M below 0.1 (1 + 0.7 lam); C_N below 10 (0.2 - 0.17) for now
+    lam = 0.8 / 1.1
     got = need((0.1, 0.17), (-0.1, -0.01), (0.2, 0.6))
-    assert got["ratio"] == pytest.approx(0.1 * 5 / 3) and got["c_norm"] == pytest.approx(0.3)
+    assert got["ratio"] == pytest.approx(0.1 * (1 + 0.7 * lam)) and got["c_norm"] == pytest.approx(
+        0.3
+    )
+    assert 0.2 * (1 + 2 * lam) == pytest.approx(10 * (0.2 - got["ratio"]))  # the plan's bound
     # C_M upper 0.19: C_N's threshold 10 (0.2 - 0.19) = 0.1 is below C_N found (0.2), so a
-    # search of C_N could only stop at once; C_M alone, below 0.1 * 5/3 (< 0.2 - 0.2 / 10)
-    assert need((0.1, 0.19), (-0.1, -0.01), (0.2, 0.6)) == {"ratio": pytest.approx(0.1 * 5 / 3)}
+    # search of C_N could only stop at once; C_M alone, below its plan (g_M = 0.9,
+    # lam = 0.8 / 1.3; < 0.2 - 0.2 / 10)
+    want = {"ratio": pytest.approx(0.1 * (1 + 0.9 * 0.8 / 1.3))}
+    assert need((0.1, 0.19), (-0.1, -0.01), (0.2, 0.6)) == want
     # C_M found <= 0 (planned: halfway to alpha_min, 0.1), C_N found 1.5 at its threshold
     # 10 (0.2 - 0.18): C_M below 0.2 - 1.5 / 10 = 0.05, what lets C_N's search decide
     assert need((-0.01, 0.18), (-0.1, -0.01), (1.5, 3.0)) == {"ratio": pytest.approx(0.05)}
-    assert need((0.1, 0.15), (-0.1, -0.01), (0.2, 0.9)) == {"c_norm": pytest.approx(0.5)}
+    # g_M = 0.5, g_N = 3.5: lam = 0.8 / 1.2, C_M planned below 0.1 (1 + 0.5 lam) < 0.15 too
+    want = {"ratio": pytest.approx(0.1 * (1 + 0.5 * 0.8 / 1.2)), "c_norm": pytest.approx(0.5)}
+    assert need((0.1, 0.15), (-0.1, -0.01), (0.2, 0.9)) == want
+    # C_M's gap small (10%), C_N's large (650%), as on paper_circle: C_M is asked for part
+    # of its gap too, lam = 0.8 / 1.4 (the same relative room, 0.1 * 5/3 > 0.11, asked
+    # nothing more of C_M and all of the proof of C_N, whose gap closes slowly)
+    want = {"ratio": pytest.approx(0.1 * (1 + 0.1 * 0.8 / 1.4)), "c_norm": pytest.approx(0.9)}
+    assert need((0.1, 0.11), (-0.1, -0.01), (0.2, 1.5)) == want
+    # C_N's gap not finite: the same relative room, 0.1 * 5/3 > 0.15: C_N alone
+    assert need((0.1, 0.15), (-0.1, -0.01), (0.2, np.inf)) == {"c_norm": pytest.approx(0.5)}
     assert need((0.1, 0.15), (-0.1, -0.01), (0.2, 0.4)) == {}  # 0.4 < 10 (0.2 - 0.15): proved
     assert need((0.1, 0.15), (-0.1, -0.01), (1.0, 2.0)) == {}  # found outside: out of reach
     assert need((0.1, 0.15), (-0.1, -0.01), (0.2, 0.6), radius=None) == {}
