@@ -1647,6 +1647,27 @@ MUTANTS = [
             "tests/test_bounds.py::test_closing_the_gaps_together_shares_the_budget_among_those_still_open"
         ],
     ),
+    (
+        "mirror_with_db_among_its_slots",
+        "robustvt/analysis/bounds.py",
+        'MIRROR_SLOTS = ("fx", "fy", "W", "dy", "D", "tilt_bias",',
+        'MIRROR_SLOTS = ("dB", "fx", "fy", "W", "dy", "D", "tilt_bias",',
+        ["tests/test_bounds.py::test_the_mirror_is_not_used_where_a_quantity_breaks_it"],
+    ),
+    (
+        "mirror_of_a_lopsided_clipping_box",
+        "robustvt/analysis/bounds.py",
+        "        if xbar[0] != 0.0 or box_lo[0] != -box_hi[0]:\n",
+        "        if xbar[0] != 0.0:\n",
+        ["tests/test_bounds.py::test_the_mirror_is_not_used_where_a_quantity_breaks_it"],
+    ),
+    (
+        "mirror_halves_n_y_on_face_0_too",
+        "robustvt/analysis/bounds.py",
+        '            lo[faces[:, 0] >= 2, self.names.index("n[0]")] = 0.0\n',
+        '            lo[:, self.names.index("n[0]")] = 0.0\n',
+        ["tests/test_bounds.py::test_the_mirror_leaves_every_value_unchanged_where_it_is_used"],
+    ),
 ]
 
 
