@@ -1041,8 +1041,8 @@ MUTANTS = [
     (
         "motion_rotated_by_minus_gamma",
         "robustvt/analysis/enclosures.py",
-        "q = iv.neg(iv.mul(speed, iv.sin(gamma)))",
-        "q = iv.mul(speed, iv.sin(gamma))",
+        "q = iv.neg(iv.mul(speed, iv.sin(gamma)))  # Vz sin theta - Vx cos theta",
+        "q = iv.mul(speed, iv.sin(gamma))  # Vz sin theta - Vx cos theta",
         ["tests/test_bounds.py::test_enclosures_contain_the_exact_values"],
     ),
     (

@@ -592,32 +592,19 @@ def _true_side(zlo, zhi, m, face_n, coord, constv, nom, xbar, geom):
 def _controller_side(params, measured, estimates, sig, b, dB, nom, zlo, zhi, coord, constv, m):
     """The true B (:func:`_true_input`), the controller's A^, C^ and the mismatch E from
     B^ - B = dB (:func:`_mismatch_difference`)."""
-    xm, ym, dm = measured
-    phi_h, theta_h, Vh, V = estimates
-    fxn, fyn = iv.const(nom[0], m), iv.const(nom[1], m)
-    Wn, dyn = iv.const(nom[2], m), iv.const(nom[3], m)
     Bt = _true_input(b, params[4], nom[4], zlo, zhi, coord, constv, m)
-    # the controller's model
-    # V^ = V + dV seen at theta^ = theta + heading_bias: gamma = psi - theta^
-    gamma_h = iv.sub(
-        _slot(DIRECTION, zlo, zhi, coord, constv, m), _slot(HEAD, zlo, zhi, coord, constv, m)
-    )
-    still_h = iv.is_zero(Vh[0]) and iv.is_zero(Vh[1]) and iv.is_zero(Vh[2])
-    Ah1, Ah2, h, Ch1, Ch2 = _moving_entries(
-        xm, ym, dm, phi_h, theta_h, _slot(SPEED, zlo, zhi, coord, constv, m), gamma_h,
-        _velocity_error(V, zlo, zhi, coord, constv, m), still_h, fxn, fyn, Wn, dyn,
-    )  # fmt: skip
-    ah = (Ah1, Ah2, Ah1)
-    Ch = (Ch1, Ch2, iv.const(0.0, m))
-    E = _mismatch_of(h, dB, dm, sig, Wn, fyn)
+    ah, h, Ch = _estimated_model(measured, estimates, nom, zlo, zhi, coord, constv, m)
+    E = _mismatch_of(h, dB, measured[2], sig, iv.const(nom[2], m), iv.const(nom[1], m))
     return Bt, ah, Ch, E
 
 
 @iv.jit
 def _estimated_model(measured, estimates, nom, zlo, zhi, coord, constv, m):
-    """The controller's (A^_1, A^_2, A^_1), B^ (9 entries) and C^ (:func:`_controller_side`'s)."""
+    """The controller's (A^_1, A^_2, A^_1), B^ (9 entries) and C^, at what it measures
+    and estimates."""
     xm, ym, dm = measured
     phi_h, theta_h, Vh, V = estimates
+    # V^ = V + dV seen at theta^ = theta + heading_bias: gamma = psi - theta^
     gamma_h = iv.sub(
         _slot(DIRECTION, zlo, zhi, coord, constv, m), _slot(HEAD, zlo, zhi, coord, constv, m)
     )
