@@ -540,6 +540,7 @@ def design_stage(study: Study, stage: Stage, worlds: list, settings: RunSettings
             if grown is None:
                 break
             margin = grown
+    assert made is not None  # a margin's infeasible design keeps the one before it
     front = pareto_of(study, result)  # of the last design only: the one the run reports
     return (made if front is None else replace(made, pareto=front)), None, verdict, worlds
 
