@@ -31,6 +31,20 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "upper_bound_written_to_the_nearest",
+        "robustvt/output/text/numbers.py",
+        "rounding=decimal.ROUND_CEILING",
+        "rounding=decimal.ROUND_HALF_EVEN",
+        ["tests/test_report.py::test_an_upper_bound_is_written_rounded_up"],
+    ),
+    (
+        "upper_bound_digits_blind_to_its_limit",
+        "robustvt/output/text/numbers.py",
+        "if below is None or x >= below or float(text) < below:",
+        "if True:",
+        ["tests/test_report.py::test_an_upper_bound_shows_the_digits_that_keep_it_below_its_limit"],
+    ),
+    (
         "prove_design_proves_gains_whose_bound_found_is_outside",
         "robustvt/design/synthesis.py",
         "        if early is not None and round_ < rounds:",

@@ -1,11 +1,14 @@
 """`robustvt run`: the report's numbers are the individual commands' numbers."""
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 STUDIES = Path(__file__).parent.parent / "studies"
 
@@ -122,3 +125,25 @@ def test_report_matches_the_individual_commands(tmp_path):
     )
     assert refused.returncode == 2 and "another study" in refused.stderr
     assert (tmp_path / "run" / "cm.json").read_text() == before
+
+
+@given(st.floats(min_value=-1e12, max_value=1e12, allow_nan=False, allow_subnormal=False))
+def test_an_upper_bound_is_written_rounded_up(x):
+    """The text never shows a bound below the one proved: the decimal written is at or
+    above x, and the 4-digit decimal one step below it is under x."""
+    from fractions import Fraction
+
+    from robustvt.output.text.numbers import upper
+
+    text = upper(x)
+    assert Fraction(text) >= Fraction(x)
+    if x != 0:
+        step = Fraction(10) ** (math.floor(math.log10(abs(float(text)))) - 3)
+        assert Fraction(text) - step < Fraction(x)
+
+
+def test_an_upper_bound_shows_the_digits_that_keep_it_below_its_limit():
+    from robustvt.output.text.numbers import upper
+
+    assert upper(14.99981, below=15.0) == "14.9999" and upper(14.62, below=15.0) == "14.62"
+    assert upper(0.136512) == "0.1366" and upper(16.0, below=15.0) == "16"

@@ -8,6 +8,7 @@ with confidence (:class:`robustvt.results.Constants`).
 from __future__ import annotations
 
 from robustvt.output.text.latency import box_line, latency_statement
+from robustvt.output.text.numbers import upper
 from robustvt.output.text.scope import model_words, observed_words, sampled_words
 from robustvt.output.text.tolerance import ultimate_line
 
@@ -46,7 +47,7 @@ def _proved_words(v) -> str:
     no_ball = r is not None and not r > 0
     text = (
         f"Theorem 1's condition proved: alpha_min = {v.alpha_min:.4g} > C_M <= "
-        f"{v.C_M_upper:.4g} (sound upper bound; found {v.C_M:.4g})"
+        f"{upper(v.C_M_upper, below=v.alpha_min)} (sound upper bound; found {v.C_M:.4g})"
     )
     if v.C_N_upper == 0 and no_ball:
         return text + (
@@ -57,8 +58,8 @@ def _proved_words(v) -> str:
         return text + f", C_N = 0: V' < 0 on the region, the ball{where} is invariant"
     if v.ultimate_bound_proved is not None:
         return text + (
-            f", C_N <= {v.C_N_upper:.4g}: |Xe| is driven to at most "
-            f"{v.ultimate_bound_proved:.4g} px inside the ball{where}"
+            f", C_N <= {upper(v.C_N_upper)}: |Xe| is driven to at most "
+            f"{upper(v.ultimate_bound_proved, below=r)} px inside the ball{where}"
         )
     return text + (
         ", but with C_N > 0 the proved ultimate bound does not lie inside the region: "
