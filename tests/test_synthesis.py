@@ -283,7 +283,8 @@ def test_prove_design_bisects_an_infeasible_margin_and_stops_where_it_buys_nothi
         if margin > 0.2:
             raise Infeasible("eta: cannot be met under the gain bounds")
         g = 0.02 / (1 - 0.861 * (1 + margin))
-        return SimpleNamespace(design=Made((g,) * 3, SimpleNamespace(margin=1.1616)))
+        check = SimpleNamespace(margin=1.1616, ultimate_bound=lambda alpha_min: 0.0)  # C_N = 0
+        return SimpleNamespace(design=Made((g,) * 3, check))
 
     def analyse(study, alpha, **options):
         a = min(alpha)
