@@ -469,8 +469,8 @@ def _mismatch(h, Bt, dm, sig, Wn, fyn):
 
 
 @iv.jit
-def _mismatch_of(h, dB, dm, sig, Wn, fyn):
-    """E = (B^ - B) B^^-1, row-major, from B^ = h and B^ - B = dB (9 entries)."""
+def _inverse(h, dm, sig, Wn, fyn):
+    """B^^-1 = adj(B^) / det B^ as its parts: the adjugate (row-major) and 1 / det B^."""
     h11, h12, h13, h21, h22, h23, h31, h32, h33 = h
     adj = (
         iv.sub(iv.mul(h22, h33), iv.mul(h23, h32)),
@@ -487,6 +487,13 @@ def _mismatch_of(h, dB, dm, sig, Wn, fyn):
     inv_det = iv.recip(
         iv.neg(iv.mul(iv.div(iv.sqr(dm), iv.mul(Wn, fyn)), iv.sqr(iv.mul(fyn, sig))))
     )
+    return adj, inv_det
+
+
+@iv.jit
+def _mismatch_of(h, dB, dm, sig, Wn, fyn):
+    """E = (B^ - B) B^^-1, row-major, from B^ = h and B^ - B = dB (9 entries)."""
+    adj, inv_det = _inverse(h, dm, sig, Wn, fyn)
     # E = I - B B^^-1 = (B^ - B) B^^-1: no cancellation against I, so a far tighter enclosure
     E = []
     for i in range(3):
@@ -621,21 +628,7 @@ def _estimated_model(measured, estimates, nom, zlo, zhi, coord, constv, m):
 def _feed_forward(h, dm, sig, Wn, fyn, z, m):
     """u = B^^-1 z = adj(B^) z / det B^, each u_k once (det B^ in closed form, as in
     :func:`_mismatch`): E z = (B^ - B) u then meets each B^ - B entry once."""
-    h11, h12, h13, h21, h22, h23, h31, h32, h33 = h
-    adj = (
-        iv.sub(iv.mul(h22, h33), iv.mul(h23, h32)),
-        iv.sub(iv.mul(h13, h32), iv.mul(h12, h33)),
-        iv.sub(iv.mul(h12, h23), iv.mul(h13, h22)),
-        iv.sub(iv.mul(h23, h31), iv.mul(h21, h33)),
-        iv.sub(iv.mul(h11, h33), iv.mul(h13, h31)),
-        iv.sub(iv.mul(h13, h21), iv.mul(h11, h23)),
-        iv.sub(iv.mul(h21, h32), iv.mul(h22, h31)),
-        iv.sub(iv.mul(h12, h31), iv.mul(h11, h32)),
-        iv.sub(iv.mul(h11, h22), iv.mul(h12, h21)),
-    )
-    inv_det = iv.recip(
-        iv.neg(iv.mul(iv.div(iv.sqr(dm), iv.mul(Wn, fyn)), iv.sqr(iv.mul(fyn, sig))))
-    )
+    adj, inv_det = _inverse(h, dm, sig, Wn, fyn)
     u = []
     for k in range(3):
         s = iv.add(iv.mul(adj[3 * k], z[0]), iv.mul(adj[3 * k + 1], z[1]))
