@@ -577,7 +577,8 @@ def test_the_gaps_asked_for_take_the_limit_before_the_sampled_proof(monkeypatch)
     limit = 8.0
     found, _ = analyse(STATIC, samples=500, prove=True, sampled=True, time_limit=limit, gap=1e-9)
     assert found.proof["time_limit_constants"] > 0.5 * limit  # all that the sampling left
-    assert 0 < seen["limit"] <= limit - found.proof["seconds"] + 1e-6
+    # what is left (a proof may overrun its limit by its last batch: then the floor, 1 ms)
+    assert 0 < seen["limit"] <= max(limit - found.proof["seconds"], 1e-3) + 1e-6
 
 
 def test_the_sampled_proof_takes_what_the_constants_proof_leaves_of_the_limit(monkeypatch):
