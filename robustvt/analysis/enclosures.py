@@ -437,6 +437,14 @@ def _true_drift(X, phi, theta, V, params, zlo, zhi, coord, constv, m):
     A1, A2, b, C1, C2 = _moving_entries(
         X[0], X[1], X[2], phi, theta, speed, gamma, (zero, zero, zero), still, fx, fy, W, dy
     )
+    a, C = _perturbed(A1, A2, C1, C2, zlo, zhi, coord, constv, m)
+    return a, C, b
+
+
+@iv.jit
+def _perturbed(A1, A2, C1, C2, zlo, zhi, coord, constv, m):
+    """(A_1, A_2, A_1) and (C_1, C_2, 0) with the direct perturbations dA, dC added (the
+    true model's; on differences A - A^, C - C^ the same terms, the estimate has none)."""
     a0 = _plus(A1, DA, zlo, zhi, coord, constv, m)
     a = (a0, _plus(A2, DA + 1, zlo, zhi, coord, constv, m), a0)
     C = (
@@ -444,7 +452,7 @@ def _true_drift(X, phi, theta, V, params, zlo, zhi, coord, constv, m):
         _plus(C2, DC + 1, zlo, zhi, coord, constv, m),
         _slot(DC + 2, zlo, zhi, coord, constv, m),
     )
-    return a, C, b
+    return a, C
 
 
 @iv.jit
@@ -666,14 +674,7 @@ def _drift_difference(t, ah, Ch, zlo, zhi, coord, constv, nom, m):
         _slot(SPEED, zlo, zhi, coord, constv, m), theta_h,
         _velocity_error(V, zlo, zhi, coord, constv, m), m,
     )  # fmt: skip
-    d0 = _plus(dA1, DA, zlo, zhi, coord, constv, m)
-    dA = (d0, _plus(dA2, DA + 1, zlo, zhi, coord, constv, m), d0)
-    dC = (
-        _plus(dC1, DC, zlo, zhi, coord, constv, m),
-        _plus(dC2, DC + 1, zlo, zhi, coord, constv, m),
-        _slot(DC + 2, zlo, zhi, coord, constv, m),
-    )
-    return dA, dC
+    return _perturbed(dA1, dA2, dC1, dC2, zlo, zhi, coord, constv, m)
 
 
 @iv.jit
