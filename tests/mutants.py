@@ -31,6 +31,13 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "per_step_out_of_reach_worded_as_the_band_found",
+        "robustvt/output/text/scope.py",
+        'if reason == "band beyond reach" and sampled.method == "per-step":',
+        'if reason == "band beyond reach" and sampled.method == "per-instant":',
+        ["tests/test_sampled.py::test_a_sampled_verdict_says_why_in_the_text_layer"],
+    ),
+    (
         "upper_bound_written_to_the_nearest",
         "robustvt/output/text/numbers.py",
         "rounding=decimal.ROUND_CEILING",

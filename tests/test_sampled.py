@@ -211,6 +211,13 @@ def test_a_sampled_verdict_says_why_in_the_text_layer():
     assert f"a band of {far.band_reach:.4g} px" in sampled_reason(far)
     assert "invariant ball (20 px)" in sampled_reason(far)
     assert sampled_reason(SampledVerdict(scope, "proved", None, 0.3)) is None
+    # the per-step method has no band from the values found: its own words, no number lost
+    step = SampledVerdict(scope, "undecided", "band beyond reach", 0.3, method="per-step")
+    assert sampled_reason(step) == (
+        "even the values found hold the per-step bound at or above 0 out to the invariant "
+        "ball (20 px): no budget proves a band inside it by this method"
+    )
+    assert "band beyond reach" not in sampled_words(step)
 
 
 # --- the invariant ball and the guard ---------------------------------------------------

@@ -84,6 +84,12 @@ def sampled_reason(sampled) -> str | None:
         return "not covered: " + ", ".join(NOT_COVERING[x] for x in sampled.not_covering)
     if reason == "box not proved":
         return "the delay box with the hold's period is not proved (its rate proof failed)"
+    if reason == "band beyond reach" and sampled.method == "per-step":
+        return (
+            "even the values found hold the per-step bound at or above 0 out to the invariant "
+            f"ball ({_fmt(sampled.scope.invariant_radius)} px): no budget proves a band inside "
+            "it by this method"
+        )
     if reason == "band beyond reach":
         return (
             f"even the values found give a band of {_fmt(sampled.band_reach)} px, not inside the "
