@@ -31,6 +31,23 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "norm_bound_takes_each_components_least",
+        "robustvt/analysis/enclosures.py",
+        "        r = max(abs(a), abs(b))\n        upper = iv._up(upper + iv._up_u(r * r))",
+        "        r = min(abs(a), abs(b))\n        upper = iv._up(upper + iv._up_u(r * r))",
+        [
+            "tests/test_bounds.py::test_the_norm_bound_takes_each_components_range_apart",
+            "tests/test_bounds.py::test_enclosures_contain_the_exact_values",
+        ],
+    ),
+    (
+        "norm_bound_sums_the_components_unsquared",
+        "robustvt/analysis/enclosures.py",
+        "upper = iv._up(upper + iv._up_u(r * r))",
+        "upper = iv._up(upper + r)",
+        ["tests/test_bounds.py::test_the_norm_bound_takes_each_components_range_apart"],
+    ),
+    (
         "per_step_out_of_reach_worded_as_the_band_found",
         "robustvt/output/text/scope.py",
         'if reason == "band beyond reach" and sampled.method == "per-step":',

@@ -281,6 +281,22 @@ def test_the_slope_form_of_a_linear_function_is_its_maximum():
     assert en._slope_form(q[:2], lo, hi) == np.inf  # a number without slopes: no bound
 
 
+def test_the_norm_bound_takes_each_components_range_apart():
+    """c = ((x + y) - y, (x - y) + y, y) on [0, 1] x [-1, 2]: c_i's natural ranges keep
+    the dependency ([-3, 4] for c_0), their slope forms do not (c_0 = x exactly), so
+    sum_i max c_i^2 over each range is sup |c|^2 = 1 + 1 + 4, up to rounding, where
+    sum_i c_i^2's own enclosure is above 30."""
+    from robustvt.analysis import enclosures as en
+
+    lo, hi = np.array([0.0, -1.0]), np.array([1.0, 2.0])
+    x, y = iv.var(lo[0], hi[0], 0, -3), iv.var(lo[1], hi[1], 1, -3)
+    c = (iv.sub(iv.add(x, y), y), iv.add(iv.sub(x, y), y), y)
+    upper = en._norm_upper(c, lo, hi)
+    assert 6.0 <= upper <= 6.0 + 1e-12
+    square = iv.add(iv.add(iv.sqr(c[0]), iv.sqr(c[1])), iv.sqr(c[2]))
+    assert square[1, 0] > 30.0
+
+
 def test_the_slope_form_tightens_the_bound_of_wide_boxes(everything):
     """On boxes a tenth of the region wide, the slope form is the least of the three
     forms on most boxes, and the bound with it never above the bound without it."""

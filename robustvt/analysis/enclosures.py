@@ -800,15 +800,30 @@ def _c_norm(t, zlo, zhi, coord, constv, alpha, nom, xbar, m):
         z.append(zj if iv.is_zero(dX[j]) else iv.add(zj, iv.mul(k[j], dX[j])))
     fyn, Wn = iv.const(nom[1], m), iv.const(nom[2], m)
     u = _feed_forward(h, measured[2], sig, Wn, fyn, z, m)
-    q = iv.const(0.0, m)
+    c = []
     for i in range(3):
         ci = iv.neg(iv.add(iv.mul(dA[i], iv.const(xbar[i], m)), dC[i]))
         if not iv.is_zero(dX[i]):
             ci = iv.add(ci, iv.mul(k[i], dX[i]))
         for j in range(3):
             ci = iv.sub(ci, iv.mul(dB[3 * i + j], u[j]))
-        q = iv.add(q, iv.sqr(ci))
+        c.append(ci)
+    q = iv.add(iv.add(iv.sqr(c[0]), iv.sqr(c[1])), iv.sqr(c[2]))
+    q[1, 0] = min(q[1, 0], _norm_upper(c, zlo, zhi))  # both sound: the least
     return q
+
+
+@iv.jit
+def _norm_upper(c, zlo, zhi):
+    """sup |c|^2 over the box <= sum_i max c_i^2 over c_i's own range (:func:`_range`:
+    natural, cut by the slope form): the square of a number meets its natural range, so
+    sum c_i^2's enclosure keeps each c_i's dependency that the slope form removes."""
+    upper = 0.0
+    for i in range(len(c)):
+        a, b = _range(c[i], zlo, zhi)
+        r = max(abs(a), abs(b))
+        upper = iv._up(upper + iv._up_u(r * r))
+    return upper
 
 
 @iv.jit
