@@ -519,6 +519,10 @@ def design_stage(study: Study, stage: Stage, worlds: list, settings: RunSettings
                 return None, str(exc), None, worlds
             stage.note(words.margin_infeasible_note(rounds, margin))
             break  # the gains of the margin before stand, with their verdict
+        found_bound = made.check.ultimate_bound(min(made.gains))
+        if (redesigned := _redesigned(study, stage, rounds, made.gains, found_bound)) is not None:
+            study, margin = redesigned, 0.0  # no proof of these gains can put it inside
+            continue
         seconds = stage.left() - (time.monotonic() - t0)  # leave time for one more design
         if stage.left() < 5:
             stage.note(words.no_time_to_prove_note(rounds), cut=True)
@@ -531,6 +535,10 @@ def design_stage(study: Study, stage: Stage, worlds: list, settings: RunSettings
         stage.note(words.design_round_note(rounds, made.gains, verdict.evidence, margin))
         if verdict.evidence == "proved":
             break
+        if (redesigned := _redesigned(study, stage, rounds, made.gains,
+                                      found.verdict.ultimate_bound)) is not None:  # fmt: skip
+            study, margin = redesigned, 0.0
+            continue
         if stage.left() < 2 * (time.monotonic() - t0):
             stage.note(words.REFUTED_NO_TIME if verdict.refuted else words.UNDECIDED_NO_TIME,
                        cut=True)  # fmt: skip
@@ -543,6 +551,22 @@ def design_stage(study: Study, stage: Stage, worlds: list, settings: RunSettings
     assert made is not None  # a margin's infeasible design keeps the one before it
     front = pareto_of(study, result)  # of the last design only: the one the run reports
     return (made if front is None else replace(made, pareto=front)), None, verdict, worlds
+
+
+def _redesigned(study: Study, stage: Stage, round_: int, gains, found_bound) -> Study | None:
+    """The study to design again from, where the values found put the gains' ultimate
+    bound outside the region and the min-bound design at the sampling limit brings it
+    inside (:func:`robustvt.design.synthesis.adopt_remedy`, as ``gains --prove``); the
+    round noted. None where it does not (or the design already is that one)."""
+    from robustvt.design.synthesis import adopt_remedy, remedy_study
+
+    if stage.left() < 5:
+        return None
+    remedy = adopt_remedy(study, gains, found_bound, {})
+    if remedy is None:
+        return None
+    stage.note(words.remedy_round_note(round_, remedy))
+    return remedy_study(study)
 
 
 def _margin_next(study: Study, margin: float, found) -> float | None:

@@ -31,6 +31,27 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "run_redesigns_only_after_a_proof",
+        "robustvt/pipeline.py",
+        "found_bound = made.check.ultimate_bound(min(made.gains))",
+        "found_bound = None",
+        ["tests/test_budget.py::test_the_run_goes_on_with_the_design_that_brings_the_bound_inside"],
+    ),
+    (
+        "run_never_redesigns_after_a_proof",
+        "robustvt/pipeline.py",
+        "found.verdict.ultimate_bound)) is not None:",
+        "None)) is not None:",
+        ["tests/test_budget.py::test_the_run_goes_on_with_the_design_that_brings_the_bound_inside"],
+    ),
+    (
+        "remedy_adopted_though_the_bound_found_is_inside",
+        "robustvt/design/synthesis.py",
+        "return bound is not None and bound > 0 and bound >= inner_radius(Space(study))",
+        "return bound is not None and bound > 0",
+        ["tests/test_budget.py::test_the_run_goes_on_with_the_design_that_brings_the_bound_inside"],
+    ),
+    (
         "norm_bound_takes_each_components_least",
         "robustvt/analysis/enclosures.py",
         "        r = max(abs(a), abs(b))\n        upper = iv._up(upper + iv._up_u(r * r))",
@@ -80,8 +101,8 @@ MUTANTS = [
     (
         "outside_found_inside_the_ball",
         "robustvt/design/synthesis.py",
-        "    if bound is None or bound <= 0 or bound < inner_radius(Space(study)):",
-        "    if bound is None or bound <= 0 or bound < 10 * inner_radius(Space(study)):",
+        "and bound >= inner_radius(Space(study))",
+        "and bound >= 10 * inner_radius(Space(study))",
         [
             "tests/test_synthesis.py::test_prove_design_goes_on_with_the_design_that_brings_the_bound_inside"
         ],

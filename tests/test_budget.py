@@ -1,6 +1,7 @@
 """One budget for `robustvt run` and `cm`; every world found feeds the design (issue 23)."""
 
 import os
+import types
 from pathlib import Path
 
 import numpy as np
@@ -125,6 +126,60 @@ def test_the_design_avoids_a_world_only_the_proof_finds(circle, monkeypatch, fee
     assert not verdict.refuted, verdict
 
 
+#: A stand-in design check of a static target: C_N found 0, an ultimate bound of 0.
+STATIC_CHECK = types.SimpleNamespace(ultimate_bound=lambda alpha_min: 0.0)
+
+
+@pytest.mark.parametrize("seen_by", ["check", "proof"])
+def test_the_run_goes_on_with_the_design_that_brings_the_bound_inside(monkeypatch, seen_by):
+    """paper_circle's first design (0.3 x3) has an ultimate bound found of 958 px, outside
+    the region, seen by the design's check (then no proof of it runs) or only by its
+    proof; the min-bound design at alpha_T_max / T brings it inside (found 10 px): the
+    run's design stage goes on with it, as ``gains --prove``, and says so."""
+    from robustvt.results import Verdict
+
+    study = load_study(STUDIES / "paper_circle.toml")
+    limit = study.design.alpha_T_max / study.nominal.T
+    proofs = []
+
+    def far(study):
+        return study.design.objective != "min-bound"
+
+    def design_step(study, *, pareto_front, worlds, margin):
+        bound = 958.0 if far(study) and seen_by == "check" else 10.0
+        gains = (0.3,) * 3 if far(study) else (limit,) * 3
+        check = types.SimpleNamespace(ultimate_bound=lambda alpha_min: bound)
+        return None, types.SimpleNamespace(gains=gains, check=check)
+
+    def proof(study, alpha, seconds):
+        proofs.append(tuple(alpha))
+        near = min(alpha) > 1
+        v = Verdict(alpha_min=min(alpha), C_M=0.2, C_N=1.0 if near else 95.8,
+                    C_M_upper=0.21 if near else 0.5, C_N_upper=2.0 if near else 400.0,
+                    invariant_radius=15.0, proof_run=True)  # fmt: skip
+        return types.SimpleNamespace(verdict=v, gains=tuple(alpha), C_M=0.2, proof={"boxes": 1})
+
+    def bound_remedy(study, options):
+        if not far(study):
+            return None
+        return {"alpha_upper": limit, "gains": [limit] * 3, "bound": 10.0, "radius": 15.0,
+                "adopted": False}  # fmt: skip
+
+    monkeypatch.setattr(pipeline, "design_step", design_step)
+    monkeypatch.setattr(pipeline, "worlds_of", lambda study, found: [])
+    monkeypatch.setattr(synthesis, "pareto_of", lambda study, result: None)
+    monkeypatch.setattr(synthesis, "bound_remedy", bound_remedy)
+    settings = pipeline.RunSettings(None, None, None, 16, 600.0, True, proof)
+    budget = pipeline.Budget(600.0, ["design"])
+    with budget.stage("design") as st:
+        made, _, verdict, _ = pipeline.design_stage(study, st, [], settings)
+    assert made.gains == (limit,) * 3 and verdict.evidence == "proved"
+    assert proofs == ([] if seen_by == "check" else [(0.3,) * 3]) + [(limit,) * 3]
+    note = budget.records[0].note
+    assert "round 1: redesigned: at the first design's gains (0.3, 0.3, 0.3)" in note, note
+    assert 'design.objective = "min-bound"' in note
+
+
 def _stand_in_design(monkeypatch, upper, infeasible_above=None):
     """design_stage with a stand-in design (gains 0.14 (1 + margin) x 3) and proof (C_M
     found 0.12, proved at most ``upper``): the margins the design was asked."""
@@ -138,7 +193,7 @@ def _stand_in_design(monkeypatch, upper, infeasible_above=None):
         asked.append(margin)
         if infeasible_above is not None and margin > infeasible_above:
             raise synthesis.Infeasible("alpha_upper: the margin is out of reach")
-        return None, SimpleNamespace(gains=(0.14 * (1 + margin),) * 3)
+        return None, SimpleNamespace(gains=(0.14 * (1 + margin),) * 3, check=STATIC_CHECK)
 
     def proof(study, alpha, seconds):
         v = Verdict(alpha_min=min(alpha), C_M=0.12, C_N=0.0, C_M_upper=upper, C_N_upper=0.0,

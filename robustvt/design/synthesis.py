@@ -998,12 +998,16 @@ def _outside_found(study: Study, check: Check, alpha) -> float | None:
     """The ultimate bound C_N / (alpha_min - C_M) at the design check's values found
     (lower bounds: the bound is at least this), where it lies at or outside the region's
     largest invariant ball; else None."""
+    bound = check.ultimate_bound(min(alpha))
+    return bound if _outside(study, bound) else None
+
+
+def _outside(study: Study, bound: float | None) -> bool:
+    """Whether an ultimate bound (px, None for none) lies at or outside the region's
+    largest invariant ball."""
     from robustvt.analysis.region import inner_radius
 
-    bound = check.ultimate_bound(min(alpha))
-    if bound is None or bound <= 0 or bound < inner_radius(Space(study)):
-        return None
-    return bound
+    return bound is not None and bound > 0 and bound >= inner_radius(Space(study))
 
 
 def _unproved_round(round_: int, margin: float, alpha, check: Check) -> dict:
@@ -1054,6 +1058,23 @@ def bound_remedy(study: Study, options: dict) -> dict | None:
         return out
     gains = [float(g) for g in made.design.gains]
     return out | {"gains": gains, "bound": made.design.check.ultimate_bound(min(gains))}
+
+
+def adopt_remedy(study: Study, alpha, found_bound: float | None, options: dict) -> dict | None:
+    """The design to go on with where ``alpha``'s ultimate bound cannot be proved inside
+    the region: where ``found_bound`` (C_N / (alpha_min - C_M) from values found, px,
+    None for none) lies at or outside the region's largest invariant ball and
+    :func:`bound_remedy`'s design puts the bound found inside, that remedy, ``adopted``,
+    with the gains and bound it replaces (design it with :func:`remedy_study`); else None
+    (None too where the design already is that one)."""
+    if not _outside(study, found_bound):
+        return None
+    tried = bound_remedy(study, options)
+    if not _remedy_reaches(tried):
+        return None
+    assert tried is not None  # (it reaches)
+    return tried | {"adopted": True, "from_gains": [float(a) for a in alpha],
+                    "from_found": float(found_bound)}  # fmt: skip
 
 
 def remedy_study(study: Study) -> Study:

@@ -80,6 +80,14 @@ def margin_infeasible_note(round_: int, margin: float) -> str:
     return f"round {round_}: design margin {margin:.3g} infeasible; the gains before stand"
 
 
+def remedy_round_note(round_: int, remedy: dict) -> str:
+    """The design stage: a round whose gains' ultimate bound the values found put outside
+    the region, and the design the rounds go on with."""
+    from robustvt.output.text.design import adopted_remedy_statement
+
+    return f"round {round_}: {adopted_remedy_statement(remedy)}"
+
+
 #: The design stage: a proof undecided with no time left for a larger margin.
 UNDECIDED_NO_TIME = "the proof of the last gains is undecided and no time is left to design again"
 
