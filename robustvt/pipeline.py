@@ -485,9 +485,14 @@ def worlds_of(study: Study, found) -> list:
 
 
 def gains_verdict(found, stage: str) -> GainsVerdict:
-    """What an analysis of gains says of them: proved, refuted or found."""
+    """What an analysis of gains says of them: proved (Theorem 1's condition, and for a
+    moving target its ultimate bound inside the region: :func:`robustvt.design.synthesis.
+    ultimate_reach`, as ``gains --prove``), refuted or found."""
+    from robustvt.design.synthesis import ultimate_reach
+
     v = found.verdict
-    evidence: Evidence = "proved" if v.status == "proved" else "found"
+    proved = v.status == "proved" and ultimate_reach(v) == "proved"
+    evidence: Evidence = "proved" if proved else "found"
     if v.status == "refuted":
         evidence = "refuted"
     return GainsVerdict(tuple(found.gains), evidence, stage, found.C_M, v.margin, "verdict", v)

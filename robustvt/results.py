@@ -1301,7 +1301,8 @@ class GainsVerdict:
     gains : tuple of float
         alpha, 1/s.
     evidence : {'proved', 'refuted', 'found'}
-        'proved': a sound upper bound of C_M below alpha_min; 'refuted': a point
+        'proved': a sound upper bound of C_M below alpha_min (and where C_N > 0, an
+        ultimate bound proved inside the region); 'refuted': a point
         (a world) reaches C_M >= alpha_min, or a claimed loop failed; 'found':
         alpha_min above every C_M found, a lower bound only.
     stage : str

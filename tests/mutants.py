@@ -31,6 +31,16 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "run_says_proved_without_the_ultimate_bound_inside",
+        "robustvt/pipeline.py",
+        'proved = v.status == "proved" and ultimate_reach(v) == "proved"',
+        'proved = v.status == "proved"',
+        [
+            "tests/test_budget.py::"
+            "test_gains_whose_ultimate_bound_is_not_proved_inside_are_not_proved"
+        ],
+    ),
+    (
         "run_redesigns_only_after_a_proof",
         "robustvt/pipeline.py",
         "found_bound = made.check.ultimate_bound(min(made.gains))",

@@ -126,6 +126,23 @@ def test_the_design_avoids_a_world_only_the_proof_finds(circle, monkeypatch, fee
     assert not verdict.refuted, verdict
 
 
+def test_gains_whose_ultimate_bound_is_not_proved_inside_are_not_proved():
+    """Theorem 1's condition proved at 9.8 x3 with C_N <= 30: a bound of 30 / (9.8 - 8.4)
+    = 21 px is outside the 15 px ball, so the run says "found", not "proved" (as ``gains
+    --prove``); at C_M <= 7.7 it is 14.3 px, inside: "proved"."""
+    from dataclasses import replace
+
+    from robustvt.results import Verdict
+
+    v = Verdict(alpha_min=9.8, C_M=7.5, C_N=19.2, C_M_upper=8.4, C_N_upper=30.0,
+                invariant_radius=15.0, proof_run=True)  # fmt: skip
+    found = types.SimpleNamespace(verdict=v, gains=(9.8,) * 3, C_M=7.5)
+    assert v.status == "proved"
+    assert pipeline.gains_verdict(found, "the design's proof").evidence == "found"
+    found.verdict = replace(v, C_M_upper=7.7)
+    assert pipeline.gains_verdict(found, "the design's proof").evidence == "proved"
+
+
 #: A stand-in design check of a static target: C_N found 0, an ultimate bound of 0.
 STATIC_CHECK = types.SimpleNamespace(ultimate_bound=lambda alpha_min: 0.0)
 
