@@ -538,7 +538,7 @@ def _c_both(problem, lo, hi, face):
     t = en._true_side(lo, hi, m, face[0], *args, nom, xbar, problem.geom)
     a, C, b = t[9]
     Bt = en._true_input(b, t[0][4], nom[4], lo, hi, *args, m)
-    ah, h, Ch = en._estimated_model(t[6], t[7], nom, lo, hi, *args, m)
+    ah, h, Ch, _ = en._estimated_model(t[6], t[7], nom, lo, hi, *args, m)
     # E from h - Bt, each side alone (not the kernel's B^ - B as differences)
     E = en._mismatch(h, tuple(Bt), t[6][2], t[8], iv.const(nom[2], m), iv.const(nom[1], m))
     old = en._c_squared(a, C, ah, Ch, tuple(E), t[5], t[4], problem.alpha, xbar, m)

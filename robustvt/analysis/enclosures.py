@@ -176,7 +176,7 @@ def _moving_entries(xi, yi, dx, phi, theta, speed, gamma, dV, still, fx, fy, W, 
     c, s, kx, ky, b = _image(xi, yi, dx, phi, fx, fy, W, dy)
     if still:
         zero = iv.const(0.0, dx.shape[1])
-        return zero, zero, b, zero, zero
+        return zero, zero, b, zero, zero, (zero, zero, zero)
     p = iv.mul(speed, iv.cos(gamma))  # Vx sin theta + Vz cos theta
     q = iv.neg(iv.mul(speed, iv.sin(gamma)))  # Vz sin theta - Vx cos theta
     if not (iv.is_zero(dV[0]) and iv.is_zero(dV[2])):
@@ -185,11 +185,12 @@ def _moving_entries(xi, yi, dx, phi, theta, speed, gamma, dV, still, fx, fy, W, 
         q = iv.add(q, iv.sub(iv.mul(dV[2], st), iv.mul(dV[0], ct)))
     vy = dV[1]
     along = iv.add(iv.mul(c, p), iv.mul(vy, s))
+    g = iv.sub(iv.mul(vy, c), iv.mul(s, p))
     A1 = iv.neg(iv.mul(iv.div(kx, fx), along))
     A2 = iv.neg(iv.mul(iv.div(ky, fy), along))
     C1 = iv.mul(kx, q)
-    C2 = iv.mul(ky, iv.sub(iv.mul(vy, c), iv.mul(s, p)))
-    return A1, A2, b, C1, C2
+    C2 = iv.mul(ky, g)
+    return A1, A2, b, C1, C2, (along, q, g)
 
 
 @iv.jit
@@ -434,7 +435,7 @@ def _true_drift(X, phi, theta, V, params, zlo, zhi, coord, constv, m):
     gamma = _slot(DIRECTION, zlo, zhi, coord, constv, m)  # psi - theta
     zero = iv.const(0.0, m)
     still = iv.is_zero(V[0]) and iv.is_zero(V[1]) and iv.is_zero(V[2])
-    A1, A2, b, C1, C2 = _moving_entries(
+    A1, A2, b, C1, C2, _ = _moving_entries(
         X[0], X[1], X[2], phi, theta, speed, gamma, (zero, zero, zero), still, fx, fy, W, dy
     )
     a, C = _perturbed(A1, A2, C1, C2, zlo, zhi, coord, constv, m)
@@ -608,7 +609,7 @@ def _controller_side(params, measured, estimates, sig, b, dB, nom, zlo, zhi, coo
     """The true B (:func:`_true_input`), the controller's A^, C^ and the mismatch E from
     B^ - B = dB (:func:`_mismatch_difference`)."""
     Bt = _true_input(b, params[4], nom[4], zlo, zhi, coord, constv, m)
-    ah, h, Ch = _estimated_model(measured, estimates, nom, zlo, zhi, coord, constv, m)
+    ah, h, Ch, _ = _estimated_model(measured, estimates, nom, zlo, zhi, coord, constv, m)
     E = _mismatch_of(h, dB, measured[2], sig, iv.const(nom[2], m), iv.const(nom[1], m))
     return Bt, ah, Ch, E
 
@@ -616,7 +617,7 @@ def _controller_side(params, measured, estimates, sig, b, dB, nom, zlo, zhi, coo
 @iv.jit
 def _estimated_model(measured, estimates, nom, zlo, zhi, coord, constv, m):
     """The controller's (A^_1, A^_2, A^_1), B^ (9 entries) and C^, at what it measures
-    and estimates."""
+    and estimates, and its motion terms (along^, q^, g^) (:func:`_moving_entries`)."""
     xm, ym, dm = measured
     phi_h, theta_h, Vh, V = estimates
     # V^ = V + dV seen at theta^ = theta + heading_bias: gamma = psi - theta^
@@ -624,12 +625,12 @@ def _estimated_model(measured, estimates, nom, zlo, zhi, coord, constv, m):
         _slot(DIRECTION, zlo, zhi, coord, constv, m), _slot(HEAD, zlo, zhi, coord, constv, m)
     )
     still_h = iv.is_zero(Vh[0]) and iv.is_zero(Vh[1]) and iv.is_zero(Vh[2])
-    Ah1, Ah2, h, Ch1, Ch2 = _moving_entries(
+    Ah1, Ah2, h, Ch1, Ch2, motion = _moving_entries(
         xm, ym, dm, phi_h, theta_h, _slot(SPEED, zlo, zhi, coord, constv, m), gamma_h,
         _velocity_error(V, zlo, zhi, coord, constv, m), still_h, iv.const(nom[0], m),
         iv.const(nom[1], m), iv.const(nom[2], m), iv.const(nom[3], m),
     )  # fmt: skip
-    return (Ah1, Ah2, Ah1), h, (Ch1, Ch2, iv.const(0.0, m))
+    return (Ah1, Ah2, Ah1), h, (Ch1, Ch2, iv.const(0.0, m)), motion
 
 
 @iv.jit
@@ -642,6 +643,48 @@ def _feed_forward(h, dm, sig, Wn, fyn, z, m):
         s = iv.add(iv.mul(adj[3 * k], z[0]), iv.mul(adj[3 * k + 1], z[1]))
         u.append(iv.mul(iv.add(s, iv.mul(adj[3 * k + 2], z[2])), inv_det))
     return u
+
+
+@iv.jit
+def _following(measured, phi_h, motion, sig, nom, xbar, m):
+    """u = B^^-1 (A^ Xbar + C^), the command that follows the target as the controller
+    models it, in closed form (docs/model.md §5): with N = W f_x f_y sigma^ and the
+    controller's along, q, g = v_y c - s p (:func:`_moving_entries`), at its measured
+    (x, y, d) and nominal f_x, f_y, W, d_y,
+
+        u_1 N = along T_1 - W f_y q x - g (W f_x y + d d_y f_y)
+        T_1 = W f_x Xbar_2 y / f_y + W f_y x Xbar_1 / f_x + d d_y Xbar_2 - d_y Xbar_3 y
+              - (W Xbar_3 / (d f_x f_y)) (f_x^2 f_y^2 + f_x^2 y^2 + f_y^2 x^2)
+        u_2 N = along (f_y / f_x) (x Xbar_3 - d Xbar_1) + d f_y q
+        u_3 N = along c (d Xbar_2 - Xbar_3 y) - along f_y s Xbar_3 - c d f_y g
+
+    The same reals as adj(B^) z / det B^ (:func:`_feed_forward`), which meets each
+    measured coordinate in every cofactor; zeros where the controller's V^ is 0."""
+    along, q, g = motion
+    if iv.is_zero(along) and iv.is_zero(q) and iv.is_zero(g):
+        zero = iv.const(0.0, m)
+        return [zero, zero, zero]
+    x, y, d = measured
+    fx, fy, W, dy = (iv.const(nom[0], m), iv.const(nom[1], m), iv.const(nom[2], m),
+                     iv.const(nom[3], m))  # fmt: skip
+    x1, x2, x3 = iv.const(xbar[0], m), iv.const(xbar[1], m), iv.const(xbar[2], m)
+    c, s = iv.cos(phi_h), iv.sin(phi_h)
+    inv_n = iv.recip(iv.mul(iv.mul(iv.mul(W, fx), fy), sig))
+    Wfx, Wfy = iv.mul(W, fx), iv.mul(W, fy)
+    fxfy = iv.mul(fx, fy)
+    quartic = iv.add(iv.add(iv.sqr(fxfy), iv.sqr(iv.mul(fx, y))), iv.sqr(iv.mul(fy, x)))
+    T1 = iv.add(iv.div(iv.mul(iv.mul(Wfx, x2), y), fy), iv.div(iv.mul(iv.mul(Wfy, x), x1), fx))
+    T1 = iv.add(T1, iv.sub(iv.mul(iv.mul(d, dy), x2), iv.mul(iv.mul(dy, x3), y)))
+    T1 = iv.sub(T1, iv.div(iv.mul(iv.mul(W, x3), quartic), iv.mul(d, fxfy)))
+    n1 = iv.sub(iv.mul(along, T1), iv.mul(iv.mul(Wfy, q), x))
+    n1 = iv.sub(n1, iv.mul(g, iv.add(iv.mul(Wfx, y), iv.mul(iv.mul(d, dy), fy))))
+    n2 = iv.mul(iv.div(fy, fx), iv.sub(iv.mul(x, x3), iv.mul(d, x1)))
+    n2 = iv.add(iv.mul(along, n2), iv.mul(iv.mul(d, fy), q))
+    n3 = iv.mul(c, iv.sub(iv.mul(d, x2), iv.mul(x3, y)))
+    n3 = iv.sub(
+        iv.mul(along, iv.sub(n3, iv.mul(iv.mul(fy, s), x3))), iv.mul(iv.mul(c, d), iv.mul(fy, g))
+    )
+    return [iv.mul(n1, inv_n), iv.mul(n2, inv_n), iv.mul(n3, inv_n)]
 
 
 @iv.jit
@@ -790,16 +833,19 @@ def _c_norm(t, zlo, zhi, coord, constv, alpha, nom, xbar, m):
     (E = (B^ - B) B^^-1), with A - A^ and C - C^ as differences
     (:func:`_drift_difference`) and E met through one u."""
     dX, measured, estimates, sig = t[5], t[6], t[7], t[8]
-    ah, h, Ch = _estimated_model(measured, estimates, nom, zlo, zhi, coord, constv, m)
+    ah, h, Ch, motion = _estimated_model(measured, estimates, nom, zlo, zhi, coord, constv, m)
     dB = _mismatch_difference(t, zlo, zhi, coord, constv, nom, m)
     dA, dC = _drift_difference(t, ah, Ch, zlo, zhi, coord, constv, nom, m)
+    # u = B^^-1 (A^ Xbar + C^) in closed form, + B^^-1 K dX where there is a dX
+    u = _following(measured, estimates[0], motion, sig, nom, xbar, m)
     k, z = [], []
     for j in range(3):
         k.append(iv.add(ah[j], iv.const(alpha[j], m)))
-        zj = iv.add(iv.mul(ah[j], iv.const(xbar[j], m)), Ch[j])
-        z.append(zj if iv.is_zero(dX[j]) else iv.add(zj, iv.mul(k[j], dX[j])))
-    fyn, Wn = iv.const(nom[1], m), iv.const(nom[2], m)
-    u = _feed_forward(h, measured[2], sig, Wn, fyn, z, m)
+        z.append(iv.mul(k[j], dX[j]))
+    if not (iv.is_zero(dX[0]) and iv.is_zero(dX[1]) and iv.is_zero(dX[2])):
+        fyn, Wn = iv.const(nom[1], m), iv.const(nom[2], m)
+        u_dX = _feed_forward(h, measured[2], sig, Wn, fyn, z, m)
+        u = [iv.add(u[0], u_dX[0]), iv.add(u[1], u_dX[1]), iv.add(u[2], u_dX[2])]
     c = []
     for i in range(3):
         ci = iv.neg(iv.add(iv.mul(dA[i], iv.const(xbar[i], m)), dC[i]))
