@@ -545,6 +545,51 @@ def _c_both(problem, lo, hi, face):
     return new, old, status
 
 
+def _following_both(x, y, d, phi, along, q, g, xbar, m=1):
+    """u = B^^-1 (A^ Xbar + C^) in closed form (`_following`) and as adj(B^) z / det B^
+    (`_feed_forward`), from the same interval numbers (paper_static's nominal values)."""
+    from robustvt.analysis import enclosures as en
+
+    nom = np.array([294.0, 312.0, 12.0, 5.0, 30.0])
+    fx, fy, W, dy = (iv.const(v, m) for v in nom[:4])
+    kx = iv.div(d, W)
+    ky = iv.div(iv.mul(kx, fy), fx)
+    h = en._image(x, y, d, phi, fx, fy, W, dy)[4]
+    Y = iv.add(y, iv.div(iv.mul(iv.mul(d, fy), dy), iv.mul(fx, W)))
+    sig = iv.sub(iv.cos(phi), iv.div(iv.mul(Y, iv.sin(phi)), fy))
+    A1, A2 = iv.neg(iv.mul(iv.div(kx, fx), along)), iv.neg(iv.mul(iv.div(ky, fy), along))
+    X1, X2, X3 = (iv.const(v, m) for v in xbar)
+    z = (
+        iv.add(iv.mul(A1, X1), iv.mul(kx, q)),
+        iv.add(iv.mul(A2, X2), iv.mul(ky, g)),
+        iv.mul(A1, X3),
+    )
+    closed = en._following((x, y, d), phi, (along, q, g), sig, nom, np.asarray(xbar), m)
+    return closed, en._feed_forward(h, d, sig, W, fy, z, m)
+
+
+def test_the_command_that_follows_the_target_in_closed_form_is_adj_z_over_det():
+    """At random points (Xbar with all three components) the closed form and the adjugate
+    agree to 1e-9; on boxes 2% wide each contains the other's value at the box's
+    midpoint, and the closed form is the narrower on most of them."""
+    rng = np.random.default_rng(np.random.SeedSequence(21, spawn_key=(1,)))
+    narrower = 0
+    for _ in range(60):
+        point = rng.uniform([-60, -50, 20, -0.4, -5, -8, -3], [60, 50, 60, 0.4, 5, 8, 3])
+        xbar = [rng.uniform(-5, 5), rng.uniform(-5, 5), rng.uniform(30, 40)]
+        closed, adj = _following_both(*(iv.var(v, v, 0, 1) for v in point), xbar)
+        for k in range(3):
+            assert closed[k][0, 0] == pytest.approx(adj[k][0, 0], rel=1e-9, abs=1e-12)
+        box = [iv.var(v - 0.01 * abs(v), v + 0.01 * abs(v), 0, 1) for v in point]
+        closed_box, adj_box = _following_both(*box, xbar)
+        for k in range(3):
+            assert closed_box[k][0, 0] <= adj[k][1, 0] and adj[k][0, 0] <= closed_box[k][1, 0]
+            assert adj_box[k][0, 0] <= closed[k][1, 0] and closed[k][0, 0] <= adj_box[k][1, 0]
+            width = closed_box[k][1, 0] - closed_box[k][0, 0]
+            narrower += width < adj_box[k][1, 0] - adj_box[k][0, 0]
+    assert narrower >= 0.8 * 180
+
+
 @pytest.mark.parametrize("study", ["everything", "delayed", "circle"])
 def test_c_as_differences_is_the_same_c_and_narrower(spaces, study):
     """The kernel's c (A - A^ and C - C^ as differences, E met through u = B^^-1 z) and
