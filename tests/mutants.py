@@ -31,6 +31,58 @@ ROOT = Path(__file__).resolve().parent.parent
 #: (name, file, original text, planted text, tests that must fail)
 MUTANTS = [
     (
+        "following_turn_rate_sign",
+        "robustvt/analysis/enclosures.py",
+        "n2 = iv.add(iv.mul(along, n2), iv.mul(iv.mul(d, fy), q))",
+        "n2 = iv.sub(iv.mul(along, n2), iv.mul(iv.mul(d, fy), q))",
+        [
+            "tests/test_bounds.py::test_the_command_that_follows_the_target_in_closed_form_is_adj_z_over_det"
+        ],
+    ),
+    (
+        "following_speed_q_term_f_x",
+        "robustvt/analysis/enclosures.py",
+        "n1 = iv.sub(iv.mul(along, T1), iv.mul(iv.mul(Wfy, q), x))",
+        "n1 = iv.sub(iv.mul(along, T1), iv.mul(iv.mul(Wfx, q), x))",
+        [
+            "tests/test_bounds.py::test_the_command_that_follows_the_target_in_closed_form_is_adj_z_over_det"
+        ],
+    ),
+    (
+        "following_tilt_cos_for_sin",
+        "robustvt/analysis/enclosures.py",
+        "iv.sub(n3, iv.mul(iv.mul(fy, s), x3))",
+        "iv.sub(n3, iv.mul(iv.mul(fy, c), x3))",
+        [
+            "tests/test_bounds.py::test_the_command_that_follows_the_target_in_closed_form_is_adj_z_over_det"
+        ],
+    ),
+    (
+        "following_xbar_2_read_as_xbar_1",
+        "robustvt/analysis/enclosures.py",
+        "T1 = iv.add(T1, iv.sub(iv.mul(iv.mul(d, dy), x2),",
+        "T1 = iv.add(T1, iv.sub(iv.mul(iv.mul(d, dy), x1),",
+        [
+            "tests/test_bounds.py::test_the_command_that_follows_the_target_in_closed_form_is_adj_z_over_det"
+        ],
+    ),
+    (
+        "following_quartic_f_x_for_f_y",
+        "robustvt/analysis/enclosures.py",
+        "iv.sqr(iv.mul(fy, x)))",
+        "iv.sqr(iv.mul(fx, x)))",
+        [
+            "tests/test_bounds.py::test_the_command_that_follows_the_target_in_closed_form_is_adj_z_over_det"
+        ],
+    ),
+    (
+        "following_drops_the_width_errors_command",
+        "robustvt/analysis/enclosures.py",
+        "u = [iv.add(u[0], u_dX[0]), iv.add(u[1], u_dX[1]), iv.add(u[2], u_dX[2])]",
+        "u = [u[0], u[1], u[2]]",
+        ["tests/test_bounds.py::test_c_as_differences_is_the_same_c_and_narrower"],
+    ),
+    (
         "run_says_proved_without_the_ultimate_bound_inside",
         "robustvt/pipeline.py",
         'proved = v.status == "proved" and ultimate_reach(v) == "proved"',
@@ -1131,7 +1183,7 @@ MUTANTS = [
     (
         "motion_terms_of_the_true_model_rotated_operation_by_operation",
         "robustvt/analysis/enclosures.py",
-        "    A1, A2, b, C1, C2 = _moving_entries(\n"
+        "    A1, A2, b, C1, C2, _ = _moving_entries(\n"
         "        X[0], X[1], X[2], phi, theta, speed, gamma, (zero, zero, zero), still, "
         "fx, fy, W, dy\n"
         "    )\n",
