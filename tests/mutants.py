@@ -42,8 +42,8 @@ MUTANTS = [
     (
         "following_speed_q_term_f_x",
         "robustvt/analysis/enclosures.py",
-        "n1 = iv.sub(iv.mul(along, T1), iv.mul(iv.mul(Wfy, q), x))",
-        "n1 = iv.sub(iv.mul(along, T1), iv.mul(iv.mul(Wfx, q), x))",
+        "n1 = iv.sub(iv.mul(along, T), iv.mul(iv.mul(Wfy, q), x))",
+        "n1 = iv.sub(iv.mul(along, T), iv.mul(iv.mul(Wfx, q), x))",
         [
             "tests/test_bounds.py::test_the_command_that_follows_the_target_in_closed_form_is_adj_z_over_det"
         ],
@@ -60,8 +60,8 @@ MUTANTS = [
     (
         "following_xbar_2_read_as_xbar_1",
         "robustvt/analysis/enclosures.py",
-        "T1 = iv.add(T1, iv.sub(iv.mul(iv.mul(d, dy), x2),",
-        "T1 = iv.add(T1, iv.sub(iv.mul(iv.mul(d, dy), x1),",
+        "T = iv.add(T, iv.sub(iv.mul(iv.mul(d, dy), x2),",
+        "T = iv.add(T, iv.sub(iv.mul(iv.mul(d, dy), x1),",
         [
             "tests/test_bounds.py::test_the_command_that_follows_the_target_in_closed_form_is_adj_z_over_det"
         ],

@@ -648,15 +648,15 @@ def _feed_forward(h, dm, sig, Wn, fyn, z, m):
 @iv.jit
 def _following(measured, phi_h, motion, sig, nom, xbar, m):
     """u = B^^-1 (A^ Xbar + C^), the command that follows the target as the controller
-    models it, in closed form (docs/model.md §5): with N = W f_x f_y sigma^ and the
+    models it, in closed form (docs/model.md §8): with N = W f_x f_y sigma^ and the
     controller's along, q, g = v_y c - s p (:func:`_moving_entries`), at its measured
-    (x, y, d) and nominal f_x, f_y, W, d_y,
+    (x, y, d) and nominal f_x, f_y, W, d_y, u = (v, w, w_t) is
 
-        u_1 N = along T_1 - W f_y q x - g (W f_x y + d d_y f_y)
-        T_1 = W f_x Xbar_2 y / f_y + W f_y x Xbar_1 / f_x + d d_y Xbar_2 - d_y Xbar_3 y
-              - (W Xbar_3 / (d f_x f_y)) (f_x^2 f_y^2 + f_x^2 y^2 + f_y^2 x^2)
-        u_2 N = along (f_y / f_x) (x Xbar_3 - d Xbar_1) + d f_y q
-        u_3 N = along c (d Xbar_2 - Xbar_3 y) - along f_y s Xbar_3 - c d f_y g
+        v N   = along T - W f_y q x - g (W f_x y + d d_y f_y)
+        T     = W f_x Xbar_2 y / f_y + W f_y x Xbar_1 / f_x + d d_y Xbar_2 - d_y Xbar_3 y
+                - (W Xbar_3 / (d f_x f_y)) (f_x^2 f_y^2 + f_x^2 y^2 + f_y^2 x^2)
+        w N   = along (f_y / f_x) (x Xbar_3 - d Xbar_1) + d f_y q
+        w_t N = along c (d Xbar_2 - Xbar_3 y) - along f_y s Xbar_3 - c d f_y g
 
     The same reals as adj(B^) z / det B^ (:func:`_feed_forward`), which meets each
     measured coordinate in every cofactor; zeros where the controller's V^ is 0."""
@@ -673,10 +673,10 @@ def _following(measured, phi_h, motion, sig, nom, xbar, m):
     Wfx, Wfy = iv.mul(W, fx), iv.mul(W, fy)
     fxfy = iv.mul(fx, fy)
     quartic = iv.add(iv.add(iv.sqr(fxfy), iv.sqr(iv.mul(fx, y))), iv.sqr(iv.mul(fy, x)))
-    T1 = iv.add(iv.div(iv.mul(iv.mul(Wfx, x2), y), fy), iv.div(iv.mul(iv.mul(Wfy, x), x1), fx))
-    T1 = iv.add(T1, iv.sub(iv.mul(iv.mul(d, dy), x2), iv.mul(iv.mul(dy, x3), y)))
-    T1 = iv.sub(T1, iv.div(iv.mul(iv.mul(W, x3), quartic), iv.mul(d, fxfy)))
-    n1 = iv.sub(iv.mul(along, T1), iv.mul(iv.mul(Wfy, q), x))
+    T = iv.add(iv.div(iv.mul(iv.mul(Wfx, x2), y), fy), iv.div(iv.mul(iv.mul(Wfy, x), x1), fx))
+    T = iv.add(T, iv.sub(iv.mul(iv.mul(d, dy), x2), iv.mul(iv.mul(dy, x3), y)))
+    T = iv.sub(T, iv.div(iv.mul(iv.mul(W, x3), quartic), iv.mul(d, fxfy)))
+    n1 = iv.sub(iv.mul(along, T), iv.mul(iv.mul(Wfy, q), x))
     n1 = iv.sub(n1, iv.mul(g, iv.add(iv.mul(Wfx, y), iv.mul(iv.mul(d, dy), fy))))
     n2 = iv.mul(iv.div(fy, fx), iv.sub(iv.mul(x, x3), iv.mul(d, x1)))
     n2 = iv.add(iv.mul(along, n2), iv.mul(iv.mul(d, fy), q))
