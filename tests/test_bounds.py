@@ -631,7 +631,7 @@ def test_the_mismatch_as_differences_is_the_same_E_and_narrower(spaces, study):
     def both(zlo, zhi, face):
         t = en._true_side(zlo, zhi, m, face[0], *args, nom, xbar, problem.geom)
         Bt = en._true_input(t[9][2], t[0][4], nom[4], zlo, zhi, *args, m)
-        _, h, _ = en._estimated_model(t[6], t[7], nom, zlo, zhi, *args, m)
+        _, h, _, _ = en._estimated_model(t[6], t[7], nom, zlo, zhi, *args, m)
         rest = (t[6][2], t[8], iv.const(nom[2], m), iv.const(nom[1], m))
         dB = en._mismatch_difference(t, zlo, zhi, *args, nom, m)
         new = np.array(en._mismatch_of(h, tuple(dB), *rest))[:, :2, 0]
